@@ -1,0 +1,5 @@
+"""Process-wide numerical configuration: float64 everywhere."""
+
+import jax
+
+jax.config.update("jax_enable_x64", True)

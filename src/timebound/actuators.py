@@ -1,0 +1,98 @@
+"""Actuator blocks ``u_applied = a(t, u)`` between controller and plant."""
+
+from __future__ import annotations
+
+import abc
+
+import equinox as eqx
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+from . import _config  # noqa: F401
+
+__all__ = ["AbstractActuator", "IdealActuator", "Saturation", "DeadZone", "ActuatorFault", "Chain"]
+
+
+def _vec(v) -> Array:
+    return jnp.atleast_1d(jnp.asarray(v, dtype=float))
+
+
+class AbstractActuator(eqx.Module):
+    @abc.abstractmethod
+    def __call__(self, t: Float[Array, ""], u: Float[Array, " nu"]) -> Float[Array, " nu"]: ...
+
+
+class IdealActuator(AbstractActuator):
+    def __call__(self, t, u):
+        return u
+
+
+class Saturation(AbstractActuator):
+    """``clip(u, -limit, limit)`` componentwise."""
+
+    limit: Float[Array, " nu"]
+
+    def __init__(self, limit):
+        lim = _vec(limit)
+        if not bool(jnp.all(lim > 0)):
+            raise ValueError(f"limit={limit!r}: must be > 0")
+        self.limit = lim
+
+    def __call__(self, t, u):
+        return jnp.clip(u, -self.limit, self.limit)
+
+
+class DeadZone(AbstractActuator):
+    """Dead-zone ``D(u) = m (u - b_r)`` for ``u >= b_r``, ``0`` on ``(b_l, b_r)``,
+    ``m (u - b_l)`` for ``u <= b_l`` (seed 002, eqs. (6)–(7))."""
+
+    slope: Float[Array, " nu"]
+    b_right: Float[Array, " nu"]
+    b_left: Float[Array, " nu"]
+
+    def __init__(self, slope, b_right, b_left):
+        self.slope, self.b_right, self.b_left = _vec(slope), _vec(b_right), _vec(b_left)
+        if not bool(jnp.all(self.b_left <= 0)) or not bool(jnp.all(self.b_right >= 0)):
+            raise ValueError(f"b_left={b_left!r}, b_right={b_right!r}: need b_left <= 0 <= b_right")
+        if not bool(jnp.all(self.slope > 0)):
+            raise ValueError(f"slope={slope!r}: must be > 0")
+
+    def __call__(self, t, u):
+        right = self.slope * (u - self.b_right)
+        left = self.slope * (u - self.b_left)
+        return jnp.where(u >= self.b_right, right, jnp.where(u <= self.b_left, left, 0.0))
+
+
+class ActuatorFault(AbstractActuator):
+    """Loss of effectiveness and bias: ``u_a = rho(t) u + bias(t)``.
+
+    ``rho`` drops from 1 to ``effectiveness`` and the ``bias`` switches on at ``t_fault``
+    (seed 003; spec-003). ``effectiveness`` in (0, 1].
+    """
+
+    effectiveness: Float[Array, " nu"]
+    bias: Float[Array, " nu"]
+    t_fault: Float[Array, ""]
+
+    def __init__(self, effectiveness, bias=0.0, t_fault=0.0):
+        e = _vec(effectiveness)
+        if not bool(jnp.all((e > 0) & (e <= 1))):
+            raise ValueError(f"effectiveness={effectiveness!r}: must be in (0, 1]")
+        self.effectiveness = e
+        self.bias = jnp.broadcast_to(_vec(bias), e.shape)
+        self.t_fault = jnp.asarray(t_fault, dtype=float)
+
+    def __call__(self, t, u):
+        on = t >= self.t_fault
+        return jnp.where(on, self.effectiveness * u + self.bias, u)
+
+
+class Chain(AbstractActuator):
+    """Apply actuators in order (e.g. a fault, then saturation)."""
+
+    stages: tuple[AbstractActuator, ...]
+
+    def __call__(self, t, u):
+        for stage in self.stages:
+            u = stage(t, u)
+        return u

@@ -1,0 +1,190 @@
+"""Scalar and matrix helpers used by every finite-/fixed-/predefined-time law.
+
+* ``sig(x, a) = |x|^a sign(x)`` with value and gradient finite at 0;
+* ``safe_pow(x, a) = |x|^a``, the same guarantee;
+* the Bhat–Bernstein homogeneous exponent recurrence (Bhat & Bernstein 2005;
+  seed 002, Lemma 4), used by bi-limit homogeneous chain controllers;
+* Hurwitz checks of gain polynomials and companion matrices;
+* the continuous Lyapunov equation ``A^T P + P A = -Q``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import scipy.linalg
+from jaxtyping import Array, ArrayLike, Float
+
+from . import _config  # noqa: F401  (float64)
+
+__all__ = [
+    "sig",
+    "safe_pow",
+    "sat",
+    "sign",
+    "homogeneous_exponents",
+    "bi_limit_exponents",
+    "is_hurwitz",
+    "is_hurwitz_polynomial",
+    "companion",
+    "lyapunov",
+]
+
+
+def sign(x: ArrayLike) -> Array:
+    """``sign(x)`` with ``sign(0) = 0``."""
+    return jnp.sign(x)
+
+
+def _pow_abs(x: Array, a: Array) -> Array:
+    # |x|^a with x -> where-guard so that both branches of the gradient are finite.
+    ax = jnp.abs(x)
+    nonzero = ax > 0
+    safe = jnp.where(nonzero, ax, 1.0)
+    return jnp.where(nonzero, safe**a, jnp.where(a == 0, 1.0, 0.0))
+
+
+@jax.custom_jvp
+def safe_pow(x: ArrayLike, a: ArrayLike) -> Array:
+    """``|x|^a`` for ``a >= 0``, elementwise, with a finite derivative everywhere.
+
+    At ``x = 0`` the value is ``0`` (``1`` when ``a = 0``) and the derivative is defined
+    as ``0`` (the one-sided limit for ``a > 1``; a finite choice for ``a <= 1``,
+    where the true derivative is unbounded).
+    """
+    x = jnp.asarray(x, dtype=jnp.result_type(float, x))
+    a = jnp.asarray(a, dtype=x.dtype)
+    return _pow_abs(x, a)
+
+
+@safe_pow.defjvp
+def _safe_pow_jvp(primals, tangents):
+    x, a = primals
+    dx, da = tangents
+    x = jnp.asarray(x, dtype=jnp.result_type(float, x))
+    a = jnp.asarray(a, dtype=x.dtype)
+    y = _pow_abs(x, a)
+    ax = jnp.abs(x)
+    nonzero = ax > 0
+    safe = jnp.where(nonzero, ax, 1.0)
+    dydx = jnp.where(nonzero, a * safe ** (a - 1.0) * jnp.sign(x), 0.0)
+    dyda = jnp.where(nonzero, y * jnp.log(safe), 0.0)
+    return y, dydx * dx + dyda * da
+
+
+def sig(x: ArrayLike, a: ArrayLike) -> Array:
+    """``sig(x, a) = |x|^a sign(x)``, elementwise; ``sig(x, 0) = sign(x)``.
+
+    Value and ``jax.grad`` are finite at ``x = 0`` for every ``a >= 0``.
+    """
+    x = jnp.asarray(x, dtype=jnp.result_type(float, x))
+    return safe_pow(x, a) * jnp.sign(x)
+
+
+def sat(x: ArrayLike, limit: ArrayLike = 1.0) -> Array:
+    """Componentwise saturation ``clip(x, -limit, limit)``."""
+    limit = jnp.asarray(limit)
+    return jnp.clip(x, -limit, limit)
+
+
+def homogeneous_exponents(n: int, kappa: float) -> np.ndarray:
+    """Bhat–Bernstein exponents for an ``n``-th order integrator chain.
+
+    ``a_{n+1} = 1``, ``a_n = kappa`` and ``a_{i-1} = a_i a_{i+1} / (2 a_{i+1} - a_i)``
+    (Bhat & Bernstein 2005, Prop. 8.1; seed 002, Lemma 4). Returns ``(a_1, ..., a_n)``.
+    ``kappa`` in ``(1 - eps, 1)`` gives finite-time (negative degree) exponents, and
+    ``kappa`` in ``(1, 1 + eps)`` the fixed-time (positive degree) counterpart. Each
+    exponent must stay positive; otherwise ``ValueError`` names the failing index.
+    """
+    if n < 1:
+        raise ValueError(f"n={n!r}: the chain order must be >= 1")
+    if not kappa > 0:
+        raise ValueError(f"kappa={kappa!r}: must be > 0")
+    a = [0.0] * (n + 2)
+    a[n + 1] = 1.0
+    a[n] = float(kappa)
+    for i in range(n, 1, -1):
+        den = 2.0 * a[i + 1] - a[i]
+        if den <= 0:
+            raise ValueError(
+                f"kappa={kappa!r}: exponent recurrence breaks at i={i - 1} (2 a_{i + 1} - a_{i} = {den} <= 0)"
+            )
+        a[i - 1] = a[i] * a[i + 1] / den
+        if a[i - 1] <= 0:
+            raise ValueError(f"kappa={kappa!r}: exponent a_{i - 1} = {a[i - 1]} is not positive")
+    return np.asarray(a[1 : n + 1])
+
+
+def bi_limit_exponents(n: int, alpha: float, beta: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exponents of a bi-limit homogeneous chain: the recurrence for ``alpha < 1`` near 0
+    and for ``beta > 1`` near infinity (fixed-time designs of seeds 000 and 002)."""
+    if not (0 < alpha < 1):
+        raise ValueError(f"alpha={alpha!r}: must satisfy 0 < alpha < 1")
+    if not beta > 1:
+        raise ValueError(f"beta={beta!r}: must satisfy beta > 1")
+    return homogeneous_exponents(n, alpha), homogeneous_exponents(n, beta)
+
+
+def companion(coeffs: Sequence[float]) -> np.ndarray:
+    """Companion matrix of the chain ``x_i' = x_{i+1}``, ``x_n' = -sum k_i x_i``.
+
+    ``coeffs = (k_1, ..., k_n)``; its characteristic polynomial is
+    ``s^n + k_n s^{n-1} + ... + k_1``.
+    """
+    k = np.asarray(coeffs, dtype=float)
+    n = k.size
+    A = np.zeros((n, n))
+    A[:-1, 1:] = np.eye(n - 1)
+    A[-1, :] = -k
+    return A
+
+
+def is_hurwitz(A: ArrayLike, margin: float = 0.0) -> bool:
+    """True when every eigenvalue of ``A`` has real part ``< -margin``."""
+    A = np.asarray(A, dtype=float)
+    if A.ndim != 2 or A.shape[0] != A.shape[1]:
+        raise ValueError(f"A has shape {A.shape}: must be square")
+    return bool(np.all(np.linalg.eigvals(A).real < -margin))
+
+
+def is_hurwitz_polynomial(coeffs: Sequence[float]) -> bool:
+    """Routh–Hurwitz test of ``c_0 s^n + c_1 s^{n-1} + ... + c_n`` (highest power first).
+
+    Implemented with the Routh array (exact sign test, no eigenvalues), so it is an
+    independent check of :func:`is_hurwitz` on companion matrices.
+    """
+    c = np.asarray(coeffs, dtype=float)
+    if c.ndim != 1 or c.size < 1:
+        raise ValueError("coeffs must be a non-empty 1-D sequence")
+    if c[0] == 0:
+        raise ValueError("leading coefficient must be non-zero")
+    c = c / c[0]
+    n = c.size - 1
+    if n == 0:
+        return True
+    if np.any(c <= 0):
+        return False
+    rows = [c[0::2].copy(), c[1::2].copy()]
+    width = rows[0].size
+    rows = [np.pad(r, (0, width - r.size)) for r in rows]
+    for _ in range(n - 1):
+        r0, r1 = rows[-2], rows[-1]
+        if r1[0] == 0:
+            return False
+        new = np.zeros(width)
+        new[:-1] = (r1[0] * r0[1:] - r0[0] * r1[1:]) / r1[0]
+        rows.append(new)
+    first = np.array([r[0] for r in rows])
+    return bool(np.all(first > 0))
+
+
+def lyapunov(A: ArrayLike, Q: ArrayLike | None = None) -> Float[np.ndarray, "n n"]:
+    """Solve ``A^T P + P A = -Q`` (``Q = I`` by default) for symmetric ``P``."""
+    A = np.asarray(A, dtype=float)
+    n = A.shape[0]
+    Q = np.eye(n) if Q is None else np.asarray(Q, dtype=float)
+    P = scipy.linalg.solve_continuous_lyapunov(A.T, -Q)
+    return 0.5 * (P + P.T)

@@ -1,0 +1,20 @@
+"""Plants: the protocol, generic manipulators and the seeds' parameter sets."""
+
+from .base import AbstractPlant, ParameterSwitch
+from .manipulator import AbstractManipulator, JointFriction, Manipulator, christoffel_coriolis
+from .integrator_chain import IntegratorChain
+from .two_link import TwoLinkArm, feng_yu_man_arm, point_mass_arm, vertical_arm
+
+__all__ = [
+    "AbstractPlant",
+    "ParameterSwitch",
+    "AbstractManipulator",
+    "JointFriction",
+    "Manipulator",
+    "christoffel_coriolis",
+    "IntegratorChain",
+    "TwoLinkArm",
+    "feng_yu_man_arm",
+    "point_mass_arm",
+    "vertical_arm",
+]

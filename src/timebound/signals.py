@@ -1,0 +1,239 @@
+"""References and disturbances as pure functions of time.
+
+A reference's derivatives come from forward-mode autodiff (:meth:`derivatives`), so a
+user never hand-writes ``q_d'``, ``q_d''``, ``q_d'''``. Disturbances may also depend on
+the plant state (``__call__(t, x)``), e.g. a tip force mapped through a Jacobian.
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Callable
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Float, PRNGKeyArray
+
+from . import _config  # noqa: F401
+
+__all__ = [
+    "AbstractReference",
+    "Constant",
+    "Step",
+    "Sinusoid",
+    "Quintic",
+    "FunctionReference",
+    "AbstractDisturbance",
+    "Zero",
+    "SinusoidalDisturbance",
+    "Windowed",
+    "SumDisturbance",
+    "BandLimitedNoise",
+    "FunctionDisturbance",
+    "ScaledDisturbance",
+]
+
+
+def _vec(v) -> Array:
+    return jnp.atleast_1d(jnp.asarray(v, dtype=float))
+
+
+class AbstractReference(eqx.Module):
+    """A reference trajectory ``r(t)`` in R^n."""
+
+    @abc.abstractmethod
+    def __call__(self, t: Float[Array, ""]) -> Float[Array, " n"]: ...
+
+    def derivatives(self, t: Float[Array, ""], order: int) -> Float[Array, "order+1 n"]:
+        """``[r, r', ..., r^(order)]`` at ``t`` by nested ``jax.jacfwd``."""
+        t = jnp.asarray(t, dtype=float)
+        out = [self(t)]
+        f: Callable = self.__call__
+        for _ in range(order):
+            f = jax.jacfwd(f)
+            out.append(f(t))
+        return jnp.stack(out)
+
+
+class Constant(AbstractReference):
+    value: Float[Array, " n"]
+
+    def __init__(self, value):
+        self.value = _vec(value)
+
+    def __call__(self, t):
+        return self.value + 0.0 * t
+
+
+class Step(AbstractReference):
+    """``r_i(t) = initial_i + amplitude_i H(t - delay_i)`` (H(0) = 1): steps with per-channel delays."""
+
+    amplitude: Float[Array, " n"]
+    delay: Float[Array, " n"]
+    initial: Float[Array, " n"]
+
+    def __init__(self, amplitude, delay=0.0, initial=0.0):
+        a = _vec(amplitude)
+        self.amplitude = a
+        self.delay = jnp.broadcast_to(_vec(delay), a.shape)
+        self.initial = jnp.broadcast_to(_vec(initial), a.shape)
+
+    def __call__(self, t):
+        return self.initial + jnp.where(t >= self.delay, self.amplitude, 0.0) + 0.0 * t
+
+
+class Sinusoid(AbstractReference):
+    """``r(t) = offset + amplitude sin(omega t + phase)``, per channel."""
+
+    amplitude: Float[Array, " n"]
+    omega: Float[Array, " n"]
+    phase: Float[Array, " n"]
+    offset: Float[Array, " n"]
+
+    def __init__(self, amplitude, omega=1.0, phase=0.0, offset=0.0):
+        a = _vec(amplitude)
+        self.amplitude = a
+        self.omega = jnp.broadcast_to(_vec(omega), a.shape)
+        self.phase = jnp.broadcast_to(_vec(phase), a.shape)
+        self.offset = jnp.broadcast_to(_vec(offset), a.shape)
+
+    def __call__(self, t):
+        return self.offset + self.amplitude * jnp.sin(self.omega * t + self.phase)
+
+
+class Quintic(AbstractReference):
+    """Quintic point-to-point motion from ``start`` to ``goal`` over ``[t0, t0 + duration]``
+    with zero velocity and acceleration at both ends; constant outside."""
+
+    start: Float[Array, " n"]
+    goal: Float[Array, " n"]
+    t0: Float[Array, ""]
+    duration: Float[Array, ""]
+
+    def __init__(self, start, goal, duration, t0=0.0):
+        if not float(duration) > 0:
+            raise ValueError(f"duration={duration!r}: must be > 0")
+        self.start, self.goal = _vec(start), _vec(goal)
+        self.t0 = jnp.asarray(t0, dtype=float)
+        self.duration = jnp.asarray(duration, dtype=float)
+
+    def __call__(self, t):
+        s = jnp.clip((t - self.t0) / self.duration, 0.0, 1.0)
+        blend = s**3 * (10.0 - 15.0 * s + 6.0 * s**2)
+        return self.start + (self.goal - self.start) * blend
+
+
+class FunctionReference(AbstractReference):
+    """Wrap a plain JAX-traceable function ``t -> r(t)``."""
+
+    fn: Callable = eqx.field(static=True)
+
+    def __call__(self, t):
+        return jnp.atleast_1d(self.fn(t))
+
+
+class AbstractDisturbance(eqx.Module):
+    """An exogenous input ``w(t, x)`` added in the plant's input channel."""
+
+    @abc.abstractmethod
+    def __call__(self, t: Float[Array, ""], x: Float[Array, " nx"]) -> Float[Array, " nw"]: ...
+
+
+class Zero(AbstractDisturbance):
+    n: int = eqx.field(static=True, default=1)
+
+    def __call__(self, t, x):
+        return jnp.zeros(self.n) + 0.0 * t
+
+
+class SinusoidalDisturbance(AbstractDisturbance):
+    """``w(t) = offset + amplitude sin(omega t + phase)``, per channel."""
+
+    amplitude: Float[Array, " n"]
+    omega: Float[Array, " n"]
+    phase: Float[Array, " n"]
+    offset: Float[Array, " n"]
+
+    def __init__(self, amplitude, omega=1.0, phase=0.0, offset=0.0):
+        a = _vec(amplitude)
+        self.amplitude = a
+        self.omega = jnp.broadcast_to(_vec(omega), a.shape)
+        self.phase = jnp.broadcast_to(_vec(phase), a.shape)
+        self.offset = jnp.broadcast_to(_vec(offset), a.shape)
+
+    def __call__(self, t, x):
+        return self.offset + self.amplitude * jnp.sin(self.omega * t + self.phase)
+
+
+class Windowed(AbstractDisturbance):
+    """``inner`` switched on for ``t_on <= t <= t_off`` (e.g. 10 sin(100 t) on 3.5–5 s)."""
+
+    inner: AbstractDisturbance
+    t_on: Float[Array, ""]
+    t_off: Float[Array, ""]
+
+    def __init__(self, inner, t_on, t_off):
+        if not float(t_off) > float(t_on):
+            raise ValueError(f"t_off={t_off!r}: must be > t_on={t_on!r}")
+        self.inner = inner
+        self.t_on = jnp.asarray(t_on, dtype=float)
+        self.t_off = jnp.asarray(t_off, dtype=float)
+
+    def __call__(self, t, x):
+        w = self.inner(t, x)
+        return jnp.where((t >= self.t_on) & (t <= self.t_off), w, 0.0)
+
+
+class SumDisturbance(AbstractDisturbance):
+    terms: tuple[AbstractDisturbance, ...]
+
+    def __call__(self, t, x):
+        out = self.terms[0](t, x)
+        for term in self.terms[1:]:
+            out = out + term(t, x)
+        return out
+
+
+class ScaledDisturbance(AbstractDisturbance):
+    inner: AbstractDisturbance
+    gain: Float[Array, " n"]
+
+    def __call__(self, t, x):
+        return self.gain * self.inner(t, x)
+
+
+class BandLimitedNoise(AbstractDisturbance):
+    """Band-limited noise as a pure function of time, drawn from a PRNG key.
+
+    A sum of ``n_tones`` sinusoids with frequencies uniform in ``[0, bandwidth]`` rad/s
+    and uniform random phases, scaled so that each channel has standard deviation
+    ``std``. The same key gives the same signal bit for bit; the signal is smooth, so
+    fixed-step integrators see no discontinuities.
+    """
+
+    amplitudes: Float[Array, "n k"]
+    omegas: Float[Array, "n k"]
+    phases: Float[Array, "n k"]
+
+    def __init__(self, key: PRNGKeyArray, std, bandwidth: float, n: int = 1, n_tones: int = 64):
+        if not bandwidth > 0:
+            raise ValueError(f"bandwidth={bandwidth!r}: must be > 0")
+        std = jnp.broadcast_to(_vec(std), (n,))
+        k1, k2 = jax.random.split(key)
+        self.omegas = jax.random.uniform(k1, (n, n_tones), minval=0.0, maxval=bandwidth)
+        self.phases = jax.random.uniform(k2, (n, n_tones), minval=0.0, maxval=2 * jnp.pi)
+        # each tone has variance a^2/2; n_tones of them sum to std^2
+        self.amplitudes = jnp.broadcast_to((std * jnp.sqrt(2.0 / n_tones))[:, None], (n, n_tones))
+
+    def __call__(self, t, x):
+        return jnp.sum(self.amplitudes * jnp.sin(self.omegas * t + self.phases), axis=-1)
+
+
+class FunctionDisturbance(AbstractDisturbance):
+    """Wrap a plain function ``(t, x) -> w``."""
+
+    fn: Callable = eqx.field(static=True)
+
+    def __call__(self, t, x):
+        return jnp.atleast_1d(self.fn(t, x))

@@ -1,0 +1,182 @@
+"""One entry point per job: :func:`simulate` (one run) and :func:`simulate_batch` (many).
+
+The whole simulation of a run, or of a batch, is one compiled computation: a
+``lax.scan`` over saved ticks with an inner loop over the ticks between saves and a
+``fori_loop`` over the fixed integrator steps of each tick.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .. import _config  # noqa: F401
+from .closed_loop import ClosedLoop, LoopState, tree_all_finite
+from .config import SimConfig
+from .integrators import STEPPERS
+from .result import STATUS_NAMES, BatchResult, Result
+
+__all__ = ["simulate", "simulate_batch", "stack_systems", "STATUS_NAMES"]
+
+
+def _where_tree(pred, a, b):
+    return jax.tree.map(lambda x, y: jnp.where(pred, x, y), a, b)
+
+
+def _run(system: ClosedLoop, x0, cfg: SimConfig) -> dict:
+    step = STEPPERS[cfg.solver]
+    h, Ts, nsub = cfg.dt, cfg.tick, cfg.substeps
+    bands = jnp.asarray(cfg.bands, dtype=float).reshape(-1, 1)
+    X0 = system.init(x0)
+    ny = system.plant.position(X0.x).shape[0]
+    nu = system.plant.n_inputs
+
+    def online(t, X, out, status, upeak, last_out):
+        good = status == 0
+        e = jnp.abs(system.plant.position(X.x) - out.ref[0])
+        last_out = jnp.where(good & (e[None, :] > bands), t, last_out)
+        upeak = jnp.where(good, jnp.maximum(upeak, jnp.abs(out.u)), upeak)
+        return upeak, last_out
+
+    def advance(carry, k, out):
+        X, status, t_fail, upeak, last_out = carry
+        t = cfg.t0 + k * Ts
+        upeak, last_out = online(t, X, out, status, upeak, last_out)
+        if cfg.mode == "sampled":
+            field = lambda tau, Z: system.derivatives(tau, Z, out)  # noqa: E731
+        else:
+            field = system.continuous_field
+        Xn = jax.lax.fori_loop(0, nsub, lambda i, Z: step(field, t + i * h, Z, h), X)
+        finite = tree_all_finite(Xn)
+        diverged = jnp.max(jnp.abs(Xn.x)) > cfg.divergence_threshold
+        ok = status == 0
+        new_status = jnp.where(ok, jnp.where(~finite, 1, jnp.where(diverged, 2, 0)), status)
+        t_fail = jnp.where(ok & (new_status != 0), t + Ts, t_fail)
+        Xn = _where_tree(new_status == 0, Xn, X)
+        return (Xn, new_status, t_fail, upeak, last_out)
+
+    def masked_record(t, X, out, status):
+        rec = system.record(t, X, out)
+        return jax.tree.map(lambda v: jnp.where(status == 0, v, jnp.nan), rec)
+
+    def saved_block(carry, i):
+        X, status = carry[0], carry[1]
+        k0 = i * cfg.save_every
+        t = cfg.t0 + k0 * Ts
+        out = system.outputs(t, X)
+        rec = masked_record(t, X, out, status)
+        carry = advance(carry, k0, out)
+
+        def inner(j, c):
+            tj = cfg.t0 + (k0 + j) * Ts
+            return advance(c, k0 + j, system.outputs(tj, c[0]))
+
+        carry = jax.lax.fori_loop(1, cfg.save_every, inner, carry)
+        return carry, (t, rec)
+
+    carry0 = (
+        X0,
+        jnp.asarray(0, dtype=jnp.int32),
+        jnp.asarray(jnp.inf),
+        jnp.zeros(nu),
+        jnp.full((bands.shape[0], ny), -jnp.inf),
+    )
+    carry, (ts, recs) = jax.lax.scan(saved_block, carry0, jnp.arange(cfg.n_saved - 1))
+    X, status, t_fail, upeak, last_out = carry
+    t_end = cfg.t0 + cfg.n_ticks * Ts
+    out = system.outputs(t_end, X)
+    upeak, last_out = online(t_end, X, out, status, upeak, last_out)
+    rec_end = masked_record(t_end, X, out, status)
+    recs = jax.tree.map(lambda a, b: jnp.concatenate([a, b[None]], axis=0), recs, rec_end)
+    ts = jnp.concatenate([ts, jnp.asarray([t_end])])
+    settle = jnp.where(last_out >= t_end, jnp.inf, jnp.where(last_out < cfg.t0, cfg.t0, last_out + Ts))
+    return {
+        "time": ts,
+        "signals": recs,
+        "status": status,
+        "t_fail": t_fail,
+        "u_peak": upeak,
+        "settling_online": settle,
+        "final_state": X,
+    }
+
+
+_run_jit = eqx.filter_jit(_run)
+
+
+@eqx.filter_jit
+def _run_batch(system, x0s, cfg: SimConfig, vary_system: bool):
+    if vary_system:
+        return eqx.filter_vmap(_run, in_axes=(eqx.if_array(0), 0, None))(system, x0s, cfg)
+    return jax.vmap(lambda x0: _run(system, x0, cfg))(x0s)
+
+
+def _check_x0(system: ClosedLoop, x0, batched: bool):
+    x0 = np.asarray(x0, dtype=float)
+    nx = system.plant.n_states
+    want = "(B, %d)" % nx if batched else "(%d,)" % nx
+    if (batched and (x0.ndim != 2 or x0.shape[1] != nx)) or (not batched and x0.shape != (nx,)):
+        raise ValueError(f"x0 has shape {x0.shape}: must be {want} for a plant with {nx} states")
+    return jnp.asarray(x0)
+
+
+def simulate(system: ClosedLoop, x0, config: SimConfig, *, seed: int | None = None, name: str = "run") -> Result:
+    """Simulate one closed loop from ``x0``. Never raises on divergence: the result's
+    ``status`` says ``ok``, ``non_finite`` or ``diverged``."""
+    x0 = _check_x0(system, x0, batched=False)
+    raw = jax.device_get(_run_jit(system, x0, config))
+    return Result.from_raw(raw, system, config, seed=seed, name=name)
+
+
+def simulate_batch(
+    system: ClosedLoop,
+    x0s,
+    config: SimConfig,
+    *,
+    vary_system: bool = False,
+    seeds=None,
+    chunk_size: int | None = None,
+    name: str = "batch",
+) -> BatchResult:
+    """Simulate ``B`` runs as one compiled, vmapped computation.
+
+    ``x0s`` has shape ``(B, n_states)``. With ``vary_system=True`` every array leaf of
+    ``system`` carries a leading axis of size ``B`` (see :func:`stack_systems`), so
+    gains, plant parameters or disturbances vary per run. ``chunk_size`` bounds memory:
+    the batch runs in equal chunks of one compiled shape. Each run carries its status;
+    a failing run never spoils the others. ``seeds`` (one per run) are stored so that any
+    run can be replayed.
+    """
+    x0s = _check_x0(system, x0s, batched=True)
+    B = x0s.shape[0]
+    if vary_system:
+        sizes = {leaf.shape[0] for leaf in jax.tree.leaves(eqx.filter(system, eqx.is_array)) if leaf.ndim > 0}
+        if sizes != {B}:
+            raise ValueError(f"vary_system=True: every array leaf needs leading axis {B}, found sizes {sorted(sizes)}")
+    if chunk_size is None or chunk_size >= B:
+        raw = jax.device_get(_run_batch(system, x0s, config, vary_system))
+    else:
+        parts = []
+        for start in range(0, B, chunk_size):
+            idx = np.arange(start, start + chunk_size) % B  # pad the last chunk by wrapping
+            sub_sys = _take(system, idx) if vary_system else system
+            part = jax.device_get(_run_batch(sub_sys, x0s[idx], config, vary_system))
+            n_keep = min(chunk_size, B - start)
+            parts.append(jax.tree.map(lambda a: a[:n_keep], part))
+        raw = jax.tree.map(lambda *a: np.concatenate(a, axis=0), *parts)
+    return BatchResult.from_raw(raw, system, config, seeds=seeds, name=name)
+
+
+def _take(system, idx):
+    arrays, static = eqx.partition(system, eqx.is_array)
+    return eqx.combine(jax.tree.map(lambda a: a[idx], arrays), static)
+
+
+def stack_systems(systems: list[ClosedLoop]) -> ClosedLoop:
+    """Stack same-structure systems into one whose array leaves have a leading batch axis."""
+    arrays = [eqx.filter(s, eqx.is_array) for s in systems]
+    static = eqx.filter(systems[0], eqx.is_array, inverse=True)
+    stacked = jax.tree.map(lambda *a: jnp.stack(a), *arrays)
+    return eqx.combine(stacked, static)
