@@ -1,0 +1,195 @@
+"""Scenario files: a validated schema (pydantic), case overrides, claims with tolerances.
+
+A scenario is data: plant, actuator, sensor, observer, controller, reference,
+disturbance, simulation settings, initial state, named cases (overrides of dotted
+paths) and the paper's claims. Every reconstructed or guessed value is listed under
+``flags``. Loading never raises anything but :class:`ScenarioError`, whose message
+names the field, the value and the rule.
+"""
+
+from __future__ import annotations
+
+import copy
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import pydantic
+from pydantic import BaseModel, ConfigDict, Field
+
+from ..sim.closed_loop import ClosedLoop
+from ..sim.config import SimConfig
+from .registry import ScenarioError, build_block
+
+Tag = Literal["TEXT", "TEXT-resolved", "RECONSTRUCTED", "GUESS", "DERIVED", "VERIFIED-SIM", "TYPO", "DEVIATION", "SEED"]
+Expect = Literal["hold", "violated", "not_reproducible", "finding"]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Block(_Strict):
+    type: str = Field(min_length=1)
+    params: dict[str, Any] = Field(default_factory=dict)
+
+
+class Flag(_Strict):
+    """A reconstructed, guessed or deviating choice, and why."""
+
+    item: str = Field(min_length=1)
+    tag: Tag
+    value: Any = None
+    note: str = ""
+
+
+class Claim(_Strict):
+    """A claim of the paper: what it says, its printed value, the tolerance accepted."""
+
+    id: str = Field(min_length=1)
+    text: str = Field(min_length=1)
+    source: str = ""
+    paper_value: str = ""
+    tolerance: str = ""
+    expect: Expect = "hold"
+
+
+class Simulation(_Strict):
+    t1: float = Field(gt=0)
+    dt: float = Field(gt=0)
+    Ts: float | None = Field(default=None, gt=0)
+    t0: float = 0.0
+    mode: Literal["sampled", "continuous"] = "sampled"
+    solver: Literal["rk4", "euler", "heun"] = "rk4"
+    save_every: int = Field(default=1, ge=1)
+    divergence_threshold: float = Field(default=1e8, gt=0)
+    bands: list[float] = Field(default_factory=list)
+
+    def to_config(self) -> SimConfig:
+        kw = self.model_dump()
+        kw["bands"] = tuple(kw["bands"])
+        try:
+            return SimConfig(**kw)
+        except ValueError as exc:
+            msg = str(exc)
+            field = msg.split("=", 1)[0].replace("SimConfig.", "simulation.")
+            raise ScenarioError(field, kw.get(field.split(".")[-1]), msg.split(": ", 1)[-1]) from None
+
+
+class Case(_Strict):
+    name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")
+    description: str = ""
+    overrides: dict[str, Any] = Field(default_factory=dict)
+
+
+class Scenario(_Strict):
+    id: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")
+    title: str = Field(min_length=1)
+    paper: str = ""
+    citation: str = ""
+    equations: list[str] = Field(default_factory=list)
+    description: str = ""
+    plant: Block
+    controller: Block
+    reference: Block
+    observer: Block | None = None
+    actuator: Block | None = None
+    disturbance: Block | None = None
+    sensor: Block | None = None
+    simulation: Simulation
+    initial_state: list[float] = Field(min_length=1)
+    cases: list[Case] = Field(default_factory=list)
+    claims: list[Claim] = Field(default_factory=list)
+    flags: list[Flag] = Field(default_factory=list)
+
+    def case_names(self) -> list[str]:
+        return [c.name for c in self.cases]
+
+    def case(self, name: str) -> Scenario:
+        """This scenario with the overrides of case ``name`` applied."""
+        for c in self.cases:
+            if c.name == name:
+                data = self.model_dump()
+                for path, value in c.overrides.items():
+                    _set_path(data, path, value, where=f"cases[{name}].overrides")
+                data["cases"] = []
+                data["id"] = f"{self.id}.{name}"
+                if c.description:
+                    data["description"] = c.description
+                return parse_scenario(data, source=f"{self.id} case {name}")
+        raise ScenarioError("case", name, f"unknown case; known: {self.case_names()}")
+
+    def build(self) -> tuple[ClosedLoop, np.ndarray, SimConfig]:
+        """The closed loop, the initial state and the simulation settings."""
+        blocks: dict[str, Any] = {}
+        for kind in ("plant", "controller", "reference", "observer", "actuator", "disturbance", "sensor"):
+            spec = getattr(self, kind)
+            if spec is not None:
+                blocks[kind] = build_block(kind, spec.model_dump(), kind)
+        system = ClosedLoop(**blocks)
+        x0 = np.asarray(self.initial_state, dtype=float)
+        if x0.shape != (system.plant.n_states,):
+            raise ScenarioError("initial_state", self.initial_state, f"must have {system.plant.n_states} entries for this plant")
+        return system, x0, self.simulation.to_config()
+
+
+def _set_path(data: dict, path: str, value: Any, where: str) -> None:
+    keys = path.split(".")
+    cur: Any = data
+    for i, key in enumerate(keys[:-1]):
+        if not isinstance(cur, dict) or key not in cur or cur[key] is None:
+            if isinstance(cur, dict) and key not in cur and i >= 1:
+                cur[key] = {}
+            else:
+                raise ScenarioError(f"{where}.{path}", value, f"path does not exist at {'.'.join(keys[: i + 1])!r}")
+        cur = cur[key]
+    if not isinstance(cur, dict):
+        raise ScenarioError(f"{where}.{path}", value, "path does not lead to a table")
+    cur[keys[-1]] = copy.deepcopy(value)
+
+
+def parse_scenario(data: Any, source: str = "<data>") -> Scenario:
+    """Validate a scenario given as a mapping; raise :class:`ScenarioError` on any problem."""
+    if not isinstance(data, dict):
+        raise ScenarioError("<root>", type(data).__name__, f"{source}: a scenario must be a table")
+    try:
+        scen = Scenario.model_validate(data)
+    except pydantic.ValidationError as exc:
+        err = exc.errors()[0]
+        loc = ".".join(str(p) for p in err["loc"]) or "<root>"
+        raise ScenarioError(loc, err.get("input"), err["msg"]) from None
+    names = scen.case_names()
+    if len(set(names)) != len(names):
+        raise ScenarioError("cases", names, "case names must be unique")
+    ids = [c.id for c in scen.claims]
+    if len(set(ids)) != len(ids):
+        raise ScenarioError("claims", ids, "claim ids must be unique")
+    return scen
+
+
+def load_scenario(path_or_id: str | Path) -> Scenario:
+    """Load a scenario from a TOML file, or a packaged one by id (``paper/case``, e.g. ``demo/computed_torque``)."""
+    p = Path(path_or_id)
+    if p.suffix == ".toml" and p.exists():
+        text, source = p.read_text(), str(p)
+    else:
+        res = resources.files("timebound.scenarios") / "data" / f"{path_or_id}.toml"
+        if not res.is_file():
+            raise ScenarioError("scenario", str(path_or_id), f"no such file or packaged scenario; packaged: {packaged_scenarios()}")
+        text, source = res.read_text(), str(path_or_id)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError("<file>", source, f"invalid TOML: {exc}") from None
+    return parse_scenario(data, source)
+
+
+def packaged_scenarios() -> list[str]:
+    root = resources.files("timebound.scenarios") / "data"
+    out = []
+    for paper in sorted(root.iterdir(), key=lambda r: r.name):
+        if paper.is_dir():
+            out += [f"{paper.name}/{f.name[:-5]}" for f in sorted(paper.iterdir(), key=lambda r: r.name) if f.name.endswith(".toml")]
+    return out
