@@ -56,6 +56,8 @@ def _params_model(kind: str, name: str, factory: Callable) -> type[pydantic.Base
             if p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
                 continue
             ann = Any if p.annotation is inspect.Parameter.empty else p.annotation
+            if _block_classes(ann):
+                ann = Any  # checked by isinstance in build_block, never constructed by pydantic
             default = ... if p.default is inspect.Parameter.empty else p.default
             fields[p.name] = (ann, default)
         _MODELS[key] = pydantic.create_model(
@@ -99,6 +101,13 @@ def build_block(kind: str, spec: dict, where: str) -> Any:
             built[key] = [build_block(v.get("kind") or nested_kind, v, f"{where}.params.{key}[{i}]") for i, v in enumerate(value)]
         else:
             built[key] = value
+    for key, value in built.items():
+        classes = _block_classes(sig[key].annotation) if key in sig else ()
+        if classes and not isinstance(value, classes) and not (value is None and _allows_none(sig[key].annotation)):
+            items = value if isinstance(value, list) and _is_list_annotation(sig[key].annotation) else [value]
+            if not all(isinstance(v, classes) for v in items):
+                want = " or ".join(c.__name__ for c in classes)
+                raise ScenarioError(f"{where}.params.{key}", params.get(key), f"must be a table with a 'type' key building a {want}")
     model = _params_model(kind, name, factory)
     try:
         validated = model.model_validate(built)
@@ -109,8 +118,36 @@ def build_block(kind: str, spec: dict, where: str) -> Any:
     kwargs = {k: getattr(validated, k) for k in model.model_fields}
     try:
         return factory(**kwargs)
-    except (ValueError, TypeError) as exc:
-        raise ScenarioError(f"{where}.params", params, str(exc)) from None
+    except ScenarioError:
+        raise
+    except Exception as exc:  # a factory's own validation: report it as a config error
+        raise ScenarioError(f"{where}.params", params, f"{type(exc).__name__}: {exc}") from None
+
+
+def _block_classes(ann: Any) -> tuple[type, ...]:
+    """Equinox block classes named by an annotation (``X``, ``X | None``, ``list[X]``)."""
+    import typing
+
+    import equinox as eqx
+
+    if isinstance(ann, type):
+        return (ann,) if issubclass(ann, eqx.Module) else ()
+    out: tuple[type, ...] = ()
+    for arg in typing.get_args(ann):
+        out += _block_classes(arg)
+    return out
+
+
+def _allows_none(ann: Any) -> bool:
+    import typing
+
+    return type(None) in typing.get_args(ann)
+
+
+def _is_list_annotation(ann: Any) -> bool:
+    import typing
+
+    return typing.get_origin(ann) in (list, tuple)
 
 
 def _kind_from_annotation(param: inspect.Parameter | None) -> str:

@@ -118,7 +118,10 @@ class Scenario(_Strict):
                 data["id"] = f"{self.id}.{name}"
                 if c.description:
                     data["description"] = c.description
-                return parse_scenario(data, source=f"{self.id} case {name}")
+                try:
+                    return parse_scenario(data, source=f"{self.id} case {name}")
+                except ScenarioError as exc:
+                    raise ScenarioError(f"cases[{name}].overrides -> {exc.field}", exc.value, exc.rule) from None
         raise ScenarioError("case", name, f"unknown case; known: {self.case_names()}")
 
     def build(self) -> tuple[ClosedLoop, np.ndarray, SimConfig]:

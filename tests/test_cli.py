@@ -1,0 +1,39 @@
+import subprocess
+import sys
+
+import pytest
+
+from timebound.cli import build_parser, main
+
+
+def test_help_for_every_subcommand(capsys):
+    parser = build_parser()
+    subcommands = parser._subparsers._group_actions[0].choices
+    assert {"reproduce", "simulate", "scenarios"} <= set(subcommands)
+    for name in subcommands:
+        with pytest.raises(SystemExit) as info:
+            main([name, "--help"])
+        assert info.value.code == 0
+        assert "usage" in capsys.readouterr().out
+
+
+def test_reproduce_demo_writes_reports(tmp_path):
+    assert main(["reproduce", "demo", "--out", str(tmp_path)]) == 0
+    index = (tmp_path / "index.md").read_text()
+    assert "| [demo](demo/report.md) | D1 |" in index
+    report = (tmp_path / "demo" / "report.md").read_text()
+    assert "Claims: 2/2 pass" in report
+    assert (tmp_path / "demo" / "exact_model.nc").exists() and (tmp_path / "demo" / "exact_model.png").exists()
+
+
+def test_unknown_paper_and_bad_scenario(tmp_path, capsys):
+    assert main(["reproduce", "no_such_paper", "--out", str(tmp_path)]) == 2
+    bad = tmp_path / "bad.toml"
+    bad.write_text('id = "x"\ntitle = "t"\n')
+    assert main(["simulate", str(bad)]) == 2
+    assert "plant" in capsys.readouterr().err
+
+
+def test_console_script_entry_point():
+    out = subprocess.run([sys.executable, "-m", "timebound.cli", "--help"], capture_output=True, text=True, check=True)
+    assert "reproduce" in out.stdout
