@@ -1,0 +1,561 @@
+"""Backstepping set-point laws of Zhao, Li, Zhu & Gao (seed 004; spec-004), and the
+nonsmooth PD regulators of Hong, Xu & Huang (2002) that the paper compares against.
+
+Set-point errors (eq. (3)): ``x1 = q - q_d`` with ``q_d`` constant (A4), ``x2 = q'``.
+Backstepping coordinates (eq. (6)): ``z = x2 - phi(x1)``.
+
+* :class:`FTSC` — finite-time law (7) with the singularity-avoiding derivative (8); Theorem 1.
+* :class:`RFTSC` — robust finite-time law (17), unit-vector robust term built from
+  ``b0 + b1 ||q|| + b2 ||q'||^2`` (A3); boundary-layer version (25) with ``eps``; Theorem 2.
+* :class:`ASC`, :class:`RobustASC` — the ``alpha = 1`` limits (26), (27) (Remark 12).
+* :class:`SaturatedFTSC` — the actuator-saturation variant of Remark 13 (local result).
+* :class:`HongNonsmoothPD` — laws (4) (inverse dynamics + nonsmooth PD) and (5)
+  (gravity compensation + nonsmooth PD).
+
+Every law holds its own nominal model (an :class:`AbstractManipulator`); model uncertainty
+is the difference from the simulated plant. All laws are general in the number of joints.
+
+These are **set-point regulators**: the reference is read as a piecewise-constant
+``q_d`` (``ref_order = 0``); a step in ``q_d`` is a restart of the regulation problem
+(Theorem 1/2 bounds then hold from the step time, with the post-step error as initial
+state).
+
+Discontinuity treatments (named, recorded in :meth:`describe`):
+
+* ``singularity = "literal"`` — rule (8) as reconstructed in spec-004 §4.2: the
+  power ``|x1i|^(alpha-1)`` is used whenever ``x1i != 0``; ``delta_i`` replaces ``|x1i|``
+  only when ``x1i`` is exactly 0 (this is what the paper prints).
+* ``singularity = "floor"`` — the implementation variant of spec-004 §7.2 (NOT in the
+  paper, off by default): ``max(|x1i|, delta_i)^(alpha-1)``, which removes the spikes of
+  ``phi'`` when ``x1i`` crosses zero with non-zero velocity.
+* robust term ``eps = None`` — the discontinuous unit vector of (17)/(27);
+  ``eps > 0`` — the boundary layer of (25).
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike, Float
+
+from ..math import sig
+from ..plants.manipulator import AbstractManipulator
+from .base import AbstractController
+
+__all__ = [
+    "FTSC",
+    "RFTSC",
+    "ASC",
+    "RobustASC",
+    "SaturatedFTSC",
+    "HongNonsmoothPD",
+    "virtual_control_rate",
+    "robust_term",
+    "uncertainty_bound",
+    "theorem_settling_time_bound",
+]
+
+Singularity = Literal["literal", "floor"]
+
+
+# ----------------------------------------------------------------------------- validation
+def _concrete(v) -> np.ndarray | None:
+    """A NumPy view of ``v`` if it is concrete (not a JAX tracer), else ``None``."""
+    if isinstance(v, jax.core.Tracer):
+        return None
+    return np.asarray(v, dtype=float)
+
+
+def _gain_vector(name: str, value, n: int, *, rule: str = "> 0", allow_zero: bool = False) -> Array:
+    """Broadcast a scalar or length-``n`` gain to shape ``(n,)``; check its sign."""
+    arr = jnp.asarray(value, dtype=float)
+    if arr.ndim > 1 or (arr.ndim == 1 and arr.shape[0] not in (1, n)):
+        raise ValueError(f"{name}={value!r}: must be a scalar or a vector of length n_joints={n}")
+    arr = jnp.broadcast_to(jnp.atleast_1d(arr), (n,))
+    c = _concrete(arr)
+    if c is not None:
+        ok = np.all(c >= 0) if allow_zero else np.all(c > 0)
+        if not (ok and np.all(np.isfinite(c))):
+            raise ValueError(f"{name}={value!r}: every entry must be finite and {rule}")
+    return arr
+
+
+def _exponent(name: str, value, lo: float, hi: float) -> Array:
+    arr = jnp.asarray(value, dtype=float)
+    c = _concrete(arr)
+    if arr.ndim != 0:
+        raise ValueError(f"{name}={value!r}: must be a scalar")
+    if c is not None and not (lo < float(c) < hi):
+        raise ValueError(f"{name}={value!r}: must satisfy {lo} < {name} < {hi}")
+    return arr
+
+
+def _positive_scalar(name: str, value) -> Array:
+    arr = jnp.asarray(value, dtype=float)
+    c = _concrete(arr)
+    if arr.ndim != 0:
+        raise ValueError(f"{name}={value!r}: must be a scalar")
+    if c is not None and not (float(c) > 0 and np.isfinite(c)):
+        raise ValueError(f"{name}={value!r}: must be a finite number > 0")
+    return arr
+
+
+def _check_model(model) -> AbstractManipulator:
+    if not isinstance(model, AbstractManipulator):
+        raise TypeError(f"model={type(model).__name__}: must be an AbstractManipulator (the controller's nominal model)")
+    return model
+
+
+def _check_singularity(value: str) -> str:
+    if value not in ("literal", "floor"):
+        raise ValueError(f"singularity={value!r}: must be 'literal' (rule (8) as printed) or 'floor' (spec-004 §7.2)")
+    return value
+
+
+def _bound_coeffs(b, n_required: int = 3) -> Array:
+    arr = jnp.asarray(b, dtype=float)
+    if arr.shape != (n_required,):
+        raise ValueError(f"b={b!r}: must be the three coefficients (b0, b1, b2) of (A3)")
+    c = _concrete(arr)
+    if c is not None and not (np.all(c >= 0) and np.all(np.isfinite(c))):
+        raise ValueError(f"b={b!r}: every coefficient must be finite and >= 0")
+    return arr
+
+
+def _optional_eps(eps) -> Array | None:
+    if eps is None:
+        return None
+    return _positive_scalar("eps", eps)
+
+
+# ----------------------------------------------------------------------------- building blocks
+def virtual_control_rate(
+    x1: Float[Array, " n"],
+    x1_dot: Float[Array, " n"],
+    k1: Float[Array, " n"],
+    alpha: ArrayLike,
+    delta: Float[Array, " n"],
+    singularity: Singularity = "literal",
+) -> Float[Array, " n"]:
+    """``phi'(x1)`` for ``phi = -K1 sig(x1)^alpha`` by the singularity-avoiding rule (8).
+
+    Per component (Zhao et al., eq. (8); spec-004 §4.2), ``phi'_i = -k1i psi_i`` with
+    ``psi_i = alpha |x1i|^(alpha-1) x1i'`` if ``x1i != 0`` and ``x1i' != 0``,
+    ``alpha delta_i^(alpha-1) x1i'`` if ``x1i = 0`` and ``x1i' != 0``, and ``0`` if
+    ``x1i' = 0``. With ``singularity = "floor"`` (spec-004 §7.2, not in the paper) the
+    first two branches become ``alpha max(|x1i|, delta_i)^(alpha-1) x1i'``.
+    """
+    ax = jnp.abs(x1)
+    if singularity == "floor":
+        base = jnp.maximum(ax, delta)
+    else:
+        base = jnp.where(ax > 0, ax, delta)
+    base = jnp.where(base > 0, base, 1.0)  # delta > 0 by construction; guard the power anyway
+    psi = jnp.where(x1_dot == 0, 0.0, alpha * base ** (alpha - 1.0) * x1_dot)
+    return -k1 * psi
+
+
+def uncertainty_bound(q: Float[Array, " n"], qd: Float[Array, " n"], b: Float[Array, " 3"]) -> Float[Array, ""]:
+    """``b0 + b1 ||q|| + b2 ||q'||^2``, the bound of (A3) on ``||rho||`` (note
+    ``||x1 + q_d|| = ||q||`` and ``||x2|| = ||q'||``)."""
+    return b[0] + b[1] * jnp.linalg.norm(q) + b[2] * jnp.sum(qd**2)
+
+
+def _safe_norm(w: Array) -> Array:
+    s = jnp.sum(w**2)
+    pos = s > 0
+    return jnp.where(pos, jnp.sqrt(jnp.where(pos, s, 1.0)), 0.0)
+
+
+def robust_term(w: Float[Array, " n"], rho_bar: Float[Array, ""], eps: Array | None = None) -> Float[Array, " n"]:
+    """The robust torque ``tau_1`` with ``w = M0^{-1}(q) z = (z^T M0^{-1})^T``.
+
+    ``eps = None``: unit-vector term of (17)/(27), ``-rho_bar w / ||w||`` (``0`` at ``w = 0``).
+    ``eps > 0``: boundary-layer version (25), ``-rho_bar w / ||w||`` for ``||w|| > eps`` and
+    ``-rho_bar w / eps`` inside the layer (spec-004 §5.4, [RECONSTRUCTED]).
+    """
+    nw = _safe_norm(w)
+    if eps is None:
+        scale = jnp.where(nw > 0, 1.0 / jnp.where(nw > 0, nw, 1.0), 0.0)
+    else:
+        scale = jnp.where(nw > eps, 1.0 / jnp.where(nw > eps, nw, 1.0), 1.0 / eps)
+    return -rho_bar * scale * w
+
+
+def theorem_settling_time_bound(
+    k1: ArrayLike, k2: ArrayLike, alpha: ArrayLike, x1_0: ArrayLike, z_0: ArrayLike
+) -> Array:
+    """``T <= V^(1-gamma)(0) / (k (1 - gamma))`` of Theorems 1 and 2 (Zhao et al., eqs. (10)–(16),
+    (19)–(24); Lemma 1 of Bhat & Bernstein).
+
+    ``V = (x1^T x1 + z^T z) / 2``, ``gamma = (1 + alpha) / 2``, ``k = min(k1, k2)`` with
+    ``k_j = 2^gamma min_i k_ji``. ``x1_0`` and ``z_0`` have shape ``(..., n)``; the bound is
+    returned with shape ``(...)`` (vectorised over leading axes).
+    """
+    k1 = jnp.asarray(k1, dtype=float)
+    k2 = jnp.asarray(k2, dtype=float)
+    alpha = jnp.asarray(alpha, dtype=float)
+    x1_0 = jnp.asarray(x1_0, dtype=float)
+    z_0 = jnp.asarray(z_0, dtype=float)
+    gamma = 0.5 * (1.0 + alpha)
+    k = 2.0**gamma * jnp.minimum(jnp.min(k1), jnp.min(k2))
+    V = 0.5 * (jnp.sum(x1_0**2, axis=-1) + jnp.sum(z_0**2, axis=-1))
+    return V ** (1.0 - gamma) / (k * (1.0 - gamma))
+
+
+def _split(model: AbstractManipulator, y: Array) -> tuple[Array, Array]:
+    n = model.n_joints
+    return y[:n], y[n : 2 * n]
+
+
+def _solve_mass(model: AbstractManipulator, q: Array, v: Array) -> Array:
+    """``M0(q)^{-1} v`` by a Cholesky solve (``M0`` is symmetric positive definite)."""
+    cho = jax.scipy.linalg.cho_factor(model.mass_matrix(q))
+    return jax.scipy.linalg.cho_solve(cho, v)
+
+
+# ----------------------------------------------------------------------------- FTSC (7)
+class FTSC(AbstractController):
+    """Finite-time set-point law (7) of Zhao et al. with the derivative rule (8).
+
+    ``phi = -K1 sig(x1)^alpha``, ``z = x2 - phi`` and
+    ``tau = C0(q, q') q' + G0(q) + M0(q) [phi'(x1) - x1 - K2 sig(z)^alpha]``
+    (``C0 q' + G0`` is ``model.bias``, which also compensates the model's own friction).
+    With an exact model the closed loop is (9): ``x1' = -K1 sig(x1)^alpha + z``,
+    ``z' = -K2 sig(z)^alpha - x1`` — every joint decouples. Theorem 1:
+    :meth:`settling_time_bound`.
+    """
+
+    ref_order = 0
+
+    model: AbstractManipulator
+    k1: Float[Array, " n"]
+    k2: Float[Array, " n"]
+    alpha: Float[Array, ""]
+    delta: Float[Array, " n"]
+    singularity: Singularity = eqx.field(static=True, default="literal")
+
+    def __init__(self, model: AbstractManipulator, k1, k2, alpha=0.6, *, delta=1e-3, singularity: Singularity = "literal"):
+        self.model = _check_model(model)
+        n = model.n_joints
+        self.k1 = _gain_vector("k1", k1, n)
+        self.k2 = _gain_vector("k2", k2, n)
+        self.alpha = _exponent("alpha", alpha, 0.0, 1.0)
+        self.delta = _gain_vector("delta", delta, n)
+        self.singularity = _check_singularity(singularity)
+
+    def errors(self, y, ref):
+        q, qd = _split(self.model, y)
+        x1 = q - ref[0]
+        phi = -self.k1 * sig(x1, self.alpha)
+        return q, qd, x1, qd - phi
+
+    def nominal_torque(self, q, qd, x1, z):
+        """``tau_0`` of (7)/(17)."""
+        phi_dot = virtual_control_rate(x1, qd, self.k1, self.alpha, self.delta, self.singularity)
+        v = phi_dot - x1 - self.k2 * sig(z, self.alpha)
+        return self.model.mass_matrix(q) @ v + self.model.bias(q, qd)
+
+    def control(self, t, s, y, ref, d_hat):
+        q, qd, x1, z = self.errors(y, ref)
+        return self.nominal_torque(q, qd, x1, z)
+
+    def signals(self, t, s, y, ref, d_hat):
+        _, _, _, z = self.errors(y, ref)
+        return {"z": z}
+
+    def settling_time_bound(self, x1_0, x2_0=None) -> Array:
+        """Theorem 1: ``T2 <= V2^(1-gamma)(x1(0), x2(0)) / (k (1 - gamma))``.
+
+        ``x1_0 = q(t0) - q_d`` and ``x2_0 = q'(t0)`` (default 0), shape ``(..., n)``; the
+        bound counts from ``t0`` and is vectorised over leading axes.
+        """
+        x1_0 = jnp.asarray(x1_0, dtype=float)
+        x2_0 = jnp.zeros_like(x1_0) if x2_0 is None else jnp.asarray(x2_0, dtype=float)
+        z_0 = x2_0 + self.k1 * sig(x1_0, self.alpha)
+        return theorem_settling_time_bound(self.k1, self.k2, self.alpha, x1_0, z_0)
+
+    def describe(self) -> dict:
+        return {"law": "FTSC (7)", "singularity": self.singularity}
+
+
+# ----------------------------------------------------------------------------- RFTSC (17)/(25)
+class RFTSC(AbstractController):
+    """Robust finite-time set-point law (17) of Zhao et al.: ``tau = tau_0 + tau_1`` with
+    ``tau_0`` the FTSC law (7) on the nominal model and
+    ``tau_1 = -(b0 + b1 ||q|| + b2 ||q'||^2) M0^{-1} z / ||M0^{-1} z||`` (``0`` at ``z = 0``).
+
+    ``eps > 0`` selects the boundary-layer version (25) (Remark 11). Closed loop (18);
+    Theorem 2 (which needs (A3), ``||rho|| <= b0 + b1 ||q|| + b2 ||q'||^2``):
+    :meth:`settling_time_bound`. With ``b = 0`` this is exactly :class:`FTSC` (Remark 10).
+    """
+
+    ref_order = 0
+
+    nominal: FTSC
+    b: Float[Array, " 3"]
+    eps: Float[Array, ""] | None
+
+    def __init__(
+        self,
+        model: AbstractManipulator,
+        k1,
+        k2,
+        alpha=0.6,
+        b=(0.9, 0.1, 0.1),
+        *,
+        eps=None,
+        delta=1e-3,
+        singularity: Singularity = "literal",
+    ):
+        self.nominal = FTSC(model, k1, k2, alpha, delta=delta, singularity=singularity)
+        self.b = _bound_coeffs(b)
+        self.eps = _optional_eps(eps)
+
+    @property
+    def model(self) -> AbstractManipulator:
+        return self.nominal.model
+
+    @property
+    def k1(self) -> Array:
+        return self.nominal.k1
+
+    @property
+    def k2(self) -> Array:
+        return self.nominal.k2
+
+    @property
+    def alpha(self) -> Array:
+        return self.nominal.alpha
+
+    def robust_torque(self, q, qd, z):
+        """``tau_1`` of (17) or (25)."""
+        w = _solve_mass(self.model, q, z)
+        return robust_term(w, uncertainty_bound(q, qd, self.b), self.eps)
+
+    def control(self, t, s, y, ref, d_hat):
+        q, qd, x1, z = self.nominal.errors(y, ref)
+        return self.nominal.nominal_torque(q, qd, x1, z) + self.robust_torque(q, qd, z)
+
+    def signals(self, t, s, y, ref, d_hat):
+        q, qd, _, z = self.nominal.errors(y, ref)
+        return {"z": z, "rho_bound": uncertainty_bound(q, qd, self.b)}
+
+    def settling_time_bound(self, x1_0, x2_0=None) -> Array:
+        """Theorem 2: ``T4 <= t0 + V4^(1-gamma)(t0) / (k (1 - gamma))`` (returned relative to
+        ``t0``); valid only where (A3) holds along the trajectory."""
+        return self.nominal.settling_time_bound(x1_0, x2_0)
+
+    def describe(self) -> dict:
+        return {
+            "law": "RFTSC (17)" if self.eps is None else "RFTSC boundary layer (25)",
+            "singularity": self.nominal.singularity,
+            "robust_term": "unit_vector" if self.eps is None else f"boundary_layer(eps={float(self.eps):g})",
+        }
+
+
+# ----------------------------------------------------------------------------- ASC (26), robust ASC (27)
+class ASC(AbstractController):
+    """Asymptotic backstepping law (26) of Zhao et al. (the ``alpha = 1`` limit, Remark 12):
+    ``phi = -K1 x1``, ``z = x2 + K1 x1`` and
+    ``tau = C0 q' + G0 + M0 [-K1 x2 - x1 - K2 z]``. Exact-model closed loop:
+    ``x1' = -K1 x1 + z``, ``z' = -K2 z - x1`` (exponential, no finite settling time)."""
+
+    ref_order = 0
+
+    model: AbstractManipulator
+    k1: Float[Array, " n"]
+    k2: Float[Array, " n"]
+
+    def __init__(self, model: AbstractManipulator, k1, k2):
+        self.model = _check_model(model)
+        n = model.n_joints
+        self.k1 = _gain_vector("k1", k1, n)
+        self.k2 = _gain_vector("k2", k2, n)
+
+    def errors(self, y, ref):
+        q, qd = _split(self.model, y)
+        x1 = q - ref[0]
+        return q, qd, x1, qd + self.k1 * x1
+
+    def nominal_torque(self, q, qd, x1, z):
+        v = -self.k1 * qd - x1 - self.k2 * z
+        return self.model.mass_matrix(q) @ v + self.model.bias(q, qd)
+
+    def control(self, t, s, y, ref, d_hat):
+        q, qd, x1, z = self.errors(y, ref)
+        return self.nominal_torque(q, qd, x1, z)
+
+    def signals(self, t, s, y, ref, d_hat):
+        return {"z": self.errors(y, ref)[3]}
+
+    def decay_rate(self) -> Array:
+        """Exponential rate ``r`` of ``V = (x1^T x1 + z^T z)/2`` with an exact model:
+        ``V' = -x1^T K1 x1 - z^T K2 z <= -2 min(k) V``, so ``V(t) <= V(0) e^{-r t}``,
+        ``r = 2 min(k1, k2)``."""
+        return 2.0 * jnp.minimum(jnp.min(self.k1), jnp.min(self.k2))
+
+    def describe(self) -> dict:
+        return {"law": "ASC (26)"}
+
+
+class RobustASC(AbstractController):
+    """Robust asymptotic law (27) of Zhao et al.: the :class:`ASC` law on the nominal model
+    plus the robust term ``tau_1`` of (17) (or the boundary layer (25) with ``eps``)."""
+
+    ref_order = 0
+
+    nominal: ASC
+    b: Float[Array, " 3"]
+    eps: Float[Array, ""] | None
+
+    def __init__(self, model: AbstractManipulator, k1, k2, b=(0.9, 0.1, 0.1), *, eps=None):
+        self.nominal = ASC(model, k1, k2)
+        self.b = _bound_coeffs(b)
+        self.eps = _optional_eps(eps)
+
+    @property
+    def model(self) -> AbstractManipulator:
+        return self.nominal.model
+
+    def control(self, t, s, y, ref, d_hat):
+        q, qd, x1, z = self.nominal.errors(y, ref)
+        w = _solve_mass(self.model, q, z)
+        return self.nominal.nominal_torque(q, qd, x1, z) + robust_term(w, uncertainty_bound(q, qd, self.b), self.eps)
+
+    def signals(self, t, s, y, ref, d_hat):
+        q, qd, _, z = self.nominal.errors(y, ref)
+        return {"z": z, "rho_bound": uncertainty_bound(q, qd, self.b)}
+
+    def describe(self) -> dict:
+        return {"law": "robust ASC (27)", "robust_term": "unit_vector" if self.eps is None else "boundary_layer"}
+
+
+# ----------------------------------------------------------------------------- Remark 13
+class SaturatedFTSC(AbstractController):
+    """Actuator-saturation variant of law (7) (Zhao et al., Remark 13; spec-004 §7.1,
+    [RECONSTRUCTED], local finite-time stability without uncertainty only):
+
+    ``phi_s = -s(K1 sig(x1)^alpha)``, ``z = x2 - phi_s``,
+    ``tau = C0 q' + G0 + s(M0 [phi_s' - x1 - K2 sig(z)^alpha])``, ``s(.) = L sat(.)``.
+
+    ``sat_form = "clip"`` (default): ``s(y) = L sat(y / L)`` = clip to ``[-L, L]`` (the reading
+    of Hong et al., Remark 7); ``"unit"``: ``s(y) = L sat(y)`` = ``L clip(y, -1, 1)``.
+    ``phi_s'`` is ``s'(K1 sig(x1)^alpha)`` times ``-phi'`` of rule (8) (``s' = 0`` where
+    ``s`` saturates). ``|tau_i| <= L + |C0 q' + G0|_i``: keeping ``|tau| <= T`` needs
+    ``L <= T - c - g`` near the target (the paper writes only ``0 < L < T``).
+    """
+
+    ref_order = 0
+
+    model: AbstractManipulator
+    k1: Float[Array, " n"]
+    k2: Float[Array, " n"]
+    alpha: Float[Array, ""]
+    limit: Float[Array, " n"]
+    delta: Float[Array, " n"]
+    sat_form: Literal["clip", "unit"] = eqx.field(static=True, default="clip")
+    singularity: Singularity = eqx.field(static=True, default="literal")
+
+    def __init__(
+        self,
+        model: AbstractManipulator,
+        k1,
+        k2,
+        alpha=0.6,
+        limit=1.0,
+        *,
+        sat_form: Literal["clip", "unit"] = "clip",
+        delta=1e-3,
+        singularity: Singularity = "literal",
+    ):
+        self.model = _check_model(model)
+        n = model.n_joints
+        self.k1 = _gain_vector("k1", k1, n)
+        self.k2 = _gain_vector("k2", k2, n)
+        self.alpha = _exponent("alpha", alpha, 0.0, 1.0)
+        self.limit = _gain_vector("limit", limit, n)
+        self.delta = _gain_vector("delta", delta, n)
+        if sat_form not in ("clip", "unit"):
+            raise ValueError(f"sat_form={sat_form!r}: must be 'clip' (L sat(y/L)) or 'unit' (L sat(y))")
+        self.sat_form = sat_form
+        self.singularity = _check_singularity(singularity)
+
+    def _s(self, y):
+        """``s(y)`` and its slope ``s'(y)``, componentwise."""
+        if self.sat_form == "clip":
+            inside = jnp.abs(y) < self.limit
+            return jnp.clip(y, -self.limit, self.limit), jnp.where(inside, 1.0, 0.0)
+        inside = jnp.abs(y) < 1.0
+        return self.limit * jnp.clip(y, -1.0, 1.0), jnp.where(inside, self.limit, 0.0)
+
+    def errors(self, y, ref):
+        q, qd = _split(self.model, y)
+        x1 = q - ref[0]
+        arg = self.k1 * sig(x1, self.alpha)
+        s_val, s_slope = self._s(arg)
+        return q, qd, x1, qd + s_val, s_slope
+
+    def control(self, t, s, y, ref, d_hat):
+        q, qd, x1, z, s_slope = self.errors(y, ref)
+        # phi_s' = -s'(K1 sig^alpha) d/dt(K1 sig(x1)^alpha) = s' * (phi' of rule (8))
+        phi_dot = s_slope * virtual_control_rate(x1, qd, self.k1, self.alpha, self.delta, self.singularity)
+        v = phi_dot - x1 - self.k2 * sig(z, self.alpha)
+        s_val, _ = self._s(self.model.mass_matrix(q) @ v)
+        return s_val + self.model.bias(q, qd)
+
+    def signals(self, t, s, y, ref, d_hat):
+        return {"z": self.errors(y, ref)[3]}
+
+    def describe(self) -> dict:
+        return {"law": "saturated FTSC (Remark 13)", "sat_form": self.sat_form, "singularity": self.singularity}
+
+
+# ----------------------------------------------------------------------------- Hong et al. (4), (5)
+class HongNonsmoothPD(AbstractController):
+    """Nonsmooth PD regulators of Hong, Xu & Huang (2002), as quoted by Zhao et al. (eqs. (4), (5)):
+
+    * ``form = "inverse_dynamics"`` (4): ``tau = G0 + C0 q' + M0 (-l1 sig(x1)^a1 - l2 sig(x2)^a2)``;
+    * ``form = "gravity_compensation"`` (5): ``tau = G0 - l1 sig(x1)^a1 - l2 sig(x2)^a2``;
+
+    with ``0 < a1 < 1`` and ``a2 = 2 a1 / (1 + a1)`` (homogeneity of degree ``a1 - 1``
+    with weights ``(1, ... )``; Bhat & Bernstein). Finite-time stable, but neither law
+    comes with an explicit settling-time estimate (the gap Zhao et al., Remark 2, address).
+    """
+
+    ref_order = 0
+
+    model: AbstractManipulator
+    l1: Float[Array, " n"]
+    l2: Float[Array, " n"]
+    alpha1: Float[Array, ""]
+    form: Literal["inverse_dynamics", "gravity_compensation"] = eqx.field(static=True, default="inverse_dynamics")
+
+    def __init__(self, model: AbstractManipulator, l1, l2, alpha1=0.6, *, form="inverse_dynamics"):
+        self.model = _check_model(model)
+        n = model.n_joints
+        self.l1 = _gain_vector("l1", l1, n)
+        self.l2 = _gain_vector("l2", l2, n)
+        self.alpha1 = _exponent("alpha1", alpha1, 0.0, 1.0)
+        if form not in ("inverse_dynamics", "gravity_compensation"):
+            raise ValueError(f"form={form!r}: must be 'inverse_dynamics' (law (4)) or 'gravity_compensation' (law (5))")
+        self.form = form
+
+    @property
+    def alpha2(self) -> Array:
+        return 2.0 * self.alpha1 / (1.0 + self.alpha1)
+
+    def control(self, t, s, y, ref, d_hat):
+        q, qd = _split(self.model, y)
+        x1 = q - ref[0]
+        pd = -self.l1 * sig(x1, self.alpha1) - self.l2 * sig(qd, self.alpha2)
+        if self.form == "inverse_dynamics":
+            return self.model.mass_matrix(q) @ pd + self.model.bias(q, qd)
+        return self.model.gravity(q) + pd
+
+    def describe(self) -> dict:
+        return {"law": "Hong nonsmooth PD (4)" if self.form == "inverse_dynamics" else "Hong nonsmooth PD (5)"}
