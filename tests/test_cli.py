@@ -21,6 +21,7 @@ def test_reproduce_demo_writes_reports(tmp_path):
     assert main(["reproduce", "demo", "--out", str(tmp_path)]) == 0
     index = (tmp_path / "index.md").read_text()
     assert "| [demo](demo/report.md) | D1 |" in index
+    assert "![exact_model](demo/exact_model.png)" in index
     report = (tmp_path / "demo" / "report.md").read_text()
     assert "Claims: 2/2 pass" in report
     assert (tmp_path / "demo" / "exact_model.nc").exists() and (tmp_path / "demo" / "exact_model.png").exists()

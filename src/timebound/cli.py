@@ -25,6 +25,7 @@ def _cmd_reproduce(args) -> int:
     out = Path(args.out)
     index = ["# timebound reproduction index\n", "| paper | claim | paper value | measured | verdict |", "|---|---|---|---|---|"]
     regressions = 0
+    figure_sections: list[str] = []
     start = time.perf_counter()
     for paper in papers:
         console.print(f"[bold]reproducing[/bold] {paper.id}: {paper.title}")
@@ -39,8 +40,12 @@ def _cmd_reproduce(args) -> int:
             cell = lambda s: str(s).replace("|", "\\|")  # noqa: E731
             index.append(f"| [{paper.id}]({paper.id}/report.md) | {c.id} | {cell(c.paper_value)} | {cell(c.measured)} | {c.verdict} |")
         console.print(table)
+        pngs = [Path(f) for f in report.figures if Path(f).suffix == ".png"]
+        figure_sections.append(f"\n## {paper.id}: {paper.title}\n\n{paper.citation}\n\nWall time {report.wall_time_s:.1f} s; [report]({paper.id}/report.md).\n")
+        figure_sections += [f"![{f.stem}]({f.relative_to(out).as_posix() if f.is_relative_to(out) else f})" for f in pngs]
     wall = time.perf_counter() - start
     index.append(f"\nTotal wall time: {wall:.1f} s. Regressions (claims expected to hold that failed): {regressions}.\n")
+    index += figure_sections
     write_text_atomic(out / "index.md", "\n".join(index))
     console.print(f"wrote {out / 'index.md'} ({wall:.1f} s); regressions: {regressions}")
     return 1 if regressions else 0
