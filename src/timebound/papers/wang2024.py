@@ -1,0 +1,395 @@
+"""Reproduction of Wang et al. (2024), *Fixed-Time Sliding Mode Control for Robotic
+Manipulators Based on Disturbance Observer* (Wiley/Hindawi, doi:10.1155/2024/1263459).
+
+The paper's equations are lost; spec-001 reconstructs them (every form RECONSTRUCTED):
+integral fixed-time surface (11)/(26) and reaching law (13)/(28)
+(:class:`~timebound.controllers.ftsm.IntegralFTSM`), the auxiliary-variable FTDO (21)–(22)
+(:class:`~timebound.observers.ftdo.FTDO`), the vertical two-link arm with the tip force
+``f(t)`` mapped by ``J^T`` plus the joint torque ``tau_e(t)``
+(:class:`~timebound.papers.wang2024_blocks.TipForceDisturbance`), and a **placeholder** for
+the comparison FTSM of ref. [30] (:class:`~timebound.controllers.ftsm.ReferenceFTSM30`).
+
+Scenarios: ``wang2024/tracking`` (Figs. 2–7, claims C1–C10), ``wang2024/ref30_placeholder``
+and ``wang2024/reaching`` (Theorem 1, ``varpi = 0``). Runs:
+
+* full: the 40 s run from IC 1 with both controllers at the spec's ``dt = 1e-4`` (Figs.
+  2–6, C1, C4–C8), the three ICs of Fig. 7 with both controllers at ``dt = 1e-3`` (C2, C3,
+  C9; the smooth law's settling times agree with ``dt = 1e-4`` to the tick, see the
+  metrics row ``ic1 (dt=1e-3)``), and the reaching sweep (C10);
+* ``fast=True``: every tracking run at ``dt = 1e-3`` over 10 s (windows [5, 10] s).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pandas as pd
+import scipy.integrate
+
+from .. import metrics
+from ..report import PaperReport, check, save_figure
+from ..scenarios import load_scenario
+from ..sim import Result, simulate, simulate_batch, stack_systems
+from . import wang2024_blocks  # noqa: F401  (registers the paper's blocks)
+from .registry import register_paper
+
+PAPER_ID = "wang2024"
+IC_CASES = ("ic1", "ic2", "ic3")
+S_BAND = 1e-6  # |S_i| threshold of the reaching-time check (spec-001 §11, C10)
+
+
+# --- measurements ----------------------------------------------------------------------------
+def lumped_disturbance(system, res: Result) -> np.ndarray:
+    """``varpi = M^{-1}(q) w`` along a run, from the recorded ``q`` and disturbance torque ``d``
+    (eq. (6); the plant's own mass matrix, independent of the observer)."""
+    M = jax.vmap(system.plant.mass_matrix)(jnp.asarray(res["q"]))
+    return np.asarray(jnp.linalg.solve(M, jnp.asarray(res["d"])[..., None])[..., 0])
+
+
+def max_rate(t, u, t_start: float) -> np.ndarray:
+    """``max |du/dt|`` on ``t > t_start`` by finite differences of the logged samples."""
+    m = t > t_start
+    return np.max(np.abs(np.diff(u[m], axis=0) / np.diff(t[m])[:, None]), axis=0)
+
+
+def high_frequency_fraction(t, u, f_cut: float, t_start: float) -> np.ndarray:
+    """Fraction of the (mean-removed) energy of ``u`` above ``f_cut`` Hz on ``t > t_start``."""
+    m = t > t_start
+    x = u[m] - u[m].mean(axis=0)
+    dt = float(np.median(np.diff(t[m])))
+    P = np.abs(np.fft.rfft(x, axis=0)) ** 2
+    f = np.fft.rfftfreq(x.shape[0], dt)
+    total = P.sum(axis=0)
+    return np.where(total > 0, P[f > f_cut].sum(axis=0) / np.where(total > 0, total, 1.0), 0.0)
+
+
+def total_variation(t, x, t_start: float) -> np.ndarray:
+    m = t >= t_start
+    return np.sum(np.abs(np.diff(x[m], axis=0)), axis=0)
+
+
+def reaching_time_quadrature(ctrl, s0: float, band: float = S_BAND, *, joint: int = 0) -> float:
+    """``int_band^|s0| ds / R(s)``: the exact reaching time of ``S' = -R(S)`` (varpi = 0) for
+    one joint, by quadrature in ``log s`` (independent of the simulator)."""
+    k = lambda a: float(np.broadcast_to(np.asarray(a), (ctrl.model.n_joints,))[joint])  # noqa: E731
+    k1, k2, k3, k4 = k(ctrl.k1), k(ctrl.k2), k(ctrl.k3), k(ctrl.k4)
+    ph, pl, l3 = float(ctrl.p_high), float(ctrl.p_low), float(ctrl.lambda3)
+
+    def integrand(u):
+        s = math.exp(u)
+        return s / (k1 * s**ph + k2 * s**pl + k3 * s + k4 * math.tanh(l3 * s))
+
+    if abs(s0) <= band:
+        return 0.0
+    val, _ = scipy.integrate.quad(integrand, math.log(band), math.log(abs(s0)), epsabs=1e-12, epsrel=1e-10, limit=200)
+    return val
+
+
+def _run_metrics(label: str, controller: str, dt: float, res: Result, varpi: np.ndarray | None, t_ss: float) -> dict:
+    t, e = res.time, res["e"]
+    so = res.settling_online  # (bands, joints), tick resolution
+    row = {"run": label, "controller": controller, "dt": dt, "status": res.status}
+    for b, band in enumerate((1e-2, 1e-3, 2e-4)):
+        row[f"t_c({band:g})"] = float(np.max(so[b]))
+    mx, rm = metrics.max_abs(t, e, t_ss), metrics.rms(t, e, t_ss)
+    for j in range(2):
+        row[f"max|e1_{j + 1}| [{t_ss:g},end]"] = float(mx[j])
+        row[f"rms e1_{j + 1} [{t_ss:g},end]"] = float(rm[j])
+    for j in range(2):
+        row[f"max|tau_{j + 1}|"] = float(res.u_peak[j])
+    rate = max_rate(t, res["u"], 2.0)
+    hf = high_frequency_fraction(t, res["u"], 50.0, 2.0)
+    tv = total_variation(t, res["S"], 2.0)
+    for j in range(2):
+        row[f"max|tau'_{j + 1}| t>2"] = float(rate[j])
+        row[f"HF>50Hz_{j + 1}"] = float(hf[j])
+        row[f"TV(S_{j + 1}) [2,end]"] = float(tv[j])
+    if varpi is not None and "varpi_hat" in res.signals:
+        err = metrics.max_abs(t, res["varpi_hat"] - varpi, 2.0)
+        peak = metrics.max_abs(t, varpi, 2.0)
+        for j in range(2):
+            row[f"FTDO err_{j + 1} t>2"] = float(err[j])
+            row[f"FTDO rel err_{j + 1}"] = float(err[j] / peak[j])
+    return row
+
+
+def _with_cfg(scen_case, **changes):
+    system, x0, cfg = scen_case.build()
+    return system, x0, dataclasses.replace(cfg, **changes)
+
+
+# --- figures ---------------------------------------------------------------------------------
+def _figures(out_dir: Path, prop: Result, ref30: Result, varpi: np.ndarray, ics: dict, reach: dict, T1: float) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    figs = []
+    t = prop.time
+    lab = ("proposed (integral FTSM + FTDO)", "[30] placeholder (RECONSTRUCTED)")
+
+    fig, ax = plt.subplots(2, 1, sharex=True, figsize=(7, 4.6))
+    for j in range(2):
+        ax[j].plot(t, prop["ref"][:, j], "k--", lw=1.2, label="desired $x_{d%d}$" % (j + 1))
+        ax[j].plot(t, prop["q"][:, j], lw=1.0, label=lab[0])
+        ax[j].plot(ref30.time, ref30["q"][:, j], lw=0.8, alpha=0.8, label=lab[1])
+        ax[j].set_ylabel(f"$q_{j + 1}$ [rad]")
+        ax[j].grid(alpha=0.3)
+    ax[0].legend(fontsize="small")
+    ax[0].set_title("Fig. 2: trajectory tracking")
+    ax[1].set_xlabel("time [s]")
+    fig.tight_layout()
+    figs += save_figure(fig, out_dir / "fig2_tracking")
+
+    fig, ax = plt.subplots(2, 1, sharex=True, figsize=(7, 4.6))
+    for j in range(2):
+        ax[j].plot(t, varpi[:, j], "k", lw=1.2, label=r"$\varpi_%d$" % (j + 1))
+        ax[j].plot(t, prop["varpi_hat"][:, j], "r--", lw=1.0, label=r"$\hat\varpi_%d$ (FTDO)" % (j + 1))
+        ax[j].set_ylabel(r"[rad/s$^2$]")
+        ax[j].grid(alpha=0.3)
+        ax[j].legend(fontsize="small", loc="upper right")
+    ax[0].set_title("Fig. 3: lumped disturbance and FTDO estimate")
+    ax[1].set_xlabel("time [s]")
+    fig.tight_layout()
+    figs += save_figure(fig, out_dir / "fig3_disturbance")
+
+    fig, ax = plt.subplots(2, 2, figsize=(10, 4.8))
+    for j in range(2):
+        for col, (tmax, scale) in enumerate(((3.0, "linear"), (t[-1], "log"))):
+            a = ax[j, col]
+            for r, name in ((prop, lab[0]), (ref30, lab[1])):
+                y = r["e"][:, j]
+                if scale == "log":
+                    a.semilogy(r.time, np.maximum(np.abs(y), 1e-12), lw=0.8, label=name)
+                else:
+                    m = r.time <= tmax
+                    a.plot(r.time[m], y[m], lw=1.0, label=name)
+            a.set_ylabel(f"$e_{{1,{j + 1}}}$ [rad]" if scale == "linear" else f"$|e_{{1,{j + 1}}}|$ [rad]")
+            a.grid(alpha=0.3)
+    ax[0, 0].legend(fontsize="x-small")
+    ax[0, 0].set_title("Fig. 4: tracking errors (first 3 s)")
+    ax[0, 1].set_title("Fig. 4: |tracking errors| (log)")
+    for a in ax[1]:
+        a.set_xlabel("time [s]")
+    fig.tight_layout()
+    figs += save_figure(fig, out_dir / "fig4_errors")
+
+    fig, ax = plt.subplots(2, 1, sharex=True, figsize=(7, 4.6))
+    for j in range(2):
+        ax[j].plot(ref30.time, ref30["u"][:, j], lw=0.5, alpha=0.7, label=lab[1])
+        ax[j].plot(t, prop["u"][:, j], lw=1.0, label=lab[0])
+        ax[j].set_ylabel(rf"$\tau_{j + 1}$ [N m]")
+        ax[j].grid(alpha=0.3)
+    ax[0].legend(fontsize="small")
+    ax[0].set_title("Fig. 5: control torques")
+    ax[1].set_xlabel("time [s]")
+    fig.tight_layout()
+    figs += save_figure(fig, out_dir / "fig5_torques")
+
+    fig, ax = plt.subplots(2, 1, sharex=True, figsize=(7, 4.6))
+    for j in range(2):
+        ax[j].plot(ref30.time, ref30["S"][:, j], lw=0.5, alpha=0.7, label=lab[1])
+        ax[j].plot(t, prop["S"][:, j], lw=1.0, label=lab[0])
+        ax[j].set_ylabel(f"$S_{j + 1}$")
+        ax[j].grid(alpha=0.3)
+    ax[0].legend(fontsize="small")
+    ax[0].set_title("Fig. 6: sliding variables")
+    ax[1].set_xlabel("time [s]")
+    fig.tight_layout()
+    figs += save_figure(fig, out_dir / "fig6_surface")
+
+    fig, ax = plt.subplots(2, 1, sharex=True, figsize=(7, 4.6))
+    for name, r in ics.items():
+        m = r.time <= 4.0
+        for j in range(2):
+            ax[j].plot(r.time[m], r["e"][m, j], lw=1.0, label=name)
+    for j in range(2):
+        ax[j].set_ylabel(f"$e_{{1,{j + 1}}}$ [rad]")
+        ax[j].grid(alpha=0.3)
+    ax[0].legend(fontsize="small")
+    ax[0].set_title("Fig. 7: proposed law from the three initial states")
+    ax[1].set_xlabel("time [s]")
+    fig.tight_layout()
+    figs += save_figure(fig, out_dir / "fig7_initial_states")
+
+    fig, ax = plt.subplots(1, 1, figsize=(7, 3.4))
+    for name, r in reach.items():
+        ax.semilogy(r.time, np.maximum(np.max(np.abs(r["S"]), axis=1), 1e-14), lw=1.0, label=name)
+    ax.axvline(T1, color="k", ls="--", label=f"T1 bound {T1:.3f} s")
+    ax.axhline(S_BAND, color="gray", ls=":")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(r"$\max_i |S_i|$")
+    ax.set_title(r"Theorem 1: reaching phase, $\varpi = 0$")
+    ax.legend(fontsize="x-small", ncol=2)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    figs += save_figure(fig, out_dir / "fig_theorem1_reaching")
+    return figs
+
+
+# --- the reproduction --------------------------------------------------------------------------
+@register_paper(
+    PAPER_ID,
+    title="Wang et al. 2024: fixed-time sliding mode control with a fixed-time disturbance observer (2-link arm)",
+    citation="Fixed-Time Sliding Mode Control for Robotic Manipulators Based on Disturbance Observer, Wiley (Hindawi), 2024, doi:10.1155/2024/1263459",
+)
+def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
+    out_dir = Path(out_dir)
+    scen = load_scenario(f"{PAPER_ID}/tracking")
+    scen30 = load_scenario(f"{PAPER_ID}/ref30_placeholder")
+    scen_r = load_scenario(f"{PAPER_ID}/reaching")
+    claims = {c.id: c for c in scen.claims}
+    t_end = 10.0 if fast else scen.simulation.t1
+    t_ss = 5.0  # start of the steady-state window (spec-001 §11)
+    rows, files = [], []
+
+    # Fig. 7 initial states, both controllers, dt = 1e-3 (one compiled batch each)
+    sweep_dt, sweep_every = 1e-3, (1 if fast else 10)
+    ics, ics30 = {}, {}
+    for store, sc, tag in ((ics, scen, "proposed"), (ics30, scen30, "ref30")):
+        built = [sc.case(c).build() for c in IC_CASES]
+        system, _, cfg = built[0]
+        cfg = dataclasses.replace(cfg, dt=sweep_dt, t1=t_end, save_every=sweep_every)
+        batch = simulate_batch(system, np.stack([b[1] for b in built]), cfg, name=f"{tag}_fig7")
+        for i, c in enumerate(IC_CASES):
+            store[c] = batch[i]
+    sys_prop = scen.case("ic1").build()[0]
+
+    # main 40 s runs (IC 1): dt = 1e-4 (spec-001 §9) unless fast
+    if fast:
+        prop, ref30, main_dt = ics["ic1"], ics30["ic1"], sweep_dt
+    else:
+        main_dt = scen.simulation.dt
+        sp, x0, cfg = scen.case("ic1").build()
+        prop = simulate(sp, x0, dataclasses.replace(cfg, t1=t_end), name="proposed_ic1")
+        s30, x0, cfg = scen30.case("ic1").build()
+        ref30 = simulate(s30, x0, dataclasses.replace(cfg, t1=t_end), name="ref30_ic1")
+    varpi = lumped_disturbance(sys_prop, prop)
+    varpi30 = lumped_disturbance(sys_prop, ref30)
+    prop.signals["varpi"], prop.units["varpi"] = varpi, "rad/s^2"
+    ref30.signals["varpi"], ref30.units["varpi"] = varpi30, "rad/s^2"
+    prop.units["varpi_hat"] = ref30.units["varpi_hat"] = "rad/s^2"
+    files.append(prop.save(out_dir / "proposed_ic1.nc"))
+    files.append(ref30.save(out_dir / "ref30_placeholder_ic1.nc"))
+    rows.append(_run_metrics("ic1 (main)", "proposed", main_dt, prop, varpi, t_ss))
+    rows.append(_run_metrics("ic1 (main)", "ref30 placeholder", main_dt, ref30, varpi30, t_ss))
+    for c in IC_CASES:
+        for store, name in ((ics, "proposed"), (ics30, "ref30 placeholder")):
+            r = store[c]
+            rows.append(_run_metrics(f"{c} (dt={sweep_dt:g})", name, sweep_dt, r, None, t_ss))
+            files.append(r.save(out_dir / f"{'proposed' if name == 'proposed' else 'ref30_placeholder'}_{c}_fig7.nc"))
+
+    # Theorem 1: reaching from prescribed S(0), varpi = 0 (one batch over all cases)
+    built_r = [scen_r.case(c).build() for c in scen_r.case_names()]
+    cfg_r = built_r[0][2]
+    batch_r = simulate_batch(stack_systems([b[0] for b in built_r]), np.stack([b[1] for b in built_r]), cfg_r,
+                             vary_system=True, name="reaching")
+    reach, reach_rows = {}, []
+    for i, c in enumerate(scen_r.case_names()):
+        r = batch_r[i]
+        reach[c] = r
+        ctrl = built_r[i][0].controller
+        t_sim = metrics.settling_time(r.time, r["S"], S_BAND)
+        s0 = np.asarray(ctrl.initial_surface)
+        t_quad = [reaching_time_quadrature(ctrl, float(s0[j]), joint=j) for j in range(2)]
+        reach_rows.append({"case": c, "S0": float(abs(s0[0])), "t_reach_sim": float(np.max(t_sim)), "t_reach_quadrature": float(max(t_quad))})
+    reach_df = pd.DataFrame(reach_rows)
+    ctrl28 = built_r[0][0].controller
+    T1 = ctrl28.reaching_time_bound()
+    T1_least = ctrl28.reaching_time_bound(least=True)
+    obs = sys_prop.observer
+    varpi_bar = np.max(np.abs(varpi), axis=0)
+    To = obs.settling_time_bound(varpi_bar)
+    To_formula = obs.settling_time_bound()
+    To_least = obs.settling_time_bound(least=True)
+    gain = obs.check_gain_condition(varpi_bar)
+    for rr in reach_rows:
+        rows.append({"run": f"reaching {rr['case']}", "controller": "proposed", "dt": cfg_r.dt, "status": reach[rr["case"]].status,
+                     "t_reach(|S|<1e-6)": rr["t_reach_sim"], "t_reach quadrature": rr["t_reach_quadrature"]})
+    table = pd.DataFrame(rows)
+
+    # --- claims ---------------------------------------------------------------------------
+    mp, m30 = rows[0], rows[1]
+    ic_rows = {c: next(r for r in rows if r["run"] == f"{c} (dt={sweep_dt:g})" and r["controller"] == "proposed") for c in IC_CASES}
+    ic30_rows = {c: next(r for r in rows if r["run"] == f"{c} (dt={sweep_dt:g})" and r["controller"] != "proposed") for c in IC_CASES}
+    win = f"[{t_ss:g}, {t_end:g}] s"
+    emax_p = max(mp[f"max|e1_{j}| [{t_ss:g},end]"] for j in (1, 2))
+    emax_30 = max(m30[f"max|e1_{j}| [{t_ss:g},end]"] for j in (1, 2))
+    out = []
+    out.append(check(claims["C1"], f"max|e1| on {win}: proposed {emax_p:.3g} rad, [30] placeholder {emax_30:.3g} rad (dt={main_dt:g})",
+                     bool(emax_p < 1e-3 and emax_30 < 1e-3)))
+    tc2, tc3 = mp["t_c(0.01)"], mp["t_c(0.001)"]
+    out.append(check(claims["C2"], f"t_c(1e-2) = {tc2:.3f} s (t_c(1e-3) = {tc3:.3f} s, t_c(2e-4) = {mp['t_c(0.0002)']:.3f} s), IC [0.05; 0.1]",
+                     bool(abs(tc2 - 0.7) <= 0.3)))
+    tc30 = m30["t_c(0.01)"]
+    r1, r2 = 1 - tc2 / tc30, (tc30 - tc2) / tc2
+    out.append(check(claims["C3"], f"placeholder only: t_c(1e-2) proposed {tc2:.3f} s vs [30] placeholder {tc30:.3f} s; "
+                     f"1 - t_prop/t_30 = {r1:.2f}, (t_30 - t_prop)/t_prop = {r2:.2f}", None, verdict="not_reproducible",
+                     note="ref. [30] is unidentified; the placeholder (spec-001 §8) is faster than the proposed law, so the 58.8 % cannot be checked; nothing was tuned"))
+    c4_in = 3e-5 <= emax_p <= 3e-4
+    out.append(check(claims["C4"], f"max_i max|e1_i| on {win} = {emax_p:.3g} rad (joint 1 {mp[f'max|e1_1| [{t_ss:g},end]']:.3g}, joint 2 {mp[f'max|e1_2| [{t_ss:g},end]']:.3g})", bool(c4_in)))
+    rms_p = [mp[f"rms e1_{j} [{t_ss:g},end]"] for j in (1, 2)]
+    rms_30 = [m30[f"rms e1_{j} [{t_ss:g},end]"] for j in (1, 2)]
+    c5 = all(a <= b for a, b in zip(rms_p, rms_30))
+    out.append(check(claims["C5"], f"RMS e1 on {win}: proposed {rms_p[0]:.2g} / {rms_p[1]:.2g} rad vs [30] placeholder {rms_30[0]:.2g} / {rms_30[1]:.2g} rad "
+                     f"(proposed {'<=' if c5 else '>'} placeholder)", None, verdict="not_reproducible",
+                     note="against the placeholder the comparison " + ("holds" if c5 else "fails: its sign term (k4 = 10 > |varpi - varpi_hat|) rejects the observer residual") + "; not testable without the real [30]"))
+    rate_p = [mp[f"max|tau'_{j}| t>2"] for j in (1, 2)]
+    rate_30 = [m30[f"max|tau'_{j}| t>2"] for j in (1, 2)]
+    c6 = max(rate_p) < 10 and all(b >= 10 * a for a, b in zip(rate_p, rate_30))
+    out.append(check(claims["C6"], f"max|tau'| t > 2 s: proposed {rate_p[0]:.3g} / {rate_p[1]:.3g} N m/s, [30] placeholder {rate_30[0]:.3g} / {rate_30[1]:.3g} N m/s "
+                     f"(dt={main_dt:g}); energy above 50 Hz: {mp['HF>50Hz_1']:.2g} / {mp['HF>50Hz_2']:.2g} vs {m30['HF>50Hz_1']:.2g} / {m30['HF>50Hz_2']:.2g}", bool(c6),
+                     note="the placeholder's max|tau'| scales like 1/dt"))
+    tv_p = [mp[f"TV(S_{j}) [2,end]"] for j in (1, 2)]
+    tv_30 = [m30[f"TV(S_{j}) [2,end]"] for j in (1, 2)]
+    c7 = all(a < b for a, b in zip(tv_p, tv_30))
+    out.append(check(claims["C7"], f"TV(S) on [2, {t_end:g}] s: proposed {tv_p[0]:.3g} / {tv_p[1]:.3g}, [30] placeholder {tv_30[0]:.3g} / {tv_30[1]:.3g} (dt={main_dt:g})",
+                     bool(c7), note="proposed against the placeholder; the placeholder's value depends on dt"))
+    rel = [mp[f"FTDO rel err_{j}"] for j in (1, 2)]
+    out.append(check(claims["C8"], f"max|varpi - varpi_hat| / max|varpi| on t > 2 s: {100 * rel[0]:.2f} % / {100 * rel[1]:.2f} % "
+                     f"(abs {mp['FTDO err_1 t>2']:.3g} / {mp['FTDO err_2 t>2']:.3g} rad/s^2)", bool(max(rel) <= 0.05)))
+    tcs = [ic_rows[c]["t_c(0.01)"] for c in IC_CASES]
+    spread = max(tcs) - min(tcs)
+    tcs30 = [ic30_rows[c]["t_c(0.01)"] for c in IC_CASES]
+    out.append(check(claims["C9"], f"t_c(1e-2) = {', '.join(f'{v:.3f}' for v in tcs)} s (spread {spread:.3f} s); [30] placeholder {', '.join(f'{v:.3f}' for v in tcs30)} s",
+                     bool(max(tcs) <= 1.5 and spread <= 0.7)))
+    t_reach = reach_df["t_reach_sim"].to_numpy()
+    worst28 = reach_df[reach_df.case.str.startswith("law28")]["t_reach_sim"].to_numpy()
+    worst13 = reach_df[reach_df.case.str.startswith("law13")]["t_reach_sim"].to_numpy()
+    c10 = T1.applicable and bool(np.all(t_reach <= T1.value))
+    out.append(check(claims["C10"],
+                     f"T1 = {T1.value:.4f} s (Lemma 1, entry 3; least bound {T1_least.value:.4f} s); reaching to |S|<1e-6 from |S(0)| = 0.1, 1, 10: "
+                     f"law (28) {', '.join(f'{v:.3f}' for v in worst28)} s, law (13) {', '.join(f'{v:.3f}' for v in worst13)} s "
+                     f"(quadrature {', '.join(f'{v:.3f}' for v in reach_df['t_reach_quadrature'])}); "
+                     f"T_o = {To_formula.value:.3f} s (least {To_least.value:.3f} s) but {gain.reason}",
+                     bool(c10), note="the observer bound T_o does not apply to the paper's gains (practical FTDO); T_2 has no closed form (spec-001 §6.1)"))
+
+    figures = _figures(out_dir, prop, ref30, varpi, ics, reach, T1.value)
+    notes = [f"flag: {f.item} [{f.tag}] {'' if f.value is None else f'= {f.value} '}{f.note}" for f in scen.flags]
+    notes += [f"flag (ref30_placeholder): {f.item} [{f.tag}] {f.note}" for f in scen30.flags[:2]]
+    notes += [
+        f"main runs: RK4, continuous mode, dt = {main_dt:g} s, {t_end:g} s; Fig. 7 runs: dt = {sweep_dt:g} s (DEVIATION from the spec's 1e-4, "
+        "to keep reproduce under a minute; the smooth law's settling times agree with dt = 1e-4 to the tick, compare the ic1 rows)",
+        f"lumped disturbance along the run: max|varpi| = {varpi_bar[0]:.3g} / {varpi_bar[1]:.3g} rad/s^2 (joint 1 / 2); "
+        f"FTDO gain condition mu4 >= varpi_bar: {gain.reason}",
+        f"FTDO practical bound (tanh): kappa_min = {float(np.min(obs.min_injection_slope())):.4g} 1/s",
+        "C3 and C5 compare against a RECONSTRUCTED placeholder of ref. [30]; they are reported, not claimed",
+    ]
+    if fast:
+        notes.append("fast mode: every tracking run at dt = 1e-3 over 10 s; steady-state windows are [5, 10] s")
+    return PaperReport(
+        paper_id=PAPER_ID,
+        title=scen.title,
+        citation=scen.citation,
+        claims=out,
+        metrics=table,
+        figures=figures,
+        results=files,
+        notes=notes,
+    )
