@@ -1,0 +1,110 @@
+"""Fixed-time (bi-limit homogeneous) differentiator, seed 002 eq. (37) (ref. [34]).
+
+For a measured signal ``y(t)`` the ``n``-th order differentiator
+
+    xi_i' = xi_{i+1} - k_i sig^{a_i}(xi_1 - y) - kappa_i sig^{b_i}(xi_1 - y),   i < n,
+    xi_n' =          - k_n sig^{a_n}(xi_1 - y) - kappa_n sig^{b_n}(xi_1 - y),
+
+gives ``xi_i -> y^{(i-1)}``. The seed does not print the exponents ("figured according to
+Theorem 2 in [34]"); the standard bi-limit choice (spec-002 §7) is
+
+    a_i = i a - (i - 1),  a in (1 - 1/n, 1);      b_i = i b - (i - 1),  b in (1, 1 + eps),
+
+(weights ``r_i = 1 + (i-1)(a-1)`` of a homogeneous error system of degree ``a - 1``),
+with the default ``a = n/(n+1)``, ``b = (n+2)/(n+1)`` (``a = (3/4, 1/2, 1/4)``,
+``b = (5/4, 3/2, 7/4)`` for ``n = 3``). The gains are the coefficients of
+``(s + lam)^n`` and ``(s + lam_inf)^n`` (``k_i = C(n, i) lam^i``), so the linearisation
+``a = b = 1`` is Hurwitz. With ``a_n > 0`` the differentiator is exact only when
+``y^{(n)} = 0``; otherwise it leaves a residual that shrinks with the gains.
+
+:class:`FixedTimeDifferentiator` is a plain block (``init``, ``deriv``, ``estimate``)
+that any controller or observer can carry in its own state;
+:func:`differentiate` runs it on a known signal (one ``lax.scan``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from math import comb
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from . import _config  # noqa: F401
+from .math import sig
+from .sim.integrators import STEPPERS
+
+__all__ = ["FixedTimeDifferentiator", "differentiate"]
+
+
+class FixedTimeDifferentiator(eqx.Module):
+    """Differentiator (37) of order ``n`` (estimates ``y, y', ..., y^{(n-1)}``)."""
+
+    order: int = eqx.field(static=True)
+    k: Float[Array, " n"]
+    kappa: Float[Array, " n"]
+    a: Float[Array, " n"]
+    b: Float[Array, " n"]
+
+    def __init__(self, order: int, lam: float = 5.0, lam_inf: float | None = None, a: float | None = None, b: float | None = None):
+        if not (isinstance(order, int) and order >= 1):
+            raise ValueError(f"order={order!r}: must be an integer >= 1")
+        n = order
+        a = n / (n + 1) if a is None else float(a)
+        b = (n + 2) / (n + 1) if b is None else float(b)
+        if not (1 - 1 / n < a <= 1):
+            raise ValueError(f"a={a!r}: must satisfy 1 - 1/n < a <= 1 (n={n}), so every exponent a_i > 0")
+        if not b >= 1:
+            raise ValueError(f"b={b!r}: must be >= 1")
+        lam = float(lam)
+        lam_inf = lam if lam_inf is None else float(lam_inf)
+        for name, v in (("lam", lam), ("lam_inf", lam_inf)):
+            if not v > 0:
+                raise ValueError(f"{name}={v!r}: must be > 0 (pole of the Hurwitz gain polynomial)")
+        i = np.arange(1, n + 1)
+        self.order = n
+        self.k = jnp.asarray([comb(n, j) * lam**j for j in i], dtype=float)
+        self.kappa = jnp.asarray([comb(n, j) * lam_inf**j for j in i], dtype=float)
+        self.a = jnp.asarray(i * a - (i - 1), dtype=float)
+        self.b = jnp.asarray(i * b - (i - 1), dtype=float)
+
+    def init(self, y0) -> Float[Array, " n"]:
+        """``xi(0) = (y(0), 0, ..., 0)``."""
+        return jnp.zeros(self.order).at[0].set(jnp.asarray(y0, dtype=float).reshape(()))
+
+    def deriv(self, xi: Float[Array, " n"], y) -> Float[Array, " n"]:
+        err = xi[0] - jnp.asarray(y, dtype=float).reshape(())
+        corr = self.k * sig(err, self.a) + self.kappa * sig(err, self.b)
+        return jnp.concatenate([xi[1:], jnp.zeros(1)]) - corr
+
+    def estimate(self, xi: Float[Array, " n"]) -> Float[Array, " n"]:
+        """``(y, y', ..., y^{(n-1)})`` estimates."""
+        return xi
+
+
+def differentiate(
+    diff: FixedTimeDifferentiator, signal: Callable[[Array], Array], t1: float, dt: float, xi0=None, solver: str = "rk4"
+) -> tuple[np.ndarray, np.ndarray]:
+    """Run ``diff`` on ``signal(t)`` over ``[0, t1]`` with a fixed step; returns ``(t, xi)``."""
+    n_steps = int(round(t1 / dt))
+    if n_steps < 1 or abs(n_steps * dt - t1) > 1e-9 * max(1.0, t1):
+        raise ValueError(f"t1={t1!r}, dt={dt!r}: t1 must be a positive integer multiple of dt")
+    step = STEPPERS[solver]
+    xi0 = diff.init(signal(jnp.asarray(0.0))) if xi0 is None else jnp.asarray(xi0, dtype=float)
+
+    def field(t, xi):
+        return diff.deriv(xi, signal(t))
+
+    @jax.jit
+    def run(xi0):
+        def body(xi, k):
+            xn = step(field, k * dt, xi, dt)
+            return xn, xn
+
+        _, xs = jax.lax.scan(body, xi0, jnp.arange(n_steps))
+        return jnp.concatenate([xi0[None], xs])
+
+    return np.arange(n_steps + 1) * dt, np.asarray(run(xi0))

@@ -1,0 +1,188 @@
+"""Fixed-time super-twisting sliding-mode disturbance observer (FTSMDO), seed 002,
+eqs. (20)–(25) and the AUV instance (46)–(50).
+
+Plant: the integrator chain (1) behind the dead-zone (6), written as (8)–(9),
+
+    x_n' = g m v + f(x) + D,   D = g h_dz(v) + d,
+
+with ``v`` the commanded input, ``m`` the known dead-zone slope and ``D`` the lumped
+disturbance. The observer builds ``sigma = S0 + Z`` with ``S0 = c_1 e_1 + ... +
+c_{n-1} e_{n-1} + e_n`` (20) and an auxiliary ``Z`` integrated from (23) (with the sign of
+the ``g m v`` term corrected, spec-002 §0.5; the AUV version (49) has it right), so that
+
+    sigma' = u_in + D   exactly,
+
+and injects the fixed-time super-twisting-like law of Lemma 3 (22), (24):
+
+    u_in = -phi1 sig^{1/2}(sigma) - phi2 sig^p(sigma) + y,   y' = -eta sign(sigma),
+    D_hat = -u_in.
+
+State form [derived]. ``e_i = x_i - x_{id}`` and ``x_{id}' = x_{(i+1)d}``, so the reference
+terms of ``S0`` and of ``Z'`` cancel in ``sigma'``: with ``S0x = c . x`` (the same sum on the
+states) and ``Z' = -sum_{i<n} c_i x_{i+1} - f(x) - g m v + u_in`` the variable ``sigma``
+obeys the same ODE ``sigma' = u_in + D``. The two forms differ by a constant fixed at
+``t = 0``; this module integrates the state form and sets ``Z(0)`` so that ``sigma(0)``
+is the one of the paper's error form: ``sigma(0) = 0`` (``initial = "sigma_zero"``, i.e.
+``Z(0) = -S0(0)``) or ``sigma(0) = S0(0)`` computed from the errors at ``t = 0``
+(``initial = "Z_zero"``, i.e. ``Z(0) = 0``; the errors use the ``reference``, or
+``x_d = 0`` without one). So the observer needs
+no reference after ``t = 0`` and runs inside the simulator's observer protocol.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from ..math import sig
+from ..plants.base import AbstractPlant
+from ..signals import AbstractReference
+from .base import AbstractObserver
+
+__all__ = ["LumpedChainModel", "SlidingAuxiliary", "FTSMDO", "Initial"]
+
+Initial = Literal["sigma_zero", "Z_zero"]
+
+
+def _scalar(name: str, value, *, positive: bool = True) -> Float[Array, ""]:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}={value!r}: must be a real number") from None
+    if not np.isfinite(v) or (positive and not v > 0):
+        raise ValueError(f"{name}={value!r}: must be a finite number > 0")
+    return jnp.asarray(v, dtype=float)
+
+
+class LumpedChainModel(eqx.Module):
+    """The known part of (9): ``x_n' = g(x) m v + f(x) + D`` for a single-input chain plant.
+
+    ``plant`` is a nominal model whose state is in chain coordinates (``x_i' = x_{i+1}``,
+    e.g. :class:`~timebound.plants.IntegratorChain` or
+    :class:`~timebound.plants.auv.AUVDepthPlane`); ``f`` and ``g`` are read off its
+    control-affine top equation: ``f = x_n'(u=0, w=0)``, ``g = x_n'(u=1, w=0) - f``.
+    ``m`` is the known dead-zone slope of (6) (``1`` without a dead-zone).
+    """
+
+    plant: AbstractPlant
+    m: Float[Array, ""]
+
+    def __init__(self, plant: AbstractPlant, m: float = 1.0):
+        if plant.n_inputs != 1:
+            raise ValueError(f"plant has {plant.n_inputs} inputs: the chain model (1) is single-input")
+        self.plant = plant
+        self.m = _scalar("m", m)
+
+    @property
+    def order(self) -> int:
+        return self.plant.n_states
+
+    def drift_and_gain(self, t, x) -> tuple[Float[Array, ""], Float[Array, ""]]:
+        zero = jnp.zeros(1)
+        f = self.plant.dynamics(t, x, zero, zero)[-1]
+        g = self.plant.dynamics(t, x, jnp.ones(1), zero)[-1] - f
+        return f, g
+
+
+class SlidingAuxiliary(eqx.Module):
+    """``sigma = S0 + Z`` of (20)–(23) in state form (module doc): ``sigma' = u_in + D``.
+
+    Shared by :class:`FTSMDO` and the uniform robust exact differentiator observer
+    (:mod:`timebound.observers.ured`), which differ only in ``u_in``.
+    """
+
+    c: Float[Array, " n1"]
+    model: LumpedChainModel
+    reference: AbstractReference | None
+    z_zero: Float[Array, ""]  # 1.0 for initial = "Z_zero", 0.0 for "sigma_zero" (an array: one compilation for both)
+
+    def __init__(self, c, model: LumpedChainModel, reference: AbstractReference | None = None, initial: Initial = "sigma_zero"):
+        n = model.order
+        c = np.atleast_1d(np.asarray(c, dtype=float))
+        if c.shape != (n - 1,):
+            raise ValueError(f"c={c.tolist()!r}: need {n - 1} coefficients c_1..c_(n-1) for a chain of order {n}")
+        if n > 1:
+            from ..math import is_hurwitz_polynomial
+
+            if not is_hurwitz_polynomial([1.0, *c[::-1]]):
+                raise ValueError(f"c={c.tolist()!r}: s^(n-1) + c_(n-1) s^(n-2) + ... + c_1 must be Hurwitz (eq. (20))")
+        if initial not in ("sigma_zero", "Z_zero"):
+            raise ValueError(f"initial={initial!r}: must be 'sigma_zero' (Z(0) = -S0(0)) or 'Z_zero' (Z(0) = 0)")
+        self.c = jnp.asarray(c)
+        self.model = model
+        self.reference = reference
+        self.z_zero = jnp.asarray(1.0 if initial == "Z_zero" else 0.0)
+
+    @property
+    def initial(self) -> str:
+        return "Z_zero" if float(self.z_zero) == 1.0 else "sigma_zero"
+
+    def _weights(self) -> Array:
+        return jnp.concatenate([self.c, jnp.ones(1)])
+
+    def S0_states(self, x) -> Float[Array, ""]:
+        return jnp.dot(self._weights(), x)
+
+    def sigma(self, Z, x) -> Float[Array, ""]:
+        return self.S0_states(x) + Z
+
+    def Z0(self, x0) -> Float[Array, ""]:
+        """``Z(0)`` in state form giving the paper's ``sigma(0)``."""
+        n = self.model.order
+        if self.reference is None:
+            xd0 = jnp.zeros(n)
+        else:
+            xd0 = self.reference.derivatives(jnp.asarray(0.0), n - 1)[:, 0]
+        sigma0 = self.z_zero * jnp.dot(self._weights(), x0 - xd0)  # S0(0) of (20), errors at t = 0 (or 0)
+        return sigma0 - self.S0_states(x0)
+
+    def Z_dot(self, t, x, v, u_in) -> Float[Array, ""]:
+        """(23) in state form, ``-g m v`` sign corrected."""
+        f, g = self.model.drift_and_gain(t, x)
+        return -jnp.dot(self.c, x[1:]) - f - g * self.model.m * v + u_in
+
+
+class FTSMDO(AbstractObserver):
+    """Fixed-time super-twisting sliding-mode disturbance observer, seed 002 eqs. (20)–(25),
+    (46)–(50). State ``(Z, y)``; estimate ``D_hat = -u_in`` of the lumped disturbance (8).
+
+    ``phi1, phi2, eta > 0`` and ``p > 1`` are the gains of Lemma 3 (11); by Lemma 3
+    ``D_hat = D`` after a time bounded by (12) when ``eta > sup|D'|``, ``phi1 > M h(phi1)``
+    and ``sigma(0) = 0, y(0) + D(0) = 0`` (see :func:`timebound.bounds.fixed_time_super_twisting_bound`).
+    """
+
+    aux: SlidingAuxiliary
+    phi1: Float[Array, ""]
+    phi2: Float[Array, ""]
+    eta: Float[Array, ""]
+    p: Float[Array, ""]
+
+    def __init__(self, aux: SlidingAuxiliary, phi1: float, phi2: float, eta: float, p: float):
+        self.aux = aux
+        self.phi1, self.phi2, self.eta = _scalar("phi1", phi1), _scalar("phi2", phi2), _scalar("eta", eta)
+        if not float(p) > 1:
+            raise ValueError(f"p={p!r}: Lemma 3 needs p > 1")
+        self.p = _scalar("p", p)
+
+    def init(self, y0):
+        return jnp.stack([self.aux.Z0(y0), jnp.asarray(0.0)])
+
+    def injection(self, s, x) -> Float[Array, ""]:
+        sigma = self.aux.sigma(s[0], x)
+        return -self.phi1 * sig(sigma, 0.5) - self.phi2 * sig(sigma, self.p) + s[1]
+
+    def estimate(self, s, y):
+        return jnp.atleast_1d(-self.injection(s, y))
+
+    def deriv(self, t, s, y, u):
+        sigma = self.aux.sigma(s[0], y)
+        u_in = self.injection(s, y)
+        return jnp.stack([self.aux.Z_dot(t, y, u[0], u_in), -self.eta * jnp.sign(sigma)])
+
+    def signals(self, s, y):
+        return {"sigma": self.aux.sigma(s[0], y), "observer_y": s[1]}
+

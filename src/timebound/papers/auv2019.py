@@ -1,0 +1,408 @@
+"""Reproduction of seed 002: FTSMDO + adaptive fixed-time SMC, AUV depth control
+(scenarios ``auv2019/no_deadzone`` for Figs. 2–7 and ``auv2019/deadzone`` for Figs. 8–10).
+
+Registers the blocks ``auv_depth_plane`` (plant), ``ftsmdo`` and ``ured`` (observers) and
+``adaptive_fixed_time_smc`` (controller). :func:`prepare_loop` completes a built loop: the
+controller's simulation oracle for ``e_n'`` (``s_source = "oracle"``) and the observer's
+reference for ``Z(0) = 0`` are taken from the loop itself.
+
+Claims are checked against independent sources: the bounds (12) and (18)
+(:mod:`timebound.bounds`), the lumped disturbance ``D = g h_dz(v) + d`` recomputed from the
+recorded applied and commanded inputs (not from the observer), and an isolated Lemma-3 run
+(FTSMDO on a first-order chain with a constant disturbance) for the non-uniformity of (12).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Literal
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+import pandas as pd
+
+from .. import bounds, metrics
+from ..controllers.adaptive_smc import AdaptiveFixedTimeSMC, attach_oracle
+from ..controllers.base import AbstractController
+from ..observers.ftsmdo import FTSMDO, LumpedChainModel, SlidingAuxiliary
+from ..observers.ured import URED
+from ..plants.auv import AUVDepthPlane
+from ..plants.base import AbstractPlant
+from ..plants.integrator_chain import IntegratorChain
+from ..report import PaperReport, check, save_figure
+from ..scenarios import load_scenario, register_block
+from ..signals import AbstractReference, Constant, SinusoidalDisturbance
+from ..sim import ClosedLoop, SimConfig, simulate
+from .registry import register_paper
+
+__all__ = ["prepare_loop", "lumped_disturbance", "lemma3_run", "reproduce"]
+
+PAPER_ID = "auv2019"
+
+
+# ------------------------------------------------------------------ blocks
+@register_block("plant", "auv_depth_plane")
+def _auv(
+    I_yy: float = 119.1, M_qdot: float = -93.3, M_theta: float = -28.3, M_uq: float = -1008.7, M_uudelta: float = -118.56,
+    h: float = 1.41, disturbance_input: Literal["d_tur", "d0"] = "d_tur", disturbance_sign: Literal[-1, 1] = -1,
+) -> AUVDepthPlane:
+    return AUVDepthPlane(I_yy, M_qdot, M_theta, M_uq, M_uudelta, h, disturbance_input, disturbance_sign)
+
+
+@register_block("observer", "ftsmdo")
+def _ftsmdo(
+    model: AbstractPlant, c: list[float], phi1: float, phi2: float, eta: float, p: float, m: float = 1.0,
+    initial: Literal["sigma_zero", "Z_zero"] = "sigma_zero", reference: AbstractReference | None = None,
+) -> FTSMDO:
+    return FTSMDO(SlidingAuxiliary(c, LumpedChainModel(model, m), reference, initial), phi1, phi2, eta, p)
+
+
+@register_block("observer", "ured")
+def _ured(
+    model: AbstractPlant, c: list[float], k1: float, k2: float, mu1: float = 1.0, mu2: float = 1.0, m: float = 1.0,
+    initial: Literal["sigma_zero", "Z_zero"] = "sigma_zero", reference: AbstractReference | None = None,
+) -> URED:
+    return URED(SlidingAuxiliary(c, LumpedChainModel(model, m), reference, initial), k1, k2, mu1, mu2)
+
+
+@register_block("controller", "adaptive_fixed_time_smc")
+def _smc(
+    model: AbstractPlant, k: list[float], K: list[float], gamma_n: float = 19 / 20, eta_n: float = 21 / 20, m: float = 1.0,
+    gamma_order: Literal["recurrence", "printed_reverse"] = "recurrence", eta_s: float = 6.0, beta: float = 1.0,
+    phi_hat0: float = 0.0, s_source: Literal["oracle", "differentiator", "u_n"] = "oracle",
+) -> AdaptiveFixedTimeSMC:
+    return AdaptiveFixedTimeSMC(
+        LumpedChainModel(model, m), k, K, gamma_n, eta_n, gamma_order=gamma_order, eta_s=eta_s, beta=beta,
+        phi_hat0=phi_hat0, s_source=s_source,
+    )
+
+
+def prepare_loop(system: ClosedLoop) -> ClosedLoop:
+    """Attach the controller's oracle and give the observer the loop's reference (for
+    ``initial = "Z_zero"``) when it has none."""
+    system = attach_oracle(system)
+    obs = system.observer
+    if isinstance(obs, (FTSMDO, URED)) and obs.aux.reference is None:
+        system = eqx.tree_at(lambda s: s.observer.aux.reference, system, system.reference, is_leaf=lambda x: x is None)
+    return system
+
+
+def lumped_disturbance(plant: AUVDepthPlane | IntegratorChain, res, m: float = 1.0) -> np.ndarray:
+    """``D = g h_dz(v) + d`` of (8) from a result's recorded ``u`` (commanded ``v``),
+    ``u_applied`` (``DZ(v) = m v + h_dz(v)``) and exogenous ``d``; independent of the observer."""
+    v, applied, w = res["u"][:, 0], res["u_applied"][:, 0], res["d"][:, 0]
+    if isinstance(plant, AUVDepthPlane):
+        g, d = float(plant.input_gain), np.asarray(plant.chain_disturbance(w))
+    else:
+        g, d = 1.0, w
+    return g * (applied - m * v) + d
+
+
+# ------------------------------------------------------------------ Lemma 3 in isolation
+class _NoControl(AbstractController):
+    """``u = 0``: runs an observer open loop (Lemma 3's system ``x' = u_in + f``)."""
+
+    ref_order = 0
+
+    def control(self, t, s, y, ref, d_hat):
+        return jnp.zeros(1)
+
+
+def lemma3_run(phi1: float, phi2: float, eta: float, p: float, x0: float, D0: float, *, t1: float = 6.0, dt: float = 1e-4):
+    """The FTSMDO on ``x' = D0`` (order-1 chain, ``u = 0``), ``sigma(0) = x0``, ``y(0) = 0``:
+    Lemma 3's closed loop ``sigma' = -phi1 sig^{1/2} sigma - phi2 sig^p sigma + zeta``,
+    ``zeta(0) = D0``. Returns the result (signal ``sigma``)."""
+    chain = IntegratorChain(1)
+    obs = FTSMDO(SlidingAuxiliary([], LumpedChainModel(chain), Constant([0.0]), "Z_zero"), phi1, phi2, eta, p)
+    loop = ClosedLoop(plant=chain, controller=_NoControl(), reference=Constant([0.0]), observer=obs,
+                      disturbance=SinusoidalDisturbance(0.0, offset=D0))
+    return simulate(loop, np.array([x0]), SimConfig(t1=t1, dt=dt, mode="continuous", save_every=10))
+
+
+# ------------------------------------------------------------------ metrics
+def _hf_ratio(t, v, window_s: float = 0.05, t_start: float = 2.0) -> float:
+    """RMS of ``v`` minus its centred moving average over ``window_s``, over RMS(v)."""
+    dt = float(t[1] - t[0])
+    w = max(3, int(round(window_s / dt)) | 1)
+    ma = np.convolve(v, np.ones(w) / w, mode="same")
+    m = (t >= t_start) & (t <= t[-1] - window_s)
+    return float(np.sqrt(np.mean((v[m] - ma[m]) ** 2)) / np.sqrt(np.mean(v[m] ** 2)))
+
+
+def _case_row(name: str, res, plant, m: float) -> dict:
+    t = res.time
+    e1 = res["e"][:, 0]
+    D = lumped_disturbance(plant, res, m)
+    err = D - res["d_hat"][:, 0]
+    Dmax = float(np.max(np.abs(D)))
+    last = t >= 15.0
+    return {
+        "case": name,
+        "status": res.status,
+        "T_e1_1e-2": float(res.settling_online[0, 0]),
+        "T_e1_1e-3": float(res.settling_online[1, 0]),
+        "max_e1_15_20": float(np.max(np.abs(e1[last]))),
+        "max_D": Dmax,
+        "T_obs_1pct": metrics.settling_time(t, err, 0.01 * Dmax),
+        "resid_15_20": float(np.max(np.abs(err[last]))),
+        "T_sigma_1e-3": metrics.settling_time(t, res["sigma"], 1e-3),
+        "max_abs_v": float(res.u_peak[0]),
+        "max_abs_delta_15_20": float(np.max(np.abs(res["u_applied"][last, 0]))),
+        "hf_ratio_v": _hf_ratio(t, res["u"][:, 0]),
+        "chattering_index_v": float(metrics.chattering_index(t, res["u"][:, 0], t_start=2.0)),
+        "phi_hat_final": float(res["phi_hat"][-1]),
+        "max_s_15_20": float(np.max(np.abs(res["s"][last]))),
+    }
+
+
+# ------------------------------------------------------------------ figures
+def _fig_states(results, cases, plant, title):
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(3, 1, figsize=(7, 6.5), sharex=True)
+    for c in cases:
+        r = results[c]
+        for i, lab in enumerate(("z [m]", "w [m/s]", "p [m/s²]")):
+            ax[i].plot(r.time, r["x"][:, i], label=c)
+            ax[i].set_ylabel(lab)
+    ax[0].plot(results[cases[0]].time, results[cases[0]]["ref"][:, 0], "k--", lw=0.8, label="z_d")
+    ax[0].legend(fontsize=7)
+    ax[-1].set_xlabel("t [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def _fig_pitch(results, cases, title):
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(3, 1, figsize=(7, 6.5), sharex=True)
+    for c in cases:
+        r = results[c]
+        ax[0].plot(r.time, r["x"][:, 0], label=c)
+        ax[1].plot(r.time, r["theta"], label=c)
+        ax[2].plot(r.time, r["q_pitch"], label=c)
+    for a, lab in zip(ax, ("z [m]", "θ [rad]", "q [rad/s]")):
+        a.set_ylabel(lab)
+    ax[0].legend(fontsize=7)
+    ax[-1].set_xlabel("t [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def _fig_pairs(results, cases, series, ylabels, title, zoom=None):
+    """One row per entry of ``series``: a function ``(name, result) -> [(label, y), ...]``."""
+    import matplotlib.pyplot as plt
+
+    ncol = 2 if zoom else 1
+    fig, ax = plt.subplots(len(series), ncol, figsize=(7 * ncol, 2.4 * len(series) + 0.6), squeeze=False)
+    for i, fn in enumerate(series):
+        for c in cases:
+            r = results[c]
+            for lab, y in fn(c, r):
+                for j in range(ncol):
+                    ax[i, j].plot(r.time, y, label=lab, lw=1.0)
+        for j in range(ncol):
+            ax[i, j].set_ylabel(ylabels[i])
+            if j == 1:
+                ax[i, j].set_xlim(*zoom)
+        ax[i, 0].legend(fontsize=7)
+    for j in range(ncol):
+        ax[-1, j].set_xlabel("t [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+# ------------------------------------------------------------------ reproduce
+_FAST_CASES = {
+    "no_deadzone": ["B_x001", "B_x111", "B_eta10_x001"],
+    "deadzone": ["proposed_x001", "proposed_x111", "proposed_printed_sign_x001", "proposed_printed_sign_x111"],
+}
+FAST_DT = 1e-3
+
+
+def _run_scenario(scen_id: str, out_dir: Path, fast: bool):
+    scen = load_scenario(f"{PAPER_ID}/{scen_id}")
+    names = _FAST_CASES[scen_id] if fast else scen.case_names()
+    results, rows, files, plants = {}, [], [], {}
+    for name in names:
+        case = scen.case(name)
+        system, x0, cfg = case.build()
+        system = prepare_loop(system)
+        if fast:
+            cfg = dataclasses.replace(cfg, dt=FAST_DT, save_every=5)
+        res = simulate(system, x0, cfg, name=f"{scen_id}.{name}")
+        m = float(system.controller.model.m)
+        results[name], plants[name] = res, system.plant
+        rows.append(_case_row(name, res, system.plant, m) | {"scenario": scen_id})
+        files.append(res.save(out_dir / f"{scen_id}_{name}.nc"))
+    return scen, results, pd.DataFrame(rows), files, plants
+
+
+def _fmt(x: float, unit: str = "s") -> str:
+    return "inf" if not np.isfinite(x) else f"{x:.3g} {unit}".strip()
+
+
+@register_paper(
+    PAPER_ID,
+    title="Adaptive fixed-time SMC with a fixed-time super-twisting disturbance observer; AUV depth control (seed 002)",
+    citation="Seed 002 (Complexity, Hindawi, ~2019); reconstruction shared/specs/spec-002-ftsmdo-auv.md",
+)
+def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
+    out_dir = Path(out_dir)
+    scen_a, res_a, tab_a, files_a, plants_a = _run_scenario("no_deadzone", out_dir, fast)
+    scen_b, res_b, tab_b, files_b, plants_b = _run_scenario("deadzone", out_dir, fast)
+    claims = {c.id: c for c in scen_a.claims + scen_b.claims}
+    A = tab_a.set_index("case")
+    Bt = tab_b.set_index("case")
+    out = []
+
+    # C1 tracking by 7 s, both initial states
+    T = [A.loc[c, "T_e1_1e-2"] for c in ("B_x001", "B_x111")]
+    out.append(check(claims["C1"], f"T(|e1|<1e-2) = {T[0]:.3f} s ([0;0;1]), {T[1]:.3f} s ([1;1;1])", bool(max(T) <= 7.0)))
+
+    # C2 observer by 2 s
+    To = [A.loc[c, "T_obs_1pct"] for c in ("B_x001", "B_x111")]
+    out.append(check(claims["C2"], f"last exit of |D - D_hat| > 1% max|D| (= {0.01 * A.loc['B_x001', 'max_D']:.3g}): "
+                     f"{To[0]:.3f} s, {To[1]:.3f} s", bool(max(To) <= 2.0)))
+
+    # C3 near independence
+    out.append(check(claims["C3"], f"|{T[0]:.3f} - {T[1]:.3f}| = {abs(T[0] - T[1]):.3f} s", bool(abs(T[0] - T[1]) <= 1.0)))
+
+    # C4 chattering
+    hf = [A.loc[c, "hf_ratio_v"] for c in ("B_x001", "B_x111")]
+    out.append(check(claims["C4"], f"HF RMS / RMS(v) = {hf[0]:.2e}, {hf[1]:.2e}", bool(max(hf) < 0.01)))
+
+    # bounds
+    L_B = float(np.max(np.abs(np.asarray(plants_a["B_x001"].chain_disturbance(1000.0)))))  # sup|d'| for d = a sin t
+    b12_0 = bounds.fixed_time_super_twisting_bound(4.0, 8.0, 6.0, 1.5, 0.0)
+    b12_L = bounds.fixed_time_super_twisting_bound(4.0, 8.0, 6.0, 1.5, L_B)
+    b18 = bounds.bi_limit_chain_bound((6, 11, 6), (6, 11, 6), 19 / 20, 21 / 20)
+    b18_printed = bounds.bi_limit_chain_bound((6, 11, 6), (6, 11, 6), 19 / 22, 21 / 20)
+    T3 = [A.loc[c, "T_e1_1e-3"] for c in ("B_x001", "B_x111")]
+    out.append(check(claims["C5"], f"T1 (12): {b12_L.reason}; T2 (18) = {b18.value:.1f} s; measured T(|e1|<1e-3) = "
+                     f"{T3[0]:.2f}, {T3[1]:.2f} s (below T2 alone, but (31) cannot be evaluated)", None, verdict="not_reproducible"))
+    out.append(check(claims["F1"], f"L = 0: {b12_0.reason}. L = sup|D'| = {L_B:.3f}: {b12_L.reason}", None, verdict="finding"))
+
+    # F2: Lemma 3 in isolation, gains that satisfy (12)'s conditions
+    b12_ok = bounds.fixed_time_super_twisting_bound(9.456, 8.0, 6.0, 1.5, 0.0)
+    runs = {"x0=1, zeta0=0": (1.0, 0.0), "x0=100, zeta0=0": (100.0, 0.0), "x0=0, zeta0=10": (0.0, 10.0), "x0=100, zeta0=-10": (100.0, -10.0)}
+    t_sig, t_zeta = {}, {}
+    for lab, (x0, D0) in runs.items():
+        r = lemma3_run(9.456, 8.0, 6.0, 1.5, x0, D0, t1=4.0 if fast else 6.0, dt=1e-3 if fast else 1e-4)
+        t_sig[lab] = metrics.settling_time(r.time, r["sigma"], 1e-3)
+        t_zeta[lab] = metrics.settling_time(r.time, r["observer_y"] + D0, 1e-3)  # zeta = y + D, D = D0
+    uniform = [v for k, v in t_sig.items() if k.endswith("zeta0=0")]
+    shifted = [v for k, v in t_sig.items() if not k.endswith("zeta0=0")]
+    nonuni = min(shifted) > b12_ok.value and max(uniform) <= b12_ok.value
+    out.append(check(claims["F2"], "(12) = %.3f s; T(|sigma|<1e-3): " % b12_ok.value + ", ".join(f"{k}: {v:.3f} s" for k, v in t_sig.items())
+                     + "; T(|zeta|<1e-3): " + ", ".join(f"{v:.3f}" for v in t_zeta.values())
+                     + f" s (zeta cannot reach 0 before |zeta0|/(eta+L) = {10 / 6:.3f} s)", None, verdict="finding" if nonuni else "fail"))
+
+    # F3 residual
+    if "B_eta10_x001" in A.index:
+        r6, r10, Dm = A.loc["B_x001", "resid_15_20"], A.loc["B_eta10_x001", "resid_15_20"], A.loc["B_x001", "max_D"]
+        ok = r6 > 1e-2 and r10 < 1e-3 * Dm
+        out.append(check(claims["F3"], f"max|D - D_hat| over 15-20 s: eta = 6: {r6:.3g}; eta = 10: {r10:.3g} (sup|D'| = {L_B:.3f})",
+                         None, verdict="finding" if ok else "fail"))
+    # F4 bound (18)
+    out.append(check(claims["F4"], f"(18) = {b18.value:.1f} s (gamma_n = 19/20), {b18_printed.value:.1f} s (gamma_n = 19/22); "
+                     f"measured T(|e1|<1e-3) = {T3[0]:.2f}, {T3[1]:.2f} s", None, verdict="finding"))
+    # F5 reading A
+    if "A_literal_x001" in A.index:
+        a = A.loc["A_literal_x001"]
+        out.append(check(claims["F5"], f"A: max|delta_s| over 15-20 s = {a['max_abs_delta_15_20']:.0f} rad, max|e1| over 15-20 s = "
+                         f"{a['max_e1_15_20']:.3g} m, T(|e1|<1e-2) = {_fmt(a['T_e1_1e-2'])}; B: {A.loc['B_x001', 'max_abs_delta_15_20']:.2f} rad",
+                         None, verdict="finding"))
+    if "B_far_xm100" in A.index:
+        out.append(check(claims["F6"], f"T(|e1|<1e-2) = {A.loc['B_far_xm100', 'T_e1_1e-2']:.2f} s from (-100, 0, 0) vs {T[0]:.2f} s from (0, 0, 1)",
+                         None, verdict="finding"))
+
+    if "B_bound12_valid_x001" in A.index:
+        b12v = bounds.fixed_time_super_twisting_bound(21.01, 8.0, 10.0, 1.5, L_B)
+        ts = A.loc["B_bound12_valid_x001", "T_sigma_1e-3"]
+        out.append(check(claims["C10"], f"(12) = {b12v.value:.3f} s; T(|sigma|<1e-3) = {ts:.3f} s; D_hat within 1% at "
+                         f"{A.loc['B_bound12_valid_x001', 'T_obs_1pct']:.3f} s", bool(b12v.applicable and ts <= b12v.value)))
+    if "B_differentiator_x001" in A.index:
+        dd = A.loc["B_differentiator_x001"]
+        out.append(check(claims["F8"], f"T(|e1|<1e-2) = {_fmt(dd['T_e1_1e-2'])}, T(|e1|<1e-3) = {_fmt(dd['T_e1_1e-3'])}, max|e1| over "
+                         f"15-20 s = {dd['max_e1_15_20']:.2g} m, HF ratio {dd['hf_ratio_v']:.2g} (oracle: {T[0]:.2f} s, "
+                         f"{A.loc['B_x001', 'max_e1_15_20']:.1g} m, {hf[0]:.1g})", None, verdict="finding"))
+
+    # dead-zone claims: the paper's printed model (41) for C6/C7, the derived sign reported alongside
+    def pair(col, prefix):
+        return [Bt.loc[f"{prefix}_{x}", col] for x in ("x001", "x111")]
+
+    printed = all(f"proposed_printed_sign_{x}" in Bt.index for x in ("x001", "x111"))
+    mx = pair("max_e1_15_20", "proposed")
+    if printed:
+        mxp = pair("max_e1_15_20", "proposed_printed_sign")
+        out.append(check(claims["C6"], f"max|e1| over 15-20 s, d = +h d0: {mxp[0]:.2e}, {mxp[1]:.2e} m (d = -h d0: {mx[0]:.2e}, {mx[1]:.2e} m)",
+                         bool(max(mxp) < 1e-2)))
+        dl = [Bt.loc[f"proposed_{x}", "max_abs_delta_15_20"] for x in ("x001", "x111")]
+        out.append(check(claims["F7"], f"d = -h d0: max|e1| over 15-20 s = {mx[0]:.3g}, {mx[1]:.3g} m, max|delta_s| = {dl[0]:.2f} rad; "
+                         f"d = +h d0: {mxp[0]:.3g}, {mxp[1]:.3g} m", None, verdict="finding"))
+    else:
+        out.append(check(claims["C6"], f"max|e1| over 15-20 s, d = -h d0: {mx[0]:.2e}, {mx[1]:.2e} m (printed-sign cases not run)", None,
+                         verdict="not_reproducible"))
+    tp, to, rs = pair("T_e1_1e-2", "proposed"), pair("T_obs_1pct", "proposed"), pair("resid_15_20", "proposed")
+    urd = ""
+    if all(f"compared_{x}" in Bt.index for x in ("x001", "x111")):
+        tc, rsc = pair("T_e1_1e-2", "compared"), pair("resid_15_20", "compared")
+        urd = f"; URED {rsc[0]:.3g}, {rsc[1]:.3g}"
+        txt = f"d = -h d0: proposed {_fmt(tp[0])}, {_fmt(tp[1])}; compared {_fmt(tc[0])}, {_fmt(tc[1])}"
+        if printed and all(f"compared_printed_sign_{x}" in Bt.index for x in ("x001", "x111")):
+            tpp, tcp = pair("T_e1_1e-2", "proposed_printed_sign"), pair("T_e1_1e-2", "compared_printed_sign")
+            out.append(check(claims["C7"], f"T(|e1|<1e-2), d = +h d0: proposed {_fmt(tpp[0])}, {_fmt(tpp[1])}; compared {_fmt(tcp[0])}, "
+                             f"{_fmt(tcp[1])}. " + txt, bool(tpp[0] < tcp[0] and tpp[1] < tcp[1])))
+    out.append(check(claims["C8"], f"last exit from 1% of max|D| = {0.01 * Bt.loc['proposed_x001', 'max_D']:.3g}: {_fmt(to[0])}, "
+                     f"{_fmt(to[1])}; max|D - D_hat| over 15-20 s: FTSMDO {rs[0]:.3g}, {rs[1]:.3g}" + urd, bool(max(to) <= 2.0)))
+    hfb = [Bt.loc[c, "hf_ratio_v"] for c in ("proposed_x001", "proposed_x111")]
+    out.append(check(claims["C9"], f"HF RMS / RMS(v) = {hfb[0]:.2e}, {hfb[1]:.2e}", bool(max(hfb) < 0.01)))
+
+    # figures
+    figs = []
+    fa = ["B_x001", "B_x111"]
+    plant = plants_a["B_x001"]
+    m1 = 1.0
+    figs += save_figure(_fig_states(res_a, fa, plant, "Fig. 2: states (z, w, p), no dead-zone"), out_dir / "fig2_states_zwp")
+    figs += save_figure(_fig_pitch(res_a, fa, "Fig. 3: original variables (z, θ, q)"), out_dir / "fig3_states_z_theta_q")
+    figs += save_figure(_fig_pairs(
+        res_a, fa,
+        [lambda c, r: [(c, r["x"][:, 0])] + ([("z_d", r["ref"][:, 0])] if c == fa[0] else []),
+         lambda c, r: [(f"D {c}", lumped_disturbance(plant, r, m1)), (f"D_hat {c}", r["d_hat"][:, 0])],
+         lambda c, r: [(c, lumped_disturbance(plant, r, m1) - r["d_hat"][:, 0])]],
+        ["z [m]", "D, D_hat", "D - D_hat"], "Fig. 4: depth tracking and disturbance estimate", zoom=(0, 3)), out_dir / "fig4_depth_disturbance")
+    figs += save_figure(_fig_pairs(
+        res_a, fa, [lambda c, r: [(f"delta_s {c}", r["u"][:, 0])], lambda c, r: [(f"d {c}", lumped_disturbance(plant, r, m1))]],
+        ["δ_s [rad]", "d"], "Fig. 5: control input δ_s and disturbance d", zoom=(0, 2)), out_dir / "fig5_control")
+    fo = [c for c in ("B_x001", "B_x111", "B_eta10_x001") if c in res_a]
+    figs += save_figure(_fig_pairs(
+        res_a, fo, [lambda c, r: [(c, np.abs(lumped_disturbance(plant, r, m1) - r["d_hat"][:, 0]) + 1e-12)]],
+        ["|D - D_hat|"], "Fig. 6: observer error, both initial states (and eta = 10)"), out_dir / "fig6_observer")
+    figs += save_figure(_fig_pairs(res_a, fa, [lambda c, r: [(c, r["phi_hat"])], lambda c, r: [(c, r["s"])]],
+                                   ["φ_hat", "s"], "Fig. 7: adaptive gain and sliding variable", zoom=(0, 2)), out_dir / "fig7_adaptive")
+    fb = list(res_b)
+    pb = plants_b[fb[0]]
+    figs += save_figure(_fig_pairs(
+        res_b, fb, [lambda c, r: [(f"D {c}", lumped_disturbance(pb, r, 1.0))] if c.endswith("x001") and c.startswith("proposed") else [],
+                    lambda c, r: [(f"D_hat {c}", r["d_hat"][:, 0])],
+                    lambda c, r: [(c, lumped_disturbance(pb, r, 1.0) - r["d_hat"][:, 0])]],
+        ["D", "D_hat (FTSMDO / URED)", "D - D_hat"], "Fig. 8: compound disturbance and its estimates, dead-zone", zoom=(0, 4)),
+        out_dir / "fig8_deadzone_observers")
+    figs += save_figure(_fig_pairs(res_b, fb, [lambda c, r: [(c, r["u"][:, 0])], lambda c, r: [(c, r["u_applied"][:, 0])]],
+                                   ["v [rad]", "δ_s = DZ(v) [rad]"], "Fig. 9: commanded v and applied δ_s", zoom=(0, 4)),
+                        out_dir / "fig9_deadzone_control")
+    figs += save_figure(_fig_pairs(res_b, fb, [lambda c, r: [(c, r["x"][:, 0])], lambda c, r: [(c, r["e"][:, 0])]],
+                                   ["z [m]", "e1 [m]"], "Fig. 10: depth and depth error, dead-zone", zoom=(5, 20)),
+                        out_dir / "fig10_deadzone_tracking")
+
+    table = pd.concat([tab_a, tab_b], ignore_index=True)
+    notes = [f"flag ({s.id}): {f.item} [{f.tag}] {f.value}: {f.note}" for s in (scen_a, scen_b) for f in s.flags]
+    notes.append(f"fast mode: dt = {FAST_DT} and a subset of cases" if fast else "full mode: every case at the scenario's dt")
+    return PaperReport(paper_id=PAPER_ID, title=scen_a.title, citation=scen_a.citation, claims=out, metrics=table,
+                       figures=figs, results=files_a + files_b, notes=notes)
