@@ -214,7 +214,8 @@ class FTDO(AbstractObserver):
         for m1, m2, m3, m4 in zip(*(self._joint(a) for a in (self.mu1, self.mu2, self.mu3, self.mu4))):
             def slope(logx):
                 x = np.exp(logx)
-                return m1 * l1 * x ** (l1 - 1) + m2 * l2 * x ** (l2 - 1) + m3 + m4 * l3 / np.cosh(l3 * x) ** 2
+                z = np.exp(-2 * l3 * x)  # sech^2(l3 x) = 4 z / (1 + z)^2, no overflow
+                return m1 * l1 * x ** (l1 - 1) + m2 * l2 * x ** (l2 - 1) + m3 + m4 * l3 * 4 * z / (1 + z) ** 2
 
             grid = np.linspace(-12, 6, 2001)
             vals = slope(grid)
