@@ -77,6 +77,83 @@ def _cmd_simulate(args) -> int:
     return 0 if res.ok else 1
 
 
+def _cmd_verify(args) -> int:
+    """``timebound verify``: Monte Carlo check of settling-time bounds (issue 8)."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from .scenarios import ScenarioError
+    from .verify import campaign_names, replay_run, resolve_campaign, run_verify, settling_vs_norm_figure
+    from .verify.runner import VerifyError
+    from .verify.spec import VerifySpecError
+
+    console = Console(stderr=False)
+    if args.list:
+        for name in campaign_names():
+            print(name)
+        return 0
+    if not args.campaigns:
+        console.print("[red]error:[/red] give a campaign name, a campaign TOML or a scenario (or --list)")
+        return 2
+    changes = {"runs": args.runs, "seed": args.seed, "chunk_size": args.chunk_size, "band": args.band}
+    try:
+        campaigns = [resolve_campaign(c, **changes) for c in args.campaigns]
+    except (ScenarioError, VerifySpecError) as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        return 2
+    out = Path(args.out)
+    if args.replay is not None:
+        if len(campaigns) != 1:
+            console.print("[red]error:[/red] --replay needs exactly one campaign")
+            return 2
+        camp = campaigns[0]
+        try:
+            rep = replay_run(camp, args.replay, out / camp.spec.name)
+        except ValueError as exc:
+            console.print(f"[red]error:[/red] --replay {args.replay}: {exc}")
+            return 2
+        console.print(rep.describe())
+        console.print(f"wrote {out / camp.spec.name / f'replay_{args.replay}.nc'}")
+        return 0
+    executor = None
+    if args.executor == "ray":
+        from .verify import RayExecutor
+
+        executor = RayExecutor(args.ray_address)
+    panels, bad = [], 0
+    try:
+        for camp in campaigns:
+            try:
+                res = run_verify(camp, out / camp.spec.name, executor=executor, progress=not args.no_progress, console=console, fresh=args.fresh)
+            except VerifyError as exc:
+                console.print(f"[red]error:[/red] {exc}")
+                return 2
+            df = res.summary
+            console.print(
+                f"[bold]{camp.spec.name}[/bold]: {len(df)} runs ({len(res.chunks_computed)} chunks computed, "
+                f"{len(res.chunks_reused)} reused from disk, {res.wall_s:.1f} s)"
+            )
+            table = Table()
+            table.add_column("verdict")
+            table.add_column("runs", justify="right")
+            for k, v in res.counts().items():
+                table.add_row(k, str(v))
+            console.print(table)
+            causes = df.loc[df["verdict"] == "violation", "cause"].value_counts()
+            for k, v in causes.items():
+                console.print(f"  violations caused by {k}: {v}")
+            bad += int(causes.get("counterexample", 0) + causes.get("unexplained", 0))
+            console.print(f"  wrote {res.summary_path}")
+            panels.append((camp.spec.description or camp.spec.name, df))
+    finally:
+        if executor is not None:
+            executor.close()
+    fig_path = Path(args.figure) if args.figure else out / "settling_vs_x0"
+    paths = settling_vs_norm_figure(panels, fig_path)
+    console.print(f"wrote {paths[0]}")
+    return 1 if bad else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="timebound", description="Robust tracking control with settling-time guarantees.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -96,6 +173,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--case", help="case name within the scenario")
     p.add_argument("--out", default="out/run.nc", help="NetCDF output path")
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("verify", help="Monte Carlo check of settling-time bounds over initial conditions and disturbances")
+    p.add_argument("campaigns", nargs="*", help="packaged campaign name, campaign TOML file, or scenario (id or path)")
+    p.add_argument("--out", default="out/verify", help="output folder; one subfolder per campaign (default: out/verify)")
+    p.add_argument("--runs", type=int, help="number of runs (overrides the campaign)")
+    p.add_argument("--seed", type=int, help="campaign seed (overrides the campaign)")
+    p.add_argument("--chunk-size", type=int, help="runs per compiled chunk (overrides the campaign)")
+    p.add_argument("--band", type=float, help="settling band (overrides the campaign)")
+    p.add_argument("--replay", type=int, metavar="K", help="re-run run K alone with full trajectories (NetCDF + plot)")
+    p.add_argument("--executor", choices=["inprocess", "ray"], default="inprocess", help="where chunks run (default: this process)")
+    p.add_argument("--ray-address", help="address of a running Ray cluster (default: start a local one)")
+    p.add_argument("--fresh", action="store_true", help="discard earlier results in the output folder")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--figure", help="path of the settling-time-vs-norm figure (default: OUT/settling_vs_x0.png)")
+    p.add_argument("--list", action="store_true", help="list the packaged campaigns")
+    p.set_defaults(func=_cmd_verify)
     return parser
 
 

@@ -1,0 +1,52 @@
+"""``timebound verify``: batched Monte Carlo checks of settling-time guarantees.
+
+A campaign (:class:`VerifySpec`) samples initial conditions (box, ball, log-spaced radii),
+disturbances with bounded amplitude and rate, and optionally gains; runs them in chunks
+(:class:`Campaign`, one compiled batch each) through a pluggable executor; and writes one
+summary row per run with the measured settling time, the theorem's bound, a verdict and,
+for violations, a cause (:mod:`timebound.verify.explain`). Interrupted campaigns resume
+(:func:`run_verify`), and any run can be replayed alone with full trajectories
+(:func:`replay_run`).
+"""
+
+from .campaign import Campaign, position_components, reference_state
+from .campaigns import campaign_names, get_campaign, resolve_campaign
+from .executors import AbstractExecutor, InProcessExecutor, RayExecutor
+from .figure import settling_vs_norm_figure
+from .providers import BoundBatch, constant_bound, find_bound_provider, register_bound_provider
+from .replay import Replay, replay_run
+from .runner import VerifyError, VerifyOutcome, load_summary, run_verify
+from .sampling import BoundedMultiSine, run_seed
+from .spec import BoundSpec, DisturbanceSpec, GainSpec, InitialSpec, VerifySpec, VerifySpecError, load_verify_spec
+
+__all__ = [
+    "AbstractExecutor",
+    "BoundBatch",
+    "BoundSpec",
+    "BoundedMultiSine",
+    "Campaign",
+    "DisturbanceSpec",
+    "GainSpec",
+    "InProcessExecutor",
+    "InitialSpec",
+    "RayExecutor",
+    "Replay",
+    "VerifyError",
+    "VerifyOutcome",
+    "VerifySpec",
+    "VerifySpecError",
+    "campaign_names",
+    "constant_bound",
+    "find_bound_provider",
+    "get_campaign",
+    "load_summary",
+    "load_verify_spec",
+    "position_components",
+    "reference_state",
+    "register_bound_provider",
+    "replay_run",
+    "resolve_campaign",
+    "run_seed",
+    "run_verify",
+    "settling_vs_norm_figure",
+]

@@ -1,0 +1,381 @@
+"""A resolved campaign: the closed loop, the sampling geometry, the simulation settings,
+the bound provider, and the computation of one chunk of runs.
+
+A chunk is one compiled, vmapped batch (:func:`timebound.sim.simulate_batch`) of
+``spec.chunk_size`` runs (the last chunk is padded to the same shape, so every chunk
+reuses one compilation); only the initial and final ticks are saved, while settling times
+(for every band of the ladder) and peak ``|u|`` come from the simulator's online
+trackers at tick resolution. A chunk's table depends only on the spec and the chunk
+index.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pandas as pd
+
+from ..signals import SumDisturbance
+from ..sim import simulate_batch
+from ..sim.closed_loop import ClosedLoop
+from ..sim.config import SimConfig
+from .providers import BoundBatch, constant_bound, find_bound_provider, no_bound
+from .sampling import RunSample, log_radii, multisine_from, placeholder_multisine, sample_run
+from .spec import VerifySpec, VerifySpecError
+
+__all__ = ["Campaign", "reference_state", "position_components"]
+
+
+def _position_jacobian(plant) -> np.ndarray:
+    x = jnp.zeros(plant.n_states)
+    return np.asarray(jax.jacfwd(plant.position)(x))
+
+
+def position_components(plant) -> np.ndarray:
+    """Indices of the state entries that the tracked output reads."""
+    J = _position_jacobian(plant)
+    return np.nonzero(np.any(J != 0, axis=0))[0]
+
+
+def reference_state(system: ClosedLoop, t0: float) -> np.ndarray:
+    """The state that tracks the reference exactly at ``t0``: ``[r, r', ..., r^(k-1)]`` for a
+    plant whose state is its tracked output followed by ``k - 1`` derivatives (checked from
+    the Jacobian of ``plant.position``: it must be ``[I 0 ... 0]``)."""
+    plant = system.plant
+    J = _position_jacobian(plant)
+    ny, nx = J.shape
+    if nx % ny or not np.array_equal(J, np.eye(ny, nx)):
+        raise VerifySpecError(
+            "initial.center",
+            "reference",
+            f"{type(plant).__name__}'s state is not (output, derivatives...); give center = 'initial' or a vector",
+        )
+    k = nx // ny
+    R = np.asarray(system.reference.derivatives(jnp.asarray(float(t0)), k - 1))
+    return R.reshape(-1)
+
+
+def _get_path(obj, path: str):
+    return functools.reduce(getattr, path.split("."), obj)
+
+
+def _where(path: str):
+    return lambda s: _get_path(s, path)
+
+
+def _tree_fingerprint(tree) -> str:
+    h = hashlib.sha256()
+    leaves, treedef = jax.tree.flatten(eqx.filter(tree, eqx.is_array))
+    for leaf in leaves:
+        a = np.ascontiguousarray(np.asarray(leaf))
+        h.update(str((a.dtype, a.shape)).encode())
+        h.update(a.tobytes())
+    # class names (not reprs: static callables would print memory addresses)
+    names = [type(x).__qualname__ for x in jax.tree.leaves(tree, is_leaf=lambda x: isinstance(x, eqx.Module))]
+    h.update(";".join(names).encode())
+    for attr in ("plant", "controller", "reference", "observer", "actuator", "disturbance", "sensor"):
+        h.update(type(getattr(tree, attr, None)).__qualname__.encode())
+    return h.hexdigest()
+
+
+class Campaign:
+    """A :class:`VerifySpec` bound to a closed loop.
+
+    Build it from the spec's scenario with :meth:`from_spec`, or directly from a closed
+    loop (``system``, ``nominal_x0``, ``config``) for designs that are not scenario files;
+    ``bound_provider`` (``(system, x0s, t0, t1) -> BoundBatch``) overrides ``spec.bound``.
+    """
+
+    def __init__(
+        self,
+        spec: VerifySpec,
+        system: ClosedLoop,
+        nominal_x0,
+        config: SimConfig,
+        *,
+        bound_provider=None,
+        regularisation: str | None = None,
+    ):
+        self.spec = spec
+        self.from_scenario = False  # set by from_spec: workers may rebuild it from the spec alone
+        self.base_system = system
+        self.nominal_x0 = np.asarray(nominal_x0, dtype=float)
+        overrides = {k: getattr(spec, k) for k in ("t1", "dt", "Ts") if getattr(spec, k) is not None}
+        if "dt" in overrides and "Ts" not in overrides and config.Ts is not None:
+            overrides["Ts"] = None
+        try:
+            base_cfg = dataclasses.replace(config, **overrides)
+            self.replay_config = dataclasses.replace(base_cfg, bands=spec.bands)
+            self.config = dataclasses.replace(base_cfg, bands=spec.bands, save_every=base_cfg.n_ticks)
+        except ValueError as exc:
+            raise VerifySpecError("simulation", overrides, str(exc)) from None
+        plant = system.plant
+        self.n_inputs = plant.n_inputs
+        ini = spec.initial
+        if ini.components == "position":
+            self.components = position_components(plant)
+        elif ini.components == "full":
+            self.components = np.arange(plant.n_states)
+        else:
+            comps = np.asarray(ini.components, dtype=int)
+            if comps.size == 0 or comps.min() < 0 or comps.max() >= plant.n_states or np.unique(comps).size != comps.size:
+                raise VerifySpecError("initial.components", ini.components, f"must be distinct indices in [0, {plant.n_states})")
+            self.components = comps
+        t0 = self.config.t0
+        if ini.center == "reference":
+            self.center = reference_state(system, t0)
+        elif ini.center == "initial":
+            self.center = self.nominal_x0.copy()
+        else:
+            c = np.asarray(ini.center, dtype=float)
+            if c.shape != (plant.n_states,):
+                raise VerifySpecError("initial.center", ini.center, f"must have {plant.n_states} entries")
+            self.center = c
+        self.nominal_error = float(np.linalg.norm((self.nominal_x0 - self.center)[self.components]))
+        self.radii = None
+        if ini.kind == "log_radii":
+            if ini.relative and not self.nominal_error > 0:
+                raise VerifySpecError(
+                    "initial.relative", True, "relative radii need a nonzero nominal error (initial_state differs from the center)"
+                )
+            self.radii = log_radii(ini, self.nominal_error)
+        # the template: the scenario's loop with the sampled disturbance slot in place
+        dist = spec.disturbance
+        template = system
+        self._dist_path = None
+        if dist.kind == "none":
+            template = eqx.tree_at(lambda s: s.disturbance, system, None, is_leaf=lambda x: x is None)
+        elif dist.kind in ("constant", "multisine"):
+            ph = placeholder_multisine(self.n_inputs, dist.n_tones)
+            if dist.mode == "add" and system.disturbance is not None:
+                new = SumDisturbance((system.disturbance, ph))
+                self._dist_path = "disturbance.terms"
+            else:
+                new = ph
+                self._dist_path = "disturbance"
+            template = eqx.tree_at(lambda s: s.disturbance, system, new, is_leaf=lambda x: x is None)
+        for g in spec.gains:
+            try:
+                leaf = _get_path(template, g.path)
+            except AttributeError:
+                raise VerifySpecError(f"gains[{g.path}].path", g.path, "no such attribute in the closed loop") from None
+            if not eqx.is_array(leaf):
+                raise VerifySpecError(f"gains[{g.path}].path", g.path, f"is a {type(leaf).__name__}, not an array leaf")
+        self.template = template
+        self.vary = self._dist_path is not None or bool(spec.gains)
+        # bounds
+        if bound_provider is not None:
+            self.bound_provider = bound_provider
+        elif spec.bound.kind == "constant":
+            self.bound_provider = constant_bound(spec.bound.value, spec.bound.name or f"constant bound {spec.bound.value:g}")
+        elif spec.bound.kind == "none":
+            self.bound_provider = no_bound
+        else:
+            found = find_bound_provider(system.controller)
+            self.bound_provider = found if found is not None else _no_registered(type(system.controller).__name__)
+        self.regularisation = regularisation if regularisation is not None else describe_regularisation(system.controller)
+        self._ref_t0 = np.asarray(system.reference(jnp.asarray(float(t0))))
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_spec(cls, spec: VerifySpec, *, bound_provider=None, regularisation: str | None = None) -> Campaign:
+        from ..scenarios import load_scenario
+        from ..scenarios.schema import _set_path, parse_scenario
+
+        scen = load_scenario(spec.scenario)
+        if spec.case:
+            scen = scen.case(spec.case)
+        if spec.overrides:
+            data = scen.model_dump()
+            for path, value in spec.overrides.items():
+                _set_path(data, path, value, where="overrides")
+            scen = parse_scenario(data, source=f"{spec.scenario} with verify overrides")
+        system, x0, cfg = scen.build()
+        campaign = cls(spec, system, x0, cfg, bound_provider=bound_provider, regularisation=regularisation)
+        campaign.from_scenario = bound_provider is None and regularisation is None
+        return campaign
+
+    # ------------------------------------------------------------------ runs
+    def sample(self, run: int) -> RunSample:
+        if not 0 <= run < self.spec.runs:
+            raise ValueError(f"run={run!r}: must be in [0, {self.spec.runs})")
+        s = self.spec
+        return sample_run(
+            run, s.seed, s.initial, self.center, self.components, self.nominal_x0, self.radii, s.disturbance, self.n_inputs, s.gains
+        )
+
+    def _apply(self, system, sample_fields: dict | None, gain_values: list):
+        if self._dist_path is not None and sample_fields is not None:
+            node = (lambda s: _get_path(s, self._dist_path)[-1]) if self._dist_path.endswith("terms") else _where(self._dist_path)
+            for f, v in sample_fields.items():
+                system = eqx.tree_at(lambda s, f=f: getattr(node(s), f), system, jnp.asarray(v, dtype=float))
+        for g, v in zip(self.spec.gains, gain_values):
+            system = eqx.tree_at(_where(g.path), system, jnp.asarray(v, dtype=float))
+        return system
+
+    def system_for(self, sample: RunSample) -> ClosedLoop:
+        """The closed loop of one run (its disturbance and gains)."""
+        gains = [np.asarray(_get_path(self.template, g.path)) * f for g, f in zip(self.spec.gains, sample.gain_factors)]
+        return self._apply(self.template, sample.disturbance, gains)
+
+    def batch_system(self, samples: list[RunSample]) -> ClosedLoop:
+        """The closed loop with a leading run axis on every array leaf (``vary_system``)."""
+        if not self.vary:
+            return self.template
+        B = len(samples)
+        arrays, static = eqx.partition(self.template, eqx.is_array)
+        arrays = jax.tree.map(lambda a: jnp.broadcast_to(a, (B,) + a.shape), arrays)
+        system = eqx.combine(arrays, static)
+        fields = None
+        if self._dist_path is not None:
+            fields = {f: np.stack([s.disturbance[f] for s in samples]) for f in samples[0].disturbance}
+        gains = []
+        for j, g in enumerate(self.spec.gains):
+            base = np.asarray(_get_path(self.template, g.path))
+            fac = np.asarray([s.gain_factors[j] for s in samples]).reshape((B,) + (1,) * base.ndim)
+            gains.append(base[None] * fac)
+        return self._apply(system, fields, gains)
+
+    def bounds_for(self, samples: list[RunSample], x0s: np.ndarray) -> BoundBatch:
+        t0, t1 = self.config.t0, self.config.t1
+        if not self.vary:
+            return self.bound_provider(self.template, x0s, t0, t1)
+        parts = [self.bound_provider(self.system_for(s), x0s[i : i + 1], t0, t1) for i, s in enumerate(samples)]
+        return BoundBatch(
+            np.concatenate([p.value for p in parts]),
+            np.concatenate([p.applicable for p in parts]),
+            tuple(r for p in parts for r in p.reason),
+            parts[0].name,
+        )
+
+    def chunk_runs(self, chunk: int) -> np.ndarray:
+        cs = self.spec.chunk_size
+        if not 0 <= chunk < self.spec.n_chunks:
+            raise ValueError(f"chunk={chunk!r}: must be in [0, {self.spec.n_chunks})")
+        return np.arange(chunk * cs, min((chunk + 1) * cs, self.spec.runs))
+
+    def simulate_runs(self, runs, config: SimConfig | None = None, pad_to: int | None = None):
+        """Simulate the given runs as one batch; returns (samples, x0s, BatchResult)."""
+        samples = [self.sample(int(k)) for k in runs]
+        n = len(samples)
+        padded = samples + [samples[0]] * max(0, (pad_to or n) - n)
+        x0s = np.stack([s.x0 for s in padded])
+        res = simulate_batch(self.batch_system(padded), x0s, config or self.config, vary_system=self.vary, name=self.spec.name)
+        return samples, x0s[:n], res
+
+    def run_chunk(self, chunk: int) -> pd.DataFrame:
+        """The table of chunk ``chunk`` (one row per run; see :func:`summary_columns`)."""
+        runs = self.chunk_runs(chunk)
+        samples, x0s, res = self.simulate_runs(runs, pad_to=self.spec.chunk_size)
+        bounds = self.bounds_for(samples, x0s)
+        return self.table(samples, x0s, res, bounds, chunk)
+
+    def table(self, samples, x0s, res, bounds: BoundBatch, chunk: int) -> pd.DataFrame:
+        n = len(samples)
+        cfg = self.config
+        t0, tick = cfg.t0, cfg.tick
+        horizon = cfg.t1 - t0
+        settle_bj = np.asarray(res.settling_online)[:n]  # (n, n_bands, ny), absolute times
+        settle_b = np.max(settle_bj, axis=2) - t0  # (n, n_bands)
+        status = np.asarray(res.status)[:n]
+        upeak = np.asarray(res.u_peak)[:n]
+        e_final = np.asarray(res.signals["e"])[:n, -1]
+        bands = np.asarray(self.spec.bands)
+        bound = bounds.value
+        app = bounds.applicable
+        settled_by_bound = settle_b <= (bound[:, None] + tick)
+        floor = np.where(app[:, None] & settled_by_bound, bands[None, :], np.inf).min(axis=1)
+        reached = np.where(np.isfinite(settle_b), bands[None, :], np.inf).min(axis=1)
+        settling = settle_b[:, 0]
+        ok = status == 0
+        within = settling <= bound + tick
+        decidable = np.isfinite(settling) | (bound + tick < horizon)
+        verdict = np.where(
+            ~app,
+            np.where(ok, "no_bound", "failed"),
+            np.where(~ok, "violation", np.where(within, "ok", np.where(decidable, "violation", "inconclusive"))),
+        )
+        pos0 = np.asarray(jax.vmap(self.base_system.plant.position)(jnp.asarray(x0s)))
+        e0 = np.linalg.norm(pos0 - self._ref_t0[None, :], axis=1)
+        cols: dict[str, np.ndarray] = {
+            "run": np.asarray([s.run for s in samples], dtype=np.int64),
+            "seed": np.asarray([s.seed for s in samples], dtype=np.int64),
+            "chunk": np.full(n, chunk, dtype=np.int32),
+            "radius_index": np.asarray([s.radius_index for s in samples], dtype=np.int32),
+        }
+        for i in range(x0s.shape[1]):
+            cols[f"x0_{i}"] = x0s[:, i]
+        cols["x0_err_norm"] = np.linalg.norm((x0s - self.center[None, :])[:, self.components], axis=1)
+        cols["e0_norm"] = e0
+        if self._dist_path is not None:
+            amp = np.array([np.max(np.abs(s.disturbance["offset"]) + np.abs(s.disturbance["amplitudes"]).sum(-1)) for s in samples])
+            rate = np.array([np.max((np.abs(s.disturbance["amplitudes"]) * s.disturbance["omegas"]).sum(-1)) for s in samples])
+            cols["dist_amplitude"], cols["dist_rate"] = amp, rate
+        for j, g in enumerate(self.spec.gains):
+            cols[f"gain_{g.path}"] = np.asarray([s.gain_factors[j] for s in samples])
+        from ..sim.result import STATUS_NAMES
+
+        cols["status"] = np.asarray([STATUS_NAMES[int(k)] for k in status], dtype=object)
+        cols["t_fail"] = np.asarray(res.t_fail)[:n]
+        cols["settling"] = settling
+        for b in range(bands.size):
+            cols[f"settling_b{b}"] = settle_b[:, b]
+        cols["bound"] = bound
+        cols["bound_applicable"] = app
+        cols["bound_reason"] = np.asarray(bounds.reason, dtype=object)
+        cols["verdict"] = verdict.astype(object)
+        cols["margin"] = bound - settling
+        cols["floor"] = floor
+        cols["band_reached"] = reached
+        cols["u_peak"] = upeak.max(axis=1)
+        for j in range(upeak.shape[1]):
+            cols[f"u_peak_{j}"] = upeak[:, j]
+        cols["final_err"] = np.max(np.abs(e_final), axis=1)
+        return pd.DataFrame(cols)
+
+    def fingerprint(self) -> str:
+        h = hashlib.sha256(self.spec.fingerprint().encode())
+        h.update(_tree_fingerprint(self.base_system).encode())
+        h.update(np.ascontiguousarray(self.nominal_x0).tobytes())
+        h.update(repr(sorted(self.config.to_dict().items())).encode())
+        h.update(getattr(self.bound_provider, "__qualname__", type(self.bound_provider).__name__).encode())
+        return h.hexdigest()
+
+
+def _no_registered(name: str):
+    def provider(system, x0s, t0, t1) -> BoundBatch:
+        return BoundBatch.not_applicable(np.asarray(x0s).shape[0], f"no bound provider is registered for {name}", "none")
+
+    provider.__qualname__ = f"no_provider[{name}]"
+    return provider
+
+
+def describe_regularisation(controller) -> str | None:
+    """A name for the discontinuity treatment a controller declares, or None for an exact
+    (``sign``/literal) law. Looks at the usual fields: ``eps`` / ``phi`` boundary layers,
+    ``singularity`` (power floors), ``regularisation``/``smoothing`` names, ``describe()``."""
+    found = []
+    for name in ("regularisation", "smoothing", "discontinuity"):
+        v = getattr(controller, name, None)
+        if isinstance(v, str) and v not in ("sign", "none", "literal", ""):
+            found.append(f"{name}={v}")
+    sing = getattr(controller, "singularity", None)
+    if isinstance(sing, str) and sing != "literal":
+        found.append(f"singularity={sing}")
+    for name in ("eps", "boundary_layer"):
+        v = getattr(controller, name, None)
+        if v is not None and eqx.is_array_like(v) and np.all(np.asarray(v) > 0):
+            found.append(f"{name}={np.asarray(v).tolist()}")
+    for child in ("nominal",):
+        sub = getattr(controller, child, None)
+        if isinstance(sub, eqx.Module):
+            s = describe_regularisation(sub)
+            if s:
+                found.append(s)
+    return "; ".join(found) if found else None

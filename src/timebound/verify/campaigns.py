@@ -1,0 +1,90 @@
+"""Packaged verify campaigns, and how a ``timebound verify`` argument becomes a campaign.
+
+``timebound verify ARG`` accepts
+
+* a packaged campaign name (:func:`campaign_names`);
+* a campaign TOML file (a :class:`~timebound.verify.spec.VerifySpec` table);
+* a scenario (packaged id such as ``verify/double_integrator_pd`` or a scenario TOML
+  path): then a default campaign samples the position error on log-spaced radii from
+  1e-2 to 1e3 times the nominal error, in the scenario's first band (1e-3 if none).
+"""
+
+from __future__ import annotations
+
+import tomllib
+from collections.abc import Callable
+from pathlib import Path
+
+from .campaign import Campaign
+from .spec import InitialSpec, VerifySpec, VerifySpecError, load_verify_spec
+
+__all__ = ["register_campaign", "campaign_names", "get_campaign", "resolve_campaign", "default_spec_for_scenario"]
+
+_CAMPAIGNS: dict[str, Callable[[VerifySpec | None], Campaign]] = {}
+_SPECS: dict[str, VerifySpec] = {}
+
+
+def register_campaign(spec: VerifySpec, build: Callable[[VerifySpec], Campaign] | None = None) -> VerifySpec:
+    """Register ``spec`` under ``spec.name``; ``build(spec)`` makes the campaign (default
+    :meth:`Campaign.from_spec`), so a packaged campaign may attach its own bound provider."""
+    _SPECS[spec.name] = spec
+    _CAMPAIGNS[spec.name] = build or Campaign.from_spec
+    return spec
+
+
+def campaign_names() -> list[str]:
+    _load_packaged()
+    return sorted(_SPECS)
+
+
+def get_campaign(name: str, **changes) -> Campaign:
+    """The packaged campaign ``name``, with spec fields changed by ``changes``."""
+    _load_packaged()
+    if name not in _SPECS:
+        raise VerifySpecError("campaign", name, f"unknown campaign; packaged: {sorted(_SPECS)}")
+    spec = _SPECS[name].with_(**changes) if changes else _SPECS[name]
+    return _CAMPAIGNS[name](spec)
+
+
+def default_spec_for_scenario(scenario: str, **changes) -> VerifySpec:
+    from ..scenarios import load_scenario
+
+    scen = load_scenario(scenario)
+    band = scen.simulation.bands[0] if scen.simulation.bands else 1e-3
+    name = scen.id.replace("/", "_")
+    spec = VerifySpec(
+        name=name,
+        scenario=scenario,
+        runs=260,
+        band=band,
+        initial=InitialSpec(kind="log_radii", radius_min=1e-2, radius_max=1e3, n_radii=13),
+        chunk_size=130,
+    )
+    return spec.with_(**changes) if changes else spec
+
+
+def resolve_campaign(arg: str, **changes) -> Campaign:
+    """Turn a ``timebound verify`` argument into a campaign (see the module docstring);
+    ``changes`` override spec fields (``runs``, ``seed``, ``chunk_size``, ``band`` ...)."""
+    changes = {k: v for k, v in changes.items() if v is not None}
+    _load_packaged()
+    if arg in _SPECS:
+        return get_campaign(arg, **changes)
+    p = Path(arg)
+    if p.suffix == ".toml" and p.exists():
+        data = tomllib.loads(p.read_text())
+        if "runs" in data and "scenario" in data:
+            spec = load_verify_spec(p)
+            return Campaign.from_spec(spec.with_(**changes) if changes else spec)
+    return Campaign.from_spec(default_spec_for_scenario(arg, **changes))
+
+
+_LOADED = False
+
+
+def _load_packaged() -> None:
+    global _LOADED
+    if _LOADED:
+        return
+    _LOADED = True
+    from . import packaged  # noqa: F401  (registers the packaged campaigns)

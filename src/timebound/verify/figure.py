@@ -1,0 +1,63 @@
+"""The reviewers' figure: measured settling time against the initial error norm (log axis),
+one panel per design, with each design's theoretical bound drawn."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["settling_vs_norm_figure"]
+
+_STYLE = {
+    "ok": dict(marker="o", s=9, color="tab:blue", alpha=0.55, label="settled within bound"),
+    "no_bound": dict(marker="o", s=9, color="tab:green", alpha=0.55, label="settled (bound not applicable)"),
+    "violation": dict(marker="x", s=22, color="tab:red", alpha=0.9, label="violation"),
+    "inconclusive": dict(marker="^", s=14, color="0.5", alpha=0.8, label="not settled, bound > horizon"),
+    "failed": dict(marker="v", s=14, color="0.3", alpha=0.8, label="failed"),
+}
+
+
+def settling_vs_norm_figure(panels: list[tuple[str, pd.DataFrame]], path, *, x: str = "x0_err_norm", horizon: list | None = None):
+    """One panel per ``(title, summary)``: settling time in the verified band against
+    ``x`` (default: the initial error norm), log-log, with the per-run bound as black
+    dashes and its upper envelope per distinct radius as a line. Returns the saved paths
+    (PNG and PDF)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    from ..report.paper_report import save_figure
+
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 4.0), squeeze=False)
+    for k, (title, df) in enumerate(panels):
+        ax = axes[0, k]
+        xs = df[x].to_numpy()
+        st = df["settling"].to_numpy()
+        for verdict, style in _STYLE.items():
+            m = (df["verdict"] == verdict).to_numpy()
+            if not m.any():
+                continue
+            y = np.where(np.isfinite(st[m]), st[m], np.nan)
+            if verdict in ("inconclusive", "failed"):
+                y = np.full(m.sum(), np.nanmax(np.concatenate([st[np.isfinite(st)], [1.0]])))
+            ax.scatter(xs[m], np.maximum(y, 1e-6), **style)
+        app = df["bound_applicable"].to_numpy()
+        if app.any():
+            b = df["bound"].to_numpy()
+            ax.scatter(xs[app], b[app], marker="_", s=30, color="k", lw=0.8, label="bound (per run)")
+            g = pd.DataFrame({"x": np.round(np.log10(xs[app]), 6), "xv": xs[app], "b": b[app]}).groupby("x").agg({"xv": "median", "b": "max"})
+            ax.plot(g["xv"], g["b"], color="k", lw=1.2, label="bound (max per radius)")
+        ax.set_xscale("log")
+        finite = st[np.isfinite(st) & (st > 0)]
+        if finite.size and finite.max() / max(finite.min(), 1e-12) > 30:
+            ax.set_yscale("log")
+        ax.set_xlabel(x.replace("_", " "))
+        ax.set_ylabel("settling time [s]")
+        ax.set_title(title, fontsize=10)
+        ax.grid(True, which="both", alpha=0.25)
+        ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    return save_figure(fig, Path(path))
