@@ -30,6 +30,9 @@ Discontinuity treatments (named, recorded in :meth:`describe`):
   ``phi'`` when ``x1i`` crosses zero with non-zero velocity.
 * robust term ``eps = None`` — the discontinuous unit vector of (17)/(27);
   ``eps > 0`` — the boundary layer of (25).
+
+The singularity treatment is stored as a boolean leaf (``delta_floor``), not a static field,
+so runs with either treatment compile once and batch together.
 """
 
 from __future__ import annotations
@@ -40,7 +43,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, ArrayLike, Float
+from jaxtyping import Array, ArrayLike, Bool, Float
 
 from ..math import sig
 from ..plants.manipulator import AbstractManipulator
@@ -110,10 +113,19 @@ def _check_model(model) -> AbstractManipulator:
     return model
 
 
-def _check_singularity(value: str) -> str:
+def _check_singularity(value: str) -> Array:
+    """``singularity`` as a boolean leaf (``True`` = delta-floor), so that both treatments of
+    rule (8) share one compiled program and can be batched."""
     if value not in ("literal", "floor"):
         raise ValueError(f"singularity={value!r}: must be 'literal' (rule (8) as printed) or 'floor' (spec-004 §7.2)")
-    return value
+    return jnp.asarray(value == "floor")
+
+
+def _singularity_name(floor: Array) -> str:
+    c = _concrete(floor)
+    if c is None or c.ndim:
+        return "mixed/traced"
+    return "floor" if bool(c) else "literal"
 
 
 def _bound_coeffs(b, n_required: int = 3) -> Array:
@@ -139,7 +151,7 @@ def virtual_control_rate(
     k1: Float[Array, " n"],
     alpha: ArrayLike,
     delta: Float[Array, " n"],
-    singularity: Singularity = "literal",
+    singularity: Singularity | Array = "literal",
 ) -> Float[Array, " n"]:
     """``phi'(x1)`` for ``phi = -K1 sig(x1)^alpha`` by the singularity-avoiding rule (8).
 
@@ -147,13 +159,12 @@ def virtual_control_rate(
     ``psi_i = alpha |x1i|^(alpha-1) x1i'`` if ``x1i != 0`` and ``x1i' != 0``,
     ``alpha delta_i^(alpha-1) x1i'`` if ``x1i = 0`` and ``x1i' != 0``, and ``0`` if
     ``x1i' = 0``. With ``singularity = "floor"`` (spec-004 §7.2, not in the paper) the
-    first two branches become ``alpha max(|x1i|, delta_i)^(alpha-1) x1i'``.
+    first two branches become ``alpha max(|x1i|, delta_i)^(alpha-1) x1i'``. ``singularity`` is
+    the name or a boolean array (``True`` = floor).
     """
+    floor = _check_singularity(singularity) if isinstance(singularity, str) else singularity
     ax = jnp.abs(x1)
-    if singularity == "floor":
-        base = jnp.maximum(ax, delta)
-    else:
-        base = jnp.where(ax > 0, ax, delta)
+    base = jnp.where(floor, jnp.maximum(ax, delta), jnp.where(ax > 0, ax, delta))
     base = jnp.where(base > 0, base, 1.0)  # delta > 0 by construction; guard the power anyway
     psi = jnp.where(x1_dot == 0, 0.0, alpha * base ** (alpha - 1.0) * x1_dot)
     return -k1 * psi
@@ -237,7 +248,7 @@ class FTSC(AbstractController):
     k2: Float[Array, " n"]
     alpha: Float[Array, ""]
     delta: Float[Array, " n"]
-    singularity: Singularity = eqx.field(static=True, default="literal")
+    delta_floor: Bool[Array, ""]
 
     def __init__(self, model: AbstractManipulator, k1, k2, alpha=0.6, *, delta=1e-3, singularity: Singularity = "literal"):
         self.model = _check_model(model)
@@ -246,7 +257,12 @@ class FTSC(AbstractController):
         self.k2 = _gain_vector("k2", k2, n)
         self.alpha = _exponent("alpha", alpha, 0.0, 1.0)
         self.delta = _gain_vector("delta", delta, n)
-        self.singularity = _check_singularity(singularity)
+        self.delta_floor = _check_singularity(singularity)
+
+    @property
+    def singularity(self) -> str:
+        """``"literal"`` (rule (8) as printed) or ``"floor"`` (spec-004 §7.2)."""
+        return _singularity_name(self.delta_floor)
 
     def errors(self, y, ref):
         q, qd = _split(self.model, y)
@@ -256,7 +272,7 @@ class FTSC(AbstractController):
 
     def nominal_torque(self, q, qd, x1, z):
         """``tau_0`` of (7)/(17)."""
-        phi_dot = virtual_control_rate(x1, qd, self.k1, self.alpha, self.delta, self.singularity)
+        phi_dot = virtual_control_rate(x1, qd, self.k1, self.alpha, self.delta, self.delta_floor)
         v = phi_dot - x1 - self.k2 * sig(z, self.alpha)
         return self.model.mass_matrix(q) @ v + self.model.bias(q, qd)
 
@@ -458,8 +474,8 @@ class SaturatedFTSC(AbstractController):
     alpha: Float[Array, ""]
     limit: Float[Array, " n"]
     delta: Float[Array, " n"]
+    delta_floor: Bool[Array, ""]
     sat_form: Literal["clip", "unit"] = eqx.field(static=True, default="clip")
-    singularity: Singularity = eqx.field(static=True, default="literal")
 
     def __init__(
         self,
@@ -483,7 +499,11 @@ class SaturatedFTSC(AbstractController):
         if sat_form not in ("clip", "unit"):
             raise ValueError(f"sat_form={sat_form!r}: must be 'clip' (L sat(y/L)) or 'unit' (L sat(y))")
         self.sat_form = sat_form
-        self.singularity = _check_singularity(singularity)
+        self.delta_floor = _check_singularity(singularity)
+
+    @property
+    def singularity(self) -> str:
+        return _singularity_name(self.delta_floor)
 
     def _s(self, y):
         """``s(y)`` and its slope ``s'(y)``, componentwise."""
@@ -503,7 +523,7 @@ class SaturatedFTSC(AbstractController):
     def control(self, t, s, y, ref, d_hat):
         q, qd, x1, z, s_slope = self.errors(y, ref)
         # phi_s' = -s'(K1 sig^alpha) d/dt(K1 sig(x1)^alpha) = s' * (phi' of rule (8))
-        phi_dot = s_slope * virtual_control_rate(x1, qd, self.k1, self.alpha, self.delta, self.singularity)
+        phi_dot = s_slope * virtual_control_rate(x1, qd, self.k1, self.alpha, self.delta, self.delta_floor)
         v = phi_dot - x1 - self.k2 * sig(z, self.alpha)
         s_val, _ = self._s(self.model.mass_matrix(q) @ v)
         return s_val + self.model.bias(q, qd)
