@@ -7,6 +7,9 @@ The whole simulation of a run, or of a batch, is one compiled computation: a
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import NamedTuple
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -25,12 +28,27 @@ def _where_tree(pred, a, b):
     return jax.tree.map(lambda x, y: jnp.where(pred, x, y), a, b)
 
 
-def _run(system: ClosedLoop, x0, cfg: SimConfig) -> dict:
+class _Ticks(NamedTuple):
+    """The pieces of a run, shared by the XLA path (:func:`_run`) and the native backend
+    (:mod:`timebound.sim.native`), so that both execute one definition of a tick.
+
+    * ``init(x0) -> carry`` with ``carry = (X, status, t_fail, u_peak, last_out)``;
+    * ``tick(carry, k) -> carry``: tick ``k`` (time ``t0 + k Ts``): outputs (measure ->
+      estimate -> control), online metrics, ``substeps`` integrator steps, status;
+    * ``record(carry, k) -> (t, rec)``: the saved signals at tick ``k`` (NaN after a failure);
+    * ``close(carry) -> carry``: the online metrics at the final time.
+    """
+
+    init: Callable
+    tick: Callable
+    record: Callable
+    close: Callable
+
+
+def _ticks(system: ClosedLoop, cfg: SimConfig) -> _Ticks:
     step = STEPPERS[cfg.solver]
     h, Ts, nsub = cfg.dt, cfg.tick, cfg.substeps
     bands = jnp.asarray(cfg.bands, dtype=float).reshape(-1, 1)
-    X0 = system.init(x0)
-    ny = system.plant.position(X0.x).shape[0]
     nu = system.plant.n_inputs
 
     def online(t, X, out, status, upeak, last_out):
@@ -40,9 +58,21 @@ def _run(system: ClosedLoop, x0, cfg: SimConfig) -> dict:
         upeak = jnp.where(good, jnp.maximum(upeak, jnp.abs(out.u)), upeak)
         return upeak, last_out
 
-    def advance(carry, k, out):
+    def init(x0):
+        X0 = system.init(x0)
+        ny = system.plant.position(X0.x).shape[0]
+        return (
+            X0,
+            jnp.asarray(0, dtype=jnp.int32),
+            jnp.asarray(jnp.inf),
+            jnp.zeros(nu),
+            jnp.full((bands.shape[0], ny), -jnp.inf),
+        )
+
+    def tick(carry, k):
         X, status, t_fail, upeak, last_out = carry
         t = cfg.t0 + k * Ts
+        out = system.outputs(t, X)
         upeak, last_out = online(t, X, out, status, upeak, last_out)
         if cfg.mode == "sampled":
             field = lambda tau, Z: system.derivatives(tau, Z, out)  # noqa: E731
@@ -57,48 +87,53 @@ def _run(system: ClosedLoop, x0, cfg: SimConfig) -> dict:
         Xn = _where_tree(new_status == 0, Xn, X)
         return (Xn, new_status, t_fail, upeak, last_out)
 
-    def masked_record(t, X, out, status):
+    def record(carry, k):
+        X, status = carry[0], carry[1]
+        t = cfg.t0 + k * Ts
+        out = system.outputs(t, X)
         rec = system.record(t, X, out)
-        return jax.tree.map(lambda v: jnp.where(status == 0, v, jnp.nan), rec)
+        return t, jax.tree.map(lambda v: jnp.where(status == 0, v, jnp.nan), rec)
+
+    def close(carry):
+        X, status, t_fail, upeak, last_out = carry
+        t_end = cfg.t0 + cfg.n_ticks * Ts
+        out = system.outputs(t_end, X)
+        upeak, last_out = online(t_end, X, out, status, upeak, last_out)
+        return (X, status, t_fail, upeak, last_out)
+
+    return _Ticks(init, tick, record, close)
+
+
+def _settling(last_out, cfg: SimConfig, xp=jnp):
+    """Online settling time per band from the last tick outside it (``xp``: jnp or numpy)."""
+    Ts = cfg.tick
+    t_end = cfg.t0 + cfg.n_ticks * Ts
+    return xp.where(last_out >= t_end, xp.inf, xp.where(last_out < cfg.t0, cfg.t0, last_out + Ts))
+
+
+def _run(system: ClosedLoop, x0, cfg: SimConfig) -> dict:
+    pieces = _ticks(system, cfg)
 
     def saved_block(carry, i):
-        X, status = carry[0], carry[1]
         k0 = i * cfg.save_every
-        t = cfg.t0 + k0 * Ts
-        out = system.outputs(t, X)
-        rec = masked_record(t, X, out, status)
-        carry = advance(carry, k0, out)
-
-        def inner(j, c):
-            tj = cfg.t0 + (k0 + j) * Ts
-            return advance(c, k0 + j, system.outputs(tj, c[0]))
-
-        carry = jax.lax.fori_loop(1, cfg.save_every, inner, carry)
+        t, rec = pieces.record(carry, k0)
+        carry = jax.lax.fori_loop(0, cfg.save_every, lambda j, c: pieces.tick(c, k0 + j), carry)
         return carry, (t, rec)
 
-    carry0 = (
-        X0,
-        jnp.asarray(0, dtype=jnp.int32),
-        jnp.asarray(jnp.inf),
-        jnp.zeros(nu),
-        jnp.full((bands.shape[0], ny), -jnp.inf),
-    )
+    carry0 = pieces.init(x0)
     carry, (ts, recs) = jax.lax.scan(saved_block, carry0, jnp.arange(cfg.n_saved - 1))
+    carry = pieces.close(carry)
     X, status, t_fail, upeak, last_out = carry
-    t_end = cfg.t0 + cfg.n_ticks * Ts
-    out = system.outputs(t_end, X)
-    upeak, last_out = online(t_end, X, out, status, upeak, last_out)
-    rec_end = masked_record(t_end, X, out, status)
+    t_end, rec_end = pieces.record(carry, cfg.n_ticks)
     recs = jax.tree.map(lambda a, b: jnp.concatenate([a, b[None]], axis=0), recs, rec_end)
-    ts = jnp.concatenate([ts, jnp.asarray([t_end])])
-    settle = jnp.where(last_out >= t_end, jnp.inf, jnp.where(last_out < cfg.t0, cfg.t0, last_out + Ts))
+    ts = jnp.concatenate([ts, jnp.asarray(t_end)[None]])
     return {
         "time": ts,
         "signals": recs,
         "status": status,
         "t_fail": t_fail,
         "u_peak": upeak,
-        "settling_online": settle,
+        "settling_online": _settling(last_out, cfg),
         "final_state": X,
     }
 

@@ -1,0 +1,677 @@
+"""Translate a JAX program (a jaxpr) into straight-line scalar C.
+
+This is the compiler half of the simulator's native backend (:mod:`timebound.sim.native`).
+The closed loop is still defined once, by the JAX modules (plant, controller, observer,
+reference, ...); this module reads the jaxpr that JAX traces from them and writes the same
+arithmetic as C, one scalar variable per array element:
+
+* every array in the program is small (a state, a 2x2 mass matrix, ...), so it is held as a
+  NumPy *object* array of C atoms (variable names or literals); structural primitives
+  (``reshape``, ``slice``, ``concatenate``, ``transpose``, ``broadcast_in_dim``, ...) only
+  rearrange atoms and emit no code;
+* elementwise primitives emit one ``const`` C variable per element; exact integer/boolean
+  arithmetic on literals is folded;
+* ``dot_general`` and reductions become explicit sums (left to right); ``cholesky`` and
+  ``triangular_solve`` become the unblocked LAPACK algorithms (``dpotf2``, ``dtrsm``);
+* ``jit``/``custom_jvp_call``/``custom_vjp_call`` are inlined; ``scan`` and ``while`` become
+  C loops (short ``scan``s are unrolled); ``cond`` evaluates its branches and selects.
+
+The generated code has no control flow in the elementwise part, so a C compiler can
+vectorise a loop over independent runs ("lanes") that calls it. A primitive that is not
+supported raises :class:`UnsupportedPrimitive` naming it; the caller then keeps the XLA path.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import jax
+import numpy as np
+from jax.extend import core as jcore
+
+__all__ = ["UnsupportedPrimitive", "CFunctionWriter", "c_literal", "C_PRELUDE"]
+
+
+class UnsupportedPrimitive(NotImplementedError):
+    """The jaxpr uses a primitive (or a form of one) that the C translation does not handle."""
+
+
+_CTYPES = {
+    np.dtype(np.float64): "double",
+    np.dtype(np.float32): "float",
+    np.dtype(np.int32): "int32_t",
+    np.dtype(np.int64): "int64_t",
+    np.dtype(np.uint32): "uint32_t",
+    np.dtype(np.uint8): "uint8_t",
+    np.dtype(np.bool_): "int",
+}
+
+#: helpers with XLA's semantics where C's differ (NaN-propagating max/min, sign(0) = 0).
+C_PRELUDE = r"""
+#include <math.h>
+#include <stdint.h>
+#define TB_INLINE static inline __attribute__((always_inline))
+TB_INLINE double tb_fmax(double a, double b) { return (a != a) ? a : ((b != b) ? b : (a > b ? a : b)); }
+TB_INLINE double tb_fmin(double a, double b) { return (a != a) ? a : ((b != b) ? b : (a < b ? a : b)); }
+TB_INLINE double tb_sign(double x) { return x > 0.0 ? 1.0 : (x < 0.0 ? -1.0 : x); }
+TB_INLINE double tb_logistic(double x) { return 1.0 / (1.0 + exp(-x)); }
+"""
+
+
+def _ctype(dtype) -> str:
+    dt = np.dtype(dtype)
+    if dt not in _CTYPES:
+        raise UnsupportedPrimitive(f"dtype {dt} has no C translation")
+    return _CTYPES[dt]
+
+
+def c_literal(value, dtype) -> str:
+    """A C literal for ``value`` of ``dtype`` (shortest round-trip decimal for floats)."""
+    dt = np.dtype(dtype)
+    if dt.kind == "f":
+        v = float(value)
+        if math.isnan(v):
+            return "NAN"
+        if math.isinf(v):
+            return "INFINITY" if v > 0 else "(-INFINITY)"
+        s = repr(v)
+        if "e" not in s and "." not in s:
+            s += ".0"
+        return f"({s})" if s.startswith("-") else s
+    if dt.kind == "b":
+        return "1" if bool(value) else "0"
+    v = int(value)
+    s = f"{v}LL" if dt.itemsize == 8 else str(v)
+    return f"({s})" if v < 0 else s
+
+
+def _is_dropvar(v) -> bool:
+    return isinstance(v, jcore.DropVar)
+
+
+class _Value:
+    """An array value: an object array of C atoms and its dtype."""
+
+    __slots__ = ("atoms", "dtype")
+
+    def __init__(self, atoms: np.ndarray, dtype):
+        self.atoms = atoms
+        self.dtype = np.dtype(dtype)
+
+    @property
+    def shape(self):
+        return self.atoms.shape
+
+
+# exact elementwise operations that may be folded on literals at translation time
+_FOLD = {
+    "add": lambda a, b: a + b,
+    "sub": lambda a, b: a - b,
+    "mul": lambda a, b: a * b,
+    "neg": lambda a: -a,
+    "eq": lambda a, b: a == b,
+    "ne": lambda a, b: a != b,
+    "lt": lambda a, b: a < b,
+    "le": lambda a, b: a <= b,
+    "gt": lambda a, b: a > b,
+    "ge": lambda a, b: a >= b,
+    "and": lambda a, b: a & b,
+    "or": lambda a, b: a | b,
+    "not": lambda a: ~a,
+    "max": lambda a, b: np.maximum(a, b),
+    "min": lambda a, b: np.minimum(a, b),
+    "abs": lambda a: np.abs(a),
+}
+
+_UNARY_F = {
+    "sin": "sin({0})", "cos": "cos({0})", "tan": "tan({0})", "asin": "asin({0})",
+    "acos": "acos({0})", "atan": "atan({0})", "sinh": "sinh({0})", "cosh": "cosh({0})",
+    "tanh": "tanh({0})", "asinh": "asinh({0})", "acosh": "acosh({0})", "atanh": "atanh({0})",
+    "exp": "exp({0})", "exp2": "exp2({0})", "log": "log({0})", "log1p": "log1p({0})",
+    "expm1": "expm1({0})", "sqrt": "sqrt({0})", "rsqrt": "(1.0 / sqrt({0}))", "cbrt": "cbrt({0})",
+    "floor": "floor({0})", "ceil": "ceil({0})", "erf": "erf({0})", "erfc": "erfc({0})",
+    "logistic": "tb_logistic({0})", "sign": "tb_sign({0})", "abs": "fabs({0})", "neg": "(-{0})",
+    "square": "({0} * {0})",
+}  # fmt: skip
+_BINARY = {"add": "({0} + {1})", "sub": "({0} - {1})", "mul": "({0} * {1})"}
+_COMPARE = {"eq": "==", "ne": "!=", "lt": "<", "le": "<=", "gt": ">", "ge": ">="}
+
+
+class CFunctionWriter:
+    """Accumulates the body of one C function translated from jaxprs.
+
+    Use :meth:`input` to bind jaxpr inputs to C expressions, :meth:`run` to translate a
+    closed jaxpr, and :attr:`lines` for the emitted statements.
+    """
+
+    def __init__(self, *, unroll_limit: int = 16, prefix: str = "v"):
+        self.lines: list[str] = []
+        self._n = 0
+        self._consts: dict[str, object] = {}
+        self._prefix = prefix
+        self.unroll_limit = unroll_limit
+        self._indent = 1
+        # common-subexpression memo (every emitted expression is pure); one dict per C scope
+        self._memo: list[dict[tuple[str, str], str]] = [{}]
+
+    # ------------------------------------------------------------------ atoms
+    def _emit(self, line: str):
+        self.lines.append("    " * self._indent + line)
+
+    def tmp(self, dtype, expr: str) -> str:
+        ct = _ctype(dtype)
+        key = (ct, expr)
+        for scope in reversed(self._memo):
+            if key in scope:
+                return scope[key]
+        name = f"{self._prefix}{self._n}"
+        self._n += 1
+        self._emit(f"const {ct} {name} = {expr};")
+        self._memo[-1][key] = name
+        return name
+
+    def _open_scope(self, header: str):
+        self._emit(header)
+        self._indent += 1
+        self._memo.append({})
+
+    def _close_scope(self):
+        self._memo.pop()
+        self._indent -= 1
+        self._emit("}")
+
+    def lit(self, value, dtype) -> str:
+        s = c_literal(value, dtype)
+        dt = np.dtype(dtype)
+        self._consts[s] = np.asarray(value, dtype=dt)[()]
+        return s
+
+    def const_value(self, atom: str):
+        """The numeric value of a literal atom, or ``None``."""
+        return self._consts.get(atom)
+
+    def literal_value(self, arr, dtype) -> _Value:
+        arr = np.asarray(arr)
+        atoms = np.empty(arr.shape, dtype=object)
+        for idx in np.ndindex(arr.shape):
+            atoms[idx] = self.lit(arr[idx], dtype)
+        return _Value(atoms, dtype)
+
+    # ------------------------------------------------------------------ translation
+    def run(self, closed: jcore.ClosedJaxpr | jcore.Jaxpr, args: Sequence[_Value], consts=None) -> list[_Value]:
+        """Translate ``closed`` applied to ``args``; returns the output values."""
+        if isinstance(closed, jcore.ClosedJaxpr):
+            jaxpr, consts = closed.jaxpr, closed.consts
+        else:
+            jaxpr, consts = closed, (consts or [])
+        env: dict = {}
+        for v, c in zip(jaxpr.constvars, consts):
+            c = np.asarray(c)
+            env[v] = self.literal_value(c, c.dtype)
+        if len(args) != len(jaxpr.invars):
+            raise ValueError(f"jaxpr takes {len(jaxpr.invars)} inputs, got {len(args)}")
+        for v, a in zip(jaxpr.invars, args):
+            env[v] = a
+        for eqn in jaxpr.eqns:
+            ins = [self._read(env, v) for v in eqn.invars]
+            outs = self._eqn(eqn, ins)
+            for v, o in zip(eqn.outvars, outs):
+                if not _is_dropvar(v):
+                    env[v] = o
+        return [self._read(env, v) for v in jaxpr.outvars]
+
+    def _read(self, env, v) -> _Value:
+        if isinstance(v, jcore.Literal):
+            val = np.asarray(v.val)
+            dt = v.aval.dtype if hasattr(v, "aval") else val.dtype
+            return self.literal_value(np.broadcast_to(val, np.shape(val)), dt)
+        return env[v]
+
+    # ------------------------------------------------------------------ elementwise
+    def _ew(self, fmt: str, out_dtype, args: Sequence[_Value], fold=None, shape=None) -> _Value:
+        arrays = np.broadcast_arrays(*[a.atoms for a in args]) if len(args) > 1 else [args[0].atoms]
+        shape = arrays[0].shape if shape is None else shape
+        out = np.empty(shape, dtype=object)
+        for idx in np.ndindex(shape):
+            atoms = [a[idx] for a in arrays]
+            if fold is not None:
+                vals = [self.const_value(x) for x in atoms]
+                if all(v is not None for v in vals):
+                    out[idx] = self.lit(np.asarray(fold(*vals)).astype(out_dtype)[()], out_dtype)
+                    continue
+            out[idx] = self.tmp(out_dtype, fmt.format(*atoms))
+        return _Value(out, out_dtype)
+
+    def _eqn(self, eqn, ins: list[_Value]) -> list[_Value]:
+        name = eqn.primitive.name
+        p = eqn.params
+        out_avals = [v.aval for v in eqn.outvars]
+        dt0 = np.dtype(out_avals[0].dtype) if out_avals and hasattr(out_avals[0], "dtype") else None
+        is_float = dt0 is not None and dt0.kind == "f"
+        fold = _FOLD.get(name)  # every entry of _FOLD is exact (IEEE basic ops, integers, booleans)
+
+        if name in _BINARY:
+            return [self._ew(_BINARY[name], dt0, ins, fold)]
+        if name == "div":
+            return [self._ew("({0} / {1})", dt0, ins)]
+        if name == "rem":
+            return [self._ew("fmod({0}, {1})" if is_float else "({0} % {1})", dt0, ins)]
+        if name in ("max", "min"):
+            if is_float:
+                return [self._ew(f"tb_f{name}({{0}}, {{1}})", dt0, ins, fold)]
+            op = ">" if name == "max" else "<"
+            return [self._ew(f"({{0}} {op} {{1}} ? {{0}} : {{1}})", dt0, ins, fold)]
+        if name == "pow":
+            return [self._ew("pow({0}, {1})", dt0, ins)]
+        if name == "atan2":
+            return [self._ew("atan2({0}, {1})", dt0, ins)]
+        if name == "nextafter":
+            return [self._ew("nextafter({0}, {1})", dt0, ins)]
+        if name in _COMPARE:
+            return [self._ew(f"({{0}} {_COMPARE[name]} {{1}})", np.bool_, ins, fold)]
+        if name in ("and", "or", "xor"):
+            if dt0.kind == "b":
+                op = {"and": "&&", "or": "||", "xor": "!="}[name]
+            else:
+                op = {"and": "&", "or": "|", "xor": "^"}[name]
+            return [self._ew(f"({{0}} {op} {{1}})", dt0, ins, _FOLD.get(name))]
+        if name == "not":
+            return [self._ew("(!{0})" if dt0.kind == "b" else "(~{0})", dt0, ins, _FOLD["not"])]
+        if name == "abs" and not is_float:
+            return [self._ew("({0} < 0 ? -{0} : {0})", dt0, ins, fold)]
+        if name == "neg" and not is_float:
+            return [self._ew("(-{0})", dt0, ins, fold)]
+        if name == "sign" and not is_float:
+            return [self._ew("(({0} > 0) - ({0} < 0))", dt0, ins)]
+        if name in _UNARY_F:
+            if not is_float:
+                raise UnsupportedPrimitive(f"{name} on {dt0}")
+            return [self._ew(_UNARY_F[name], dt0, ins, fold)]
+        if name == "is_finite":
+            return [self._ew("isfinite({0})", np.bool_, ins)]
+        if name == "round":
+            method = int(p.get("rounding_method", 0))
+            return [self._ew("round({0})" if method == 0 else "nearbyint({0})", dt0, ins)]
+        if name == "integer_pow":
+            return [self._integer_pow(ins[0], int(p["y"]))]
+        if name == "convert_element_type":
+            return [self._convert(ins[0], np.dtype(p["new_dtype"]))]
+        if name in ("copy", "copy_p", "optimization_barrier"):
+            return list(ins)
+        if name == "reduce_precision":
+            if (p["exponent_bits"], p["mantissa_bits"]) == (11, 52) or dt0 == np.float32:
+                return list(ins)
+            raise UnsupportedPrimitive("reduce_precision below float64")
+        if name == "select_n":
+            return [self._select_n(ins[0], ins[1:], dt0)]
+        if name == "clamp":
+            lo, x, hi = ins
+            if is_float:
+                inner = self._ew("tb_fmax({0}, {1})", dt0, [x, lo])
+                return [self._ew("tb_fmin({0}, {1})", dt0, [inner, hi])]
+            inner = self._ew("({0} > {1} ? {0} : {1})", dt0, [x, lo])
+            return [self._ew("({0} < {1} ? {0} : {1})", dt0, [inner, hi])]
+
+        # ---------------------------------------------------------------- structure
+        if name == "broadcast_in_dim":
+            shape, dims = tuple(p["shape"]), tuple(p["broadcast_dimensions"])
+            src = ins[0].atoms
+            expanded = [1] * len(shape)
+            for i, d in enumerate(dims):
+                expanded[d] = src.shape[i]
+            atoms = np.broadcast_to(src.reshape(expanded), shape).copy()
+            return [_Value(atoms, ins[0].dtype)]
+        if name == "reshape":
+            if p.get("dimensions") not in (None, ()):
+                raise UnsupportedPrimitive("reshape with dimensions")
+            return [_Value(ins[0].atoms.reshape(tuple(p["new_sizes"])), ins[0].dtype)]
+        if name == "squeeze":
+            return [_Value(np.squeeze(ins[0].atoms, axis=tuple(p["dimensions"])), ins[0].dtype)]
+        if name == "expand_dims":
+            return [_Value(np.expand_dims(ins[0].atoms, tuple(p["dimensions"])), ins[0].dtype)]
+        if name == "slice":
+            strides = p["strides"] or (1,) * len(p["start_indices"])
+            sl = tuple(slice(s, e, st) for s, e, st in zip(p["start_indices"], p["limit_indices"], strides))
+            return [_Value(ins[0].atoms[sl].copy(), ins[0].dtype)]
+        if name == "concatenate":
+            return [_Value(np.concatenate([a.atoms for a in ins], axis=p["dimension"]), dt0)]
+        if name == "stack":
+            return [_Value(np.stack([a.atoms for a in ins], axis=p["axis"]), dt0)]
+        if name == "split":
+            cuts = np.cumsum(p["sizes"])[:-1]
+            return [_Value(a.copy(), ins[0].dtype) for a in np.split(ins[0].atoms, cuts, axis=p["axis"])]
+        if name == "transpose":
+            return [_Value(ins[0].atoms.transpose(p["permutation"]).copy(), ins[0].dtype)]
+        if name == "rev":
+            return [_Value(np.flip(ins[0].atoms, axis=tuple(p["dimensions"])).copy(), ins[0].dtype)]
+        if name == "iota":
+            shape, dim = tuple(p["shape"]), p["dimension"]
+            vals = np.broadcast_to(
+                np.arange(shape[dim]).reshape([-1 if i == dim else 1 for i in range(len(shape))]), shape
+            )
+            return [self.literal_value(vals, p["dtype"])]
+        if name == "pad":
+            return [self._pad(ins[0], ins[1], p["padding_config"])]
+        if name == "dynamic_slice":
+            starts = self._static_indices(ins[1:], ins[0].shape, p["slice_sizes"], name)
+            sl = tuple(slice(s, s + n) for s, n in zip(starts, p["slice_sizes"]))
+            return [_Value(ins[0].atoms[sl].copy(), ins[0].dtype)]
+        if name == "dynamic_update_slice":
+            upd = ins[1]
+            starts = self._static_indices(ins[2:], ins[0].shape, upd.shape, name)
+            atoms = ins[0].atoms.copy()
+            atoms[tuple(slice(s, s + n) for s, n in zip(starts, upd.shape))] = upd.atoms
+            return [_Value(atoms, ins[0].dtype)]
+
+        # ---------------------------------------------------------------- contractions
+        if name == "dot_general":
+            return [self._dot_general(ins[0], ins[1], p["dimension_numbers"], dt0)]
+        if name in ("reduce_sum", "reduce_max", "reduce_min", "reduce_prod", "reduce_and", "reduce_or"):
+            return [self._reduce(name, ins[0], tuple(p["axes"]), dt0)]
+
+        # ---------------------------------------------------------------- linear algebra
+        if name == "cholesky":
+            return [self._cholesky(ins[0])]
+        if name == "triangular_solve":
+            return [self._triangular_solve(ins[0], ins[1], p)]
+
+        # ---------------------------------------------------------------- calls and control flow
+        if name in ("jit", "pjit", "closed_call", "core_call", "remat", "checkpoint", "custom_jvp_call", "custom_vjp_call", "custom_vjp_call_jaxpr"):
+            sub = p.get("jaxpr") or p.get("call_jaxpr") or p.get("fun_jaxpr")
+            if sub is None:
+                raise UnsupportedPrimitive(f"{name} without a jaxpr")
+            return self.run(sub, ins)
+        if name == "scan":
+            return self._scan(ins, p)
+        if name == "while":
+            return self._while(ins, p)
+        if name == "cond":
+            return self._cond(ins, p)
+        raise UnsupportedPrimitive(f"primitive {name!r} has no C translation")
+
+    # ------------------------------------------------------------------ helpers
+    def _convert(self, x: _Value, new: np.dtype) -> _Value:
+        if new == x.dtype:
+            return x
+        ct = _ctype(new)
+        if new.kind == "b":
+            fmt = "({0} != 0)"
+        else:
+            fmt = f"(({ct}){{0}})"
+
+        def fold(a):
+            return np.asarray(a).astype(new)
+
+        exact = x.dtype.kind in "biu" or new.kind == "f"
+        return self._ew(fmt, new, [x], fold if exact else None)
+
+    def _integer_pow(self, x: _Value, y: int) -> _Value:
+        # XLA's lowering: binary exponentiation (jax._src.lax.lax._integer_pow_lowering)
+        if y == 0:
+            return self.literal_value(np.ones(x.shape), x.dtype)
+        recip, n = y < 0, abs(y)
+        acc = None
+        base = x
+        while n > 0:
+            if n & 1:
+                acc = base if acc is None else self._ew("({0} * {1})", x.dtype, [acc, base])
+            n >>= 1
+            if n > 0:
+                base = self._ew("({0} * {1})", x.dtype, [base, base])
+        if recip:
+            one = self.literal_value(np.ones(x.shape), x.dtype)
+            acc = self._ew("({0} / {1})", x.dtype, [one, acc])
+        return acc
+
+    def _select_n(self, pred: _Value, cases: list[_Value], dtype) -> _Value:
+        if len(cases) == 1:
+            return cases[0]
+        arrays = np.broadcast_arrays(pred.atoms, *[c.atoms for c in cases])
+        pa, cs = arrays[0], arrays[1:]
+        out = np.empty(pa.shape, dtype=object)
+        for idx in np.ndindex(pa.shape):
+            pv = self.const_value(pa[idx])
+            if pv is not None:
+                out[idx] = cs[int(pv)][idx]
+                continue
+            if len(cs) == 2:
+                out[idx] = self.tmp(dtype, f"({pa[idx]} ? {cs[1][idx]} : {cs[0][idx]})")
+            else:
+                expr = cs[-1][idx]
+                for i in range(len(cs) - 2, -1, -1):
+                    expr = f"({pa[idx]} == {i} ? {cs[i][idx]} : {expr})"
+                out[idx] = self.tmp(dtype, expr)
+        return _Value(out, dtype)
+
+    def _static_indices(self, idx_values, shape, sizes, name):
+        starts = []
+        for d, v in enumerate(idx_values):
+            c = self.const_value(v.atoms[()])
+            if c is None:
+                raise UnsupportedPrimitive(f"{name} with a run-time index")
+            starts.append(int(min(max(int(c), 0), shape[d] - sizes[d])))  # XLA clamps
+        return starts
+
+    def _pad(self, x: _Value, pv: _Value, config) -> _Value:
+        atoms = x.atoms
+        fill = pv.atoms[()]
+        for axis, (lo, hi, interior) in enumerate(config):
+            if lo < 0 or hi < 0:
+                raise UnsupportedPrimitive("pad with negative padding")
+            n = atoms.shape[axis]
+            new_n = lo + hi + n + max(n - 1, 0) * interior
+            shape = list(atoms.shape)
+            shape[axis] = new_n
+            out = np.full(shape, fill, dtype=object)
+            idx = [slice(None)] * len(shape)
+            idx[axis] = slice(lo, lo + (n - 1) * (interior + 1) + 1 if n else lo, interior + 1)
+            out[tuple(idx)] = atoms
+            atoms = out
+        return _Value(atoms, x.dtype)
+
+    def _dot_general(self, a: _Value, b: _Value, dims, dtype) -> _Value:
+        (lc, rc), (lb, rb) = dims
+        lc, rc, lb, rb = map(tuple, (lc, rc, lb, rb))
+        lf = [d for d in range(a.atoms.ndim) if d not in lc and d not in lb]
+        rf = [d for d in range(b.atoms.ndim) if d not in rc and d not in rb]
+        A = a.atoms.transpose(lb + tuple(lf) + lc)
+        B = b.atoms.transpose(rb + tuple(rf) + rc)
+        nb = len(lb)
+        bshape = A.shape[:nb]
+        lfs, rfs = A.shape[nb : nb + len(lf)], B.shape[nb : nb + len(rf)]
+        cshape = A.shape[nb + len(lf) :]
+        out = np.empty(bshape + lfs + rfs, dtype=object)
+        for bi in np.ndindex(bshape):
+            for li in np.ndindex(lfs):
+                for ri in np.ndindex(rfs):
+                    terms = [f"{A[bi + li + ci]} * {B[bi + ri + ci]}" for ci in np.ndindex(cshape)]
+                    if not terms:
+                        out[bi + li + ri] = self.lit(0, dtype)
+                        continue
+                    acc = self.tmp(dtype, f"({terms[0]})")
+                    for t in terms[1:]:
+                        acc = self.tmp(dtype, f"({acc} + {t})")
+                    out[bi + li + ri] = acc
+        return _Value(out, dtype)
+
+    def _reduce(self, name, x: _Value, axes, dtype) -> _Value:
+        keep = [d for d in range(x.atoms.ndim) if d not in axes]
+        X = x.atoms.transpose(tuple(keep) + axes)
+        kshape = X.shape[: len(keep)]
+        rshape = X.shape[len(keep) :]
+        is_float = np.dtype(dtype).kind == "f"
+        fmt = {
+            "reduce_sum": "({0} + {1})",
+            "reduce_prod": "({0} * {1})",
+            "reduce_max": "tb_fmax({0}, {1})" if is_float else "({0} > {1} ? {0} : {1})",
+            "reduce_min": "tb_fmin({0}, {1})" if is_float else "({0} < {1} ? {0} : {1})",
+            "reduce_and": "({0} && {1})",
+            "reduce_or": "({0} || {1})",
+        }[name]
+        kind = np.dtype(dtype).kind
+        lo = -np.inf if is_float else (False if kind == "b" else np.iinfo(dtype).min)
+        hi = np.inf if is_float else (True if kind == "b" else np.iinfo(dtype).max)
+        identity = {
+            "reduce_sum": 0, "reduce_prod": 1, "reduce_max": lo, "reduce_min": hi,
+            "reduce_and": True, "reduce_or": False,
+        }[name]  # fmt: skip
+        if kind == "b" and name in ("reduce_max", "reduce_min"):
+            fmt = "({0} || {1})" if name == "reduce_max" else "({0} && {1})"
+        out = np.empty(kshape, dtype=object)
+        for ki in np.ndindex(kshape):
+            elems = [X[ki + ri] for ri in np.ndindex(rshape)]
+            if not elems:
+                out[ki] = self.lit(identity, dtype)
+                continue
+            acc = elems[0]
+            for e in elems[1:]:
+                acc = self.tmp(dtype, fmt.format(acc, e))
+            out[ki] = acc
+        return _Value(out, dtype)
+
+    def _cholesky(self, a: _Value) -> _Value:
+        """Lower Cholesky factor by LAPACK's unblocked ``dpotf2`` (upper triangle 0).
+        A matrix that is not positive definite gives NaN in the lower triangle, as JAX does."""
+        A = a.atoms
+        n = A.shape[-1]
+        out = np.empty(A.shape, dtype=object)
+        dt = a.dtype
+        for bi in np.ndindex(A.shape[:-2]):
+            L = [[None] * n for _ in range(n)]
+            ok = None
+            for j in range(n):
+                s = A[bi + (j, j)]
+                for k in range(j):
+                    s = self.tmp(dt, f"({s} - {L[j][k]} * {L[j][k]})")
+                good = self.tmp(np.bool_, f"({s} > 0.0)")
+                ok = good if ok is None else self.tmp(np.bool_, f"({ok} && {good})")
+                L[j][j] = self.tmp(dt, f"sqrt({s})")
+                recip = self.tmp(dt, f"(1.0 / {L[j][j]})")
+                for i in range(j + 1, n):
+                    s = A[bi + (i, j)]
+                    for k in range(j):
+                        s = self.tmp(dt, f"({s} - {L[i][k]} * {L[j][k]})")
+                    L[i][j] = self.tmp(dt, f"({s} * {recip})")
+            for i in range(n):
+                for j in range(n):
+                    if j > i:
+                        out[bi + (i, j)] = self.lit(0.0, dt)
+                    else:
+                        out[bi + (i, j)] = self.tmp(dt, f"({ok} ? {L[i][j]} : NAN)")
+        return _Value(out, dt)
+
+    def _triangular_solve(self, a: _Value, b: _Value, p) -> _Value:
+        """``op(A) X = B`` (left side) or ``X op(A) = B`` by substitution (LAPACK ``dtrsm`` order)."""
+        if p.get("conjugate_a") and a.dtype.kind == "c":
+            raise UnsupportedPrimitive("complex triangular_solve")
+        left, lower, trans, unit = p["left_side"], p["lower"], p["transpose_a"], p["unit_diagonal"]
+        A, Bm = a.atoms, b.atoms
+        dt = b.dtype
+        out = np.empty(Bm.shape, dtype=object)
+        for bi in np.ndindex(A.shape[:-2]):
+            Ab = A[bi]
+            Bb = Bm[bi]
+            if not left:  # X op(A) = B  <=>  op(A)^T X^T = B^T
+                Bb = Bb.T
+                trans = not trans
+            T = Ab.T if trans else Ab
+            low = lower != trans
+            m, ncol = Bb.shape
+            X = np.empty(Bb.shape, dtype=object)
+            order = range(m) if low else range(m - 1, -1, -1)
+            for c in range(ncol):
+                for i in order:
+                    s = Bb[i, c]
+                    ks = range(i) if low else range(i + 1, m)
+                    for k in ks:
+                        s = self.tmp(dt, f"({s} - {T[i, k]} * {X[k, c]})")
+                    X[i, c] = s if unit else self.tmp(dt, f"({s} / {T[i, i]})")
+            out[bi] = X.T if not left else X
+            if not left:
+                trans = not trans
+        return _Value(out, dt)
+
+    # ------------------------------------------------------------------ control flow
+    def _mutable(self, v: _Value, tag: str) -> _Value:
+        atoms = np.empty(v.shape, dtype=object)
+        for idx in np.ndindex(v.shape):
+            name = f"{self._prefix}{tag}{self._n}"
+            self._n += 1
+            self._emit(f"{_ctype(v.dtype)} {name} = {v.atoms[idx]};")
+            atoms[idx] = name
+        return _Value(atoms, v.dtype)
+
+    def _assign_all(self, dsts: list[_Value], srcs: list[_Value]):
+        """Loop-carried update in two phases: copy every new value, then overwrite the state
+        (a new value may be another state variable)."""
+        staged = []
+        for dst, src in zip(dsts, srcs):
+            for idx in np.ndindex(dst.shape):
+                if dst.atoms[idx] != src.atoms[idx]:
+                    staged.append((dst.atoms[idx], self.tmp(dst.dtype, src.atoms[idx])))
+        for name, value in staged:
+            self._emit(f"{name} = {value};")
+
+    def _scan(self, ins, p) -> list[_Value]:
+        body = p["jaxpr"]
+        n_consts, n_carry, length = p["num_consts"], p["num_carry"], int(p["length"])
+        consts, carry, xs = ins[:n_consts], ins[n_consts : n_consts + n_carry], ins[n_consts + n_carry :]
+        reverse = p["reverse"]
+        if length <= self.unroll_limit or xs:
+            if length > 4 * self.unroll_limit:
+                raise UnsupportedPrimitive(f"scan over {length} slices of inputs")
+            ys_all = []
+            for it in range(length):
+                i = length - 1 - it if reverse else it
+                x_i = [_Value(x.atoms[i], x.dtype) for x in xs]
+                outs = self.run(body, list(consts) + list(carry) + x_i)
+                carry, ys = outs[:n_carry], outs[n_carry:]
+                ys_all.append(ys)
+            if reverse:
+                ys_all = ys_all[::-1]
+            n_ys = len(body.jaxpr.outvars) - n_carry
+            stacked = []
+            for j in range(n_ys):
+                aval = body.jaxpr.outvars[n_carry + j].aval
+                stacked.append(_Value(np.stack([ys[j].atoms for ys in ys_all]) if ys_all else np.empty((0,) + aval.shape, object), aval.dtype))
+            return list(carry) + stacked
+        if len(body.jaxpr.outvars) != n_carry:
+            raise UnsupportedPrimitive("long scan with stacked outputs")
+        state = [self._mutable(c, "s") for c in carry]
+        self._open_scope(f"for (long it{self._n} = 0; it{self._n} < {length}; it{self._n}++) {{")
+        self._n += 1
+        outs = self.run(body, list(consts) + state)
+        self._assign_all(state, outs)
+        self._close_scope()
+        return state
+
+    def _while(self, ins, p) -> list[_Value]:
+        cj, bj = p["cond_jaxpr"], p["body_jaxpr"]
+        nc, nb = p["cond_nconsts"], p["body_nconsts"]
+        cconsts, bconsts, init = ins[:nc], ins[nc : nc + nb], ins[nc + nb :]
+        state = [self._mutable(c, "w") for c in init]
+        self._open_scope("for (;;) {")
+        (pred,) = self.run(cj, list(cconsts) + state)
+        self._emit(f"if (!({pred.atoms[()]})) break;")
+        outs = self.run(bj, list(bconsts) + state)
+        self._assign_all(state, outs)
+        self._close_scope()
+        return state
+
+    def _cond(self, ins, p) -> list[_Value]:
+        index, ops = ins[0], ins[1:]
+        branches = p["branches"]
+        c = self.const_value(index.atoms[()])
+        if c is not None:
+            return self.run(branches[int(c)], ops)
+        results = [self.run(br, ops) for br in branches]
+        outs = []
+        for j in range(len(results[0])):
+            outs.append(self._select_n(index, [r[j] for r in results], results[0][j].dtype))
+        return outs
+
+
+def trace(fn, *example_args) -> jcore.ClosedJaxpr:
+    """``jax.make_jaxpr`` of ``fn`` at the example arguments (flat array arguments)."""
+    return jax.make_jaxpr(fn)(*example_args)

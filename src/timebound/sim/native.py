@@ -1,0 +1,447 @@
+"""Native backend of the simulator: the same ticks as the XLA path, compiled as C.
+
+Why: on a CPU, XLA runs a scalar closed loop as a while loop of many small kernels
+(about 60 per RK4 tick for a two-link arm), each with a fixed dispatch cost, and calls
+LAPACK for every 2x2 Cholesky solve; a plain C loop does the same tick in a fraction of
+the time. For batches, ``vmap`` keeps one array per scalar and streams them through
+memory; a C lane loop keeps a whole tick in vector registers.
+
+How, without a second implementation of any block: the tick of
+:func:`timebound.sim.simulate._ticks` (one definition, used by the XLA path too) is traced
+by JAX from the user's modules, and the resulting jaxpr is translated to scalar C by
+:mod:`timebound.sim.jaxpr_to_c`. A small, model-independent driver (below) loops over
+saved blocks and ticks, exactly as :func:`timebound.sim.simulate._run` scans them, and
+the result is assembled into the same :class:`Result`/:class:`BatchResult`.
+
+Two builds (``cc``, cached by the hash of the source and flags):
+
+* ``single``: ``-O2 -march=native -ffp-contract=off -fno-math-errno`` — IEEE double
+  arithmetic in the order of the jaxpr, scalar libm; agrees with the XLA path to rounding.
+* ``batch``: adds ``-O3 -fopenmp -mprefer-vector-width=512``; runs are processed in chunks
+  of ``LANES`` lanes whose tick loop the compiler vectorises, chunks spread over OpenMP
+  threads. Transcendentals then come from glibc's vector math library (libmvec, at most
+  4 ulp instead of < 1 ulp); everything else stays IEEE (no ``-ffast-math``: NaN and
+  infinity, hence run statuses, behave as on the XLA path).
+
+Parameters (every array leaf of the system) are run-time inputs, so one build serves all
+gains and initial states of the same structure; ``vary_system`` batches pass one
+parameter vector per lane. Gradients and ``vmap`` are the XLA path's job (``backend="xla"``).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import dataclasses
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .closed_loop import ClosedLoop
+from .config import SimConfig
+from .jaxpr_to_c import C_PRELUDE, CFunctionWriter, UnsupportedPrimitive, _Value, _ctype
+
+__all__ = ["NativeProgram", "build", "native_available", "UnsupportedPrimitive", "cache_dir"]
+
+LANES = 64
+
+SINGLE_FLAGS = ("-O2", "-march=native", "-ffp-contract=off", "-fno-math-errno")
+BATCH_FLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fno-math-errno", "-fopenmp", "-mprefer-vector-width=512")
+
+# libm functions that get a vector (libmvec) variant in the batch build. They are declared
+# under new names bound to the libm symbols, so that GCC neither merges sin/cos pairs into
+# a complex ``sincos`` (which blocks vectorisation) nor needs -ffast-math.
+_VECTOR_LIBM = {"sin": 1, "cos": 1, "tan": 1, "exp": 1, "log": 1, "pow": 2, "atan2": 2, "tanh": 1, "log1p": 1, "expm1": 1, "sinh": 1, "cosh": 1, "atan": 1, "asin": 1, "acos": 1, "exp2": 1, "cbrt": 1, "erf": 1}  # fmt: skip
+
+
+def cache_dir() -> Path:
+    """Where compiled programs are kept: ``$TIMEBOUND_CACHE`` or ``~/.cache/timebound/native``."""
+    env = os.environ.get("TIMEBOUND_CACHE")
+    return Path(env) if env else Path.home() / ".cache" / "timebound" / "native"
+
+
+def compiler() -> str | None:
+    return shutil.which(os.environ.get("CC", "cc"))
+
+
+def native_available() -> bool:
+    """True when a C compiler is on the path."""
+    return compiler() is not None
+
+
+def _vector_prelude() -> str:
+    out = ["#define TB_VECTOR_LIBM 1"]
+    for name, nargs in _VECTOR_LIBM.items():
+        args = ", ".join(["double"] * nargs)
+        out.append("#pragma omp declare simd notinbranch")
+        out.append(f'extern double __attribute__((const, nothrow)) tbv_{name}({args}) __asm__("{name}");')
+    return "\n".join(out) + "\n"
+
+
+@dataclasses.dataclass
+class _Group:
+    """A flat group of leaves read from (or written to) one ``double`` buffer with a stride."""
+
+    ptr: str
+    stride: str
+    shapes: list
+    dtypes: list
+
+    @property
+    def size(self) -> int:
+        return int(sum(int(np.prod(s)) for s in self.shapes))
+
+
+def _read_group(w: CFunctionWriter, g: _Group) -> list[_Value]:
+    vals, off = [], 0
+    for shape, dt in zip(g.shapes, g.dtypes):
+        n = int(np.prod(shape))
+        atoms = np.empty(n, dtype=object)
+        ct = _ctype(dt)
+        for f in range(n):
+            src = f"{g.ptr}[{off + f} * {g.stride}]"
+            expr = f"({src} != 0.0)" if np.dtype(dt).kind == "b" else (src if ct == "double" else f"(({ct}){src})")
+            atoms[f] = w.tmp(dt, expr)
+        vals.append(_Value(atoms.reshape(shape), dt))
+        off += n
+    return vals
+
+
+def _write_group(w: CFunctionWriter, g: _Group, vals: list[_Value]):
+    off = 0
+    for v in vals:
+        flat = v.atoms.reshape(-1)
+        for f, atom in enumerate(flat):
+            w._emit(f"{g.ptr}[{off + f} * {g.stride}] = (double)({atom});")
+        off += flat.size
+
+
+def _function(name: str, jaxpr, groups_in: list, scalars: list, group_out: _Group, prefix: str) -> str:
+    """C source of ``void name(...)`` evaluating ``jaxpr`` (inputs: the groups' leaves and the
+    scalar arguments, in jaxpr order given by ``groups_in``/``scalars`` interleaving)."""
+    w = CFunctionWriter(prefix=prefix)
+    args = []
+    for item in groups_in:
+        if isinstance(item, _Group):
+            args.extend(_read_group(w, item))
+        else:  # a scalar C argument: (c name, dtype)
+            cname, dt = item
+            a = np.empty((), dtype=object)
+            a[()] = cname
+            args.append(_Value(a, dt))
+    outs = w.run(jaxpr, args)
+    _write_group(w, group_out, outs)
+    params = []
+    seen = set()
+    for item in groups_in + [group_out]:
+        if isinstance(item, _Group):
+            if item.ptr in seen:
+                continue
+            seen.add(item.ptr)
+            const = "const " if item is not group_out and item.ptr != group_out.ptr else ""
+            params.append(f"{const}double *{item.ptr}, const long {item.stride}")
+        else:
+            params.append(f"const {_ctype(item[1])} {item[0]}")
+    body = "\n".join(w.lines)
+    return f"TB_INLINE void {name}({', '.join(params)})\n{{\n{body}\n}}\n"
+
+
+_DRIVER = r"""
+/* ---- model-independent driver: the loop structure of timebound.sim.simulate._run ---- */
+#ifndef TB_BATCH
+void tb_run_single(const double *P, double *C, long n_blocks, long save_every, double *R)
+{
+    for (long b = 0; b < n_blocks; b++) {
+        const int64_t k0 = (int64_t)b * save_every;
+        tb_record(P, 1, k0, C, 1, R + b * TB_NR, 1);
+        for (long j = 0; j < save_every; j++) tb_tick(P, 1, k0 + j, C, 1);
+    }
+    tb_close(P, 1, C, 1);
+    tb_record(P, 1, (int64_t)n_blocks * save_every, C, 1, R + n_blocks * TB_NR, 1);
+}
+#else
+
+/* B runs. C: (B, TB_NC) row-major, overwritten with the final carries. R: (B, n_blocks+1, TB_NR).
+   P: one parameter vector (p_per_lane = 0) or (B, TB_NP) (p_per_lane = 1). */
+void tb_run_batch(const double *P, const int p_per_lane_unused, long B, double *C, long n_blocks, long save_every, double *R)
+{
+    (void)p_per_lane_unused; /* fixed at build time (TB_P_PER_LANE): one loop variant is compiled */
+    const long n_chunks = (B + TB_LANES - 1) / TB_LANES;
+    const long n_rec = n_blocks + 1;
+#pragma omp parallel for schedule(dynamic, 1)
+    for (long c = 0; c < n_chunks; c++) {
+        double Cl[TB_NC * TB_LANES];
+        double Rl[(TB_NR > 0 ? TB_NR : 1) * TB_LANES];
+        const long b0 = c * TB_LANES;
+#if TB_P_PER_LANE
+        double Pl[(TB_NP > 0 ? TB_NP : 1) * TB_LANES];
+#define TB_PL(l) (Pl + (l)), TB_LANES
+#else
+#define TB_PL(l) P, 1
+#endif
+        for (long l = 0; l < TB_LANES; l++) {
+            const long src = (b0 + l < B) ? b0 + l : B - 1; /* pad the last chunk */
+            for (long j = 0; j < TB_NC; j++) Cl[j * TB_LANES + l] = C[src * TB_NC + j];
+#if TB_P_PER_LANE
+            for (long j = 0; j < TB_NP; j++) Pl[j * TB_LANES + l] = P[src * TB_NP + j];
+#endif
+        }
+        for (long b = 0; b <= n_blocks; b++) {
+            const int64_t k0 = (int64_t)b * save_every;
+            if (b == n_blocks) {
+#pragma omp simd
+                for (long l = 0; l < TB_LANES; l++) tb_close(TB_PL(l), Cl + l, TB_LANES);
+            }
+#pragma omp simd
+            for (long l = 0; l < TB_LANES; l++) tb_record(TB_PL(l), k0, Cl + l, TB_LANES, Rl + l, TB_LANES);
+            for (long l = 0; l < TB_LANES && b0 + l < B; l++)
+                for (long j = 0; j < TB_NR; j++) R[((b0 + l) * n_rec + b) * TB_NR + j] = Rl[j * TB_LANES + l];
+            if (b == n_blocks) break;
+            for (long j = 0; j < save_every; j++) {
+#pragma omp simd
+                for (long l = 0; l < TB_LANES; l++) tb_tick(TB_PL(l), k0 + j, Cl + l, TB_LANES);
+            }
+        }
+        for (long l = 0; l < TB_LANES && b0 + l < B; l++)
+            for (long j = 0; j < TB_NC; j++) C[(b0 + l) * TB_NC + j] = Cl[j * TB_LANES + l];
+#undef TB_PL
+    }
+}
+#endif
+"""
+
+
+def _leaf_specs(tree):
+    leaves = jax.tree.leaves(tree)
+    return [tuple(np.shape(x)) for x in leaves], [np.dtype(jnp.asarray(x).dtype) for x in leaves]
+
+
+class NativeProgram:
+    """A closed loop and a config, compiled to C (see the module docstring).
+
+    ``NativeProgram(system, cfg)`` traces and translates; :meth:`compile` runs ``cc``
+    (timed in :attr:`timings`); :meth:`run` and :meth:`run_batch` return the raw dict of
+    :func:`timebound.sim.simulate._run` (with a leading batch axis for a batch).
+    """
+
+    def __init__(self, system: ClosedLoop, cfg: SimConfig, *, batch: bool = False, vary_system: bool = False):
+        from .simulate import _ticks
+
+        t0 = time.perf_counter()
+        self.cfg = cfg
+        self.batch = batch
+        self.vary_system = vary_system
+        arrays, static = eqx.partition(system, eqx.is_array)
+        p_leaves, self._p_def = jax.tree.flatten(arrays)
+        if vary_system:  # one lane's parameters
+            p_leaves = [x[0] for x in p_leaves]
+        self._static = static
+        p_shapes, p_dtypes = _leaf_specs(p_leaves)
+        self._p_shapes = p_shapes
+
+        def pieces_of(p_flat):
+            s = eqx.combine(jax.tree.unflatten(self._p_def, list(p_flat)), static)
+            return _ticks(s, cfg)
+
+        nx = system.plant.n_states
+        carry_example = jax.eval_shape(lambda p: pieces_of(p).init(jnp.zeros(nx)), p_leaves)
+        c_leaves, self._c_def = jax.tree.flatten(carry_example)
+        c_shapes = [tuple(x.shape) for x in c_leaves]
+        c_dtypes = [np.dtype(x.dtype) for x in c_leaves]
+        k_ex = jnp.asarray(0, dtype=jnp.int64)
+
+        def tick_flat(p_flat, k, c_flat):
+            carry = jax.tree.unflatten(self._c_def, list(c_flat))
+            return jax.tree.leaves(pieces_of(p_flat).tick(carry, k))
+
+        def record_flat(p_flat, k, c_flat):
+            carry = jax.tree.unflatten(self._c_def, list(c_flat))
+            return jax.tree.leaves(pieces_of(p_flat).record(carry, k))
+
+        def close_flat(p_flat, c_flat):
+            carry = jax.tree.unflatten(self._c_def, list(c_flat))
+            return jax.tree.leaves(pieces_of(p_flat).close(carry))
+
+        c_ex = [jax.ShapeDtypeStruct(s, d) for s, d in zip(c_shapes, c_dtypes)]
+        p_ex = [jax.ShapeDtypeStruct(s, d) for s, d in zip(p_shapes, p_dtypes)]
+        j_tick = jax.make_jaxpr(tick_flat)(p_ex, k_ex, c_ex)
+        j_rec = jax.make_jaxpr(record_flat)(p_ex, k_ex, c_ex)
+        j_close = jax.make_jaxpr(close_flat)(p_ex, c_ex)
+        rec_example = jax.eval_shape(record_flat, p_ex, k_ex, c_ex)
+        _, self._r_def = jax.tree.flatten(jax.eval_shape(lambda p, k, c: pieces_of(p).record(jax.tree.unflatten(self._c_def, list(c)), k), p_ex, k_ex, c_ex))
+        r_shapes = [tuple(x.shape) for x in rec_example]
+        r_dtypes = [np.dtype(x.dtype) for x in rec_example]
+
+        Pg = _Group("P", "ps", p_shapes, p_dtypes)
+        Cg = _Group("C", "cs", c_shapes, c_dtypes)
+        Rg = _Group("R", "rs", r_shapes, r_dtypes)
+        self.n_p, self.n_c, self.n_r = Pg.size, Cg.size, Rg.size
+        self._c_shapes, self._c_dtypes = c_shapes, c_dtypes
+        self._r_shapes = r_shapes
+        k = ("k", np.dtype(np.int64))
+        fns = [
+            _function("tb_tick", j_tick, [Pg, k, Cg], [], Cg, "t"),
+            _function("tb_record", j_rec, [Pg, k, Cg], [], Rg, "r"),
+            _function("tb_close", j_close, [Pg, Cg], [], Cg, "c"),
+        ]
+        head = [f"/* generated by timebound.sim.native from the jaxpr of the closed loop's tick */"]
+        if batch:
+            head.append(_vector_prelude())
+        includes, helpers = C_PRELUDE.split("#define TB_INLINE", 1)
+        route = ""
+        if batch:
+            # route libm calls of the generated code to the vector-capable declarations
+            route = "".join(f"#define {name}(...) tbv_{name}(__VA_ARGS__)\n" for name in _VECTOR_LIBM)
+        sizes = f"#define TB_NP {self.n_p}\n#define TB_NC {self.n_c}\n#define TB_NR {self.n_r}\n#define TB_LANES {LANES}\n"
+        if batch:
+            sizes += f"#define TB_BATCH 1\n#define TB_P_PER_LANE {int(vary_system)}\n"
+        self.source = includes + "\n".join(head) + "\n" + route + "#define TB_INLINE" + helpers + sizes + "\n".join(fns) + _DRIVER
+        self.timings = {"trace_and_translate_s": time.perf_counter() - t0}
+        self._lib = None
+
+    # --------------------------------------------------------------- build
+    def compile(self, directory: Path | None = None) -> Path:
+        cc = compiler()
+        if cc is None:
+            raise RuntimeError("backend='c' needs a C compiler: none found (set $CC or install cc)")
+        flags = BATCH_FLAGS if self.batch else SINGLE_FLAGS
+        libs = ("-lmvec", "-lm") if self.batch else ("-lm",)
+        key = hashlib.sha256((self.source + " ".join(flags + libs)).encode()).hexdigest()[:16]
+        directory = Path(directory) if directory else cache_dir()
+        out = directory / f"tb_{key}.so"
+        t0 = time.perf_counter()
+        cached = out.exists()
+        if not cached:
+            directory.mkdir(parents=True, exist_ok=True)
+            src = directory / f"tb_{key}.c"
+            src.write_text(self.source)
+            fd, tmp = tempfile.mkstemp(dir=directory, suffix=".so")
+            os.close(fd)
+            cmd = [cc, *flags, "-fPIC", "-shared", "-o", tmp, str(src), *libs]
+            res = subprocess.run(cmd, capture_output=True, text=True)
+            if res.returncode != 0:
+                os.unlink(tmp)
+                raise RuntimeError(f"native build failed ({' '.join(cmd)}):\n{res.stderr[-4000:]}")
+            os.replace(tmp, out)
+        self.timings["cc_s"] = time.perf_counter() - t0
+        self.timings["cached"] = cached
+        lib = ctypes.CDLL(str(out))
+        dp = ctypes.POINTER(ctypes.c_double)
+        if self.batch:
+            lib.tb_run_batch.argtypes = [dp, ctypes.c_int, ctypes.c_long, dp, ctypes.c_long, ctypes.c_long, dp]
+            lib.tb_run_batch.restype = None
+        else:
+            lib.tb_run_single.argtypes = [dp, dp, ctypes.c_long, ctypes.c_long, dp]
+            lib.tb_run_single.restype = None
+        self._lib = lib
+        self.path = out
+        return out
+
+    # --------------------------------------------------------------- run
+    def _params(self, system: ClosedLoop, per_lane: bool) -> np.ndarray:
+        leaves = jax.tree.leaves(eqx.filter(system, eqx.is_array))
+        if per_lane:
+            return np.ascontiguousarray(np.concatenate([np.asarray(x, dtype=np.float64).reshape(x.shape[0], -1) for x in leaves], axis=1)) if leaves else np.zeros((1, 1))
+        return np.ascontiguousarray(np.concatenate([np.asarray(x, dtype=np.float64).reshape(-1) for x in leaves])) if leaves else np.zeros(1)
+
+    def _unpack_carry(self, flat: np.ndarray):
+        out, off = [], 0
+        for shape, dt in zip(self._c_shapes, self._c_dtypes):
+            n = int(np.prod(shape))
+            out.append(flat[..., off : off + n].reshape(flat.shape[:-1] + shape).astype(dt))
+            off += n
+        return jax.tree.unflatten(self._c_def, out)
+
+    def _unpack_records(self, flat: np.ndarray):
+        out, off = [], 0
+        for shape in self._r_shapes:
+            n = int(np.prod(shape))
+            out.append(flat[..., off : off + n].reshape(flat.shape[:-1] + shape))
+            off += n
+        return jax.tree.unflatten(self._r_def, out)
+
+    def _raw(self, carry, t_rec):
+        from .simulate import _settling
+
+        X, status, t_fail, upeak, last_out = carry
+        t, recs = t_rec
+        return {
+            "time": t,
+            "signals": recs,
+            "status": status,
+            "t_fail": t_fail,
+            "u_peak": upeak,
+            "settling_online": _settling(last_out, self.cfg, np),
+            "final_state": X,
+        }
+
+    def _carry0(self, system, x0s, vary: bool):
+        from .simulate import _ticks
+
+        if vary:
+            init = jax.vmap(lambda s, x: _ticks(s, self.cfg).init(x), in_axes=(eqx.if_array(0), 0))
+            carry = init(system, jnp.asarray(x0s))
+        else:
+            carry = jax.vmap(_ticks(system, self.cfg).init)(jnp.asarray(x0s))
+        leaves = [np.asarray(x, dtype=np.float64).reshape(x.shape[0], -1) for x in jax.tree.leaves(carry)]
+        return np.ascontiguousarray(np.concatenate(leaves, axis=1))
+
+    def run(self, system: ClosedLoop, x0) -> dict:
+        """One run from ``x0``: the raw dict of ``_run``."""
+        if self._lib is None:
+            self.compile()
+        cfg = self.cfg
+        n_blocks = cfg.n_saved - 1
+        C = self._carry0(system, np.asarray(x0)[None], False)[0].copy()
+        P = self._params(system, False)
+        R = np.zeros((n_blocks + 1, max(self.n_r, 1)))
+        dp = ctypes.POINTER(ctypes.c_double)
+        self._lib.tb_run_single(P.ctypes.data_as(dp), C.ctypes.data_as(dp), n_blocks, cfg.save_every, R.ctypes.data_as(dp))
+        return self._raw(self._unpack_carry(C), self._unpack_records(R[:, : self.n_r]))
+
+    def run_batch(self, system: ClosedLoop, x0s, *, vary_system: bool = False) -> dict:
+        """``B`` runs (rows of ``x0s``); with ``vary_system`` every array leaf of ``system``
+        has a leading axis ``B``. Returns the raw dict of a vmapped ``_run``."""
+        if self._lib is None:
+            self.compile()
+        cfg = self.cfg
+        x0s = np.asarray(x0s, dtype=np.float64)
+        B = x0s.shape[0]
+        n_blocks = cfg.n_saved - 1
+        C = self._carry0(system, x0s, vary_system)
+        P = self._params(system, vary_system)
+        R = np.zeros((B, n_blocks + 1, max(self.n_r, 1)))
+        dp = ctypes.POINTER(ctypes.c_double)
+        self._lib.tb_run_batch(P.ctypes.data_as(dp), int(vary_system), B, C.ctypes.data_as(dp), n_blocks, cfg.save_every, R.ctypes.data_as(dp))
+        return self._raw(self._unpack_carry(C), self._unpack_records(R[..., : self.n_r]))
+
+
+_PROGRAMS: dict = {}
+
+
+def build(system: ClosedLoop, cfg: SimConfig, *, batch: bool = False, vary_system: bool = False) -> NativeProgram:
+    """A compiled :class:`NativeProgram` for the structure of ``system`` (array values are
+    run-time inputs), memoised per (structure, config, batch)."""
+    arrays, static = eqx.partition(system, eqx.is_array)
+    shapes = tuple((tuple(np.shape(x)), str(jnp.asarray(x).dtype)) for x in jax.tree.leaves(arrays))
+    if vary_system:
+        shapes = tuple((s[1:], d) for s, d in shapes)
+    key = (jax.tree.structure(arrays), static, shapes, cfg, batch, vary_system)
+    try:
+        prog = _PROGRAMS.get(key)
+    except TypeError:  # unhashable static part: no memo
+        prog, key = None, None
+    if prog is None:
+        prog = NativeProgram(system, cfg, batch=batch, vary_system=vary_system)
+        prog.compile()
+        if key is not None:
+            _PROGRAMS[key] = prog
+    return prog
