@@ -98,12 +98,12 @@ def first_order_campaign(
     if spec_changes:
         spec = spec.with_(**spec_changes)
 
-    def entry1(system, x0s, t0, t1):
+    def entry1(system, x0s, t0, t1, band):
         res = [B.finite_time_bound(abs(x[0]), k, gamma) for x in x0s]
         return BoundBatch(np.array([r.value for r in res]), np.array([r.applicable for r in res]), tuple(r.reason for r in res), "entry 1")
 
-    def half(system, x0s, t0, t1):
-        b = entry1(system, x0s, t0, t1)
+    def half(system, x0s, t0, t1, band):
+        b = entry1(system, x0s, t0, t1, band)
         return BoundBatch(0.5 * b.value, b.applicable, b.reason, "half of entry 1 (wrong on purpose)")
 
     provider = {"entry1": entry1, "half": half}[bound]
@@ -176,7 +176,7 @@ def test_backstepping_double_integrator_below_theorem1(tmp_path):
     gamma = (1 + a) / 2
     kk = 2**gamma * min(k1, k2)
 
-    def theorem1(system, x0s, t0, t1):
+    def theorem1(system, x0s, t0, t1, band):
         x1, x2 = x0s[:, 0], x0s[:, 1]
         z = x2 + k1 * np.sign(x1) * np.abs(x1) ** a
         V = 0.5 * (x1**2 + z**2)

@@ -89,7 +89,7 @@ class Campaign:
 
     Build it from the spec's scenario with :meth:`from_spec`, or directly from a closed
     loop (``system``, ``nominal_x0``, ``config``) for designs that are not scenario files;
-    ``bound_provider`` (``(system, x0s, t0, t1) -> BoundBatch``) overrides ``spec.bound``.
+    ``bound_provider`` (``(system, x0s, t0, t1, band) -> BoundBatch``) overrides ``spec.bound``.
     """
 
     def __init__(
@@ -243,10 +243,10 @@ class Campaign:
         return self._apply(system, fields, gains)
 
     def bounds_for(self, samples: list[RunSample], x0s: np.ndarray) -> BoundBatch:
-        t0, t1 = self.config.t0, self.config.t1
+        t0, t1, band = self.config.t0, self.config.t1, self.spec.band
         if not self.vary:
-            return self.bound_provider(self.template, x0s, t0, t1)
-        parts = [self.bound_provider(self.system_for(s), x0s[i : i + 1], t0, t1) for i, s in enumerate(samples)]
+            return self.bound_provider(self.template, x0s, t0, t1, band)
+        parts = [self.bound_provider(self.system_for(s), x0s[i : i + 1], t0, t1, band) for i, s in enumerate(samples)]
         return BoundBatch(
             np.concatenate([p.value for p in parts]),
             np.concatenate([p.applicable for p in parts]),
@@ -349,7 +349,7 @@ class Campaign:
 
 
 def _no_registered(name: str):
-    def provider(system, x0s, t0, t1) -> BoundBatch:
+    def provider(system, x0s, t0, t1, band) -> BoundBatch:
         return BoundBatch.not_applicable(np.asarray(x0s).shape[0], f"no bound provider is registered for {name}", "none")
 
     provider.__qualname__ = f"no_provider[{name}]"

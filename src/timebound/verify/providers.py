@@ -1,8 +1,9 @@
 """Bound providers: the theoretical settling time of each run of a campaign.
 
-A provider is a callable ``(system, x0s, t0, t1) -> BoundBatch`` for a closed loop (one
+A provider is a callable ``(system, x0s, t0, t1, band) -> BoundBatch`` for a closed loop (one
 system shared by the ``B`` runs) and initial states ``x0s`` of shape ``(B, n_states)``.
-It checks the theorem's hypotheses on the closed loop (exact model, set-point reference,
+``t0``/``t1`` are the horizon and ``band`` the verified settling band (a bound may hold
+only for bands above a precision of the design). It checks the theorem's hypotheses on the closed loop (exact model, set-point reference,
 no disturbance, ...) and returns the bound per run, or "not applicable" with the failed
 hypothesis. Providers are registered per controller class with
 :func:`register_bound_provider` and found by ``bound.kind = "auto"``. A provider calls the
@@ -59,7 +60,7 @@ _PROVIDERS: dict[str, BoundProvider] = {}
 
 
 def register_bound_provider(class_name: str) -> Callable[[BoundProvider], BoundProvider]:
-    """Decorator: ``provider(system, x0s, t0, t1) -> BoundBatch`` for controllers whose class
+    """Decorator: ``provider(system, x0s, t0, t1, band) -> BoundBatch`` for controllers whose class
     (or a base class) is called ``class_name``."""
 
     def deco(fn: BoundProvider) -> BoundProvider:
@@ -79,14 +80,14 @@ def find_bound_provider(controller) -> BoundProvider | None:
 def constant_bound(value: float, name: str = "user-set time") -> BoundProvider:
     """Every run has the bound ``value`` (e.g. the predefined time ``Tc`` of a design)."""
 
-    def provider(system, x0s, t0, t1) -> BoundBatch:
+    def provider(system, x0s, t0, t1, band) -> BoundBatch:
         B = np.asarray(x0s).shape[0]
         return BoundBatch(np.full(B, float(value)), np.ones(B, bool), (name,) * B, name)
 
     return provider
 
 
-def no_bound(system, x0s, t0, t1) -> BoundBatch:
+def no_bound(system, x0s, t0, t1, band) -> BoundBatch:
     return BoundBatch.not_applicable(np.asarray(x0s).shape[0], "the campaign has no bound (bound.kind = 'none')", "none")
 
 
@@ -140,7 +141,7 @@ def actuator_is_ideal(system) -> bool:
 
 
 @register_bound_provider("FTSC")
-def ftsc_theorem1(system, x0s, t0, t1) -> BoundBatch:
+def ftsc_theorem1(system, x0s, t0, t1, band) -> BoundBatch:
     """Zhao et al. (seed 004) Theorem 1, eqs. (10)–(16): ``T <= V2^(1-gamma)(0)/(k (1-gamma))``
     for law (7) with the exact model, a set-point and no uncertainty (``rho = 0``), via
     ``FTSC.settling_time_bound``."""

@@ -43,7 +43,7 @@ def replay_run(campaign: Campaign, run: int, out_dir=None, *, plot: bool = True)
     res = simulate(system, sample.x0, cfg, seed=sample.seed, name=f"{campaign.spec.name}[{run}]")
     res.attrs["verify_campaign"] = campaign.spec.name
     res.attrs["verify_run"] = int(run)
-    bound = campaign.bound_provider(system, sample.x0[None, :], cfg.t0, cfg.t1)
+    bound = campaign.bound_provider(system, sample.x0[None, :], cfg.t0, cfg.t1, campaign.spec.band)
     settling = float(np.max(res.settling_online[0]) - cfg.t0)
     rep = Replay(run, sample.seed, sample.x0, res, bound, settling)
     if out_dir is not None:
