@@ -123,6 +123,25 @@ def _with_cfg(scen_case, **changes):
     return system, x0, dataclasses.replace(cfg, **changes)
 
 
+def _envelope(t, y, n_max: int = 2000):
+    """Min/max envelope of ``y`` over ``n_max`` time buckets, for plotting only (keeps a
+    chattering band visible while drawing at most ``2 n_max`` points)."""
+    t, y = np.asarray(t), np.asarray(y)
+    if t.size <= 2 * n_max:
+        return t, y
+    k = t.size // n_max
+    m = (t.size // k) * k
+    tb = t[:m].reshape(-1, k)
+    yb = y[:m].reshape(-1, k)
+    i_lo, i_hi = np.argmin(yb, axis=1), np.argmax(yb, axis=1)
+    rows = np.arange(yb.shape[0])
+    first = np.minimum(i_lo, i_hi)
+    second = np.maximum(i_lo, i_hi)
+    tt = np.stack([tb[rows, first], tb[rows, second]], axis=1).ravel()
+    yy = np.stack([yb[rows, first], yb[rows, second]], axis=1).ravel()
+    return tt, yy
+
+
 # --- figures ---------------------------------------------------------------------------------
 def _figures(out_dir: Path, prop: Result, ref30: Result, varpi: np.ndarray, ics: dict, reach: dict, T1: float) -> list[Path]:
     import matplotlib
@@ -136,9 +155,9 @@ def _figures(out_dir: Path, prop: Result, ref30: Result, varpi: np.ndarray, ics:
 
     fig, ax = plt.subplots(2, 1, sharex=True, figsize=(7, 4.6))
     for j in range(2):
-        ax[j].plot(t, prop["ref"][:, j], "k--", lw=1.2, label="desired $x_{d%d}$" % (j + 1))
-        ax[j].plot(t, prop["q"][:, j], lw=1.0, label=lab[0])
-        ax[j].plot(ref30.time, ref30["q"][:, j], lw=0.8, alpha=0.8, label=lab[1])
+        ax[j].plot(*_envelope(t, prop["ref"][:, j]), "k--", lw=1.2, label="desired $x_{d%d}$" % (j + 1))
+        ax[j].plot(*_envelope(t, prop["q"][:, j]), lw=1.0, label=lab[0])
+        ax[j].plot(*_envelope(ref30.time, ref30["q"][:, j]), lw=0.8, alpha=0.8, label=lab[1])
         ax[j].set_ylabel(f"$q_{j + 1}$ [rad]")
         ax[j].grid(alpha=0.3)
     ax[0].legend(fontsize="small")
@@ -149,8 +168,8 @@ def _figures(out_dir: Path, prop: Result, ref30: Result, varpi: np.ndarray, ics:
 
     fig, ax = plt.subplots(2, 1, sharex=True, figsize=(7, 4.6))
     for j in range(2):
-        ax[j].plot(t, varpi[:, j], "k", lw=1.2, label=r"$\varpi_%d$" % (j + 1))
-        ax[j].plot(t, prop["varpi_hat"][:, j], "r--", lw=1.0, label=r"$\hat\varpi_%d$ (FTDO)" % (j + 1))
+        ax[j].plot(*_envelope(t, varpi[:, j]), "k", lw=1.2, label=r"$\varpi_%d$" % (j + 1))
+        ax[j].plot(*_envelope(t, prop["varpi_hat"][:, j]), "r--", lw=1.0, label=r"$\hat\varpi_%d$ (FTDO)" % (j + 1))
         ax[j].set_ylabel(r"[rad/s$^2$]")
         ax[j].grid(alpha=0.3)
         ax[j].legend(fontsize="small", loc="upper right")
@@ -166,10 +185,10 @@ def _figures(out_dir: Path, prop: Result, ref30: Result, varpi: np.ndarray, ics:
             for r, name in ((prop, lab[0]), (ref30, lab[1])):
                 y = r["e"][:, j]
                 if scale == "log":
-                    a.semilogy(r.time, np.maximum(np.abs(y), 1e-12), lw=0.8, label=name)
+                    a.semilogy(*_envelope(r.time, np.maximum(np.abs(y), 1e-12)), lw=0.8, label=name)
                 else:
                     m = r.time <= tmax
-                    a.plot(r.time[m], y[m], lw=1.0, label=name)
+                    a.plot(*_envelope(r.time[m], y[m]), lw=1.0, label=name)
             a.set_ylabel(f"$e_{{1,{j + 1}}}$ [rad]" if scale == "linear" else f"$|e_{{1,{j + 1}}}|$ [rad]")
             a.grid(alpha=0.3)
     ax[0, 0].legend(fontsize="x-small")
@@ -182,8 +201,8 @@ def _figures(out_dir: Path, prop: Result, ref30: Result, varpi: np.ndarray, ics:
 
     fig, ax = plt.subplots(2, 1, sharex=True, figsize=(7, 4.6))
     for j in range(2):
-        ax[j].plot(ref30.time, ref30["u"][:, j], lw=0.5, alpha=0.7, label=lab[1])
-        ax[j].plot(t, prop["u"][:, j], lw=1.0, label=lab[0])
+        ax[j].plot(*_envelope(ref30.time, ref30["u"][:, j]), lw=0.5, alpha=0.7, label=lab[1])
+        ax[j].plot(*_envelope(t, prop["u"][:, j]), lw=1.0, label=lab[0])
         ax[j].set_ylabel(rf"$\tau_{j + 1}$ [N m]")
         ax[j].grid(alpha=0.3)
     ax[0].legend(fontsize="small")
@@ -194,8 +213,8 @@ def _figures(out_dir: Path, prop: Result, ref30: Result, varpi: np.ndarray, ics:
 
     fig, ax = plt.subplots(2, 1, sharex=True, figsize=(7, 4.6))
     for j in range(2):
-        ax[j].plot(ref30.time, ref30["S"][:, j], lw=0.5, alpha=0.7, label=lab[1])
-        ax[j].plot(t, prop["S"][:, j], lw=1.0, label=lab[0])
+        ax[j].plot(*_envelope(ref30.time, ref30["S"][:, j]), lw=0.5, alpha=0.7, label=lab[1])
+        ax[j].plot(*_envelope(t, prop["S"][:, j]), lw=1.0, label=lab[0])
         ax[j].set_ylabel(f"$S_{j + 1}$")
         ax[j].grid(alpha=0.3)
     ax[0].legend(fontsize="small")
@@ -208,7 +227,7 @@ def _figures(out_dir: Path, prop: Result, ref30: Result, varpi: np.ndarray, ics:
     for name, r in ics.items():
         m = r.time <= 4.0
         for j in range(2):
-            ax[j].plot(r.time[m], r["e"][m, j], lw=1.0, label=name)
+            ax[j].plot(*_envelope(r.time[m], r["e"][m, j]), lw=1.0, label=name)
     for j in range(2):
         ax[j].set_ylabel(f"$e_{{1,{j + 1}}}$ [rad]")
         ax[j].grid(alpha=0.3)
@@ -220,7 +239,7 @@ def _figures(out_dir: Path, prop: Result, ref30: Result, varpi: np.ndarray, ics:
 
     fig, ax = plt.subplots(1, 1, figsize=(7, 3.4))
     for name, r in reach.items():
-        ax.semilogy(r.time, np.maximum(np.max(np.abs(r["S"]), axis=1), 1e-14), lw=1.0, label=name)
+        ax.semilogy(*_envelope(r.time, np.maximum(np.max(np.abs(r["S"]), axis=1), 1e-14)), lw=1.0, label=name)
     ax.axvline(T1, color="k", ls="--", label=f"T1 bound {T1:.3f} s")
     ax.axhline(S_BAND, color="gray", ls=":")
     ax.set_xlabel("time [s]")
