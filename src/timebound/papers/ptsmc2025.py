@@ -1,0 +1,574 @@
+"""Reproduction of seed 003: predefined-time tracking control of nonlinear mechanical servo
+systems with a predefined-time nonlinear disturbance observer (PTNDO), Int. J. Adv.
+Robotic Systems (SAGE), 2025, doi:10.1177/17298806251414751 (spec-003).
+
+Almost everything of the paper was lost; spec-003 rebuilds a complete, checked design,
+and every equation and value used here is RECONSTRUCTED (see the scenario files'
+``[[flags]]``). Scenarios ``ptsmc2025/example_a`` (linear motor, cases 1–3) and
+``ptsmc2025/example_b`` (two-link arm, cases 1–2). Claims P1–P10 of spec-003 §9.
+
+Blocks registered here: plant ``linear_motor``, observer ``ptndo``, controller
+``predefined_blf_smc``, disturbances ``ptsmc_held_noise`` (Gaussian, zero-order hold,
+from a PRNG seed) and ``ptsmc_viscous_load`` (``w = -c q'``).
+
+Every supremum of the estimation error is taken over every integration step (the runs
+save every step), as spec-003 §5 and §7 require; NetCDF files are decimated to 1 ms.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+from typing import Literal
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pandas as pd
+from jaxtyping import Array, Float
+
+from .. import metrics
+from ..controllers.predefined import PredefinedTimeBLFController, PredefinedTimeSurface, phi_eps, phi_eps_prime, surface_coefficients
+from ..observers.ptndo import PTNDO, lumped_disturbance
+from ..plants import AbstractManipulator
+from ..plants.linear_motor import LinearMotor
+from ..report import PaperReport, check, save_figure
+from ..scenarios import load_scenario
+from ..scenarios.registry import register_block
+from ..signals import AbstractDisturbance
+from ..sim import BatchResult, ClosedLoop, Result, SimConfig, simulate_batch, stack_systems
+from .registry import register_paper
+
+__all__ = [
+    "HeldGaussianNoise",
+    "ViscousLoad",
+    "CaseRun",
+    "run_cases",
+    "observer_settling",
+    "sweep_initial_positions",
+    "phi_checks",
+    "u_high_frequency_fraction",
+    "reproduce",
+]
+
+PAPER_ID = "ptsmc2025"
+Vec = float | list[float]
+
+
+# ----------------------------------------------------------------------------- blocks
+class HeldGaussianNoise(AbstractDisturbance):
+    """Gaussian noise ``N(0, std^2)`` per channel, held constant over each interval of
+    length ``hold`` (zero-order hold), drawn once from a PRNG key (spec-003 §7 case 3,
+    §8 case 2). Defined on ``[0, t_max]``; the last value is held beyond."""
+
+    table: Float[Array, "k n"]
+    hold: float = eqx.field(static=True)
+
+    def __init__(self, key, std, hold: float, t_max: float, n: int = 1):
+        if not (hold > 0 and math.isfinite(hold)):
+            raise ValueError(f"hold={hold!r}: must be a finite number > 0")
+        if not (t_max > 0 and math.isfinite(t_max)):
+            raise ValueError(f"t_max={t_max!r}: must be a finite number > 0")
+        std = jnp.broadcast_to(jnp.atleast_1d(jnp.asarray(std, dtype=float)), (n,))
+        if not bool(jnp.all(std >= 0)):
+            raise ValueError(f"std={std!r}: must be >= 0")
+        k = int(math.ceil(t_max / hold)) + 1
+        self.table = std * jax.random.normal(key, (k, n), dtype=float)
+        self.hold = float(hold)
+
+    def __call__(self, t, x):
+        idx = jnp.clip(jnp.floor(t / self.hold).astype(jnp.int32), 0, self.table.shape[0] - 1)
+        return self.table[idx]
+
+
+class ViscousLoad(AbstractDisturbance):
+    """``w = -c q'`` (a velocity-proportional load torque on the left-hand side; spec-003 §8,
+    ``tau_d = [2 sin t + 0.5 q1'; 2 cos t + 0.5 q2']``). ``x = (q, q')``."""
+
+    coefficient: Float[Array, " n"]
+
+    def __init__(self, coefficient):
+        self.coefficient = jnp.atleast_1d(jnp.asarray(coefficient, dtype=float))
+
+    def __call__(self, t, x):
+        n = self.coefficient.shape[0]
+        return -self.coefficient * x[n : 2 * n]
+
+
+@register_block("plant", "linear_motor")
+def _linear_motor(mass: float, viscous: float = 0.0, coulomb: float = 0.0, coulomb_velocity: float = 0.01,
+                  ripple_amplitude: float = 0.0, ripple_pitch: float = 0.06) -> LinearMotor:
+    return LinearMotor(mass, viscous, coulomb, coulomb_velocity, ripple_amplitude, ripple_pitch)
+
+
+@register_block("observer", "ptndo")
+def _ptndo(model: AbstractManipulator, T_o: float, p_o: float = 0.5, K_o: Vec = 30.0, eps_o: Vec = 2e-3,
+           variant: Literal["layer", "sign"] = "layer", b_min: float = 1.0, sigma0: Vec = 0.0) -> PTNDO:
+    return PTNDO(model, T_o, p_o, K_o, eps_o, variant=variant, b_min=b_min, sigma0=sigma0)
+
+
+@register_block("controller", "predefined_blf_smc")
+def _pt_blf(model: AbstractManipulator, T_s: float, T_c: float, k_b: Vec, p: float = 0.5, eps: float = 0.02,
+            gamma: float = 1.0, eta: float = 1.0) -> PredefinedTimeBLFController:
+    return PredefinedTimeBLFController(model, PredefinedTimeSurface(T_s, p, eps, gamma), T_c, k_b, p=p, eta=eta)
+
+
+@register_block("disturbance", "ptsmc_held_noise")
+def _held_noise(seed: int, std: Vec, hold: float, t_max: float, n: int = 1) -> HeldGaussianNoise:
+    return HeldGaussianNoise(jax.random.PRNGKey(seed), std, hold, t_max, n)
+
+
+@register_block("disturbance", "ptsmc_viscous_load")
+def _viscous(coefficient: Vec) -> ViscousLoad:
+    return ViscousLoad(coefficient)
+
+
+# ------------------------------------------------------------------------ simulation
+@dataclasses.dataclass
+class CaseRun:
+    """One case: its closed loop, its result at every integration step, and the true
+    lumped disturbance ``D`` (eq. (4)) and estimation error ``D - D_hat`` at every step."""
+
+    name: str
+    system: ClosedLoop
+    result: Result
+    D: np.ndarray
+    D_tilde: np.ndarray
+
+    @property
+    def controller(self) -> PredefinedTimeBLFController:
+        return self.system.controller
+
+    @property
+    def observer(self) -> PTNDO:
+        return self.system.observer
+
+
+def _with_dt(cfg: SimConfig, dt: float | None, t1: float | None = None, save_every: int | None = None) -> SimConfig:
+    kw = {}
+    if dt is not None:
+        kw.update(dt=dt, Ts=None)
+    if t1 is not None:
+        kw["t1"] = t1
+    if save_every is not None:
+        kw["save_every"] = save_every
+    return dataclasses.replace(cfg, **kw) if kw else cfg
+
+
+def _finish(name, system, res: Result) -> CaseRun:
+    x = np.concatenate([res["q"], res["qd"]], axis=1)
+    D = lumped_disturbance(system, res.time, x, res["u"])
+    return CaseRun(name, system, res, D, D - res["d_hat"])
+
+
+def run_cases(scenario: str, cases: list[str] | None = None, *, dt: float | None = None, t1: float | None = None,
+              overrides: dict | None = None) -> dict[str, CaseRun]:
+    """Simulate the cases of ``scenario`` as one vmapped batch (same structure, one compile),
+    saving every step. ``dt``/``t1`` replace the scenario's step and horizon; ``overrides``
+    (dotted paths) apply to every case."""
+    scen = load_scenario(scenario)
+    names = scen.case_names() if cases is None else list(cases)
+    systems, x0s, cfg = [], [], None
+    for name in names:
+        sc = scen.case(name)
+        if overrides:
+            sc = _override(sc, overrides)
+        system, x0, c = sc.build()
+        systems.append(system)
+        x0s.append(x0)
+        cfg = c
+    cfg = _with_dt(cfg, dt, t1, save_every=1)
+    batch = simulate_batch(stack_systems(systems), np.stack(x0s), cfg, vary_system=True, name=scen.id)
+    return {name: _finish(name, systems[i], _named(batch, i, name)) for i, name in enumerate(names)}
+
+
+def _named(batch: BatchResult, i: int, name: str) -> Result:
+    res = batch[i]
+    res.name = name
+    return res
+
+
+def _override(scen, overrides: dict):
+    from ..scenarios.schema import _set_path, parse_scenario
+
+    data = scen.model_dump()
+    for path, value in overrides.items():
+        _set_path(data, path, value, where="overrides")
+    return parse_scenario(data, source=f"{scen.id} with overrides")
+
+
+# --------------------------------------------------------------------------- metrics
+def last_exit(t: np.ndarray, x: np.ndarray, level: float, t_end: float | None = None) -> float:
+    """Last time ``max_i |x_i| > level`` on ``t <= t_end``, at sample resolution (the next
+    sample after the last one outside); ``t[0]`` if never outside."""
+    a = np.abs(np.asarray(x)).reshape(len(t), -1).max(axis=1)
+    m = np.ones_like(t, dtype=bool) if t_end is None else t <= t_end
+    out = np.flatnonzero((a > level) & m)
+    if out.size == 0:
+        return float(t[0])
+    k = out[-1]
+    return float(t[min(k + 1, len(t) - 1)]) if k + 1 < len(t) else math.inf
+
+
+def u_high_frequency_fraction(t: np.ndarray, u: np.ndarray, f_cut: float = 100.0, t_start: float = 1.0, t_end: float = 2.9) -> float:
+    """Fraction of the power of ``u`` above ``f_cut`` Hz on ``[t_start, t_end]`` (P6,
+    spec-003 §9): the linear trend between the end points is removed and a Hann window
+    applied before the FFT, so the window edges do not leak into high frequencies."""
+    m = (t >= t_start) & (t <= t_end)
+    tt, uu = t[m], np.asarray(u)[m].reshape(m.sum(), -1)
+    fs = 1.0 / np.median(np.diff(tt))
+    worst = 0.0
+    for j in range(uu.shape[1]):
+        v = uu[:, j]
+        v = v - (v[0] + (v[-1] - v[0]) * (tt - tt[0]) / (tt[-1] - tt[0]))
+        P = np.abs(np.fft.rfft(v * np.hanning(v.size))) ** 2
+        f = np.fft.rfftfreq(v.size, 1.0 / fs)
+        total = P[1:].sum()
+        worst = max(worst, float(P[f > f_cut].sum() / total) if total > 0 else 0.0)
+    return worst
+
+
+def case_metrics(run: CaseRun, *, theta: float = 0.5) -> dict:
+    """The numbers of spec-003 §7/§8 and §9 for one case (every step)."""
+    res, ctrl, obs = run.result, run.controller, run.observer
+    t, e, u = res.time, res["e"], res["u"]
+    T_o = float(obs.T_o)
+    after = t >= T_o
+    Dt = np.abs(run.D_tilde)
+    sup_dt = float(Dt[after].max())
+    bnd = ctrl.bounds(sup_dt, T_o, theta)
+    s = res["s"]
+    s_ratio = np.abs(s) / np.asarray(ctrl.k_b)
+    eps = ctrl.surface.eps
+    row = {
+        "case": run.name,
+        "settle_0.02": last_exit(t, e, 0.02),
+        "settle_eps": last_exit(t, e, eps),
+        "settle_1e-3": last_exit(t, e, 1e-3),
+        "max_e_after_2s": float(np.abs(e[t > 2.0]).max()),
+        "u_peak": float(np.abs(u).max()),
+        "u_peak_after_1s": float(np.abs(u[t > 1.0]).max()),
+        "D_bar": float(np.abs(run.D[after]).max()),
+        "D_tilde_median": float(np.median(Dt[t > T_o])),
+        "D_tilde_p99": float(np.percentile(Dt[t > T_o], 99)),
+        "D_tilde_sup_step": sup_dt,
+        "max_s_over_kb": float(s_ratio.max()),
+        "barrier_guard_hits": int(np.sum(res["barrier_guard"] > 0)),
+        "Delta": bnd["Delta"],
+        "settle_s_Delta": last_exit(t, s, bnd["Delta"]),
+        "e_inf": bnd["e_inf"],
+        "limsup_e_bound": bnd["limsup_e"],
+        "limsup_e_sharp": bnd["limsup_e_sharp"],
+        "t_surface_bound": bnd["t_surface"],
+        "t_error_bound": bnd["t_error"],
+        "u_hf_fraction": u_high_frequency_fraction(t, u),
+        "max_abs_du_dt_1_2.9": float(np.abs(np.diff(u[(t >= 1) & (t <= 2.9)], axis=0)).max() / np.median(np.diff(t))),
+        "status": res.status,
+    }
+    return row
+
+
+def observer_settling(sigma0s=(2.0, 20.0), *, k_b: float = 50.0, dt: float = 5e-5, t_end: float = 3.0, level: float = 0.05) -> list[dict]:
+    """P1 (spec-003 §9): Example A case 2 with ``sigma(0)`` in ``sigma0s``, noise-free, on
+    ``t < 3`` s (before the load step); last time ``|D - D_hat| > level`` at every step,
+    and ``max |s| / k_b`` of the same run (unclipped law; ``k_b = 50`` as the spec allows)."""
+    scen = load_scenario(f"{PAPER_ID}/example_a").case("case2")
+    systems, x0s, cfg = [], [], None
+    for s0 in sigma0s:
+        sc = _override(scen, {"observer.params.sigma0": float(s0), "controller.params.k_b": float(k_b)})
+        system, x0, cfg = sc.build()
+        systems.append(system)
+        x0s.append(x0)
+    cfg = _with_dt(cfg, dt, t_end, save_every=1)
+    batch = simulate_batch(stack_systems(systems), np.stack(x0s), cfg, vary_system=True)
+    out = []
+    for i, s0 in enumerate(sigma0s):
+        run = _finish(f"sigma0={s0:g}", systems[i], batch[i])
+        t = run.result.time
+        m = t < t_end
+        out.append(
+            {
+                "sigma0": float(s0),
+                "k_b": float(k_b),
+                "t_obs": last_exit(t[m], run.D_tilde[m], level),
+                "max_s_over_kb": float(np.max(run.result["s_over_kb"])),
+                "u_peak": float(np.abs(run.result["u"]).max()),
+                "status": run.result.status,
+                "bound_T_o": float(run.observer.T_o),
+                "bound_T_o_over_b": float(run.observer.guaranteed_time(2.0 / 2.6)),
+            }
+        )
+    return out
+
+
+def sweep_initial_positions(x0_values, *, case: str = "case2", k_b: float = 20.0, v0_values=None, dt: float = 5e-5,
+                            t1: float = 3.0, save_dt: float = 1e-3, chunk_size: int | None = None) -> pd.DataFrame:
+    """P7 (spec-003 §9): Example A from ``x(0)`` (and ``x'(0)``, default 0) with barrier ``k_b``.
+
+    Returns one row per run: ``s(0)``, whether it is admissible (``|s(0)| < k_b``), the
+    settling time in the ``eps`` band at tick resolution (online, exact), ``max_{t>2}|e|``,
+    ``max |s| / k_b`` (at ``save_dt``) and round-off guard hits, peak ``|u|`` and the status.
+    """
+    scen = _override(load_scenario(f"{PAPER_ID}/example_a").case(case), {"controller.params.k_b": float(k_b)})
+    system, _, cfg = scen.build()
+    x0v = np.asarray(x0_values, dtype=float)
+    v0v = np.zeros_like(x0v) if v0_values is None else np.asarray(v0_values, dtype=float)
+    x0s = np.stack([x0v, v0v], axis=1)
+    eps = system.controller.surface.eps
+    every = max(1, int(round(save_dt / dt)))
+    cfg = dataclasses.replace(cfg, dt=dt, Ts=None, t1=t1, save_every=every, bands=(eps,))
+    batch = simulate_batch(system, x0s, cfg, chunk_size=chunk_size)
+    ref0 = system.reference.derivatives(jnp.asarray(0.0), 2)
+    s0 = np.asarray(jax.vmap(lambda x: system.controller.sliding_variable(x, ref0))(jnp.asarray(x0s)))[:, 0]
+    t = batch.time
+    e = batch.signals["e"][..., 0]
+    return pd.DataFrame(
+        {
+            "x0": x0v,
+            "v0": v0v,
+            "s0": s0,
+            "admissible": np.abs(s0) < k_b,
+            "settle_eps": batch.settling_online[:, 0, 0],
+            "max_e_after_2s": np.nanmax(np.abs(e[:, t > 2.0]), axis=1) if t1 > 2.0 else np.nan,
+            "max_s_over_kb": np.nanmax(batch.signals["s_over_kb"][..., 0], axis=1),
+            "barrier_guard_hits": np.nansum(batch.signals["barrier_guard"][..., 0], axis=1),
+            "u_peak": batch.u_peak[:, 0],
+            "status": batch.status_names,
+        }
+    )
+
+
+def phi_checks(p: float = 0.5, eps_values=(0.02, 0.01)) -> dict:
+    """P10 (Appendix A; spec-003 §9): relative jumps of ``Phi_eps`` and ``Phi_eps'`` across
+    ``|e| = eps`` at offsets ``1e-12 eps``; ``Phi_eps' <= l1`` on ``|e| <= eps``; global
+    bounds ``2 sqrt(1-p^2) <= Phi_eps' <= l1 + (1+p)|e|^p``; ``Phi_eps(e) e >= 2 e^2``."""
+    worst = {"jump_phi": 0.0, "jump_dphi": 0.0, "inner_excess": -np.inf, "lower_margin": np.inf, "upper_margin": np.inf, "odd_margin": np.inf}
+    for eps in eps_values:
+        l1, _ = surface_coefficients(p, eps)
+        for sgn in (1.0, -1.0):
+            a, b = sgn * eps * (1 - 1e-12), sgn * eps * (1 + 1e-12)
+            f = np.asarray(phi_eps(np.array([a, b]), p, eps))
+            d = np.asarray(phi_eps_prime(np.array([a, b]), p, eps))
+            worst["jump_phi"] = max(worst["jump_phi"], abs(f[1] - f[0]) / abs(f[1]) - 2e-12 * 0)
+            worst["jump_dphi"] = max(worst["jump_dphi"], abs(d[1] - d[0]) / abs(d[1]))
+        inner = np.linspace(-eps, eps, 20001)
+        worst["inner_excess"] = max(worst["inner_excess"], float(np.max(np.asarray(phi_eps_prime(inner, p, eps))) - l1))
+        e = np.concatenate([-np.geomspace(1e-9, 100, 20000), np.geomspace(1e-9, 100, 20000)])
+        d = np.asarray(phi_eps_prime(e, p, eps))
+        worst["lower_margin"] = min(worst["lower_margin"], float(np.min(d - 2 * np.sqrt(1 - p * p))))
+        worst["upper_margin"] = min(worst["upper_margin"], float(np.min(l1 + (1 + p) * np.abs(e) ** p - d)))
+        worst["odd_margin"] = min(worst["odd_margin"], float(np.min(np.asarray(phi_eps(e, p, eps)) * e - 2 * e * e)))
+    return worst
+
+
+# ---------------------------------------------------------------------------- figures
+def _fig_lines(series, title, ylabel, *, logy=False):
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 3.0))
+    for t, y, label, style in series:
+        ax.plot(t, y, style, label=label, lw=1.0)
+    if logy:
+        ax.set_yscale("log")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize="medium")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="small")
+    fig.tight_layout()
+    return fig
+
+
+def _dec(run: CaseRun, every: int):
+    return slice(None, None, every)
+
+
+def _figures(A: dict[str, CaseRun], B: dict[str, CaseRun], sweep: pd.DataFrame, out_dir: Path, every: int) -> list[Path]:
+    figs: list[Path] = []
+    k = 2
+    for name, run in A.items():  # Figs 2–4: tracking
+        r, sl = run.result, _dec(run, every)
+        figs += save_figure(
+            _fig_lines([(r.time[sl], r["ref"][sl, 0], "x_d", "k--"), (r.time[sl], r["q"][sl, 0], "x", "C0-")],
+                       f"Fig. {k}: Example A {name}, tracking", "position [m]"), out_dir / f"fig{k:02d}_A_{name}_tracking")
+        k += 1
+    figs += save_figure(_fig_lines([(r.result.time[::every], np.abs(r.result["e"][::every, 0]) + 1e-16, n, "-") for n, r in A.items()]
+                                   + [(A["case1"].result.time[[0, -1]], [0.02, 0.02], "0.02", "k:")],
+                                   "Fig. 5: Example A tracking errors |e|", "|e| [m]", logy=True), out_dir / "fig05_A_errors")
+    ser = []
+    for n, r in A.items():
+        ser += [(r.result.time[::every], r.D[::every, 0], f"D {n}", "-"), (r.result.time[::every], r.result["d_hat"][::every, 0], f"D_hat {n}", "--")]
+    figs += save_figure(_fig_lines(ser, "Fig. 6: Example A lumped disturbance and PTNDO estimate", "D [m/s^2]"), out_dir / "fig06_A_disturbance")
+    figs += save_figure(_fig_lines([(r.result.time[::every], r.result["u"][::every, 0], n, "-") for n, r in A.items()],
+                                   "Fig. 7: Example A control force", "u [N]"), out_dir / "fig07_A_control")
+    k = 8
+    for name, run in B.items():  # Figs 8–11: tracking, 2 joints x 2 cases
+        r = run.result
+        for j in range(2):
+            figs += save_figure(
+                _fig_lines([(r.time[::every], r["ref"][::every, j], f"q{j + 1}_d", "k--"), (r.time[::every], r["q"][::every, j], f"q{j + 1}", "C0-")],
+                           f"Fig. {k}: Example B {name}, joint {j + 1}", "angle [rad]"), out_dir / f"fig{k:02d}_B_{name}_joint{j + 1}")
+            k += 1
+    for kind, label, ylab in (("e", "tracking errors |e|", "|e| [rad]"), ("D", "disturbance and estimate", "D [rad/s^2]"), ("u", "control torques", "u [N m]")):
+        for name, run in B.items():
+            r = run.result
+            t = r.time[::every]
+            if kind == "e":
+                ser = [(t, np.abs(r["e"][::every, j]) + 1e-16, f"joint {j + 1}", "-") for j in range(2)] + [(t[[0, -1]], [0.02, 0.02], "0.02", "k:")]
+            elif kind == "D":
+                ser = []
+                for j in range(2):
+                    ser += [(t, run.D[::every, j], f"D{j + 1}", "-"), (t, r["d_hat"][::every, j], f"D{j + 1}_hat", "--")]
+            else:
+                ser = [(t, r["u"][::every, j], f"u{j + 1}", "-") for j in range(2)]
+            figs += save_figure(_fig_lines(ser, f"Fig. {k}: Example B {name}, {label}", ylab, logy=kind == "e"), out_dir / f"fig{k:02d}_B_{name}_{kind}")
+            k += 1
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 3.0))
+    for case, g in sweep.groupby("case"):
+        ax.plot(g["x0"], g["settle_eps"], "o-", ms=3, label=case)
+    ax.axhline(2.0, color="k", ls=":", label="T_o + T_c + T_s")
+    ax.set_xlabel("x(0) [m]")
+    ax.set_ylabel("settling time in |e| <= 0.02 [s]")
+    ax.set_title("P7: settling time against the initial position (k_b = 20)", fontsize="medium")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small")
+    fig.tight_layout()
+    figs += save_figure(fig, out_dir / "p7_sweep")
+    return figs
+
+
+def _save_decimated(run: CaseRun, path: Path, every: int) -> Path:
+    r = run.result
+    sig = {k: v[::every] for k, v in r.signals.items()}
+    sig["D"] = run.D[::every]
+    sig["D_tilde"] = run.D_tilde[::every]
+    units = dict(r.units)
+    units["D"] = units["D_tilde"] = "m/s^2" if isinstance(run.system.plant, LinearMotor) else "rad/s^2"
+    units["d_hat"] = units["D"]
+    dec = Result(r.time[::every], sig, units, r.status, t_fail=r.t_fail, u_peak=r.u_peak, settling_online=r.settling_online,
+                 attrs=dict(r.attrs, decimation=every, note="saved every `decimation` steps; claims use every step"), name=r.name)
+    return dec.save(path)
+
+
+# -------------------------------------------------------------------------- reproduce
+@register_paper(
+    PAPER_ID,
+    title="Predefined-time tracking control of mechanical servo systems with a PTNDO (seed 003, reconstructed)",
+    citation="Int. J. Adv. Robotic Systems (SAGE) 2025, doi:10.1177/17298806251414751; design reconstructed in spec-003",
+)
+def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
+    out_dir = Path(out_dir)
+    scen_a = load_scenario(f"{PAPER_ID}/example_a")
+    scen_b = load_scenario(f"{PAPER_ID}/example_b")
+    claims = {c.id: c for c in scen_a.claims + scen_b.claims}
+    dt = 1e-4 if fast else None
+    A = run_cases(f"{PAPER_ID}/example_a", dt=dt)
+    B = run_cases(f"{PAPER_ID}/example_b", dt=dt)
+    step = A["case1"].result.time[1] - A["case1"].result.time[0]
+    every = max(1, int(round(1e-3 / step)))
+    rows_a = [dict(case_metrics(r), example="A") for r in A.values()]
+    rows_b = [dict(case_metrics(r), example="B") for r in B.values()]
+    table = pd.DataFrame(rows_a + rows_b)
+    ta, tb_ = table[table.example == "A"].set_index("case"), table[table.example == "B"].set_index("case")
+    ctrl_a, obs_a = A["case1"].controller, A["case1"].observer
+    T_o, T_c, T_s = float(obs_a.T_o), ctrl_a.T_c, ctrl_a.surface.T_s
+    theta = 0.5
+    eps = ctrl_a.surface.eps
+    out = []
+
+    # P1: observer time
+    p1 = observer_settling(dt=1e-4)
+    worst = max(r["t_obs"] for r in p1)
+    ok_s = all(r["max_s_over_kb"] < 1 for r in p1)
+    out.append(check(claims["P1"], "; ".join(f"sigma(0)={r['sigma0']:g}: {r['t_obs']:.3f} s, max|s|/k_b={r['max_s_over_kb']:.3f} (k_b={r['k_b']:g})" for r in p1),
+                     bool(worst <= T_o and ok_s),
+                     note=f"theory bound with unscaled gains T_o/b = {p1[0]['bound_T_o_over_b']:.2f} s (b = 2/2.6); pass rule <= T_o = {T_o} s"))
+
+    # P2: estimate under noise
+    med = ta["D_tilde_median"] / ta["D_bar"]
+    out.append(check(claims["P2"], "median |D~|/D_bar: " + ", ".join(f"{c} {v:.2%}" for c, v in med.items())
+                     + "; per-step sup: " + ", ".join(f"{c} {v:.3g}" for c, v in ta["D_tilde_sup_step"].items())
+                     + "; B: " + ", ".join(f"{c} {v:.2%}" for c, v in (tb_["D_tilde_median"] / tb_["D_bar"]).items()),
+                     bool((med <= 0.02).all() and ((tb_["D_tilde_median"] / tb_["D_bar"]) <= 0.02).all()),
+                     note="spikes at the 3 s load step, the fault onsets (4 s A, 5 s B) and each noise jump, where A1's bound on D' fails"))
+
+    # P3: sliding variable
+    t_rule = T_o + T_c / (1 - theta)
+    p3_ok = bool((table["max_s_over_kb"] < 1).all() and (table["barrier_guard_hits"] == 0).all() and (ta["settle_s_Delta"] <= t_rule).all())
+    out.append(check(claims["P3"], "A: " + ", ".join(f"{c}: Delta={r.Delta:.3g}, |s|<=Delta from {r.settle_s_Delta:.3f} s, max|s|/k_b={r.max_s_over_kb:.3f}" for c, r in ta.iterrows())
+                     + "; B max|s|/k_b: " + ", ".join(f"{v:.3f}" for v in tb_["max_s_over_kb"]), p3_ok,
+                     note=f"rule: <= T_o + T_c/(1-theta) = {t_rule} s and |s| < k_b at every step"))
+
+    # P4 / P5
+    out.append(check(claims["P4"], ", ".join(f"{c}: {v:.2g}" for c, v in ta["max_e_after_2s"].items()), bool((ta["max_e_after_2s"] < 0.02).all())))
+    out.append(check(claims["P5"], ", ".join(f"{c}: {v:.3f} s" for c, v in ta["settle_0.02"].items()), bool((ta["settle_0.02"] <= T_o + T_c + T_s).all()),
+                     note=f"layer observer: the theorem certifies only T_o + (T_c+T_s)/(1-theta) = {T_o + (T_c + T_s) / (1 - theta)} s to e_inf"))
+
+    # P6: continuity / no chattering (noise-free cases)
+    hf = ta.loc[["case1", "case2"], "u_hf_fraction"]
+    out.append(check(claims["P6"], ", ".join(f"{c}: {v:.2g}" for c, v in hf.items()) + "; max|du/dt| " + ", ".join(f"{v:.0f}" for v in ta.loc[["case1", "case2"], "max_abs_du_dt_1_2.9"]) + " N/s",
+                     bool((hf < 1e-4).all())))
+
+    # P7: sweep over initial positions (admissible set |s(0)| < k_b)
+    nx = 9 if fast else 21
+    sweeps = []
+    for case in ("case1", "case2", "case3"):
+        df = sweep_initial_positions(np.linspace(-2, 2, nx), case=case, k_b=20.0, dt=1e-4, t1=2.5)
+        df["case"] = case
+        sweeps.append(df)
+    sweep = pd.concat(sweeps, ignore_index=True)
+    adm = sweep[sweep.admissible]
+    p7_ok = bool(sweep.admissible.all() and (adm.settle_eps <= T_o + T_c + T_s).all() and (adm.max_s_over_kb < 1).all() and (adm.status == "ok").all())
+    outside = sweep_initial_positions(np.linspace(-2, 2, nx), case="case2", k_b=5.0, dt=1e-4, t1=2.5)
+    inside5 = outside[outside.admissible]
+    bad5 = outside[~outside.admissible]
+    out.append(check(claims["P7"], f"k_b=20, {len(sweep)} runs (x(0) in [-2,2], cases 1-3): worst settling {adm.settle_eps.max():.3f} s, "
+                     f"max_(t>2)|e| {adm.max_e_after_2s.max():.2g}, max|s|/k_b {adm.max_s_over_kb.max():.2f}, peak|u| {adm.u_peak.max():.0f} N; "
+                     f"k_b=5: {len(inside5)}/{len(outside)} admissible (x(0) in [{inside5.x0.min():.2f}, {inside5.x0.max():.2f}]), worst settling {inside5.settle_eps.max():.3f} s",
+                     p7_ok,
+                     note="outside |s(0)|<k_b (k_b=5): " + _outside_summary(bad5)))
+
+    # P8: explicit ultimate bound
+    p8 = table.set_index(["example", "case"])
+    p8_ok = bool((p8["max_e_after_2s"] <= p8["limsup_e_bound"]).all())
+    out.append(check(claims["P8"], "; ".join(f"{ex}{c[-1]}: bound {r.limsup_e_bound:.2g} (e_inf {r.e_inf:.2g}) vs measured {r.max_e_after_2s:.2g}" for (ex, c), r in p8.iterrows()),
+                     p8_ok, note="bounds from the per-step sup|D~| for t >= T_o; 4-7 orders conservative"))
+
+    # P9: robot
+    out.append(check(claims["P9"], ", ".join(f"{c}: {v:.2g} rad" for c, v in tb_["max_e_after_2s"].items()), bool((tb_["max_e_after_2s"] < 0.02).all())))
+
+    # P10: Appendix A
+    pc = phi_checks()
+    p10_ok = pc["jump_phi"] < 1e-9 and pc["jump_dphi"] < 1e-9 and pc["inner_excess"] <= 1e-12 and pc["lower_margin"] >= -1e-12 and pc["upper_margin"] >= -1e-12 and pc["odd_margin"] >= -1e-15
+    out.append(check(claims["P10"], f"jumps {pc['jump_phi']:.1e} / {pc['jump_dphi']:.1e}; max(Phi'-l1) on |e|<=eps {pc['inner_excess']:.1e}; "
+                     f"margins lower {pc['lower_margin']:.2e}, upper {pc['upper_margin']:.2e}, Phi e - 2e^2 {pc['odd_margin']:.1e}", bool(p10_ok)))
+
+    files = [_save_decimated(r, out_dir / f"example_a_{n}.nc", every) for n, r in A.items()]
+    files += [_save_decimated(r, out_dir / f"example_b_{n}.nc", every) for n, r in B.items()]
+    sweep.to_csv(out_dir / "p7_sweep.csv", index=False)
+    outside.to_csv(out_dir / "p7_kb5.csv", index=False)
+    pd.DataFrame(p1).to_csv(out_dir / "p1_observer.csv", index=False)
+    figures = _figures(A, B, sweep, out_dir, every)
+    notes = [f"flag: {f.item} [{f.tag}] {f.note}" for f in scen_a.flags + scen_b.flags]
+    notes.insert(0, f"dt = {step:g} s ({'fast' if fast else 'full'} run); sup |D~| and max |s| over every step; NetCDF decimated to {every * step:g} s")
+    return PaperReport(paper_id=PAPER_ID, title=scen_a.title.split(":")[0], citation=scen_a.citation, claims=out, metrics=table,
+                       figures=figures, results=files, notes=notes)
+
+
+def _outside_summary(df: pd.DataFrame) -> str:
+    if df.empty:
+        return "no run outside"
+    n = len(df)
+    settled = df[(df.status == "ok") & (df.settle_eps <= 2.0)]
+    hits = int((df.barrier_guard_hits > 0).sum())
+    return (f"{n} runs with |s(0)| >= k_b (x(0) in {sorted(set(np.round(df.x0, 2)))}): the BLF is undefined there; "
+            f"status {dict(df.status.value_counts())}, {hits} hit the round-off guard, {len(settled)} still settle by 2 s "
+            f"(worst {df.settle_eps.replace(np.inf, np.nan).max():.3f} s), peak |u| up to {df.u_peak.max():.3g} N. "
+            "The 'global' claim needs k_b > |s(0)|, i.e. k_b chosen from the initial state")
