@@ -1,0 +1,152 @@
+"""Fixed-time extended-state disturbance observer (FxTESDO) for n-joint manipulators.
+
+Gao et al. (2021), *Trans. Inst. Meas. Control*, doi 10.1177/0142331220983637 (seed 000),
+eq. (6), as reconstructed in spec-000 §3 (the paper's equations were lost). With the
+disturbance torque ``d`` as the extended state ``x3`` (eq. (5)) and, per joint,
+``e1 = x1_hat - q``, ``phi_i(e) = sig(e)^alpha_i + sig(e)^beta_i``:
+
+``x1_hat' = x2_hat - k1 phi_1(e1)``,
+``x2_hat' = F(q, q') + M^{-1}(q) (tau + x3_hat) - k2 phi_2(e1)``,
+``x3_hat' = -k3 phi_3(e1)``,
+
+where ``F = -M^{-1}(C q' + G)`` comes from the observer's *nominal* model and is
+evaluated at the measured ``(q, q')``, and ``tau`` is the commanded torque. The error
+``e = x_hat - x`` then obeys the bi-limit homogeneous system (8).
+
+Conditions checked at construction:
+
+* (C1) exponents ``alpha_i = i alpha - (i - 1)``, ``beta_i = i beta - (i - 1)``
+  (homogeneity weights ``(1, alpha, 2 alpha - 1)`` and ``(1, beta, 2 beta - 1)``), with
+  ``2/3 < alpha < 1 < beta`` so that every exponent is positive. Violations raise
+  ``ValueError``. The theorem also needs ``alpha, beta`` "close enough" to 1; the paper gives
+  no computable bound, so none is checked.
+* (C2) ``k1 k2 > k3 lambda_M`` (eq. (7), Appendix A), with ``lambda_M`` the largest
+  eigenvalue of ``M^{-1}(q)`` over all ``q``. A violation warns
+  (:class:`~timebound.observers.eso.GainConditionWarning`) or raises with ``strict=True``.
+
+Design choice (the observer protocol returns one estimate): :meth:`FxTESDO.estimate`
+returns the **disturbance** estimate ``d_hat = x3_hat``, which is what FxTIDTC (19)
+subtracts; the state estimates ``q_hat``, ``qd_hat`` and the injection error ``e1`` are
+exposed through :meth:`FxTESDO.signals` (recorded in results). Spec-000 §4 feeds the
+controller the *measured* ``q, q'``; feeding it ``x2_hat`` would make a different,
+output-feedback loop that the paper does not analyse.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from ..math import sig
+from ..plants.manipulator import AbstractManipulator
+from .base import AbstractObserver
+from .eso import _split_measurement, check_eso_gains, inverse_inertia_bounds
+
+__all__ = ["FxTESDO", "observer_exponents"]
+
+
+def observer_exponents(alpha: float, beta: float, order: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """Spec-000 (C1): ``alpha_i = i alpha - (i - 1)`` and ``beta_i = i beta - (i - 1)``, ``i = 1..order``.
+
+    These follow from the homogeneity weights ``r_0 = (1, alpha, 2 alpha - 1, ...)`` of
+    degree ``alpha - 1`` and ``r_inf = (1, beta, 2 beta - 1, ...)`` of degree ``beta - 1``
+    (spec-000 §3.3). Raises ``ValueError`` unless ``(order - 1)/order < alpha < 1 < beta``
+    (the last low exponent must stay positive).
+    """
+    if order < 2:
+        raise ValueError(f"order={order!r}: an extended-state observer has at least 2 states")
+    lo = (order - 1) / order
+    if not (lo < alpha < 1):
+        raise ValueError(f"alpha={alpha!r}: C1 needs {lo:.6g} < alpha < 1 (alpha_{order} = {order} alpha - {order - 1} > 0)")
+    if not (beta > 1 and np.isfinite(beta)):
+        raise ValueError(f"beta={beta!r}: C1 needs a finite beta > 1")
+    i = np.arange(1, order + 1)
+    return i * alpha - (i - 1), i * beta - (i - 1)
+
+
+class FxTESDO(AbstractObserver):
+    """FxTESDO, Gao et al. (2021) eq. (6) (spec-000 §3), on any :class:`AbstractManipulator`.
+
+    State ``s`` has shape ``(3, n)``: rows ``x1_hat ~ q``, ``x2_hat ~ q'``, ``x3_hat ~ d``.
+    ``init(y0)`` starts at ``(q0, q0', 0) + init_offset`` (spec-000 §6). Gains ``k1, k2, k3``
+    are scalars shared by all joints: Appendix A's similarity ``blockdiag(U, U, U)``
+    diagonalising ``A(q)`` needs ``k_i I_n``. ``lambda_M`` is computed from the model by
+    :func:`~timebound.observers.eso.inverse_inertia_bounds` unless given.
+    """
+
+    model: AbstractManipulator
+    k1: Float[Array, ""]
+    k2: Float[Array, ""]
+    k3: Float[Array, ""]
+    alphas: Float[Array, " 3"]
+    betas: Float[Array, " 3"]
+    init_offset: Float[Array, "3 n"]
+    alpha: float = eqx.field(static=True)
+    beta: float = eqx.field(static=True)
+    lambda_M: float = eqx.field(static=True)
+
+    def __init__(
+        self,
+        model: AbstractManipulator,
+        k1: float,
+        k2: float,
+        k3: float,
+        alpha: float,
+        beta: float,
+        *,
+        init_offset=None,
+        lambda_M: float | None = None,
+        strict: bool = False,
+    ):
+        if not isinstance(model, AbstractManipulator):
+            raise TypeError(f"model={type(model).__name__}: FxTESDO needs an AbstractManipulator nominal model")
+        a, b = observer_exponents(float(alpha), float(beta))
+        lam = inverse_inertia_bounds(model)[1] if lambda_M is None else float(lambda_M)
+        if not lam > 0:
+            raise ValueError(f"lambda_M={lambda_M!r}: must be > 0 (largest eigenvalue of M^-1)")
+        check_eso_gains("FxTESDO", float(k1), float(k2), float(k3), lam, strict=strict)
+        n = model.n_joints
+        off = jnp.zeros((3, n)) if init_offset is None else jnp.asarray(init_offset, dtype=float)
+        if off.shape != (3, n):
+            raise ValueError(f"init_offset has shape {off.shape}: must be (3, {n}) (offsets of q_hat, qd_hat, d_hat)")
+        self.model = model
+        self.k1, self.k2, self.k3 = (jnp.asarray(v, dtype=float) for v in (k1, k2, k3))
+        self.alphas, self.betas = jnp.asarray(a), jnp.asarray(b)
+        self.init_offset = off
+        self.alpha, self.beta, self.lambda_M = float(alpha), float(beta), lam
+
+    def injection(self, e1: Float[Array, " n"]) -> Float[Array, "3 n"]:
+        """``(k_i (sig(e1)^alpha_i + sig(e1)^beta_i))_{i=1,2,3}``: the output injection of (6)."""
+        k = jnp.stack([self.k1, self.k2, self.k3])[:, None]
+        return k * (sig(e1[None, :], self.alphas[:, None]) + sig(e1[None, :], self.betas[:, None]))
+
+    def init(self, y0):
+        q0, qd0 = _split_measurement(jnp.asarray(y0), self.model.n_joints)
+        return jnp.stack([q0, qd0, jnp.zeros_like(q0)]) + self.init_offset
+
+    def estimate(self, s, y):
+        return s[2]
+
+    def deriv(self, t, s, y, u):
+        q, qd = _split_measurement(y, self.model.n_joints)
+        inj = self.injection(s[0] - q)
+        return jnp.stack(
+            [
+                s[1] - inj[0],
+                self.model.forward_dynamics(q, qd, u + s[2]) - inj[1],
+                -inj[2],
+            ]
+        )
+
+    def error_field(self, e: Float[Array, "3 n"], Minv: Float[Array, "n n"], h: Float[Array, " n"]) -> Float[Array, "3 n"]:
+        """The estimation-error system (8): ``e' = f(e) + [0; 0; -h]`` at a given ``M^{-1}(q)``
+        and disturbance rate ``h = d'``. Identical to ``deriv`` minus the plant when the
+        observer's model is the plant (used for the fixed-time study, spec-000 A1(a))."""
+        inj = self.injection(e[0])
+        return jnp.stack([e[1] - inj[0], Minv @ e[2] - inj[1], -inj[2] - h])
+
+    def signals(self, s, y):
+        q, _ = _split_measurement(y, self.model.n_joints)
+        return {"q_hat": s[0], "qd_hat": s[1], "obs_e1": s[0] - q}
