@@ -1,0 +1,419 @@
+"""n-joint fixed-base manipulators from URDF: CRBA and RNEA in JAX, parameters as leaves.
+
+Dynamics ``M(q) q'' + C(q, q') q' + G(q) + F(q') = tau + w`` of a fixed-base kinematic tree
+(a serial chain is the common case) with revolute and prismatic joints, after
+R. Featherstone, *Rigid Body Dynamics Algorithms* (RBDA), Springer 2008:
+
+- ``M(q)``: composite-rigid-body algorithm (RBDA §6.2), plus the joint armature
+  (rotor inertia reflected to the joint) on the diagonal;
+- ``C(q, q') q' + G(q)``: recursive Newton-Euler algorithm (RBDA Table 5.1) with
+  ``q'' = 0``, gravity as a fictitious base acceleration ``a_0 = -g`` (RBDA §5.3);
+
+both in base coordinates (RBDA §5.3, "RNEA in absolute coordinates"), so the recursions
+over ancestors and subtrees are products with a static 0/1 ancestor matrix and every
+per-body step is vectorised: small XLA programs (fast compiles) and no per-body Python
+work beyond the 3x3 pose composition;
+- ``C(q, q')``: the Christoffel-symbol matrix of the base class, so ``dM/dt - 2C`` is
+  skew-symmetric; its product with ``q'`` equals the RNEA velocity term (tested);
+- forward dynamics: Cholesky solve ``M q'' = tau + w - (C q' + G + F)`` (base class).
+
+Every inertial and kinematic parameter (masses, centres of mass, inertias, joint origins,
+axes, armature, gravity) is an array leaf, so a payload or a mass error is a leaf change
+(``ParameterSwitch`` works), and ``vmap``/``grad`` over parameters come for free. The joint
+types and the tree topology are static.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from .manipulator import AbstractManipulator, JointFriction
+from .spatial import inertia_parameters, rotation_axis_angle, spatial_inertia
+from .urdf_parse import kinematic_tree, read_urdf
+
+DATA_DIR = Path(__file__).parent / "data"
+
+
+def _cross_motion(v: Array, m: Array) -> Array:
+    """``v x m`` for spatial motion vectors (RBDA eq. 2.31) without forming the 6x6 matrix."""
+    w, u = v[:3], v[3:]
+    return jnp.concatenate([jnp.cross(w, m[:3]), jnp.cross(w, m[3:]) + jnp.cross(u, m[:3])])
+
+
+def _cross_force(v: Array, f: Array) -> Array:
+    """``v x* f`` for a spatial force ``f`` (RBDA eq. 2.32)."""
+    w, u = v[:3], v[3:]
+    return jnp.concatenate([jnp.cross(w, f[:3]) + jnp.cross(u, f[3:]), jnp.cross(w, f[3:])])
+
+
+class UrdfManipulator(AbstractManipulator):
+    """Fixed-base manipulator built from a URDF kinematic tree (see the module docstring).
+
+    Build it with :meth:`from_urdf`. Body ``i`` moves with joint ``i``; ``parents[i] < i``
+    (``-1`` = base). Leaves, per joint ``i``: ``tree_rotation[i]``/``tree_translation[i]``
+    (pose of the joint frame at ``q_i = 0`` in the parent body frame), ``axis[i]`` (unit,
+    joint frame), ``mass[i]``, ``com[i]``, ``inertia_com[i]`` (body frame, about the
+    centre of mass), ``armature[i]``; ``gravity_vector`` (world = base frame); joint limits.
+    """
+
+    tree_rotation: Float[Array, "n 3 3"]
+    tree_translation: Float[Array, "n 3"]
+    axis: Float[Array, "n 3"]
+    mass: Float[Array, " n"]
+    com: Float[Array, "n 3"]
+    inertia_com: Float[Array, "n 3 3"]
+    armature: Float[Array, " n"]
+    gravity_vector: Float[Array, " 3"]
+    position_lower: Float[Array, " n"]
+    position_upper: Float[Array, " n"]
+    effort_limit: Float[Array, " n"]
+    frame_rotation: Float[Array, "nf 3 3"]
+    frame_translation: Float[Array, "nf 3"]
+    parents: tuple[int, ...] = eqx.field(static=True)
+    joint_types: tuple[str, ...] = eqx.field(static=True)
+    joint_names: tuple[str, ...] = eqx.field(static=True)
+    frame_names: tuple[str, ...] = eqx.field(static=True)
+    frame_bodies: tuple[int, ...] = eqx.field(static=True)
+    robot_name: str = eqx.field(static=True, default="")
+    joint_friction: JointFriction | None = None
+
+    def __check_init__(self):
+        n = len(self.parents)
+        for i, p in enumerate(self.parents):
+            if not -1 <= p < i:
+                raise ValueError(f"parents[{i}]={p}: must satisfy -1 <= parent < {i} (topological order)")
+        for t in self.joint_types:
+            if t not in ("revolute", "prismatic"):
+                raise ValueError(f"joint_types: {t!r} must be 'revolute' or 'prismatic'")
+        shapes = {
+            "tree_rotation": (n, 3, 3),
+            "tree_translation": (n, 3),
+            "axis": (n, 3),
+            "mass": (n,),
+            "com": (n, 3),
+            "inertia_com": (n, 3, 3),
+            "armature": (n,),
+            "gravity_vector": (3,),
+            "position_lower": (n,),
+            "position_upper": (n,),
+            "effort_limit": (n,),
+        }
+        for name, shape in shapes.items():
+            got = jnp.shape(getattr(self, name))
+            if got != shape:
+                raise ValueError(f"{name}: shape {got} must be {shape} for {n} joints")
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_urdf(
+        cls,
+        urdf: str | os.PathLike,
+        *,
+        locked_joints: Mapping[str, float] | None = None,
+        gravity: Sequence[float] = (0.0, 0.0, -9.81),
+        armature: Sequence[float] | None = None,
+        joint_friction: JointFriction | None = None,
+    ) -> UrdfManipulator:
+        """Read ``urdf`` (a path, or a URDF document string) with ``xml.etree``.
+
+        ``locked_joints`` (name -> position) turns moving joints into fixed ones (e.g. the
+        Panda's fingers); every fixed or locked subtree is merged into its parent body.
+        ``gravity`` is the gravity acceleration in the base frame (URDF does not store it).
+        ``armature`` overrides the per-joint rotor inertia (default: the
+        ``<timebound:armature>`` extension, else 0).
+        """
+        tree = kinematic_tree(read_urdf(urdf), locked_joints)
+        n = len(tree.joint_names)
+        params = [inertia_parameters(jnp.asarray(s)) for s in tree.spatial]
+        arm = np.array([j.armature for j in tree.joints]) if armature is None else np.asarray(armature, float)
+        if arm.shape != (n,):
+            raise ValueError(f"armature: shape {arm.shape} must be ({n},) for joints {tree.joint_names}")
+        if np.any(arm < 0):
+            raise ValueError(f"armature={arm.tolist()}: must be >= 0")
+        g = np.asarray(gravity, dtype=float)
+        if g.shape != (3,):
+            raise ValueError(f"gravity={gravity!r}: must be a 3-vector (base frame)")
+        names = tuple(tree.frames)
+        return cls(
+            tree_rotation=jnp.asarray(np.stack([p.rotation for p in tree.tree])),
+            tree_translation=jnp.asarray(np.stack([p.translation for p in tree.tree])),
+            axis=jnp.asarray(np.stack(tree.axes)),
+            mass=jnp.stack([p[0] for p in params]),
+            com=jnp.stack([p[1] for p in params]),
+            inertia_com=jnp.stack([p[2] for p in params]),
+            armature=jnp.asarray(arm),
+            gravity_vector=jnp.asarray(g),
+            position_lower=jnp.asarray([j.lower for j in tree.joints]),
+            position_upper=jnp.asarray([j.upper for j in tree.joints]),
+            effort_limit=jnp.asarray([j.effort for j in tree.joints]),
+            frame_rotation=jnp.asarray(np.stack([tree.frames[k][1].rotation for k in names])),
+            frame_translation=jnp.asarray(np.stack([tree.frames[k][1].translation for k in names])),
+            parents=tree.parents,
+            joint_types=tree.joint_types,
+            joint_names=tree.joint_names,
+            frame_names=names,
+            frame_bodies=tuple(tree.frames[k][0] for k in names),
+            robot_name=tree.robot,
+            joint_friction=joint_friction,
+        )
+
+    # ------------------------------------------------------------------ kinematics
+    @property
+    def n_joints(self) -> int:
+        return len(self.parents)
+
+    def _ancestors(self) -> np.ndarray:
+        """Static ``A[i, j] = 1`` when body ``j`` is body ``i`` or one of its ancestors."""
+        n = self.n_joints
+        a = np.zeros((n, n))
+        for i in range(n):
+            j = i
+            while j >= 0:
+                a[i, j] = 1.0
+                j = self.parents[j]
+        return a
+
+    def _local_poses(self, q: Array) -> tuple[Array, Array]:
+        """Pose of every body in its parent body: joint origin, then the joint motion."""
+        revolute = np.array([t == "revolute" for t in self.joint_types], dtype=float)
+        motion = jax.vmap(rotation_axis_angle)(self.axis, q * revolute)
+        rot = self.tree_rotation @ motion
+        shift = (self.axis * (q * (1.0 - revolute))[:, None])[:, :, None]
+        trans = self.tree_translation + (self.tree_rotation @ shift)[:, :, 0]
+        return rot, trans
+
+    def body_poses(self, q: Float[Array, " n"]) -> tuple[Array, Array]:
+        """Base-frame rotations ``(n, 3, 3)`` and positions ``(n, 3)`` of the body frames."""
+        loc_r, loc_p = self._local_poses(q)
+        rots, poss = [], []
+        for i in range(self.n_joints):
+            par = self.parents[i]
+            if par < 0:
+                rots.append(loc_r[i])
+                poss.append(loc_p[i])
+            else:
+                rots.append(rots[par] @ loc_r[i])
+                poss.append(poss[par] + rots[par] @ loc_p[i])
+        return jnp.stack(rots), jnp.stack(poss)
+
+    def frame_pose(self, q: Float[Array, " n"], frame: str) -> tuple[Array, Array]:
+        """Base-frame rotation and position of the URDF link ``frame``."""
+        k = self._frame_index(frame)
+        body = self.frame_bodies[k]
+        r_f, p_f = self.frame_rotation[k], self.frame_translation[k]
+        if body < 0:
+            return r_f, p_f
+        rots, poss = self.body_poses(q)
+        return rots[body] @ r_f, poss[body] + rots[body] @ p_f
+
+    def _frame_index(self, frame: str) -> int:
+        if frame not in self.frame_names:
+            raise ValueError(f"frame={frame!r}: not a link of {self.robot_name!r}; links are {self.frame_names}")
+        return self.frame_names.index(frame)
+
+    def _base_frame_model(self, q: Array) -> tuple[Array, Array]:
+        """Joint motion subspaces ``s_i`` (n, 6) and body spatial inertias ``I_i`` (n, 6, 6), base coordinates.
+
+        Revolute: ``s = [a; p x a]`` (axis ``a`` through the joint origin ``p``); prismatic
+        ``s = [0; a]`` (RBDA §4.4 in base coordinates). ``I_i`` about the base origin,
+        RBDA eq. 2.63 with the base-frame centre of mass and rotated inertia.
+        """
+        rots, poss = self.body_poses(q)
+        axes = jnp.einsum("nij,nj->ni", rots, self.axis)
+        revolute = np.array([t == "revolute" for t in self.joint_types], dtype=bool)[:, None]
+        s = jnp.where(
+            revolute,
+            jnp.concatenate([axes, jnp.cross(poss, axes)], axis=1),
+            jnp.concatenate([jnp.zeros_like(axes), axes], axis=1),
+        )
+        centres = poss + jnp.einsum("nij,nj->ni", rots, self.com)
+        inertias = rots @ self.inertia_com @ jnp.swapaxes(rots, 1, 2)
+        return s, jax.vmap(spatial_inertia)(self.mass, centres, inertias)
+
+    # ------------------------------------------------------------------ dynamics
+    def mass_matrix(self, q: Float[Array, " n"]) -> Float[Array, "n n"]:
+        """Composite-rigid-body algorithm (RBDA §6.2) in base coordinates, plus ``diag(armature)``.
+
+        ``I^c_j = sum of I_k over the subtree of j``; ``H_ij = s_i^T I^c_k s_j`` with ``k``
+        the deeper of ``i, j`` when one supports the other, else ``H_ij = 0`` (RBDA eq. 6.13).
+        """
+        n = self.n_joints
+        anc = self._ancestors()
+        s, inertia = self._base_frame_model(q)
+        composite = jnp.einsum("kj,kab->jab", anc, inertia)  # subtree sums
+        deeper = np.zeros((n, n), dtype=int)
+        related = np.zeros((n, n))
+        for i in range(n):
+            for j in range(n):
+                if anc[i, j]:
+                    deeper[i, j], related[i, j] = i, 1.0
+                elif anc[j, i]:
+                    deeper[i, j], related[i, j] = j, 1.0
+        h = jnp.einsum("ia,ijab,jb->ij", s, composite[deeper], s) * related
+        return h + jnp.diag(self.armature)
+
+    def rnea(
+        self, q: Float[Array, " n"], qd: Float[Array, " n"], qdd: Float[Array, " n"], *, with_gravity: bool = True
+    ) -> Float[Array, " n"]:
+        """Recursive Newton-Euler (RBDA Table 5.1) in base coordinates; rigid bodies only (no armature, friction).
+
+        ``v_i = v_p + s_i qd_i``, ``a_i = a_p + s_i qdd_i + (v_i x s_i) qd_i`` with
+        ``a_0 = [0; -g]`` (gravity as base acceleration), ``f_i = I_i a_i + v_i x* I_i v_i``,
+        ``tau_i = s_i^T (sum of f over the subtree of i)``. The recursions over ancestors
+        and subtrees are products with the static ancestor matrix.
+        """
+        anc = jnp.asarray(self._ancestors())
+        s, inertia = self._base_frame_model(q)
+        v = anc @ (s * qd[:, None])
+        a0 = jnp.concatenate([jnp.zeros(3), -self.gravity_vector]) if with_gravity else jnp.zeros(6)
+        a = a0 + anc @ (s * qdd[:, None] + jax.vmap(_cross_motion)(v, s * qd[:, None]))
+        iv = jnp.einsum("nab,nb->na", inertia, v)
+        f = jnp.einsum("nab,nb->na", inertia, a) + jax.vmap(_cross_force)(v, iv)
+        return jnp.sum(s * (anc.T @ f), axis=1)
+
+    def coriolis_vector(self, q: Float[Array, " n"], qd: Float[Array, " n"]) -> Float[Array, " n"]:
+        """``C(q, q') q'`` by RNEA with ``q'' = 0`` and no gravity."""
+        return self.rnea(q, qd, jnp.zeros_like(qd), with_gravity=False)
+
+    def gravity(self, q: Float[Array, " n"]) -> Float[Array, " n"]:
+        """``G(q)`` by RNEA with ``q' = q'' = 0``."""
+        z = jnp.zeros_like(q)
+        return self.rnea(q, z, z, with_gravity=True)
+
+    def friction(self, qd):
+        return jnp.zeros_like(qd) if self.joint_friction is None else self.joint_friction(qd)
+
+    def bias(self, q, qd):
+        """``C(q, q') q' + G(q) + F(q')`` in one RNEA pass."""
+        return self.rnea(q, qd, jnp.zeros_like(qd), with_gravity=True) + self.friction(qd)
+
+    def inverse_dynamics(self, q, qd, qdd):
+        """``M(q) q'' + C q' + G + F`` by one RNEA pass plus the armature term."""
+        return self.rnea(q, qd, qdd, with_gravity=True) + self.armature * qdd + self.friction(qd)
+
+    def potential_energy(self, q: Float[Array, " n"]) -> Float[Array, ""]:
+        """``V(q) = -sum_i m_i g . p_ci(q)``, so ``G = dV/dq``."""
+        rots, poss = self.body_poses(q)
+        centres = poss + jnp.einsum("nij,nj->ni", rots, self.com)
+        return -jnp.sum(self.mass * (centres @ self.gravity_vector))
+
+    # ------------------------------------------------------------------ parameter edits
+    def with_payload(
+        self,
+        mass: float | Array,
+        *,
+        frame: str,
+        com: Sequence[float] | Array = (0.0, 0.0, 0.0),
+        inertia: Array | None = None,
+    ) -> UrdfManipulator:
+        """The same robot with a rigid payload fixed to link ``frame``.
+
+        ``com`` is the payload's centre of mass in ``frame``'s axes, ``inertia`` its 3x3
+        rotational inertia about that centre (default: a point mass). The payload's spatial
+        inertia is added to the carrying body (RBDA eq. 2.66); only leaves change.
+        """
+        k = self._frame_index(frame)
+        body = self.frame_bodies[k]
+        if body < 0:
+            raise ValueError(f"frame={frame!r} is fixed to the base: a payload there does not move")
+        m = jnp.asarray(mass, dtype=float)
+        c = jnp.asarray(com, dtype=float)
+        i_c = jnp.zeros((3, 3)) if inertia is None else jnp.asarray(inertia, dtype=float)
+        if c.shape != (3,) or i_c.shape != (3, 3):
+            raise ValueError(f"payload com shape {c.shape} must be (3,), inertia shape {i_c.shape} must be (3, 3)")
+        r_f, p_f = self.frame_rotation[k], self.frame_translation[k]
+        payload = spatial_inertia(m, r_f @ c + p_f, r_f @ i_c @ r_f.T)
+        own = spatial_inertia(self.mass[body], self.com[body], self.inertia_com[body])
+        total = own + payload
+        m_new, c_new, i_new = inertia_parameters(total)
+        return eqx.tree_at(
+            lambda s: (s.mass, s.com, s.inertia_com),
+            self,
+            (self.mass.at[body].set(m_new), self.com.at[body].set(c_new), self.inertia_com.at[body].set(i_new)),
+        )
+
+    def with_mass_scale(self, factor: float | Array) -> UrdfManipulator:
+        """Every body's mass and inertia multiplied by ``factor`` (scalar or per joint), centres of mass kept.
+
+        A uniform density error: the usual way to state "a nominal model with x % mass error".
+        """
+        f = jnp.broadcast_to(jnp.asarray(factor, dtype=float), self.mass.shape)
+        return eqx.tree_at(
+            lambda s: (s.mass, s.inertia_com), self, (self.mass * f, self.inertia_com * f[:, None, None])
+        )
+
+
+def example_robot_data_path(relative: str) -> Path:
+    """Path of a file shipped by the ``example-robot-data`` wheel (cmeel layout, no Python module).
+
+    The wheel installs ``<site-packages>/cmeel.prefix/share/example-robot-data/robots/…``;
+    ``relative`` is below ``robots/``, e.g. ``"panda_description/urdf/panda.urdf"``.
+    """
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError as exc:
+        raise ModuleNotFoundError(
+            "the Panda and UR5 URDFs come from the 'example-robot-data' package: "
+            "pip install 'timebound[robots]' (or example-robot-data)"
+        ) from exc
+    path = Path(dist.locate_file(f"cmeel.prefix/share/example-robot-data/robots/{relative}"))
+    if not path.is_file():
+        raise FileNotFoundError(f"example-robot-data does not ship {relative!r} (looked at {path})")
+    return path
+
+
+PANDA_FINGERS = ("panda_finger_joint1", "panda_finger_joint2")
+PANDA_FLANGE = "panda_link8"
+
+
+def panda(
+    *,
+    payload_mass: float = 0.0,
+    payload_com: Sequence[float] = (0.0, 0.0, 0.0),
+    payload_inertia: Array | None = None,
+    payload_frame: str = PANDA_FLANGE,
+    finger_position: float = 0.0,
+    gravity: float = 9.81,
+    armature: Sequence[float] | None = None,
+) -> UrdfManipulator:
+    """Franka Emika Panda, 7 joints, from ``panda_description/urdf/panda.urdf`` of example-robot-data.
+
+    The hand and both fingers are included as rigid parts of link 7 (fingers locked at
+    ``finger_position``). ``payload_mass`` (kg) at ``payload_com`` in ``payload_frame``
+    (default the flange ``panda_link8``) is added with :meth:`UrdfManipulator.with_payload`;
+    a zero payload still goes through it, so plants with and without payload have the
+    same structure (``ParameterSwitch``).
+    """
+    robot = UrdfManipulator.from_urdf(
+        example_robot_data_path("panda_description/urdf/panda.urdf"),
+        locked_joints={name: finger_position for name in PANDA_FINGERS},
+        gravity=(0.0, 0.0, -gravity),
+        armature=armature,
+    )
+    return robot.with_payload(payload_mass, frame=payload_frame, com=payload_com, inertia=payload_inertia)
+
+
+def ur5(*, gravity: float = 9.81) -> UrdfManipulator:
+    """Universal Robots UR5, 6 joints, from ``ur_description/urdf/ur5_robot.urdf`` of example-robot-data."""
+    return UrdfManipulator.from_urdf(
+        example_robot_data_path("ur_description/urdf/ur5_robot.urdf"), gravity=(0.0, 0.0, -gravity)
+    )
+
+
+def feng_yu_man_urdf_path() -> Path:
+    """The URDF of the Feng-Yu-Man two-link arm (seed 004), shipped with timebound."""
+    return DATA_DIR / "feng_yu_man_arm.urdf"
+
+
+def feng_yu_man_urdf_arm(*, gravity: float = 9.8) -> UrdfManipulator:
+    """Feng-Yu-Man arm from its URDF; equals ``feng_yu_man_arm(gravity_form="physical")``."""
+    return UrdfManipulator.from_urdf(feng_yu_man_urdf_path(), gravity=(0.0, 0.0, -gravity))
