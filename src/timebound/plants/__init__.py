@@ -3,7 +3,9 @@
 from .base import AbstractPlant, ParameterSwitch
 from .manipulator import AbstractManipulator, JointFriction, Manipulator, christoffel_coriolis
 from .integrator_chain import IntegratorChain
+from .auv import AUVDepthPlane
 from .two_link import TwoLinkArm, feng_yu_man_arm, point_mass_arm, vertical_arm
+from .linear_motor import LinearMotor, pmlm_stage  # noqa: E402  (spec-003 §7)
 
 __all__ = [
     "AbstractPlant",

@@ -1,0 +1,89 @@
+"""`timebound reproduce auv2019` (seed 002): scenarios, the fast reproduction in the default run,
+the full one (and a step-size check) as slow tests."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from timebound.papers import run_paper
+from timebound.papers.auv2019 import prepare_loop
+from timebound.scenarios import ScenarioError, load_scenario
+from timebound.sim import simulate
+
+
+@pytest.mark.parametrize("scen_id", ["auv2019/no_deadzone", "auv2019/deadzone"])
+def test_every_case_builds(scen_id):
+    scen = load_scenario(scen_id)
+    assert len(scen.case_names()) >= 4 and scen.flags
+    for name in scen.case_names():
+        system, x0, cfg = scen.case(name).build()
+        system = prepare_loop(system)
+        ctrl = system.controller
+        assert (ctrl.oracle is not None) == (ctrl.s_source == "oracle"), name
+        if hasattr(system.observer, "aux"):
+            assert system.observer.aux.reference is not None, name
+        assert x0.shape == (3,)
+
+
+def test_bad_option_names_the_field():
+    scen = load_scenario("auv2019/no_deadzone")
+    data = scen.model_dump()
+    data["plant"]["params"]["disturbance_input"] = "newton"
+    from timebound.scenarios import parse_scenario
+
+    with pytest.raises(ScenarioError, match="disturbance_input"):
+        parse_scenario(data).build()
+
+
+def _claims(report):
+    return {c.id: c for c in report.claims}
+
+
+def test_reproduce_fast(tmp_path):
+    rep = run_paper("auv2019", tmp_path, fast=True)
+    c = _claims(rep)
+    assert not rep.regressions, [(r.id, r.measured) for r in rep.regressions]
+    # acceptance (issue 6): depth < 1e-2 by 7 s, observer within 1 % by 2 s, dead-zone < 1e-2 after 15 s
+    for cid in ("C1", "C2", "C3", "C4", "C6", "C9"):
+        assert c[cid].verdict == "pass", (cid, c[cid].measured)
+    for cid in ("F1", "F2", "F3", "F4", "F7"):
+        assert c[cid].verdict == "finding", (cid, c[cid].measured)
+    assert c["C5"].verdict == "not_reproducible"
+    m = rep.metrics.set_index("case")
+    assert m.loc["B_x001", "T_e1_1e-2"] <= 7.0 and m.loc["B_x111", "T_e1_1e-2"] <= 7.0
+    assert m.loc["B_x001", "resid_15_20"] > 1e-2 > m.loc["B_eta10_x001", "resid_15_20"]
+    for k in range(2, 11):
+        assert list(tmp_path.glob(f"fig{k}_*.png")), k
+    assert len(list(tmp_path.glob("*.nc"))) == len(m)
+
+
+@pytest.mark.slow
+def test_reproduce_full(tmp_path):
+    rep = run_paper("auv2019", tmp_path, fast=False)
+    c = _claims(rep)
+    assert not rep.regressions, [(r.id, r.measured) for r in rep.regressions]
+    for cid in ("C1", "C2", "C3", "C4", "C6", "C7", "C9", "C10"):
+        assert c[cid].verdict == "pass", (cid, c[cid].measured)
+    m = rep.metrics.set_index("case")
+    # the residual of eta = 6 < sup|D'| and its disappearance with eta = 10 (1e-3 of max|D|)
+    assert m.loc["B_x001", "resid_15_20"] > 1e-2
+    assert m.loc["B_eta10_x001", "resid_15_20"] < 1e-3 * m.loc["B_x001", "max_D"]
+    # the printed gamma order reproduces the spec's independent check (spec-002 §11: 6.18/10.9 s, 6.01/10.5 s)
+    assert m.loc["B_printed_gamma_x001", "T_e1_1e-2"] == pytest.approx(6.18, abs=0.05)
+    assert m.loc["B_printed_gamma_x111", "T_e1_1e-3"] == pytest.approx(10.5, abs=0.1)
+
+
+@pytest.mark.slow
+def test_step_size_independence():
+    """Depth and observer settling agree within 1 % between dt = 5e-4 (scenario) and 1e-4."""
+    scen = load_scenario("auv2019/no_deadzone").case("B_x001")
+    system, x0, cfg = scen.build()
+    system = prepare_loop(system)
+    T = []
+    for dt, every in ((5e-4, 10), (1e-4, 50)):
+        r = simulate(system, x0, dataclasses.replace(cfg, dt=dt, save_every=every))
+        T.append(r.settling_online[:, 0])
+    np.testing.assert_allclose(T[0], T[1], rtol=1e-2)

@@ -1,0 +1,69 @@
+"""Fixed-time differentiator (37) of seed 002."""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from timebound import metrics
+from timebound.differentiators import FixedTimeDifferentiator, differentiate
+
+
+def poly(t):
+    return 1.0 + 2.0 * t - 0.5 * t**2
+
+
+def exact(t):
+    return np.stack([poly(t), 2.0 - t, -np.ones_like(t)], axis=1)
+
+
+def test_default_exponents_and_gains():
+    d = FixedTimeDifferentiator(3, lam=5.0)
+    np.testing.assert_allclose(d.a, [0.75, 0.5, 0.25])  # spec-002 §7 (public implementation)
+    np.testing.assert_allclose(d.b, [1.25, 1.5, 1.75])
+    np.testing.assert_allclose(d.k, [15.0, 75.0, 125.0])  # (s + 5)^3
+    # a = b = 1: the error system is linear with characteristic polynomial (s + lam)^3 -> Hurwitz
+    lin = FixedTimeDifferentiator(3, lam=2.0, a=1.0, b=1.0)
+    A = np.zeros((3, 3))
+    A[:, 0] = -np.asarray(lin.k)
+    A[:2, 1:] += np.eye(2)
+    np.testing.assert_allclose(np.poly(A), [1.0, 6.0, 12.0, 8.0], atol=1e-9)  # (s + 2)^3
+
+
+def test_exact_on_polynomial_and_converges_with_step():
+    """y''' = 0: the error system is exactly the homogeneous one, so the estimates converge to the
+    exact derivatives; the remaining floor is discretisation and shrinks with dt."""
+    d = FixedTimeDifferentiator(3)
+    floors = []
+    for dt in (1e-3, 2.5e-4):
+        t, xi = differentiate(d, poly, 10.0, dt, xi0=jnp.array([2.0, 0.0, 0.0]))
+        floors.append(np.abs(xi - exact(t))[t > 8].max(axis=0))
+    assert floors[0][2] < 2e-3 and floors[1][2] < floors[0][2] / 3
+    assert floors[1][0] < 1e-8 and floors[1][1] < 1e-5
+
+
+def test_settling_nearly_independent_of_large_initial_errors():
+    """Fixed-time property (bi-limit homogeneity): the settling time saturates as |e(0)| grows."""
+    d = FixedTimeDifferentiator(3)
+    T = []
+    for e0 in (1e3, 1e6):
+        t, xi = differentiate(d, poly, 8.0, 5e-4, xi0=jnp.array([1.0 + e0, 0.0, 0.0]))
+        T.append(metrics.settling_time(t, np.max(np.abs(xi - exact(t)), axis=1), 1e-2))
+    assert np.isfinite(T[0]) and T[1] < T[0] + 1.0, T
+
+
+def test_sinusoid_leaves_small_residual():
+    d = FixedTimeDifferentiator(3)
+    t, xi = differentiate(d, jnp.sin, 15.0, 1e-3)
+    late = t > 10
+    assert np.max(np.abs(xi[late, 1] - np.cos(t[late]))) < 1e-3
+    res2 = np.max(np.abs(xi[late, 2] + np.sin(t[late])))
+    assert 1e-4 < res2 < 5e-2  # a_n > 0: not exact when y''' != 0 (spec-002 §7)
+
+
+@pytest.mark.parametrize("kw, word", [({"a": 0.5}, "a="), ({"b": 0.9}, "b="), ({"lam": -1.0}, "lam="), ({"order": 0}, "order=")])
+def test_bad_input(kw, word):
+    kw = {"order": 3} | kw
+    with pytest.raises(ValueError, match=word):
+        FixedTimeDifferentiator(**kw)

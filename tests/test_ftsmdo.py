@@ -1,0 +1,89 @@
+"""FTSMDO (20)-(25) of seed 002: bound (12) test vectors, Lemma 3 in isolation, the identity
+sigma' = u_in + D = D - D_hat in the AUV loop with dead-zone, initialisation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import timebound as tb
+from timebound import bounds, metrics
+from timebound.actuators import DeadZone
+from timebound.controllers.adaptive_smc import AdaptiveFixedTimeSMC, attach_oracle
+from timebound.observers.ftsmdo import FTSMDO, LumpedChainModel, SlidingAuxiliary
+from timebound.papers.auv2019 import lemma3_run, lumped_disturbance
+from timebound.plants import IntegratorChain
+from timebound.plants.auv import AUVDepthPlane
+from timebound.signals import Sinusoid, SinusoidalDisturbance
+
+
+def test_bound_12_spec_vectors():
+    assert bounds.fixed_time_super_twisting_bound(9.456, 8, 6, 1.5, 0).value == pytest.approx(1.17565, abs=1e-5)
+    assert bounds.fixed_time_super_twisting_bound(21.01, 8, 10, 1.5, 6.64).value == pytest.approx(2.75196, abs=1e-5)
+    seed = bounds.fixed_time_super_twisting_bound(4, 8, 6, 1.5, 0)
+    assert not seed.applicable and seed.reason.startswith("not applicable, because")
+    assert "eta" in bounds.fixed_time_super_twisting_bound(4, 8, 6, 1.5, 6.64).reason
+    # smallest admissible phi1 for eta = 6, L = 0 is 4.73 (spec-002 §3)
+    assert not bounds.fixed_time_super_twisting_bound(4.72, 8, 6, 1.5, 0).applicable
+    assert bounds.fixed_time_super_twisting_bound(4.74, 8, 6, 1.5, 0).applicable
+
+
+def test_lemma3_bound_holds_for_zeta0_zero_only():
+    """Gains satisfying (12): the bound holds for zeta0 = y(0) + D(0) = 0, whatever x0; with
+    zeta0 = 10 zeta cannot vanish before |zeta0|/(eta + L) = 10/6 s > (12) (spec-002 §0.2)."""
+    T12 = bounds.fixed_time_super_twisting_bound(9.456, 8, 6, 1.5, 0).value
+    for x0 in (1.0, -100.0):
+        r = lemma3_run(9.456, 8.0, 6.0, 1.5, x0, 0.0, t1=4.0)
+        assert metrics.settling_time(r.time, r["sigma"], 1e-3) <= T12
+    r = lemma3_run(9.456, 8.0, 6.0, 1.5, 0.0, 10.0, t1=4.0)
+    zeta = r["observer_y"] + 10.0
+    assert metrics.settling_time(r.time, zeta, 1e-3) >= (10.0 - 1e-3) / 6.0
+    assert metrics.settling_time(r.time, r["sigma"], 1e-3) > T12
+
+
+def _auv_loop(initial="Z_zero", eta=6.0, dead_zone=True):
+    plant = AUVDepthPlane()
+    model = LumpedChainModel(AUVDepthPlane(), 1.0)
+    ref = Sinusoid(1.0, 1.0, offset=5.0)
+    obs = FTSMDO(SlidingAuxiliary([1.0, 2.0], model, ref, initial), 4.0, 8.0, eta, 1.5)
+    ctrl = AdaptiveFixedTimeSMC(model, [6.0, 11.0, 6.0], [6.0, 11.0, 6.0])
+    act = DeadZone(1.0, 6.0, -5.0) if dead_zone else DeadZone(1.0, 0.0, 0.0)
+    return attach_oracle(tb.ClosedLoop(plant=plant, controller=ctrl, reference=ref, observer=obs, actuator=act,
+                                       disturbance=SinusoidalDisturbance(1000.0)))
+
+
+def test_sigma_dot_equals_estimation_error_with_dead_zone():
+    """(23) is built so that sigma' = u_in + D, i.e. sigma' = D - D_hat, with D = g h_dz(v) + d
+    recomputed from the recorded commanded and applied inputs (independent of the observer)."""
+    loop = _auv_loop()
+    cfg = tb.SimConfig(t1=4.0, dt=5e-4, mode="continuous")
+    r = tb.simulate(loop, np.array([0.0, 0.0, 1.0]), cfg)
+    D = lumped_disturbance(loop.plant, r, 1.0)
+    err = D - r["d_hat"][:, 0]
+    sdot = np.gradient(r["sigma"], r.time)
+    assert np.max(np.abs(D)) > 10  # the dead-zone term is active
+    m = r.time > 0.05
+    # central differences: O(dt^2) on smooth stretches, O(1) only at the kinks of D (band crossings)
+    close = np.abs(sdot[m] - err[m]) < 1e-2 * (1 + np.abs(err[m]))
+    assert close.mean() > 0.98
+    # Z(0) = 0 reading: sigma(0) = S0(0) = c1 (z0 - 5) + c2 (w0 - 1) + (p0 - 0)
+    assert r["sigma"][0] == pytest.approx(1.0 * (0 - 5) + 2.0 * (0 - 1) + 1.0, abs=1e-12)
+
+
+def test_initial_sigma_options_and_validation():
+    model = LumpedChainModel(IntegratorChain(3))
+    x0 = np.array([0.3, -0.2, 0.1])
+    zero = SlidingAuxiliary([1.0, 2.0], model, None, "sigma_zero")
+    assert float(zero.sigma(zero.Z0(x0), x0)) == pytest.approx(0.0, abs=1e-15)
+    z = SlidingAuxiliary([1.0, 2.0], model, None, "Z_zero")
+    assert float(z.Z0(x0)) == pytest.approx(0.0, abs=1e-15) and z.initial == "Z_zero"
+    with pytest.raises(ValueError, match="Hurwitz"):
+        SlidingAuxiliary([1.0, -2.0], model)
+    with pytest.raises(ValueError, match="need 2 coefficients"):
+        SlidingAuxiliary([1.0], model)
+    with pytest.raises(ValueError, match="initial"):
+        SlidingAuxiliary([1.0, 2.0], model, None, "zero")
+    with pytest.raises(ValueError, match="p="):
+        FTSMDO(zero, 4.0, 8.0, 6.0, 1.0)
+    with pytest.raises(ValueError, match="eta="):
+        FTSMDO(zero, 4.0, 8.0, 0.0, 1.5)
