@@ -24,7 +24,14 @@ and stays in ``{V <= V*}`` within ``T / (1 - theta)``, where
     V* = min( (delta / (theta c))^(2 / (2 - p)), (delta / (theta c))^(2 / (2 + p)) ),
     c  = pi / (p T)
 
-(:func:`practical_neighbourhood`). The quadrature cross-check of the normalisation
+(:func:`practical_neighbourhood`).
+
+General criterion (catalogue entry 9): (7) is ``V' <= -(1/T) Phi1(V)`` with the
+normalised ``Phi1(z) = (pi/p)(z^(1-p/2) + z^(1+p/2))``, ``int_0^inf dz/Phi1 = 1``
+(:func:`normalised_lemma_phi`); :func:`general_criterion` checks the entry-9 conditions
+(``Phi(0) = 0``, ``Phi > 0``, unit integral) for any ``Phi`` through
+``timebound.bounds.scaled_predefined_bound``, and returns ``T_c`` or "not applicable".
+The quadrature cross-check of the normalisation
 (:func:`quadrature_settling_time`) uses the catalogue's generic routine
 ``timebound.bounds.settling_time_bound``; this module does not duplicate it.
 """
@@ -50,6 +57,8 @@ __all__ = [
     "PracticalNeighbourhood",
     "practical_neighbourhood",
     "quadrature_settling_time",
+    "normalised_lemma_phi",
+    "general_criterion",
 ]
 
 
@@ -158,3 +167,27 @@ def quadrature_settling_time(p: float, T: float, V0: float = math.inf) -> float:
     :func:`comparison_settling_time` otherwise. Cross-check of the normalisation."""
     c = lemma_gain(p, T)
     return _catalogue_bound(lambda V: c * (V ** (1.0 - p / 2.0) + V ** (1.0 + p / 2.0)), V0)
+
+
+def normalised_lemma_phi(p: float) -> Callable[[float], float]:
+    """``Phi1(z) = (pi / p) (z^(1 - p/2) + z^(1 + p/2))``: Lemma 3 written in the form of the
+    general criterion (catalogue entry 9, Jiménez-Rodríguez et al. 2020), ``V' <= -Phi1(V) / T``,
+    with ``int_0^inf dz / Phi1(z) = 1``. Plain float function (for quadrature)."""
+    _check_p_T(p, 1.0)
+    p = float(p)
+    return lambda z: (math.pi / p) * (z ** (1.0 - p / 2.0) + z ** (1.0 + p / 2.0))
+
+
+def general_criterion(Phi: Callable[[float], float], T_c: float, *, rtol: float = 1e-6):
+    """Catalogue entry 9 (Jiménez-Rodríguez, Muñoz-Vázquez, Sánchez-Torres, Defoort,
+    Loukianov, IEEE TAC 65(6) 2020): ``V' <= -Phi(V) / T_c`` with ``Phi(0) = 0``, ``Phi > 0``
+    on ``(0, inf)`` and ``int_0^inf dz / Phi(z) = 1`` is predefined-time stable with
+    ``T(x0) <= T_c`` for every ``x0``.
+
+    Returns the catalogue's :class:`timebound.bounds.BoundResult` (``value = T_c`` when the
+    conditions hold; otherwise ``applicable = False`` with the failed condition, e.g. an
+    integral that is not 1 — rescale with :func:`time_scaled` — or diverges). Lemma 3 is
+    the case ``Phi = normalised_lemma_phi(p)``."""
+    from .bounds import scaled_predefined_bound
+
+    return scaled_predefined_bound(T_c, Phi, rtol=rtol)

@@ -275,10 +275,59 @@ class PredefinedTimeBLFController(AbstractController):
         return {"s": sv, "s_over_kb": ratio, "barrier_guard": (ratio >= 1.0 - BARRIER_GUARD).astype(float)}
 
     # ------------------------------------------------------------------ explicit bounds
+    def settling_time_bound(self, T_o: float = 0.0) -> float:
+        """The user-set time of the design (spec-003 §5, Theorem 2 with an ideal observer):
+        the observer converges by ``T_o``, ``s`` reaches 0 by ``T_o + T_c`` (Lemma 3 with
+        ``T = T_c``) and ``|e|`` reaches the surface precision ``eps`` by ``T_o + T_c + T_s``
+        (Lemma 3 with ``T = T_s`` on the outer branch of ``Phi_eps``). Holds only for
+        ``|s(0)| < k_b`` (:meth:`admissible`) and bands ``>= eps`` (inside ``|e| < eps`` the
+        surface is linear: exponential, not predefined-time convergence); with a practical
+        observer :meth:`bounds` gives the certified ``T_o + (T_c + T_s)/(1 - theta)``."""
+        if not (T_o >= 0 and math.isfinite(T_o)):
+            raise ValueError(f"T_o={T_o!r}: must be a finite number >= 0")
+        return float(T_o) + self.T_c + self.surface.T_s
+
     def admissible(self, s0) -> np.ndarray:
         """``|s(0)| < k_b`` per component: the BLF's admissible set (the 'global' claim
         holds only there; a larger ``|s(0)|`` needs a larger ``k_b``)."""
         return np.abs(np.asarray(s0)) < np.asarray(self.k_b)
+
+    def reaching_time_bound(self, s0) -> np.ndarray:
+        """Time for ``s`` to reach 0 from ``s(0) = s0`` when the disturbance estimate is exact
+        (``D_tilde = 0``): ``(2 T_c / pi) arctan(V_b(s0)^(p/2))`` (Lemma 3's comparison time for
+        (40) with ``delta = 0``; the Young term only speeds it up), the maximum over the
+        components; ``< T_c`` always, ``inf`` where ``|s0| >= k_b`` (outside the BLF's domain).
+        ``s0`` has shape ``(n,)`` or ``(B, n)``."""
+        s0 = np.atleast_2d(np.asarray(s0, dtype=float))
+        kb = np.asarray(self.k_b)
+        r = np.abs(s0) / kb
+        with np.errstate(divide="ignore", invalid="ignore"):
+            Vb = np.where(r < 1, -0.5 * np.log1p(-np.minimum(r, 1.0) ** 2), np.inf)
+        t = (2.0 * self.T_c / math.pi) * np.arctan(Vb ** (self.p / 2.0))
+        return np.max(np.where(r < 1, t, np.inf), axis=-1)
+
+    def settling_time_bound(self, y0, ref0, band: float, *, T_o: float = 0.0) -> np.ndarray:
+        """Theorem 2, ideal statement (spec-003 §5): with the exact (sign) PTNDO, ``|e| <= eps``
+        for good by ``T_o + T_c + T_s``. Per run (``y0`` of shape ``(B, 2n)``, ``ref0`` the
+        reference and its derivatives at ``t = 0``, shape ``(3, n)``).
+
+        With ``T_o = 0`` (estimate exact from the start) the sharper
+        ``reaching_time_bound(s(0)) + T_s`` is returned. ``nan`` where the bound does not
+        apply: ``|s(0)| >= k_b`` (outside the admissible set) or ``band < eps`` (inside
+        ``eps`` the convergence is only exponential, Theorem 1 item 3). For the default
+        layer observer the certified statement is weaker (:meth:`bounds`)."""
+        y0 = np.atleast_2d(np.asarray(y0, dtype=float))
+        ref0 = np.asarray(ref0, dtype=float)
+        n = self.model.n_joints
+        e0, ed0 = y0[:, :n] - ref0[0], y0[:, n : 2 * n] - ref0[1]
+        s0 = np.asarray(self.surface(jnp.asarray(e0), jnp.asarray(ed0)))
+        adm = np.all(self.admissible(s0), axis=-1)
+        if T_o == 0.0:
+            t = self.reaching_time_bound(s0) + self.surface.T_s
+        else:
+            t = np.full(y0.shape[0], T_o + self.T_c + self.surface.T_s)
+        ok = adm & (band >= self.surface.eps)
+        return np.where(ok, t, np.nan)
 
     def neighbourhood(self, sup_d_tilde: float, theta: float = 0.5) -> SlidingNeighbourhood:
         """Eqs. (40)–(42): ``Delta`` from the sup of the estimation error after the observer time."""

@@ -48,6 +48,9 @@ __all__ = [
     "run_cases",
     "observer_settling",
     "sweep_initial_positions",
+    "sample_admissible_states",
+    "barrier_edge_runs",
+    "large_initial_conditions",
     "phi_checks",
     "u_high_frequency_fraction",
     "reproduce",
@@ -340,6 +343,93 @@ def sweep_initial_positions(x0_values, *, case: str = "case2", k_b: float = 20.0
     )
 
 
+def sample_admissible_states(n: int, *, k_b: float = 20.0, x_range=(-2.0, 2.0), r_max: float = 0.999, seed: int = 7,
+                             case: str = "case2") -> np.ndarray:
+    """``n`` initial states ``(x(0), x'(0))`` of Example A drawn uniformly in the BLF's
+    admissible set (P7 acceptance, spec-003 §9): ``x(0)`` uniform in ``x_range`` and the
+    sliding variable ``s(0)`` uniform in ``(-r_max k_b, r_max k_b)``; ``x'(0)`` is solved
+    from the surface (24): ``x'(0) = x_d'(0) + s(0) - kappa_s Phi_eps(e0) - gamma e0``.
+    ``r_max < 1`` keeps explicit RK4 stable near the barrier at ``dt = 1e-4`` (spec-003 §5:
+    ``dt <~ 2.8 k_b^2 (1 - r^2)^2 / eta``). Seeded PRNG (``jax.random.PRNGKey(seed)``)."""
+    if not (isinstance(n, int) and n >= 1):
+        raise ValueError(f"n={n!r}: must be an integer >= 1")
+    if not (0 < r_max < 1):
+        raise ValueError(f"r_max={r_max!r}: must satisfy 0 < r_max < 1")
+    system, _, _ = load_scenario(f"{PAPER_ID}/example_a").case(case).build()
+    surf = system.controller.surface
+    ref0 = np.asarray(system.reference.derivatives(jnp.asarray(0.0), 2))
+    k1, k2 = jax.random.split(jax.random.PRNGKey(seed))
+    x0 = np.asarray(jax.random.uniform(k1, (n,), minval=x_range[0], maxval=x_range[1]))
+    s0 = np.asarray(jax.random.uniform(k2, (n,), minval=-r_max * k_b, maxval=r_max * k_b))
+    e0 = x0 - ref0[0, 0]
+    v0 = ref0[1, 0] + s0 - np.asarray(surf.kappa_s * surf.phi(jnp.asarray(e0))) - surf.gamma * e0
+    return np.stack([x0, v0], axis=1)
+
+
+def barrier_edge_runs(r_values=(0.5, 0.9, 0.99, 0.999, 0.9995, 0.9999, 0.99999), *, k_b: float = 5.0, dt: float = 5e-5,
+                      t1: float = 1.0, case: str = "case2") -> pd.DataFrame:
+    """Runs that start at the barrier's edge (spec-003 §5, "Behaviour near the barrier"):
+    Example A ``case``, ``sigma(0) = 0``, ``x(0) = 0.5`` and ``x'(0)`` chosen so that
+    ``s(0) = r k_b``. Per run: ``max |s| / |s(0)|`` (every step), ``max |s| / k_b``, the
+    settling time in ``|e| <= 0.02`` (last exit, every step), peak ``|u|`` and the status."""
+    scen = _override(load_scenario(f"{PAPER_ID}/example_a").case(case), {"controller.params.k_b": float(k_b)})
+    system, x0, cfg = scen.build()
+    surf = system.controller.surface
+    ref0 = np.asarray(system.reference.derivatives(jnp.asarray(0.0), 2))
+    r = np.asarray(r_values, dtype=float)
+    e0 = float(x0[0] - ref0[0, 0])
+    base = float(surf.kappa_s * surf.phi(jnp.asarray(e0)) + surf.gamma * e0)
+    v0 = ref0[1, 0] + r * k_b - base
+    x0s = np.stack([np.full_like(r, x0[0]), v0], axis=1)
+    cfg = dataclasses.replace(cfg, dt=dt, Ts=None, t1=t1, save_every=1, bands=(0.02,))
+    batch = simulate_batch(system, x0s, cfg)
+    t = batch.time
+    s = batch.signals["s"][..., 0]
+    return pd.DataFrame(
+        {
+            "r": r,
+            "s0": s[:, 0],
+            "max_s_over_s0": np.max(np.abs(s), axis=1) / np.abs(s[:, 0]),
+            "max_s_over_kb": np.max(np.abs(s), axis=1) / k_b,
+            "barrier_guard_hits": np.sum(batch.signals["barrier_guard"][..., 0], axis=1),
+            "settle_0.02": [last_exit(t, batch.signals["e"][i, :, 0], 0.02) for i in range(len(r))],
+            "u_peak": batch.u_peak[:, 0],
+            "status": batch.status_names,
+        }
+    )
+
+
+def large_initial_conditions(x0_values=(10.0, -100.0, 1000.0), *, case: str = "case1", kb_factor: float = 2.0, dt: float = 1e-4,
+                             t1: float = 2.2) -> pd.DataFrame:
+    """Very large initial errors with the barrier chosen from the initial state,
+    ``k_b = kb_factor |s(0)|`` (the only sense in which the BLF design is 'global',
+    spec-003 §10 item 9). Example A ``case`` from ``(x(0), 0)``; per run ``s(0)``, ``k_b``,
+    the settling time in the ``eps`` band (online, tick resolution), ``max |s| / k_b``, the
+    ideal bound ``reaching_time_bound(s(0)) + T_s`` and the predefined ``T_o + T_c + T_s``."""
+    base = load_scenario(f"{PAPER_ID}/example_a").case(case)
+    system0, _, cfg = base.build()
+    ref0 = system0.reference.derivatives(jnp.asarray(0.0), 2)
+    systems, rows = [], []
+    for x0 in x0_values:
+        s0 = float(system0.controller.sliding_variable(jnp.array([x0, 0.0]), ref0)[0])
+        kb = kb_factor * abs(s0)
+        system, _, _ = _override(base, {"controller.params.k_b": kb}).build()
+        systems.append(system)
+        ctrl = system.controller
+        rows.append({"x0": float(x0), "s0": s0, "k_b": kb,
+                     "bound_ideal": float(ctrl.settling_time_bound(np.array([[x0, 0.0]]), np.asarray(ref0), ctrl.surface.eps)[0]),
+                     "bound_predefined": float(system.observer.T_o) + ctrl.T_c + ctrl.surface.T_s})
+    eps = systems[0].controller.surface.eps
+    cfg = dataclasses.replace(cfg, dt=dt, Ts=None, t1=t1, save_every=10, bands=(eps,))
+    batch = simulate_batch(stack_systems(systems), np.array([[x, 0.0] for x in x0_values]), cfg, vary_system=True)
+    df = pd.DataFrame(rows)
+    df["settle_eps"] = batch.settling_online[:, 0, 0]
+    df["max_s_over_kb"] = np.nanmax(batch.signals["s_over_kb"][..., 0], axis=1)
+    df["u_peak"] = batch.u_peak[:, 0]
+    df["status"] = batch.status_names
+    return df
+
+
 def phi_checks(p: float = 0.5, eps_values=(0.02, 0.01)) -> dict:
     """P10 (Appendix A; spec-003 §9): relative jumps of ``Phi_eps`` and ``Phi_eps'`` across
     ``|e| = eps`` at offsets ``1e-12 eps``; ``Phi_eps' <= l1`` on ``|e| <= eps``; global
@@ -388,7 +478,8 @@ def _dec(run: CaseRun, every: int):
     return slice(None, None, every)
 
 
-def _figures(A: dict[str, CaseRun], B: dict[str, CaseRun], sweep: pd.DataFrame, out_dir: Path, every: int) -> list[Path]:
+def _figures(A: dict[str, CaseRun], B: dict[str, CaseRun], sweep: pd.DataFrame, out_dir: Path, every: int,
+             mc: pd.DataFrame | None = None, k_b_mc: float = 20.0) -> list[Path]:
     figs: list[Path] = []
     k = 2
     for name, run in A.items():  # Figs 2–4: tracking
@@ -441,6 +532,15 @@ def _figures(A: dict[str, CaseRun], B: dict[str, CaseRun], sweep: pd.DataFrame, 
     ax.legend(fontsize="small")
     fig.tight_layout()
     figs += save_figure(fig, out_dir / "p7_sweep")
+    if mc is not None:
+        fig, ax = plt.subplots(figsize=(6.4, 3.2))
+        sc = ax.scatter(mc["x0"], mc["s0"] / k_b_mc, c=mc["settle_eps"], s=6, cmap="viridis")
+        fig.colorbar(sc, ax=ax, label="settling time in |e| <= 0.02 [s]")
+        ax.set_xlabel("x(0) [m]")
+        ax.set_ylabel("s(0) / k_b")
+        ax.set_title(f"P7: {len(mc)} admissible initial states (case 3, k_b = {k_b_mc:g}); bound 2 s", fontsize="medium")
+        fig.tight_layout()
+        figs += save_figure(fig, out_dir / "p7_admissible_batch")
     return figs
 
 
@@ -516,22 +616,40 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
     out.append(check(claims["P6"], ", ".join(f"{c}: {v:.2g}" for c, v in hf.items()) + "; max|du/dt| " + ", ".join(f"{v:.0f}" for v in ta.loc[["case1", "case2"], "max_abs_du_dt_1_2.9"]) + " N/s",
                      bool((hf < 1e-4).all())))
 
-    # P7: sweep over initial positions (admissible set |s(0)| < k_b)
+    # P7: sweep over initial positions, >= 1000 admissible initial states, the barrier's edge,
+    # very large initial errors with k_b from s(0), and what happens outside |s(0)| < k_b
     nx = 9 if fast else 21
+    t_pd = T_o + T_c + T_s
     sweeps = []
     for case in ("case1", "case2", "case3"):
         df = sweep_initial_positions(np.linspace(-2, 2, nx), case=case, k_b=20.0, dt=1e-4, t1=2.5)
         df["case"] = case
         sweeps.append(df)
     sweep = pd.concat(sweeps, ignore_index=True)
+    n_mc = 200 if fast else 1000
+    mc_x0 = sample_admissible_states(n_mc, k_b=20.0, case="case3")
+    mc = sweep_initial_positions(mc_x0[:, 0], v0_values=mc_x0[:, 1], case="case3", k_b=20.0, dt=1e-4, t1=2.5, chunk_size=250)
+    edge = barrier_edge_runs(dt=5e-5, t1=1.0)
+    large = large_initial_conditions()
     adm = sweep[sweep.admissible]
-    p7_ok = bool(sweep.admissible.all() and (adm.settle_eps <= T_o + T_c + T_s).all() and (adm.max_s_over_kb < 1).all() and (adm.status == "ok").all())
+    p7_ok = bool(
+        sweep.admissible.all() and (adm.settle_eps <= t_pd).all() and (adm.max_s_over_kb < 1).all() and (adm.status == "ok").all()
+        and mc.admissible.all() and (mc.settle_eps <= t_pd).all() and (mc.max_s_over_kb < 1).all() and (mc.status == "ok").all()
+        and (edge.max_s_over_kb < 1).all() and (edge["settle_0.02"] <= t_pd).all()
+        and (large.settle_eps <= t_pd).all() and (large.max_s_over_kb < 1).all()
+    )
     outside = sweep_initial_positions(np.linspace(-2, 2, nx), case="case2", k_b=5.0, dt=1e-4, t1=2.5)
     inside5 = outside[outside.admissible]
     bad5 = outside[~outside.admissible]
     out.append(check(claims["P7"], f"k_b=20, {len(sweep)} runs (x(0) in [-2,2], cases 1-3): worst settling {adm.settle_eps.max():.3f} s, "
                      f"max_(t>2)|e| {adm.max_e_after_2s.max():.2g}, max|s|/k_b {adm.max_s_over_kb.max():.2f}, peak|u| {adm.u_peak.max():.0f} N; "
-                     f"k_b=5: {len(inside5)}/{len(outside)} admissible (x(0) in [{inside5.x0.min():.2f}, {inside5.x0.max():.2f}]), worst settling {inside5.settle_eps.max():.3f} s",
+                     f"{len(mc)} admissible states (case 3, x(0) in [-2,2], |s(0)| < 0.999 k_b): worst settling {mc.settle_eps.max():.3f} s, "
+                     f"max|s|/k_b {mc.max_s_over_kb.max():.4f}, status {_counts(mc.status)}; "
+                     f"s(0) = r k_b (k_b=5, r to 0.99999): settling {edge['settle_0.02'].min():.3f}-{edge['settle_0.02'].max():.3f} s, "
+                     f"max|s|/|s(0)| {edge.max_s_over_s0.max():.6f}, peak|u| {edge.u_peak.min():.0f}-{edge.u_peak.max():.0f} N; "
+                     f"x(0) = {', '.join(f'{v:g}' for v in large.x0)} with k_b = 2|s(0)|: settling {', '.join(f'{v:.3f}' for v in large.settle_eps)} s "
+                     f"(ideal bound {large.bound_ideal.max():.3f} s); "
+                     f"k_b=5: {len(inside5)}/{len(outside)} of the x(0) grid admissible (x(0) in [{inside5.x0.min():.2f}, {inside5.x0.max():.2f}]), worst settling {inside5.settle_eps.max():.3f} s",
                      p7_ok,
                      note="outside |s(0)|<k_b (k_b=5): " + _outside_summary(bad5)))
 
@@ -553,22 +671,30 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
     files = [_save_decimated(r, out_dir / f"example_a_{n}.nc", every) for n, r in A.items()]
     files += [_save_decimated(r, out_dir / f"example_b_{n}.nc", every) for n, r in B.items()]
     sweep.to_csv(out_dir / "p7_sweep.csv", index=False)
+    mc.to_csv(out_dir / "p7_admissible_batch.csv", index=False)
+    edge.to_csv(out_dir / "p7_barrier_edge.csv", index=False)
+    large.to_csv(out_dir / "p7_large_initial.csv", index=False)
     outside.to_csv(out_dir / "p7_kb5.csv", index=False)
     pd.DataFrame(p1).to_csv(out_dir / "p1_observer.csv", index=False)
-    figures = _figures(A, B, sweep, out_dir, every)
+    figures = _figures(A, B, sweep, out_dir, every, mc)
     notes = [f"flag: {f.item} [{f.tag}] {f.note}" for f in scen_a.flags + scen_b.flags]
     notes.insert(0, f"dt = {step:g} s ({'fast' if fast else 'full'} run); sup |D~| and max |s| over every step; NetCDF decimated to {every * step:g} s")
     return PaperReport(paper_id=PAPER_ID, title=scen_a.title.split(":")[0], citation=scen_a.citation, claims=out, metrics=table,
                        figures=figures, results=files, notes=notes)
 
 
+def _counts(col) -> str:
+    return ", ".join(f"{k}: {int(v)}" for k, v in col.value_counts().items())
+
+
 def _outside_summary(df: pd.DataFrame) -> str:
     if df.empty:
         return "no run outside"
     n = len(df)
-    settled = df[(df.status == "ok") & (df.settle_eps <= 2.0)]
+    fin = np.isfinite(df.settle_eps)
+    settled = df[(df.status == "ok") & fin & (df.settle_eps <= 2.0)]
     hits = int((df.barrier_guard_hits > 0).sum())
-    return (f"{n} runs with |s(0)| >= k_b (x(0) in {sorted(set(np.round(df.x0, 2)))}): the BLF is undefined there; "
-            f"status {dict(df.status.value_counts())}, {hits} hit the round-off guard, {len(settled)} still settle by 2 s "
-            f"(worst {df.settle_eps.replace(np.inf, np.nan).max():.3f} s), peak |u| up to {df.u_peak.max():.3g} N. "
-            "The 'global' claim needs k_b > |s(0)|, i.e. k_b chosen from the initial state")
+    worst = f"worst {df.settle_eps[fin].max():.3f} s" if fin.any() else "none settles within the horizon"
+    return (f"{n} runs with |s(0)| >= k_b (x(0) in {[float(v) for v in sorted(set(np.round(df.x0, 2)))]}): the BLF is undefined there; "
+            f"status {_counts(df.status)}, {hits} hit the round-off guard, {len(settled)} settle by 2 s ({worst}), "
+            f"peak |u| up to {df.u_peak.max():.3g} N. The 'global' claim needs k_b > |s(0)|, i.e. k_b chosen from the initial state")
