@@ -275,18 +275,6 @@ class PredefinedTimeBLFController(AbstractController):
         return {"s": sv, "s_over_kb": ratio, "barrier_guard": (ratio >= 1.0 - BARRIER_GUARD).astype(float)}
 
     # ------------------------------------------------------------------ explicit bounds
-    def settling_time_bound(self, T_o: float = 0.0) -> float:
-        """The user-set time of the design (spec-003 §5, Theorem 2 with an ideal observer):
-        the observer converges by ``T_o``, ``s`` reaches 0 by ``T_o + T_c`` (Lemma 3 with
-        ``T = T_c``) and ``|e|`` reaches the surface precision ``eps`` by ``T_o + T_c + T_s``
-        (Lemma 3 with ``T = T_s`` on the outer branch of ``Phi_eps``). Holds only for
-        ``|s(0)| < k_b`` (:meth:`admissible`) and bands ``>= eps`` (inside ``|e| < eps`` the
-        surface is linear: exponential, not predefined-time convergence); with a practical
-        observer :meth:`bounds` gives the certified ``T_o + (T_c + T_s)/(1 - theta)``."""
-        if not (T_o >= 0 and math.isfinite(T_o)):
-            raise ValueError(f"T_o={T_o!r}: must be a finite number >= 0")
-        return float(T_o) + self.T_c + self.surface.T_s
-
     def admissible(self, s0) -> np.ndarray:
         """``|s(0)| < k_b`` per component: the BLF's admissible set (the 'global' claim
         holds only there; a larger ``|s(0)|`` needs a larger ``k_b``)."""
@@ -306,28 +294,30 @@ class PredefinedTimeBLFController(AbstractController):
         t = (2.0 * self.T_c / math.pi) * np.arctan(Vb ** (self.p / 2.0))
         return np.max(np.where(r < 1, t, np.inf), axis=-1)
 
-    def settling_time_bound(self, y0, ref0, band: float, *, T_o: float = 0.0) -> np.ndarray:
-        """Theorem 2, ideal statement (spec-003 §5): with the exact (sign) PTNDO, ``|e| <= eps``
-        for good by ``T_o + T_c + T_s``. Per run (``y0`` of shape ``(B, 2n)``, ``ref0`` the
-        reference and its derivatives at ``t = 0``, shape ``(3, n)``).
+    def settling_time_bound(self, T_o: float = 0.0) -> float:
+        """Theorem 2, ideal statement (spec-003 §5): with the exact (sign) PTNDO converged by
+        ``T_o`` (its guaranteed time, e.g. :meth:`PTNDO.guaranteed_time`), every run with
+        ``|s(0)| < k_b`` has ``|e| <= eps`` for good by ``T_o + T_c + T_s``, whatever the
+        initial state. Valid for bands ``>= eps`` only (inside ``eps`` the convergence is
+        exponential, Theorem 1 item 3). For the default layer observer the certified
+        statement is weaker (:meth:`bounds`)."""
+        if not (T_o >= 0 and math.isfinite(T_o)):
+            raise ValueError(f"T_o={T_o!r}: must be a finite number >= 0")
+        return float(T_o) + self.T_c + self.surface.T_s
 
-        With ``T_o = 0`` (estimate exact from the start) the sharper
-        ``reaching_time_bound(s(0)) + T_s`` is returned. ``nan`` where the bound does not
-        apply: ``|s(0)| >= k_b`` (outside the admissible set) or ``band < eps`` (inside
-        ``eps`` the convergence is only exponential, Theorem 1 item 3). For the default
-        layer observer the certified statement is weaker (:meth:`bounds`)."""
+    def run_settling_time_bound(self, y0, ref0, band: float) -> np.ndarray:
+        """Per-run version of :meth:`settling_time_bound` for an estimate that is exact from
+        the start (``T_o = 0``): ``reaching_time_bound(s(0)) + T_s`` (``< T_c + T_s``).
+        ``y0`` of shape ``(B, 2n)``, ``ref0`` the reference and its derivatives at ``t = 0``
+        (shape ``(3, n)``). ``nan`` where ``|s(0)| >= k_b`` or ``band < eps``."""
         y0 = np.atleast_2d(np.asarray(y0, dtype=float))
         ref0 = np.asarray(ref0, dtype=float)
         n = self.model.n_joints
         e0, ed0 = y0[:, :n] - ref0[0], y0[:, n : 2 * n] - ref0[1]
         s0 = np.asarray(self.surface(jnp.asarray(e0), jnp.asarray(ed0)))
         adm = np.all(self.admissible(s0), axis=-1)
-        if T_o == 0.0:
-            t = self.reaching_time_bound(s0) + self.surface.T_s
-        else:
-            t = np.full(y0.shape[0], T_o + self.T_c + self.surface.T_s)
-        ok = adm & (band >= self.surface.eps)
-        return np.where(ok, t, np.nan)
+        t = self.reaching_time_bound(s0) + self.surface.T_s
+        return np.where(adm & (band >= self.surface.eps), t, np.nan)
 
     def neighbourhood(self, sup_d_tilde: float, theta: float = 0.5) -> SlidingNeighbourhood:
         """Eqs. (40)–(42): ``Delta`` from the sup of the estimation error after the observer time."""
