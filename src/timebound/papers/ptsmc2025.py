@@ -417,8 +417,8 @@ def large_initial_conditions(x0_values=(10.0, -100.0, 1000.0), *, case: str = "c
         systems.append(system)
         ctrl = system.controller
         rows.append({"x0": float(x0), "s0": s0, "k_b": kb,
-                     "bound_ideal": float(ctrl.settling_time_bound(np.array([[x0, 0.0]]), np.asarray(ref0), ctrl.surface.eps)[0]),
-                     "bound_predefined": float(system.observer.T_o) + ctrl.T_c + ctrl.surface.T_s})
+                     "bound_ideal": float(ctrl.run_settling_time_bound(np.array([[x0, 0.0]]), np.asarray(ref0), ctrl.surface.eps)[0]),
+                     "bound_predefined": ctrl.settling_time_bound(float(system.observer.T_o))})
     eps = systems[0].controller.surface.eps
     cfg = dataclasses.replace(cfg, dt=dt, Ts=None, t1=t1, save_every=10, bands=(eps,))
     batch = simulate_batch(stack_systems(systems), np.array([[x, 0.0] for x in x0_values]), cfg, vary_system=True)
