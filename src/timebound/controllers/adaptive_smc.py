@@ -216,6 +216,27 @@ class AdaptiveFixedTimeSMC(AbstractController):
     def signals(self, t, s, y, ref, d_hat):
         return {"s": self.sliding_variable(t, s, y, ref, d_hat), "u_n": s["u_n"], "phi_hat": s["phi_hat"]}
 
+    # ---------------------------------------------------------------- bound
+    def settling_time_bound(self, Q=None, Q1=None, r: float | None = None):
+        """``T2`` of the sliding phase ``s = 0`` (error chain (36)): Lemma 4, eq. (18) of
+        seed 002 (catalogue entry 13, :func:`timebound.bounds.bi_limit_chain_bound`) for
+        this controller's ``k``, ``K`` and end exponents. Not applicable for ``K = 0`` (the
+        finite-time comparison law has no fixed-time bound) or for exponents that do not
+        come from the recurrence (``gamma_order = "printed_reverse"``). Heuristic and very
+        conservative (entry 13); independent of the initial state."""
+        from .. import bounds
+
+        k, K = np.asarray(self.k), np.asarray(self.K)
+        gamma, eta = np.asarray(self.gamma), np.asarray(self.eta_exp)
+        src = "seed 002 Lemma 4, eq. (18)"
+        if np.all(K == 0):
+            return bounds._na("K = 0: the finite-time law has no fixed-time (Lemma 4) bound", 13, src)
+        n = self.model.order
+        if not (np.allclose(gamma, homogeneous_exponents(n, float(gamma[-1])), rtol=1e-12, atol=0)
+                and np.allclose(eta, homogeneous_exponents(n, float(eta[-1])), rtol=1e-12, atol=0)):
+            return bounds._na("the exponents are not the Bhat-Bernstein recurrence of Lemma 4 (printed_reverse order)", 13, src)
+        return bounds.bi_limit_chain_bound(k, K, float(gamma[-1]), float(eta[-1]), Q, Q1, r)
+
 
 def high_order_finite_time_smc(model: LumpedChainModel, k, gamma_n: float = 19 / 20, **kw) -> AdaptiveFixedTimeSMC:
     """The comparison controller of Figs. 8–10 ("high-order finite-time sliding mode", [37];

@@ -186,3 +186,13 @@ class FTSMDO(AbstractObserver):
     def signals(self, s, y):
         return {"sigma": self.aux.sigma(s[0], y), "observer_y": s[1]}
 
+    def settling_time_bound(self, rate_bound: float = 0.0, eps: float | None = None):
+        """``T1`` of Lemma 3, eq. (12) of seed 002 (catalogue entry 12,
+        :func:`timebound.bounds.fixed_time_super_twisting_bound`) for this observer's gains and
+        ``rate_bound = L >= sup |D'|``. Not applicable when ``eta <= L`` or
+        ``phi1 <= M h(phi1)`` (the seed's gains fail already at ``L = 0``); valid only for
+        ``sigma(0) = 0`` and ``y(0) + D(0) = 0``."""
+        from .. import bounds
+
+        return bounds.fixed_time_super_twisting_bound(float(self.phi1), float(self.phi2), float(self.eta), float(self.p), float(rate_bound), eps)
+
