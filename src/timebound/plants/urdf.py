@@ -37,22 +37,87 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .manipulator import AbstractManipulator, JointFriction
-from .spatial import inertia_parameters, rotation_axis_angle, spatial_inertia
+from .spatial import inertia_parameters, spatial_inertia
 from .urdf_parse import kinematic_tree, read_urdf
 
 DATA_DIR = Path(__file__).parent / "data"
 
 
+# Levi-Civita symbol: [v]x_ik = -sum_j eps_ikj v_j.
+_EPS = np.zeros((3, 3, 3))
+for _i, _j, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+    _EPS[_i, _j, _k], _EPS[_i, _k, _j] = 1.0, -1.0
+
+
+# Small dense products written as broadcast-multiply-sum: XLA fuses them into a few loop
+# fusions, which compile several times faster on CPU than the equivalent chain of tiny
+# ``dot_general`` ops (one per 3x3 product) and run as fast at these sizes.
+def _mm(a: Array, b: Array) -> Array:
+    """Batched matrix product ``a @ b`` over the last two axes."""
+    return jnp.sum(a[..., :, :, None] * b[..., None, :, :], axis=-2)
+
+
+def _mv(a: Array, x: Array) -> Array:
+    """Batched matrix-vector product ``a @ x``."""
+    return jnp.sum(a * x[..., None, :], axis=-1)
+
+
+def _skew(v: Array) -> Array:
+    """Batched cross-product matrices ``[v]x`` of shape ``(..., 3, 3)``."""
+    return -jnp.sum(jnp.asarray(_EPS) * v[..., None, None, :], axis=-1)
+
+
 def _cross_motion(v: Array, m: Array) -> Array:
-    """``v x m`` for spatial motion vectors (RBDA eq. 2.31) without forming the 6x6 matrix."""
-    w, u = v[:3], v[3:]
-    return jnp.concatenate([jnp.cross(w, m[:3]), jnp.cross(w, m[3:]) + jnp.cross(u, m[:3])])
+    """``v x m`` for spatial motion vectors (RBDA eq. 2.31), batched over leading axes."""
+    w, u = v[..., :3], v[..., 3:]
+    return jnp.concatenate([jnp.cross(w, m[..., :3]), jnp.cross(w, m[..., 3:]) + jnp.cross(u, m[..., :3])], axis=-1)
 
 
 def _cross_force(v: Array, f: Array) -> Array:
-    """``v x* f`` for a spatial force ``f`` (RBDA eq. 2.32)."""
-    w, u = v[:3], v[3:]
-    return jnp.concatenate([jnp.cross(w, f[:3]) + jnp.cross(u, f[3:]), jnp.cross(w, f[3:])])
+    """``v x* f`` for a spatial force ``f`` (RBDA eq. 2.32), batched over leading axes."""
+    w, u = v[..., :3], v[..., 3:]
+    return jnp.concatenate([jnp.cross(w, f[..., :3]) + jnp.cross(u, f[..., 3:]), jnp.cross(w, f[..., 3:])], axis=-1)
+
+
+def _cross_motion_matrix(v: Array) -> Array:
+    """``(v x)`` as ``(..., 6, 6)`` matrices (RBDA eq. 2.31)."""
+    w, u = _skew(v[..., :3]), _skew(v[..., 3:])
+    z = jnp.zeros_like(w)
+    return jnp.concatenate([jnp.concatenate([w, z], -1), jnp.concatenate([u, w], -1)], -2)
+
+
+def _cross_bar_matrix(f: Array) -> Array:
+    """``(f xbar)`` with ``(f xbar) m = m x* f`` (Echeandia & Wensing 2021, eq. (13)): ``[[-[n]x, -[f]x], [-[f]x, 0]]``."""
+    n, fl = _skew(f[..., :3]), _skew(f[..., 3:])
+    return jnp.concatenate([jnp.concatenate([-n, -fl], -1), jnp.concatenate([-fl, jnp.zeros_like(n)], -1)], -2)
+
+
+def _spatial_inertia_batch(mass: Array, com: Array, inertia_com: Array) -> Array:
+    """RBDA eq. 2.63 for a batch: ``[[I_c + m [c]x [c]x^T, m [c]x], [m [c]x^T, m 1]]``."""
+    c = _skew(com)
+    m = mass[..., None, None]
+    ct = jnp.swapaxes(c, -1, -2)
+    top = jnp.concatenate([inertia_com + m * _mm(c, ct), m * c], -1)
+    bottom = jnp.concatenate([m * ct, m * jnp.broadcast_to(jnp.eye(3), c.shape)], -1)
+    return jnp.concatenate([top, bottom], -2)
+
+
+def _np_spatial_inertia(mass, com, inertia_com) -> np.ndarray:
+    c = np.array([[0.0, -com[2], com[1]], [com[2], 0.0, -com[0]], [-com[1], com[0], 0.0]])
+    return np.block([[inertia_com + mass * c @ c.T, mass * c], [mass * c.T, mass * np.eye(3)]])
+
+
+def _np_inertia_parameters(spatial: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """NumPy twin of :func:`timebound.plants.spatial.inertia_parameters` (construction time)."""
+    mass = float(spatial[3, 3])
+    mc_skew = spatial[:3, 3:]
+    com = np.array([mc_skew[2, 1], mc_skew[0, 2], mc_skew[1, 0]]) / mass if mass > 0 else np.zeros(3)
+    c = np.array([[0.0, -com[2], com[1]], [com[2], 0.0, -com[0]], [-com[1], com[0], 0.0]])
+    return mass, com, spatial[:3, :3] - mass * c @ c.T
+
+
+def _is_concrete(*trees) -> bool:
+    return not any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree.leaves(trees))
 
 
 class UrdfManipulator(AbstractManipulator):
@@ -133,7 +198,7 @@ class UrdfManipulator(AbstractManipulator):
         """
         tree = kinematic_tree(read_urdf(urdf), locked_joints)
         n = len(tree.joint_names)
-        params = [inertia_parameters(jnp.asarray(s)) for s in tree.spatial]
+        params = [_np_inertia_parameters(np.asarray(s)) for s in tree.spatial]
         arm = np.array([j.armature for j in tree.joints]) if armature is None else np.asarray(armature, float)
         if arm.shape != (n,):
             raise ValueError(f"armature: shape {arm.shape} must be ({n},) for joints {tree.joint_names}")
@@ -147,9 +212,9 @@ class UrdfManipulator(AbstractManipulator):
             tree_rotation=jnp.asarray(np.stack([p.rotation for p in tree.tree])),
             tree_translation=jnp.asarray(np.stack([p.translation for p in tree.tree])),
             axis=jnp.asarray(np.stack(tree.axes)),
-            mass=jnp.stack([p[0] for p in params]),
-            com=jnp.stack([p[1] for p in params]),
-            inertia_com=jnp.stack([p[2] for p in params]),
+            mass=jnp.asarray(np.array([p[0] for p in params])),
+            com=jnp.asarray(np.stack([p[1] for p in params])),
+            inertia_com=jnp.asarray(np.stack([p[2] for p in params])),
             armature=jnp.asarray(arm),
             gravity_vector=jnp.asarray(g),
             position_lower=jnp.asarray([j.lower for j in tree.joints]),
@@ -183,12 +248,18 @@ class UrdfManipulator(AbstractManipulator):
         return a
 
     def _local_poses(self, q: Array) -> tuple[Array, Array]:
-        """Pose of every body in its parent body: joint origin, then the joint motion."""
+        """Pose of every body in its parent body: joint origin, then the joint motion.
+
+        Revolute: Rodrigues ``R = cos(q) 1 + sin(q) [a]x + (1 - cos(q)) a a^T`` (unit ``a``);
+        prismatic: a shift ``q a`` along the axis (joint frame).
+        """
         revolute = np.array([t == "revolute" for t in self.joint_types], dtype=float)
-        motion = jax.vmap(rotation_axis_angle)(self.axis, q * revolute)
-        rot = self.tree_rotation @ motion
-        shift = (self.axis * (q * (1.0 - revolute))[:, None])[:, :, None]
-        trans = self.tree_translation + (self.tree_rotation @ shift)[:, :, 0]
+        ang = q * revolute
+        c, s = jnp.cos(ang)[:, None, None], jnp.sin(ang)[:, None, None]
+        outer = self.axis[:, :, None] * self.axis[:, None, :]
+        motion = c * jnp.eye(3) + s * _skew(self.axis) + (1.0 - c) * outer
+        rot = _mm(self.tree_rotation, motion)
+        trans = self.tree_translation + _mv(self.tree_rotation, self.axis * (q * (1.0 - revolute))[:, None])
         return rot, trans
 
     def body_poses(self, q: Float[Array, " n"]) -> tuple[Array, Array]:
@@ -201,8 +272,8 @@ class UrdfManipulator(AbstractManipulator):
                 rots.append(loc_r[i])
                 poss.append(loc_p[i])
             else:
-                rots.append(rots[par] @ loc_r[i])
-                poss.append(poss[par] + rots[par] @ loc_p[i])
+                rots.append(_mm(rots[par], loc_r[i]))
+                poss.append(poss[par] + _mv(rots[par], loc_p[i]))
         return jnp.stack(rots), jnp.stack(poss)
 
     def frame_pose(self, q: Float[Array, " n"], frame: str) -> tuple[Array, Array]:
@@ -228,16 +299,16 @@ class UrdfManipulator(AbstractManipulator):
         RBDA eq. 2.63 with the base-frame centre of mass and rotated inertia.
         """
         rots, poss = self.body_poses(q)
-        axes = jnp.einsum("nij,nj->ni", rots, self.axis)
+        axes = _mv(rots, self.axis)
         revolute = np.array([t == "revolute" for t in self.joint_types], dtype=bool)[:, None]
         s = jnp.where(
             revolute,
             jnp.concatenate([axes, jnp.cross(poss, axes)], axis=1),
             jnp.concatenate([jnp.zeros_like(axes), axes], axis=1),
         )
-        centres = poss + jnp.einsum("nij,nj->ni", rots, self.com)
-        inertias = rots @ self.inertia_com @ jnp.swapaxes(rots, 1, 2)
-        return s, jax.vmap(spatial_inertia)(self.mass, centres, inertias)
+        centres = poss + _mv(rots, self.com)
+        inertias = _mm(_mm(rots, self.inertia_com), jnp.swapaxes(rots, 1, 2))
+        return s, _spatial_inertia_batch(self.mass, centres, inertias)
 
     # ------------------------------------------------------------------ dynamics
     def mass_matrix(self, q: Float[Array, " n"]) -> Float[Array, "n n"]:
@@ -249,7 +320,7 @@ class UrdfManipulator(AbstractManipulator):
         n = self.n_joints
         anc = self._ancestors()
         s, inertia = self._base_frame_model(q)
-        composite = jnp.einsum("kj,kab->jab", anc, inertia)  # subtree sums
+        composite = jnp.sum(anc[:, :, None, None] * inertia[:, None], axis=0)  # subtree sums
         deeper = np.zeros((n, n), dtype=int)
         related = np.zeros((n, n))
         for i in range(n):
@@ -258,7 +329,7 @@ class UrdfManipulator(AbstractManipulator):
                     deeper[i, j], related[i, j] = i, 1.0
                 elif anc[j, i]:
                     deeper[i, j], related[i, j] = j, 1.0
-        h = jnp.einsum("ia,ijab,jb->ij", s, composite[deeper], s) * related
+        h = jnp.sum(s[:, None, :, None] * composite[deeper] * s[None, :, None, :], axis=(-2, -1)) * related
         return h + jnp.diag(self.armature)
 
     def rnea(
@@ -271,14 +342,36 @@ class UrdfManipulator(AbstractManipulator):
         ``tau_i = s_i^T (sum of f over the subtree of i)``. The recursions over ancestors
         and subtrees are products with the static ancestor matrix.
         """
-        anc = jnp.asarray(self._ancestors())
+        anc = self._ancestors()[:, :, None]
         s, inertia = self._base_frame_model(q)
-        v = anc @ (s * qd[:, None])
+        sqd = s * qd[:, None]
+        v = jnp.sum(anc * sqd[None], axis=1)
         a0 = jnp.concatenate([jnp.zeros(3), -self.gravity_vector]) if with_gravity else jnp.zeros(6)
-        a = a0 + anc @ (s * qdd[:, None] + jax.vmap(_cross_motion)(v, s * qd[:, None]))
-        iv = jnp.einsum("nab,nb->na", inertia, v)
-        f = jnp.einsum("nab,nb->na", inertia, a) + jax.vmap(_cross_force)(v, iv)
-        return jnp.sum(s * (anc.T @ f), axis=1)
+        a = a0 + jnp.sum(anc * (s * qdd[:, None] + _cross_motion(v, sqd))[None], axis=1)
+        f = _mv(inertia, a) + _cross_force(v, _mv(inertia, v))
+        subtree = jnp.sum(jnp.swapaxes(anc, 0, 1) * f[None], axis=1)
+        return jnp.sum(s * subtree, axis=1)
+
+    def coriolis_matrix(self, q: Float[Array, " n"], qd: Float[Array, " n"]) -> Float[Array, "n n"]:
+        """Christoffel-consistent ``C(q, q')`` without differentiating ``M`` (Echeandia & Wensing 2021).
+
+        With ``J_k`` the base-frame Jacobian of body ``k`` (columns ``s_j`` for the joints
+        supporting ``k``), ``dJ_k/dt`` (columns ``v_j x s_j``) and
+        ``B_k = ((v_k x*) I_k - I_k (v_k x) + (I_k v_k) xbar) / 2``:
+        ``C = sum_k J_k^T (I_k dJ_k/dt + B_k J_k)``. Then ``dM/dt = C + C^T`` and ``C q'`` is the
+        RNEA velocity term; the Christoffel-symbol matrix of the base class gives the same
+        numbers (tested) at a much larger compile and run cost.
+        """
+        anc = self._ancestors()
+        s, inertia = self._base_frame_model(q)
+        v = jnp.sum(anc[:, :, None] * (s * qd[:, None])[None], axis=1)
+        sdot = _cross_motion(v, s)
+        crf = -jnp.swapaxes(_cross_motion_matrix(v), -1, -2)
+        b = 0.5 * (_mm(crf, inertia) - _mm(inertia, _cross_motion_matrix(v)) + _cross_bar_matrix(_mv(inertia, v)))
+        # p[k, l] = I_k sdot_l + B_k s_l  (column l of I_k dJ/dt + B_k J, before masking)
+        p = _mv(inertia[:, None], sdot[None]) + _mv(b[:, None], s[None])
+        proj = jnp.sum(s[None, :, None, :] * p[:, None, :, :], axis=-1)  # [k, j, l] = s_j . p[k, l]
+        return jnp.sum(anc[:, :, None] * anc[:, None, :] * proj, axis=0)
 
     def coriolis_vector(self, q: Float[Array, " n"], qd: Float[Array, " n"]) -> Float[Array, " n"]:
         """``C(q, q') q'`` by RNEA with ``q'' = 0`` and no gravity."""
@@ -303,7 +396,7 @@ class UrdfManipulator(AbstractManipulator):
     def potential_energy(self, q: Float[Array, " n"]) -> Float[Array, ""]:
         """``V(q) = -sum_i m_i g . p_ci(q)``, so ``G = dV/dq``."""
         rots, poss = self.body_poses(q)
-        centres = poss + jnp.einsum("nij,nj->ni", rots, self.com)
+        centres = poss + _mv(rots, self.com)
         return -jnp.sum(self.mass * (centres @ self.gravity_vector))
 
     # ------------------------------------------------------------------ parameter edits
@@ -325,21 +418,29 @@ class UrdfManipulator(AbstractManipulator):
         body = self.frame_bodies[k]
         if body < 0:
             raise ValueError(f"frame={frame!r} is fixed to the base: a payload there does not move")
-        m = jnp.asarray(mass, dtype=float)
-        c = jnp.asarray(com, dtype=float)
-        i_c = jnp.zeros((3, 3)) if inertia is None else jnp.asarray(inertia, dtype=float)
+        if _is_concrete(mass, com, inertia, self.mass, self.com, self.inertia_com, self.frame_rotation):
+            xp, spatial, params = np, _np_spatial_inertia, _np_inertia_parameters  # construction: no dispatch
+        else:
+            xp, spatial, params = jnp, spatial_inertia, inertia_parameters  # traced (e.g. vmap over payloads)
+        m = xp.asarray(mass, dtype=float)
+        c = xp.asarray(com, dtype=float)
+        i_c = xp.zeros((3, 3)) if inertia is None else xp.asarray(inertia, dtype=float)
         if c.shape != (3,) or i_c.shape != (3, 3):
             raise ValueError(f"payload com shape {c.shape} must be (3,), inertia shape {i_c.shape} must be (3, 3)")
-        r_f, p_f = self.frame_rotation[k], self.frame_translation[k]
-        payload = spatial_inertia(m, r_f @ c + p_f, r_f @ i_c @ r_f.T)
-        own = spatial_inertia(self.mass[body], self.com[body], self.inertia_com[body])
-        total = own + payload
-        m_new, c_new, i_new = inertia_parameters(total)
-        return eqx.tree_at(
-            lambda s: (s.mass, s.com, s.inertia_com),
-            self,
-            (self.mass.at[body].set(m_new), self.com.at[body].set(c_new), self.inertia_com.at[body].set(i_new)),
-        )
+        if m.shape != () or (xp is np and not m >= 0):
+            raise ValueError(f"payload mass={mass!r}: must be a scalar >= 0")
+        leaf = np.asarray if xp is np else (lambda a: a)
+        r_f, p_f = leaf(self.frame_rotation)[k], leaf(self.frame_translation)[k]
+        payload = spatial(m, r_f @ c + p_f, r_f @ i_c @ r_f.T)
+        own = spatial(leaf(self.mass)[body], leaf(self.com)[body], leaf(self.inertia_com)[body])
+        m_new, c_new, i_new = params(own + payload)
+        if xp is np:
+            new = [np.array(a, dtype=float) for a in (self.mass, self.com, self.inertia_com)]
+            new[0][body], new[1][body], new[2][body] = m_new, c_new, i_new
+            leaves = tuple(jnp.asarray(a) for a in new)
+        else:
+            leaves = (self.mass.at[body].set(m_new), self.com.at[body].set(c_new), self.inertia_com.at[body].set(i_new))
+        return eqx.tree_at(lambda s: (s.mass, s.com, s.inertia_com), self, leaves)
 
     def with_mass_scale(self, factor: float | Array) -> UrdfManipulator:
         """Every body's mass and inertia multiplied by ``factor`` (scalar or per joint), centres of mass kept.
