@@ -52,9 +52,22 @@ C_PRELUDE = r"""
 #include <math.h>
 #include <stdint.h>
 #define TB_INLINE static inline __attribute__((always_inline))
-TB_INLINE double tb_fmax(double a, double b) { return (a != a) ? a : ((b != b) ? b : (a > b ? a : b)); }
-TB_INLINE double tb_fmin(double a, double b) { return (a != a) ? a : ((b != b) ? b : (a < b ? a : b)); }
-TB_INLINE double tb_sign(double x) { return x > 0.0 ? 1.0 : (x < 0.0 ? -1.0 : x); }
+/* tb_sel(c, a, b) = c ? a : b on doubles. In a vectorised build (TB_VECTOR_LIBM) it is a
+   bitwise blend: a C ternary is a branch to GCC, which then sinks libm calls into it, and a
+   loop with a call under a branch is not vectorised. Both forms select the same bits. */
+#ifdef TB_VECTOR_LIBM
+TB_INLINE double tb_sel(int c, double a, double b) {
+    union { double d; uint64_t u; } x = {a}, y = {b}, r;
+    const uint64_t m = (uint64_t)0 - (uint64_t)(c != 0);
+    r.u = (x.u & m) | (y.u & ~m);
+    return r.d;
+}
+#else
+TB_INLINE double tb_sel(int c, double a, double b) { return c ? a : b; }
+#endif
+TB_INLINE double tb_fmax(double a, double b) { return tb_sel(a != a, a, tb_sel(b != b, b, tb_sel(a > b, a, b))); }
+TB_INLINE double tb_fmin(double a, double b) { return tb_sel(a != a, a, tb_sel(b != b, b, tb_sel(a < b, a, b))); }
+TB_INLINE double tb_sign(double x) { return tb_sel(x > 0.0, 1.0, tb_sel(x < 0.0, -1.0, x)); }
 TB_INLINE double tb_logistic(double x) { return 1.0 / (1.0 + exp(-x)); }
 """
 
@@ -435,12 +448,20 @@ class CFunctionWriter:
             if pv is not None:
                 out[idx] = cs[int(pv)][idx]
                 continue
+            dt = np.dtype(dtype)
+            if dt == np.float64:
+                sel = "tb_sel({0}, {1}, {2})"
+            elif dt.kind in "biu":  # branch-free integer blend: b ^ ((a ^ b) & -(c != 0))
+                ct = _ctype(dt)
+                sel = f"(({ct})(({{2}}) ^ ((({{1}}) ^ ({{2}})) & -({ct})(({{0}}) != 0))))"
+            else:
+                sel = "({0} ? {1} : {2})"
             if len(cs) == 2:
-                out[idx] = self.tmp(dtype, f"({pa[idx]} ? {cs[1][idx]} : {cs[0][idx]})")
+                out[idx] = self.tmp(dtype, sel.format(pa[idx], cs[1][idx], cs[0][idx]))
             else:
                 expr = cs[-1][idx]
                 for i in range(len(cs) - 2, -1, -1):
-                    expr = f"({pa[idx]} == {i} ? {cs[i][idx]} : {expr})"
+                    expr = sel.format(f"({pa[idx]} == {i})", cs[i][idx], expr)
                 out[idx] = self.tmp(dtype, expr)
         return _Value(out, dtype)
 
@@ -558,7 +579,7 @@ class CFunctionWriter:
                     if j > i:
                         out[bi + (i, j)] = self.lit(0.0, dt)
                     else:
-                        out[bi + (i, j)] = self.tmp(dt, f"({ok} ? {L[i][j]} : NAN)")
+                        out[bi + (i, j)] = self.tmp(dt, f"tb_sel({ok}, {L[i][j]}, NAN)" if dt == np.float64 else f"({ok} ? {L[i][j]} : NAN)")
         return _Value(out, dt)
 
     def _triangular_solve(self, a: _Value, b: _Value, p) -> _Value:

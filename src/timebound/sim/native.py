@@ -306,6 +306,7 @@ class NativeProgram:
         self.source = includes + "\n".join(head) + "\n" + route + "#define TB_INLINE" + helpers + sizes + "\n".join(fns) + _DRIVER
         self.timings = {"trace_and_translate_s": time.perf_counter() - t0}
         self._lib = None
+        self._init_fns: dict = {}
 
     # --------------------------------------------------------------- build
     def compile(self, directory: Path | None = None) -> Path:
@@ -384,15 +385,25 @@ class NativeProgram:
         }
 
     def _carry0(self, system, x0s, vary: bool):
-        from .simulate import _ticks
+        """Initial carries ``(B, TB_NC)`` by the XLA path's own ``init`` (jitted once per program:
+        an eager call costs tens of ms of dispatch, more than a short native run)."""
+        key = "vary" if vary else "same"
+        fn = self._init_fns.get(key)
+        if fn is None:
+            from .simulate import _ticks
 
-        if vary:
-            init = jax.vmap(lambda s, x: _ticks(s, self.cfg).init(x), in_axes=(eqx.if_array(0), 0))
-            carry = init(system, jnp.asarray(x0s))
-        else:
-            carry = jax.vmap(_ticks(system, self.cfg).init)(jnp.asarray(x0s))
-        leaves = [np.asarray(x, dtype=np.float64).reshape(x.shape[0], -1) for x in jax.tree.leaves(carry)]
-        return np.ascontiguousarray(np.concatenate(leaves, axis=1))
+            cfg = self.cfg
+
+            def flat(s, x):
+                if vary:
+                    carry = eqx.filter_vmap(lambda si, xi: _ticks(si, cfg).init(xi), in_axes=(eqx.if_array(0), 0))(s, x)
+                else:
+                    carry = jax.vmap(_ticks(s, cfg).init)(x)
+                leaves = [jnp.asarray(v, dtype=jnp.float64).reshape(v.shape[0], -1) for v in jax.tree.leaves(carry)]
+                return jnp.concatenate(leaves, axis=1)
+
+            fn = self._init_fns[key] = eqx.filter_jit(flat)
+        return np.array(fn(system, jnp.asarray(x0s, dtype=jnp.float64)), dtype=np.float64, order="C")
 
     def run(self, system: ClosedLoop, x0) -> dict:
         """One run from ``x0``: the raw dict of ``_run``."""
@@ -431,7 +442,7 @@ def build(system: ClosedLoop, cfg: SimConfig, *, batch: bool = False, vary_syste
     """A compiled :class:`NativeProgram` for the structure of ``system`` (array values are
     run-time inputs), memoised per (structure, config, batch)."""
     arrays, static = eqx.partition(system, eqx.is_array)
-    shapes = tuple((tuple(np.shape(x)), str(jnp.asarray(x).dtype)) for x in jax.tree.leaves(arrays))
+    shapes = tuple((tuple(np.shape(x)), str(getattr(x, "dtype", None) or np.asarray(x).dtype)) for x in jax.tree.leaves(arrays))
     if vary_system:
         shapes = tuple((s[1:], d) for s, d in shapes)
     key = (jax.tree.structure(arrays), static, shapes, cfg, batch, vary_system)

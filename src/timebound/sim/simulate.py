@@ -21,7 +21,7 @@ from .config import SimConfig
 from .integrators import STEPPERS
 from .result import STATUS_NAMES, BatchResult, Result
 
-__all__ = ["simulate", "simulate_batch", "stack_systems", "STATUS_NAMES"]
+__all__ = ["simulate", "simulate_batch", "stack_systems", "STATUS_NAMES", "BACKENDS"]
 
 
 def _where_tree(pred, a, b):
@@ -157,12 +157,56 @@ def _check_x0(system: ClosedLoop, x0, batched: bool):
     return jnp.asarray(x0)
 
 
-def simulate(system: ClosedLoop, x0, config: SimConfig, *, seed: int | None = None, name: str = "run") -> Result:
+BACKENDS = ("xla", "native", "auto")
+
+
+def _native_program(system: ClosedLoop, config: SimConfig, backend: str, *, batch: bool, vary_system: bool = False):
+    """The compiled native program for ``backend`` ("native" or "auto"), or ``None`` for the
+    XLA path. "native" raises if there is no C compiler or the loop cannot be translated;
+    "auto" then falls back to XLA."""
+    if backend not in BACKENDS:
+        raise ValueError(f"backend={backend!r}: must be one of {BACKENDS}")
+    if backend == "xla":
+        return None
+    from . import native
+
+    if not native.native_available():
+        if backend == "native":
+            raise RuntimeError("backend='native' needs a C compiler: none found on PATH (set $CC or install cc)")
+        return None
+    try:
+        return native.build(system, config, batch=batch, vary_system=vary_system)
+    except native.UnsupportedPrimitive:
+        if backend == "native":
+            raise
+        return None
+
+
+def simulate(
+    system: ClosedLoop,
+    x0,
+    config: SimConfig,
+    *,
+    seed: int | None = None,
+    name: str = "run",
+    backend: str = "xla",
+) -> Result:
     """Simulate one closed loop from ``x0``. Never raises on divergence: the result's
-    ``status`` says ``ok``, ``non_finite`` or ``diverged``."""
+    ``status`` says ``ok``, ``non_finite`` or ``diverged``.
+
+    ``backend``: ``"xla"`` (default; the jitted ``lax.scan``, differentiable), ``"native"``
+    (the same tick traced to C and compiled with ``cc``, see :mod:`timebound.sim.native`;
+    raises if there is no compiler) or ``"auto"`` (native where a compiler is present and the
+    loop translates, XLA otherwise). ``result.attrs["backend"]`` records which one ran."""
     x0 = _check_x0(system, x0, batched=False)
-    raw = jax.device_get(_run_jit(system, x0, config))
-    return Result.from_raw(raw, system, config, seed=seed, name=name)
+    prog = _native_program(system, config, backend, batch=False)
+    if prog is None:
+        raw = jax.device_get(_run_jit(system, x0, config))
+    else:
+        raw = prog.run(system, np.asarray(x0))
+    res = Result.from_raw(raw, system, config, seed=seed, name=name)
+    res.attrs["backend"] = "xla" if prog is None else "native"
+    return res
 
 
 def simulate_batch(
@@ -174,6 +218,7 @@ def simulate_batch(
     seeds=None,
     chunk_size: int | None = None,
     name: str = "batch",
+    backend: str = "xla",
 ) -> BatchResult:
     """Simulate ``B`` runs as one compiled, vmapped computation.
 
@@ -182,7 +227,8 @@ def simulate_batch(
     gains, plant parameters or disturbances vary per run. ``chunk_size`` bounds memory:
     the batch runs in equal chunks of one compiled shape. Each run carries its status;
     a failing run never spoils the others. ``seeds`` (one per run) are stored so that any
-    run can be replayed.
+    run can be replayed. ``backend`` as in :func:`simulate`; the native batch runs lanes
+    in vectorised chunks on OpenMP threads and ignores ``chunk_size``.
     """
     x0s = _check_x0(system, x0s, batched=True)
     B = x0s.shape[0]
@@ -190,7 +236,10 @@ def simulate_batch(
         sizes = {leaf.shape[0] for leaf in jax.tree.leaves(eqx.filter(system, eqx.is_array)) if leaf.ndim > 0}
         if sizes != {B}:
             raise ValueError(f"vary_system=True: every array leaf needs leading axis {B}, found sizes {sorted(sizes)}")
-    if chunk_size is None or chunk_size >= B:
+    prog = _native_program(system, config, backend, batch=True, vary_system=vary_system)
+    if prog is not None:
+        raw = prog.run_batch(system, np.asarray(x0s), vary_system=vary_system)
+    elif chunk_size is None or chunk_size >= B:
         raw = jax.device_get(_run_batch(system, x0s, config, vary_system))
     else:
         parts = []
@@ -201,7 +250,9 @@ def simulate_batch(
             n_keep = min(chunk_size, B - start)
             parts.append(jax.tree.map(lambda a: a[:n_keep], part))
         raw = jax.tree.map(lambda *a: np.concatenate(a, axis=0), *parts)
-    return BatchResult.from_raw(raw, system, config, seeds=seeds, name=name)
+    res = BatchResult.from_raw(raw, system, config, seeds=seeds, name=name)
+    res.attrs["backend"] = "xla" if prog is None else "native"
+    return res
 
 
 def _take(system, idx):

@@ -1,0 +1,140 @@
+"""Native backend (`backend="native"`): the simulator's tick traced to a jaxpr, translated to C
+(:mod:`timebound.sim.jaxpr_to_c`) and compiled with ``cc`` (:mod:`timebound.sim.native`).
+
+Independent sources: the XLA path (same definition of every block, different compiler and
+evaluation) and the hand-written C reference of the RFTSC-2link workload in
+``benchmarks/rftsc_ref.c`` (written from spec-004, Zhao et al. ~2010, law (17) with the
+singularity rule (8), Case 4 of Section 4; it shares no code with timebound).
+Skipped when there is no C compiler; the default (XLA) path never needs one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import timebound as tb
+from timebound.plants import IntegratorChain
+from timebound.scenarios import load_scenario
+from timebound.signals import Constant
+from timebound.sim import native
+
+needs_cc = pytest.mark.skipif(not native.native_available(), reason="no C compiler on PATH")
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _cache(tmp_path_factory):
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("TIMEBOUND_CACHE", str(tmp_path_factory.mktemp("native_cache")))
+        yield
+
+
+@pytest.fixture(scope="module")
+def case4():
+    """Zhao et al. Case 4 (RFTSC, K = 1.8, alpha = 3/5, 10 sin(100 t) on 3.5-5 s), shortened
+    to 4 s at dt = 1e-3 so that the disturbance window starts inside the run."""
+    system, x0, cfg = load_scenario("zhao2010/case4").case("rftsc").build()
+    return system, np.asarray(x0, dtype=float), dataclasses.replace(cfg, t1=4.0, dt=1e-3, save_every=10)
+
+
+def _assert_results_close(a, b, rtol):
+    assert a.status == b.status
+    assert a.t_fail == b.t_fail
+    np.testing.assert_array_equal(a.time, b.time)
+    assert sorted(a.signals) == sorted(b.signals)
+    for k in a.signals:
+        np.testing.assert_allclose(a[k], b[k], rtol=rtol, atol=rtol * max(1.0, float(np.nanmax(np.abs(a[k])))), err_msg=k)
+    np.testing.assert_allclose(a.u_peak, b.u_peak, rtol=rtol)
+    np.testing.assert_array_equal(a.settling_online, b.settling_online)
+
+
+@needs_cc
+def test_single_run_equals_xla_and_c_reference(case4):
+    system, x0, cfg = case4
+    rx = tb.simulate(system, x0, cfg)
+    rn = tb.simulate(system, x0, cfg, backend="native")
+    assert rx.attrs["backend"] == "xla" and rn.attrs["backend"] == "native"
+    assert rn.status == "ok"
+    # strict build: IEEE double in the jaxpr's order; only libm vs XLA's sin/cos/pow differ
+    _assert_results_close(rx, rn, rtol=1e-12)
+    # the paper's printed peak torques for RFTSC, Case 4: 59 / 28 N m (spec-004 C10)
+    np.testing.assert_allclose(rn.u_peak, [59.0, 28.0], atol=1.0)
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    try:
+        from reference import CReference, Workload
+    finally:
+        sys.path.pop(0)
+    ref = CReference(Path(native.cache_dir()) / "ref", vector=False)
+    w = dataclasses.replace(Workload(), t1=cfg.t1)
+    xf, upk, traj = ref.single(w, cfg.dt, x0, save_every=cfg.save_every)
+    np.testing.assert_allclose(np.concatenate([rn["q"], rn["qd"]], axis=1), traj, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(rn.u_peak, upk, rtol=1e-9)
+
+
+@needs_cc
+def test_batch_equals_xla(case4):
+    system, _, cfg = case4
+    rng = np.random.default_rng(7)
+    x0s = np.zeros((5, 4))  # 5 runs: one partial chunk of lanes
+    x0s[:, :2] = rng.uniform(-2.0, 2.0, (5, 2))
+    bn = tb.simulate_batch(system, x0s, cfg, backend="native")
+    assert bn.attrs["backend"] == "native"
+    assert bn.status_names == ["ok"] * 5
+    # the XLA batch is a loop of XLA runs (tests/test_sim.py); the runs reuse one compilation.
+    # The vectorised build uses glibc's vector libm (<= 4 ulp): agreement to rounding, not bits.
+    for i in range(5):
+        _assert_results_close(tb.simulate(system, x0s[i], cfg), bn[i], rtol=1e-9)
+
+
+@needs_cc
+def test_statuses_of_failing_runs_match_xla():
+    # x'' = u + log(1 + x): the run reaching x <= -1 goes NaN; negative kp diverges
+    plant = IntegratorChain(2, f=lambda t, x: jnp.log1p(x[0]))
+    systems = [tb.ClosedLoop(plant=plant, controller=tb.PD(kp, 2.0), reference=Constant([0.0])) for kp in (4.0, 4.0, -400.0)]
+    x0s = np.array([[0.5, 0.0], [-0.5, -20.0], [0.1, 0.0]])
+    cfg = tb.SimConfig(t1=3.0, dt=1e-3, save_every=10)
+    stacked = tb.stack_systems(systems)
+    bx = tb.simulate_batch(stacked, x0s, cfg, vary_system=True)
+    bn = tb.simulate_batch(stacked, x0s, cfg, vary_system=True, backend="native")
+    assert bn.status_names == bx.status_names == ["ok", "non_finite", "diverged"]
+    np.testing.assert_array_equal(bn.t_fail, bx.t_fail)
+    assert np.isnan(bn[1]["x"][-1]).all() and np.isnan(bn[2]["x"][-1]).all()
+    np.testing.assert_allclose(bn[0]["x"], bx[0]["x"], rtol=1e-12, atol=1e-14)
+    # one run, outside a batch: a status, not an exception
+    rn = tb.simulate(systems[2], x0s[2], cfg, backend="native")
+    assert rn.status == "diverged" and rn.t_fail == bx.t_fail[2]
+
+
+def test_backend_argument_and_missing_compiler(monkeypatch):
+    system = tb.ClosedLoop(plant=IntegratorChain(2), controller=tb.PD(4.0, 2.0), reference=Constant([0.0]))
+    cfg = tb.SimConfig(t1=0.1, dt=1e-2)
+    with pytest.raises(ValueError, match="backend='fortran'"):
+        tb.simulate(system, [1.0, 0.0], cfg, backend="fortran")
+    monkeypatch.setattr(native, "compiler", lambda: None)
+    with pytest.raises(RuntimeError, match="C compiler"):
+        tb.simulate(system, [1.0, 0.0], cfg, backend="native")
+    r = tb.simulate(system, [1.0, 0.0], cfg, backend="auto")  # falls back to XLA
+    assert r.attrs["backend"] == "xla" and r.status == "ok"
+    b = tb.simulate_batch(system, np.array([[1.0, 0.0], [0.5, 0.0]]), cfg, backend="auto")
+    assert b.attrs["backend"] == "xla"
+
+
+@needs_cc
+def test_native_program_reuses_one_build_for_new_values(case4):
+    """Array leaves are run-time inputs: new gains or initial states need no new build."""
+    system, x0, cfg = case4
+    cfg = dataclasses.replace(cfg, t1=0.5)
+    p1 = native.build(system, cfg)
+    faster = jax.tree.map(lambda a: a * 1.1 if eqx_is_float(a) else a, system)
+    assert native.build(faster, cfg) is p1
+
+
+def eqx_is_float(a):
+    return isinstance(a, jax.Array) and jnp.issubdtype(a.dtype, jnp.floating)
