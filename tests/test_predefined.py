@@ -103,3 +103,33 @@ def test_time_scaling_general_criterion():
 def test_bad_input_names_field(call, field):
     with pytest.raises(ValueError, match=field.replace("(", r"\(")):
         call()
+
+
+# ------------------------------------------------------------- general criterion (catalogue entry 9)
+def test_lemma_is_an_instance_of_the_general_criterion():
+    # Lemma 3 as V' <= -Phi1(V)/T with int_0^inf dz/Phi1 = 1 (independent quadrature), and
+    # Phi1(V)/T equals the lemma's right-hand side
+    for p in (0.2, 0.5, 0.9):
+        phi1 = pt.normalised_lemma_phi(p)
+        assert _quad_inverse_phi(phi1) == pytest.approx(1.0, rel=1e-8)
+        for V in (1e-6, 0.3, 7.0, 1e5):
+            assert phi1(V) / 0.8 == pytest.approx(float(pt.lemma_phi(V, p, 0.8)), rel=1e-12)
+    pytest.importorskip("timebound.bounds")
+    res = pt.general_criterion(pt.normalised_lemma_phi(0.5), 0.7)
+    assert res.applicable and res.value == 0.7 and res.entry == 9
+
+
+def test_general_criterion_covers_the_exp_form_and_rejects_the_rest():
+    pytest.importorskip("timebound.bounds")
+    # entry 7 normalised: Phi1(z) = exp(z^p) z^(1-p) / p has int_0^inf dz/Phi1 = int p z^(p-1) e^(-z^p) dz = 1
+    p = 0.6
+    exp_form = lambda z: math.exp(z**p) * z ** (1 - p) / p  # noqa: E731  (OverflowError for huge z counts as 1/Phi = 0)
+    assert pt.general_criterion(exp_form, 1.3).value == 1.3
+    # not normalised: int dz/(z^(1/2) + z^(3/2)) = pi -> not applicable, with the integral reported
+    res = pt.general_criterion(lambda z: z**0.5 + z**1.5, 1.0)
+    assert not res.applicable and "3.14159" in res.reason
+    # exponential (Phi = z): not finite-time, integral diverges
+    assert not pt.general_criterion(lambda z: z, 1.0).applicable
+    # time_scaled makes it applicable with the least bound T_c
+    scaled = pt.time_scaled(lambda z: z**0.5 + z**1.5, 1.0, T_f=math.pi)
+    assert pt.general_criterion(scaled, 1.0).applicable
