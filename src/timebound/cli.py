@@ -83,7 +83,7 @@ def _cmd_verify(args) -> int:
     from rich.table import Table
 
     from .scenarios import ScenarioError
-    from .verify import campaign_names, replay_run, resolve_campaign, run_verify, settling_vs_norm_figure
+    from .verify import campaign_names, group_names, replay_run, resolve_campaigns, run_verify, settling_vs_norm_figure
     from .verify.runner import VerifyError
     from .verify.spec import VerifySpecError
 
@@ -91,13 +91,15 @@ def _cmd_verify(args) -> int:
     if args.list:
         for name in campaign_names():
             print(name)
+        for name, members in group_names().items():
+            print(f"{name} (group: {' '.join(members)})")
         return 0
     if not args.campaigns:
         console.print("[red]error:[/red] give a campaign name, a campaign TOML or a scenario (or --list)")
         return 2
     changes = {"runs": args.runs, "seed": args.seed, "chunk_size": args.chunk_size, "band": args.band}
     try:
-        campaigns = [resolve_campaign(c, **changes) for c in args.campaigns]
+        campaigns = resolve_campaigns(args.campaigns, **changes)
     except (ScenarioError, VerifySpecError) as exc:
         console.print(f"[red]error:[/red] {exc}")
         return 2
@@ -175,7 +177,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("verify", help="Monte Carlo check of settling-time bounds over initial conditions and disturbances")
-    p.add_argument("campaigns", nargs="*", help="packaged campaign name, campaign TOML file, or scenario (id or path)")
+    p.add_argument(
+        "campaigns",
+        nargs="*",
+        help="packaged campaign name, group (e.g. 'reviewers': the settling-time-vs-||x0|| figure of the "
+        "finite-, fixed- and predefined-time designs), campaign TOML file, or scenario (id or path)",
+    )
     p.add_argument("--out", default="out/verify", help="output folder; one subfolder per campaign (default: out/verify)")
     p.add_argument("--runs", type=int, help="number of runs (overrides the campaign)")
     p.add_argument("--seed", type=int, help="campaign seed (overrides the campaign)")

@@ -10,7 +10,7 @@ for violations, a cause (:mod:`timebound.verify.explain`). Interrupted campaigns
 """
 
 from .campaign import Campaign, position_components, reference_state
-from .campaigns import campaign_names, get_campaign, resolve_campaign
+from .campaigns import campaign_names, get_campaign, group_names, resolve_campaign, resolve_campaigns
 from .executors import AbstractExecutor, InProcessExecutor, RayExecutor
 from .figure import settling_vs_norm_figure
 from .providers import BoundBatch, constant_bound, find_bound_provider, register_bound_provider
@@ -39,6 +39,7 @@ __all__ = [
     "constant_bound",
     "find_bound_provider",
     "get_campaign",
+    "group_names",
     "load_summary",
     "load_verify_spec",
     "position_components",
@@ -46,6 +47,7 @@ __all__ = [
     "register_bound_provider",
     "replay_run",
     "resolve_campaign",
+    "resolve_campaigns",
     "run_seed",
     "run_verify",
     "settling_vs_norm_figure",

@@ -111,8 +111,10 @@ class Campaign:
             overrides["Ts"] = None
         try:
             base_cfg = dataclasses.replace(config, **overrides)
-            self.replay_config = dataclasses.replace(base_cfg, bands=spec.bands)
-            self.config = dataclasses.replace(base_cfg, bands=spec.bands, save_every=base_cfg.n_ticks)
+            self.replay_config = dataclasses.replace(base_cfg, bands=spec.bands, save_every=1 if spec.signal != "e" else base_cfg.save_every)
+            # the tracking error is tracked online (save only the ends); another signal needs every tick
+            every = base_cfg.n_ticks if spec.signal == "e" else 1
+            self.config = dataclasses.replace(base_cfg, bands=spec.bands, save_every=every)
         except ValueError as exc:
             raise VerifySpecError("simulation", overrides, str(exc)) from None
         plant = system.plant
@@ -177,8 +179,8 @@ class Campaign:
         elif spec.bound.kind == "none":
             self.bound_provider = no_bound
         else:
-            found = find_bound_provider(system.controller)
-            self.bound_provider = found if found is not None else _no_registered(type(system.controller).__name__)
+            found = find_bound_provider(system.controller, spec.signal)
+            self.bound_provider = found if found is not None else _no_registered(type(system.controller).__name__, spec.signal)
         self.regularisation = regularisation if regularisation is not None else describe_regularisation(system.controller)
         self._ref_t0 = np.asarray(system.reference(jnp.asarray(float(t0))))
 
@@ -276,13 +278,22 @@ class Campaign:
         bounds = self.bounds_for(samples, x0s)
         return self.table(samples, x0s, res, bounds, chunk)
 
+    def settling_times(self, res, n: int, config: SimConfig | None = None) -> np.ndarray:
+        """``(n, n_bands)`` settling times from ``t0`` of the verified signal (max over its
+        components): the simulator's online trackers for ``signal = "e"``, else the last
+        saved tick with ``|signal| > band`` plus one tick (the online rule, on every tick)."""
+        cfg = config or self.config
+        t0 = cfg.t0
+        if self.spec.signal == "e":
+            return np.max(np.asarray(res.settling_online)[:n], axis=2) - t0
+        return _settling_from_signal(np.asarray(res.time), np.asarray(res.signals[self.spec.signal])[:n], np.asarray(self.spec.bands), cfg)
+
     def table(self, samples, x0s, res, bounds: BoundBatch, chunk: int) -> pd.DataFrame:
         n = len(samples)
         cfg = self.config
         t0, tick = cfg.t0, cfg.tick
         horizon = cfg.t1 - t0
-        settle_bj = np.asarray(res.settling_online)[:n]  # (n, n_bands, ny), absolute times
-        settle_b = np.max(settle_bj, axis=2) - t0  # (n, n_bands)
+        settle_b = self.settling_times(res, n)  # (n, n_bands)
         status = np.asarray(res.status)[:n]
         upeak = np.asarray(res.u_peak)[:n]
         e_final = np.asarray(res.signals["e"])[:n, -1]
@@ -348,11 +359,32 @@ class Campaign:
         return h.hexdigest()
 
 
-def _no_registered(name: str):
-    def provider(system, x0s, t0, t1, band) -> BoundBatch:
-        return BoundBatch.not_applicable(np.asarray(x0s).shape[0], f"no bound provider is registered for {name}", "none")
+def _settling_from_signal(time: np.ndarray, values: np.ndarray, bands: np.ndarray, cfg: SimConfig) -> np.ndarray:
+    """Last exit per band from a signal saved at every tick: ``values`` ``(n, T[, k])`` at the
+    ``T = n_ticks + 1`` tick times ``time``; ``inf`` when still outside at the final tick,
+    ``0`` when never outside. NaN samples (after a failure) count as outside."""
+    if time.shape[-1] != cfg.n_ticks + 1:
+        raise ValueError(f"signal settling needs every tick saved ({cfg.n_ticks + 1} samples, got {time.shape[-1]})")
+    v = np.abs(values)
+    if v.ndim == 2:
+        v = v[..., None]
+    m = np.nanmax(np.where(np.isnan(v), np.inf, v), axis=2)  # (n, T), NaN -> outside
+    T = m.shape[1]
+    out = np.empty((m.shape[0], bands.size))
+    for b, band in enumerate(bands):
+        outside = m > band
+        any_out = outside.any(axis=1)
+        last = T - 1 - np.argmax(outside[:, ::-1], axis=1)
+        t_last = time[last] + cfg.tick
+        out[:, b] = np.where(~any_out, cfg.t0, np.where(last == T - 1, np.inf, t_last))
+    return out - cfg.t0
 
-    provider.__qualname__ = f"no_provider[{name}]"
+
+def _no_registered(name: str, signal: str = "e"):
+    def provider(system, x0s, t0, t1, band) -> BoundBatch:
+        return BoundBatch.not_applicable(np.asarray(x0s).shape[0], f"no bound provider is registered for {name} and signal {signal!r}", "none")
+
+    provider.__qualname__ = f"no_provider[{name},{signal}]"
     return provider
 
 

@@ -18,10 +18,20 @@ from pathlib import Path
 from .campaign import Campaign
 from .spec import InitialSpec, VerifySpec, VerifySpecError, load_verify_spec
 
-__all__ = ["register_campaign", "campaign_names", "get_campaign", "resolve_campaign", "default_spec_for_scenario"]
+__all__ = [
+    "register_campaign",
+    "register_group",
+    "campaign_names",
+    "group_names",
+    "get_campaign",
+    "resolve_campaign",
+    "resolve_campaigns",
+    "default_spec_for_scenario",
+]
 
 _CAMPAIGNS: dict[str, Callable[[VerifySpec | None], Campaign]] = {}
 _SPECS: dict[str, VerifySpec] = {}
+_GROUPS: dict[str, tuple[str, ...]] = {}
 
 
 def register_campaign(spec: VerifySpec, build: Callable[[VerifySpec], Campaign] | None = None) -> VerifySpec:
@@ -32,9 +42,34 @@ def register_campaign(spec: VerifySpec, build: Callable[[VerifySpec], Campaign] 
     return spec
 
 
+def register_group(name: str, members) -> tuple[str, ...]:
+    """A name for several packaged campaigns run together (and drawn in one figure), e.g.
+    ``reviewers``: ``timebound verify reviewers`` runs every member."""
+    members = tuple(members)
+    if name in _SPECS:
+        raise ValueError(f"group {name!r}: a campaign has that name")
+    _GROUPS[name] = members
+    return members
+
+
 def campaign_names() -> list[str]:
     _load_packaged()
     return sorted(_SPECS)
+
+
+def group_names() -> dict[str, tuple[str, ...]]:
+    _load_packaged()
+    return dict(_GROUPS)
+
+
+def resolve_campaigns(args, **changes) -> list[Campaign]:
+    """:func:`resolve_campaign` for every argument, a group name expanding to its members."""
+    _load_packaged()
+    out = []
+    for arg in args:
+        for name in _GROUPS.get(arg, (arg,)):
+            out.append(resolve_campaign(name, **changes))
+    return out
 
 
 def get_campaign(name: str, **changes) -> Campaign:

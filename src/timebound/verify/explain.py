@@ -61,12 +61,11 @@ def explain_violations(campaign, df: pd.DataFrame) -> tuple[pd.Series, pd.Series
     cfg = campaign.config
     r = spec.refine
     Ts = None if cfg.Ts is None else cfg.Ts / r
-    fine = dataclasses.replace(cfg, dt=cfg.dt / r, Ts=Ts, save_every=cfg.n_ticks * r)
+    fine = dataclasses.replace(cfg, dt=cfg.dt / r, Ts=Ts, save_every=cfg.n_ticks * r if spec.signal == "e" else 1)
     runs = df.loc[todo, "run"].to_numpy()
     _, _, res = campaign.simulate_runs(runs, config=fine)
     bands = np.asarray(spec.bands)
-    t0 = fine.t0
-    settle_f = np.max(np.asarray(res.settling_online), axis=2) - t0  # (n, bands)
+    settle_f = campaign.settling_times(res, len(runs), fine)  # (n, bands), from t0
     status_f = np.asarray(res.status)
     limit = _saturation_limit(campaign.base_system.actuator)
     for j, i in enumerate(todo):

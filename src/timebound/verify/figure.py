@@ -36,25 +36,34 @@ def settling_vs_norm_figure(panels: list[tuple[str, pd.DataFrame]], path, *, x: 
         ax = axes[0, k]
         xs = df[x].to_numpy()
         st = df["settling"].to_numpy()
+        top = np.nanmax(np.concatenate([st[np.isfinite(st)], df["bound"].to_numpy()[df["bound_applicable"].to_numpy()], [1e-3]]))
         for verdict, style in _STYLE.items():
-            m = (df["verdict"] == verdict).to_numpy()
+            m = (df["verdict"] == verdict).to_numpy() & np.isfinite(st)
+            if verdict in ("inconclusive", "failed"):
+                m = (df["verdict"] == verdict).to_numpy()
             if not m.any():
                 continue
-            y = np.where(np.isfinite(st[m]), st[m], np.nan)
-            if verdict in ("inconclusive", "failed"):
-                y = np.full(m.sum(), np.nanmax(np.concatenate([st[np.isfinite(st)], [1.0]])))
+            y = st[m] if verdict not in ("inconclusive", "failed") else np.full(m.sum(), top)
             ax.scatter(xs[m], np.maximum(y, 1e-6), **style)
+        unsettled = (~np.isfinite(st)) & ~df["verdict"].isin(["inconclusive", "failed"]).to_numpy()
+        if unsettled.any():
+            ax.scatter(xs[unsettled], np.full(unsettled.sum(), top), marker="^", s=16, color="tab:orange", alpha=0.9,
+                       label="not settled by the horizon (drawn at top)")
         app = df["bound_applicable"].to_numpy()
         if app.any():
             b = df["bound"].to_numpy()
             ax.scatter(xs[app], b[app], marker="_", s=30, color="k", lw=0.8, label="bound (per run)")
             g = pd.DataFrame({"x": np.round(np.log10(xs[app]), 6), "xv": xs[app], "b": b[app]}).groupby("x").agg({"xv": "median", "b": "max"})
             ax.plot(g["xv"], g["b"], color="k", lw=1.2, label="bound (max per radius)")
+        else:
+            reasons = df["bound_reason"].astype(str)
+            ax.text(0.02, 0.98, "no bound drawn: " + reasons.iloc[0].removeprefix("not applicable, because ")[:90], transform=ax.transAxes,
+                    fontsize=6.5, va="top", wrap=True)
         ax.set_xscale("log")
         finite = st[np.isfinite(st) & (st > 0)]
         if finite.size and finite.max() / max(finite.min(), 1e-12) > 30:
             ax.set_yscale("log")
-        ax.set_xlabel(x.replace("_", " "))
+        ax.set_xlabel("||x0 - x_ref(0)||" if x == "x0_err_norm" else x.replace("_", " "))
         ax.set_ylabel("settling time [s]")
         ax.set_title(title, fontsize=10)
         ax.grid(True, which="both", alpha=0.25)

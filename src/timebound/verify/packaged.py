@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .campaigns import register_campaign
+from .campaigns import register_campaign, register_group
 from .spec import InitialSpec, VerifySpec
 
 # Closed-form test bed: critically damped PD on a double integrator (no finite settling
@@ -19,3 +19,125 @@ register_campaign(
         initial=InitialSpec(kind="log_radii", radius_min=1e-2, radius_max=1e3, n_radii=13),
     )
 )
+
+
+# ------------------------------------------------------------------ seed 004: finite time (FTSC, RFTSC)
+# Zhao et al., Case 1 with both steps at t = 0 (Theorem 1 needs a set-point, A4): FTSC (7)
+# with the exact model, no disturbance. Initial states q(0), q'(0) on log-spaced radii
+# 1e-2..1e2 times the nominal error ||q(0) - q_d|| = sqrt(2) rad; the bound of Theorem 1 grows
+# with ||x0|| (finite, not fixed time), the horizon 12 s covers it up to 1e2 (10.2 s).
+ZHAO_FTSC = register_campaign(
+    VerifySpec(
+        name="zhao2010-ftsc",
+        description="finite time: FTSC (7), seed 004 Case 1, Theorem 1",
+        scenario="zhao2010/case1",
+        case="ftsc",
+        overrides={"reference.params.delay": [0.0, 0.0]},
+        runs=1000,
+        chunk_size=500,
+        band=1e-3,
+        t1=12.0,
+        dt=1e-3,
+        initial=InitialSpec(kind="log_radii", components="full", radius_min=1e-2, radius_max=1e2, n_radii=9),
+        bound={"kind": "auto"},
+    )
+)
+
+# RFTSC (17) of Case 2 with the exact model (so that rho = w) and disturbance torques
+# sampled from bounded multisines with ||w|| <= 0.85 < b0 = 0.9 (A3 holds): Theorem 2.
+# The unit-vector term is discontinuous; at dt = 1e-3 it chatters, so the band is 1e-2.
+ZHAO_RFTSC = register_campaign(
+    VerifySpec(
+        name="zhao2010-rftsc",
+        description="finite time: RFTSC (17) under bounded disturbances, seed 004, Theorem 2",
+        scenario="zhao2010/case2",
+        case=None,
+        overrides={
+            "reference.params.delay": [0.0, 0.0],
+            "controller.params.model.params.m1": 0.5,
+            "controller.params.model.params.m2": 1.5,
+        },
+        runs=200,
+        chunk_size=100,
+        band=1e-2,
+        t1=12.0,
+        dt=1e-3,
+        initial=InitialSpec(kind="log_radii", components="full", radius_min=1e-2, radius_max=1e2, n_radii=9),
+        disturbance={"kind": "multisine", "amplitude": 0.6, "rate": 6.0, "n_tones": 4, "omega_min": 0.2, "omega_max": 20.0},
+        bound={"kind": "auto"},
+    )
+)
+
+# ------------------------------------------------------------------ seed 001: fixed time (integral FTSM)
+# Reaching phase of Theorem 1 (varpi = 0): S = e2 + eta with eta(0) = 0, so S(0) = e2(0);
+# (q, q') sampled on radii up to 1e4 times the nominal error (|S(0)| up to ~950, the largest
+# the RK4 step dt = 1e-4 integrates stably for the k1 sig^(5/3) term); verified signal S,
+# band 1e-6 (spec-001 C10), bound T1 = 0.3188 s of Lemma 1 for every S(0).
+WANG_REACHING = register_campaign(
+    VerifySpec(
+        name="wang2024-ftsm-reaching",
+        description="fixed time: integral FTSM reaching (S), seed 001, Theorem 1 T1",
+        scenario="wang2024/reaching",
+        overrides={"controller.params.initial_surface": None},
+        runs=200,
+        chunk_size=100,
+        band=1e-6,
+        signal="S",
+        t1=0.5,
+        dt=1e-4,
+        disturbance={"kind": "none"},
+        initial=InitialSpec(kind="log_radii", components="full", radius_min=1e-2, radius_max=1e4, n_radii=13),
+        bound={"kind": "auto"},
+    )
+)
+
+# Sliding phase (S(0) = 0 by eta(0) = -e2(0)): tracking-error settling in |e| <= 1e-2 from
+# position errors up to 1e6 times the nominal 0.064 rad. Fixed time by bi-limit homogeneity
+# (spec-001 §6.1), but without a closed-form T2: the bound is "not applicable" and the
+# campaign measures that the settling time saturates.
+WANG_TRACKING = register_campaign(
+    VerifySpec(
+        name="wang2024-ftsm-sliding",
+        description="fixed time: integral FTSM sliding phase (e), seed 001 (T2 has no closed form)",
+        scenario="wang2024/reaching",
+        overrides={"controller.params.initial_surface": [0.0, 0.0]},
+        runs=39,
+        chunk_size=13,
+        band=1e-2,
+        t1=8.0,
+        dt=1e-4,
+        disturbance={"kind": "none"},
+        initial=InitialSpec(kind="log_radii", components="position", radius_min=1e-2, radius_max=1e6, n_radii=13),
+        bound={"kind": "auto"},
+    )
+)
+
+# ------------------------------------------------------------------ seed 003: predefined time
+# Example A (linear motor), case 2 (m, B +30 %, A_f +50 %), barrier k_b = 20 as in claim P7;
+# the scenario's force disturbance replaced by bounded multisines (|w| <= 3 N, |w'| <= 30 N/s;
+# with friction and ripple D_bar stays below K_o b_min / 2 = 15 N/kg... in force units 30 N);
+# (x, x') on radii 1e-2..1e1 times the nominal error. Runs with |s(0)| >= k_b are outside
+# the admissible set ("not applicable"); the others must settle in |e| <= eps = 0.02 by the
+# user-set time T_o b_min / b + T_c + T_s = 0.65 + 0.5 + 1 = 2.15 s.
+PTSMC_BLF = register_campaign(
+    VerifySpec(
+        name="ptsmc2025-blf",
+        description="predefined time: PTNDO + BLF SMC, seed 003 Example A, T_o + T_c + T_s",
+        scenario="ptsmc2025/example_a",
+        case="case2",
+        overrides={"controller.params.k_b": 20.0},
+        runs=96,
+        chunk_size=48,
+        band=0.02,
+        t1=3.0,
+        dt=1e-4,
+        disturbance={"kind": "multisine", "amplitude": 3.0, "rate": 30.0, "n_tones": 4, "omega_min": 0.5, "omega_max": 20.0},
+        initial=InitialSpec(kind="log_radii", components="full", radius_min=1e-2, radius_max=1e1, n_radii=12),
+        bound={"kind": "auto"},
+    )
+)
+
+# The reviewers' figure (settling time against ||x0||, finite / fixed / predefined side by
+# side, bounds drawn): `timebound verify reviewers` runs this group into one figure.
+REVIEWERS = ("zhao2010-ftsc", "wang2024-ftsm-reaching", "wang2024-ftsm-sliding", "ptsmc2025-blf")
+register_group("reviewers", REVIEWERS)

@@ -44,7 +44,13 @@ def replay_run(campaign: Campaign, run: int, out_dir=None, *, plot: bool = True)
     res.attrs["verify_campaign"] = campaign.spec.name
     res.attrs["verify_run"] = int(run)
     bound = campaign.bound_provider(system, sample.x0[None, :], cfg.t0, cfg.t1, campaign.spec.band)
-    settling = float(np.max(res.settling_online[0]) - cfg.t0)
+    if campaign.spec.signal == "e":
+        settling = float(np.max(res.settling_online[0]) - cfg.t0)
+    else:
+        from .campaign import _settling_from_signal
+
+        values = np.asarray(res.signals[campaign.spec.signal])[None]
+        settling = float(_settling_from_signal(np.asarray(res.time), values, np.asarray(campaign.spec.bands[:1]), cfg)[0, 0])
     rep = Replay(run, sample.seed, sample.x0, res, bound, settling)
     if out_dir is not None:
         out = Path(out_dir)
@@ -52,7 +58,8 @@ def replay_run(campaign: Campaign, run: int, out_dir=None, *, plot: bool = True)
         if plot:
             from ..report.paper_report import save_figure
 
-            fig = res.plot(("e", "u"), title=rep.describe())
+            shown = ("e", "u") if campaign.spec.signal == "e" else ("e", campaign.spec.signal, "u")
+            fig = res.plot(shown, title=rep.describe())
             ax = fig.axes[0]
             ax.axhline(campaign.spec.band, color="k", lw=0.6, ls=":")
             ax.axhline(-campaign.spec.band, color="k", lw=0.6, ls=":")

@@ -152,7 +152,15 @@ class BoundSpec(_Strict):
 
 
 class VerifySpec(_Strict):
-    """One verify campaign (see the module docstring)."""
+    """One verify campaign (see the module docstring).
+
+    ``signal`` is the quantity whose settling is verified: ``"e"`` (default) the tracking
+    error ``position - reference``, tracked online by the simulator at every tick; any other
+    name is a recorded signal of the closed loop (e.g. a controller's sliding variable
+    ``"S"``), then every tick is saved and the last exit from each band is taken from the
+    saved ticks (the same tick resolution, more memory per chunk). The bound provider is
+    looked up for that signal (a reaching-time theorem bounds ``S``, not ``e``).
+    """
 
     name: str = Field(default="verify", pattern=r"^[A-Za-z0-9_.-]+$")
     description: str = ""
@@ -163,6 +171,7 @@ class VerifySpec(_Strict):
     seed: int = Field(default=0, ge=0)
     chunk_size: int = Field(default=256, ge=1)
     band: float = Field(gt=0)
+    signal: str = Field(default="e", pattern=r"^[A-Za-z_][A-Za-z0-9_]*$")
     ladder: int = Field(default=7, ge=1, le=16)
     t1: float | None = Field(default=None, gt=0)
     dt: float | None = Field(default=None, gt=0)
