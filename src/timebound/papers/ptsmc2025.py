@@ -234,7 +234,8 @@ def u_high_frequency_fraction(t: np.ndarray, u: np.ndarray, f_cut: float = 100.0
 
 
 def case_metrics(run: CaseRun, *, theta: float = 0.5) -> dict:
-    """The numbers of spec-003 §7/§8 and §9 for one case (every step)."""
+    """The numbers of spec-003 §7/§8 and §9 for one case (every step); a window the run
+    does not reach (e.g. ``t > 2`` s in a short run) gives ``nan``."""
     res, ctrl, obs = run.result, run.controller, run.observer
     t, e, u = res.time, res["e"], res["u"]
     T_o = float(obs.T_o)
@@ -245,14 +246,19 @@ def case_metrics(run: CaseRun, *, theta: float = 0.5) -> dict:
     s = res["s"]
     s_ratio = np.abs(s) / np.asarray(ctrl.k_b)
     eps = ctrl.surface.eps
+
+    def _max(a, m):
+        return float(np.abs(a[m]).max()) if np.any(m) else math.nan
+
+    win = (t >= 1) & (t <= 2.9)
     row = {
         "case": run.name,
         "settle_0.02": last_exit(t, e, 0.02),
         "settle_eps": last_exit(t, e, eps),
         "settle_1e-3": last_exit(t, e, 1e-3),
-        "max_e_after_2s": float(np.abs(e[t > 2.0]).max()),
+        "max_e_after_2s": _max(e, t > 2.0),
         "u_peak": float(np.abs(u).max()),
-        "u_peak_after_1s": float(np.abs(u[t > 1.0]).max()),
+        "u_peak_after_1s": _max(u, t > 1.0),
         "D_bar": float(np.abs(run.D[after]).max()),
         "D_tilde_median": float(np.median(Dt[t > T_o])),
         "D_tilde_p99": float(np.percentile(Dt[t > T_o], 99)),
@@ -266,8 +272,8 @@ def case_metrics(run: CaseRun, *, theta: float = 0.5) -> dict:
         "limsup_e_sharp": bnd["limsup_e_sharp"],
         "t_surface_bound": bnd["t_surface"],
         "t_error_bound": bnd["t_error"],
-        "u_hf_fraction": u_high_frequency_fraction(t, u),
-        "max_abs_du_dt_1_2.9": float(np.abs(np.diff(u[(t >= 1) & (t <= 2.9)], axis=0)).max() / np.median(np.diff(t))),
+        "u_hf_fraction": u_high_frequency_fraction(t, u) if win.sum() > 8 else math.nan,
+        "max_abs_du_dt_1_2.9": float(np.abs(np.diff(u[win], axis=0)).max() / np.median(np.diff(t))) if win.sum() > 1 else math.nan,
         "status": res.status,
     }
     return row
