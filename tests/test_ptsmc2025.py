@@ -185,3 +185,25 @@ def test_very_large_initial_errors_settle_within_the_predefined_time():
     assert (df.status == "ok").all()
     assert (df.settle_eps <= df.bound_ideal).all() and (df.bound_ideal < df.bound_predefined).all()
     assert (df.bound_predefined == 2.0).all() and (df.max_s_over_kb < 1).all()
+
+
+def test_measurement_noise_from_a_key_through_the_scenario():
+    # the seeded held noise also serves as measurement noise (sensor "noisy"): y = x + n(t)
+    scen = P._override(load_scenario("ptsmc2025/example_a").case("case1"), {
+        "sensor": {"type": "noisy", "params": {"noise": {"type": "ptsmc_held_noise",
+                                                          "params": {"seed": 11, "std": [1e-4, 1e-3], "hold": 1e-3, "t_max": 10.0, "n": 2}}}}})
+    system, x0, _ = scen.build()
+    ref = P.HeldGaussianNoise(jax.random.PRNGKey(11), [1e-4, 1e-3], 1e-3, 10.0, n=2)
+    t = jnp.asarray(0.0425)
+    np.testing.assert_array_equal(np.asarray(system.sensor(t, jnp.asarray(x0))), np.asarray(x0) + np.asarray(ref(t, x0)))
+
+
+@pytest.mark.slow
+def test_P1_observer_time_in_the_closed_loop():
+    # spec-003 §9 P1: Example A case 2, sigma(0) in {2, 20}, k_b = 50, t < 3 s, every step:
+    # last time |D - D_hat| > 0.05 <= T_o = 0.5 s (independent check 0.21 / 0.19 s), max|s| < k_b
+    rows = P.observer_settling(dt=5e-5)
+    for r, expect in zip(rows, (0.21, 0.19)):
+        assert r["status"] == "ok" and r["max_s_over_kb"] < 1
+        assert r["t_obs"] <= r["bound_T_o"] == 0.5
+        assert r["t_obs"] == pytest.approx(expect, abs=0.01)
