@@ -590,7 +590,7 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
     out = []
 
     # P1: observer time
-    p1 = observer_settling(dt=1e-4)
+    p1 = observer_settling(dt=1e-4 if fast else 5e-5)
     worst = max(r["t_obs"] for r in p1)
     ok_s = all(r["max_s_over_kb"] < 1 for r in p1)
     out.append(check(claims["P1"], "; ".join(f"sigma(0)={r['sigma0']:g}: {r['t_obs']:.3f} s, max|s|/k_b={r['max_s_over_kb']:.3f} (k_b={r['k_b']:g})" for r in p1),
@@ -624,7 +624,7 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
 
     # P7: sweep over initial positions, >= 1000 admissible initial states, the barrier's edge,
     # very large initial errors with k_b from s(0), and what happens outside |s(0)| < k_b
-    nx = 9 if fast else 21
+    nx = 9 if fast else 41
     t_pd = T_o + T_c + T_s
     sweeps = []
     for case in ("case1", "case2", "case3"):
