@@ -29,7 +29,6 @@ import numpy as np
 import pandas as pd
 from jaxtyping import Array, Float
 
-from .. import metrics
 from ..controllers.predefined import PredefinedTimeBLFController, PredefinedTimeSurface, phi_eps, phi_eps_prime, surface_coefficients
 from ..observers.ptndo import PTNDO, lumped_disturbance
 from ..plants import AbstractManipulator
