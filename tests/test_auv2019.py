@@ -49,7 +49,7 @@ def test_reproduce_fast(tmp_path):
     # acceptance (issue 6): depth < 1e-2 by 7 s, observer within 1 % by 2 s, dead-zone < 1e-2 after 15 s
     for cid in ("C1", "C2", "C3", "C4", "C6", "C9"):
         assert c[cid].verdict == "pass", (cid, c[cid].measured)
-    for cid in ("F1", "F2", "F3", "F4", "F7"):
+    for cid in ("F1", "F2", "F3", "F4", "F7", "F9"):
         assert c[cid].verdict == "finding", (cid, c[cid].measured)
     assert c["C5"].verdict == "not_reproducible"
     m = rep.metrics.set_index("case")
@@ -67,6 +67,8 @@ def test_reproduce_full(tmp_path):
     assert not rep.regressions, [(r.id, r.measured) for r in rep.regressions]
     for cid in ("C1", "C2", "C3", "C4", "C6", "C7", "C9", "C10"):
         assert c[cid].verdict == "pass", (cid, c[cid].measured)
+    for cid in ("F1", "F2", "F3", "F4", "F5", "F6", "F7", "F8", "F9", "F10", "F11"):
+        assert c[cid].verdict == "finding", (cid, c[cid].measured)
     m = rep.metrics.set_index("case")
     # the residual of eta = 6 < sup|D'| and its disappearance with eta = 10 (1e-3 of max|D|)
     assert m.loc["B_x001", "resid_15_20"] > 1e-2

@@ -67,3 +67,47 @@ def test_bad_input(kw, word):
     kw = {"order": 3} | kw
     with pytest.raises(ValueError, match=word):
         FixedTimeDifferentiator(**kw)
+
+
+def test_differentiated_reference_matches_the_offline_run():
+    """DifferentiatedReference gives a controller the estimates of (37): on the grid they equal
+    `differentiate` run on the same signal, linear in between; on a polynomial (y''' = 0) they
+    converge to the exact derivatives."""
+    from timebound.differentiators import DifferentiatedReference
+    from timebound.signals import FunctionReference
+
+    sigref = FunctionReference(lambda t: jnp.atleast_1d(poly(t)))
+    ref = DifferentiatedReference(sigref, order=3, t1=10.0, dt=1e-3)
+    t, xi = differentiate(FixedTimeDifferentiator(3), poly, 10.0, 1e-3)
+    for k in (0, 1234, 9999):
+        np.testing.assert_allclose(np.asarray(ref.derivatives(t[k], 2))[:, 0], xi[k], rtol=0, atol=1e-12)
+    # between grid points: linear interpolation
+    mid = 0.5 * (xi[1234] + xi[1235])
+    np.testing.assert_allclose(np.asarray(ref.derivatives(t[1234] + 5e-4, 2))[:, 0], mid, atol=1e-12)
+    np.testing.assert_allclose(np.asarray(ref.derivatives(9.5, 2))[:, 0], exact(np.array([9.5]))[0], atol=2e-3)
+    with pytest.raises(ValueError, match="up to 2"):
+        ref.derivatives(1.0, 3)
+
+
+@pytest.mark.slow
+def test_differentiated_reference_closes_a_loop():
+    """A chain controller with ref_order = 2 (the adaptive SMC of seed 002 on x'' = u + d) tracks
+    the true signal when its reference derivatives come from (37)."""
+    import timebound as tb
+    from timebound.controllers.adaptive_smc import AdaptiveFixedTimeSMC, attach_oracle
+    from timebound.differentiators import DifferentiatedReference
+    from timebound.observers.ftsmdo import FTSMDO, LumpedChainModel, SlidingAuxiliary
+    from timebound.plants import IntegratorChain
+    from timebound.signals import FunctionReference, SinusoidalDisturbance
+
+    ref = DifferentiatedReference(FunctionReference(lambda t: jnp.atleast_1d(poly(t))), order=3, t1=10.0, dt=1e-3)
+    plant = IntegratorChain(2)
+    model = LumpedChainModel(plant)
+    ctrl = AdaptiveFixedTimeSMC(model, [2.0, 3.0], [2.0, 3.0], 0.9, 1.1, eta_s=2.0)
+    obs = FTSMDO(SlidingAuxiliary([1.0], model, None, "sigma_zero"), 4.0, 8.0, 3.0, 1.5)
+    loop = attach_oracle(tb.ClosedLoop(plant=plant, controller=ctrl, reference=ref, observer=obs,
+                                       disturbance=SinusoidalDisturbance(0.5, 2.0)))
+    r = tb.simulate(loop, np.array([0.0, 0.0]), tb.SimConfig(t1=10.0, dt=2e-3, mode="continuous", bands=(1e-2,)))
+    assert r.status == "ok"
+    err = r["x"][:, 0] - poly(r.time)  # against the true signal, not the estimate
+    assert np.max(np.abs(err[r.time > 8.0])) < 1e-2

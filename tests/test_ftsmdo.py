@@ -28,6 +28,24 @@ def test_bound_12_spec_vectors():
     assert bounds.fixed_time_super_twisting_bound(4.74, 8, 6, 1.5, 0).applicable
 
 
+def test_bound_12_seed_eps_is_not_the_minimiser():
+    """spec-002 §0.3: the first factor of (12) is minimised at (phi1/phi2)^(1/(p-1/2)) = 0.5, not at the
+    seed's (phi1/phi2)^(1/(p+1/2)) = 0.707 (phi1 = 4, phi2 = 8, p = 1.5): 0.7071 vs 0.7177."""
+    from timebound.papers.auv2019 import _first_factor_12
+
+    assert _first_factor_12(4, 8, 1.5, 0.5) == pytest.approx(0.70711, abs=1e-5)
+    assert _first_factor_12(4, 8, 1.5, 0.5**0.5) == pytest.approx(0.71775, abs=1e-5)
+    grid = np.geomspace(1e-3, 1e3, 20001)
+    assert grid[np.argmin([_first_factor_12(4, 8, 1.5, e) for e in grid])] == pytest.approx(0.5, rel=1e-3)
+    star = bounds.fixed_time_super_twisting_bound(9.456, 8, 6, 1.5, 0)
+    seed = bounds.fixed_time_super_twisting_bound(9.456, 8, 6, 1.5, 0, eps="seed")
+    assert seed.details["eps"] == pytest.approx((9.456 / 8) ** 0.5, rel=1e-12)
+    assert star.details["eps"] == pytest.approx(9.456 / 8, rel=1e-12)
+    assert seed.value > star.value
+    with pytest.raises(ValueError, match="eps="):
+        bounds.fixed_time_super_twisting_bound(9.456, 8, 6, 1.5, 0, eps="optimal")
+
+
 def test_lemma3_bound_holds_for_zeta0_zero_only():
     """Gains satisfying (12): the bound holds for zeta0 = y(0) + D(0) = 0, whatever x0; with
     zeta0 = 10 zeta cannot vanish before |zeta0|/(eta + L) = 10/6 s > (12) (spec-002 §0.2)."""

@@ -484,7 +484,7 @@ def super_twisting_bound(V0: float, P, Q) -> BoundResult:
 
 
 def fixed_time_super_twisting_bound(
-    phi1: float, phi2: float, eta: float, p: float, L: float, eps: float | None = None
+    phi1: float, phi2: float, eta: float, p: float, L: float, eps: float | str | None = None
 ) -> BoundResult:
     """Entry 12: fixed-time super-twisting-like law of seed 002, Lemma 3 (eq. (12), attributed
     to Basin et al.): ``u = -phi1 sig^(1/2) x - phi2 sig^p x + y``, ``dy/dt = -eta sign x``,
@@ -493,7 +493,9 @@ def fixed_time_super_twisting_bound(
     ``T <= (1/(phi2 (p-1) eps^(p-1)) + 2 eps^(1/2)/phi1) (1 + 1/(m (1/M - h(phi1)/phi1)))``
 
     with ``M = eta + L``, ``m = eta - L``, ``h(phi1) = 1/phi1 + (2 e/(m phi1))^(1/3)`` (``e``
-    Euler's number), any ``eps > 0``; ``eps=None`` takes ``eps* = (phi1/phi2)^(1/(p - 1/2))``.
+    Euler's number), any ``eps > 0``; ``eps=None`` takes ``eps* = (phi1/phi2)^(1/(p - 1/2))``,
+    the minimiser of the first factor; ``eps="seed"`` takes the seed's printed
+    ``(phi1/phi2)^(1/(p + 1/2))``, which is not the minimiser (spec-002 §0.3, §12 item 1).
 
     Conditions: ``phi1, phi2 > 0``, ``p > 1``, ``L >= 0``, ``eta > L`` and
     ``phi1 > M h(phi1)``. **Valid only for ``y(t0) + f(t0) = 0``**: in general the settling
@@ -513,6 +515,10 @@ def fixed_time_super_twisting_bound(
         return _na(f"eta = {eta} is not > L = {L}", 12, _SRC[12])
     if eps is None:
         eps_v = (phi1 / phi2) ** (1 / (p - 0.5))
+    elif isinstance(eps, str):
+        if eps != "seed":
+            raise ValueError(f"eps={eps!r}: must be a number > 0, None (eps*) or 'seed' ((phi1/phi2)^(1/(p + 1/2)))")
+        eps_v = (phi1 / phi2) ** (1 / (p + 0.5))  # as printed in seed 002; not the minimiser (spec-002 §0.3)
     else:
         eps_v = _real("eps", eps)
         if not eps_v > 0:

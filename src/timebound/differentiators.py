@@ -19,7 +19,10 @@ with the default ``a = n/(n+1)``, ``b = (n+2)/(n+1)`` (``a = (3/4, 1/2, 1/4)``,
 
 :class:`FixedTimeDifferentiator` is a plain block (``init``, ``deriv``, ``estimate``)
 that any controller or observer can carry in its own state;
-:func:`differentiate` runs it on a known signal (one ``lax.scan``).
+:func:`differentiate` runs it on a known signal (one ``lax.scan``);
+:class:`DifferentiatedReference` wraps a reference so that any controller receives the
+differentiator's estimates as its reference derivatives (the seed's use of (37) for the
+derivatives of ``z_d``) instead of the exact autodiff derivatives.
 """
 
 from __future__ import annotations
@@ -35,9 +38,10 @@ from jaxtyping import Array, Float
 
 from . import _config  # noqa: F401
 from .math import sig
+from .signals import AbstractReference
 from .sim.integrators import STEPPERS
 
-__all__ = ["FixedTimeDifferentiator", "differentiate"]
+__all__ = ["FixedTimeDifferentiator", "differentiate", "DifferentiatedReference"]
 
 
 class FixedTimeDifferentiator(eqx.Module):
@@ -108,3 +112,51 @@ def differentiate(
         return jnp.concatenate([xi0[None], xs])
 
     return np.arange(n_steps + 1) * dt, np.asarray(run(xi0))
+
+
+class DifferentiatedReference(AbstractReference):
+    """A reference whose value and derivatives are the estimates ``xi_1, ..., xi_n`` of the
+    fixed-time differentiator (37) run on ``signal`` (seed 002, Section 3: the reference
+    derivatives are obtained by the differentiator (37)).
+
+    The differentiator of a known signal is causal and does not depend on the loop, so it
+    is run once over ``[0, t1]`` with step ``dt`` (:func:`differentiate`, one channel at a
+    time) and read back by linear interpolation; at the grid points this is what an
+    on-line differentiator gives. ``derivatives(t, k)`` needs ``k <= order - 1`` (a
+    controller with ``ref_order = 3`` needs ``order >= 4``). The estimate starts from
+    ``xi(0) = (y(0), 0, ..., 0)``, so the derivatives have an initial transient, and with
+    ``y^(order) != 0`` a residual (module doc). Past ``t1`` the last value is held.
+    """
+
+    order: int = eqx.field(static=True)
+    dt: float = eqx.field(static=True)
+    table: Float[Array, "steps order n"]
+
+    def __init__(self, signal: AbstractReference, order: int = 4, t1: float = 20.0, dt: float = 1e-3,
+                 lam: float = 5.0, lam_inf: float | None = None, a: float | None = None, b: float | None = None):
+        if not isinstance(signal, AbstractReference):
+            raise TypeError(f"signal={type(signal).__name__}: must be an AbstractReference")
+        diff = FixedTimeDifferentiator(order, lam, lam_inf, a, b)
+        n = int(jnp.atleast_1d(signal(jnp.asarray(0.0))).shape[0])
+        cols = []
+        for j in range(n):
+            _, xi = differentiate(diff, lambda t, j=j: jnp.atleast_1d(signal(t))[j], float(t1), float(dt))
+            cols.append(xi)
+        self.order = diff.order
+        self.dt = float(dt)
+        self.table = jnp.asarray(np.stack(cols, axis=-1))
+
+    def _at(self, t):
+        last = self.table.shape[0] - 1
+        u = jnp.clip(jnp.asarray(t, dtype=float) / self.dt, 0.0, float(last))
+        k = jnp.clip(jnp.floor(u).astype(int), 0, last - 1)
+        w = u - k
+        return (1.0 - w) * self.table[k] + w * self.table[k + 1]  # (order, n)
+
+    def __call__(self, t):
+        return self._at(t)[0]
+
+    def derivatives(self, t, order: int):
+        if order > self.order - 1:
+            raise ValueError(f"order={order}: a differentiator of order {self.order} estimates derivatives up to {self.order - 1} only")
+        return self._at(t)[: order + 1]

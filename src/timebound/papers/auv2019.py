@@ -15,6 +15,8 @@ recorded applied and commanded inputs (not from the observer), and an isolated L
 from __future__ import annotations
 
 import dataclasses
+import math
+from fractions import Fraction
 from pathlib import Path
 from typing import Literal
 
@@ -22,10 +24,12 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import pandas as pd
+import scipy.optimize
 
 from .. import bounds, metrics
-from ..controllers.adaptive_smc import AdaptiveFixedTimeSMC, attach_oracle
+from ..controllers.adaptive_smc import AdaptiveFixedTimeSMC, attach_oracle, fixed_time_smc_exponents
 from ..controllers.base import AbstractController
+from ..differentiators import DifferentiatedReference
 from ..observers.ftsmdo import FTSMDO, LumpedChainModel, SlidingAuxiliary
 from ..observers.ured import URED
 from ..plants.auv import AUVDepthPlane
@@ -77,6 +81,11 @@ def _smc(
         LumpedChainModel(model, m), k, K, gamma_n, eta_n, gamma_order=gamma_order, eta_s=eta_s, beta=beta,
         phi_hat0=phi_hat0, s_source=s_source,
     )
+
+
+@register_block("reference", "fixed_time_differentiated")
+def _diff_ref(signal: AbstractReference, order: int = 4, t1: float = 20.0, dt: float = 1e-3, lam: float = 5.0) -> DifferentiatedReference:
+    return DifferentiatedReference(signal, order=order, t1=t1, dt=dt, lam=lam)
 
 
 def prepare_loop(system: ClosedLoop) -> ClosedLoop:
@@ -131,6 +140,13 @@ def _hf_ratio(t, v, window_s: float = 0.05, t_start: float = 2.0) -> float:
     return float(np.sqrt(np.mean((v[m] - ma[m]) ** 2)) / np.sqrt(np.mean(v[m] ** 2)))
 
 
+def _value_at(t, y, t0: float) -> float:
+    """``y`` at the first saved time ``>= t0`` (``nan`` if ``t0`` is not finite)."""
+    if not np.isfinite(t0):
+        return float("nan")
+    return float(y[min(int(np.searchsorted(t, t0)), len(t) - 1)])
+
+
 def _case_row(name: str, res, plant, m: float) -> dict:
     t = res.time
     e1 = res["e"][:, 0]
@@ -148,6 +164,9 @@ def _case_row(name: str, res, plant, m: float) -> dict:
         "T_obs_1pct": metrics.settling_time(t, err, 0.01 * Dmax),
         "resid_15_20": float(np.max(np.abs(err[last]))),
         "T_sigma_1e-3": metrics.settling_time(t, res["sigma"], 1e-3),
+        "T_s_1e-2": metrics.settling_time(t, res["s"], 1e-2),
+        "T_u_n_0.1": metrics.settling_time(t, res["u_n"], 0.1),
+        "u_n_at_T_sigma": _value_at(t, res["u_n"], metrics.settling_time(t, res["sigma"], 1e-3)),
         "max_abs_v": float(res.u_peak[0]),
         "max_abs_delta_15_20": float(np.max(np.abs(res["u_applied"][last, 0]))),
         "hf_ratio_v": _hf_ratio(t, res["u"][:, 0]),
@@ -193,6 +212,19 @@ def _fig_pitch(results, cases, title):
     return fig
 
 
+def _fit_ylim(ax, t0: float, t1: float) -> None:
+    """Scale the y axis of a zoomed panel to the data drawn inside ``[t0, t1]``."""
+    lo, hi = np.inf, -np.inf
+    for line in ax.get_lines():
+        x, y = np.asarray(line.get_xdata(), dtype=float), np.asarray(line.get_ydata(), dtype=float)
+        m = (x >= t0) & (x <= t1) & np.isfinite(y)
+        if m.any():
+            lo, hi = min(lo, y[m].min()), max(hi, y[m].max())
+    if np.isfinite(lo) and hi > lo:
+        pad = 0.05 * (hi - lo)
+        ax.set_ylim(lo - pad, hi + pad)
+
+
 def _fig_pairs(results, cases, series, ylabels, title, zoom=None):
     """One row per entry of ``series``: a function ``(name, result) -> [(label, y), ...]``."""
     import matplotlib.pyplot as plt
@@ -209,6 +241,7 @@ def _fig_pairs(results, cases, series, ylabels, title, zoom=None):
             ax[i, j].set_ylabel(ylabels[i])
             if j == 1:
                 ax[i, j].set_xlim(*zoom)
+                _fit_ylim(ax[i, j], *zoom)
         ax[i, 0].legend(fontsize=7)
     for j in range(ncol):
         ax[-1, j].set_xlabel("t [s]")
@@ -241,6 +274,12 @@ def _run_scenario(scen_id: str, out_dir: Path, fast: bool):
         rows.append(_case_row(name, res, system.plant, m) | {"scenario": scen_id})
         files.append(res.save(out_dir / f"{scen_id}_{name}.nc"))
     return scen, results, pd.DataFrame(rows), files, plants
+
+
+def _first_factor_12(phi1: float, phi2: float, p: float, eps: float) -> float:
+    """First factor of (12): ``1/(phi2 (p-1) eps^(p-1)) + 2 eps^(1/2)/phi1`` (the times of the
+    ``sig^p`` phase from infinity to ``eps`` and of the ``sig^(1/2)`` phase from ``eps`` to 0)."""
+    return 1 / (phi2 * (p - 1) * eps ** (p - 1)) + 2 * math.sqrt(eps) / phi1
 
 
 def _fmt(x: float, unit: str = "s") -> str:
@@ -322,11 +361,60 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
         out.append(check(claims["F6"], f"T(|e1|<1e-2) = {A.loc['B_far_xm100', 'T_e1_1e-2']:.2f} s from (-100, 0, 0) vs {T[0]:.2f} s from (0, 0, 1)",
                          None, verdict="finding"))
 
+    # F9: the seed's "optimal" eps of (12) is not the minimiser of its first factor (spec-002 §0.3)
+    eps_star = (4.0 / 8.0) ** (1 / (1.5 - 0.5))
+    eps_seed = (4.0 / 8.0) ** (1 / (1.5 + 0.5))
+    opt = scipy.optimize.minimize_scalar(lambda le: _first_factor_12(4.0, 8.0, 1.5, math.exp(le)), bounds=(-10, 10), method="bounded",
+                                         options={"xatol": 1e-10})
+    f_star, f_seed = _first_factor_12(4.0, 8.0, 1.5, eps_star), _first_factor_12(4.0, 8.0, 1.5, eps_seed)
+    b_star = bounds.fixed_time_super_twisting_bound(9.456, 8.0, 6.0, 1.5, 0.0)
+    b_seed = bounds.fixed_time_super_twisting_bound(9.456, 8.0, 6.0, 1.5, 0.0, eps="seed")
+    ok9 = abs(math.exp(opt.x) - eps_star) < 1e-6 and f_seed > f_star
+    out.append(check(claims["F9"], f"phi1 = 4, phi2 = 8, p = 1.5: first factor {f_star:.4f} at eps* = (phi1/phi2)^(1/(p-1/2)) = {eps_star:.4f}, "
+                     f"{f_seed:.4f} at the seed's (phi1/phi2)^(1/(p+1/2)) = {eps_seed:.4f}; numerical minimiser {math.exp(opt.x):.6f}; "
+                     f"(12) for phi1 = 9.456, eta = 6, L = 0: {b_star.value:.4f} s (eps*), {b_seed.value:.4f} s (seed's eps)",
+                     None, verdict="finding" if ok9 else "fail"))
+
+    # F10: the printed gamma list breaks Lemma 4's recurrence (spec-002 §0.4); settling with either order
+    g_rec, _ = fixed_time_smc_exponents(3, 19 / 20, 21 / 20)
+    g_pr, _ = fixed_time_smc_exponents(3, 19 / 20, 21 / 20, "printed_reverse")
+
+    def rec_residual(g):  # gamma_{i-1} (2 gamma_{i+1} - gamma_i) - gamma_i gamma_{i+1}, gamma_{n+1} = 1
+        ge = np.append(np.asarray(g, dtype=float), 1.0)
+        return max(abs(ge[i - 1] * (2 * ge[i + 1] - ge[i]) - ge[i] * ge[i + 1]) for i in range(1, 3))
+
+    if all(c in A.index for c in ("B_printed_gamma_x001", "B_printed_gamma_x111")):
+        tp2 = [A.loc[c, "T_e1_1e-2"] for c in ("B_printed_gamma_x001", "B_printed_gamma_x111")]
+        tp3 = [A.loc[c, "T_e1_1e-3"] for c in ("B_printed_gamma_x001", "B_printed_gamma_x111")]
+        T3r = [A.loc[c, "T_e1_1e-3"] for c in ("B_x001", "B_x111")]
+        out.append(check(claims["F10"], f"recurrence residual: printed (19/20, 19/21, 19/22) {rec_residual(g_pr):.2e}, generated "
+                         f"({', '.join(str(Fraction(x).limit_denominator(100)) for x in g_rec)}) {rec_residual(g_rec):.1e}; "
+                         f"T(|e1|<1e-2) printed {tp2[0]:.2f}, {tp2[1]:.2f} s vs generated {T[0]:.2f}, {T[1]:.2f} s; "
+                         f"T(|e1|<1e-3) printed {tp3[0]:.2f}, {tp3[1]:.2f} s vs generated {T3r[0]:.2f}, {T3r[1]:.2f} s",
+                         None, verdict="finding" if rec_residual(g_pr) > 1e-3 > rec_residual(g_rec) else "fail"))
+
+    # F11: (31) T_z <= T1 + T2 leaves out the reaching phase of s = u_n + (D - D_hat) (spec-002 §0.7, §6)
+    if "B_bound12_valid_x001" in A.index:
+        v = A.loc["B_bound12_valid_x001"]
+        b12v = bounds.fixed_time_super_twisting_bound(21.01, 8.0, 10.0, 1.5, L_B)
+        un0, eta_s = v["u_n_at_T_sigma"], 6.0
+        out.append(check(claims["F11"], f"phi1 = 21.01, eta = 10 ((12) = {b12v.value:.3f} s): the observer converges (|sigma| < 1e-3) at "
+                         f"{v['T_sigma_1e-3']:.3f} s, where s = u_n = {un0:.3f} (not 0): a further reaching phase of up to |u_n|/eta_s = "
+                         f"{abs(un0) / eta_s:.3f} s follows; measured last exit of |u_n| > 0.1 at {_fmt(v['T_u_n_0.1'])}",
+                         None, verdict="finding" if abs(un0) > 1e-2 else "fail",
+                         note="|s| itself stays above 1e-2 in this case (T(|s|<1e-2) = " + _fmt(v["T_s_1e-2"]) + "): s = u_n + (D - D_hat) "
+                         "carries the step-size-limited observer residual of the large phi1"))
+
     if "B_bound12_valid_x001" in A.index:
         b12v = bounds.fixed_time_super_twisting_bound(21.01, 8.0, 10.0, 1.5, L_B)
         ts = A.loc["B_bound12_valid_x001", "T_sigma_1e-3"]
         out.append(check(claims["C10"], f"(12) = {b12v.value:.3f} s; T(|sigma|<1e-3) = {ts:.3f} s; D_hat within 1% at "
                          f"{A.loc['B_bound12_valid_x001', 'T_obs_1pct']:.3f} s", bool(b12v.applicable and ts <= b12v.value)))
+    if "B_ref_differentiator_x001" in A.index:
+        rd = A.loc["B_ref_differentiator_x001"]
+        out.append(check(claims["F12"], f"T(|e1|<1e-2) = {_fmt(rd['T_e1_1e-2'])}, T(|e1|<1e-3) = {_fmt(rd['T_e1_1e-3'])}, max|e1| over 15-20 s = "
+                         f"{rd['max_e1_15_20']:.2g} m (analytic derivatives: {T[0]:.2f} s, {T3[0]:.2f} s, {A.loc['B_x001', 'max_e1_15_20']:.1g} m)",
+                         None, verdict="finding"))
     if "B_differentiator_x001" in A.index:
         dd = A.loc["B_differentiator_x001"]
         out.append(check(claims["F8"], f"T(|e1|<1e-2) = {_fmt(dd['T_e1_1e-2'])}, T(|e1|<1e-3) = {_fmt(dd['T_e1_1e-3'])}, max|e1| over "
