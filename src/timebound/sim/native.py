@@ -147,7 +147,7 @@ def _function(name: str, jaxpr, groups_in: list, scalars: list, group_out: _Grou
                 continue
             seen.add(item.ptr)
             const = "const " if item is not group_out and item.ptr != group_out.ptr else ""
-            params.append(f"{const}double *{item.ptr}, const long {item.stride}")
+            params.append(f"{const}double *__restrict__ {item.ptr}, const long {item.stride}")
         else:
             params.append(f"const {_ctype(item[1])} {item[0]}")
     body = "\n".join(w.lines)
