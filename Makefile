@@ -25,6 +25,7 @@ test-slow: venv
 	$(BIN)/python -m pytest -q -m slow
 
 bench: venv
+	-$(BIN)/pip install --quiet -e '.[bench]'
 	$(BIN)/python benchmarks/run.py --out out/bench
 
 clean:
