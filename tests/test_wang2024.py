@@ -160,6 +160,9 @@ def test_fast_reproduction_claims(fast_report):
     quad = [_metric(report, f"reaching law28_s{s}", "proposed", "t_reach quadrature") for s in ("0.1", "1", "10")]
     assert reach == pytest.approx(quad, abs=3e-4)
     assert max(reach) <= 0.3188
+    # C10, sliding phase (spec-001 §6.1, RECON-SIM: 1.5 s at |e(0)| = 0.14, 5.31 s at 1e6): it saturates
+    slide = {r: _metric(report, f"sliding phase |e(0)|={r}", "proposed", "t_slide(1e-2)") for r in ("0.14", "100", "1e+06")}
+    assert slide["0.14"] < slide["100"] < slide["1e+06"] == pytest.approx(5.3, abs=0.1)
     # outputs
     assert (out / "report.md").is_file() and (out / "claims.csv").is_file()
     assert {p.name for p in report.figures} >= {f"fig{i}_{n}.png" for i, n in
@@ -218,6 +221,9 @@ def test_full_reproduction_matches_recon_sim(tmp_path):
     # C7: TV(S) on [2, 40] s 0.021 / 0.171 against 4.1 / 8.4
     assert [_metric(report, *main, f"TV(S_{j}) [2,end]") for j in (1, 2)] == pytest.approx([0.021, 0.171], rel=0.05)
     assert [_metric(report, *cmp_, f"TV(S_{j}) [2,end]") for j in (1, 2)] == pytest.approx([4.1, 8.4], rel=0.1)
+    # C10 sliding phase, 24 directions per radius: spec-001 §6.1 gives 1.5, 2.8, 4.2, 4.9, 5.25, 5.31 s
+    slide = [_metric(report, f"sliding phase |e(0)|={r}", "proposed", "t_slide(1e-2)") for r in ("0.14", "1", "10", "100", "10000", "1e+06")]
+    assert slide == pytest.approx([1.5, 2.8, 4.2, 4.9, 5.25, 5.31], abs=0.06)
     # dt-independence of the smooth law: the dt = 1e-3 sweep gives the dt = 1e-4 settling times
     for col in ("t_c(0.01)", "t_c(0.001)", "t_c(0.0002)"):
         assert _metric(report, "ic1 (dt=0.001)", "proposed", col) == pytest.approx(_metric(report, *main, col), abs=1.5e-3)

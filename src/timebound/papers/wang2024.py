@@ -90,6 +90,44 @@ def reaching_time_quadrature(ctrl, s0: float, band: float = S_BAND, *, joint: in
     return val
 
 
+def sliding_phase_time(ctrl, e0: float, v0: float, band: float = 1e-2, *, joint: int = 0, t_max: float = 12.0,
+                       n_eval: int = 24001) -> float:
+    """Time for the sliding dynamics of surface (11)/(26), ``e'' = -Psi(e, e')`` (``S = 0``,
+    ``varpi = 0``; spec-001 §6.1), to enter ``max(|e|, |e'|^(1/w2)) <= band`` for good, with
+    ``w2 = (1 + r_low)/2`` the homogeneity weight of ``e'`` (``|e'|^(9/8)`` for ``r_low = 7/9``).
+
+    Integrated by scipy's LSODA (rtol 1e-9; independent of the simulator) on ``[0, t_max]``;
+    the last exit is read on ``n_eval`` points of the dense output.
+    """
+    k = lambda a: float(np.broadcast_to(np.asarray(a), (ctrl.model.n_joints,))[joint])  # noqa: E731
+    a1, a2, b1, b2 = k(ctrl.alpha1), k(ctrl.alpha2), k(ctrl.beta1), k(ctrl.beta2)
+    r, R = float(ctrl.r_low), float(ctrl.r_high)
+    rho1, rho2 = 2 * r / (1 + r), 2 * R / (1 + R)
+    w2 = (1 + r) / 2
+
+    def sgn(x, a):
+        return math.copysign(abs(x) ** a, x)
+
+    def rhs(t, z):
+        e, v = z
+        return [v, -(a1 * sgn(e, r) + a2 * sgn(v, rho1) + b1 * sgn(e, R) + b2 * sgn(v, rho2))]
+
+    sol = scipy.integrate.solve_ivp(rhs, (0.0, t_max), [e0, v0], method="LSODA", rtol=1e-9, atol=1e-12, dense_output=True)
+    ts = np.linspace(0.0, t_max, n_eval)
+    Z = sol.sol(ts)
+    out = np.maximum(np.abs(Z[0]), np.abs(Z[1]) ** (1 / w2)) > band
+    if not out.any():
+        return 0.0
+    last = int(np.nonzero(out)[0][-1])
+    return float("inf") if last == n_eval - 1 else float(ts[last + 1])
+
+
+def sliding_phase_sweep(ctrl, radii, n_dir: int = 24, band: float = 1e-2) -> dict[float, float]:
+    """Worst :func:`sliding_phase_time` over ``n_dir`` directions ``(r cos th, r sin th)`` per radius."""
+    th = np.linspace(0.0, 2 * np.pi, n_dir, endpoint=False)
+    return {float(r): max(sliding_phase_time(ctrl, r * math.cos(a), r * math.sin(a), band) for a in th) for r in radii}
+
+
 def _run_metrics(label: str, controller: str, dt: float, res: Result, varpi: np.ndarray | None, t_ss: float) -> dict:
     t, e = res.time, res["e"]
     so = res.settling_online  # (bands, joints), tick resolution
@@ -331,6 +369,13 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
     for rr in reach_rows:
         rows.append({"run": f"reaching {rr['case']}", "controller": "proposed", "dt": cfg_r.dt, "status": reach[rr["case"]].status,
                      "t_reach(|S|<1e-6)": rr["t_reach_sim"], "t_reach quadrature": rr["t_reach_quadrature"]})
+    # sliding phase of Theorem 1 (spec-001 §6.1, C10): the time to 1e-2 saturates as |e(0)| grows
+    radii = (0.14, 1e2, 1e6) if fast else (0.14, 1.0, 10.0, 1e2, 1e4, 1e6)
+    n_dir = 6 if fast else 24
+    sweep = sliding_phase_sweep(sys_prop.controller, radii, n_dir)
+    for r0, ts_ in sweep.items():
+        rows.append({"run": f"sliding phase |e(0)|={r0:g}", "controller": "proposed", "dt": float("nan"), "status": "ok",
+                     "t_slide(1e-2)": ts_})
     table = pd.DataFrame(rows)
 
     # --- claims ---------------------------------------------------------------------------
@@ -386,8 +431,11 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
                      f"T1 = {T1.value:.4f} s (Lemma 1, entry 3; least bound {T1_least.value:.4f} s); reaching to |S|<1e-6 from |S(0)| = 0.1, 1, 10: "
                      f"law (28) {', '.join(f'{v:.3f}' for v in worst28)} s, law (13) {', '.join(f'{v:.3f}' for v in worst13)} s "
                      f"(quadrature {', '.join(f'{v:.3f}' for v in reach_df['t_reach_quadrature'])}); "
-                     f"T_o = {To_formula.value:.3f} s (least {To_least.value:.3f} s) but {gain.reason}",
-                     bool(c10), note="the observer bound T_o does not apply to the paper's gains (practical FTDO); T_2 has no closed form (spec-001 §6.1)"))
+                     f"T_o = {To_formula.value:.3f} s (least {To_least.value:.3f} s) but {gain.reason}; sliding phase (S = 0, varpi = 0), "
+                     f"time to max(|e1|, |e2|^(9/8)) < 1e-2, worst of {n_dir} directions: "
+                     + ", ".join(f"{v:.2f} s (|e(0)| = {r0:g})" for r0, v in sweep.items()),
+                     bool(c10), note="the verdict is the reaching time against T1; the observer bound T_o does not apply to the paper's gains "
+                     "(practical FTDO); T_2 has no closed form (spec-001 §6.1), the sliding-phase sweep (LSODA) is reported, not judged"))
 
     figures = _figures(out_dir, prop, ref30, varpi, ics, reach, T1.value)
     notes = [f"flag: {f.item} [{f.tag}] {'' if f.value is None else f'= {f.value} '}{f.note}" for f in scen.flags]
