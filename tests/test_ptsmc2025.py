@@ -137,7 +137,7 @@ def full_report(tmp_path_factory):
 @pytest.mark.slow
 def test_full_reproduction_claims(full_report):
     report, out = full_report
-    verdicts = {c.claim.id: c.verdict for c in report.claims}
+    verdicts = {c.id: c.verdict for c in report.claims}
     assert set(verdicts) == set(CLAIMS)
     # every claim of spec-003 §9 holds in the reconstruction (P8 is weak: the bound is very conservative)
     assert all(v == "pass" for v in verdicts.values()), verdicts
