@@ -52,8 +52,9 @@ class FxTIDTC(AbstractController):
     """FxTIDTC, Gao et al. (2021) eq. (19) (spec-000 §4), with or without ``d_hat``.
 
     ``compensate=False`` ignores the observer estimate (the controller of Figs. 6–9 even
-    when an observer runs alongside). Gains may be scalars or per-joint vectors.
-    Records ``e_vel = q' - q_d'`` as a signal.
+    when an observer runs alongside). It is stored as the leaf ``dhat_weight`` (1 or 0),
+    so loops with and without compensation share one structure and can be batched.
+    Gains may be scalars or per-joint vectors. Records ``e_vel = q' - q_d'`` as a signal.
     """
 
     model: AbstractManipulator
@@ -65,8 +66,8 @@ class FxTIDTC(AbstractController):
     b: Float[Array, " 2"]
     alpha_c: float = eqx.field(static=True)
     beta_c: float = eqx.field(static=True)
+    dhat_weight: Float[Array, ""]
     separate_gains: bool = eqx.field(static=True)
-    compensate: bool = eqx.field(static=True)
 
     def __init__(
         self,
@@ -105,7 +106,18 @@ class FxTIDTC(AbstractController):
         a, b = bi_limit_exponents(2, float(alpha_c), float(beta_c))
         self.a, self.b = jnp.asarray(a), jnp.asarray(b)
         self.alpha_c, self.beta_c = float(alpha_c), float(beta_c)
-        self.separate_gains, self.compensate = bool(separate_gains), bool(compensate)
+        self.separate_gains = bool(separate_gains)
+        self.dhat_weight = jnp.asarray(1.0 if compensate else 0.0)
+
+    @property
+    def compensate(self) -> bool:
+        """Whether ``-d_hat`` enters the torque (eq. (19); ``False``: Remark 2, no observer)."""
+        return bool(self.dhat_weight != 0)
+
+    @property
+    def exponents(self) -> dict[str, tuple[float, float]]:
+        """``{"a": (a1, a2), "b": (b1, b2)}`` of (C4)."""
+        return {"a": tuple(float(v) for v in self.a), "b": tuple(float(v) for v in self.b)}
 
     def errors(self, y, ref) -> tuple[Array, Array]:
         n = self.model.n_joints
@@ -127,7 +139,14 @@ class FxTIDTC(AbstractController):
         e1, e2 = self.errors(y, ref)
         v = ref[2] + self.feedback(e1, e2)
         tau = self.model.inverse_dynamics(y[:n], y[n:], v)
-        return tau - d_hat if self.compensate else tau
+        return tau - self.dhat_weight * d_hat
+
+    def closed_loop_field(self, e1: Float[Array, " n"], e2: Float[Array, " n"], Minv_dtilde=None) -> tuple[Array, Array]:
+        """The tracking-error system (20) with the exact model: ``e1' = e2``,
+        ``e2' = feedback(e1, e2) + M^{-1}(q) d_tilde`` (``Minv_dtilde = M^{-1} (d - d_hat)``,
+        zero by default)."""
+        extra = 0.0 if Minv_dtilde is None else Minv_dtilde
+        return e2, self.feedback(e1, e2) + extra
 
     def signals(self, t, s, y, ref, d_hat):
         return {"e_vel": self.errors(y, ref)[1]}

@@ -140,12 +140,46 @@ class FxTESDO(AbstractObserver):
             ]
         )
 
-    def error_field(self, e: Float[Array, "3 n"], Minv: Float[Array, "n n"], h: Float[Array, " n"]) -> Float[Array, "3 n"]:
+    def error_field(
+        self,
+        e: Float[Array, "3 n"],
+        Minv: Float[Array, "n n"],
+        h: Float[Array, " n"],
+        limit: str = "full",
+    ) -> Float[Array, "3 n"]:
         """The estimation-error system (8): ``e' = f(e) + [0; 0; -h]`` at a given ``M^{-1}(q)``
         and disturbance rate ``h = d'``. Identical to ``deriv`` minus the plant when the
-        observer's model is the plant (used for the fixed-time study, spec-000 A1(a))."""
-        inj = self.injection(e[0])
+        observer's model is the plant (used for the fixed-time study, spec-000 A1(a)).
+
+        ``limit="zero"`` keeps only the ``alpha_i`` terms (the 0-limit approximation ``f_0``,
+        homogeneous of degree ``alpha - 1`` for the weights :attr:`weights_zero`);
+        ``limit="infinity"`` keeps only the ``beta_i`` terms (``f_inf``, degree ``beta - 1``,
+        weights :attr:`weights_infinity`); spec-000 §3.3."""
+        if limit not in ("full", "zero", "infinity"):
+            raise ValueError(f"limit={limit!r}: must be 'full', 'zero' or 'infinity'")
+        k = jnp.stack([self.k1, self.k2, self.k3])[:, None]
+        x = e[0][None, :]
+        if limit == "full":
+            inj = self.injection(e[0])
+        elif limit == "zero":
+            inj = k * sig(x, self.alphas[:, None])
+        else:
+            inj = k * sig(x, self.betas[:, None])
         return jnp.stack([e[1] - inj[0], Minv @ e[2] - inj[1], -inj[2] - h])
+
+    @property
+    def weights_zero(self) -> tuple[float, float, float]:
+        """Homogeneity weights ``r_0 = (1, alpha, 2 alpha - 1)`` of ``f_0`` (degree ``alpha - 1``)."""
+        return (1.0, self.alpha, 2 * self.alpha - 1)
+
+    @property
+    def weights_infinity(self) -> tuple[float, float, float]:
+        """Homogeneity weights ``r_inf = (1, beta, 2 beta - 1)`` of ``f_inf`` (degree ``beta - 1``)."""
+        return (1.0, self.beta, 2 * self.beta - 1)
+
+    def gain_margin(self) -> float:
+        """``k1 k2 / (k3 lambda_M)``: C2 holds iff this exceeds 1."""
+        return float(self.k1 * self.k2 / (self.k3 * self.lambda_M))
 
     def signals(self, s, y):
         q, _ = _split_measurement(y, self.model.n_joints)

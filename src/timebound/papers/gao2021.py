@@ -1,0 +1,638 @@
+"""Reproduction of seed 000: H. Gao et al., *Fixed-time extended-state disturbance observer
+(FxTESDO) based fixed-time inverse-dynamics tracking control (FxTIDTC) of a two-link
+manipulator*, Trans. Inst. Meas. Control (2021), doi 10.1177/0142331220983637 (spec-000).
+
+The seed lost every equation and every number of Section 5 except Table 1, so the plant,
+reference, disturbance and gains are the GUESSES of spec-000 §6 (flagged in the scenario
+files) and Table 1 can only be compared through relations (Case 2 / Case 1, joint order).
+
+Scenario files ``gao2021/s1_no_disturbance`` (Figs. 4-5, Table 1 Case 1),
+``s2_disturbance_no_observer`` (Figs. 6-7), ``s3_large_gains`` (Figs. 8-9) and
+``s4_fxtesdo`` (Figs. 10-13, Table 1 Case 2; plus a sampled-data variant and the linear-ESO
+baseline). Claims A1-A11 of spec-000 §10.
+
+Blocks registered here: observers ``fxtesdo`` (eq. (6)) and ``linear_eso`` (Han), controller
+``fxtidtc`` (eq. (19)).
+
+Numerics: continuous mode (every block at every RK4 stage), ``dt = 2e-4`` s, 10 s, saved
+every 1 ms; ``fast=True`` uses ``dt = 2e-3`` s and fewer points in the fixed-time studies.
+All continuous runs with the S4 loop structure (the paper's four runs, the observer's
+fixed-time spread and its disturbance-amplitude scan) are simulated as one vmapped batch:
+runs without an observer carry the S4 observer as a *passive monitor* (the controller's
+compensation is off, so the loop is unchanged; checked in the tests), and runs without a
+disturbance carry a zero one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pandas as pd
+
+from .. import metrics
+from ..bounds import bi_limit_chain_bound
+from ..controllers.inverse_dynamics import FxTIDTC
+from ..observers.eso import LinearESO, eso_error_matrix, inverse_inertia_bounds
+from ..observers.fxtesdo import FxTESDO
+from ..plants import AbstractManipulator
+from ..report import ClaimResult, PaperReport, check, save_figure
+from ..scenarios import Scenario, load_scenario, parse_scenario
+from ..scenarios.registry import register_block
+from ..signals import SinusoidalDisturbance
+from ..sim import ClosedLoop, Result, SimConfig, simulate, simulate_batch, stack_systems
+from .registry import register_paper
+
+__all__ = [
+    "FILES",
+    "RUNS",
+    "TABLE1",
+    "run_scenario",
+    "table1_metrics",
+    "observer_error_settling",
+    "controller_error_settling",
+    "reproduce",
+]
+
+PAPER_ID = "gao2021"
+FILES = ("s1_no_disturbance", "s2_disturbance_no_observer", "s3_large_gains", "s4_fxtesdo")
+#: (key, file, case) of every scenario run; ``case=None`` for files without cases
+RUNS: tuple[tuple[str, str, str | None], ...] = (
+    ("S1", "s1_no_disturbance", None),
+    ("S2", "s2_disturbance_no_observer", None),
+    ("S3", "s3_large_gains", "large"),
+    ("S3_80_20", "s3_large_gains", "large_80_20"),
+    ("S4", "s4_fxtesdo", "fxtesdo"),
+    ("S4_sampled", "s4_fxtesdo", "sampled"),
+    ("S4_linear_eso", "s4_fxtesdo", "linear_eso"),
+)
+FAST_RUNS = ("S1", "S2", "S3", "S4")
+FAST_DT = 2e-3
+BAND = 0.01  # settling band of Table 1 [GUESS, spec-000 §7]
+
+#: Table 1 of the paper [TEXT values; column mapping RECONSTRUCTED, spec-000 §7]
+TABLE1: dict[str, dict[str, float]] = {
+    "Case 1": {"e_bar_1": 0.024, "e_bar_2": 0.087, "ts_1": 0.100, "ts_2": 0.300, "J_1": 0.835, "J_2": 1.736},
+    "Case 2": {"e_bar_1": 0.026, "e_bar_2": 0.095, "ts_1": 0.100, "ts_2": 0.300, "J_1": 0.875, "J_2": 1.728},
+}
+TABLE1_COLS = ("e_bar_1", "e_bar_2", "ts_1", "ts_2", "J_1", "J_2")
+#: spec-000 R4: observer fixed-time study, error system (8) along q_d(t) (reference values)
+A1_SPREAD = (1e-2, 1e-1, 1.0, 1e1, 1e2, 1e3, 1e4, 1e6, 1e8, 1e10)
+A1_SPREAD_FAST = (1e-2, 1.0, 1e2, 1e4, 1e6, 1e8)
+A1B_SPREAD = (1e-2, 1e-1, 1.0, 1e1, 1e2, 1e3)
+A1B_SPREAD_FAST = (1e-2, 1.0, 1e2, 1e3)
+A2_SCALES = (0.5, 1.0, 2.0)
+A3_SPREAD = (1.0, 10.0, 100.0, 1000.0, 1e4, 1e6, 1e8)
+
+Vec = float | list[float]
+
+
+# ----------------------------------------------------------------------------- blocks
+@register_block("observer", "fxtesdo")
+def _fxtesdo(model: AbstractManipulator, k1: float, k2: float, k3: float, alpha: float, beta: float,
+             init_offset: list[list[float]] | None = None, lambda_M: float | None = None, strict: bool = False) -> FxTESDO:
+    return FxTESDO(model, k1, k2, k3, alpha, beta, init_offset=init_offset, lambda_M=lambda_M, strict=strict)
+
+
+@register_block("observer", "linear_eso")
+def _linear_eso(model: AbstractManipulator, l1: float, l2: float, l3: float, init_offset: list[list[float]] | None = None,
+                lambda_M: float | None = None, strict: bool = False) -> LinearESO:
+    return LinearESO(model, l1, l2, l3, init_offset=init_offset, lambda_M=lambda_M, strict=strict)
+
+
+@register_block("controller", "fxtidtc")
+def _fxtidtc(model: AbstractManipulator, c1: Vec, c2: Vec, alpha_c: float = 0.8, beta_c: float = 1.2, c3: Vec | None = None,
+             c4: Vec | None = None, separate_gains: bool = False, compensate: bool = True) -> FxTIDTC:
+    return FxTIDTC(model, c1, c2, alpha_c, beta_c, c3=c3, c4=c4, separate_gains=separate_gains, compensate=compensate)
+
+
+# ----------------------------------------------------------------------------- running
+def run_scenario(key: str, *, fast: bool = False) -> Scenario:
+    """The scenario of run ``key`` of :data:`RUNS`; ``fast``: ``dt = 2e-3`` s, saved every 2 ms."""
+    file, case = next((f, c) for k, f, c in RUNS if k == key)
+    scen = load_scenario(f"{PAPER_ID}/{file}")
+    if case is not None:
+        scen = scen.case(case)
+    if fast:
+        data = scen.model_dump()
+        data["simulation"]["dt"] = FAST_DT
+        data["simulation"]["save_every"] = 1
+        scen = parse_scenario(data, source=f"{PAPER_ID}/{file} ({case}, fast)")
+    return scen
+
+
+@dataclasses.dataclass(frozen=True)
+class Run:
+    key: str
+    result: Result
+    system: ClosedLoop
+    config: SimConfig
+
+
+def _structure_key(system: ClosedLoop):
+    leaves, treedef = jax.tree.flatten(system)
+    return treedef, tuple(np.shape(leaf) for leaf in leaves)
+
+
+def _with_monitor(system: ClosedLoop, monitor: FxTESDO) -> ClosedLoop:
+    """``system`` with the S4 observer as a passive monitor (no compensation) and a zero
+    disturbance where it has none, so that it shares S4's structure."""
+    ctrl = system.controller
+    if system.observer is None:
+        if not isinstance(ctrl, FxTIDTC) or ctrl.compensate:
+            raise ValueError("a passive monitor needs an FxTIDTC with compensate=False")
+        system = dataclasses.replace(system, observer=monitor)
+    if system.disturbance is None:
+        n = system.plant.n_inputs
+        system = dataclasses.replace(system, disturbance=SinusoidalDisturbance(np.zeros(n), 1.0, np.zeros(n), np.zeros(n)))
+    return system
+
+
+def _simulate_groups(items: list[tuple[str, ClosedLoop, np.ndarray, SimConfig]]) -> dict[str, Run]:
+    groups: dict = {}
+    for item in items:
+        groups.setdefault((_structure_key(item[1]), item[3]), []).append(item)
+    out: dict[str, Run] = {}
+    for (_, cfg), group in groups.items():
+        if len(group) == 1:
+            key, system, x0, _ = group[0]
+            results = [simulate(system, x0, cfg, name=key)]
+        else:
+            batch = simulate_batch(stack_systems([g[1] for g in group]), np.stack([g[2] for g in group]), cfg, vary_system=True)
+            results = [batch[i] for i in range(len(group))]
+        for (key, system, _, _), res in zip(group, results):
+            res.name = key
+            res.attrs.update({"paper": PAPER_ID, "run": key})
+            out[key] = Run(key, res, system, cfg)
+    return out
+
+
+def simulate_runs(*, fast: bool = False, keys=None, a1b=None, a2=None) -> dict[str, Run]:
+    """Simulate the scenario runs ``keys`` plus the closed-loop observer studies:
+    ``A1b@s`` (S4 with a constant ``d = (1, 2)`` N m and ``x3_hat(0) = d + s (1, -0.5)``,
+    spec-000 A1(b)) for ``s`` in ``a1b``
+    and ``A2@k`` (S4 with the disturbance scaled by ``k``, A2) for ``k`` in ``a2``."""
+    keys = (FAST_RUNS if fast else tuple(k for k, _, _ in RUNS)) if keys is None else tuple(keys)
+    a1b = (A1B_SPREAD_FAST if fast else A1B_SPREAD) if a1b is None else tuple(a1b)
+    a2 = A2_SCALES if a2 is None else tuple(a2)
+    s4_system, x0_s4, cfg_s4 = run_scenario("S4", fast=fast).build()
+    monitor = s4_system.observer
+    items = []
+    for key in keys:
+        system, x0, cfg = run_scenario(key, fast=fast).build()
+        if cfg.mode == "continuous" and isinstance(system.observer, (FxTESDO, type(None))):
+            system = _with_monitor(system, monitor)
+        items.append((key, system, x0, cfg))
+    n = s4_system.plant.n_inputs
+    direction = np.array([1.0, -0.5])[:n] if n == 2 else np.ones(n)
+    d0 = s4_system.disturbance
+    d_const = np.array([1.0, 2.0])[:n] if n == 2 else np.ones(n)
+    const = eqx.tree_at(lambda w: (w.amplitude, w.offset), d0, (d0.amplitude * 0.0, jnp.asarray(d_const)))
+    for s in a1b:
+        off = np.zeros((3, n))
+        off[2] = d_const + s * direction
+        obs = eqx.tree_at(lambda o: o.init_offset, monitor, jnp.asarray(off))
+        items.append((f"A1b@{s:g}", dataclasses.replace(s4_system, observer=obs, disturbance=const), x0_s4, cfg_s4))
+    for k in a2:
+        if k == 1.0 and "S4" in keys:
+            continue
+        dist = eqx.tree_at(lambda w: (w.amplitude, w.offset), d0, (d0.amplitude * k, d0.offset * k))
+        items.append((f"A2@{k:g}", dataclasses.replace(s4_system, disturbance=dist), x0_s4, cfg_s4))
+    return _simulate_groups(items)
+
+
+# ----------------------------------------------------------------------------- metrics
+def table1_metrics(res: Result, band: float = BAND) -> dict[str, float]:
+    """Table 1 metrics of spec-000 §7 on the saved grid: ``e_bar_i = (1/T) int |e1_i|``,
+    ``ts_i`` = last exit from ``|e1_i| <= band`` (interpolated), ``J_i = int_0^ts_i tau_i^2``;
+    and the alternatives ``J_T = int_0^T ||tau||^2``, ``int |tau_i|``, RMS error, residual."""
+    t, e, u = res.time, res["e"], res["u"]
+    n = e.shape[1]
+    e_bar = metrics.mean_abs(t, e)
+    ts = metrics.settling_time(t, e, band)
+    row: dict[str, float] = {}
+    for j in range(n):
+        row[f"e_bar_{j + 1}"] = float(e_bar[j])
+    for j in range(n):
+        row[f"ts_{j + 1}"] = float(ts[j])
+    for j in range(n):
+        row[f"J_{j + 1}"] = float(metrics.control_energy(t, u[:, j], 0.0, ts[j])) if np.isfinite(ts[j]) else float("nan")
+    resid = metrics.max_abs(t, e, 3.0)
+    rms = metrics.rms(t, e)
+    absu = metrics.iae(t, u)
+    for j in range(n):
+        row[f"resid_{j + 1}"] = float(resid[j])
+        row[f"rms_{j + 1}"] = float(rms[j])
+        row[f"int_abs_tau_{j + 1}"] = float(absu[j])
+    row["J_T"] = float(np.sum(metrics.control_energy(t, u)))
+    row["peak_tau"] = float(np.max(res.u_peak))
+    if "q_hat" in res.signals:
+        err = metrics.max_abs(t, res["d_hat"] - res["d"], 1.0)
+        for j in range(n):
+            row[f"dhat_err_{j + 1}"] = float(err[j])
+    return row
+
+
+def _last_exit(t: np.ndarray, x: np.ndarray, band) -> np.ndarray:
+    """Last time each column of ``x`` is outside ``|x| <= band`` (``t[0]`` if never; ``inf`` if at the end)."""
+    return np.atleast_1d(metrics.settling_time(t, x, band, interpolate=True))
+
+
+def _stop_event(level: float):
+    """Terminal event ``max|z| = level``: the error has reached ``level`` (far below the band);
+    for ``h = 0`` the origin is then reached in finite time and the field is no longer worth
+    integrating (the fractional powers make adaptive steps collapse at the origin)."""
+
+    def event(t, z):
+        return float(np.max(np.abs(z))) - level
+
+    event.terminal = True
+    event.direction = -1
+    return event
+
+
+def observer_error_settling(observer: FxTESDO, model: AbstractManipulator, reference, s_values, *, band: float = 1e-3,
+                            direction=(1.0, -0.5), t_end: float = 20.0, rtol: float = 1e-9, atol: float = 1e-12,
+                            limit: str = "full", stop: float = 1e-7) -> np.ndarray:
+    """Spec-000 A1(a): the error system (8) (``observer.error_field``, ``h = 0``) along
+    ``M^{-1}(q_d(t))`` from ``e = (0, 0, s * direction)``; returns, per ``s``, the last time
+    with ``||e||_inf > band`` (adaptive Dormand-Prince 8(5,3), scipy ``DOP853``), integrating
+    until ``||e||_inf`` first falls to ``stop`` (far below ``band``) or ``t_end``."""
+    import scipy.integrate
+
+    n = model.n_joints
+    direction = np.asarray(direction, dtype=float)[:n]
+
+    @jax.jit
+    def rhs(t, z):
+        q = reference(t)
+        Minv = jnp.linalg.inv(model.mass_matrix(q))
+        return observer.error_field(z.reshape(3, n), Minv, jnp.zeros(n), limit=limit).reshape(-1)
+
+    out = []
+    for s in s_values:
+        z0 = np.zeros(3 * n)
+        z0[2 * n :] = s * direction
+        sol = scipy.integrate.solve_ivp(lambda t, z: np.asarray(rhs(t, z)), (0.0, t_end), z0, method="DOP853",
+                                        rtol=rtol, atol=atol, events=_stop_event(stop))
+        if not sol.success:
+            out.append(np.nan)
+            continue
+        out.append(float(_last_exit(sol.t, np.max(np.abs(sol.y), axis=0), band)[0]))
+    return np.asarray(out)
+
+
+def controller_error_settling(ctrl: FxTIDTC, s_values, *, band: float = 1e-3, t_end: float = 12.0, rtol: float = 1e-10,
+                              atol: float = 1e-13, stop: float = 1e-7) -> np.ndarray:
+    """Spec-000 A3: the controller error system (20) with ``d_tilde = 0``
+    (``ctrl.closed_loop_field``), joint 1 from ``e1(0) = s``, ``e2(0) = 0``; returns, per ``s``,
+    the last time with ``max(|e1|, |e2|) > band`` for joint 1 (the error-system state, as in
+    spec-000 §9; scipy ``DOP853``)."""
+    import scipy.integrate
+
+    n = ctrl.model.n_joints
+
+    @jax.jit
+    def rhs(t, z):
+        de1, de2 = ctrl.closed_loop_field(z[:n], z[n:])
+        return jnp.concatenate([de1, de2])
+
+    out = []
+    for s in s_values:
+        z0 = np.zeros(2 * n)
+        z0[:n] = s
+        sol = scipy.integrate.solve_ivp(lambda t, z: np.asarray(rhs(t, z)), (0.0, t_end), z0, method="DOP853", rtol=rtol, atol=atol,
+                                        events=_stop_event(stop))
+        out.append(float(_last_exit(sol.t, np.max(np.abs(sol.y[[0, n]]), axis=0), band)[0]) if sol.success else np.nan)
+    return np.asarray(out)
+
+
+def _fmt(v, digits=4, unit="") -> str:
+    return "/".join(f"{x:.{digits}g}" for x in np.atleast_1d(v)) + (f" {unit}" if unit else "")
+
+
+# ----------------------------------------------------------------------------- claims
+def evaluate_claims(scenarios: dict[str, Scenario], runs: dict[str, Run], *, fast: bool = False) -> tuple[list[ClaimResult], dict]:
+    """Claims A1-A11 of spec-000 §10; returns the results and the numbers used."""
+    claims = {c.id: c for s in scenarios.values() for c in s.claims}
+    out: list[ClaimResult] = []
+    info: dict = {}
+    m = {k: table1_metrics(r.result) for k, r in runs.items() if not k.startswith(("A1b", "A2"))}
+    info["metrics"] = m
+
+    def resid(key):
+        return np.array([m[key]["resid_1"], m[key]["resid_2"]])
+
+    s4_system = runs["S4"].system
+    obs: FxTESDO = s4_system.observer
+    ctrl: FxTIDTC = runs["S1"].system.controller
+    model = obs.model
+
+    # A1: (a) error system (8) along M^-1(q_d(t)); (b) closed loop
+    spread = A1_SPREAD_FAST if fast else A1_SPREAD
+    Ta = observer_error_settling(obs, model, s4_system.reference, spread, rtol=1e-6 if fast else 1e-9, atol=1e-10 if fast else 1e-12)
+    a1b_keys = sorted((k for k in runs if k.startswith("A1b@")), key=lambda k: float(k.split("@")[1]))
+    s_b = np.array([float(k.split("@")[1]) for k in a1b_keys])
+    Tb = []
+    for k in a1b_keys:
+        res = runs[k].result
+        Tb.append(float(np.max(_last_exit(res.time, res["d_hat"] - res["d"], 1e-3))))
+    Tb = np.asarray(Tb)
+    sa = np.asarray(spread)
+    big = sa >= 1e4
+    incr = np.diff(Ta[big])
+    steps = np.diff(np.log10(sa[big]))
+    two_dec = np.all(np.isclose(steps, 2.0))
+    ratios = incr[1:] / incr[:-1] if incr.size >= 2 else np.array([])
+    mono = bool(np.all(np.diff(Ta) > 0))
+    sat_ok = bool(two_dec and ratios.size >= 1 and np.all(np.abs(ratios - 0.52) <= 0.15))
+    ok_b = bool(np.all(np.isfinite(Tb)) and np.all(Tb < 6.0))
+    txt = (f"(a) s = {_fmt(sa, 2)}: T = {_fmt(Ta, 4)} s; two-decade increment ratios above 1e4: {_fmt(ratios, 3)} "
+           f"(0-limit prediction 10^(-2(beta-1)/(2beta-1)) = {10 ** (-2 * (obs.beta - 1) / (2 * obs.beta - 1)):.3f}); "
+           f"(b) closed loop, s = {_fmt(s_b, 2)}: T = {_fmt(Tb, 4)} s (max {np.max(Tb):.3f} s)")
+    out.append(check(claims["A1"], txt, mono and sat_ok and ok_b,
+                     note="bounded but not small: T grows ~2x per decade while the error stays in the 0-limit regime (|e1| < 1); spec-000 R4"))
+    info["A1"] = {"s_a": sa, "T_a": Ta, "s_b": s_b, "T_b": Tb}
+
+    # A2: neighbourhood vs disturbance amplitude
+    scales, errs = [], []
+    for k in A2_SCALES:
+        key = "S4" if k == 1.0 and "S4" in runs and f"A2@{k:g}" not in runs else f"A2@{k:g}"
+        if key not in runs:
+            continue
+        res = runs[key].result
+        scales.append(k)
+        errs.append(float(np.max(metrics.max_abs(res.time, res["d_hat"] - res["d"], 4.0))))
+    scales, errs = np.asarray(scales), np.asarray(errs)
+    r2 = errs[1:] / errs[:-1]
+    ok = bool(len(errs) >= 2 and np.all(np.diff(errs) > 0) and np.all(np.abs(r2 - 2.83) <= 0.3))
+    slope = np.polyfit(np.log(scales), np.log(errs), 1)[0] if len(errs) >= 2 else np.nan
+    out.append(check(claims["A2"], f"scale {_fmt(scales, 2)}: max_(t>4 s) ||d_hat - d||_inf = {_fmt(errs, 4, 'N m')}; ratio per doubling "
+                     f"{_fmt(r2, 3)}; fitted exponent {slope:.3f} (prediction (2a-1)/(3a-2) = {(2 * obs.alpha - 1) / (3 * obs.alpha - 2):.3f})", ok))
+    info["A2"] = {"scales": scales, "errors": errs}
+
+    # A3: controller error system, fixed time, entry-13 bound
+    Tc = controller_error_settling(ctrl, A3_SPREAD[:5] if fast else A3_SPREAD)
+    sc = np.asarray(A3_SPREAD[: Tc.size])
+    bound = bi_limit_chain_bound(np.asarray(ctrl.c1[:1].tolist() + ctrl.c2[:1].tolist()), np.asarray(ctrl.c3[:1].tolist() + ctrl.c4[:1].tolist()),
+                                 ctrl.alpha_c, ctrl.beta_c)
+    inc = np.diff(Tc)
+    ok = bool(Tc[sc == 1000.0][0] < 2 * Tc[sc == 1.0][0] and np.all(inc[1:] < inc[:-1]) and bound.applicable and np.all(Tc < bound.value))
+    out.append(check(claims["A3"], f"e1(0) = {_fmt(sc, 2)}: T(max(|e1|, |e2|) < 1e-3) = {_fmt(Tc, 4)} s; T(1000)/T(1) = {Tc[sc == 1000.0][0] / Tc[sc == 1.0][0]:.3f}; "
+                     f"entry-13 bound (settling-time-bounds.md, heuristic) = {bound.value:.3f} s", ok))
+    info["A3"] = {"s": sc, "T": Tc, "bound": bound.value}
+
+    # A4: C2 on a grid of q2
+    q2 = np.linspace(-np.pi, np.pi, 2001)
+    Q = jnp.stack([jnp.zeros_like(jnp.asarray(q2)), jnp.asarray(q2)], axis=1)
+    Minvs = np.asarray(jax.vmap(lambda q: jnp.linalg.inv(model.mass_matrix(q)))(Q))
+    lam_M_grid = float(np.linalg.eigvalsh(Minvs)[:, -1].max())
+    hurwitz = bool(all(np.all(np.linalg.eigvals(eso_error_matrix(float(obs.k1), float(obs.k2), float(obs.k3), Mi)).real < 0)
+                       for Mi in Minvs[::20]))
+    lhs, rhs = float(obs.k1 * obs.k2), float(obs.k3) * lam_M_grid
+    out.append(check(claims["A4"], f"k1 k2 = {lhs:.1f} > k3 lambda_M = {rhs:.1f} (lambda_M = {lam_M_grid:.5f} on the grid, {obs.lambda_M:.5f} "
+                     f"by the observer's search; 3 + 2 sqrt 2 = {3 + 2 * np.sqrt(2):.5f}); A(q) Hurwitz on the grid: {hurwitz}", bool(lhs > rhs and hurwitz)))
+
+    # A5: S1 residual, ordering
+    s1 = m["S1"]
+    ok = bool(np.isfinite(s1["ts_1"]) and np.isfinite(s1["ts_2"]) and np.all(resid("S1") < 1e-4) and s1["ts_2"] >= s1["ts_1"])
+    out.append(check(claims["A5"], f"ts = {s1['ts_1']:.4f}/{s1['ts_2']:.4f} s; max_(t>3 s) |e| = {_fmt(resid('S1'), 3, 'rad')}", ok))
+
+    # A6, A7, A8
+    r1, r2_, r3, r4 = resid("S1"), resid("S2"), resid("S3"), resid("S4")
+    out.append(check(claims["A6"], f"S2 {_fmt(r2_, 4, 'rad')} vs S1 {_fmt(r1, 3, 'rad')} (ratio {_fmt(r2_ / r1, 3)})", bool(np.all(r2_ > 10 * r1))))
+    out.append(check(claims["A7"], f"S3 {_fmt(r3, 4, 'rad')} vs S2 {_fmt(r2_, 4, 'rad')} (ratio {_fmt(r3 / r2_, 3)})", bool(np.all(r3 <= r2_ / 3))))
+    rel = {c: m["S4"][c] / m["S1"][c] - 1 for c in TABLE1_COLS}
+    ok = bool(np.all(r4 <= r2_ / 100) and all(abs(v) <= 0.15 for v in rel.values()))
+    out.append(check(claims["A8"], f"residual S4 {_fmt(r4, 3, 'rad')} = S2 / {_fmt(r2_ / r4, 4)}; S4 vs S1: "
+                     + ", ".join(f"{c} {100 * v:+.1f} %" for c, v in rel.items()), ok))
+
+    # A9: estimation time
+    res4 = runs["S4"].result
+    d = res4["d"]
+    t9 = _last_exit(res4.time, res4["d_hat"] - d, 0.05 * np.max(np.abs(d), axis=0))
+    out.append(check(claims["A9"], f"|d_hat - d| < 5 % of max|d| from t = {_fmt(t9, 4, 's')} on; max_(t>1 s) |d_hat - d| = "
+                     f"{_fmt([m['S4']['dhat_err_1'], m['S4']['dhat_err_2']], 4, 'N m')}", bool(np.all(t9 < 1.0))))
+
+    # A10: Table 1 relations
+    pr = {c: TABLE1["Case 2"][c] / TABLE1["Case 1"][c] for c in TABLE1_COLS}
+    mr = {c: m["S4"][c] / m["S1"][c] for c in TABLE1_COLS}
+    within = {c: abs(mr[c] / pr[c] - 1) <= 0.15 for c in ("e_bar_1", "e_bar_2", "ts_1", "ts_2")}
+    order = all((m[k]["e_bar_2"] > m[k]["e_bar_1"]) and (m[k]["ts_2"] > m[k]["ts_1"]) for k in ("S1", "S4"))
+    txt = "; ".join(f"{c}: measured {mr[c]:.3f} vs paper {pr[c]:.3f}" for c in TABLE1_COLS) + f"; joint 2 larger e_bar and ts in both cases: {order}"
+    j_order = all(m[k]["J_2"] > m[k]["J_1"] for k in ("S1", "S4"))
+    out.append(check(claims["A10"], txt, bool(all(within.values()) and order),
+                     note=f"J excluded (spec-000 R6): J_2 > J_1 as in the paper: {j_order} (measured J_1/J_2 = {m['S1']['J_1'] / m['S1']['J_2']:.2f} in Case 1)"))
+
+    # A11: absolute values, side by side only
+    txt = "; ".join(f"Case {i}: " + ", ".join(f"{c} {m[k][c]:.4g}" for c in TABLE1_COLS) for i, k in ((1, "S1"), (2, "S4")))
+    out.append(check(claims["A11"], txt, None, verdict="not_reproducible",
+                     note="plant, reference, disturbance and gains lost; the guessed set gives other scales (e.g. J ~ 1e3 vs ~1)"))
+    order_ids = ["A1", "A2", "A3", "A4", "A5", "A6", "A7", "A8", "A9", "A10", "A11"]
+    out.sort(key=lambda c: order_ids.index(c.id))
+    return out, info
+
+
+def table1_frame(m: dict[str, dict[str, float]]) -> pd.DataFrame:
+    """Table 1 side by side (paper / measured, and the Case 2 / Case 1 ratios), then the other runs."""
+    cols = list(TABLE1_COLS)
+    extra = ["resid_1", "resid_2", "J_T", "peak_tau", "dhat_err_1", "dhat_err_2"]
+    rows = []
+    rows.append({"row": "Case 1, paper (Table 1)", **TABLE1["Case 1"]})
+    rows.append({"row": "Case 1 = S1, measured", **{c: m["S1"].get(c, np.nan) for c in cols + extra}})
+    rows.append({"row": "Case 2, paper (Table 1)", **TABLE1["Case 2"]})
+    rows.append({"row": "Case 2 = S4, measured", **{c: m["S4"].get(c, np.nan) for c in cols + extra}})
+    rows.append({"row": "Case 2 / Case 1, paper", **{c: TABLE1["Case 2"][c] / TABLE1["Case 1"][c] for c in cols}})
+    rows.append({"row": "Case 2 / Case 1, measured", **{c: m["S4"][c] / m["S1"][c] for c in cols}})
+    for key in m:
+        if key not in ("S1", "S4"):
+            rows.append({"row": f"{key}, measured", **{c: m[key].get(c, np.nan) for c in cols + extra}})
+    return pd.DataFrame(rows, columns=["row"] + cols + extra)
+
+
+# ----------------------------------------------------------------------------- figures
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _fig_errors(res: Result, signal: str, title: str, ylabel: str):
+    plt = _plt()
+    fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    for j, ax in enumerate(axes):
+        ax.plot(res.time, res[signal][:, j], "b-", lw=1.0)
+        ax.axhline(0.0, color="k", lw=0.5)
+        ax.set_ylabel(f"{ylabel}{j + 1}")
+        ax.grid(True, alpha=0.3)
+        inset = ax.inset_axes([0.55, 0.45, 0.4, 0.45])
+        late = res.time >= 3.0
+        inset.plot(res.time[late], res[signal][late, j], "r-", lw=0.8)
+        inset.set_title("t >= 3 s", fontsize="x-small")
+        inset.tick_params(labelsize="x-small")
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def _fig_dhat(res: Result, diff: bool, title: str):
+    plt = _plt()
+    fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    for j, ax in enumerate(axes):
+        if diff:
+            ax.plot(res.time, res["d_hat"][:, j] - res["d"][:, j], "b-", lw=1.0)
+            ax.set_ylabel(f"d_hat{j + 1} - d{j + 1} [N m]")
+        else:
+            ax.plot(res.time, res["d"][:, j], "k-", lw=1.2, label="d")
+            ax.plot(res.time, res["d_hat"][:, j], "r--", lw=1.0, label="d_hat")
+            ax.set_ylabel(f"d{j + 1} [N m]")
+            ax.legend(loc="upper right", fontsize="small")
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def _fig_powers():
+    plt = _plt()
+    x = np.linspace(0, 2, 401)
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    for p in (0.5, 0.8, 1.0, 1.2, 1.5):
+        ax.plot(x, x**p, lw=1.2, label=f"|x|^{p:g}")
+    ax.plot(x, x**0.8 + x**1.2, "k--", lw=1.2, label="|x|^0.8 + |x|^1.2")
+    ax.set_xlabel("|x|")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small")
+    ax.set_title("Fig. 3: power functions (Remark 1; exponents GUESS)")
+    fig.tight_layout()
+    return fig
+
+
+def _fig_fixed_time(info: dict):
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    a1 = info["A1"]
+    axes[0].semilogx(a1["s_a"], a1["T_a"], "bo-", label="error system (8) along q_d(t)")
+    axes[0].semilogx(a1["s_b"], a1["T_b"], "rs-", label="closed loop S4, d = d(t)")
+    axes[0].set_xlabel("initial disturbance-estimate error scale s [N m]")
+    axes[0].set_ylabel("last time with ||d_hat - d|| > 1e-3 [s]")
+    axes[0].set_title("FxTESDO: settling time vs initial error (A1)")
+    axes[0].grid(True, which="both", alpha=0.3)
+    axes[0].legend(fontsize="small")
+    a3 = info["A3"]
+    axes[1].semilogx(a3["s"], a3["T"], "go-", label="error system (20)")
+    axes[1].axhline(a3["bound"], color="k", ls="--", label=f"entry-13 bound {a3['bound']:.1f} s")
+    axes[1].set_xlabel("initial position error e1(0) [rad]")
+    axes[1].set_ylabel("last time with |e1| > 1e-3 [s]")
+    axes[1].set_title("FxTIDTC: settling time vs initial error (A3)")
+    axes[1].grid(True, which="both", alpha=0.3)
+    axes[1].legend(fontsize="small")
+    fig.tight_layout()
+    return fig
+
+
+def _fig_eso(runs: dict[str, Run]):
+    plt = _plt()
+    fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    for key, style in (("S4", "b-"), ("S4_linear_eso", "r--"), ("S4_sampled", "g:")):
+        if key not in runs:
+            continue
+        res = runs[key].result
+        for j, ax in enumerate(axes):
+            ax.semilogy(res.time, np.maximum(np.abs(res["d_hat"][:, j] - res["d"][:, j]), 1e-8), style, lw=0.9, label=key)
+    for j, ax in enumerate(axes):
+        ax.set_ylabel(f"|d_hat{j + 1} - d{j + 1}| [N m]")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize="small")
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle("FxTESDO vs linear ESO (same linear gains) and the sampled-data variant")
+    fig.tight_layout()
+    return fig
+
+
+FIGURES = {
+    "fig4": ("S1", "e", "Fig. 4: S1 (d = 0), position errors", "e"),
+    "fig5": ("S1", "e_vel", "Fig. 5: S1 (d = 0), velocity errors", "de"),
+    "fig6": ("S2", "e", "Fig. 6: S2 (d != 0, no observer), position errors", "e"),
+    "fig7": ("S2", "e_vel", "Fig. 7: S2 (d != 0, no observer), velocity errors", "de"),
+    "fig8": ("S3", "e", "Fig. 8: S3 (large gains, no observer), position errors", "e"),
+    "fig9": ("S3", "e_vel", "Fig. 9: S3 (large gains, no observer), velocity errors", "de"),
+    "fig10": ("S4", "e", "Fig. 10: S4 (FxTESDO + small gains), position errors", "e"),
+    "fig11": ("S4", "e_vel", "Fig. 11: S4 (FxTESDO + small gains), velocity errors", "de"),
+}
+
+
+# ----------------------------------------------------------------------------- reproduce
+@register_paper(
+    PAPER_ID,
+    title="Gao et al.: FxTESDO + FxTIDTC for a two-link manipulator",
+    citation="H. Gao et al., Trans. Inst. Meas. Control (2021), doi:10.1177/0142331220983637; spec-000",
+)
+def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
+    out_dir = Path(out_dir)
+    scenarios = {f: load_scenario(f"{PAPER_ID}/{f}") for f in FILES}
+    runs = simulate_runs(fast=fast)
+    claims, info = evaluate_claims(scenarios, runs, fast=fast)
+
+    files = [run.result.save(out_dir / f"{key.replace('@', '_at_')}.nc") for key, run in runs.items()
+             if not key.startswith(("A1b", "A2"))]
+    figures = save_figure(_fig_powers(), out_dir / "fig3")
+    for name, (key, signal, title, ylabel) in FIGURES.items():
+        figures += save_figure(_fig_errors(runs[key].result, signal, title, ylabel), out_dir / name)
+    figures += save_figure(_fig_dhat(runs["S4"].result, False, "Fig. 12: S4, disturbance and FxTESDO estimate"), out_dir / "fig12")
+    figures += save_figure(_fig_dhat(runs["S4"].result, True, "Fig. 13: S4, estimation error d_hat - d"), out_dir / "fig13")
+    figures += save_figure(_fig_fixed_time(info), out_dir / "fig_fixed_time")
+    figures += save_figure(_fig_eso(runs), out_dir / "fig_eso_comparison")
+
+    table = table1_frame(info["metrics"])
+    table.to_csv(out_dir / "table1.csv", index=False)
+    dt = runs["S4"].config.dt
+    m = info["metrics"]
+    notes = [
+        "Every number of Section 5 except Table 1 was lost: plant, reference, disturbance, gains and initial state are the "
+        "GUESSES of spec-000 §6 (flags below), so Table 1's absolute values are not reproducible (A11); the relations are checked (A10).",
+        "Table 1 columns read as [e_bar_1, e_bar_2, ts_1, ts_2, J_1, J_2]; e_bar = time mean of |e1| over [0, 10 s]; ts = last exit "
+        f"from |e1| <= {BAND} rad (GUESS band); J_i = int_0^ts_i tau_i^2 dt. Also listed: residual max_(t>3 s) |e|, J_T = int ||tau||^2 "
+        "over [0, T], peak |tau|, max_(t>1 s) |d_hat - d|.",
+        f"Numerics: continuous mode (every block at every RK4 stage), dt = {dt:g} s{' (fast mode)' if fast else ''}, 1 ms saved grid "
+        "for the metrics; observer/controller error-system studies (A1(a), A3) use scipy DOP853 (rtol 1e-9).",
+        "Runs without an observer carry the S4 FxTESDO as a passive monitor (FxTIDTC compensation off) so that all continuous runs "
+        "share one compiled batch; the tests check that this leaves the loop unchanged.",
+    ]
+    if "S4_sampled" in m:
+        notes.append(f"Sampled-data finding: holding measurement, estimate and torque over each {dt:g} s step (ZOH) raises the steady "
+                     f"estimation error max_(t>1 s)|d_hat - d| from {_fmt([m['S4']['dhat_err_1'], m['S4']['dhat_err_2']], 3)} N m "
+                     f"(continuous) to {_fmt([m['S4_sampled']['dhat_err_1'], m['S4_sampled']['dhat_err_2']], 3)} N m and the residual from "
+                     f"{_fmt([m['S4']['resid_1'], m['S4']['resid_2']], 3)} to {_fmt([m['S4_sampled']['resid_1'], m['S4_sampled']['resid_2']], 3)} rad: "
+                     "the fractional injection powers make the observer sensitive to the sample-and-hold of q.")
+    if "S4_linear_eso" in m:
+        notes.append(f"Linear-ESO baseline (Han; same linear gains 30/300/1000): max_(t>1 s)|d_hat - d| = "
+                     f"{_fmt([m['S4_linear_eso']['dhat_err_1'], m['S4_linear_eso']['dhat_err_2']], 3)} N m, residual "
+                     f"{_fmt([m['S4_linear_eso']['resid_1'], m['S4_linear_eso']['resid_2']], 3)} rad, against the FxTESDO's "
+                     f"{_fmt([m['S4']['dhat_err_1'], m['S4']['dhat_err_2']], 3)} N m and {_fmt([m['S4']['resid_1'], m['S4']['resid_2']], 3)} rad.")
+    if "S3_80_20" in m:
+        notes.append(f"Large gains alternative (80, 20) of spec-000 R7.3: residual {_fmt([m['S3_80_20']['resid_1'], m['S3_80_20']['resid_2']], 3)} rad, "
+                     f"ts {_fmt([m['S3_80_20']['ts_1'], m['S3_80_20']['ts_2']], 3)} s (A7 uses (80, 40)).")
+    notes.append("Proof gaps inherited from the paper (spec-000 R3, R7): C2 makes A(q) Hurwitz only for each frozen q (no common "
+                 "quadratic Lyapunov function exists for these gains), and GAS of the full bi-limit field is supported numerically only.")
+    notes += [f"flag [{f.tag}] {f.item}: {f.note}" for f in scenarios["s4_fxtesdo"].flags]
+    notes.append(f"flag [GUESS] controller large gains: {next(f.note for f in scenarios['s3_large_gains'].flags if 'large gains' in f.item)}")
+    return PaperReport(
+        paper_id=PAPER_ID,
+        title="Gao et al. (2021): FxTESDO + FxTIDTC on a two-link arm (seed 000)",
+        citation=scenarios["s4_fxtesdo"].citation,
+        claims=claims,
+        metrics=table,
+        figures=figures,
+        results=files,
+        notes=notes,
+    )
