@@ -119,7 +119,11 @@ def _lemma1_T1(k1, p_hi, k2, p_lo, n):
 
 
 def test_ftsm_reaching_campaign_is_fixed_time_and_below_T1(tmp_path):
-    camp = get_campaign("wang2024-ftsm-reaching", runs=13, chunk_size=13)
+    # for speed: one run per decade of radius (7 radii, 1e-2..1e4 x nominal) and a horizon of
+    # 0.25 s instead of 0.5 s (every run settles by 0.12 s)
+    base = get_campaign("wang2024-ftsm-reaching").spec
+    initial = base.initial.model_copy(update={"n_radii": 7})
+    camp = get_campaign("wang2024-ftsm-reaching", runs=7, chunk_size=7, t1=0.25, initial=initial.model_dump())
     df = run_verify(camp, tmp_path, progress=False).summary
     T1 = _lemma1_T1(100.0, 5 / 3, 16.0, 7 / 9, 2)
     assert T1 == pytest.approx(0.318767, abs=1e-6)
@@ -127,8 +131,9 @@ def test_ftsm_reaching_campaign_is_fixed_time_and_below_T1(tmp_path):
     assert (df["verdict"] == "ok").all(), df[["run", "x0_err_norm", "settling", "verdict", "explanation"]]
     # radii 1e-2..1e4 x nominal (S(0) = e2(0) up to ~950): the reaching time saturates
     by_r = df.sort_values("radius_index")
-    top = by_r["settling"].to_numpy()[-4:]  # the four largest radii (x1000 range)
-    assert top.max() - top.min() < 0.01 and top.max() < T1
+    top = by_r["settling"].to_numpy()[-3:]  # the three largest radii (x100 range); measured 0.1126..0.1141 s
+    assert top.max() - top.min() < 0.005 and top.max() < T1
+    assert np.all(np.diff(by_r["settling"].to_numpy()) > -1e-3)  # nondecreasing up to the tick
     assert camp.spec.signal == "S" and df["x0_err_norm"].max() / camp.nominal_error == pytest.approx(1e4)
 
 
@@ -273,3 +278,17 @@ def test_killed_verify_resumes_with_missing_chunks_only(tmp_path):
     one_go = run_verify(camp, tmp_path / "one-go", progress=False)
     assert (killed / "pd-double-integrator" / "summary.parquet").read_bytes() == (tmp_path / "one-go" / "summary.parquet").read_bytes()
     pd.testing.assert_frame_equal(resumed.summary, one_go.summary, check_exact=True)
+
+
+@pytest.mark.slow
+def test_replay_of_a_signal_campaign_matches_its_row(tmp_path):
+    from timebound.verify import replay_run
+
+    camp = get_campaign("wang2024-ftsm-reaching", runs=13, chunk_size=13)
+    df = run_verify(camp, tmp_path, progress=False).summary
+    rep = replay_run(camp, 11, tmp_path, plot=False)
+    row = df.loc[11]
+    assert rep.seed == row["seed"]
+    assert rep.settling == pytest.approx(row["settling"], abs=1e-12)
+    assert rep.bound.value[0] == pytest.approx(row["bound"], rel=1e-12)
+    assert (tmp_path / "replay_11.nc").exists()

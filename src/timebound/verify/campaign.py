@@ -334,6 +334,7 @@ class Campaign:
 
         cols["status"] = np.asarray([STATUS_NAMES[int(k)] for k in status], dtype=object)
         cols["t_fail"] = np.asarray(res.t_fail)[:n]
+        cols["signal"] = np.full(n, self.spec.signal, dtype=object)
         cols["settling"] = settling
         for b in range(bands.size):
             cols[f"settling_b{b}"] = settle_b[:, b]

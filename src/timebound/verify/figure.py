@@ -31,12 +31,22 @@ def settling_vs_norm_figure(panels: list[tuple[str, pd.DataFrame]], path, *, x: 
 
     from ..report.paper_report import save_figure
 
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 4.0), squeeze=False)
+    import textwrap
+
+    ncols = min(3, len(panels))
+    nrows = -(-len(panels) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(5.0 * ncols, 4.3 * nrows), squeeze=False)
+    for ax in axes.flat[len(panels):]:
+        ax.set_visible(False)
     for k, (title, df) in enumerate(panels):
-        ax = axes[0, k]
+        ax = axes.flat[k]
         xs = df[x].to_numpy()
         st = df["settling"].to_numpy()
         top = np.nanmax(np.concatenate([st[np.isfinite(st)], df["bound"].to_numpy()[df["bound_applicable"].to_numpy()], [1e-3]]))
+        positive = st[np.isfinite(st) & (st > 0)]
+        # runs inside the band from t0 (settling 0) are drawn at the bottom of a log axis
+        floor = 0.5 * positive.min() if positive.size else 1e-3
+        st = np.where(st > 0, st, floor)
         for verdict, style in _STYLE.items():
             m = (df["verdict"] == verdict).to_numpy() & np.isfinite(st)
             if verdict in ("inconclusive", "failed"):
@@ -44,7 +54,7 @@ def settling_vs_norm_figure(panels: list[tuple[str, pd.DataFrame]], path, *, x: 
             if not m.any():
                 continue
             y = st[m] if verdict not in ("inconclusive", "failed") else np.full(m.sum(), top)
-            ax.scatter(xs[m], np.maximum(y, 1e-6), **style)
+            ax.scatter(xs[m], y, **style)
         unsettled = (~np.isfinite(st)) & ~df["verdict"].isin(["inconclusive", "failed"]).to_numpy()
         if unsettled.any():
             ax.scatter(xs[unsettled], np.full(unsettled.sum(), top), marker="^", s=16, color="tab:orange", alpha=0.9,
@@ -57,16 +67,17 @@ def settling_vs_norm_figure(panels: list[tuple[str, pd.DataFrame]], path, *, x: 
             ax.plot(g["xv"], g["b"], color="k", lw=1.2, label="bound (max per radius)")
         else:
             reasons = df["bound_reason"].astype(str)
-            ax.text(0.02, 0.98, "no bound drawn: " + reasons.iloc[0].removeprefix("not applicable, because ")[:90], transform=ax.transAxes,
-                    fontsize=6.5, va="top", wrap=True)
+            text = "no bound drawn: " + reasons.iloc[0].removeprefix("not applicable, because ")
+            ax.text(0.02, 0.98, "\n".join(textwrap.wrap(text, 60)[:3]), transform=ax.transAxes, fontsize=6.5, va="top")
         ax.set_xscale("log")
         finite = st[np.isfinite(st) & (st > 0)]
         if finite.size and finite.max() / max(finite.min(), 1e-12) > 30:
             ax.set_yscale("log")
         ax.set_xlabel("||x0 - x_ref(0)||" if x == "x0_err_norm" else x.replace("_", " "))
-        ax.set_ylabel("settling time [s]")
-        ax.set_title(title, fontsize=10)
+        sig_name = str(df["signal"].iloc[0]) if "signal" in df and len(df) else "e"
+        ax.set_ylabel(f"settling time of {sig_name} [s]" + (" (0: drawn at bottom)" if positive.size < np.isfinite(df["settling"]).sum() else ""))
+        ax.set_title("\n".join(textwrap.wrap(title, 48)), fontsize=9)
         ax.grid(True, which="both", alpha=0.25)
-        ax.legend(fontsize=7, loc="best")
+        ax.legend(fontsize=6.5, loc="lower right", framealpha=0.6)
     fig.tight_layout()
     return save_figure(fig, Path(path))

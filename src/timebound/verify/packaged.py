@@ -114,9 +114,10 @@ WANG_TRACKING = register_campaign(
 
 # ------------------------------------------------------------------ seed 003: predefined time
 # Example A (linear motor), case 2 (m, B +30 %, A_f +50 %), barrier k_b = 20 as in claim P7;
-# the scenario's force disturbance replaced by bounded multisines (|w| <= 3 N, |w'| <= 30 N/s;
-# with friction and ripple D_bar stays below K_o b_min / 2 = 15 N/kg... in force units 30 N);
-# (x, x') on radii 1e-2..1e1 times the nominal error. Runs with |s(0)| >= k_b are outside
+# the scenario's force disturbance replaced by bounded multisines (|w| <= 3 N, |w'| <= 30 N/s),
+# on top of the unmodelled friction and ripple; (x, x') on radii 1e-2..1e1 times the nominal
+# error. The PTNDO gain condition K_o >= 2 D_bar / b_min is NOT guaranteed by this family:
+# the lumped D also holds the input-gain error (1/m - 1/m0) u, large while |u| is. Runs with |s(0)| >= k_b are outside
 # the admissible set ("not applicable"); the others must settle in |e| <= eps = 0.02 by the
 # user-set time T_o b_min / b + T_c + T_s = 0.65 + 0.5 + 1 = 2.15 s.
 PTSMC_BLF = register_campaign(
