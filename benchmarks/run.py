@@ -390,7 +390,7 @@ def _compile_times(ctx, log) -> list[dict]:
             {
                 "what": f"native, single, dt={dt:g}",
                 "cold_s": cold["trace_and_translate_s"] + cold["cc_s"] + init_jit,
-                "detail": f"trace+translate {cold['trace_and_translate_s']:.2f} s, cc {cold['cc_s']:.2f} s, init jit {init_jit:.2f} s",
+                "detail": f"trace+translate {cold['trace_and_translate_s']:.2f} s, cc {cold['cc_s']:.2f} s, first-run extra {init_jit:.2f} s",
                 "warm_s": warm["trace_and_translate_s"] + warm["cc_s"] + init_jit,
                 "warm_detail": f"trace+translate {warm['trace_and_translate_s']:.2f} s, cached .so {warm['cc_s']:.3f} s",
             }
@@ -532,6 +532,9 @@ def write_report(path: Path, gs: list[Group], compile_rows, mach: dict, args, wa
         "Every ratio is a ratio of medians measured in this one process (repeats interleaved round-robin). "
         f"Rows with the same discretisation as C were checked against the strict C reference to {AGREE_TOL:g} "
         "(max |Δx| over every saved state) before timing; adaptive solvers report their deviation only.",
+        "Not run by default (`--full` adds them; each takes minutes on 2 cores): the XLA batch above N = 100, "
+        "the NumPy batch above N = 1000, the NumPy single run at dt = 1e-4. Single runs save every 10 ms; "
+        "batches keep the first and last states only (as the C batch); no online settling bands.",
         "",
         "## Machine",
         "",
