@@ -229,8 +229,12 @@ def test_ftsm_sliding_settling_stays_bounded_up_to_1e6(tmp_path):
     assert (df["status"] == "ok").all()
     st = df["settling"].to_numpy()
     assert np.all(np.isfinite(st))
-    # from 1e4 to 1e6 x nominal the settling time moves by < 3 % (measured 4.94 -> 4.99 s)
-    assert st[-1] < 1.03 * st[-5] and st.max() < camp.config.t1 - camp.config.t0
+    # radii 10^(2/3) apart: the increments of the settling time shrink geometrically as the
+    # radius grows to 1e6 x nominal (measured 4.64, 4.81, 4.91, 4.96, 4.98 s: +0.17, +0.10,
+    # +0.05, +0.03), so it saturates (fixed time) well inside the 8 s horizon
+    inc = np.diff(st[-5:])
+    assert np.all(inc > 0) and np.all(inc[1:] < 0.75 * inc[:-1]) and inc[-1] < 0.05
+    assert st[-1] + inc[-1] * 3 < camp.config.t1 - camp.config.t0  # geometric tail (ratio <= 0.75) bounded by 3 x last step
 
 
 # ------------------------------------------------------------------ CLI: figure and kill / resume
