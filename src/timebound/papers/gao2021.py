@@ -232,8 +232,11 @@ def table1_metrics(res: Result, band: float = BAND) -> dict[str, float]:
     row["peak_tau"] = float(np.max(res.u_peak))
     if "q_hat" in res.signals:
         err = metrics.max_abs(t, res["d_hat"] - res["d"], 1.0)
+        late = metrics.max_abs(t, res["d_hat"] - res["d"], 5.0)
         for j in range(n):
             row[f"dhat_err_{j + 1}"] = float(err[j])
+        for j in range(n):
+            row[f"dhat_err_late_{j + 1}"] = float(late[j])
     return row
 
 
@@ -440,7 +443,7 @@ def evaluate_claims(scenarios: dict[str, Scenario], runs: dict[str, Run], *, fas
 def table1_frame(m: dict[str, dict[str, float]]) -> pd.DataFrame:
     """Table 1 side by side (paper / measured, and the Case 2 / Case 1 ratios), then the other runs."""
     cols = list(TABLE1_COLS)
-    extra = ["resid_1", "resid_2", "J_T", "peak_tau", "dhat_err_1", "dhat_err_2"]
+    extra = ["resid_1", "resid_2", "J_T", "peak_tau", "dhat_err_1", "dhat_err_2", "dhat_err_late_1", "dhat_err_late_2"]
     rows = []
     rows.append({"row": "Case 1, paper (Table 1)", **TABLE1["Case 1"]})
     rows.append({"row": "Case 1 = S1, measured", **{c: m["S1"].get(c, np.nan) for c in cols + extra}})
@@ -522,9 +525,9 @@ def _fig_fixed_time(info: dict):
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     a1 = info["A1"]
     axes[0].semilogx(a1["s_a"], a1["T_a"], "bo-", label="error system (8) along q_d(t)")
-    axes[0].semilogx(a1["s_b"], a1["T_b"], "rs-", label="closed loop S4, d = d(t)")
+    axes[0].semilogx(a1["s_b"], a1["T_b"], "rs-", label="closed loop S4 loop, constant d = (1, 2) N m")
     axes[0].set_xlabel("initial disturbance-estimate error scale s [N m]")
-    axes[0].set_ylabel("last time with ||d_hat - d|| > 1e-3 [s]")
+    axes[0].set_ylabel("last time with ||e||_inf (closed loop: ||d_hat - d||_inf) > 1e-3 [s]", fontsize="small")
     axes[0].set_title("FxTESDO: settling time vs initial error (A1)")
     axes[0].grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize="small")
@@ -532,7 +535,7 @@ def _fig_fixed_time(info: dict):
     axes[1].semilogx(a3["s"], a3["T"], "go-", label="error system (20)")
     axes[1].axhline(a3["bound"], color="k", ls="--", label=f"entry-13 bound {a3['bound']:.1f} s")
     axes[1].set_xlabel("initial position error e1(0) [rad]")
-    axes[1].set_ylabel("last time with |e1| > 1e-3 [s]")
+    axes[1].set_ylabel("last time with max(|e1|, |e2|) > 1e-3 [s]")
     axes[1].set_title("FxTIDTC: settling time vs initial error (A3)")
     axes[1].grid(True, which="both", alpha=0.3)
     axes[1].legend(fontsize="small")
@@ -616,7 +619,9 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
                      "the fractional injection powers make the observer sensitive to the sample-and-hold of q.")
     if "S4_linear_eso" in m:
         notes.append(f"Linear-ESO baseline (Han; same linear gains 30/300/1000): max_(t>1 s)|d_hat - d| = "
-                     f"{_fmt([m['S4_linear_eso']['dhat_err_1'], m['S4_linear_eso']['dhat_err_2']], 3)} N m, residual "
+                     f"{_fmt([m['S4_linear_eso']['dhat_err_1'], m['S4_linear_eso']['dhat_err_2']], 3)} N m (t > 5 s: "
+                     f"{_fmt([m['S4_linear_eso']['dhat_err_late_1'], m['S4_linear_eso']['dhat_err_late_2']], 3)} N m; FxTESDO "
+                     f"{_fmt([m['S4']['dhat_err_late_1'], m['S4']['dhat_err_late_2']], 3)} N m), residual "
                      f"{_fmt([m['S4_linear_eso']['resid_1'], m['S4_linear_eso']['resid_2']], 3)} rad, against the FxTESDO's "
                      f"{_fmt([m['S4']['dhat_err_1'], m['S4']['dhat_err_2']], 3)} N m and {_fmt([m['S4']['resid_1'], m['S4']['resid_2']], 3)} rad.")
     if "S3_80_20" in m:
