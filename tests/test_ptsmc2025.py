@@ -3,7 +3,7 @@ tracking on the linear motor (Example A) and the two-link arm (Example B).
 
 Default run: scenario files (claims P1–P10 once, every value flagged), the plants against
 the spec's formulas, the seeded noise, the actuator fault in the loop, and a fast subset of
-the reproduction (Example A cases 1–3 on t <= 0.5 s: settling times and control peaks of
+the reproduction (Example A cases 1–3 on t <= 0.6 s: settling times and control peaks of
 the spec's RECON-SIM table). Slow: the full ``reproduce`` with every claim's verdict and its
 numbers, the >= 1000-state P7 batch, the barrier-edge runs of spec-003 §5 and very large
 initial errors.
@@ -108,11 +108,11 @@ def test_held_noise_is_seeded_held_and_standard_normal():
 
 
 def test_fast_subset_of_the_reproduction():
-    # Example A cases 1-3 on t <= 0.5 s at dt = 1e-4 s (one batched compile). spec-003 §7
+    # Example A cases 1-3 on t <= 0.6 s at dt = 1e-4 s (one batched compile). spec-003 §7
     # RECON-SIM (dt = 5e-5): |e| < 0.02 for good at 0.32 s, < 1e-3 at 0.42 s in every case;
     # max|u| 56.7 / 74.0 / 74.8 N (the case-3 peak depends on the noise realisation, which
     # the spec does not give). P5 pass rule: <= T_o + T_c + T_s = 2 s.
-    runs = P.run_cases("ptsmc2025/example_a", dt=1e-4, t1=0.5)
+    runs = P.run_cases("ptsmc2025/example_a", dt=1e-4, t1=0.6)
     rows = {n: P.case_metrics(r) for n, r in runs.items()}
     for n, m in rows.items():
         assert m["status"] == "ok"

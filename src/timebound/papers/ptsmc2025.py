@@ -239,6 +239,8 @@ def case_metrics(run: CaseRun, *, theta: float = 0.5) -> dict:
     t, e, u = res.time, res["e"], res["u"]
     T_o = float(obs.T_o)
     after = t >= T_o
+    if after.sum() < 2:
+        raise ValueError(f"case_metrics: the run of {run.name!r} ends at t = {t[-1]:g} s, before the observer time T_o = {T_o:g} s")
     Dt = np.abs(run.D_tilde)
     sup_dt = float(Dt[after].max())
     bnd = ctrl.bounds(sup_dt, T_o, theta)
