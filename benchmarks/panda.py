@@ -58,9 +58,19 @@ def _adam_panda():
         from adam.jax import KinDynComputations
     except ImportError:
         return None
-    path = example_robot_data_path("panda_description/urdf/panda.urdf")
+    import re
+    import tempfile
+
+    text = example_robot_data_path("panda_description/urdf/panda.urdf").read_text()
+    # adam 0.5.0 cannot build prismatic joints (its motion subspace stacks (1,) and (3,) zeros):
+    # the fingers, locked at 0 in timebound's model, become fixed joints (the same rigid body).
+    text = re.sub(r'(<joint name="panda_finger_joint[12]" type=)"prismatic"', r'\1"fixed"', text)
+    text = re.sub(r"<mimic[^>]*/>", "", text)
+    tmp = tempfile.NamedTemporaryFile("w", suffix=".urdf", delete=False)
+    tmp.write(text)
+    tmp.close()
     joints = [f"panda_joint{i}" for i in range(1, 8)]
-    kd = KinDynComputations(str(path), joints, gravity=jnp.array([0.0, 0.0, -9.81, 0.0, 0.0, 0.0]))
+    kd = KinDynComputations(tmp.name, joints, gravity=jnp.array([0.0, 0.0, -9.81, 0.0, 0.0, 0.0]))
     base = jnp.eye(4)
     zero6 = jnp.zeros(6)
 
@@ -100,10 +110,13 @@ def dynamics_bench(batch: int, repeat: int) -> tuple[list[dict], dict]:
             "forward_dynamics": lambda q, qd, tau: adam["forward_dynamics"](q, qd, tau),
         }
     agreement = {}
+    states = {}
+    for n in (7, 2):  # the same states for every model of n joints
+        single_state = tuple(jnp.asarray(rng.uniform(-1, 1, n)) for _ in range(3))
+        batch_state = tuple(jnp.asarray(rng.uniform(-1, 1, (batch, n))) for _ in range(3))
+        states[n] = (single_state, batch_state)
     for name, fns in fns_by_model.items():
-        n = 7 if name.startswith("panda") else 2
-        q1, qd1, tau1 = (jnp.asarray(rng.uniform(-1, 1, n)) for _ in range(3))
-        qb, qdb, taub = (jnp.asarray(rng.uniform(-1, 1, (batch, n))) for _ in range(3))
+        (q1, qd1, tau1), (qb, qdb, taub) = states[7 if name.startswith("panda") else 2]
         for what, f in fns.items():
             single = jax.jit(f)
             vmapped = jax.jit(jax.vmap(f))
