@@ -5,6 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+import timebound.math as tb_math
 from timebound.math import (
     bi_limit_exponents,
     companion,
@@ -98,3 +99,19 @@ def test_lyapunov_solution():
     P = lyapunov(A, Q)
     np.testing.assert_allclose(A.T @ P + P @ A, -Q, atol=1e-12)
     assert np.all(np.linalg.eigvalsh(P) > 0)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 6, 7])
+def test_spd_solve_matches_lapack_and_fuses(n):
+    rng = np.random.default_rng(n)
+    B = rng.normal(size=(n, n))
+    A = B @ B.T + n * np.eye(n)
+    b = rng.normal(size=n)
+    x = np.asarray(jax.jit(tb_math.spd_solve)(jnp.asarray(A), jnp.asarray(b)))
+    np.testing.assert_allclose(A @ x, b, rtol=0, atol=1e-12 * np.abs(b).max() * np.linalg.cond(A))
+    np.testing.assert_allclose(x, np.linalg.solve(A, b), rtol=1e-12)
+    jaxpr = str(jax.make_jaxpr(tb_math.spd_solve)(jnp.asarray(A), jnp.asarray(b)))
+    assert ("cholesky" in jaxpr) == (n > tb_math.SMALL_SPD)
+    # differentiable (forward dynamics inside grad-based tuning)
+    g = jax.grad(lambda a: tb_math.spd_solve(a, jnp.asarray(b)).sum())(jnp.asarray(A))
+    assert np.all(np.isfinite(np.asarray(g)))

@@ -31,6 +31,7 @@ __all__ = [
     "is_hurwitz_polynomial",
     "companion",
     "lyapunov",
+    "spd_solve",
 ]
 
 
@@ -188,3 +189,35 @@ def lyapunov(A: ArrayLike, Q: ArrayLike | None = None) -> Float[np.ndarray, "n n
     Q = np.eye(n) if Q is None else np.asarray(Q, dtype=float)
     P = scipy.linalg.solve_continuous_lyapunov(A.T, -Q)
     return 0.5 * (P + P.T)
+
+
+SMALL_SPD = 6
+"""Largest size :func:`spd_solve` factors with unrolled scalar code (larger: LAPACK)."""
+
+
+def spd_solve(A: Float[Array, "n n"], b: Float[Array, " n"]) -> Float[Array, " n"]:
+    """``A^{-1} b`` for a symmetric positive definite ``A`` by Cholesky.
+
+    Up to :data:`SMALL_SPD` rows the factorisation and both triangular solves are
+    written out as scalar operations, which XLA fuses into the surrounding tick (a LAPACK
+    call per solve dominates the cost of a small manipulator's closed loop on a CPU);
+    larger systems use ``jax.scipy.linalg.cho_solve``. Only the lower triangle of ``A``
+    is read, as LAPACK does.
+    """
+    n = A.shape[-1]
+    if n > SMALL_SPD:
+        return jax.scipy.linalg.cho_solve(jax.scipy.linalg.cho_factor(A, lower=True), b)
+    L = [[None] * n for _ in range(n)]
+    for j in range(n):
+        d = A[j, j] - sum((L[j][k] * L[j][k] for k in range(j)), start=jnp.zeros((), A.dtype))
+        L[j][j] = jnp.sqrt(d)
+        for i in range(j + 1, n):
+            s = A[i, j] - sum((L[i][k] * L[j][k] for k in range(j)), start=jnp.zeros((), A.dtype))
+            L[i][j] = s / L[j][j]
+    y = [None] * n
+    for i in range(n):
+        y[i] = (b[i] - sum((L[i][k] * y[k] for k in range(i)), start=jnp.zeros((), A.dtype))) / L[i][i]
+    x = [None] * n
+    for i in reversed(range(n)):
+        x[i] = (y[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), start=jnp.zeros((), A.dtype))) / L[i][i]
+    return jnp.stack(x)

@@ -45,7 +45,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float
 
-from ..math import sig
+from ..math import sig, spd_solve
 from ..plants.manipulator import AbstractManipulator
 from .base import AbstractController
 
@@ -225,8 +225,7 @@ def _split(model: AbstractManipulator, y: Array) -> tuple[Array, Array]:
 
 def _solve_mass(model: AbstractManipulator, q: Array, v: Array) -> Array:
     """``M0(q)^{-1} v`` by a Cholesky solve (``M0`` is symmetric positive definite)."""
-    cho = jax.scipy.linalg.cho_factor(model.mass_matrix(q))
-    return jax.scipy.linalg.cho_solve(cho, v)
+    return spd_solve(model.mass_matrix(q), v)
 
 
 # ----------------------------------------------------------------------------- FTSC (7)

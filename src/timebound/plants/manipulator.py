@@ -10,6 +10,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from ..math import spd_solve
 from .base import AbstractPlant
 
 
@@ -77,9 +78,7 @@ class AbstractManipulator(AbstractPlant):
         return self.coriolis_matrix(q, qd) @ qd + self.gravity(q) + self.friction(qd)
 
     def forward_dynamics(self, q, qd, tau) -> Float[Array, " n"]:
-        M = self.mass_matrix(q)
-        cho = jax.scipy.linalg.cho_factor(M)
-        return jax.scipy.linalg.cho_solve(cho, tau - self.bias(q, qd))
+        return spd_solve(self.mass_matrix(q), tau - self.bias(q, qd))
 
     def inverse_dynamics(self, q, qd, qdd) -> Float[Array, " n"]:
         return self.mass_matrix(q) @ qdd + self.bias(q, qd)
