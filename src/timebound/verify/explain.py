@@ -10,7 +10,9 @@ divided by ``spec.refine``:
    its limit (the theorems assume the commanded input is applied);
 2. **discretisation** -- the refined run settles within the bound, or the error floor it
    reaches by the bound (the smallest ladder band) shrinks under refinement: the band is
-   below what the step allows for this (sign- or fractional-power-based) law;
+   below what the step allows for this (sign- or fractional-power-based) law; a run that
+   looks like 4. or 5. after one refinement is refined once more (``dt / refine^2``), since
+   the ladder resolves the floor only to a decade;
 3. **numerical failure** -- the run diverged or went non-finite and refinement does not
    rescue it (recorded with the failure time and peak ``|u|``);
 4. **regularisation** -- the floor does not shrink with the step and the controller
@@ -58,15 +60,10 @@ def explain_violations(campaign, df: pd.DataFrame) -> tuple[pd.Series, pd.Series
     for i in viol[spec.explain_max :]:
         cause[i] = "unexplained"
         text[i] = f"unexplained: only the first {spec.explain_max} violations are analysed (explain_max)"
-    cfg = campaign.config
     r = spec.refine
-    Ts = None if cfg.Ts is None else cfg.Ts / r
-    fine = dataclasses.replace(cfg, dt=cfg.dt / r, Ts=Ts, save_every=cfg.n_ticks * r if spec.signal == "e" else 1)
     runs = df.loc[todo, "run"].to_numpy()
-    _, _, res = campaign.simulate_runs(runs, config=fine)
+    fine, settle_f, status_f = _refined(campaign, runs, r)
     bands = np.asarray(spec.bands)
-    settle_f = campaign.settling_times(res, len(runs), fine)  # (n, bands), from t0
-    status_f = np.asarray(res.status)
     limit = _saturation_limit(campaign.base_system.actuator)
     for j, i in enumerate(todo):
         row = df.loc[i]
@@ -108,4 +105,33 @@ def explain_violations(campaign, df: pd.DataFrame) -> tuple[pd.Series, pd.Series
                 f"counterexample: settles in band {spec.band:g} at {row['settling']:.4g} s > bound {bound:.4g} s, "
                 f"floor by the bound {floor:g} (dt) vs {floor_f:g} (dt/{r}); exact law, no saturation"
             )
+    # a floor that does not shrink by a decade with dt/r may still shrink with dt/r^2 (the
+    # ladder is in decades): refine once more before calling a run a counterexample
+    again = [i for i in todo if cause[i] in ("regularisation", "counterexample")]
+    if again:
+        r2 = r * r
+        fine2, settle_2, status_2 = _refined(campaign, df.loc[again, "run"].to_numpy(), r2)
+        for j, i in enumerate(again):
+            row = df.loc[i]
+            bound, tick2 = row["bound"], fine2.tick
+            floor2 = np.where(settle_2[j] <= bound + tick2, bands, np.inf).min()
+            s2 = settle_2[j, 0]
+            if status_2[j] == 0 and (s2 <= bound + tick2 or floor2 < row["floor"]):
+                cause[i] = "discretisation"
+                what = f"settles in band {spec.band:g} at {s2:.4g} s <= bound {bound:.4g} s" if s2 <= bound + tick2 else (
+                    f"the band reached by the bound shrinks from {row['floor']:g} to {floor2:g}")
+                text[i] = f"discretisation: with dt/{r} no change, but with dt/{r2} the run {what}"
+            else:
+                text[i] += f"; nor with dt/{r2} (floor {floor2:g}, status {STATUS_NAMES[int(status_2[j])]})"
     return cause, text
+
+
+def _refined(campaign, runs, factor: int):
+    """Re-simulate ``runs`` with ``dt`` and ``Ts`` divided by ``factor``: ``(config,
+    settling (n, bands) from t0, status)``."""
+    cfg = campaign.config
+    Ts = None if cfg.Ts is None else cfg.Ts / factor
+    every = cfg.n_ticks * factor if campaign.spec.signal == "e" else 1
+    fine = dataclasses.replace(cfg, dt=cfg.dt / factor, Ts=Ts, save_every=every)
+    _, _, res = campaign.simulate_runs(runs, config=fine)
+    return fine, campaign.settling_times(res, len(runs), fine), np.asarray(res.status)
