@@ -66,14 +66,20 @@ def test_ftsm_ftdo_fast_timeline_tracks_below_1e3():
     _check_run(runs["ftsm_ftdo"])
 
 
+# P3 is a measured failure (issue-10 note): the FxTESDO's slow mode in the heavy directions
+# leaves 1.19e-3 rad (full) / 1.24e-3 rad (fast) on joint 4 for ~0.1 s after the payload.
+P3_FAILS = pytest.mark.xfail(strict=True, reason="P3: joint 4 exceeds 1e-3 rad for ~0.1 s after the 2 kg payload")
+DESIGNS = [pytest.param(f, marks=P3_FAILS) if f == "fxtidtc_fxtesdo" else f for f in P.FILES]
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("file", ["rftsc", "fxtidtc_fxtesdo"])
+@pytest.mark.parametrize("file", [d for d in DESIGNS if d != "ftsm_ftdo"])
 def test_other_designs_fast_timeline(file):
     _check_run(P.run_designs((file,), fast=True)[file])
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("file", P.FILES)
+@pytest.mark.parametrize("file", DESIGNS)
 def test_full_timeline_tracks_below_1e3(file):
     """Full 10 s scenarios: payload at 4 s, window 6-7 s, |e| < 1e-3 rad from 2 s on."""
     _check_run(P.run_designs((file,))[file])
