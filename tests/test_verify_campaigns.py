@@ -81,6 +81,26 @@ def test_ftsc_campaign_grows_with_x0_and_stays_below_theorem1(tmp_path):
     assert by_r["settling"].iloc[-1] > 10 * by_r["settling"].iloc[0]
 
 
+def test_ftsc_with_sampled_gains_gets_each_runs_own_bound(tmp_path):
+    """Gains sampled per run (K1, K2 x [0.5, 3] log-uniform): every run's bound is Theorem 1 for
+    its own gains, written out independently here with catalogue entry 1:
+    V2 = (|x1|^2 + |z|^2)/2, z = x2 + K1 sig^alpha(x1), k = 2^gamma min(K1, K2), gamma = (1+alpha)/2."""
+    gains = [{"path": "controller.k1", "low": 0.5, "high": 3.0}, {"path": "controller.k2", "low": 0.5, "high": 3.0}]
+    camp = get_campaign("zhao2010-ftsc", runs=9, chunk_size=9, gains=gains)
+    df = run_verify(camp, tmp_path, progress=False).summary
+    assert (df["verdict"] == "ok").all()
+    x = df[[f"x0_{i}" for i in range(4)]].to_numpy()
+    k1 = 1.8 * df["gain_controller.k1"].to_numpy()
+    k2 = 1.8 * df["gain_controller.k2"].to_numpy()
+    a, gamma = 0.6, 0.8
+    x1, x2 = x[:, :2] - 1.0, x[:, 2:]
+    z = x2 + k1[:, None] * np.sign(x1) * np.abs(x1) ** a
+    V = 0.5 * (np.sum(x1**2, axis=1) + np.sum(z**2, axis=1))
+    expect = [B.finite_time_bound(v, 2**gamma * min(p, q), gamma).value for v, p, q in zip(V, k1, k2)]
+    np.testing.assert_allclose(df["bound"], expect, rtol=1e-12)
+    assert np.all(df["settling"] < df["bound"])
+
+
 def test_rftsc_theorem2_provider_hypotheses():
     system, x0, cfg = _build(
         "zhao2010/case2", None,
