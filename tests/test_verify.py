@@ -321,3 +321,20 @@ def test_spec_errors_name_the_field():
     spec = get_campaign("pd-double-integrator").spec.with_(gains=[{"path": "controller.nope", "low": 1, "high": 2}])
     with pytest.raises(VerifySpecError, match=r"gains\[controller.nope\].path"):
         Campaign.from_spec(spec)
+
+
+@pytest.mark.slow
+def test_ray_executor_equals_in_process(pd_run, tmp_path):
+    """Chunks computed by Ray workers (local instance, 2 CPUs) give the same summary, bit
+    for bit, as the in-process run (campaign rebuilt from its spec in the workers)."""
+    pytest.importorskip("ray")
+    from timebound.verify import RayExecutor
+
+    camp, first_dir, full = pd_run
+    ex = RayExecutor(num_cpus=2)
+    try:
+        res = run_verify(get_campaign("pd-double-integrator"), tmp_path, progress=False, executor=ex)
+    finally:
+        ex.close()
+    assert sorted(res.chunks_computed) == [0, 1]
+    pd.testing.assert_frame_equal(res.summary, full.summary, check_exact=True)
