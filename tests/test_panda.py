@@ -66,10 +66,22 @@ def test_ftsm_ftdo_fast_timeline_tracks_below_1e3():
     _check_run(runs["ftsm_ftdo"])
 
 
-# P3 is a measured failure (issue-10 note): the FxTESDO's slow mode in the heavy directions
-# leaves 1.19e-3 rad (full) / 1.24e-3 rad (fast) on joint 4 for ~0.1 s after the payload.
-P3_FAILS = pytest.mark.xfail(strict=True, reason="P3: joint 4 exceeds 1e-3 rad for ~0.1 s after the 2 kg payload")
-DESIGNS = [pytest.param(f, marks=P3_FAILS) if f == "fxtidtc_fxtesdo" else f for f in P.FILES]
+def test_fxtidtc_fxtesdo_panda_gains_keep_the_seed_conditions():
+    """The Panda gains of P3 (scenario flags): FxTIDTC (19) c1, c2 = 160, 80 (C3: A_c Hurwitz,
+    exponents C4 of spec-000 kept) and FxTESDO (6) gains with C2 of eq. (7) holding with a 3x margin,
+    k1 k2 / (k3 lambda_M) = 150 * 15000 / (74600 * 10)."""
+    system, _, _ = P.panda_scenario("fxtidtc_fxtesdo").build()
+    ctrl, obs = system.controller, system.observer
+    np.testing.assert_array_equal(np.asarray(ctrl.c1), 160.0)
+    np.testing.assert_array_equal(np.asarray(ctrl.c2), 80.0)
+    assert (ctrl.alpha_c, ctrl.beta_c) == (0.8, 1.2)
+    np.testing.assert_allclose(obs.gain_margin(), 150 * 15000 / (74600 * 10), rtol=1e-12)
+    assert obs.gain_margin() > 3.0
+
+
+# P3 was a strict xfail with the seed gains (80, 40): 1.19e-3 rad (full) / 1.24e-3 rad (fast) on
+# joint 4 for ~0.1 s after the payload. The Panda design doubles the controller gains (scenario flag).
+DESIGNS = list(P.FILES)
 
 
 @pytest.mark.slow
