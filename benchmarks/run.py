@@ -356,7 +356,6 @@ def _compile_times(ctx, log) -> list[dict]:
     (trace + jaxpr->C translation, cc) and from a warm on-disk cache, and XLA's jit."""
     import jax
 
-    import timebound as tb
     from timebound.sim import native
 
     system, _, cfg0 = ctx["tb_system"]

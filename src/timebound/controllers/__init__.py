@@ -1,11 +1,28 @@
 """Controllers (one module per family)."""
 
+from .adaptive_smc import AdaptiveFixedTimeSMC, high_order_finite_time_smc  # seed 002
+from .backstepping import ASC, FTSC, RFTSC, HongNonsmoothPD, RobustASC, SaturatedFTSC  # seed 004
 from .base import AbstractController
+from .ftsm import IntegralFTSM, ReferenceFTSM30  # seed 001
+from .inverse_dynamics import FxTIDTC  # seed 000
 from .linear import PD, ComputedTorquePD
-from .backstepping import ASC, FTSC, RFTSC, HongNonsmoothPD, RobustASC, SaturatedFTSC  # spec-004 (Zhao et al.)
-from .predefined import PredefinedTimeBLFController, PredefinedTimeSurface  # spec-003 §4–§5
-from .inverse_dynamics import FxTIDTC
-from .ftsm import IntegralFTSM, ReferenceFTSM30  # spec-001 §6, §8
+from .predefined import PredefinedTimeBLFController, PredefinedTimeSurface  # seed 003
 
-__all__ = ["AbstractController", "PD", "ComputedTorquePD"]
-from .adaptive_smc import AdaptiveFixedTimeSMC, high_order_finite_time_smc  # noqa: E402,F401  (seed 002)
+__all__ = [
+    "AbstractController",
+    "PD",
+    "ComputedTorquePD",
+    "FTSC",
+    "RFTSC",
+    "ASC",
+    "RobustASC",
+    "SaturatedFTSC",
+    "HongNonsmoothPD",
+    "FxTIDTC",
+    "IntegralFTSM",
+    "ReferenceFTSM30",
+    "AdaptiveFixedTimeSMC",
+    "high_order_finite_time_smc",
+    "PredefinedTimeSurface",
+    "PredefinedTimeBLFController",
+]

@@ -37,7 +37,7 @@ import pandas as pd
 from .. import metrics
 from ..bounds import bi_limit_chain_bound
 from ..controllers.inverse_dynamics import FxTIDTC
-from ..observers.eso import LinearESO, eso_error_matrix, inverse_inertia_bounds
+from ..observers.eso import LinearESO, eso_error_matrix
 from ..observers.fxtesdo import FxTESDO
 from ..plants import AbstractManipulator
 from ..report import ClaimResult, PaperReport, check, save_figure

@@ -587,7 +587,6 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
     ctrl_a, obs_a = A["case1"].controller, A["case1"].observer
     T_o, T_c, T_s = float(obs_a.T_o), ctrl_a.T_c, ctrl_a.surface.T_s
     theta = 0.5
-    eps = ctrl_a.surface.eps
     out = []
 
     # P1: observer time

@@ -362,7 +362,6 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
     T1_least = ctrl28.reaching_time_bound(least=True)
     obs = sys_prop.observer
     varpi_bar = np.max(np.abs(varpi), axis=0)
-    To = obs.settling_time_bound(varpi_bar)
     To_formula = obs.settling_time_bound()
     To_least = obs.settling_time_bound(least=True)
     gain = obs.check_gain_condition(varpi_bar)

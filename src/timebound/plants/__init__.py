@@ -5,7 +5,8 @@ from .manipulator import AbstractManipulator, JointFriction, Manipulator, christ
 from .integrator_chain import IntegratorChain
 from .auv import AUVDepthPlane
 from .two_link import TwoLinkArm, feng_yu_man_arm, point_mass_arm, vertical_arm
-from .linear_motor import LinearMotor, pmlm_stage  # noqa: E402  (spec-003 §7)
+from .linear_motor import LinearMotor, pmlm_stage  # seed 003
+from .urdf import UrdfManipulator, panda, ur5
 
 __all__ = [
     "AbstractPlant",
@@ -19,4 +20,10 @@ __all__ = [
     "feng_yu_man_arm",
     "point_mass_arm",
     "vertical_arm",
+    "AUVDepthPlane",
+    "LinearMotor",
+    "pmlm_stage",
+    "UrdfManipulator",
+    "panda",
+    "ur5",
 ]

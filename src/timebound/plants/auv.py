@@ -141,7 +141,7 @@ class AUVDepthPlane(AbstractPlant):
         return 1
 
     def dynamics(self, t, x, u, w):
-        z, wv, p = x[0], x[1], x[2]
+        wv, p = x[1], x[2]
         pdot = self.M1 * p + self.M2 * wv + self.input_gain * u[0] + self.chain_disturbance(w[0])
         return jnp.stack([wv, p, pdot])
 

@@ -3,23 +3,12 @@
 from __future__ import annotations
 
 import dataclasses
-import os
-import tempfile
 from pathlib import Path
 
 import pandas as pd
 
+from .._io import atomic_write, write_text_atomic
 from .claims import ClaimResult
-
-
-def write_text_atomic(path: Path, text: str) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
-    return path
 
 
 def save_figure(fig, path: Path) -> list[Path]:
@@ -30,12 +19,7 @@ def save_figure(fig, path: Path) -> list[Path]:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     for ext in (".png", ".pdf"):
-        target = path.with_suffix(ext)
-        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.stem}.", suffix=ext)
-        os.close(fd)
-        fig.savefig(tmp, dpi=120)
-        os.replace(tmp, target)
-        out.append(target)
+        out.append(atomic_write(path.with_suffix(ext), lambda tmp: fig.savefig(tmp, dpi=120), suffix=ext))
     plt.close(fig)
     return out
 

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from .._io import atomic_write
 
 STATUS_NAMES = ("ok", "non_finite", "diverged")
 
@@ -30,21 +30,6 @@ def _units_for(system) -> dict[str, str]:
     units["u_applied"] = units.get("u", "")
     units["d_hat"] = units.get("d", "")
     return units
-
-
-def _atomic_write(path: Path, write) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
 
 
 class Result:
@@ -163,7 +148,7 @@ class Result:
     def save(self, path) -> Path:
         """Write NetCDF (h5netcdf) atomically: a reader never sees a partial file."""
         ds = self.to_xarray()
-        return _atomic_write(Path(path), lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
+        return atomic_write(Path(path), lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
 
     @classmethod
     def load(cls, path) -> Result:

@@ -16,7 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _config  # noqa: F401
-from .closed_loop import ClosedLoop, LoopState, tree_all_finite
+from .closed_loop import ClosedLoop, tree_all_finite
 from .config import SimConfig
 from .integrators import STEPPERS
 from .result import STATUS_NAMES, BatchResult, Result

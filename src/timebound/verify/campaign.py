@@ -26,7 +26,7 @@ from ..sim import simulate_batch
 from ..sim.closed_loop import ClosedLoop
 from ..sim.config import SimConfig
 from .providers import BoundBatch, constant_bound, find_bound_provider, no_bound
-from .sampling import RunSample, log_radii, multisine_from, placeholder_multisine, sample_run
+from .sampling import RunSample, log_radii, placeholder_multisine, sample_run
 from .spec import VerifySpec, VerifySpecError
 
 __all__ = ["Campaign", "reference_state", "position_components"]

@@ -16,9 +16,7 @@ on a used folder is refused (``fresh=True`` clears it).
 from __future__ import annotations
 
 import json
-import os
 import shutil
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .._io import atomic_write
 from .campaign import Campaign
 from .executors import AbstractExecutor, InProcessExecutor
 from .explain import explain_violations
@@ -53,26 +52,12 @@ class VerifyOutcome:
         return {str(k): int(v) for k, v in self.summary["verdict"].value_counts().sort_index().items()}
 
 
-def _atomic(path: Path, write) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
-
-
 def _write_parquet(df: pd.DataFrame, path: Path) -> Path:
-    return _atomic(path, lambda tmp: df.to_parquet(tmp, engine="pyarrow", index=False, compression="zstd"))
+    return atomic_write(path, lambda tmp: df.to_parquet(tmp, engine="pyarrow", index=False, compression="zstd"))
 
 
 def _write_text(text: str, path: Path) -> Path:
-    return _atomic(path, lambda tmp: Path(tmp).write_text(text))
+    return atomic_write(path, lambda tmp: Path(tmp).write_text(text))
 
 
 def chunk_path(out_dir: Path, chunk: int) -> Path:
