@@ -142,3 +142,9 @@ PTSMC_BLF = register_campaign(
 # side, bounds drawn): `timebound verify reviewers` runs this group into one figure.
 REVIEWERS = ("zhao2010-ftsc", "wang2024-ftsm-reaching", "wang2024-ftsm-sliding", "ptsmc2025-blf")
 register_group("reviewers", REVIEWERS)
+
+# Beyond the papers (issue 10): FxTIDTC + FxTESDO (seed 000) on the 7-joint Panda; no
+# closed-form bound (settling time against ||e(0)|| only). Needs `timebound[robots]`.
+from ..papers.panda import verify_spec as _panda_verify_spec  # noqa: E402
+
+PANDA_FXT = register_campaign(_panda_verify_spec())
