@@ -38,3 +38,20 @@ def test_unknown_paper_and_bad_scenario(tmp_path, capsys):
 def test_console_script_entry_point():
     out = subprocess.run([sys.executable, "-m", "timebound.cli", "--help"], capture_output=True, text=True, check=True)
     assert "reproduce" in out.stdout
+
+
+def test_expected_violation_is_shown_and_not_a_regression(tmp_path):
+    import pandas as pd
+
+    from timebound.report import PaperReport, check
+    from timebound.scenarios.schema import Claim
+
+    held = check(Claim(id="A", text="holds"), "1.0", False)
+    expected = check(Claim(id="B", text="the paper's bound", expect="violated"), "2.0", False)
+    assert held.regression and not expected.regression
+    assert (held.shown_verdict, expected.shown_verdict) == ("fail", "fail (expected: violated)")
+    rep = PaperReport("x", "X", "cite", [held, expected], pd.DataFrame())
+    assert [c.id for c in rep.regressions] == ["A"]
+    text = rep.write(tmp_path).read_text()
+    assert "| fail (expected: violated) |" in text
+    assert pd.read_csv(tmp_path / "claims.csv")["verdict"].tolist() == ["fail", "fail"]

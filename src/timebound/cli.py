@@ -36,9 +36,9 @@ def _cmd_reproduce(args) -> int:
             table.add_column(col)
         for c in report.claims:
             colour = {"pass": "green", "fail": "red"}.get(c.verdict, "yellow")
-            table.add_row(c.id, c.paper_value, c.measured, f"[{colour}]{c.verdict}[/{colour}]")
+            table.add_row(c.id, c.paper_value, c.measured, f"[{colour}]{c.shown_verdict}[/{colour}]")
             cell = lambda s: str(s).replace("|", "\\|")  # noqa: E731
-            index.append(f"| [{paper.id}]({paper.id}/report.md) | {c.id} | {cell(c.paper_value)} | {cell(c.measured)} | {c.verdict} |")
+            index.append(f"| [{paper.id}]({paper.id}/report.md) | {c.id} | {cell(c.paper_value)} | {cell(c.measured)} | {c.shown_verdict} |")
         console.print(table)
         pngs = [Path(f) for f in report.figures if Path(f).suffix == ".png"]
         figure_sections.append(f"\n## {paper.id}: {paper.title}\n\n{paper.citation}\n\nWall time {report.wall_time_s:.1f} s; [report]({paper.id}/report.md).\n")

@@ -36,6 +36,13 @@ class ClaimResult:
     def regression(self) -> bool:
         return self.verdict == "fail" and self.expect == "hold"
 
+    @property
+    def shown_verdict(self) -> str:
+        """The verdict as tables print it: with the scenario's expectation when that is not
+        ``hold`` (e.g. ``fail (expected: violated)``), so an expected failure is not read
+        as a regression."""
+        return self.verdict if self.expect == "hold" else f"{self.verdict} (expected: {self.expect})"
+
     def as_row(self) -> dict:
         return dataclasses.asdict(self)
 

@@ -69,7 +69,11 @@ class PaperReport:
         n_pass = sum(c.verdict == "pass" for c in self.claims)
         md.append(f"Claims: {n_pass}/{len(self.claims)} pass; regressions: {len(self.regressions)}.\n")
         md.append("## Claims\n")
-        md.append(_md_table(claims[["id", "text", "paper_value", "measured", "tolerance", "verdict", "note"]] if not claims.empty else claims))
+        if not claims.empty:
+            claims = claims.assign(verdict=[c.shown_verdict for c in self.claims])[
+                ["id", "text", "paper_value", "measured", "tolerance", "verdict", "note"]
+            ]
+        md.append(_md_table(claims))
         md.append("## Metrics\n")
         md.append(_md_table(self.metrics))
         if self.notes:
