@@ -21,6 +21,7 @@ the helpers the FxTESDO shares: the ``M^{-1}`` eigenvalue bounds and that gain t
 
 from __future__ import annotations
 
+import abc
 import warnings
 
 import equinox as eqx
@@ -135,7 +136,51 @@ def _split_measurement(y: Array, n: int) -> tuple[Array, Array]:
     return y[:n], y[n:]
 
 
-class LinearESO(AbstractObserver):
+def initial_offset(init_offset, n: int) -> Array:
+    """``init_offset`` of an extended-state observer as a ``(3, n)`` array (zeros if ``None``)."""
+    off = jnp.zeros((3, n)) if init_offset is None else jnp.asarray(init_offset, dtype=float)
+    if off.shape != (3, n):
+        raise ValueError(f"init_offset has shape {off.shape}: must be (3, {n}) (offsets of q_hat, qd_hat, d_hat)")
+    return off
+
+
+class AbstractManipulatorESO(AbstractObserver):
+    """Extended-state observer of the disturbance torque ``d`` on a manipulator
+    ``M(q) q'' + C(q, q') q' + G(q) = u + d``, with a nonlinear output injection:
+
+    ``x1' = x2 - i_1(e1)``, ``x2' = M^-1(q) (u + x3 - C q' - G) - i_2(e1)``, ``x3' = -i_3(e1)``,
+    ``e1 = x1 - q``. State ``s`` has shape ``(3, n)``; ``init(y0) = (q0, q0', 0) + init_offset``;
+    ``estimate`` returns ``d_hat = x3``. Subclasses give :meth:`injection`
+    (linear: Han's ESO; bi-limit homogeneous: the FxTESDO of seed 000).
+    """
+
+    model: eqx.AbstractVar[AbstractManipulator]
+    init_offset: eqx.AbstractVar[Float[Array, "3 n"]]
+
+    @abc.abstractmethod
+    def injection(self, e1: Float[Array, " n"]) -> Float[Array, "3 n"]:
+        """Rows ``i_1(e1), i_2(e1), i_3(e1)``."""
+
+    def init(self, y0):
+        q0, qd0 = _split_measurement(jnp.asarray(y0), self.model.n_joints)
+        return jnp.stack([q0, qd0, jnp.zeros_like(q0)]) + self.init_offset
+
+    def estimate(self, s, y):
+        return s[2]
+
+    def deriv(self, t, s, y, u):
+        q, qd = _split_measurement(y, self.model.n_joints)
+        inj = self.injection(s[0] - q)
+        return jnp.stack(
+            [
+                s[1] - inj[0],
+                self.model.forward_dynamics(q, qd, u + s[2]) - inj[1],
+                -inj[2],
+            ]
+        )
+
+
+class LinearESO(AbstractManipulatorESO):
     """Linear extended-state observer of the disturbance torque (Han 2009; Gao 2003 gains).
 
     State ``s`` has shape ``(3, n)``: rows ``x1_hat ~ q``, ``x2_hat ~ q'``, ``x3_hat ~ d``.
@@ -160,10 +205,7 @@ class LinearESO(AbstractObserver):
         check_eso_gains("LinearESO", float(l1), float(l2), float(l3), lam, strict=strict)
         self.lambda_M = lam
         self.l1, self.l2, self.l3 = (jnp.asarray(v, dtype=float) for v in (l1, l2, l3))
-        off = jnp.zeros((3, n)) if init_offset is None else jnp.asarray(init_offset, dtype=float)
-        if off.shape != (3, n):
-            raise ValueError(f"init_offset has shape {off.shape}: must be (3, {n})")
-        self.init_offset = off
+        self.init_offset = initial_offset(init_offset, n)
 
     @classmethod
     def from_bandwidth(cls, model: AbstractManipulator, omega: float, **kw) -> LinearESO:
@@ -172,23 +214,9 @@ class LinearESO(AbstractObserver):
             raise ValueError(f"omega={omega!r}: the observer bandwidth must be > 0")
         return cls(model, 3 * omega, 3 * omega**2, omega**3, **kw)
 
-    def init(self, y0):
-        q0, qd0 = _split_measurement(jnp.asarray(y0), self.model.n_joints)
-        return jnp.stack([q0, qd0, jnp.zeros_like(q0)]) + self.init_offset
-
-    def estimate(self, s, y):
-        return s[2]
-
-    def deriv(self, t, s, y, u):
-        q, qd = _split_measurement(y, self.model.n_joints)
-        e1 = s[0] - q
-        return jnp.stack(
-            [
-                s[1] - self.l1 * e1,
-                self.model.forward_dynamics(q, qd, u + s[2]) - self.l2 * e1,
-                -self.l3 * e1,
-            ]
-        )
+    def injection(self, e1):
+        """Linear injection ``(l1, l2, l3) e1``."""
+        return jnp.stack([self.l1, self.l2, self.l3])[:, None] * e1[None, :]
 
     def signals(self, s, y):
         return {"q_hat": s[0], "qd_hat": s[1]}

@@ -41,8 +41,7 @@ from jaxtyping import Array, Float
 
 from ..math import sig
 from ..plants.manipulator import AbstractManipulator
-from .base import AbstractObserver
-from .eso import _split_measurement, check_eso_gains, inverse_inertia_bounds
+from .eso import AbstractManipulatorESO, _split_measurement, check_eso_gains, initial_offset, inverse_inertia_bounds
 
 __all__ = ["FxTESDO", "observer_exponents"]
 
@@ -66,7 +65,7 @@ def observer_exponents(alpha: float, beta: float, order: int = 3) -> tuple[np.nd
     return i * alpha - (i - 1), i * beta - (i - 1)
 
 
-class FxTESDO(AbstractObserver):
+class FxTESDO(AbstractManipulatorESO):
     """FxTESDO, Gao et al. (2021) eq. (6) (spec-000 §3), on any :class:`AbstractManipulator`.
 
     State ``s`` has shape ``(3, n)``: rows ``x1_hat ~ q``, ``x2_hat ~ q'``, ``x3_hat ~ d``.
@@ -107,10 +106,7 @@ class FxTESDO(AbstractObserver):
         if not lam > 0:
             raise ValueError(f"lambda_M={lambda_M!r}: must be > 0 (largest eigenvalue of M^-1)")
         check_eso_gains("FxTESDO", float(k1), float(k2), float(k3), lam, strict=strict)
-        n = model.n_joints
-        off = jnp.zeros((3, n)) if init_offset is None else jnp.asarray(init_offset, dtype=float)
-        if off.shape != (3, n):
-            raise ValueError(f"init_offset has shape {off.shape}: must be (3, {n}) (offsets of q_hat, qd_hat, d_hat)")
+        off = initial_offset(init_offset, model.n_joints)
         self.model = model
         self.k1, self.k2, self.k3 = (jnp.asarray(v, dtype=float) for v in (k1, k2, k3))
         self.alphas, self.betas = jnp.asarray(a), jnp.asarray(b)
@@ -121,24 +117,6 @@ class FxTESDO(AbstractObserver):
         """``(k_i (sig(e1)^alpha_i + sig(e1)^beta_i))_{i=1,2,3}``: the output injection of (6)."""
         k = jnp.stack([self.k1, self.k2, self.k3])[:, None]
         return k * (sig(e1[None, :], self.alphas[:, None]) + sig(e1[None, :], self.betas[:, None]))
-
-    def init(self, y0):
-        q0, qd0 = _split_measurement(jnp.asarray(y0), self.model.n_joints)
-        return jnp.stack([q0, qd0, jnp.zeros_like(q0)]) + self.init_offset
-
-    def estimate(self, s, y):
-        return s[2]
-
-    def deriv(self, t, s, y, u):
-        q, qd = _split_measurement(y, self.model.n_joints)
-        inj = self.injection(s[0] - q)
-        return jnp.stack(
-            [
-                s[1] - inj[0],
-                self.model.forward_dynamics(q, qd, u + s[2]) - inj[1],
-                -inj[2],
-            ]
-        )
 
     def error_field(
         self,
