@@ -18,13 +18,12 @@ from __future__ import annotations
 import ctypes
 import dataclasses
 import hashlib
-import os
-import shutil
-import subprocess
 import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from timebound.sim.native import build_shared_library
 
 HERE = Path(__file__).resolve().parent
 SOURCE = HERE / "rftsc_ref.c"
@@ -86,28 +85,10 @@ def _ptr(a: np.ndarray):
     return a.ctypes.data_as(_DP)
 
 
-def compiler() -> str | None:
-    """The C compiler (``$CC`` or ``cc``), or ``None`` if there is none."""
-    return shutil.which(os.environ.get("CC", "cc"))
-
-
 def _build(flags: tuple[str, ...], libs: tuple[str, ...], build_dir: Path) -> Path:
-    cc = compiler()
-    if cc is None:
-        raise RuntimeError("no C compiler: set $CC or install cc")
-    src = SOURCE.read_bytes()
-    tag = hashlib.sha256(src + " ".join(flags + libs).encode()).hexdigest()[:12]
+    tag = hashlib.sha256(SOURCE.read_bytes() + " ".join(flags + libs).encode()).hexdigest()[:12]
     out = build_dir / f"rftsc_ref_{tag}.so"
-    if not out.exists():
-        build_dir.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=build_dir, suffix=".so")
-        os.close(fd)
-        cmd = [cc, *flags, "-fPIC", "-shared", "-o", tmp, str(SOURCE), *libs]
-        res = subprocess.run(cmd, capture_output=True, text=True)
-        if res.returncode != 0:
-            os.unlink(tmp)
-            raise RuntimeError(f"C build failed: {' '.join(cmd)}\n{res.stderr}")
-        os.replace(tmp, out)
+    build_shared_library(SOURCE, flags, libs, out)
     return out
 
 

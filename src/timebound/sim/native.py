@@ -69,7 +69,29 @@ def cache_dir() -> Path:
 
 
 def compiler() -> str | None:
+    """The C compiler (``$CC`` or ``cc``), or ``None`` if there is none."""
     return shutil.which(os.environ.get("CC", "cc"))
+
+
+def build_shared_library(source: Path, flags: tuple[str, ...], libs: tuple[str, ...], out: Path) -> bool:
+    """Compile the C file ``source`` into the shared library ``out`` unless it exists
+    (``out`` is named by the caller from a hash of the source and flags). The library is
+    written atomically. Returns whether it was already there."""
+    if out.exists():
+        return True
+    cc = compiler()
+    if cc is None:
+        raise RuntimeError("no C compiler found (set $CC or install cc)")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=out.parent, suffix=".so")
+    os.close(fd)
+    cmd = [cc, *flags, "-fPIC", "-shared", "-o", tmp, str(source), *libs]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode != 0:
+        os.unlink(tmp)
+        raise RuntimeError(f"C build failed ({' '.join(cmd)}):\n{res.stderr[-4000:]}")
+    os.replace(tmp, out)
+    return False
 
 
 def native_available() -> bool:
@@ -328,28 +350,17 @@ class NativeProgram:
 
     # --------------------------------------------------------------- build
     def compile(self, directory: Path | None = None) -> Path:
-        cc = compiler()
-        if cc is None:
-            raise RuntimeError("backend='c' needs a C compiler: none found (set $CC or install cc)")
         flags = BATCH_FLAGS if self.batch else SINGLE_FLAGS
         libs = ("-lmvec", "-lm") if self.batch else ("-lm",)
         key = hashlib.sha256((self.source + " ".join(flags + libs)).encode()).hexdigest()[:16]
         directory = Path(directory) if directory else cache_dir()
         out = directory / f"tb_{key}.so"
         t0 = time.perf_counter()
-        cached = out.exists()
-        if not cached:
+        src = directory / f"tb_{key}.c"
+        if not out.exists():
             directory.mkdir(parents=True, exist_ok=True)
-            src = directory / f"tb_{key}.c"
             src.write_text(self.source)
-            fd, tmp = tempfile.mkstemp(dir=directory, suffix=".so")
-            os.close(fd)
-            cmd = [cc, *flags, "-fPIC", "-shared", "-o", tmp, str(src), *libs]
-            res = subprocess.run(cmd, capture_output=True, text=True)
-            if res.returncode != 0:
-                os.unlink(tmp)
-                raise RuntimeError(f"native build failed ({' '.join(cmd)}):\n{res.stderr[-4000:]}")
-            os.replace(tmp, out)
+        cached = build_shared_library(src, flags, libs, out)
         self.timings["cc_s"] = time.perf_counter() - t0
         self.timings["cached"] = cached
         lib = ctypes.CDLL(str(out))
