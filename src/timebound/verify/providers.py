@@ -161,16 +161,24 @@ def ftsc_theorem1(system, x0s, t0, t1, band) -> BoundBatch:
         return BoundBatch.not_applicable(B, "the controller's model differs from the plant (Theorem 1 needs rho = 0)", name)
     if not disturbance_is_zero(system):
         return BoundBatch.not_applicable(B, "a disturbance acts (Theorem 1 needs rho = 0; RFTSC's Theorem 2 covers it)", name)
+    values = _setpoint_theorem_bound(system, ctrl, x0s, t0, t1, name)
+    if isinstance(values, BoundBatch):
+        return values
+    return BoundBatch.from_values(values, name, name)
+
+
+def _setpoint_theorem_bound(system, ctrl, x0s, t0, t1, name: str):
+    """The hypotheses Theorems 1 and 2 of seed 004 share (ideal actuator, set-point (A4))
+    and, when they hold, ``ctrl.settling_time_bound(q0 - q_d, q0')`` per run; otherwise
+    the "not applicable" :class:`BoundBatch`."""
+    B = x0s.shape[0]
     if not actuator_is_ideal(system):
         return BoundBatch.not_applicable(B, f"the actuator is {type(system.actuator).__name__}, not ideal", name)
     if not reference_is_constant(system, t0, t1):
         return BoundBatch.not_applicable(B, "the reference is not a set-point over the horizon (A4)", name)
     n = system.plant.n_joints
     qd = np.asarray(system.reference(jnp.asarray(t0)))
-    x1 = x0s[:, :n] - qd
-    x2 = x0s[:, n : 2 * n]
-    values = np.asarray(ctrl.settling_time_bound(x1, x2))
-    return BoundBatch.from_values(values, name, name)
+    return np.asarray(ctrl.settling_time_bound(x0s[:, :n] - qd, x0s[:, n : 2 * n]))
 
 
 def observer_is_silent(system) -> bool:
@@ -367,12 +375,8 @@ def rftsc_theorem2(system, x0s, t0, t1, band) -> BoundBatch:
         return BoundBatch.not_applicable(B, f"no bound on ||w|| is known for {type(system.disturbance).__name__}", name)
     if not wbar <= b0:
         return BoundBatch.not_applicable(B, f"sup ||w|| <= {wbar:.4g} is not <= b0 = {b0:g} ((A3) not guaranteed)", name)
-    if not actuator_is_ideal(system):
-        return BoundBatch.not_applicable(B, f"the actuator is {type(system.actuator).__name__}, not ideal", name)
-    if not reference_is_constant(system, t0, t1):
-        return BoundBatch.not_applicable(B, "the reference is not a set-point over the horizon (A4)", name)
-    n = system.plant.n_joints
-    qd = np.asarray(system.reference(jnp.asarray(t0)))
-    values = np.asarray(ctrl.settling_time_bound(x0s[:, :n] - qd, x0s[:, n : 2 * n]))
+    values = _setpoint_theorem_bound(system, ctrl, x0s, t0, t1, name)
+    if isinstance(values, BoundBatch):
+        return values
     law = "law (17)" if ctrl.eps is None else f"boundary layer (25), eps = {float(ctrl.eps):g}"
     return BoundBatch.from_values(values, name, f"{name} ({law}; sup ||w|| <= {wbar:.3g} <= b0 = {b0:g})")
