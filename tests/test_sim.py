@@ -127,7 +127,7 @@ class _EchoObserver(AbstractObserver):
     def deriv(self, t, s, y, u):
         return u
 
-    def signals(self, s, y):
+    def signals(self, t, s, y, u):
         return {"u_integral": s}
 
 

@@ -3,36 +3,101 @@
 from __future__ import annotations
 
 import abc
-from typing import ClassVar
 
 import equinox as eqx
 import jax.numpy as jnp
-from jaxtyping import Array, Float, PyTree
+from jaxtyping import Array, Bool, Float, PyTree
 
 
 class AbstractController(eqx.Module):
     """``u = k(t, s, y, ref, d_hat)`` with internal state ``s' = f(t, s, y, ref, d_hat)``.
 
-    ``ref`` has shape ``(ref_order + 1, n)``: the reference and its first ``ref_order``
-    time derivatives, computed by autodiff from the reference function. ``d_hat`` is the
-    observer's estimate (zeros without an observer). A controller may hold its own
-    nominal plant model; model uncertainty is the difference from the simulated plant.
-    Stateless controllers keep the default ``init``/``deriv``.
+    Every method of the protocol that sees the loop takes the same arguments, in the same
+    order, as :meth:`control`: ``(t, s, y, ref, d_hat)``.
+
+    * ``t``: time, shape ``()``;
+    * ``s``: the controller's own state (the PyTree returned by :meth:`init`);
+    * ``y``: the measurement (the sensor's output, e.g. ``(q, q')``), shape ``(ny,)``;
+    * ``ref``: shape ``(ref_order + 1, n)``: the reference and its first ``ref_order``
+      time derivatives, computed by autodiff from the reference function;
+    * ``d_hat``: the observer's estimate (zeros of the plant's input size without one).
+
+    Why this differs from :meth:`AbstractObserver.deriv(t, s, y, u)
+    <timebound.observers.base.AbstractObserver.deriv>`: the simulator evaluates the
+    observer first and the controller second (measure -> estimate -> control). A
+    controller needs the reference and the estimate and produces ``u``; an observer needs
+    the control ``u`` it reconstructs the disturbance from and never sees the reference.
+    Each signature carries exactly what the block's equations use.
+
+    A controller may hold its own nominal plant model; model uncertainty is the
+    difference from the simulated plant. Stateless controllers keep the default
+    ``init``/``deriv``.
     """
 
-    ref_order: ClassVar[int] = 2
+    @property
+    def ref_order(self) -> int:
+        """How many time derivatives of the reference the law uses (``ref`` then has
+        ``ref_order + 1`` rows). Default 2. Override with a class constant
+        (``ref_order = 0``) or, where it depends on the parameters, a property."""
+        return 2
 
     def init(self, y0: Float[Array, " ny"], ref0: Float[Array, "k n"]) -> PyTree:
+        """The controller's initial state.
+
+        Arguments:
+            y0: the measurement at ``t0``.
+            ref0: ``[r, r', ...]`` at ``t0``, shape ``(ref_order + 1, n)``.
+
+        Returns:
+            The state PyTree ``s(t0)`` (default: an empty array, a stateless law).
+        """
         return jnp.zeros((0,))
 
     @abc.abstractmethod
     def control(
         self, t: Float[Array, ""], s: PyTree, y: Float[Array, " ny"], ref: Float[Array, "k n"], d_hat: PyTree
-    ) -> Float[Array, " nu"]: ...
+    ) -> Float[Array, " nu"]:
+        """The commanded input.
 
-    def deriv(self, t, s, y, ref, d_hat) -> PyTree:
+        Arguments:
+            t, s, y, ref, d_hat: as in the class docstring.
+
+        Returns:
+            ``u``, shape ``(n_inputs,)`` of the plant (before the actuator).
+        """
+
+    def deriv(self, t: Float[Array, ""], s: PyTree, y: Float[Array, " ny"], ref: Float[Array, "k n"], d_hat: PyTree) -> PyTree:
+        """The time derivative of the controller's state.
+
+        Arguments:
+            t, s, y, ref, d_hat: as in :meth:`control`.
+
+        Returns:
+            ``s'``, a PyTree with the structure and shapes of ``s`` (default: zeros).
+        """
         return jnp.zeros_like(s)
 
-    def signals(self, t, s, y, ref, d_hat) -> dict[str, Array]:
-        """Extra signals recorded in results, e.g. sliding variables (default: none)."""
+    def signals(self, t: Float[Array, ""], s: PyTree, y: Float[Array, " ny"], ref: Float[Array, "k n"], d_hat: PyTree) -> dict[str, Array]:
+        """Extra signals recorded in results, e.g. sliding variables.
+
+        Arguments:
+            t, s, y, ref, d_hat: as in :meth:`control`.
+
+        Returns:
+            A dict of named arrays (default: none).
+        """
         return {}
+
+    def in_domain(self, t: Float[Array, ""], s: PyTree, y: Float[Array, " ny"], ref: Float[Array, "k n"], d_hat: PyTree) -> Bool[Array, ""]:
+        """Whether the loop is inside the law's admissible set, e.g. ``|s| < k_b`` for a
+        barrier-function law. Checked at every tick; a run that leaves it stops with
+        status ``left_domain``.
+
+        Arguments:
+            t, s, y, ref, d_hat: as in :meth:`control`.
+
+        Returns:
+            A boolean scalar (or an array, all of whose entries must be true); default:
+            always inside.
+        """
+        return jnp.asarray(True)

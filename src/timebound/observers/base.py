@@ -7,31 +7,91 @@ import abc
 
 import equinox as eqx
 import jax.numpy as jnp
-from jaxtyping import Array, Float, PyTree
+from jaxtyping import Array, Bool, Float, PyTree
 
 
 class AbstractObserver(eqx.Module):
     """A continuous-time observer ``s' = f(t, s, y, u)`` with output ``d_hat = h(s, y)``.
 
-    ``y`` is the measurement, ``u`` the commanded control (before the actuator).
+    The methods that see the loop take ``(t, s, y, u)`` (:meth:`deriv`, :meth:`signals`,
+    :meth:`in_domain`); :meth:`estimate` takes ``(s, y)`` because the simulator calls it
+    before the control is computed (measure -> estimate -> control).
+
+    * ``t``: time, shape ``()``;
+    * ``s``: the observer's state (the PyTree returned by :meth:`init`);
+    * ``y``: the measurement, shape ``(ny,)``;
+    * ``u``: the commanded control (before the actuator), shape ``(n_inputs,)``.
+
+    Why this differs from :meth:`AbstractController.control(t, s, y, ref, d_hat)
+    <timebound.controllers.base.AbstractController.control>`: an observer reconstructs a
+    disturbance from the input it saw and the measurement; it needs ``u`` and never the
+    reference. The controller needs the reference and the estimate and produces ``u``.
+
+    "No observer" is spelled ``observer=None`` in a :class:`~timebound.sim.ClosedLoop`
+    (a :class:`NoObserver` given there is normalised to ``None``).
     """
 
     @abc.abstractmethod
-    def init(self, y0: Float[Array, " ny"]) -> PyTree: ...
+    def init(self, y0: Float[Array, " ny"]) -> PyTree:
+        """The observer's initial state.
+
+        Arguments:
+            y0: the measurement at ``t0``.
+
+        Returns:
+            The state PyTree ``s(t0)``.
+        """
 
     @abc.abstractmethod
-    def estimate(self, s: PyTree, y: Float[Array, " ny"]) -> PyTree: ...
+    def estimate(self, s: PyTree, y: Float[Array, " ny"]) -> PyTree:
+        """The estimate passed to the controller.
+
+        Arguments:
+            s: the observer's state.
+            y: the measurement.
+
+        Returns:
+            ``d_hat`` (usually shape ``(n_inputs,)``: the disturbance in the input channel).
+        """
 
     @abc.abstractmethod
-    def deriv(self, t: Float[Array, ""], s: PyTree, y: Float[Array, " ny"], u: Float[Array, " nu"]) -> PyTree: ...
+    def deriv(self, t: Float[Array, ""], s: PyTree, y: Float[Array, " ny"], u: Float[Array, " nu"]) -> PyTree:
+        """The time derivative of the observer's state.
 
-    def signals(self, s: PyTree, y: Float[Array, " ny"]) -> dict[str, Array]:
-        """Extra signals recorded in results (default: none)."""
+        Arguments:
+            t, s, y, u: as in the class docstring.
+
+        Returns:
+            ``s'``, a PyTree with the structure and shapes of ``s``.
+        """
+
+    def signals(self, t: Float[Array, ""], s: PyTree, y: Float[Array, " ny"], u: Float[Array, " nu"]) -> dict[str, Array]:
+        """Extra signals recorded in results.
+
+        Arguments:
+            t, s, y, u: as in :meth:`deriv`.
+
+        Returns:
+            A dict of named arrays (default: none).
+        """
         return {}
+
+    def in_domain(self, t: Float[Array, ""], s: PyTree, y: Float[Array, " ny"], u: Float[Array, " nu"]) -> Bool[Array, ""]:
+        """Whether the observer is inside its admissible set; checked at every tick, a run
+        that leaves it stops with status ``left_domain``.
+
+        Arguments:
+            t, s, y, u: as in :meth:`deriv`.
+
+        Returns:
+            A boolean scalar (or an array, all true); default: always inside.
+        """
+        return jnp.asarray(True)
 
 
 class NoObserver(AbstractObserver):
-    """No observer: ``d_hat = 0`` of the given size."""
+    """No observer: ``d_hat = 0`` of the given size. In a :class:`~timebound.sim.ClosedLoop`
+    it is normalised to ``observer=None`` (the one spelling of "no observer")."""
 
     n: int = eqx.field(static=True, default=1)
 

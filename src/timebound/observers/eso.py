@@ -218,5 +218,5 @@ class LinearESO(AbstractManipulatorESO):
         """Linear injection ``(l1, l2, l3) e1``."""
         return jnp.stack([self.l1, self.l2, self.l3])[:, None] * e1[None, :]
 
-    def signals(self, s, y):
+    def signals(self, t, s, y, u):
         return {"q_hat": s[0], "qd_hat": s[1]}

@@ -137,7 +137,7 @@ class FTDO(AbstractObserver):
         q, qd = self._split(y)
         return self.model.forward_dynamics(q, qd, u) + self.acceleration_estimate(s, y)
 
-    def signals(self, s, y):
+    def signals(self, t, s, y, u):
         _, qd = self._split(y)
         return {"xi": qd - s, "varpi_hat": self.injection(qd - s)}
 

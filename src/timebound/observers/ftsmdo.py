@@ -183,7 +183,7 @@ class FTSMDO(AbstractObserver):
         u_in = self.injection(s, y)
         return jnp.stack([self.aux.Z_dot(t, y, u[0], u_in), -self.eta * jnp.sign(sigma)])
 
-    def signals(self, s, y):
+    def signals(self, t, s, y, u):
         return {"sigma": self.aux.sigma(s[0], y), "observer_y": s[1]}
 
     def settling_time_bound(self, rate_bound: float = 0.0, eps: float | None = None):

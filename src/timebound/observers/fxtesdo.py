@@ -159,6 +159,6 @@ class FxTESDO(AbstractManipulatorESO):
         """``k1 k2 / (k3 lambda_M)``: C2 holds iff this exceeds 1."""
         return float(self.k1 * self.k2 / (self.k3 * self.lambda_M))
 
-    def signals(self, s, y):
+    def signals(self, t, s, y, u):
         q, _ = _split_measurement(y, self.model.n_joints)
         return {"q_hat": s[0], "qd_hat": s[1], "obs_e1": s[0] - q}

@@ -129,7 +129,7 @@ class PTNDO(AbstractObserver):
         q, qd = self._split(y)
         return self.model.forward_dynamics(q, qd, u) + self.estimate(s, y)
 
-    def signals(self, s, y):
+    def signals(self, t, s, y, u):
         return {"sigma_o": self.sigma(s, y)}
 
 

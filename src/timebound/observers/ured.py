@@ -71,5 +71,5 @@ class URED(AbstractObserver):
         u_in = self.injection(s, y)
         return jnp.stack([self.aux.Z_dot(t, y, u[0], u_in), -self.k2 * ured_phi2(sigma, self.mu1, self.mu2)])
 
-    def signals(self, s, y):
+    def signals(self, t, s, y, u):
         return {"sigma": self.aux.sigma(s[0], y), "observer_y": s[1]}

@@ -1,14 +1,16 @@
 """Closed-loop simulation: assembly, fixed-step integrators, sampled-data scan, results."""
 
-from .closed_loop import ClosedLoop, LoopOutputs, LoopState
+from ._status import STATUS_NAMES, Status
+from .closed_loop import ClosedLoop, LoopOutputs, LoopShapeError, LoopState
 from .config import SimConfig
 from .integrators import STEPPERS, euler_step, heun_step, rk4_step
-from .result import STATUS_NAMES, BatchResult, Result
+from .result import BatchResult, Result
 from .simulate import simulate, simulate_batch, stack_systems
 
 __all__ = [
     "ClosedLoop",
     "LoopOutputs",
+    "LoopShapeError",
     "LoopState",
     "SimConfig",
     "STEPPERS",
@@ -16,6 +18,7 @@ __all__ = [
     "heun_step",
     "rk4_step",
     "STATUS_NAMES",
+    "Status",
     "BatchResult",
     "Result",
     "simulate",

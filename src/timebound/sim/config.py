@@ -4,11 +4,41 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from typing import Literal
+
+import numpy as np
 
 from .integrators import STEPPERS
 
 Mode = Literal["sampled", "continuous"]
+
+#: Default caps (see :class:`SimConfig`): beyond them a run is refused before it starts.
+MAX_TICKS = 10**9
+MAX_SAVED = 10**7
+
+
+def _bad(field, value, rule):
+    raise ValueError(f"SimConfig.{field}={value!r}: {rule}")
+
+
+def _real(field, value, *, optional: bool = False) -> float | None:
+    """``value`` as a finite Python float; numpy scalars accepted, ``bool`` and strings not."""
+    if value is None and optional:
+        return None
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        _bad(field, value, f"must be a real number (got {type(value).__name__})")
+    v = float(value)
+    if not math.isfinite(v):
+        _bad(field, value, "must be finite")
+    return v
+
+
+def _int(field, value) -> int:
+    """``value`` as a Python int; numpy integers accepted, ``bool`` and floats not."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
+        _bad(field, value, f"must be an integer (got {type(value).__name__})")
+    return int(value)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -23,6 +53,16 @@ class SimConfig:
     * ``save_every``: keep one tick in ``save_every``; the final state is always kept.
     * ``bands``: settling bands tracked at every tick, at full resolution, whatever
       ``save_every`` is (last time ``|e_i| > band``).
+    * Divergence rule (status ``diverged``), checked after every tick on the plant state
+      ``x``: ``max|x| > divergence_threshold`` (absolute), or, unless
+      ``divergence_factor`` is ``None``,
+      ``max|x| > divergence_factor * (max|x0| + max|ref(t)| + 1)`` where ``ref(t)`` are the
+      reference and the derivatives the controller uses (relative to the initial state
+      and the reference: a state a hundred times larger than anything it was asked to do).
+    * ``max_ticks`` / ``max_saved``: caps on the number of ticks and of saved points; a
+      configuration beyond them is refused with the memory it would take.
+
+    Numbers may be Python or numpy scalars; ``bool`` is not a number here.
     """
 
     t1: float
@@ -33,40 +73,74 @@ class SimConfig:
     solver: str = "rk4"
     save_every: int = 1
     divergence_threshold: float = 1e8
+    divergence_factor: float | None = 100.0
     bands: tuple[float, ...] = ()
+    max_ticks: int = MAX_TICKS
+    max_saved: int = MAX_SAVED
 
     def __post_init__(self):
-        def bad(field, value, rule):
-            raise ValueError(f"SimConfig.{field}={value!r}: {rule}")
-
-        if not (isinstance(self.dt, (int, float)) and self.dt > 0 and math.isfinite(self.dt)):
-            bad("dt", self.dt, "must be a finite number > 0")
-        if not (isinstance(self.t1, (int, float)) and self.t1 > self.t0):
-            bad("t1", self.t1, f"must be > t0={self.t0}")
+        put = lambda name, v: object.__setattr__(self, name, v)  # noqa: E731
+        t1, dt, t0 = _real("t1", self.t1), _real("dt", self.dt), _real("t0", self.t0)
+        Ts = _real("Ts", self.Ts, optional=True)
+        save_every = _int("save_every", self.save_every)
+        max_ticks, max_saved = _int("max_ticks", self.max_ticks), _int("max_saved", self.max_saved)
+        put("t1", t1), put("dt", dt), put("t0", t0), put("Ts", Ts), put("save_every", save_every)
+        put("max_ticks", max_ticks), put("max_saved", max_saved)
+        if not dt > 0:
+            _bad("dt", self.dt, "must be a finite number > 0")
+        if not t1 > t0:
+            _bad("t1", self.t1, f"must be > t0={t0}")
         if self.mode not in ("sampled", "continuous"):
-            bad("mode", self.mode, "must be 'sampled' or 'continuous'")
-        if self.solver not in STEPPERS:
-            bad("solver", self.solver, f"must be one of {sorted(STEPPERS)}")
-        Ts = self.dt if self.Ts is None else self.Ts
-        if not Ts > 0:
-            bad("Ts", self.Ts, "must be > 0")
-        ratio = Ts / self.dt
-        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
-            bad("Ts", self.Ts, f"must be an integer multiple of dt={self.dt}")
+            _bad("mode", self.mode, "must be 'sampled' or 'continuous'")
+        if not (isinstance(self.solver, str) and self.solver in STEPPERS):
+            _bad("solver", self.solver, f"must be one of {sorted(STEPPERS)}")
+        if max_ticks < 1:
+            _bad("max_ticks", max_ticks, "must be >= 1")
+        if max_saved < 2:
+            _bad("max_saved", max_saved, "must be >= 2")
+        tick = dt if Ts is None else Ts
+        if not tick > 0:
+            _bad("Ts", self.Ts, "must be > 0")
+        ratio = tick / dt
+        if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
+            _bad("Ts", self.Ts, f"must be an integer multiple of dt={dt}")
         if self.mode == "continuous" and round(ratio) != 1:
-            bad("Ts", self.Ts, "continuous mode evaluates the controller at every stage; Ts must equal dt")
-        n = (self.t1 - self.t0) / Ts
+            _bad("Ts", self.Ts, "continuous mode evaluates the controller at every stage; Ts must equal dt")
+        n = (t1 - t0) / tick
+        if not math.isfinite(n) or n > max_ticks:
+            _bad("t1", self.t1, f"(t1 - t0) / {'Ts' if Ts is not None else 'dt'} = {n:.4g} ticks: more than max_ticks={max_ticks}")
+        if round(n) < 1:
+            _bad("t1", self.t1, f"t1 - t0 = {t1 - t0:g} is shorter than one tick ({tick:g} s): the run would have no tick")
         if abs(n - round(n)) > 1e-9 * max(1.0, n):
-            bad("t1", self.t1, f"t1 - t0 must be an integer multiple of Ts={Ts}")
-        if not (isinstance(self.save_every, int) and self.save_every >= 1):
-            bad("save_every", self.save_every, "must be an integer >= 1")
-        if round(n) % self.save_every:
-            bad("save_every", self.save_every, f"must divide the number of ticks ({round(n)})")
+            _bad("t1", self.t1, f"t1 - t0 must be an integer multiple of {'Ts' if Ts is not None else 'dt'}={tick}")
+        if save_every < 1:
+            _bad("save_every", self.save_every, "must be an integer >= 1")
+        n_ticks = round(n)
+        if n_ticks % save_every:
+            _bad("save_every", self.save_every, f"must divide the number of ticks ({n_ticks})")
+        n_saved = n_ticks // save_every + 1
+        if n_saved > max_saved:
+            _bad(
+                "save_every",
+                save_every,
+                f"{n_saved} saved points exceed max_saved={max_saved} ({n_saved * 8 / 1e9:.3g} GB per recorded scalar "
+                "and run); raise save_every or max_saved",
+            )
+        put("divergence_threshold", _real("divergence_threshold", self.divergence_threshold))
         if not self.divergence_threshold > 0:
-            bad("divergence_threshold", self.divergence_threshold, "must be > 0")
-        if any(not b > 0 for b in self.bands):
-            bad("bands", self.bands, "every band must be > 0")
-        object.__setattr__(self, "bands", tuple(float(b) for b in self.bands))
+            _bad("divergence_threshold", self.divergence_threshold, "must be > 0")
+        factor = _real("divergence_factor", self.divergence_factor, optional=True)
+        if factor is not None and not factor > 0:
+            _bad("divergence_factor", self.divergence_factor, "must be > 0, or None to use divergence_threshold only")
+        put("divergence_factor", factor)
+        try:
+            bands = tuple(self.bands)
+        except TypeError:
+            _bad("bands", self.bands, "must be a sequence of numbers")
+        bands = tuple(_real("bands", b) for b in bands)
+        if any(not b > 0 for b in bands):
+            _bad("bands", self.bands, "every band must be > 0")
+        put("bands", bands)
 
     @property
     def tick(self) -> float:
@@ -83,6 +157,10 @@ class SimConfig:
     @property
     def n_saved(self) -> int:
         return self.n_ticks // self.save_every + 1
+
+    def output_bytes(self, scalars_per_point: int, runs: int = 1) -> int:
+        """Bytes of the saved signals: ``runs * n_saved * scalars_per_point`` doubles."""
+        return int(runs) * self.n_saved * int(scalars_per_point) * 8
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)

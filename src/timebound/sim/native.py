@@ -7,7 +7,7 @@ the time. For batches, ``vmap`` keeps one array per scalar and streams them thro
 memory; a C lane loop keeps a whole tick in vector registers.
 
 How, without a second implementation of any block: the tick of
-:func:`timebound.sim.simulate._ticks` (one definition, used by the XLA path too) is traced
+:func:`timebound.sim._tick.ticks` (one definition, used by the XLA path too) is traced
 by JAX from the user's modules, and the resulting jaxpr is translated to scalar C by
 :mod:`timebound.sim.jaxpr_to_c`. A small, model-independent driver (below) loops over
 saved blocks and ticks, exactly as :func:`timebound.sim.simulate._run` scans them, and
@@ -45,6 +45,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._tick import raw_result, ticks
 from .closed_loop import ClosedLoop
 from .config import SimConfig
 from .jaxpr_to_c import C_PRELUDE, CFunctionWriter, UnsupportedPrimitive, _Value, _ctype
@@ -260,8 +261,6 @@ class NativeProgram:
     """
 
     def __init__(self, system: ClosedLoop, cfg: SimConfig, *, batch: bool = False, vary_system: bool = False):
-        from .simulate import _ticks
-
         t0 = time.perf_counter()
         self.cfg = cfg
         self.batch = batch
@@ -276,7 +275,7 @@ class NativeProgram:
 
         def pieces_of(p_flat):
             s = eqx.combine(jax.tree.unflatten(self._p_def, list(p_flat)), static)
-            return _ticks(s, cfg)
+            return ticks(s, cfg)
 
         nx = system.plant.n_states
         carry_example = jax.eval_shape(lambda p: pieces_of(p).init(jnp.zeros(nx)), p_leaves)
@@ -319,7 +318,7 @@ class NativeProgram:
             _function("tb_record", j_rec, [Pg, k, Cg], [], Rg, "r"),
             _function("tb_close", j_close, [Pg, Cg], [], Cg, "c"),
         ]
-        # the initial carry (``_ticks(...).init``) in C too: no jit and no dispatch per call
+        # the initial carry (``ticks(...).init``) in C too: no jit and no dispatch per call
         self.n_x = nx
         try:
 
@@ -401,22 +400,11 @@ class NativeProgram:
         return jax.tree.unflatten(self._r_def, out)
 
     def _raw(self, carry, t_rec):
-        from .simulate import _settling
-
-        X, status, t_fail, upeak, last_out = carry
         t, recs = t_rec
-        return {
-            "time": t,
-            "signals": recs,
-            "status": status,
-            "t_fail": t_fail,
-            "u_peak": upeak,
-            "settling_online": _settling(last_out, self.cfg, np),
-            "final_state": X,
-        }
+        return raw_result(carry, t, recs, self.cfg, np)
 
     def _carry0(self, system, x0s, vary: bool):
-        """Initial carries ``(B, TB_NC)`` from ``_ticks(...).init``: translated to C with the
+        """Initial carries ``(B, TB_NC)`` from ``ticks(...).init``: translated to C with the
         tick (``tb_init``), or, if its jaxpr does not translate, by the XLA path's own ``init``
         jitted once per program (an eager call costs tens of ms of dispatch)."""
         if self.c_init and self._lib is not None:
@@ -429,15 +417,13 @@ class NativeProgram:
         key = "vary" if vary else "same"
         fn = self._init_fns.get(key)
         if fn is None:
-            from .simulate import _ticks
-
             cfg = self.cfg
 
             def flat(s, x):
                 if vary:
-                    carry = eqx.filter_vmap(lambda si, xi: _ticks(si, cfg).init(xi), in_axes=(eqx.if_array(0), 0))(s, x)
+                    carry = eqx.filter_vmap(lambda si, xi: ticks(si, cfg).init(xi), in_axes=(eqx.if_array(0), 0))(s, x)
                 else:
-                    carry = jax.vmap(_ticks(s, cfg).init)(x)
+                    carry = jax.vmap(ticks(s, cfg).init)(x)
                 leaves = [jnp.asarray(v, dtype=jnp.float64).reshape(v.shape[0], -1) for v in jax.tree.leaves(carry)]
                 return jnp.concatenate(leaves, axis=1)
 

@@ -9,8 +9,7 @@ from typing import Any
 import numpy as np
 
 from .._io import atomic_write
-
-STATUS_NAMES = ("ok", "non_finite", "diverged")
+from ._status import STATUS_NAMES, Status  # noqa: F401 - STATUS_NAMES re-exported
 
 _DEFAULT_UNITS = {"time": "s", "e": "", "ref": "", "u": "", "u_applied": "", "d": "", "d_hat": ""}
 
@@ -35,11 +34,12 @@ def _units_for(system) -> dict[str, str]:
 class Result:
     """One simulation run.
 
-    ``time`` has shape ``(T,)``; ``signals[name]`` has shape ``(T, ...)``. ``status`` is
-    ``"ok"``, ``"non_finite"`` or ``"diverged"`` (signals are NaN after a failure, and
-    ``t_fail`` says when). ``u_peak`` is the exact peak ``|u|`` over every tick, and
+    ``time`` has shape ``(T,)``; ``signals[name]`` has shape ``(T, ...)``. ``status`` is the
+    label of a :class:`~timebound.sim.Status` (``"ok"``, ``"non_finite"``, ``"diverged"``
+    or ``"left_domain"``; signals are NaN after a failure, and ``t_fail`` says when).
+    ``u_peak`` is the exact peak ``|u|`` over every tick (up to the failure), and
     ``settling_online[b]`` the settling time in ``config.bands[b]`` at tick resolution,
-    whatever the saving decimation.
+    whatever the saving decimation; NaN for a failed run (it never counts as settled).
     """
 
     def __init__(
@@ -78,7 +78,7 @@ class Result:
             raw["time"],
             raw["signals"],
             _units_for(system),
-            STATUS_NAMES[int(raw["status"])],
+            Status(int(raw["status"])).label,
             t_fail=float(raw["t_fail"]),
             u_peak=raw["u_peak"],
             settling_online=raw["settling_online"],
@@ -99,7 +99,7 @@ class Result:
 
     @property
     def ok(self) -> bool:
-        return self.status == "ok"
+        return self.status == Status.OK.label
 
     def window(self, t_start: float = -np.inf, t_end: float = np.inf) -> Result:
         m = (self.time >= t_start) & (self.time <= t_end)
@@ -125,7 +125,8 @@ class Result:
         if self.u_peak is not None:
             attrs["u_peak"] = self.u_peak.tolist()
         if self.settling_online is not None:
-            attrs["settling_online"] = json.dumps(np.where(np.isfinite(self.settling_online), self.settling_online, -1.0).tolist())
+            # inf (never settled) as -1, NaN (a failed run) as NaN
+            attrs["settling_online"] = json.dumps(np.where(np.isinf(self.settling_online), -1.0, self.settling_online).tolist())
         attrs = {k: (json.dumps(v) if isinstance(v, (list, dict)) else v) for k, v in attrs.items()}
         return xr.Dataset(data_vars, coords={"time": ("time", self.time, {"units": "s"})}, attrs=attrs)
 
@@ -227,7 +228,7 @@ class BatchResult:
 
     @property
     def status_names(self) -> list[str]:
-        return [STATUS_NAMES[int(s)] for s in self.status]
+        return [Status(int(s)).label for s in self.status]
 
     def __getitem__(self, i: int) -> Result:
         attrs = dict(self.attrs)
@@ -237,7 +238,7 @@ class BatchResult:
             self.time,
             {k: v[i] for k, v in self.signals.items()},
             self.units,
-            STATUS_NAMES[int(self.status[i])],
+            Status(int(self.status[i])).label,
             t_fail=float(self.t_fail[i]),
             u_peak=self.u_peak[i],
             settling_online=self.settling_online[i],
@@ -246,7 +247,8 @@ class BatchResult:
         )
 
     def summary(self):
-        """One row per run: status, seed, failure time, peak |u| and online settling times."""
+        """One row per run: status, seed, failure time, peak |u| and online settling times
+        (NaN for a failed run: only a run with status ``ok`` can be settled)."""
         import pandas as pd
 
         rows: dict[str, Any] = {"run": np.arange(len(self)), "status": self.status_names, "t_fail": self.t_fail}

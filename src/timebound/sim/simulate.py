@@ -7,135 +7,37 @@ The whole simulation of a run, or of a batch, is one compiled computation: a
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import NamedTuple
-
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from .. import _config  # noqa: F401
-from .closed_loop import ClosedLoop, tree_all_finite
+from . import native
+from ._status import STATUS_NAMES
+from ._tick import raw_result, ticks
+from .closed_loop import ClosedLoop
 from .config import SimConfig
-from .integrators import STEPPERS
-from .result import STATUS_NAMES, BatchResult, Result
+from .result import BatchResult, Result
 
 __all__ = ["simulate", "simulate_batch", "stack_systems", "STATUS_NAMES", "BACKENDS"]
 
 
-def _where_tree(pred, a, b):
-    return jax.tree.map(lambda x, y: jnp.where(pred, x, y), a, b)
-
-
-class _Ticks(NamedTuple):
-    """The pieces of a run, shared by the XLA path (:func:`_run`) and the native backend
-    (:mod:`timebound.sim.native`), so that both execute one definition of a tick.
-
-    * ``init(x0) -> carry`` with ``carry = (X, status, t_fail, u_peak, last_out)``;
-    * ``tick(carry, k) -> carry``: tick ``k`` (time ``t0 + k Ts``): outputs (measure ->
-      estimate -> control), online metrics, ``substeps`` integrator steps, status;
-    * ``record(carry, k) -> (t, rec)``: the saved signals at tick ``k`` (NaN after a failure);
-    * ``close(carry) -> carry``: the online metrics at the final time.
-    """
-
-    init: Callable
-    tick: Callable
-    record: Callable
-    close: Callable
-
-
-def _ticks(system: ClosedLoop, cfg: SimConfig) -> _Ticks:
-    step = STEPPERS[cfg.solver]
-    h, Ts, nsub = cfg.dt, cfg.tick, cfg.substeps
-    bands = jnp.asarray(cfg.bands, dtype=float).reshape(-1, 1)
-    nu = system.plant.n_inputs
-
-    def online(t, X, out, status, upeak, last_out):
-        good = status == 0
-        e = jnp.abs(system.plant.position(X.x) - out.ref[0])
-        last_out = jnp.where(good & (e[None, :] > bands), t, last_out)
-        upeak = jnp.where(good, jnp.maximum(upeak, jnp.abs(out.u)), upeak)
-        return upeak, last_out
-
-    def init(x0):
-        X0 = system.init(x0)
-        ny = system.plant.position(X0.x).shape[0]
-        return (
-            X0,
-            jnp.asarray(0, dtype=jnp.int32),
-            jnp.asarray(jnp.inf),
-            jnp.zeros(nu),
-            jnp.full((bands.shape[0], ny), -jnp.inf),
-        )
-
-    def tick(carry, k):
-        X, status, t_fail, upeak, last_out = carry
-        t = cfg.t0 + k * Ts
-        out = system.outputs(t, X)
-        upeak, last_out = online(t, X, out, status, upeak, last_out)
-        if cfg.mode == "sampled":
-            field = lambda tau, Z: system.derivatives(tau, Z, out)  # noqa: E731
-        else:
-            field = system.continuous_field
-        Xn = jax.lax.fori_loop(0, nsub, lambda i, Z: step(field, t + i * h, Z, h), X)
-        finite = tree_all_finite(Xn)
-        diverged = jnp.max(jnp.abs(Xn.x)) > cfg.divergence_threshold
-        ok = status == 0
-        new_status = jnp.where(ok, jnp.where(~finite, 1, jnp.where(diverged, 2, 0)), status)
-        t_fail = jnp.where(ok & (new_status != 0), t + Ts, t_fail)
-        Xn = _where_tree(new_status == 0, Xn, X)
-        return (Xn, new_status, t_fail, upeak, last_out)
-
-    def record(carry, k):
-        X, status = carry[0], carry[1]
-        t = cfg.t0 + k * Ts
-        out = system.outputs(t, X)
-        rec = system.record(t, X, out)
-        return t, jax.tree.map(lambda v: jnp.where(status == 0, v, jnp.nan), rec)
-
-    def close(carry):
-        X, status, t_fail, upeak, last_out = carry
-        t_end = cfg.t0 + cfg.n_ticks * Ts
-        out = system.outputs(t_end, X)
-        upeak, last_out = online(t_end, X, out, status, upeak, last_out)
-        return (X, status, t_fail, upeak, last_out)
-
-    return _Ticks(init, tick, record, close)
-
-
-def _settling(last_out, cfg: SimConfig, xp=jnp):
-    """Online settling time per band from the last tick outside it (``xp``: jnp or numpy)."""
-    Ts = cfg.tick
-    t_end = cfg.t0 + cfg.n_ticks * Ts
-    return xp.where(last_out >= t_end, xp.inf, xp.where(last_out < cfg.t0, cfg.t0, last_out + Ts))
-
-
 def _run(system: ClosedLoop, x0, cfg: SimConfig) -> dict:
-    pieces = _ticks(system, cfg)
+    pieces = ticks(system, cfg)
 
-    def saved_block(carry, i):
+    def saved_block(state, i):
         k0 = i * cfg.save_every
-        t, rec = pieces.record(carry, k0)
-        carry = jax.lax.fori_loop(0, cfg.save_every, lambda j, c: pieces.tick(c, k0 + j), carry)
-        return carry, (t, rec)
+        t, rec = pieces.record(state, k0)
+        state = jax.lax.fori_loop(0, cfg.save_every, lambda j, c: pieces.tick(c, k0 + j), state)
+        return state, (t, rec)
 
-    carry0 = pieces.init(x0)
-    carry, (ts, recs) = jax.lax.scan(saved_block, carry0, jnp.arange(cfg.n_saved - 1))
-    carry = pieces.close(carry)
-    X, status, t_fail, upeak, last_out = carry
-    t_end, rec_end = pieces.record(carry, cfg.n_ticks)
+    state, (ts, recs) = jax.lax.scan(saved_block, pieces.init(x0), jnp.arange(cfg.n_saved - 1))
+    state = pieces.close(state)
+    t_end, rec_end = pieces.record(state, cfg.n_ticks)
     recs = jax.tree.map(lambda a, b: jnp.concatenate([a, b[None]], axis=0), recs, rec_end)
     ts = jnp.concatenate([ts, jnp.asarray(t_end)[None]])
-    return {
-        "time": ts,
-        "signals": recs,
-        "status": status,
-        "t_fail": t_fail,
-        "u_peak": upeak,
-        "settling_online": _settling(last_out, cfg),
-        "final_state": X,
-    }
+    return raw_result(state, ts, recs, cfg)
 
 
 _run_jit = eqx.filter_jit(_run)
@@ -157,6 +59,24 @@ def _check_x0(system: ClosedLoop, x0, batched: bool):
     return jnp.asarray(x0)
 
 
+_CHECKED: set = set()
+
+
+def _check_loop(system: ClosedLoop, cfg: SimConfig) -> None:
+    """:meth:`ClosedLoop.check` once per loop structure (array shapes, static parts, config)."""
+    arrays, static = eqx.partition(system, eqx.is_array)
+    shapes = tuple(tuple(np.shape(x)) for x in jax.tree.leaves(arrays))
+    key = (jax.tree.structure(arrays), static, shapes, cfg.t0)
+    try:
+        if key in _CHECKED:
+            return
+    except TypeError:  # unhashable static part: check every time
+        key = None
+    system.check(np.zeros(system.plant.n_states), cfg.t0)
+    if key is not None:
+        _CHECKED.add(key)
+
+
 BACKENDS = ("xla", "native", "auto")
 
 
@@ -168,8 +88,6 @@ def _native_program(system: ClosedLoop, config: SimConfig, backend: str, *, batc
         raise ValueError(f"backend={backend!r}: must be one of {BACKENDS}")
     if backend == "xla":
         return None
-    from . import native
-
     if not native.native_available():
         if backend == "native":
             raise RuntimeError("backend='native' needs a C compiler: none found on PATH (set $CC or install cc)")
@@ -192,13 +110,16 @@ def simulate(
     backend: str = "xla",
 ) -> Result:
     """Simulate one closed loop from ``x0``. Never raises on divergence: the result's
-    ``status`` says ``ok``, ``non_finite`` or ``diverged``.
+    ``status`` says ``ok``, ``non_finite``, ``diverged`` or ``left_domain`` (see
+    :class:`~timebound.sim.Status`). Raises :class:`~timebound.sim.LoopShapeError` before
+    any tracing if a block's sizes do not fit the plant (:meth:`ClosedLoop.check`).
 
     ``backend``: ``"xla"`` (default; the jitted ``lax.scan``, differentiable), ``"native"``
     (the same tick traced to C and compiled with ``cc``, see :mod:`timebound.sim.native`;
     raises if there is no compiler) or ``"auto"`` (native where a compiler is present and the
     loop translates, XLA otherwise). ``result.attrs["backend"]`` records which one ran."""
     x0 = _check_x0(system, x0, batched=False)
+    _check_loop(system, config)
     prog = _native_program(system, config, backend, batch=False)
     if prog is None:
         raw = jax.device_get(_run_jit(system, x0, config))
@@ -236,6 +157,7 @@ def simulate_batch(
         sizes = {leaf.shape[0] for leaf in jax.tree.leaves(eqx.filter(system, eqx.is_array)) if leaf.ndim > 0}
         if sizes != {B}:
             raise ValueError(f"vary_system=True: every array leaf needs leading axis {B}, found sizes {sorted(sizes)}")
+    _check_loop(_take(system, 0) if vary_system else system, config)
     prog = _native_program(system, config, backend, batch=True, vary_system=vary_system)
     if prog is not None:
         raw = prog.run_batch(system, np.asarray(x0s), vary_system=vary_system)

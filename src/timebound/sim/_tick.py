@@ -1,0 +1,167 @@
+"""One definition of a simulation tick, shared by the XLA path (:mod:`.simulate`) and the
+native backend (:mod:`.native`), which both import it from here.
+
+:func:`ticks` returns the four pieces of a run over a :class:`TickState`:
+
+* ``init(x0) -> TickState``;
+* ``tick(state, k) -> TickState``: tick ``k`` (time ``t0 + k Ts``): outputs (measure ->
+  estimate -> control), the domain check, online metrics, ``substeps`` integrator steps,
+  the finiteness and divergence checks;
+* ``record(state, k) -> (t, rec)``: the saved signals at tick ``k`` (NaN after a failure);
+* ``close(state) -> TickState``: the domain check and online metrics at the final time.
+
+:func:`raw_result` turns the final state and the saved records into the raw dict that
+:class:`~timebound.sim.Result` and :class:`~timebound.sim.BatchResult` are built from.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import NamedTuple
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Float, Int
+
+from ._status import Status
+from .closed_loop import ClosedLoop, LoopState, tree_all_finite
+from .config import SimConfig
+from .integrators import STEPPERS
+
+__all__ = ["TickState", "Ticks", "ticks", "settling", "raw_result"]
+
+
+class TickState(eqx.Module):
+    """What a run carries from one tick to the next.
+
+    * ``loop``: the closed loop's state (plant, observer, controller);
+    * ``status``: a :class:`~timebound.sim.Status` code (``int32``), set once;
+    * ``t_fail``: the time of the failure (``inf`` while ``OK``);
+    * ``u_peak``: the running peak of ``|u|`` per input, over every tick while ``OK``;
+    * ``last_out``: per settling band ``(n_bands, n_pos)``, the last tick time at which
+      ``|e_i| > band`` (``-inf`` if never);
+    * ``x_scale``: ``max|x0|``, the initial scale of the divergence rule.
+    """
+
+    loop: LoopState
+    status: Int[Array, ""]
+    t_fail: Float[Array, ""]
+    u_peak: Float[Array, " nu"]
+    last_out: Float[Array, "nb npos"]
+    x_scale: Float[Array, ""]
+
+
+class Ticks(NamedTuple):
+    """The pieces of a run (see the module docstring)."""
+
+    init: Callable[[Array], TickState]
+    tick: Callable[[TickState, Array], TickState]
+    record: Callable[[TickState, Array], tuple[Array, dict[str, Array]]]
+    close: Callable[[TickState], TickState]
+
+
+def _where_tree(pred, a, b):
+    return jax.tree.map(lambda x, y: jnp.where(pred, x, y), a, b)
+
+
+def _max_abs(a) -> Array:
+    return jnp.max(jnp.abs(a)) if a.size else jnp.asarray(0.0)
+
+
+def ticks(system: ClosedLoop, cfg: SimConfig) -> Ticks:
+    """The pieces of a run of ``system`` under ``cfg``."""
+    step = STEPPERS[cfg.solver]
+    h, Ts, nsub = cfg.dt, cfg.tick, cfg.substeps
+    bands = jnp.asarray(cfg.bands, dtype=float).reshape(-1, 1)
+    nu = system.plant.n_inputs
+    OK = jnp.int32(Status.OK)
+
+    def online(t, st: TickState, out, good):
+        e = jnp.abs(system.plant.position(st.loop.x) - out.ref[0])
+        last_out = jnp.where(good & (e[None, :] > bands), t, st.last_out)
+        u_peak = jnp.where(good, jnp.maximum(st.u_peak, jnp.abs(out.u)), st.u_peak)
+        return u_peak, last_out
+
+    def domain_check(t, st: TickState, out):
+        """Status and failure time after the domain check at time ``t``."""
+        ok = st.status == OK
+        left = ok & ~system.in_domain(t, st.loop, out)
+        status = jnp.where(left, jnp.int32(Status.LEFT_DOMAIN), st.status)
+        return status, jnp.where(left, t, st.t_fail)
+
+    def init(x0) -> TickState:
+        X0 = system.init(x0)
+        ny = system.plant.position(X0.x).shape[0]
+        return TickState(
+            loop=X0,
+            status=OK,
+            t_fail=jnp.asarray(jnp.inf),
+            u_peak=jnp.zeros(nu),
+            last_out=jnp.full((bands.shape[0], ny), -jnp.inf),
+            x_scale=_max_abs(X0.x),
+        )
+
+    def tick(st: TickState, k) -> TickState:
+        X = st.loop
+        t = cfg.t0 + k * Ts
+        out = system.outputs(t, X)
+        status, t_fail = domain_check(t, st, out)
+        u_peak, last_out = online(t, st, out, status == OK)
+        if cfg.mode == "sampled":
+            field = lambda tau, Z: system.derivatives(tau, Z, out)  # noqa: E731
+        else:
+            field = system.continuous_field
+        Xn = jax.lax.fori_loop(0, nsub, lambda i, Z: step(field, t + i * h, Z, h), X)
+        finite = tree_all_finite(Xn)
+        size = _max_abs(Xn.x)
+        diverged = size > cfg.divergence_threshold
+        if cfg.divergence_factor is not None:
+            diverged = diverged | (size > cfg.divergence_factor * (st.x_scale + _max_abs(out.ref) + 1.0))
+        ok = status == OK
+        code = jnp.where(~finite, jnp.int32(Status.NON_FINITE), jnp.where(diverged, jnp.int32(Status.DIVERGED), OK))
+        new_status = jnp.where(ok, code, status)
+        t_fail = jnp.where(ok & (new_status != OK), t + Ts, t_fail)
+        Xn = _where_tree(new_status == OK, Xn, X)
+        return TickState(Xn, new_status, t_fail, u_peak, last_out, st.x_scale)
+
+    def record(st: TickState, k):
+        t = cfg.t0 + k * Ts
+        out = system.outputs(t, st.loop)
+        rec = system.record(t, st.loop, out)
+        return t, jax.tree.map(lambda v: jnp.where(st.status == OK, v, jnp.nan), rec)
+
+    def close(st: TickState) -> TickState:
+        t_end = cfg.t0 + cfg.n_ticks * Ts
+        out = system.outputs(t_end, st.loop)
+        status, t_fail = domain_check(t_end, st, out)
+        u_peak, last_out = online(t_end, st, out, status == OK)
+        return TickState(st.loop, status, t_fail, u_peak, last_out, st.x_scale)
+
+    return Ticks(init, tick, record, close)
+
+
+def settling(last_out, status, cfg: SimConfig, xp=jnp):
+    """Online settling time per band from the last tick outside it (``xp``: jnp or numpy):
+    ``t0`` if never outside, ``inf`` if still outside at the final tick, and NaN for a run
+    whose status is not ``OK`` (a failed run never counts as settled). ``last_out`` has
+    shape ``(..., n_bands, n_pos)`` and ``status`` shape ``(...)``."""
+    Ts = cfg.tick
+    t_end = cfg.t0 + cfg.n_ticks * Ts
+    out = xp.where(last_out >= t_end, xp.inf, xp.where(last_out < cfg.t0, cfg.t0, last_out + Ts))
+    failed = xp.reshape(xp.asarray(status) != int(Status.OK), xp.shape(status) + (1, 1))
+    return xp.where(failed, xp.nan, out)
+
+
+def raw_result(final: TickState, time, records, cfg: SimConfig, xp=jnp) -> dict:
+    """The raw dict of a run (or, with leading batch axes, of a batch) from its final
+    :class:`TickState`, the saved tick times and the saved records."""
+    return {
+        "time": time,
+        "signals": records,
+        "status": final.status,
+        "t_fail": final.t_fail,
+        "u_peak": final.u_peak,
+        "settling_online": settling(final.last_out, final.status, cfg, xp),
+        "final_state": final.loop,
+    }
