@@ -67,6 +67,8 @@ def _cmd_simulate(args) -> int:
         scen = load_scenario(args.scenario)
         if args.case:
             scen = scen.case(args.case)
+        if args.t1 is not None:
+            scen = scen.with_overrides({"simulation.t1": args.t1}, where="--t1")
         system, x0, cfg = scen.build()
     except ScenarioError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -174,6 +176,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario", help="path to a .toml file or a packaged id such as demo/computed_torque")
     p.add_argument("--case", help="case name within the scenario")
     p.add_argument("--out", default="out/run.nc", help="NetCDF output path")
+    p.add_argument("--t1", type=float, help="final time in s (overrides [simulation] t1; a multiple of Ts * save_every)")
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("verify", help="Monte Carlo check of settling-time bounds over initial conditions and disturbances")

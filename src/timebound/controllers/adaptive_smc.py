@@ -159,6 +159,11 @@ class AdaptiveFixedTimeSMC(AbstractController):
     def ref_order(self) -> int:  # type: ignore[override]
         return self.model.order
 
+    def bind_loop(self, system):
+        """With ``s_source = "oracle"``: the loop with this controller's oracle set to the
+        loop's own plant, actuator and disturbance (:func:`attach_oracle`)."""
+        return attach_oracle(system)
+
     # ---------------------------------------------------------------- pieces
     def errors(self, y, ref) -> Float[Array, " n"]:
         n = self.model.order

@@ -101,3 +101,17 @@ class AbstractController(eqx.Module):
             always inside.
         """
         return jnp.asarray(True)
+
+    def bind_loop(self, system):
+        """Complete a loop that needs this block to see other blocks of it (default: unchanged).
+
+        Called by :meth:`timebound.scenarios.Scenario.build` once the loop is assembled, so a
+        loop built from a file is the same as one a paper's code completes by hand.
+
+        Arguments:
+            system: the assembled :class:`~timebound.sim.ClosedLoop` holding this controller.
+
+        Returns:
+            The loop, with this block's links to the other blocks set.
+        """
+        return system

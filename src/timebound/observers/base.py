@@ -88,6 +88,19 @@ class AbstractObserver(eqx.Module):
         """
         return jnp.asarray(True)
 
+    def bind_loop(self, system):
+        """Complete a loop that needs this block to see other blocks of it (default: unchanged).
+
+        Called by :meth:`timebound.scenarios.Scenario.build` once the loop is assembled.
+
+        Arguments:
+            system: the assembled :class:`~timebound.sim.ClosedLoop` holding this observer.
+
+        Returns:
+            The loop, with this block's links to the other blocks set.
+        """
+        return system
+
 
 class NoObserver(AbstractObserver):
     """No observer: ``d_hat = 0`` of the given size. In a :class:`~timebound.sim.ClosedLoop`

@@ -117,6 +117,12 @@ class SlidingAuxiliary(eqx.Module):
         self.reference = reference
         self.z_zero = jnp.asarray(1.0 if initial == "Z_zero" else 0.0)
 
+    def bind_reference(self, system):
+        """``system`` with its observer's ``aux.reference`` set to the loop's reference when None."""
+        if self.reference is not None:
+            return system
+        return eqx.tree_at(lambda sy: sy.observer.aux.reference, system, system.reference, is_leaf=lambda x: x is None)
+
     @property
     def initial(self) -> str:
         return "Z_zero" if float(self.z_zero) == 1.0 else "sigma_zero"
@@ -182,6 +188,11 @@ class FTSMDO(AbstractObserver):
         sigma = self.aux.sigma(s[0], y)
         u_in = self.injection(s, y)
         return jnp.stack([self.aux.Z_dot(t, y, u[0], u_in), -self.eta * jnp.sign(sigma)])
+
+    def bind_loop(self, system):
+        """The loop with this observer's reference (used by ``initial = "Z_zero"``) set to the
+        loop's reference when it has none."""
+        return self.aux.bind_reference(system)
 
     def signals(self, t, s, y, u):
         return {"sigma": self.aux.sigma(s[0], y), "observer_y": s[1]}

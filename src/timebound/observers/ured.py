@@ -71,5 +71,10 @@ class URED(AbstractObserver):
         u_in = self.injection(s, y)
         return jnp.stack([self.aux.Z_dot(t, y, u[0], u_in), -self.k2 * ured_phi2(sigma, self.mu1, self.mu2)])
 
+    def bind_loop(self, system):
+        """The loop with this observer's reference (used by ``initial = "Z_zero"``) set to the
+        loop's reference when it has none."""
+        return self.aux.bind_reference(system)
+
     def signals(self, t, s, y, u):
         return {"sigma": self.aux.sigma(s[0], y), "observer_y": s[1]}

@@ -20,14 +20,13 @@ from fractions import Fraction
 from pathlib import Path
 from typing import Literal
 
-import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 import scipy.optimize
 
 from .. import bounds, metrics
-from ..controllers.adaptive_smc import AdaptiveFixedTimeSMC, attach_oracle, fixed_time_smc_exponents
+from ..controllers.adaptive_smc import AdaptiveFixedTimeSMC, fixed_time_smc_exponents
 from ..controllers.base import AbstractController
 from ..differentiators import DifferentiatedReference
 from ..observers.ftsmdo import FTSMDO, LumpedChainModel, SlidingAuxiliary
@@ -37,6 +36,7 @@ from ..plants.base import AbstractPlant
 from ..plants.integrator_chain import IntegratorChain
 from ..report import PaperReport, check, save_figure
 from ..scenarios import load_scenario, register_block
+from ..scenarios.schema import bind_loop
 from ..signals import AbstractReference, Constant, SinusoidalDisturbance
 from ..sim import ClosedLoop, SimConfig, simulate
 from .registry import register_paper
@@ -90,12 +90,9 @@ def _diff_ref(signal: AbstractReference, order: int = 4, t1: float = 20.0, dt: f
 
 def prepare_loop(system: ClosedLoop) -> ClosedLoop:
     """Attach the controller's oracle and give the observer the loop's reference (for
-    ``initial = "Z_zero"``) when it has none."""
-    system = attach_oracle(system)
-    obs = system.observer
-    if isinstance(obs, (FTSMDO, URED)) and obs.aux.reference is None:
-        system = eqx.tree_at(lambda s: s.observer.aux.reference, system, system.reference, is_leaf=lambda x: x is None)
-    return system
+    ``initial = "Z_zero"``) when it has none (the blocks' ``bind_loop``, which
+    :meth:`~timebound.scenarios.Scenario.build` already applies; idempotent)."""
+    return bind_loop(system)
 
 
 def lumped_disturbance(plant: AUVDepthPlane | IntegratorChain, res, m: float = 1.0) -> np.ndarray:

@@ -124,6 +124,19 @@ class Scenario(_Strict):
                     raise ScenarioError(f"cases[{name}].overrides -> {exc.field}", exc.value, exc.rule) from None
         raise ScenarioError("case", name, f"unknown case; known: {self.case_names()}")
 
+    def with_overrides(self, overrides: dict[str, Any], where: str = "overrides") -> Scenario:
+        """This scenario with ``overrides`` (dotted path -> value, as in a case) applied and
+        validated again; errors name ``where`` and the path."""
+        data = self.model_dump()
+        for path, value in overrides.items():
+            _set_path(data, path, value, where=where)
+        try:
+            scen = parse_scenario(data, source=f"{self.id} {where}")
+            scen.simulation.to_config()  # the settings' cross-field rules (t1 a multiple of Ts, ...)
+            return scen
+        except ScenarioError as exc:
+            raise ScenarioError(f"{where} -> {exc.field}", exc.value, exc.rule) from None
+
     def build(self) -> tuple[ClosedLoop, np.ndarray, SimConfig]:
         """The closed loop, the initial state and the simulation settings."""
         blocks: dict[str, Any] = {}
@@ -131,11 +144,21 @@ class Scenario(_Strict):
             spec = getattr(self, kind)
             if spec is not None:
                 blocks[kind] = build_block(kind, spec.model_dump(), kind)
-        system = ClosedLoop(**blocks)
+        system = bind_loop(ClosedLoop(**blocks))
         x0 = np.asarray(self.initial_state, dtype=float)
         if x0.shape != (system.plant.n_states,):
             raise ScenarioError("initial_state", self.initial_state, f"must have {system.plant.n_states} entries for this plant")
         return system, x0, self.simulation.to_config()
+
+
+def bind_loop(system: ClosedLoop) -> ClosedLoop:
+    """Let the controller and the observer complete their links to the other blocks of the
+    loop (``bind_loop`` of each; e.g. a simulation oracle of the plant, or the loop's
+    reference), so that a loop built from a file runs as the paper's code runs it."""
+    system = system.controller.bind_loop(system)
+    if system.observer is not None:
+        system = system.observer.bind_loop(system)
+    return system
 
 
 def _set_path(data: dict, path: str, value: Any, where: str) -> None:
