@@ -1,18 +1,61 @@
-"""Atomic file writes: a file is either its old or its complete new version, never half."""
+"""Output files: atomic writes that respect the umask, optional fsync, and output-path checks.
+
+* :func:`atomic_write`: a file is either its old or its complete new version, never half.
+  The new file gets the mode an ordinary ``open(path, "w")`` would give it
+  (``0o666 & ~umask``, 0644 typically), not the 0600 of :func:`tempfile.mkstemp`.
+* :func:`check_output_file` / :func:`check_output_dir`: check an output location before any
+  computing, so that a read-only folder, a parent that is a file or a directory given as a
+  file path is reported at once, as an :class:`OutputPathError` naming the path and the rule.
+* :func:`remove_stale_tmp`: delete the temporary files an interrupted writer left behind.
+"""
 
 from __future__ import annotations
 
 import os
 import tempfile
+import time
 from collections.abc import Callable
 from pathlib import Path
 
+TMP_SUFFIX = ".tmp"
 
-def atomic_write(path: str | Path, write: Callable[[str], object], suffix: str = ".tmp") -> Path:
+
+class OutputPathError(OSError):
+    """An output location that cannot be written; the message names the path and the rule."""
+
+    def __init__(self, path: str | Path, rule: str):
+        self.path, self.rule = str(path), rule
+        super().__init__(f"output {self.path!r}: {rule}")
+
+
+def current_umask() -> int:
+    """The process umask (read without changing it for longer than two system calls)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def _fsync_dir(folder: Path) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:  # pragma: no cover - a folder that cannot be opened (some platforms)
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # pragma: no cover - file systems without directory fsync
+        pass
+    finally:
+        os.close(fd)
+
+
+def atomic_write(path: str | Path, write: Callable[[str], object], suffix: str = TMP_SUFFIX, *, fsync: bool = False) -> Path:
     """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it onto ``path``.
 
     ``suffix`` is the temporary file's extension (for writers that infer the format from it,
-    such as matplotlib). The temporary file is removed if ``write`` raises.
+    such as matplotlib); the temporary name is ``.<name>.<random><suffix>``. The temporary
+    file is removed if ``write`` raises. The final file's mode is ``0o666 & ~umask``. With
+    ``fsync`` the file's data and then its folder entry are flushed to disk before returning
+    (for checkpoints that a resume trusts).
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -20,19 +63,95 @@ def atomic_write(path: str | Path, write: Callable[[str], object], suffix: str =
     os.close(fd)
     try:
         write(tmp)
+        os.chmod(tmp, 0o666 & ~current_umask())
+        if fsync:
+            with open(tmp, "rb+") as fh:
+                os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+    if fsync:
+        _fsync_dir(path.parent)
     return path
 
 
-def write_text_atomic(path: str | Path, text: str) -> Path:
+def write_text_atomic(path: str | Path, text: str, *, fsync: bool = False) -> Path:
     """Write ``text`` to ``path`` atomically."""
 
     def write(tmp: str) -> None:
         with open(tmp, "w") as fh:
             fh.write(text)
 
-    return atomic_write(path, write)
+    return atomic_write(path, write, fsync=fsync)
+
+
+def remove_stale_tmp(folder: str | Path, older_than_s: float = 0.0) -> list[Path]:
+    """Delete the temporary files of :func:`atomic_write` (``.*<random>*.tmp`` and friends
+    whose name starts with a dot) in ``folder`` that are older than ``older_than_s``.
+
+    Only call this on a folder this process holds the lock of (a live writer's temporary
+    file would be removed under it otherwise). Returns the files removed.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    now, removed = time.time(), []
+    for f in folder.iterdir():
+        if f.name.startswith(".") and f.name.endswith(TMP_SUFFIX) and f.is_file():
+            try:
+                if now - f.stat().st_mtime >= older_than_s:
+                    f.unlink()
+                    removed.append(f)
+            except FileNotFoundError:  # pragma: no cover - removed meanwhile
+                pass
+    return removed
+
+
+def _nearest_existing(path: Path) -> Path:
+    cur = path
+    while not cur.exists() and not cur.is_symlink():
+        if cur.parent == cur:
+            break
+        cur = cur.parent
+    return cur
+
+
+def _probe_writable(folder: Path) -> str | None:
+    """None if a file can be created in the existing folder ``folder``, else the reason."""
+    try:
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".timebound-probe.", suffix=TMP_SUFFIX)
+    except OSError as exc:
+        return f"folder {str(folder)!r} is not writable ({exc.strerror or exc})"
+    os.close(fd)
+    os.unlink(tmp)
+    return None
+
+
+def check_output_dir(path: str | Path) -> Path:
+    """Check that ``path`` is, or can be created as, a writable folder; raise
+    :class:`OutputPathError` otherwise. Creates nothing (a probe file in the nearest
+    existing folder is created and removed at once)."""
+    path = Path(path).expanduser()
+    if path.exists() and not path.is_dir():
+        raise OutputPathError(path, "exists and is not a folder (an output folder is expected here)")
+    base = _nearest_existing(path.absolute())
+    if not base.is_dir():
+        raise OutputPathError(path, f"its parent {str(base)!r} is a file, not a folder")
+    reason = _probe_writable(base)
+    if reason:
+        raise OutputPathError(path, reason)
+    return path
+
+
+def check_output_file(path: str | Path) -> Path:
+    """Check that a file can be written at ``path`` (its folder exists or can be created and
+    is writable, and ``path`` is not a folder); raise :class:`OutputPathError` otherwise."""
+    path = Path(path).expanduser()
+    if path.is_dir():
+        raise OutputPathError(path, "is an existing folder; give a file path (e.g. run.nc)")
+    if str(path).endswith(os.sep) or path.name in ("", ".", ".."):
+        raise OutputPathError(path, "names a folder; give a file path (e.g. run.nc)")
+    check_output_dir(path.parent if str(path.parent) else Path("."))
+    return path

@@ -133,6 +133,8 @@ def _cmd_verify(args) -> int:
                 console.print(f"[red]error:[/red] {exc}")
                 return 2
             df = res.summary
+            for chunk, reason in res.chunks_rejected:
+                console.print(f"  [yellow]recomputed chunk {chunk}[/yellow]: the file on disk failed its check ({reason})")
             console.print(
                 f"[bold]{camp.spec.name}[/bold]: {len(df)} runs ({len(res.chunks_computed)} chunks computed, "
                 f"{len(res.chunks_reused)} reused from disk, {res.wall_s:.1f} s)"

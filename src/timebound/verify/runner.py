@@ -2,34 +2,52 @@
 
 Layout of an output folder::
 
+    .lock                    held (fcntl) by the process writing the folder
     manifest.json            the campaign (spec, fingerprint, chunk count); fixed at first run
-    chunks/chunk_000012.parquet   one table per finished chunk, written atomically
+    chunks/chunk_000012.parquet   one table per finished chunk, written atomically and fsync'ed
     summary.parquet          every run, sorted by run, with violation causes (atomic)
     report.md                counts per verdict and cause, worst margins, timing
     timings.json             wall time and rate of the last session (not part of the summary)
 
 A rerun on the same folder with the same campaign computes only the chunks that are
-missing (an interrupted run loses at most the chunks in flight); a different campaign
-on a used folder is refused (``fresh=True`` clears it).
+missing or fail their check (an interrupted run loses at most the chunks in flight); a
+different campaign on a used folder is refused (``fresh=True`` clears it).
+
+Every chunk file carries its fingerprint in the Parquet key-value metadata
+(``timebound.chunk``): the campaign fingerprint, the chunk index, the run indices, the
+run seeds and a SHA-256 checksum of the table's content. On resume a chunk is reused only
+if it reads, its fingerprint matches this campaign and chunk, its runs and seeds are the
+ones this campaign gives the chunk, and its checksum matches; any other chunk (empty,
+truncated, copied from another campaign or seed, edited) is recomputed, and the outcome
+lists it with the reason. Only one process writes a folder at a time: a second one
+(even with ``fresh=True``) is refused while the first holds the lock. Temporary files an
+interrupted writer left behind are removed once the lock is held.
 """
 
 from __future__ import annotations
 
+import fcntl
+import hashlib
 import json
+import os
 import shutil
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from .._io import atomic_write
+from .._io import atomic_write, remove_stale_tmp
 from .campaign import Campaign
 from .executors import AbstractExecutor, InProcessExecutor
 from .explain import explain_violations
+from .sampling import run_seed
 
-__all__ = ["run_verify", "VerifyOutcome", "VerifyError", "chunk_path", "load_summary"]
+__all__ = ["run_verify", "VerifyOutcome", "VerifyError", "chunk_path", "load_summary", "check_chunk", "CHUNK_META_KEY"]
+
+CHUNK_META_KEY = b"timebound.chunk"
 
 
 class VerifyError(RuntimeError):
@@ -43,6 +61,7 @@ class VerifyOutcome:
     chunks_computed: tuple[int, ...]
     chunks_reused: tuple[int, ...]
     wall_s: float
+    chunks_rejected: tuple[tuple[int, str], ...] = ()  # chunk files on disk that failed their check (recomputed)
 
     @property
     def summary_path(self) -> Path:
@@ -52,12 +71,12 @@ class VerifyOutcome:
         return {str(k): int(v) for k, v in self.summary["verdict"].value_counts().sort_index().items()}
 
 
-def _write_parquet(df: pd.DataFrame, path: Path) -> Path:
-    return atomic_write(path, lambda tmp: df.to_parquet(tmp, engine="pyarrow", index=False, compression="zstd"))
+def _write_parquet(df: pd.DataFrame, path: Path, *, fsync: bool = False) -> Path:
+    return atomic_write(path, lambda tmp: df.to_parquet(tmp, engine="pyarrow", index=False, compression="zstd"), fsync=fsync)
 
 
-def _write_text(text: str, path: Path) -> Path:
-    return atomic_write(path, lambda tmp: Path(tmp).write_text(text))
+def _write_text(text: str, path: Path, *, fsync: bool = False) -> Path:
+    return atomic_write(path, lambda tmp: Path(tmp).write_text(text), fsync=fsync)
 
 
 def chunk_path(out_dir: Path, chunk: int) -> Path:
@@ -66,6 +85,89 @@ def chunk_path(out_dir: Path, chunk: int) -> Path:
 
 def load_summary(out_dir) -> pd.DataFrame:
     return pd.read_parquet(Path(out_dir) / "summary.parquet")
+
+
+def table_checksum(df: pd.DataFrame) -> str:
+    """SHA-256 of a table's column names, dtypes and values (row order included)."""
+    h = hashlib.sha256(json.dumps([[str(c), str(df[c].dtype)] for c in df.columns]).encode())
+    h.update(np.ascontiguousarray(pd.util.hash_pandas_object(df, index=False).to_numpy()).tobytes())
+    return h.hexdigest()
+
+
+def _expected_chunk(campaign: Campaign, chunk: int, fingerprint: str) -> dict:
+    runs = campaign.chunk_runs(chunk)
+    return {
+        "campaign": fingerprint,
+        "chunk": int(chunk),
+        "runs": [int(r) for r in runs],
+        "seeds": [int(run_seed(campaign.spec.seed, int(r))) for r in runs],
+    }
+
+
+def _write_chunk(df: pd.DataFrame, path: Path, expected: dict) -> Path:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    meta = dict(expected, checksum=table_checksum(df))
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    table = table.replace_schema_metadata({**(table.schema.metadata or {}), CHUNK_META_KEY: json.dumps(meta).encode()})
+    return atomic_write(path, lambda tmp: pq.write_table(table, tmp, compression="zstd"), fsync=True)
+
+
+def read_chunk(path: Path) -> tuple[pd.DataFrame, dict | None]:
+    """A chunk's table and its fingerprint (None when it has none); raises on unreadable files."""
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(path)
+    raw = (table.schema.metadata or {}).get(CHUNK_META_KEY)
+    return table.to_pandas(), (json.loads(raw) if raw is not None else None)
+
+
+def check_chunk(path: Path, expected: dict) -> tuple[pd.DataFrame | None, str | None]:
+    """``(table, None)`` if the chunk file at ``path`` is the one ``expected`` describes,
+    else ``(None, reason)``."""
+    try:
+        if path.stat().st_size == 0:
+            return None, "empty file"
+        df, meta = read_chunk(path)
+    except Exception as exc:  # any unreadable file (truncated, not Parquet): recompute it
+        return None, f"unreadable ({type(exc).__name__}: {str(exc)[:120]})"
+    if meta is None:
+        return None, "no fingerprint"
+    for key in ("campaign", "chunk", "runs", "seeds"):
+        if meta.get(key) != expected[key]:
+            what = {"campaign": "from another campaign", "chunk": "from another chunk", "runs": "holds other runs", "seeds": "holds other seeds"}[key]
+            return None, f"{what} (fingerprint field {key!r} does not match)"
+    if "run" not in df or df["run"].tolist() != expected["runs"] or "seed" not in df or df["seed"].tolist() != expected["seeds"]:
+        return None, "its run or seed column does not match its fingerprint"
+    if meta.get("checksum") != table_checksum(df):
+        return None, "checksum mismatch (content changed)"
+    return df, None
+
+
+@contextmanager
+def folder_lock(out: Path):
+    """Hold an exclusive ``fcntl`` lock on ``out/.lock`` (raise :class:`VerifyError` if
+    another process holds it). The lock file names the holder's pid."""
+    out.mkdir(parents=True, exist_ok=True)
+    fd = os.open(out / ".lock", os.O_RDWR | os.O_CREAT, 0o666)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "?"
+            raise VerifyError(
+                f"{out} is being written by another process (pid {holder}); wait for it to finish or use another --out"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        try:
+            yield
+        finally:
+            os.ftruncate(fd, 0)
+            fcntl.flock(fd, fcntl.LOCK_UN)
+    finally:
+        os.close(fd)
 
 
 def _manifest(campaign: Campaign) -> dict:
@@ -127,26 +229,50 @@ def run_verify(
     """Run (or resume) ``campaign`` into ``out_dir``; returns the outcome, or ``None`` when
     ``max_chunks`` stopped it before every chunk was done (for staged runs and tests)."""
     out = Path(out_dir)
+    with folder_lock(out):
+        return _run_locked(campaign, out, executor=executor, progress=progress, console=console, fresh=fresh, max_chunks=max_chunks)
+
+
+def _run_locked(campaign, out: Path, *, executor, progress, console, fresh, max_chunks):
     start = time.perf_counter()
     if fresh and out.exists():
         for sub in ("chunks",):
             shutil.rmtree(out / sub, ignore_errors=True)
         for f in ("manifest.json", "summary.parquet", "report.md", "timings.json"):
             (out / f).unlink(missing_ok=True)
+    remove_stale_tmp(out)
+    remove_stale_tmp(out / "chunks")
     manifest = _manifest(campaign)
+    fingerprint = manifest["fingerprint"]
     mpath = out / "manifest.json"
     if mpath.exists():
-        old = json.loads(mpath.read_text())
-        if old.get("fingerprint") != manifest["fingerprint"]:
+        try:
+            old = json.loads(mpath.read_text())
+        except (OSError, ValueError) as exc:
+            raise VerifyError(f"{mpath} is unreadable ({type(exc).__name__}: {exc}); use --fresh to discard the folder") from None
+        if not isinstance(old, dict) or old.get("fingerprint") != fingerprint:
+            old = old if isinstance(old, dict) else {}
             raise VerifyError(
-                f"{out} holds a different campaign ({old.get('name')!r}, fingerprint {old.get('fingerprint', '')[:12]}); "
+                f"{out} holds a different campaign ({old.get('name')!r}, fingerprint {str(old.get('fingerprint', ''))[:12]}); "
                 f"use another --out, or --fresh to discard it"
             )
     else:
-        _write_text(json.dumps(manifest, indent=2, sort_keys=True), mpath)
+        _write_text(json.dumps(manifest, indent=2, sort_keys=True), mpath, fsync=True)
     n_chunks = campaign.spec.n_chunks
-    done = [c for c in range(n_chunks) if chunk_path(out, c).exists()]
-    todo = [c for c in range(n_chunks) if c not in set(done)]
+    expected = {c: _expected_chunk(campaign, c, fingerprint) for c in range(n_chunks)}
+    done, rejected, tables = [], [], {}
+    for c in range(n_chunks):
+        path = chunk_path(out, c)
+        if not path.exists():
+            continue
+        df, reason = check_chunk(path, expected[c])
+        if reason is None:
+            done.append(c)
+            tables[c] = df
+        else:
+            rejected.append((c, reason))
+            path.unlink(missing_ok=True)
+    todo = [c for c in range(n_chunks) if c not in tables]
     if max_chunks is not None:
         todo = todo[:max_chunks]
     done_runs = sum(len(campaign.chunk_runs(c)) for c in done)
@@ -155,28 +281,31 @@ def run_verify(
     prog, task = _progress(progress, console, campaign.spec.runs, done_runs, campaign.spec.name)
     with prog:
         for chunk, table in executor.map_chunks(campaign, todo):
-            _write_parquet(table, chunk_path(out, chunk))
+            _write_chunk(table, chunk_path(out, chunk), expected[chunk])
             computed.append(chunk)
+            tables[chunk] = table
             prog.update(task, advance=len(table))
     wall = time.perf_counter() - start
     n_new = sum(len(campaign.chunk_runs(c)) for c in computed)
     _write_text(
         json.dumps(
-            {"wall_s": wall, "chunks_computed": len(computed), "runs_computed": n_new, "runs_per_s": n_new / wall if wall > 0 else None},
+            {"wall_s": wall, "chunks_computed": len(computed), "runs_computed": n_new, "runs_per_s": n_new / wall if wall > 0 else None,
+             "chunks_rejected": [{"chunk": c, "reason": r} for c, r in rejected]},
             indent=2,
         ),
         out / "timings.json",
     )
     if len(done) + len(computed) < n_chunks:
         return None
-    summary = assemble_summary(campaign, out)
-    _write_parquet(summary, out / "summary.parquet")
+    summary = assemble_summary(campaign, out, tables)
+    _write_parquet(summary, out / "summary.parquet", fsync=True)
     _write_text(report_text(campaign, summary, wall=wall, computed=len(computed), reused=len(done)), out / "report.md")
-    return VerifyOutcome(out, summary, tuple(sorted(computed)), tuple(done), wall)
+    return VerifyOutcome(out, summary, tuple(sorted(computed)), tuple(done), wall, tuple(rejected))
 
 
-def assemble_summary(campaign: Campaign, out: Path) -> pd.DataFrame:
-    parts = [pd.read_parquet(chunk_path(out, c)) for c in range(campaign.spec.n_chunks)]
+def assemble_summary(campaign: Campaign, out: Path, tables: dict[int, pd.DataFrame] | None = None) -> pd.DataFrame:
+    tables = tables or {}
+    parts = [tables[c] if c in tables else pd.read_parquet(chunk_path(out, c)) for c in range(campaign.spec.n_chunks)]
     df = pd.concat(parts, ignore_index=True).sort_values("run", kind="stable").reset_index(drop=True)
     if len(df) != campaign.spec.runs or not np.array_equal(df["run"].to_numpy(), np.arange(campaign.spec.runs)):
         raise VerifyError(f"{out}: the chunk tables do not hold runs 0..{campaign.spec.runs - 1} exactly once")
