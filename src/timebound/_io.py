@@ -153,5 +153,10 @@ def check_output_file(path: str | Path) -> Path:
         raise OutputPathError(path, "is an existing folder; give a file path (e.g. run.nc)")
     if str(path).endswith(os.sep) or path.name in ("", ".", ".."):
         raise OutputPathError(path, "names a folder; give a file path (e.g. run.nc)")
-    check_output_dir(path.parent if str(path.parent) else Path("."))
+    base = _nearest_existing(path.absolute().parent)
+    if not base.is_dir():
+        raise OutputPathError(path, f"its parent {str(base)!r} is a file, not a folder")
+    reason = _probe_writable(base)
+    if reason:
+        raise OutputPathError(path, reason)
     return path

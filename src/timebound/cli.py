@@ -7,6 +7,32 @@ import sys
 import time
 from pathlib import Path
 
+from ._io import OutputPathError, check_output_dir, check_output_file
+
+# Exit codes of every subcommand (documented in --help and the README).
+EXIT_OK = 0  # done, and every run / claim / bound as expected
+EXIT_FAILED = 1  # done, but a run failed (diverged, non-finite, left its domain), a claim regressed or a bound was violated
+EXIT_USAGE = 2  # bad command line or bad input (scenario, campaign, paper id): nothing was computed
+EXIT_OUTPUT = 3  # the output location cannot be written (checked before computing), or writing failed
+
+EXIT_CODES_HELP = """exit codes:
+  0  done; every run ok, every claim and bound as expected
+  1  done, but a run failed (diverged, non-finite, left its domain), a claim expected to
+     hold failed, or a bound was violated by a counterexample
+  2  bad command line or bad input (scenario file, campaign, paper id); nothing computed
+  3  the output location cannot be written (checked before any computing: read-only
+     folder, a parent that is a file, a folder given as a file path), or a write failed
+"""
+
+
+def _output_error(exc: OSError) -> int:
+    if isinstance(exc, OutputPathError):
+        print(f"error: {exc}", file=sys.stderr)
+    else:
+        where = f" {exc.filename!r}" if getattr(exc, "filename", None) else ""
+        print(f"error: I/O error on{where}: {exc.strerror or exc}", file=sys.stderr)
+    return EXIT_OUTPUT
+
 
 def _cmd_reproduce(args) -> int:
     from rich.console import Console
@@ -23,6 +49,7 @@ def _cmd_reproduce(args) -> int:
         console.print(f"[red]error:[/red] {exc.args[0]}")
         return 2
     out = Path(args.out)
+    check_output_dir(out)
     index = ["# timebound reproduction index\n", "| paper | claim | paper value | measured | verdict |", "|---|---|---|---|---|"]
     regressions = 0
     figure_sections: list[str] = []
@@ -73,6 +100,7 @@ def _cmd_simulate(args) -> int:
     except ScenarioError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    check_output_file(args.out)
     res = simulate(system, x0, cfg, name=scen.id)
     path = res.save(Path(args.out))
     print(f"{scen.id}: status={res.status}, peak |u|={res.u_peak.tolist()}; wrote {path}")
@@ -106,6 +134,11 @@ def _cmd_verify(args) -> int:
         console.print(f"[red]error:[/red] {exc}")
         return 2
     out = Path(args.out)
+    check_output_dir(out)
+    for camp in campaigns:
+        check_output_dir(out / camp.spec.name)
+    if args.figure:
+        check_output_file(args.figure)
     if args.replay is not None:
         if len(campaigns) != 1:
             console.print("[red]error:[/red] --replay needs exactly one campaign")
@@ -160,11 +193,18 @@ def _cmd_verify(args) -> int:
     return 1 if bad else 0
 
 
+_EXIT_HELP = {"epilog": EXIT_CODES_HELP, "formatter_class": argparse.RawDescriptionHelpFormatter}
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="timebound", description="Robust tracking control with settling-time guarantees.")
+    parser = argparse.ArgumentParser(
+        prog="timebound",
+        description="Robust tracking control with settling-time guarantees.",
+        **_EXIT_HELP,
+    )
     sub = parser.add_subparsers(dest="command", required=True)
 
-    p = sub.add_parser("reproduce", help="reproduce papers: figures, NetCDF results, metrics and claims tables")
+    p = sub.add_parser("reproduce", help="reproduce papers: figures, NetCDF results, metrics and claims tables", **_EXIT_HELP)
     p.add_argument("papers", nargs="*", help="paper ids (default: every registered paper)")
     p.add_argument("--out", default="out", help="output folder (default: out/)")
     p.add_argument("--fast", action="store_true", help="coarser steps where a paper allows it (for smoke tests)")
@@ -174,14 +214,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("scenarios", help="list packaged scenario files")
     p.set_defaults(func=_cmd_scenarios)
 
-    p = sub.add_parser("simulate", help="simulate one scenario (file or packaged id) and save NetCDF")
+    p = sub.add_parser("simulate", help="simulate one scenario (file or packaged id) and save NetCDF", **_EXIT_HELP)
     p.add_argument("scenario", help="path to a .toml file or a packaged id such as demo/computed_torque")
     p.add_argument("--case", help="case name within the scenario")
     p.add_argument("--out", default="out/run.nc", help="NetCDF output path")
     p.add_argument("--t1", type=float, help="final time in s (overrides [simulation] t1; a multiple of Ts * save_every)")
     p.set_defaults(func=_cmd_simulate)
 
-    p = sub.add_parser("verify", help="Monte Carlo check of settling-time bounds over initial conditions and disturbances")
+    p = sub.add_parser("verify", help="Monte Carlo check of settling-time bounds over initial conditions and disturbances", **_EXIT_HELP)
     p.add_argument(
         "campaigns",
         nargs="*",
@@ -209,7 +249,10 @@ def main(argv: list[str] | None = None) -> int:
 
     parser = build_parser()
     args = parser.parse_args(argv)
-    return int(args.func(args))
+    try:
+        return int(args.func(args))
+    except OSError as exc:  # an unwritable output (checked before computing) or a failed write
+        return _output_error(exc)
 
 
 if __name__ == "__main__":
