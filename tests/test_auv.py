@@ -1,4 +1,4 @@
-"""AUV vertical-plane model, seed 002 eqs. (38)-(42)."""
+"""AUV vertical-plane model, auv2019 eqs. (38)-(42)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import scipy.integrate
 
 from timebound.plants.auv import AUVDepthPlane
 
-# Spec-002 §8, computed by hand from (40) with the seed's numbers.
+# docs/papers/auv2019.md §8, computed by hand from (40) with the paper's numbers.
 SPEC = {"inertia": 212.4, "M1": -6.69617, "M2": -0.133239, "M3": -1.109743, "g": 1.564738}
 
 
@@ -32,7 +32,7 @@ def test_disturbance_readings_and_sign():
     # reading B: d = -h d_tur / (I_yy - M_qdot) = -1.41 * 1000 / 212.4
     assert float(b.chain_disturbance(1000.0)) == pytest.approx(-1.41 * 1000 / 212.4, rel=1e-12)
     assert float(a.chain_disturbance(1000.0)) == pytest.approx(-1410.0, rel=1e-12)
-    assert float(plus.chain_disturbance(1000.0)) == pytest.approx(+6.638418, rel=1e-6)
+    assert float(plus.chain_disturbance(1000.0)) == pytest.approx(+1.41 * 1000 / 212.4, rel=1e-12)
 
 
 def test_state_change_matches_pitch_form_39():

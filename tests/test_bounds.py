@@ -1,5 +1,5 @@
 """Tests of timebound.bounds against the catalogue's test vectors (spec
-settling-time-bounds.md, "Test vectors"), against quadrature of the comparison ODE, and
+docs/settling-time-bounds.md, "Test vectors"), against quadrature of the comparison ODE, and
 against direct integration of the scalar comparison ODE (scipy solve_ivp)."""
 
 from __future__ import annotations
@@ -10,32 +10,32 @@ import numpy as np
 import pytest
 import scipy.integrate
 
+from spec_vectors import SV, printed_tol
 from timebound import bounds as B
 from timebound.bounds import BoundResult, NotApplicableError, settling_time_bound
 
 # ---------------------------------------------------------------- test vectors (catalogue)
+# The printed vectors live in tests/data/spec_vectors.json ("catalogue"); a printed value is
+# matched to twice its rounding half-width (printed_tol) to leave room for the last float bits.
+CAT = SV["catalogue"]
 
 
 def test_entry1_vector():
-    assert B.finite_time_bound(4, 2, 0.5).value == pytest.approx(2.0, rel=1e-12)
+    v = CAT["entry1"]
+    assert B.finite_time_bound(v["V0"], v["k"], v["gamma"]).value == pytest.approx(v["value"], rel=1e-12)
 
 
 def test_entry2_vector():
-    assert B.fast_terminal_bound(4, 1, 2, 0.5).value == pytest.approx(1.3862944, abs=1e-7)
-    assert B.fast_terminal_bound(4, 1, 2, 0.5).value == pytest.approx(math.log(4), rel=1e-12)
+    v = CAT["entry2"]
+    res = B.fast_terminal_bound(v["V0"], v["alpha"], v["beta"], v["gamma"]).value
+    assert res == pytest.approx(v["value"], abs=2 * printed_tol(v))
+    assert res == pytest.approx(math.log(4), rel=1e-12)
 
 
-@pytest.mark.parametrize(
-    "params, polyakov, least",
-    [
-        ((2, 3, 0.5, 2, 1), 1.3333333, 1.0563331),
-        ((1, 1, 0.3, 1.7, 1.2), 2.5240385, 1.8613219),
-        ((0.5, 4, 0.2, 3, 0.8), 2.3083658, 1.5176592),
-    ],
-)
-def test_entry3_4_vectors(params, polyakov, least):
-    assert B.polyakov_bound(*params).value == pytest.approx(polyakov, abs=1e-7)
-    assert B.least_fixed_time_bound(*params).value == pytest.approx(least, abs=1e-7)
+@pytest.mark.parametrize("v", CAT["entry3_4"], ids=lambda v: str(v["params"]))
+def test_entry3_4_vectors(v):
+    assert B.polyakov_bound(*v["params"]).value == pytest.approx(v["polyakov"], abs=2 * printed_tol(v))
+    assert B.least_fixed_time_bound(*v["params"]).value == pytest.approx(v["least"], abs=2 * printed_tol(v))
 
 
 def test_entry5_vector():
@@ -43,37 +43,33 @@ def test_entry5_vector():
     # quadrature (scipy quad split at 1, epsrel 1e-13) both give 1.6888800052. The catalogue's
     # seventh digit is off by 4.3e-6 (2.6e-6 relative); we test the checked value and keep
     # the catalogue's to 1e-5.
-    res = B.parsegov_bound(2, 5, 1.7)
+    v = CAT["entry5"]
+    res = B.parsegov_bound(v["alpha"], v["beta"], v["gamma"])
     assert res.value == pytest.approx(math.pi * 1.7 / math.sqrt(10), rel=1e-14)
     assert res.value == pytest.approx(1.6888800052, abs=1e-9)
-    assert res.value == pytest.approx(1.6888757, abs=1e-5)
+    assert res.value == pytest.approx(v["value"], abs=1e-5)
 
 
 def test_entry7_8_vectors_by_quadrature():
-    Tc, p = 2.0, 0.4
-    assert B.predefined_exp_bound(Tc, p).value == 2.0
-    assert B.predefined_time_bound(Tc, p).value == 2.0
+    v = CAT["entry7_8"]
+    Tc, p = v["Tc"], v["p"]
+    assert B.predefined_exp_bound(Tc, p).value == v["value"]
+    assert B.predefined_time_bound(Tc, p).value == v["value"]
     phi7 = lambda V: math.exp(V**p) * V ** (1 - p) / (p * Tc)  # noqa: E731
     phi8 = lambda V: math.pi / (2 * p * Tc) * (V ** (1 - p) + V ** (1 + p))  # noqa: E731
     assert settling_time_bound(phi7).value == pytest.approx(2.0, rel=1e-8)
     assert settling_time_bound(phi8).value == pytest.approx(2.0, rel=1e-8)
 
 
-@pytest.mark.parametrize(
-    "params, value, f1, f2",
-    [
-        ((9.456, 8, 6, 1.5, 0), 1.1756464, 0.4598977, 2.5563214),
-        ((21.01, 8, 10, 1.5, 6.64), 2.7519551, None, None),
-        ((14.03, 8, 6, 1.5, 3), 2.1754291, None, None),
-    ],
-)
-def test_entry12_vectors(params, value, f1, f2):
-    res = B.fixed_time_super_twisting_bound(*params)
+@pytest.mark.parametrize("v", CAT["entry12"], ids=lambda v: str(v["params"]))
+def test_entry12_vectors(v):
+    res = B.fixed_time_super_twisting_bound(*v["params"])
+    tol = 2 * printed_tol(v)
     assert res.applicable
-    assert res.value == pytest.approx(value, abs=1e-7)
-    if f1 is not None:
-        assert res.details["reaching_factor"] == pytest.approx(f1, abs=1e-7)
-        assert res.details["twisting_factor"] == pytest.approx(f2, abs=1e-7)
+    assert res.value == pytest.approx(v["value"], abs=tol)
+    if "reaching_factor" in v:
+        assert res.details["reaching_factor"] == pytest.approx(v["reaching_factor"], abs=tol)
+        assert res.details["twisting_factor"] == pytest.approx(v["twisting_factor"], abs=tol)
 
 
 @pytest.mark.parametrize("L", [0.0, 1.0, 3.0])
@@ -84,9 +80,10 @@ def test_entry12_seed_gains_not_applicable(L):
     assert res.reason.startswith("not applicable, because phi1 = 4")
     assert "M h(phi1)" in res.reason
     # the catalogue: phi1/h = 4.65 < 6 already at L = 0
+    v = CAT["entry12_not_applicable"]
     h = res.details["h"]
     if L == 0:
-        assert 4 / h == pytest.approx(4.65, abs=5e-3)
+        assert 4 / h == pytest.approx(v["phi1_over_h_at_L0"], abs=printed_tol(v))
     with pytest.raises(NotApplicableError, match="entry 12"):
         float(res)
 
@@ -103,17 +100,15 @@ def test_entry12_eps_star_is_the_minimiser():
         assert B.fixed_time_super_twisting_bound(*params, eps=eps).value >= best * (1 - 1e-12)
 
 
-@pytest.mark.parametrize(
-    "gamma_n, value, t0, t1",
-    [(19 / 20, 134.20188, 62.00166, 72.20021), (19 / 22, 95.46221, None, None)],
-)
-def test_entry13_vectors(gamma_n, value, t0, t1):
-    res = B.bi_limit_chain_bound((6, 11, 6), (6, 11, 6), gamma_n, 21 / 20)
+@pytest.mark.parametrize("v", CAT["entry13"], ids=lambda v: f"gamma_n={v['gamma_n']:.4f}")
+def test_entry13_vectors(v):
+    res = B.bi_limit_chain_bound(v["k"], v["K"], v["gamma_n"], v["eta_n"])
+    tol = 2 * printed_tol(v)
     assert res.applicable
-    assert res.value == pytest.approx(value, abs=1e-5)
-    if t0 is not None:
-        assert res.details["near_zero"] == pytest.approx(t0, abs=1e-5)
-        assert res.details["near_infinity"] == pytest.approx(t1, abs=1e-5)
+    assert res.value == pytest.approx(v["value"], abs=tol)
+    if "near_zero" in v:
+        assert res.details["near_zero"] == pytest.approx(v["near_zero"], abs=tol)
+        assert res.details["near_infinity"] == pytest.approx(v["near_infinity"], abs=tol)
 
 
 def test_entry13_explicit_Q_and_r_match_defaults():
@@ -122,7 +117,7 @@ def test_entry13_explicit_Q_and_r_match_defaults():
     P1 = lyapunov(companion((6, 11, 6)))
     r = np.linalg.eigvalsh(P1)[0]
     a = B.bi_limit_chain_bound((6, 11, 6), (6, 11, 6), 0.95, 1.05, Q=np.eye(3), Q1=np.eye(3), r=r)
-    assert a.value == pytest.approx(134.20188, abs=1e-5)
+    assert a.value == pytest.approx(CAT["entry13"][0]["value"], abs=2 * printed_tol(CAT["entry13"][0]))
     # a smaller r makes the second term larger: 1/(r1 varpi r^varpi) scales like r^-varpi
     b = B.bi_limit_chain_bound((6, 11, 6), (6, 11, 6), 0.95, 1.05, r=r / 2)
     assert b.details["near_infinity"] == pytest.approx(a.details["near_infinity"] * 2 ** (1 / 21), rel=1e-12)

@@ -5,6 +5,7 @@ Independent sources: the expected rewrites are written out by hand; a citation
 that document, so a reader can follow it.
 """
 
+# rewrite_citations: skip  (this file quotes the old citations on purpose)
 from __future__ import annotations
 
 import importlib.util

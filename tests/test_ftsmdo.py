@@ -1,4 +1,4 @@
-"""FTSMDO (20)-(25) of seed 002: bound (12) test vectors, Lemma 3 in isolation, the identity
+"""FTSMDO (20)-(25) of auv2019: bound (12) test vectors, Lemma 3 in isolation, the identity
 sigma' = u_in + D = D - D_hat in the AUV loop with dead-zone, initialisation."""
 
 from __future__ import annotations
@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import timebound as tb
+from spec_vectors import SV, printed_tol
 from timebound import bounds, metrics
 from timebound.actuators import DeadZone
 from timebound.controllers.adaptive_smc import AdaptiveFixedTimeSMC, attach_oracle
@@ -18,23 +19,27 @@ from timebound.signals import Sinusoid, SinusoidalDisturbance
 
 
 def test_bound_12_spec_vectors():
-    assert bounds.fixed_time_super_twisting_bound(9.456, 8, 6, 1.5, 0).value == pytest.approx(1.17565, abs=1e-5)
-    assert bounds.fixed_time_super_twisting_bound(21.01, 8, 10, 1.5, 6.64).value == pytest.approx(2.75196, abs=1e-5)
+    for v in SV["catalogue"]["entry12"][:2]:  # the two vectors of docs/papers/auv2019.md §12 item 1
+        assert bounds.fixed_time_super_twisting_bound(*v["params"]).value == pytest.approx(v["value"], abs=2 * printed_tol(v))
     seed = bounds.fixed_time_super_twisting_bound(4, 8, 6, 1.5, 0)
     assert not seed.applicable and seed.reason.startswith("not applicable, because")
     assert "eta" in bounds.fixed_time_super_twisting_bound(4, 8, 6, 1.5, 6.64).reason
-    # smallest admissible phi1 for eta = 6, L = 0 is 4.73 (spec-002 §3)
-    assert not bounds.fixed_time_super_twisting_bound(4.72, 8, 6, 1.5, 0).applicable
-    assert bounds.fixed_time_super_twisting_bound(4.74, 8, 6, 1.5, 0).applicable
+    # smallest admissible phi1 for eta = 6, L = 0 is 4.73 (docs/papers/auv2019.md §3), printed to 0.01
+    v = SV["auv2019"]["smallest_phi1_eta6_L0"]
+    assert not bounds.fixed_time_super_twisting_bound(v["value"] - 2 * printed_tol(v), 8, 6, 1.5, 0).applicable
+    assert bounds.fixed_time_super_twisting_bound(v["value"] + 2 * printed_tol(v), 8, 6, 1.5, 0).applicable
 
 
 def test_bound_12_seed_eps_is_not_the_minimiser():
-    """spec-002 §0.3: the first factor of (12) is minimised at (phi1/phi2)^(1/(p-1/2)) = 0.5, not at the
+    """docs/papers/auv2019.md §0.3: the first factor of (12) is minimised at (phi1/phi2)^(1/(p-1/2)) = 0.5, not at the
     seed's (phi1/phi2)^(1/(p+1/2)) = 0.707 (phi1 = 4, phi2 = 8, p = 1.5): 0.7071 vs 0.7177."""
     from timebound.papers.auv2019 import _first_factor_12
 
-    assert _first_factor_12(4, 8, 1.5, 0.5) == pytest.approx(0.70711, abs=1e-5)
-    assert _first_factor_12(4, 8, 1.5, 0.5**0.5) == pytest.approx(0.71775, abs=1e-5)
+    v = SV["auv2019"]["first_factor_12"]
+    assert _first_factor_12(v["phi1"], v["phi2"], v["p"], v["eps_star"]) == pytest.approx(v["at_eps_star"], abs=printed_tol(v))
+    assert _first_factor_12(v["phi1"], v["phi2"], v["p"], v["eps_printed"]) == pytest.approx(v["at_eps_printed"], abs=printed_tol(v))
+    # eps* = (phi1/phi2)^(1/(p-1/2)) = 0.5 gives 1/(phi2 (p-1) eps^(p-1)) + 2 eps^(1/2)/phi1 = 1/sqrt(2) exactly
+    assert _first_factor_12(4, 8, 1.5, 0.5) == pytest.approx(2**-0.5, rel=1e-12)
     grid = np.geomspace(1e-3, 1e3, 20001)
     assert grid[np.argmin([_first_factor_12(4, 8, 1.5, e) for e in grid])] == pytest.approx(0.5, rel=1e-3)
     star = bounds.fixed_time_super_twisting_bound(9.456, 8, 6, 1.5, 0)
@@ -48,7 +53,7 @@ def test_bound_12_seed_eps_is_not_the_minimiser():
 
 def test_lemma3_bound_holds_for_zeta0_zero_only():
     """Gains satisfying (12): the bound holds for zeta0 = y(0) + D(0) = 0, whatever x0; with
-    zeta0 = 10 zeta cannot vanish before |zeta0|/(eta + L) = 10/6 s > (12) (spec-002 §0.2)."""
+    zeta0 = 10 zeta cannot vanish before |zeta0|/(eta + L) = 10/6 s > (12) (docs/papers/auv2019.md §0.2)."""
     T12 = bounds.fixed_time_super_twisting_bound(9.456, 8, 6, 1.5, 0).value
     for x0 in (1.0, -100.0):
         r = lemma3_run(9.456, 8.0, 6.0, 1.5, x0, 0.0, t1=4.0)

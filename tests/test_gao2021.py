@@ -1,8 +1,8 @@
-"""Reproduction of Gao et al. (2021; seed 000, spec-000): scenario files, blocks, claims A1-A11.
+"""Reproduction of Gao et al. (2021; gao2021, docs/papers/gao2021.md): scenario files, blocks, claims A1-A11.
 
 Default run: the scenario files (claims, flags, every case builds, C2 at construction) and a
 fast reproduction of S1, S2 and S4 (one compiled batch, dt = 2e-3 s) checked against the
-spec's independent numpy check (spec-000 §9, R6) and the Table 1 relations.
+spec's independent numpy check (docs/papers/gao2021.md §9, R6) and the Table 1 relations.
 Slow: the full reproduction (every claim's verdict, report files, Table 1 side by side), the
 passive-monitor equivalence used for batching, and the fast mode of ``reproduce``.
 """
@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from spec_vectors import SV, citation_record
 from timebound.controllers.inverse_dynamics import FxTIDTC
 from timebound.observers.eso import GainConditionError, LinearESO
 from timebound.observers.fxtesdo import FxTESDO
@@ -28,7 +29,9 @@ def test_scenario_files_carry_every_claim_once_and_flag_the_guesses():
     ids, tags, items = [], set(), set()
     for f in g.FILES:
         scen = load_scenario(f"gao2021/{f}")
-        assert scen.paper == "gao2021" and "Gao" in scen.citation and "10.1177/0142331220983637" in scen.citation
+        assert scen.paper == "gao2021"
+        for field in citation_record("gao2021"):  # authors, venue, year, DOI (docs/papers/gao2021.md)
+            assert field in scen.citation, (f, field)
         assert "(19)" in scen.equations
         ids += [c.id for c in scen.claims]
         tags |= {fl.tag for fl in scen.flags}
@@ -76,7 +79,12 @@ def test_observer_gain_condition_is_enforced_from_the_scenario_file():
 
 def test_paper_is_registered():
     paper = get_paper("gao2021")
-    assert "Gao" in paper.citation and "FxTESDO" in paper.title
+    assert paper.id == "gao2021"
+    for field in citation_record("gao2021"):  # authors, venue, year, DOI (docs/papers/gao2021.md)
+        assert field in paper.citation, field
+    assert "FxTESDO" in paper.title and "FxTIDTC" in paper.title
+    with pytest.raises(KeyError, match="'gao2021'"):  # an unknown id names the known ones
+        get_paper("gao2012")
 
 
 # ----------------------------------------------------------------------------- fast reproduction
@@ -86,17 +94,22 @@ def fast_runs():
 
 
 def test_fast_reproduction_matches_the_independent_check(fast_runs):
-    """Spec-000 §9 / R6 (independent numpy RK4 at 2e-4 s); here continuous RK4 at 2e-3 s."""
+    """docs/papers/gao2021.md §9 / R6 (independent numpy RK4 at 2e-4 s); here continuous RK4 at 2e-3 s."""
     m = {k: g.table1_metrics(r.result) for k, r in fast_runs.items()}
     s1, s2, s4 = m["S1"], m["S2"], m["S4"]
-    assert [s1["e_bar_1"], s1["e_bar_2"]] == pytest.approx([0.00146, 0.04855], rel=0.01)
-    assert [s1["ts_1"], s1["ts_2"]] == pytest.approx([0.521, 1.728], abs=0.005)
-    assert [s1["J_1"], s1["J_2"]] == pytest.approx([1538.7, 254.5], rel=0.01)
-    assert [s2["resid_1"], s2["resid_2"]] == pytest.approx([0.0514, 0.1317], rel=0.01)
-    assert [s4["e_bar_1"], s4["e_bar_2"]] == pytest.approx([0.0014, 0.0484], rel=0.03)
-    assert [s4["ts_1"], s4["ts_2"]] == pytest.approx([0.489, 1.736], abs=0.005)
-    assert [s4["dhat_err_1"], s4["dhat_err_2"]] == pytest.approx([0.111, 0.044], rel=0.02)
-    assert [s4["resid_1"], s4["resid_2"]] == pytest.approx([4.8e-5, 4.6e-5], rel=0.1)
+    ref = SV["gao2021"]  # docs/papers/gao2021.md R6
+    pair = lambda row, key: [row[f"{key}_1"], row[f"{key}_2"]]  # noqa: E731
+    assert pair(s1, "e_bar") == pytest.approx(ref["S1"]["e_bar"], rel=0.01)
+    assert pair(s1, "ts") == pytest.approx(ref["S1"]["ts"], abs=0.005)
+    assert pair(s1, "J") == pytest.approx(ref["S1"]["J"], rel=0.01)
+    assert pair(s2, "resid") == pytest.approx(ref["S2"]["resid"], rel=0.01)
+    assert pair(s4, "e_bar") == pytest.approx(ref["S4"]["e_bar"], rel=0.03)
+    assert pair(s4, "ts") == pytest.approx(ref["S4"]["ts"], abs=0.005)
+    assert pair(s4, "dhat_err") == pytest.approx(ref["S4"]["dhat_err"], rel=0.02)
+    # the S4 residual is set by d - d_hat, not by the step (R6: (4.8, 5.0)e-5 rad at 1e-4 s,
+    # (4.9, 5.4)e-5 at 2e-4 s): the reference's own two steps differ by up to 8 % on joint 2,
+    # so the step-converged value is matched to 10 %
+    assert pair(s4, "resid") == pytest.approx(ref["S4"]["resid_dt_1e-4"], rel=0.1)
     # the Table 1 relations (A10): ratios within 15 % of the paper's, joint 2 worse in both cases
     for c in ("e_bar_1", "e_bar_2", "ts_1", "ts_2"):
         paper = g.TABLE1["Case 2"][c] / g.TABLE1["Case 1"][c]

@@ -3,7 +3,7 @@
 
 Independent sources: the XLA path (same definition of every block, different compiler and
 evaluation) and the hand-written C reference of the RFTSC-2link workload in
-``benchmarks/rftsc_ref.c`` (written from spec-004, Zhao et al. ~2010, law (17) with the
+``benchmarks/rftsc_ref.c`` (written from docs/papers/zhao2010.md, Zhao et al. ~2010, law (17) with the
 singularity rule (8), Case 4 of Section 4; it shares no code with timebound).
 Skipped when there is no C compiler; the default (XLA) path never needs one.
 """
@@ -25,7 +25,7 @@ from timebound.scenarios import load_scenario
 from timebound.signals import Constant
 from timebound.sim import native
 
-needs_cc = pytest.mark.skipif(not native.native_available(), reason="no C compiler on PATH")
+needs_cc = pytest.mark.requires_cc  # conftest.py: skipped without a C compiler
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -63,7 +63,7 @@ def test_single_run_equals_xla_and_c_reference(case4):
     assert rn.status == "ok"
     # strict build: IEEE double in the jaxpr's order; only libm vs XLA's sin/cos/pow differ
     _assert_results_close(rx, rn, rtol=1e-12)
-    # the paper's printed peak torques for RFTSC, Case 4: 59 / 28 N m (spec-004 C10)
+    # the paper's printed peak torques for RFTSC, Case 4: 59 / 28 N m (docs/papers/zhao2010.md C10)
     np.testing.assert_allclose(rn.u_peak, [59.0, 28.0], atol=1.0)
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))

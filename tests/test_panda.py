@@ -1,6 +1,6 @@
-"""Panda scenarios of issue 10: seed designs on the 7-joint Franka Panda (example-robot-data URDF).
+"""Panda scenarios: paper designs on the 7-joint Franka Panda (example-robot-data URDF).
 
-The acceptance of issue 10: every joint's tracking error below 1e-3 rad after settling,
+The acceptance criterion: every joint's tracking error below 1e-3 rad after settling,
 through a 2 kg payload picked up at the flange and a windowed disturbance, with a nominal
 model at 80 % mass. The default run checks that the scenarios build the stated models (payload at the
 flange, 80 % nominal masses, the window); every closed-loop run is a slow test, since
@@ -14,15 +14,11 @@ import numpy as np
 import pytest
 
 import timebound  # noqa: F401  (float64)
+from timebound.papers import panda as P
 from timebound.plants import ParameterSwitch
-from timebound.plants.urdf import example_robot_data_path
 
-try:
-    example_robot_data_path("panda_description/urdf/panda.urdf")
-except (ModuleNotFoundError, FileNotFoundError):  # pragma: no cover - depends on the environment
-    pytest.skip("example-robot-data (Panda URDF) not installed", allow_module_level=True)
-
-from timebound.papers import panda as P  # noqa: E402
+# every test needs the Panda URDF: skipped without example-robot-data, an error under CI (conftest.py)
+pytestmark = pytest.mark.requires_robots
 
 
 def test_scenarios_build_the_stated_models():
@@ -61,14 +57,14 @@ def _check_run(run):
 
 @pytest.mark.slow  # ~25 s unloaded, 74 s on the shared machine: the compile of the 7-joint loop dominates
 def test_ftsm_ftdo_fast_timeline_tracks_below_1e3():
-    """Integral FTSM + FTDO (seed 001) on the reduced timeline: |e| < 1e-3 rad after 1.5 s on every joint."""
+    """Integral FTSM + FTDO (wang2024) on the reduced timeline: |e| < 1e-3 rad after 1.5 s on every joint."""
     runs = P.run_designs(("ftsm_ftdo",), fast=True)
     _check_run(runs["ftsm_ftdo"])
 
 
 def test_fxtidtc_fxtesdo_panda_gains_keep_the_seed_conditions():
     """The Panda gains of P3 (scenario flags): FxTIDTC (19) c1, c2 = 160, 80 (C3: A_c Hurwitz,
-    exponents C4 of spec-000 kept) and FxTESDO (6) gains with C2 of eq. (7) holding with a 3x margin,
+    exponents C4 of docs/papers/gao2021.md kept) and FxTESDO (6) gains with C2 of eq. (7) holding with a 3x margin,
     k1 k2 / (k3 lambda_M) = 150 * 15000 / (74600 * 10)."""
     system, _, _ = P.panda_scenario("fxtidtc_fxtesdo").build()
     ctrl, obs = system.controller, system.observer
@@ -79,7 +75,7 @@ def test_fxtidtc_fxtesdo_panda_gains_keep_the_seed_conditions():
     assert obs.gain_margin() > 3.0
 
 
-# P3 was a strict xfail with the seed gains (80, 40): 1.19e-3 rad (full) / 1.24e-3 rad (fast) on
+# P3 was a strict xfail with the paper gains (80, 40): 1.19e-3 rad (full) / 1.24e-3 rad (fast) on
 # joint 4 for ~0.1 s after the payload. The Panda design doubles the controller gains (scenario flag).
 DESIGNS = list(P.FILES)
 

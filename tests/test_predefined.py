@@ -1,4 +1,4 @@
-"""The predefined-time lemma (seed 003, Lemma 3 / (7); spec-003 §1), checked against
+"""The predefined-time lemma (ptsmc2025, Lemma 3 / (7); docs/papers/ptsmc2025.md §1), checked against
 independent quadrature (scipy), the catalogue routine, the spec's printed values and an
 independent ODE integration."""
 
@@ -24,21 +24,20 @@ def _quad_inverse_phi(phi, V0=math.inf):
 
 @pytest.mark.parametrize("p, T", [(0.5, 0.5), (0.5, 1.0), (0.2, 2.0), (0.9, 0.3)])
 def test_normalisation_equals_T(p, T):
-    # spec-003 §1 review: quadrature gives exactly T for these four pairs
+    # docs/papers/ptsmc2025.md §1 review: quadrature gives exactly T for these four pairs
     phi = lambda V: float(pt.lemma_phi(V, p, T))  # noqa: E731
     assert _quad_inverse_phi(phi) == pytest.approx(T, rel=1e-7)
 
 
 @pytest.mark.parametrize("p, T", [(0.5, 1.0), (0.3, 2.0)])
 def test_catalogue_quadrature_cross_check(p, T):
-    pytest.importorskip("timebound.bounds")
     assert pt.quadrature_settling_time(p, T) == pytest.approx(T, rel=1e-8)
     for V0 in (1e-4, 1.0, 1e4):
         assert pt.quadrature_settling_time(p, T, V0) == pytest.approx(float(pt.comparison_settling_time(V0, p, T)), rel=1e-7)
 
 
 def test_comparison_times_printed_in_spec():
-    # spec-003 §1: p = 0.5, T = 1, x0 = 0.1, 1, 10, 1e4 (V = x^2): 0.195, 0.500, 0.805, 0.994 s
+    # docs/papers/ptsmc2025.md §1: p = 0.5, T = 1, x0 = 0.1, 1, 10, 1e4 (V = x^2): 0.195, 0.500, 0.805, 0.994 s
     x0 = np.array([0.1, 1.0, 10.0, 1e4])
     t = np.asarray(pt.comparison_settling_time(x0**2, 0.5, 1.0))
     np.testing.assert_allclose(t, [0.195, 0.500, 0.805, 0.994], atol=6e-4)
@@ -64,7 +63,7 @@ def test_practical_neighbourhood_set_and_time():
     p, T, delta, theta = 0.5, 0.5, 4.5e-4, 0.5
     pn = pt.practical_neighbourhood(delta, p, T, theta)
     c = math.pi / (p * T)
-    # worked bound of spec-003 §5: V* = 2.97e-6
+    # worked bound of docs/papers/ptsmc2025.md §5: V* = 2.97e-6
     assert pn.V_star == pytest.approx(2.97e-6, rel=5e-3)
     assert pn.reach_time == pytest.approx(T / (1 - theta))
     # on the boundary the decrease beats delta (invariance): theta c (V^(1-p/2) + V^(1+p/2)) >= delta
@@ -84,7 +83,6 @@ def test_time_scaling_general_criterion():
     phi = lambda V: V**0.5 + V**1.5  # noqa: E731
     scaled = pt.time_scaled(phi, 0.7, T_f=math.pi)
     assert _quad_inverse_phi(scaled) == pytest.approx(0.7, rel=1e-8)
-    pytest.importorskip("timebound.bounds")
     auto = pt.time_scaled(phi, 0.7)  # T_f by the catalogue quadrature
     assert _quad_inverse_phi(auto) == pytest.approx(0.7, rel=1e-7)
 
@@ -114,13 +112,11 @@ def test_lemma_is_an_instance_of_the_general_criterion():
         assert _quad_inverse_phi(phi1) == pytest.approx(1.0, rel=1e-8)
         for V in (1e-6, 0.3, 7.0, 1e5):
             assert phi1(V) / 0.8 == pytest.approx(float(pt.lemma_phi(V, p, 0.8)), rel=1e-12)
-    pytest.importorskip("timebound.bounds")
     res = pt.general_criterion(pt.normalised_lemma_phi(0.5), 0.7)
     assert res.applicable and res.value == 0.7 and res.entry == 9
 
 
 def test_general_criterion_covers_the_exp_form_and_rejects_the_rest():
-    pytest.importorskip("timebound.bounds")
     # entry 7 normalised: Phi1(z) = exp(z^p) z^(1-p) / p has int_0^inf dz/Phi1 = int p z^(p-1) e^(-z^p) dz = 1
     p = 0.6
     exp_form = lambda z: math.exp(z**p) * z ** (1 - p) / p  # noqa: E731  (OverflowError for huge z counts as 1/Phi = 0)

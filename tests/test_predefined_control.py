@@ -1,9 +1,9 @@
 """Predefined-time surface (eqs. (23)–(25), Appendix A) and the BLF control law
-(eqs. (32)–(43)) of seed 003 (spec-003 §4–§5): claim P10 against an independent numpy
+(eqs. (32)–(43)) of ptsmc2025 (docs/papers/ptsmc2025.md §4–§5): claim P10 against an independent numpy
 implementation, the law against the spec's printed values and the exact identity
 ``zeta nu = -c1 (V^(1-p/2) + V^(1+p/2)) - (eta/2) zeta^2``, the reaching time T_c against
 independent (scipy) integrations from many initial values up to the barrier, the barrier
-kept under a bounded adversarial disturbance, and the worked bound of spec-003 §5."""
+kept under a bounded adversarial disturbance, and the worked bound of docs/papers/ptsmc2025.md §5."""
 
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 import scipy.integrate
 
+from spec_vectors import SV
 from timebound.controllers.predefined import (
     PredefinedTimeBLFController,
     PredefinedTimeSurface,
@@ -78,9 +79,12 @@ KB, C1, ETA = 5.0, 4 * math.pi, 1.0
 
 
 def test_barrier_law_printed_values():
-    # spec-003 §5: nu(1e-9) = -5.3e-4 (log1p form); the expansion matches to 1.4e-4 at 1e-3
-    assert float(barrier_law(1e-9, KB, C1, P, ETA)) == pytest.approx(-5.28e-4, rel=2e-3)
+    # docs/papers/ptsmc2025.md §5: nu(1e-9) = -5.3e-4 (log1p form), printed to two significant digits (+-0.05e-4);
+    # the small-|s| expansion below matches to 1.4e-4 at 1e-3, and far better at 1e-9
     approx = lambda s: -C1 * KB**P * 2 ** (P / 2 - 1) * s ** (1 - P) - ETA * s / (2 * KB**2)  # noqa: E731
+    v = SV["ptsmc2025"]["barrier_law_at_1e-9"]
+    assert float(barrier_law(1e-9, KB, C1, P, ETA)) == pytest.approx(v["value"], abs=0.05e-4)
+    assert float(barrier_law(1e-9, KB, C1, P, ETA)) == pytest.approx(approx(1e-9), rel=1e-8)
     assert float(barrier_law(1e-3, KB, C1, P, ETA)) == pytest.approx(approx(1e-3), rel=2e-4)
     assert float(barrier_law(0.0, KB, C1, P, ETA)) == 0.0
     # predefined-time part near the barrier: -22.1, -5.0, -0.81, -0.11 m/s^2 at r = 0.9 ... 0.9999
@@ -137,7 +141,7 @@ def test_reaching_time_is_the_comparison_time_and_below_T_c(r):
 @pytest.mark.parametrize("dmax", [2.0, 40.0])
 def test_barrier_holds_under_a_bounded_adversarial_disturbance(dmax):
     # D_tilde pushing outward with |D_tilde| <= dmax from s(0) = 0.99 k_b: |s| < k_b for all t
-    # (the BLF stays finite, spec-003 §5), and |s| <= Delta of (42) after T_c/(1 - theta).
+    # (the BLF stays finite, docs/papers/ptsmc2025.md §5), and |s| <= Delta of (42) after T_c/(1 - theta).
     # For dmax = 40 the bound is vacuous (Delta = k_b to double precision) and s settles at the
     # equilibrium nu(s) = -40 just inside the barrier.
     d = lambda t, s: dmax * math.tanh(1e3 * s)  # noqa: E731

@@ -1,11 +1,11 @@
-"""Reproduction of seed 003 (IJARS 2025; spec-003): predefined-time PTNDO + BLF sliding-mode
+"""Reproduction of ptsmc2025 (IJARS 2025; docs/papers/ptsmc2025.md): predefined-time PTNDO + BLF sliding-mode
 tracking on the linear motor (Example A) and the two-link arm (Example B).
 
 Default run: scenario files (claims P1–P10 once, every value flagged), the plants against
 the spec's formulas, the seeded noise, the actuator fault in the loop, and a fast subset of
 the reproduction (Example A cases 1–3 on t <= 0.6 s: settling times and control peaks of
 the spec's RECON-SIM table). Slow: the full ``reproduce`` with every claim's verdict and its
-numbers, the >= 1000-state P7 batch, the barrier-edge runs of spec-003 §5 and very large
+numbers, the >= 1000-state P7 batch, the barrier-edge runs of docs/papers/ptsmc2025.md §5 and very large
 initial errors.
 """
 
@@ -18,6 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from spec_vectors import citation_record
 from timebound.actuators import ActuatorFault
 from timebound.controllers.predefined import PredefinedTimeBLFController
 from timebound.observers.ptndo import PTNDO
@@ -33,17 +34,22 @@ def test_scenario_files_carry_every_claim_once_and_flag_the_reconstructions():
     ids = []
     for f in ("example_a", "example_b"):
         scen = load_scenario(f"ptsmc2025/{f}")
-        assert scen.paper == "ptsmc2025" and "10.1177/17298806251414751" in scen.citation and scen.equations
+        assert scen.paper == "ptsmc2025" and scen.equations
+        for field in citation_record("ptsmc2025"):  # year and DOI (docs/papers/ptsmc2025.md)
+            assert field in scen.citation, (f, field)
         ids += [c.id for c in scen.claims]
         assert scen.flags and all(fl.tag in ("RECONSTRUCTED", "DEVIATION") for fl in scen.flags)
     assert sorted(ids, key=lambda s: int(s[1:])) == CLAIMS
     assert load_scenario("ptsmc2025/example_a").case_names() == ["case1", "case2", "case3"]
     assert load_scenario("ptsmc2025/example_b").case_names() == ["case1", "case2"]
-    assert get_paper("ptsmc2025") is not None
+    paper = get_paper("ptsmc2025")
+    assert paper.id == "ptsmc2025" and all(field in paper.citation for field in citation_record("ptsmc2025"))
+    with pytest.raises(KeyError, match="'ptsmc2025'"):  # get_paper raises for an unknown id, naming the known ones
+        get_paper("ptsmc2024")
 
 
 def test_every_case_builds_with_the_spec_parameters():
-    ref_s0 = {"example_a": [2.83], "example_b": [2.04, -3.83]}  # spec-003 §6: s(0) < k_b = 5
+    ref_s0 = {"example_a": [2.83], "example_b": [2.04, -3.83]}  # docs/papers/ptsmc2025.md §6: s(0) < k_b = 5
     for f in ("example_a", "example_b"):
         scen = load_scenario(f"ptsmc2025/{f}")
         for case in scen.case_names():
@@ -108,7 +114,7 @@ def test_held_noise_is_seeded_held_and_standard_normal():
 
 
 def test_fast_subset_of_the_reproduction():
-    # Example A cases 1-3 on t <= 0.6 s at dt = 1e-4 s (one batched compile). spec-003 §7
+    # Example A cases 1-3 on t <= 0.6 s at dt = 1e-4 s (one batched compile). docs/papers/ptsmc2025.md §7
     # RECON-SIM (dt = 5e-5): |e| < 0.02 for good at 0.32 s, < 1e-3 at 0.42 s in every case;
     # max|u| 56.7 / 74.0 / 74.8 N (the case-3 peak depends on the noise realisation, which
     # the spec does not give). P5 pass rule: <= T_o + T_c + T_s = 2 s.
@@ -139,14 +145,14 @@ def test_full_reproduction_claims(full_report):
     report, out = full_report
     verdicts = {c.id: c.verdict for c in report.claims}
     assert set(verdicts) == set(CLAIMS)
-    # every claim of spec-003 §9 holds in the reconstruction (P8 is weak: the bound is very conservative)
+    # every claim of docs/papers/ptsmc2025.md §9 holds in the reconstruction (P8 is weak: the bound is very conservative)
     assert all(v == "pass" for v in verdicts.values()), verdicts
     figs = {p.stem for p in report.figures}
     for k in range(2, 18):
         assert any(s.startswith(f"fig{k:02d}_") for s in figs), k
     assert len(list(out.glob("*.nc"))) == 5
     m = report.metrics.set_index(["example", "case"])
-    # spec-003 §7/§8 RECON-SIM tables (dt = 5e-5 s)
+    # docs/papers/ptsmc2025.md §7/§8 RECON-SIM tables (dt = 5e-5 s)
     for case in ("case1", "case2", "case3"):
         assert m.loc[("A", case), "settle_0.02"] == pytest.approx(0.32, abs=0.01)
         assert m.loc[("A", case), "max_e_after_2s"] < 1e-6
@@ -176,7 +182,7 @@ def test_P7_batch_of_1000_admissible_initial_states():
 
 @pytest.mark.slow
 def test_barrier_edge_runs_match_the_spec():
-    # spec-003 §5: |s| never exceeds |s(0)|, settling 0.317-0.415 s, peak |u| 69, 74, 72, 95,
+    # docs/papers/ptsmc2025.md §5: |s| never exceeds |s(0)|, settling 0.317-0.415 s, peak |u| 69, 74, 72, 95,
     # 194, 994, 9994 N for r = 0.5 ... 0.99999 (k_b = 5, dt = 5e-5 s)
     df = P.barrier_edge_runs()
     assert (df.max_s_over_s0 <= 1 + 1e-12).all() and (df.max_s_over_kb < 1).all()
@@ -205,7 +211,7 @@ def test_measurement_noise_from_a_key_through_the_scenario():
 
 @pytest.mark.slow
 def test_P1_observer_time_in_the_closed_loop():
-    # spec-003 §9 P1: Example A case 2, sigma(0) in {2, 20}, k_b = 50, t < 3 s, every step:
+    # docs/papers/ptsmc2025.md §9 P1: Example A case 2, sigma(0) in {2, 20}, k_b = 50, t < 3 s, every step:
     # last time |D - D_hat| > 0.05 <= T_o = 0.5 s (independent check 0.21 / 0.19 s), max|s| < k_b
     rows = P.observer_settling(dt=5e-5)
     for r, expect in zip(rows, (0.21, 0.19)):

@@ -109,4 +109,8 @@ def test_malformed_demo_configs_never_traceback(path, value):
     except ScenarioError as exc:
         assert exc.field and exc.rule
     else:
-        assert np.all(np.isfinite(x0)) or True  # a valid mutation builds a system
+        # a mutation that is accepted must give a runnable system: a finite initial state of the
+        # plant's size, and a finite positive step on a non-empty horizon
+        assert x0.shape == (system.plant.n_states,), (path, value)
+        assert np.all(np.isfinite(x0)), (path, value, x0)
+        assert np.isfinite(cfg.dt) and cfg.dt > 0 and np.isfinite(cfg.t1) and cfg.t1 > cfg.t0, (path, value)

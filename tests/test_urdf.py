@@ -28,17 +28,16 @@ from timebound.plants.urdf import (
 )
 
 try:
-    example_robot_data_path("panda_description/urdf/panda.urdf")
-    HAVE_ERD = True
-except (ModuleNotFoundError, FileNotFoundError):  # pragma: no cover - depends on the environment
-    HAVE_ERD = False
-try:
     import pinocchio as pin
-except ImportError:  # pragma: no cover - depends on the environment
+except ImportError:  # pragma: no cover - the requires_pinocchio mark skips (or, under CI, fails) its tests
     pin = None
 
-needs_erd = pytest.mark.skipif(not HAVE_ERD, reason="example-robot-data (Panda/UR5 URDFs) not installed")
-needs_pin = pytest.mark.skipif(pin is None or not HAVE_ERD, reason="pinocchio (pin) or example-robot-data missing")
+# central marks of conftest.py: skipped without the dependency, an error under CI
+needs_erd = pytest.mark.requires_robots
+
+
+def needs_pin(test):
+    return pytest.mark.requires_pinocchio(pytest.mark.requires_robots(test))
 
 
 def _rel(a, b):
@@ -76,7 +75,7 @@ def _quantities(model):
 
 # --------------------------------------------------------------------- two-link URDF
 def test_feng_yu_man_urdf_equals_closed_form():
-    """URDF arm == closed-form Feng-Yu-Man arm (seed 004, physical gravity) to 1e-12."""
+    """URDF arm == closed-form Feng-Yu-Man arm (zhao2010, physical gravity) to 1e-12."""
     urdf = feng_yu_man_urdf_arm()
     closed = feng_yu_man_arm(gravity_form="physical")
     assert urdf.joint_names == ("joint1", "joint2")

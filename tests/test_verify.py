@@ -324,10 +324,10 @@ def test_spec_errors_name_the_field():
 
 
 @pytest.mark.slow
+@pytest.mark.requires_ray
 def test_ray_executor_equals_in_process(pd_run, tmp_path):
     """Chunks computed by Ray workers (local instance, 2 CPUs) give the same summary, bit
     for bit, as the in-process run (campaign rebuilt from its spec in the workers)."""
-    pytest.importorskip("ray")
     from timebound.verify import RayExecutor
 
     camp, first_dir, full = pd_run

@@ -1,4 +1,4 @@
-"""timebound verify on the paper designs: the bound providers of seeds 001-004 against
+"""timebound verify on the paper designs: the bound providers of wang2024, auv2019, ptsmc2025, zhao2010 against
 independent closed forms, the packaged campaigns (finite / fixed / predefined time), the
 settling of a recorded signal against the simulator's online tracker, the reviewers'
 figure, and a campaign killed half way that resumes with the missing chunks only."""
@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from spec_vectors import SV, printed_tol
 from timebound import bounds as B
 from timebound.scenarios import load_scenario
 from timebound.sim import simulate
@@ -49,7 +50,7 @@ def _build(scenario, case=None, overrides=None):
 
 def test_signal_settling_equals_online_tracker():
     """Last exit computed from every saved tick (verify's ``signal`` path) against the
-    simulator's online tracker of ``e`` (a second implementation), on seed 004 FTSC."""
+    simulator's online tracker of ``e`` (a second implementation), on zhao2010 FTSC."""
     system, x0, cfg = _build("zhao2010/case1", "ftsc", {"reference.params.delay": [0.0, 0.2]})
     bands = (0.5, 1e-2, 1e-3)
     cfg = dataclasses.replace(cfg, t1=3.0, dt=1e-3, save_every=1, bands=bands)
@@ -60,7 +61,7 @@ def test_signal_settling_equals_online_tracker():
     assert np.all(np.isfinite(online)) and online[0] < online[1] < online[2]
 
 
-# ------------------------------------------------------------------ seed 004: finite time
+# ------------------------------------------------------------------ zhao2010: finite time
 
 
 def test_ftsc_campaign_grows_with_x0_and_stays_below_theorem1(tmp_path):
@@ -127,11 +128,11 @@ def test_rftsc_theorem2_provider_hypotheses():
     assert not r.applicable.any() and "set-point" in r.reason[0]
 
 
-# ------------------------------------------------------------------ seed 001: fixed time
+# ------------------------------------------------------------------ wang2024: fixed time
 
 
 def _lemma1_T1(k1, p_hi, k2, p_lo, n):
-    """Lemma 1 (Polyakov, entry 3) for V1 = S'S/2 written out (spec-001 §6.3)."""
+    """Lemma 1 (Polyakov, entry 3) for V1 = S'S/2 written out (docs/papers/wang2024.md §6.3)."""
     A = 2 ** ((1 + p_lo) / 2) * k2
     Bc = 2 ** ((1 + p_hi) / 2) * n ** ((1 - p_hi) / 2) * k1
     p, q = (1 + p_lo) / 2, (1 + p_hi) / 2
@@ -146,7 +147,10 @@ def test_ftsm_reaching_campaign_is_fixed_time_and_below_T1(tmp_path):
     camp = get_campaign("wang2024-ftsm-reaching", runs=7, chunk_size=7, t1=0.25, initial=initial.model_dump())
     df = run_verify(camp, tmp_path, progress=False).summary
     T1 = _lemma1_T1(100.0, 5 / 3, 16.0, 7 / 9, 2)
-    assert T1 == pytest.approx(0.318767, abs=1e-6)
+    # docs/papers/wang2024.md §6.3: T1 <= 9 / (16 2^(8/9)) + 3/200 = 0.3037 + 0.0150 = 0.3188 (printed to 1e-4)
+    v = SV["wang2024"]["T1_reaching"]
+    assert T1 == pytest.approx(9 / (16 * 2 ** (8 / 9)) + 3 / 200, rel=1e-12)
+    assert T1 == pytest.approx(v["value"], abs=printed_tol(v))
     np.testing.assert_allclose(df["bound"], T1, rtol=1e-12)
     assert (df["verdict"] == "ok").all(), df[["run", "x0_err_norm", "settling", "verdict", "explanation"]]
     # radii 1e-2..1e4 x nominal (S(0) = e2(0) up to ~950): the reaching time saturates
@@ -167,18 +171,20 @@ def test_ftsm_tracking_bound_is_not_applicable_and_says_why():
     assert not r.applicable[0] and "disturbance" in r.reason[0]
 
 
-# ------------------------------------------------------------------ seed 002: fixed time (bounds only)
+# ------------------------------------------------------------------ auv2019: fixed time (bounds only)
 
 
 def test_auv_blocks_expose_their_bounds():
     scen = load_scenario("auv2019/no_deadzone")
     system, x0, cfg = scen.case("B_x001").build()
-    # Lemma 4 / entry 13 with the seed's gains: the catalogue's test vector
-    assert system.controller.settling_time_bound().value == pytest.approx(134.20188, abs=1e-5)
-    # Lemma 3 / entry 12: the seed's gains fail the condition; the catalogue's gains give 1.1756464
+    # Lemma 4 / entry 13 with the paper's gains: the catalogue's test vector
+    e13 = SV["catalogue"]["entry13"][0]
+    assert system.controller.settling_time_bound().value == pytest.approx(e13["value"], abs=2 * printed_tol(e13))
+    # Lemma 3 / entry 12: the paper's gains fail the condition; the catalogue's gains give 1.1756464
     assert not system.observer.settling_time_bound(0.0).applicable
     obs = eqx.tree_at(lambda o: o.phi1, system.observer, jnp.asarray(9.456))
-    assert obs.settling_time_bound(0.0).value == pytest.approx(1.1756464, abs=1e-7)
+    e12 = SV["catalogue"]["entry12"][0]
+    assert obs.settling_time_bound(0.0).value == pytest.approx(e12["value"], abs=2 * printed_tol(e12))
     r = find_bound_provider(system.controller)(system, x0[None], 0.0, cfg.t1, 1e-3)
     assert not r.applicable[0]
     ft, _, _ = scen.case("B_finite_time_x001").build()
@@ -187,7 +193,7 @@ def test_auv_blocks_expose_their_bounds():
     assert "recurrence" in pr.controller.settling_time_bound().reason
 
 
-# ------------------------------------------------------------------ seed 003: predefined time
+# ------------------------------------------------------------------ ptsmc2025: predefined time
 
 
 def test_ptsmc_provider_admissible_set_band_and_user_time():

@@ -1,7 +1,7 @@
-"""Reproduction of Wang et al. (2024) (paper id ``wang2024``; spec-001): the plant against
+"""Reproduction of Wang et al. (2024) (paper id ``wang2024``; docs/papers/wang2024.md): the plant against
 spec §3, the tip-force disturbance, the scenarios, the claims C1–C10 (fast subset by
 default, the full protocol in a slow test) and the observer + controller, unchanged, on the
-Feng–Yu–Man arm of seed 004.
+Feng–Yu–Man arm of zhao2010.
 
 Numbers labelled RECON-SIM come from the spec's independent simulation of the same
 reconstruction (a second implementation), not from the paper.
@@ -16,6 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from spec_vectors import SV
 from timebound import metrics
 from timebound.controllers import IntegralFTSM
 from timebound.observers import FTDO
@@ -36,7 +37,7 @@ def paper_disturbance(arm):
     return TipForceDisturbance(arm, f, te)
 
 
-# --- plant and disturbance (spec-001 §3) -------------------------------------------------------
+# --- plant and disturbance (docs/papers/wang2024.md §3) -------------------------------------------------------
 def test_vertical_arm_matches_spec_sanity_numbers():
     arm = vertical_arm()
     q = jnp.array([0.0, 0.14])
@@ -71,7 +72,7 @@ def test_disturbance_is_minus_jacobian_transpose_force_plus_torque():
 
 
 def test_lumped_disturbance_peak_along_the_reference_matches_spec():
-    """spec-001 §3.3 (independent check): along the reference, max|varpi| = [7.01, 31.90] rad/s^2."""
+    """docs/papers/wang2024.md §3.3 (independent check): along the reference, max|varpi| = [7.01, 31.90] rad/s^2."""
     arm = vertical_arm()
     dist = paper_disturbance(arm)
     ts = jnp.linspace(0.0, 4 * math.pi * 2, 40001)
@@ -160,7 +161,7 @@ def test_fast_reproduction_claims(fast_report):
     quad = [_metric(report, f"reaching law28_s{s}", "proposed", "t_reach quadrature") for s in ("0.1", "1", "10")]
     assert reach == pytest.approx(quad, abs=3e-4)
     assert max(reach) <= 0.3188
-    # C10, sliding phase (spec-001 §6.1, RECON-SIM: 1.5 s at |e(0)| = 0.14, 5.31 s at 1e6): it saturates
+    # C10, sliding phase (docs/papers/wang2024.md §6.1, RECON-SIM: 1.5 s at |e(0)| = 0.14, 5.31 s at 1e6): it saturates
     slide = {r: _metric(report, f"sliding phase |e(0)|={r}", "proposed", "t_slide(1e-2)") for r in ("0.14", "100", "1e+06")}
     assert slide["0.14"] < slide["100"] < slide["1e+06"] == pytest.approx(5.3, abs=0.1)
     # outputs
@@ -172,15 +173,30 @@ def test_fast_reproduction_claims(fast_report):
 
 
 def test_fast_reproduction_reports_the_placeholder_comparison(fast_report):
-    """C3's measured ratio is reported for the placeholder (RECON-SIM: -5.7 and -0.85)."""
+    """C3 (docs/papers/wang2024.md §11): against the [30] placeholder the reconstruction's own
+    simulation gives 1 - t_prop/t_30 = -5.7 and (t_30 - t_prop)/t_prop = -0.85, from
+    t_c(1e-2) = 0.719 s (proposed) and 0.107 s (placeholder, §10).
+
+    Tolerances: t_c is a last exit from a band, resolved to the 1 ms step of the fast run, and
+    the printed times carry +-0.5 ms rounding, so |dt_30| <= 1.5 ms. Since
+    d(1 - t_p/t_30)/dt_30 = t_p/t_30^2 = 63 1/s, that is +-0.1 on the first ratio, plus 0.05 for
+    the printed -5.7 (two digits): abs 0.15. The second ratio moves by dt_30/t_p = 0.002, plus
+    0.005 printed rounding: abs 0.01."""
     report, _ = fast_report
+    v = SV["wang2024"]["C3_placeholder_ratios"]
+    tp = _metric(report, "ic1 (main)", "proposed", "t_c(0.01)")
+    t30 = _metric(report, "ic1 (main)", "ref30 placeholder", "t_c(0.01)")
+    assert t30 == pytest.approx(v["t_c_placeholder"], abs=1.5e-3)
+    r1, r2 = 1 - tp / t30, (t30 - tp) / tp
+    assert r1 == pytest.approx(v["one_minus_tprop_over_t30"], abs=0.15)
+    assert r2 == pytest.approx(v["t30_minus_tprop_over_tprop"], abs=0.01)
     c3 = next(c for c in report.claims if c.id == "C3")
-    assert "placeholder" in c3.measured and "-5.6" in c3.measured and "-0.85" in c3.measured
+    assert "placeholder" in c3.measured and f"{r1:.2f}" in c3.measured and f"{r2:.2f}" in c3.measured
 
 
-# --- the same observer and controller on the Feng-Yu-Man arm (seed 004) ------------------------
+# --- the same observer and controller on the Feng-Yu-Man arm (zhao2010) ------------------------
 def test_observer_and_controller_track_on_the_feng_yu_man_arm():
-    arm = feng_yu_man_arm()  # seed 004's arm, printed gravity form
+    arm = feng_yu_man_arm()  # zhao2010's arm, printed gravity form
     scen = load_scenario("wang2024/tracking")
     cp = dict(scen.controller.params)
     op = dict(scen.observer.params)
@@ -210,7 +226,7 @@ def test_full_reproduction_matches_recon_sim(tmp_path):
         assert verdicts[cid] == "pass", cid
     main, cmp_ = ("ic1 (main)", "proposed"), ("ic1 (main)", "ref30 placeholder")
     assert _metric(report, *main, "dt") == 1e-4
-    # spec-001 §10: max|e1| on [5, 40] s = 9.4e-6 / 1.5e-4; comparator 2.3e-6 / 2.4e-6 rad
+    # docs/papers/wang2024.md §10: max|e1| on [5, 40] s = 9.4e-6 / 1.5e-4; comparator 2.3e-6 / 2.4e-6 rad
     assert [_metric(report, *main, f"max|e1_{j}| [5,end]") for j in (1, 2)] == pytest.approx([9.43e-6, 1.50e-4], rel=0.02)
     assert [_metric(report, *cmp_, f"max|e1_{j}| [5,end]") for j in (1, 2)] == pytest.approx([2.3e-6, 2.4e-6], rel=0.06)
     # C5 (RMS on [5, 40] s): proposed 5.9e-6 / 9.5e-5, comparator 7.5e-7 / 6.0e-7 rad
@@ -221,7 +237,7 @@ def test_full_reproduction_matches_recon_sim(tmp_path):
     # C7: TV(S) on [2, 40] s 0.021 / 0.171 against 4.1 / 8.4
     assert [_metric(report, *main, f"TV(S_{j}) [2,end]") for j in (1, 2)] == pytest.approx([0.021, 0.171], rel=0.05)
     assert [_metric(report, *cmp_, f"TV(S_{j}) [2,end]") for j in (1, 2)] == pytest.approx([4.1, 8.4], rel=0.1)
-    # C10 sliding phase, 24 directions per radius: spec-001 §6.1 gives 1.5, 2.8, 4.2, 4.9, 5.25, 5.31 s
+    # C10 sliding phase, 24 directions per radius: docs/papers/wang2024.md §6.1 gives 1.5, 2.8, 4.2, 4.9, 5.25, 5.31 s
     slide = [_metric(report, f"sliding phase |e(0)|={r}", "proposed", "t_slide(1e-2)") for r in ("0.14", "1", "10", "100", "10000", "1e+06")]
     assert slide == pytest.approx([1.5, 2.8, 4.2, 4.9, 5.25, 5.31], abs=0.06)
     # dt-independence of the smooth law: the dt = 1e-3 sweep gives the dt = 1e-4 settling times

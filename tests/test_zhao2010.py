@@ -1,4 +1,4 @@
-"""Reproduction of Zhao, Li, Zhu & Gao (seed 004; spec-004): scenario files, blocks, claims.
+"""Reproduction of Zhao, Li, Zhu & Gao (zhao2010; docs/papers/zhao2010.md): scenario files, blocks, claims.
 
 Default run: the scenario files (claims C1–C14, flags), block validation, and a fast subset
 of the key printed numbers (Case 1 settling times, Case 4 peak torques) at dt = 5e-4 s.
@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from spec_vectors import SV, citation_record
 from timebound.controllers.backstepping import FTSC, RFTSC, RobustASC
 from timebound.papers import get_paper, run_paper
 from timebound.papers import zhao2010 as z
@@ -26,7 +27,9 @@ def test_scenario_files_carry_every_claim_once_and_flag_the_reconstructions():
     ids, tags = [], set()
     for f in z.FILES:
         scen = load_scenario(f"zhao2010/{f}")
-        assert scen.paper == "zhao2010" and "Zhao" in scen.citation and scen.equations
+        assert scen.paper == "zhao2010" and scen.equations
+        for field in citation_record("zhao2010"):  # the four authors, title, venue (docs/papers/zhao2010.md)
+            assert field in scen.citation, (f, field)
         ids += [c.id for c in scen.claims]
         items = {fl.item for fl in scen.flags}
         assert {"plant.gravity_form", "controller.params.delta", "simulation.t1", "simulation (solver, dt, mode)"} <= items
@@ -48,7 +51,7 @@ def test_every_case_builds_with_the_paper_parameters():
         assert float(nominal.m1) == pytest.approx(0.4 if robust else 0.5)
         assert float(nominal.m2) == pytest.approx(1.2 if robust else 1.5)
         assert nominal.gravity_form == "printed"
-    # the physical variant switches plant and nominal model together (spec-004 §9.2)
+    # the physical variant switches plant and nominal model together (docs/papers/zhao2010.md §9.2)
     system, _, _ = z.case_scenario("case3", "rftsc", gravity="physical", fast=True).build()
     assert system.plant.before.gravity_form == system.plant.after.gravity_form == "physical"
     assert system.controller.model.gravity_form == "physical"
@@ -80,11 +83,13 @@ def test_fast_subset_of_the_printed_numbers():
     runs = z.run_cases([("case1", "ftsc", "printed"), ("case4", "rftsc", "printed"), ("case4", "robust_asc_k4", "printed")], fast=True)
     ft = runs["case1.ftsc"]
     assert ft.config.dt == z.FAST_DT
-    ts = z._settle(ft, 1e-4)
-    assert ts[0] == pytest.approx(1.7, abs=0.1) and ts[1] == pytest.approx(1.9, abs=0.1)
-    np.testing.assert_allclose(runs["case4.robust_asc_k4"].result.u_peak, [184.0, 104.0], atol=1.0)
+    ref = SV["zhao2010"]  # printed values and tolerances of docs/papers/zhao2010.md §11
+    c12, c9, c10 = ref["C1_C2_ftsc_settling"], ref["C9_robust_asc_k4_peak_torque"], ref["C10_rftsc_peak_torque_before_3_5s"]
+    ts = z._settle(ft, c12["band_rad"])
+    np.testing.assert_allclose(ts, c12["value"], atol=c12["tol"])
+    np.testing.assert_allclose(runs["case4.robust_asc_k4"].result.u_peak, c9["value"], atol=c9["tol"])
     pre = z._window_max(runs["case4.rftsc"].result, "u", -np.inf, 3.5 - 1e-12)
-    np.testing.assert_allclose(pre, [59.0, 28.0], atol=1.0)
+    np.testing.assert_allclose(pre, c10["value"], atol=c10["tol"])
     # Theorem 1 (C13): the joint-1 convergence time is below the bound 1.854 s
     assert z._settle(ft, 1e-6)[0] <= float(ft.system.controller.settling_time_bound(np.array([-1.0, 0.0])))
 
@@ -96,7 +101,7 @@ def test_batched_runs_equal_single_runs():
     a, b = both["case4.rftsc_delta_floor"].result, single["case4.rftsc_delta_floor"].result
     np.testing.assert_allclose(a["q"], b["q"], rtol=0, atol=1e-12)
     np.testing.assert_allclose(a.u_peak, b.u_peak, rtol=1e-12)
-    # the delta-floor removes the in-window torque spikes of the literal rule (spec-004 §7.2)
+    # the delta-floor removes the in-window torque spikes of the literal rule (docs/papers/zhao2010.md §7.2)
     lit = both["case4.rftsc"].result
     win = (lit.time >= 3.5) & (lit.time <= 5.0)
     assert np.max(np.abs(a["u"][win])) < np.max(np.abs(lit["u"][win]))
@@ -104,7 +109,11 @@ def test_batched_runs_equal_single_runs():
 
 def test_paper_is_registered():
     paper = get_paper("zhao2010")
-    assert "Zhao" in paper.citation
+    assert paper.id == "zhao2010"
+    for field in citation_record("zhao2010"):  # the four authors, title, venue (docs/papers/zhao2010.md)
+        assert field in paper.citation, field
+    with pytest.raises(KeyError, match="'zhao2010'"):  # an unknown id names the known ones
+        get_paper("zhao2011")
 
 
 # --------------------------------------------------------------------------- slow: the full reproduction

@@ -25,7 +25,8 @@ Usage::
 PATH may be a file or a directory (searched for ``*.py``, ``*.toml``, ``*.md``, ``*.txt``, ``*.cfg``,
 ``*.json``). ``--dry-run`` prints a unified diff and writes nothing; ``--check`` writes nothing and exits
 with status 1 when some file still cites an outside document. The rewrite is idempotent. Files under
-``docs/`` and this tool itself are never rewritten.
+``docs/``, this tool itself and files containing the line ``# rewrite_citations: skip`` (e.g. the
+tool's own tests, which quote old citations) are neither rewritten nor checked.
 """
 
 from __future__ import annotations
@@ -91,6 +92,9 @@ OUTSIDE = re.compile(
 )
 
 
+SKIP_MARKER = "# rewrite_citations: skip"
+
+
 def rewrite(text: str) -> str:
     """Return ``text`` with every citation of an outside reconstruction replaced by its ``docs/`` path."""
     for pat, rep in _RULES:
@@ -123,6 +127,8 @@ def main(argv: list[str] | None = None) -> int:
     bad = changed = 0
     for f in _files(args.paths):
         old = f.read_text(encoding="utf-8")
+        if SKIP_MARKER in old:
+            continue
         if args.check:
             for i, line in enumerate(old.splitlines(), 1):
                 if OUTSIDE.search(line):
