@@ -104,6 +104,9 @@ def test_docs_point_nowhere_outside_the_repository():
     ("the seed lost every displayed equation", "the paper's text lost every displayed equation"),
     ("Franka Panda scenarios of issue 10.", "Franka Panda scenarios."),
     ("Figs. 2 and 4; acceptance of issue 6", "Figs. 2 and 4"),
+    ('source = "issue 10 acceptance"', 'source = "acceptance criterion"'),
+    ("runs from ``timebound simulate`` (issue 15, item 5).", "runs from ``timebound simulate``."),
+    ("output paths (issue 15 item 6, issue 14 items 3 and 4); written", "output paths; written"),
     # left alone: a random-number seed, an API value, a path already rewritten
     ("The seed of run ``run``", "The seed of run ``run``"),
     ('``eps="seed"`` takes', '``eps="seed"`` takes'),

@@ -70,6 +70,9 @@ _RULES: list[tuple[re.Pattern[str], object]] = [
      lambda m: re.sub(r"00([0-4])", lambda n: _key(n.group(1)), m.group(1))),
     # the development tracker's issue numbers mean nothing to a reader of the repository
     (re.compile(r"(?<=[Tt]he )acceptance of issue \d+"), "acceptance criterion"),
+    (re.compile(r"\bissue \d+ acceptance\b"), "acceptance criterion"),
+    # a parenthesis holding only tracker references: "(issue 15, item 5)", "(issue 15 item 6, issue 14 items 3 and 4)"
+    (re.compile(r" ?\((?:issues? \d+(?:,? items? \d+(?:(?:, | and )\d+)*)?(?:, |; )?)+\)"), ""),
     (re.compile(r";? acceptance of issue \d+"), ""),
     (re.compile(r",? (?:of )?issue \d+(?=[.)])"), ""),
     (re.compile(r" \(issue \d+\)"), ""),
