@@ -26,6 +26,7 @@ from timebound.papers import get_paper
 from timebound.papers import ptsmc2025 as P
 from timebound.plants.linear_motor import LinearMotor, pmlm_stage
 from timebound.scenarios import load_scenario
+from timebound.signals import HeldGaussianNoise
 
 CLAIMS = [f"P{i}" for i in range(1, 11)]
 
@@ -97,9 +98,9 @@ def test_two_link_arm_against_the_spec_formulas():
 
 
 def test_held_noise_is_seeded_held_and_standard_normal():
-    a = P.HeldGaussianNoise(jax.random.PRNGKey(3), 1.0, 0.01, 10.0, n=2)
-    b = P.HeldGaussianNoise(jax.random.PRNGKey(3), 1.0, 0.01, 10.0, n=2)
-    c = P.HeldGaussianNoise(jax.random.PRNGKey(4), 1.0, 0.01, 10.0, n=2)
+    a = HeldGaussianNoise(jax.random.PRNGKey(3), 1.0, 0.01, 10.0, n=2)
+    b = HeldGaussianNoise(jax.random.PRNGKey(3), 1.0, 0.01, 10.0, n=2)
+    c = HeldGaussianNoise(jax.random.PRNGKey(4), 1.0, 0.01, 10.0, n=2)
     x = jnp.zeros(4)
     np.testing.assert_array_equal(np.asarray(a.table), np.asarray(b.table))
     assert not np.array_equal(np.asarray(a.table), np.asarray(c.table))
@@ -110,7 +111,7 @@ def test_held_noise_is_seeded_held_and_standard_normal():
     assert tab.shape == (1001, 2)
     assert abs(tab.mean()) < 4 / math.sqrt(tab.size) and abs(tab.std() - 1.0) < 0.05
     with pytest.raises(ValueError, match="hold"):
-        P.HeldGaussianNoise(jax.random.PRNGKey(0), 1.0, 0.0, 1.0)
+        HeldGaussianNoise(jax.random.PRNGKey(0), 1.0, 0.0, 1.0)
 
 
 def test_fast_subset_of_the_reproduction():
@@ -201,10 +202,10 @@ def test_very_large_initial_errors_settle_within_the_predefined_time():
 def test_measurement_noise_from_a_key_through_the_scenario():
     # the seeded held noise also serves as measurement noise (sensor "noisy"): y = x + n(t)
     scen = P._override(load_scenario("ptsmc2025/example_a").case("case1"), {
-        "sensor": {"type": "noisy", "params": {"noise": {"type": "ptsmc_held_noise",
+        "sensor": {"type": "noisy", "params": {"noise": {"type": "held_gaussian_noise",
                                                           "params": {"seed": 11, "std": [1e-4, 1e-3], "hold": 1e-3, "t_max": 10.0, "n": 2}}}}})
     system, x0, _ = scen.build()
-    ref = P.HeldGaussianNoise(jax.random.PRNGKey(11), [1e-4, 1e-3], 1e-3, 10.0, n=2)
+    ref = HeldGaussianNoise(jax.random.PRNGKey(11), [1e-4, 1e-3], 1e-3, 10.0, n=2)
     t = jnp.asarray(0.0425)
     np.testing.assert_array_equal(np.asarray(system.sensor(t, jnp.asarray(x0))), np.asarray(x0) + np.asarray(ref(t, x0)))
 

@@ -9,7 +9,7 @@ import pytest
 from timebound import metrics
 from timebound.observers.ftsmdo import LumpedChainModel, SlidingAuxiliary
 from timebound.observers.ured import URED, ured_phi1, ured_phi2
-from timebound.papers.auv2019 import _NoControl
+from timebound.controllers import ZeroControl
 from timebound.plants import IntegratorChain
 from timebound.signals import Constant, SinusoidalDisturbance
 from timebound.sim import ClosedLoop, SimConfig, simulate
@@ -25,7 +25,7 @@ def test_phi2_is_phi1_prime_times_phi1(s):
 def _run(x0, D0, amp=0.0):
     chain = IntegratorChain(1)
     obs = URED(SlidingAuxiliary([], LumpedChainModel(chain), Constant([0.0]), "Z_zero"), 4.0, 12.0, 1.0, 2.0)
-    loop = ClosedLoop(plant=chain, controller=_NoControl(), reference=Constant([0.0]), observer=obs,
+    loop = ClosedLoop(plant=chain, controller=ZeroControl(1), reference=Constant([0.0]), observer=obs,
                       disturbance=SinusoidalDisturbance(amp, offset=D0))
     return simulate(loop, np.array([float(x0)]), SimConfig(t1=4.0, dt=1e-4, mode="continuous", save_every=10))
 

@@ -22,7 +22,8 @@ from timebound.controllers import IntegralFTSM
 from timebound.observers import FTDO
 from timebound.papers.registry import run_paper
 from timebound.papers.wang2024 import lumped_disturbance
-from timebound.papers.wang2024_blocks import TipForceDisturbance, ratio
+from timebound.disturbances import TipForceDisturbance
+from timebound.math import ratio
 from timebound.plants import feng_yu_man_arm, vertical_arm
 from timebound.scenarios import ScenarioError, load_scenario
 from timebound.signals import SinusoidalDisturbance, Sinusoid

@@ -196,6 +196,17 @@ def _cmd_verify(args) -> int:
 _EXIT_HELP = {"epilog": EXIT_CODES_HELP, "formatter_class": argparse.RawDescriptionHelpFormatter}
 
 
+def _add_plugin_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--plugin",
+        action="append",
+        default=[],
+        metavar="MODULE",
+        help="import MODULE first (a module name, looked for in the current directory first, or a .py path), so that "
+        "its @timebound.scenarios.register_block types can be used; repeatable",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="timebound",
@@ -209,9 +220,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out", help="output folder (default: out/)")
     p.add_argument("--fast", action="store_true", help="coarser steps where a paper allows it (for smoke tests)")
     p.add_argument("--include-demo", action="store_true", help="also run the demo scenario")
+    _add_plugin_option(p)
     p.set_defaults(func=_cmd_reproduce)
 
     p = sub.add_parser("scenarios", help="list packaged scenario files")
+    _add_plugin_option(p)
     p.set_defaults(func=_cmd_scenarios)
 
     p = sub.add_parser("simulate", help="simulate one scenario (file or packaged id) and save NetCDF", **_EXIT_HELP)
@@ -219,6 +232,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--case", help="case name within the scenario")
     p.add_argument("--out", default="out/run.nc", help="NetCDF output path")
     p.add_argument("--t1", type=float, help="final time in s (overrides [simulation] t1; a multiple of Ts * save_every)")
+    _add_plugin_option(p)
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("verify", help="Monte Carlo check of settling-time bounds over initial conditions and disturbances", **_EXIT_HELP)
@@ -240,6 +254,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--figure", help="path of the settling-time-vs-norm figure (default: OUT/settling_vs_x0.png)")
     p.add_argument("--list", action="store_true", help="list the packaged campaigns")
+    _add_plugin_option(p)
     p.set_defaults(func=_cmd_verify)
     return parser
 
@@ -249,6 +264,14 @@ def main(argv: list[str] | None = None) -> int:
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    if getattr(args, "plugin", None):
+        from .scenarios import PluginError, load_plugins
+
+        try:
+            load_plugins(args.plugin, where="--plugin")
+        except PluginError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return EXIT_USAGE
     try:
         return int(args.func(args))
     except OSError as exc:  # an unwritable output (checked before computing) or a failed write

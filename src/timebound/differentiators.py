@@ -39,7 +39,7 @@ from jaxtyping import Array, Float
 from . import _config  # noqa: F401
 from .math import sig
 from .signals import AbstractReference
-from .sim.integrators import STEPPERS
+from ._integrators import STEPPERS
 
 __all__ = ["FixedTimeDifferentiator", "differentiate", "DifferentiatedReference"]
 

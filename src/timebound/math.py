@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from fractions import Fraction
 
 import jax
 import jax.numpy as jnp
@@ -32,6 +33,7 @@ __all__ = [
     "companion",
     "lyapunov",
     "spd_solve",
+    "ratio",
 ]
 
 
@@ -221,3 +223,21 @@ def spd_solve(A: Float[Array, "n n"], b: Float[Array, " n"]) -> Float[Array, " n
     for i in reversed(range(n)):
         x[i] = (y[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), start=jnp.zeros((), A.dtype))) / L[i][i]
     return jnp.stack(x)
+
+
+def ratio(v: float | str) -> float:
+    """A number, or an exact ratio written as a string such as ``"7/9"`` (the odd/odd
+    exponent ratios of finite-time laws, e.g. Wang et al. 2024, which a float would round).
+
+    Arguments:
+        v: a number, or a string ``"p/q"`` (or a decimal string).
+
+    Returns:
+        ``float(v)``, the ratio evaluated exactly before rounding to float64.
+    """
+    if isinstance(v, str):
+        try:
+            return float(Fraction(v.strip()))
+        except (ValueError, ZeroDivisionError):
+            raise ValueError(f"{v!r}: must be a number or a ratio 'p/q'") from None
+    return float(v)

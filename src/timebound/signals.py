@@ -8,6 +8,7 @@ the plant state (``__call__(t, x)``), e.g. a tip force mapped through a Jacobian
 from __future__ import annotations
 
 import abc
+import math
 from collections.abc import Callable
 
 import equinox as eqx
@@ -30,6 +31,7 @@ __all__ = [
     "Windowed",
     "SumDisturbance",
     "BandLimitedNoise",
+    "HeldGaussianNoise",
     "FunctionDisturbance",
     "ScaledDisturbance",
 ]
@@ -228,6 +230,32 @@ class BandLimitedNoise(AbstractDisturbance):
 
     def __call__(self, t, x):
         return jnp.sum(self.amplitudes * jnp.sin(self.omegas * t + self.phases), axis=-1)
+
+
+class HeldGaussianNoise(AbstractDisturbance):
+    """Gaussian noise ``N(0, std^2)`` per channel, held constant over each interval of
+    length ``hold`` (zero-order hold), drawn once from a PRNG key: the sampled measurement
+    noise of the predefined-time servo study (docs/papers/ptsmc2025.md, spec-003 §7 case 3
+    and §8 case 2). Defined on ``[0, t_max]``; the last value is held beyond."""
+
+    table: Float[Array, "k n"]
+    hold: float = eqx.field(static=True)
+
+    def __init__(self, key: PRNGKeyArray, std, hold: float, t_max: float, n: int = 1):
+        if not (hold > 0 and math.isfinite(hold)):
+            raise ValueError(f"HeldGaussianNoise.hold={hold!r}: must be a finite number > 0")
+        if not (t_max > 0 and math.isfinite(t_max)):
+            raise ValueError(f"HeldGaussianNoise.t_max={t_max!r}: must be a finite number > 0")
+        std = jnp.broadcast_to(_vec(std), (n,))
+        if not bool(jnp.all(std >= 0)):
+            raise ValueError(f"HeldGaussianNoise.std={std!r}: must be >= 0")
+        k = int(math.ceil(t_max / hold)) + 1
+        self.table = std * jax.random.normal(key, (k, n), dtype=float)
+        self.hold = float(hold)
+
+    def __call__(self, t, x):
+        idx = jnp.clip(jnp.floor(t / self.hold).astype(jnp.int32), 0, self.table.shape[0] - 1)
+        return self.table[idx]
 
 
 class FunctionDisturbance(AbstractDisturbance):

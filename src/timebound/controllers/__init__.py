@@ -5,13 +5,14 @@ from .backstepping import ASC, FTSC, RFTSC, HongNonsmoothPD, RobustASC, Saturate
 from .base import AbstractController
 from .ftsm import IntegralFTSM, ReferenceFTSM30  # seed 001
 from .inverse_dynamics import FxTIDTC  # seed 000
-from .linear import PD, ComputedTorquePD
+from .linear import PD, ComputedTorquePD, ZeroControl
 from .predefined import PredefinedTimeBLFController, PredefinedTimeSurface  # seed 003
 
 __all__ = [
     "AbstractController",
     "PD",
     "ComputedTorquePD",
+    "ZeroControl",
     "FTSC",
     "RFTSC",
     "ASC",

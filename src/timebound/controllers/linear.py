@@ -1,4 +1,4 @@
-"""Linear reference laws: PD on a chain and computed-torque PD on a manipulator."""
+"""Linear reference laws: PD on a chain, computed-torque PD on a manipulator, and the zero (open-loop) input."""
 
 from __future__ import annotations
 
@@ -49,3 +49,20 @@ class ComputedTorquePD(AbstractController):
         e, ed = q - ref[0], qd - ref[1]
         v = ref[2] - self.kp * e - self.kd * ed
         return self.model.inverse_dynamics(q, qd, v) - d_hat
+
+
+class ZeroControl(AbstractController):
+    """``u = 0`` on ``n`` input channels: the open loop, e.g. to run an observer alone on a
+    plant driven only by its disturbance (Lemma 3 of the AUV study, ``x' = u + f`` with
+    ``u = 0``). Needs no reference derivatives (``ref_order = 0``)."""
+
+    n: int = eqx.field(static=True, default=1)
+    ref_order = 0
+
+    def __init__(self, n: int = 1):
+        if not (isinstance(n, int) and n >= 1):
+            raise ValueError(f"ZeroControl.n={n!r}: must be an integer >= 1")
+        self.n = n
+
+    def control(self, t, s, y, ref, d_hat):
+        return jnp.zeros(self.n)

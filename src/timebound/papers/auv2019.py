@@ -1,8 +1,9 @@
 """Reproduction of seed 002: FTSMDO + adaptive fixed-time SMC, AUV depth control
 (scenarios ``auv2019/no_deadzone`` for Figs. 2–7 and ``auv2019/deadzone`` for Figs. 8–10).
 
-Registers the blocks ``auv_depth_plane`` (plant), ``ftsmdo`` and ``ured`` (observers) and
-``adaptive_fixed_time_smc`` (controller). :func:`prepare_loop` completes a built loop: the
+The scenario files use the built-in blocks ``auv_depth_plane`` (plant), ``ftsmdo`` and
+``ured`` (observers) and ``adaptive_fixed_time_smc`` (controller) of
+:mod:`timebound.scenarios.builtin`. :func:`prepare_loop` completes a built loop: the
 controller's simulation oracle for ``e_n'`` (``s_source = "oracle"``) and the observer's
 reference for ``Z(0) = 0`` are taken from the loop itself.
 
@@ -18,74 +19,28 @@ import dataclasses
 import math
 from fractions import Fraction
 from pathlib import Path
-from typing import Literal
 
-import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 import scipy.optimize
 
 from .. import bounds, metrics
-from ..controllers.adaptive_smc import AdaptiveFixedTimeSMC, fixed_time_smc_exponents
-from ..controllers.base import AbstractController
-from ..differentiators import DifferentiatedReference
+from ..controllers.adaptive_smc import fixed_time_smc_exponents
+from ..controllers.linear import ZeroControl
 from ..observers.ftsmdo import FTSMDO, LumpedChainModel, SlidingAuxiliary
 from ..observers.ured import URED
 from ..plants.auv import AUVDepthPlane
-from ..plants.base import AbstractPlant
 from ..plants.integrator_chain import IntegratorChain
 from ..report import PaperReport, check, save_figure
-from ..scenarios import load_scenario, register_block
+from ..scenarios import load_scenario
 from ..scenarios.schema import bind_loop
-from ..signals import AbstractReference, Constant, SinusoidalDisturbance
+from ..signals import Constant, SinusoidalDisturbance
 from ..sim import ClosedLoop, SimConfig, simulate
 from .registry import register_paper
 
 __all__ = ["prepare_loop", "lumped_disturbance", "lemma3_run", "reproduce"]
 
 PAPER_ID = "auv2019"
-
-
-# ------------------------------------------------------------------ blocks
-@register_block("plant", "auv_depth_plane")
-def _auv(
-    I_yy: float = 119.1, M_qdot: float = -93.3, M_theta: float = -28.3, M_uq: float = -1008.7, M_uudelta: float = -118.56,
-    h: float = 1.41, disturbance_input: Literal["d_tur", "d0"] = "d_tur", disturbance_sign: Literal[-1, 1] = -1,
-) -> AUVDepthPlane:
-    return AUVDepthPlane(I_yy, M_qdot, M_theta, M_uq, M_uudelta, h, disturbance_input, disturbance_sign)
-
-
-@register_block("observer", "ftsmdo")
-def _ftsmdo(
-    model: AbstractPlant, c: list[float], phi1: float, phi2: float, eta: float, p: float, m: float = 1.0,
-    initial: Literal["sigma_zero", "Z_zero"] = "sigma_zero", reference: AbstractReference | None = None,
-) -> FTSMDO:
-    return FTSMDO(SlidingAuxiliary(c, LumpedChainModel(model, m), reference, initial), phi1, phi2, eta, p)
-
-
-@register_block("observer", "ured")
-def _ured(
-    model: AbstractPlant, c: list[float], k1: float, k2: float, mu1: float = 1.0, mu2: float = 1.0, m: float = 1.0,
-    initial: Literal["sigma_zero", "Z_zero"] = "sigma_zero", reference: AbstractReference | None = None,
-) -> URED:
-    return URED(SlidingAuxiliary(c, LumpedChainModel(model, m), reference, initial), k1, k2, mu1, mu2)
-
-
-@register_block("controller", "adaptive_fixed_time_smc")
-def _smc(
-    model: AbstractPlant, k: list[float], K: list[float], gamma_n: float = 19 / 20, eta_n: float = 21 / 20, m: float = 1.0,
-    gamma_order: Literal["recurrence", "printed_reverse"] = "recurrence", eta_s: float = 6.0, beta: float = 1.0,
-    phi_hat0: float = 0.0, s_source: Literal["oracle", "differentiator", "u_n"] = "oracle",
-) -> AdaptiveFixedTimeSMC:
-    return AdaptiveFixedTimeSMC(
-        LumpedChainModel(model, m), k, K, gamma_n, eta_n, gamma_order=gamma_order, eta_s=eta_s, beta=beta,
-        phi_hat0=phi_hat0, s_source=s_source,
-    )
-
-
-@register_block("reference", "fixed_time_differentiated")
-def _diff_ref(signal: AbstractReference, order: int = 4, t1: float = 20.0, dt: float = 1e-3, lam: float = 5.0) -> DifferentiatedReference:
-    return DifferentiatedReference(signal, order=order, t1=t1, dt=dt, lam=lam)
 
 
 def prepare_loop(system: ClosedLoop) -> ClosedLoop:
@@ -107,22 +62,13 @@ def lumped_disturbance(plant: AUVDepthPlane | IntegratorChain, res, m: float = 1
 
 
 # ------------------------------------------------------------------ Lemma 3 in isolation
-class _NoControl(AbstractController):
-    """``u = 0``: runs an observer open loop (Lemma 3's system ``x' = u_in + f``)."""
-
-    ref_order = 0
-
-    def control(self, t, s, y, ref, d_hat):
-        return jnp.zeros(1)
-
-
 def lemma3_run(phi1: float, phi2: float, eta: float, p: float, x0: float, D0: float, *, t1: float = 6.0, dt: float = 1e-4):
     """The FTSMDO on ``x' = D0`` (order-1 chain, ``u = 0``), ``sigma(0) = x0``, ``y(0) = 0``:
     Lemma 3's closed loop ``sigma' = -phi1 sig^{1/2} sigma - phi2 sig^p sigma + zeta``,
     ``zeta(0) = D0``. Returns the result (signal ``sigma``)."""
     chain = IntegratorChain(1)
     obs = FTSMDO(SlidingAuxiliary([], LumpedChainModel(chain), Constant([0.0]), "Z_zero"), phi1, phi2, eta, p)
-    loop = ClosedLoop(plant=chain, controller=_NoControl(), reference=Constant([0.0]), observer=obs,
+    loop = ClosedLoop(plant=chain, controller=ZeroControl(1), reference=Constant([0.0]), observer=obs,
                       disturbance=SinusoidalDisturbance(0.0, offset=D0))
     return simulate(loop, np.array([x0]), SimConfig(t1=t1, dt=dt, mode="continuous", save_every=10))
 

@@ -11,8 +11,8 @@ Scenario files ``gao2021/s1_no_disturbance`` (Figs. 4-5, Table 1 Case 1),
 ``s4_fxtesdo`` (Figs. 10-13, Table 1 Case 2; plus a sampled-data variant and the linear-ESO
 baseline). Claims A1-A11 of spec-000 §10.
 
-Blocks registered here: observers ``fxtesdo`` (eq. (6)) and ``linear_eso`` (Han), controller
-``fxtidtc`` (eq. (19)).
+The scenario files use the built-in blocks observers ``fxtesdo`` (eq. (6)) and
+``linear_eso`` (Han), controller ``fxtidtc`` (eq. (19)) of :mod:`timebound.scenarios.builtin`.
 
 Numerics: continuous mode (every block at every RK4 stage), ``dt = 2e-4`` s, 10 s, saved
 every 1 ms; ``fast=True`` uses ``dt = 2e-3`` s and fewer points in the fixed-time studies.
@@ -37,12 +37,11 @@ import pandas as pd
 from .. import metrics
 from ..bounds import bi_limit_chain_bound
 from ..controllers.inverse_dynamics import FxTIDTC
-from ..observers.eso import LinearESO, eso_error_matrix
+from ..observers.eso import eso_error_matrix
 from ..observers.fxtesdo import FxTESDO
 from ..plants import AbstractManipulator
 from ..report import ClaimResult, PaperReport, check, save_figure
 from ..scenarios import Scenario, load_scenario, parse_scenario
-from ..scenarios.registry import register_block
 from ..signals import SinusoidalDisturbance
 from ..sim import ClosedLoop, Result, SimConfig, simulate, simulate_batch, stack_systems
 from .registry import register_paper
@@ -88,26 +87,6 @@ A1B_SPREAD_FAST = (1e-2, 1.0, 1e2, 1e3)
 A2_SCALES = (0.5, 1.0, 2.0)
 A3_SPREAD = (1.0, 10.0, 100.0, 1000.0, 1e4, 1e6, 1e8)
 
-Vec = float | list[float]
-
-
-# ----------------------------------------------------------------------------- blocks
-@register_block("observer", "fxtesdo")
-def _fxtesdo(model: AbstractManipulator, k1: float, k2: float, k3: float, alpha: float, beta: float,
-             init_offset: list[list[float]] | None = None, lambda_M: float | None = None, strict: bool = False) -> FxTESDO:
-    return FxTESDO(model, k1, k2, k3, alpha, beta, init_offset=init_offset, lambda_M=lambda_M, strict=strict)
-
-
-@register_block("observer", "linear_eso")
-def _linear_eso(model: AbstractManipulator, l1: float, l2: float, l3: float, init_offset: list[list[float]] | None = None,
-                lambda_M: float | None = None, strict: bool = False) -> LinearESO:
-    return LinearESO(model, l1, l2, l3, init_offset=init_offset, lambda_M=lambda_M, strict=strict)
-
-
-@register_block("controller", "fxtidtc")
-def _fxtidtc(model: AbstractManipulator, c1: Vec, c2: Vec, alpha_c: float = 0.8, beta_c: float = 1.2, c3: Vec | None = None,
-             c4: Vec | None = None, separate_gains: bool = False, compensate: bool = True) -> FxTIDTC:
-    return FxTIDTC(model, c1, c2, alpha_c, beta_c, c3=c3, c4=c4, separate_gains=separate_gains, compensate=compensate)
 
 
 # ----------------------------------------------------------------------------- running

@@ -20,8 +20,9 @@ are the acceptance of issue 10: every joint error below 1e-3 rad after settling 
 through the payload and the window. ``fast=True`` runs a reduced timeline (payload at 2 s,
 window 2.5–3 s, 3.5 s horizon, the RFTSC move 1.5 s long, settling checked from 1.5 s).
 
-Blocks registered here: plant ``panda``; controller ``fxtidtc_manipulator`` and observer
-``fxtesdo_manipulator`` (the n-joint constructors of seed 000 as scenario blocks).
+The scenario files use the built-in blocks plant ``panda``, controller
+``fxtidtc_manipulator`` and observer ``fxtesdo_manipulator`` (the n-joint constructors of
+seed 000) of :mod:`timebound.scenarios.builtin`.
 """
 
 from __future__ import annotations
@@ -35,12 +36,10 @@ import pandas as pd
 from .. import metrics
 from ..controllers.inverse_dynamics import FxTIDTC
 from ..observers.fxtesdo import FxTESDO
-from ..plants.manipulator import AbstractManipulator
-from ..plants.urdf import PANDA_FLANGE, UrdfManipulator, panda
 from ..report import PaperReport, check, save_figure
 from ..scenarios import Scenario, load_scenario, parse_scenario
-from ..scenarios.registry import register_block
 from ..sim import ClosedLoop, Result, SimConfig, simulate
+from ..verify.packaged import panda_fxtidtc_fxtesdo as verify_spec
 from .registry import register_paper
 
 __all__ = ["FILES", "PandaRun", "panda_scenario", "run_designs", "metrics_row", "evaluate_claims", "verify_spec", "reproduce"]
@@ -51,47 +50,6 @@ CLAIM_OF = {"rftsc": "P1", "ftsm_ftdo": "P2", "fxtidtc_fxtesdo": "P3"}
 BAND = 1e-3
 #: (settle_after, t_switch, t_on, t_off, t1, RFTSC move duration) of the full and the fast timeline
 TIMELINE = {False: (2.0, 4.0, 6.0, 7.0, 10.0, 2.0), True: (1.5, 2.0, 2.5, 3.0, 3.5, 1.5)}
-Vec = float | list[float]
-
-
-# ----------------------------------------------------------------------------- blocks
-@register_block("plant", "panda")
-def _panda(
-    armature: Vec = 0.0,
-    payload_mass: float = 0.0,
-    payload_com: list[float] = (0.0, 0.0, 0.0),
-    payload_inertia_diag: list[float] = (0.0, 0.0, 0.0),
-    payload_frame: str = PANDA_FLANGE,
-    mass_scale: float = 1.0,
-    gravity: float = 9.81,
-) -> UrdfManipulator:
-    """Franka Panda from example-robot-data (fingers locked), optional payload and uniform mass scale."""
-    n = 7
-    arm = np.broadcast_to(np.asarray(armature, dtype=float), (n,))
-    if np.any(arm < 0):
-        raise ValueError(f"armature={armature!r}: must be >= 0")
-    if not mass_scale > 0:
-        raise ValueError(f"mass_scale={mass_scale!r}: must be > 0")
-    robot = panda(
-        payload_mass=payload_mass,
-        payload_com=payload_com,
-        payload_inertia=np.diag(np.asarray(payload_inertia_diag, dtype=float)),
-        payload_frame=payload_frame,
-        gravity=gravity,
-        armature=arm,
-    )
-    return robot if mass_scale == 1.0 else robot.with_mass_scale(mass_scale)
-
-
-@register_block("controller", "fxtidtc_manipulator")
-def _fxtidtc(model: AbstractManipulator, c1: Vec, c2: Vec, alpha_c: float, beta_c: float, compensate: bool = True) -> FxTIDTC:
-    return FxTIDTC(model, c1, c2, alpha_c, beta_c, compensate=compensate)
-
-
-@register_block("observer", "fxtesdo_manipulator")
-def _fxtesdo(model: AbstractManipulator, k1: float, k2: float, k3: float, alpha: float, beta: float,
-             lambda_M: float | None = None, strict: bool = True) -> FxTESDO:
-    return FxTESDO(model, k1, k2, k3, alpha, beta, lambda_M=lambda_M, strict=strict)
 
 
 # ----------------------------------------------------------------------------- running
@@ -192,29 +150,6 @@ def evaluate_claims(scenarios: dict[str, Scenario], runs: dict[str, PandaRun]):
 
 
 # ----------------------------------------------------------------------------- verify
-def verify_spec(*, fast: bool = False):
-    """The ``verify`` campaign of issue 10: FxTIDTC + FxTESDO on the Panda, initial position errors
-    on log-spaced radii 1e-2..10 times the nominal 0.05 rad per joint (0.0013 to 1.3 rad), no
-    payload or window inside the 3 s horizon (payload at 4 s), band 1e-3 rad. No closed-form
-    bound exists for this loop (spec-000: the fixed-time bound has unknown constants), so the
-    campaign measures the settling time against ||e(0)||."""
-    from ..verify.spec import InitialSpec, VerifySpec
-
-    runs = 8 if fast else 24
-    return VerifySpec(
-        name="panda-fxtidtc-fxtesdo",
-        description="Panda, FxTIDTC + FxTESDO (seed 000), 20 % mass error: settling vs initial position error",
-        scenario="panda/fxtidtc_fxtesdo",
-        case="full",
-        runs=runs,
-        chunk_size=runs,
-        band=BAND,
-        t1=3.0,
-        initial=InitialSpec(kind="log_radii", components="position", radius_min=1e-2, radius_max=10.0, n_radii=runs // 2),
-        bound={"kind": "none"},
-    )
-
-
 def run_verify_campaign(out_dir: Path, *, fast: bool = False) -> pd.DataFrame:
     from ..verify import Campaign, run_verify
 

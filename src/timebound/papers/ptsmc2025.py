@@ -7,9 +7,10 @@ and every equation and value used here is RECONSTRUCTED (see the scenario files'
 ``[[flags]]``). Scenarios ``ptsmc2025/example_a`` (linear motor, cases 1–3) and
 ``ptsmc2025/example_b`` (two-link arm, cases 1–2). Claims P1–P10 of spec-003 §9.
 
-Blocks registered here: plant ``linear_motor``, observer ``ptndo``, controller
-``predefined_blf_smc``, disturbances ``ptsmc_held_noise`` (Gaussian, zero-order hold,
-from a PRNG seed) and ``ptsmc_viscous_load`` (``w = -c q'``).
+The scenario files use the built-in blocks plant ``linear_motor``, observer ``ptndo``,
+controller ``predefined_blf_smc``, and disturbances ``held_gaussian_noise``
+(:class:`~timebound.signals.HeldGaussianNoise`: Gaussian, zero-order hold, from a PRNG
+seed) and ``viscous_load`` (:class:`~timebound.disturbances.ViscousLoad`, ``w = -c q'``).
 
 Every supremum of the estimation error is taken over every integration step (the runs
 save every step), as spec-003 §5 and §7 require; NetCDF files are decimated to 1 ms.
@@ -20,29 +21,21 @@ from __future__ import annotations
 import dataclasses
 import math
 from pathlib import Path
-from typing import Literal
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pandas as pd
-from jaxtyping import Array, Float
 
-from ..controllers.predefined import PredefinedTimeBLFController, PredefinedTimeSurface, phi_eps, phi_eps_prime, surface_coefficients
+from ..controllers.predefined import PredefinedTimeBLFController, phi_eps, phi_eps_prime, surface_coefficients
 from ..observers.ptndo import PTNDO, lumped_disturbance
-from ..plants import AbstractManipulator
 from ..plants.linear_motor import LinearMotor
 from ..report import PaperReport, check, save_figure
 from ..scenarios import load_scenario
-from ..scenarios.registry import register_block
-from ..signals import AbstractDisturbance
 from ..sim import BatchResult, ClosedLoop, Result, SimConfig, simulate_batch, stack_systems
 from .registry import register_paper
 
 __all__ = [
-    "HeldGaussianNoise",
-    "ViscousLoad",
     "CaseRun",
     "run_cases",
     "observer_settling",
@@ -56,75 +49,6 @@ __all__ = [
 ]
 
 PAPER_ID = "ptsmc2025"
-Vec = float | list[float]
-
-
-# ----------------------------------------------------------------------------- blocks
-class HeldGaussianNoise(AbstractDisturbance):
-    """Gaussian noise ``N(0, std^2)`` per channel, held constant over each interval of
-    length ``hold`` (zero-order hold), drawn once from a PRNG key (spec-003 §7 case 3,
-    §8 case 2). Defined on ``[0, t_max]``; the last value is held beyond."""
-
-    table: Float[Array, "k n"]
-    hold: float = eqx.field(static=True)
-
-    def __init__(self, key, std, hold: float, t_max: float, n: int = 1):
-        if not (hold > 0 and math.isfinite(hold)):
-            raise ValueError(f"hold={hold!r}: must be a finite number > 0")
-        if not (t_max > 0 and math.isfinite(t_max)):
-            raise ValueError(f"t_max={t_max!r}: must be a finite number > 0")
-        std = jnp.broadcast_to(jnp.atleast_1d(jnp.asarray(std, dtype=float)), (n,))
-        if not bool(jnp.all(std >= 0)):
-            raise ValueError(f"std={std!r}: must be >= 0")
-        k = int(math.ceil(t_max / hold)) + 1
-        self.table = std * jax.random.normal(key, (k, n), dtype=float)
-        self.hold = float(hold)
-
-    def __call__(self, t, x):
-        idx = jnp.clip(jnp.floor(t / self.hold).astype(jnp.int32), 0, self.table.shape[0] - 1)
-        return self.table[idx]
-
-
-class ViscousLoad(AbstractDisturbance):
-    """``w = -c q'`` (a velocity-proportional load torque on the left-hand side; spec-003 §8,
-    ``tau_d = [2 sin t + 0.5 q1'; 2 cos t + 0.5 q2']``). ``x = (q, q')``."""
-
-    coefficient: Float[Array, " n"]
-
-    def __init__(self, coefficient):
-        self.coefficient = jnp.atleast_1d(jnp.asarray(coefficient, dtype=float))
-
-    def __call__(self, t, x):
-        n = self.coefficient.shape[0]
-        return -self.coefficient * x[n : 2 * n]
-
-
-@register_block("plant", "linear_motor")
-def _linear_motor(mass: float, viscous: float = 0.0, coulomb: float = 0.0, coulomb_velocity: float = 0.01,
-                  ripple_amplitude: float = 0.0, ripple_pitch: float = 0.06) -> LinearMotor:
-    return LinearMotor(mass, viscous, coulomb, coulomb_velocity, ripple_amplitude, ripple_pitch)
-
-
-@register_block("observer", "ptndo")
-def _ptndo(model: AbstractManipulator, T_o: float, p_o: float = 0.5, K_o: Vec = 30.0, eps_o: Vec = 2e-3,
-           variant: Literal["layer", "sign"] = "layer", b_min: float = 1.0, sigma0: Vec = 0.0) -> PTNDO:
-    return PTNDO(model, T_o, p_o, K_o, eps_o, variant=variant, b_min=b_min, sigma0=sigma0)
-
-
-@register_block("controller", "predefined_blf_smc")
-def _pt_blf(model: AbstractManipulator, T_s: float, T_c: float, k_b: Vec, p: float = 0.5, eps: float = 0.02,
-            gamma: float = 1.0, eta: float = 1.0) -> PredefinedTimeBLFController:
-    return PredefinedTimeBLFController(model, PredefinedTimeSurface(T_s, p, eps, gamma), T_c, k_b, p=p, eta=eta)
-
-
-@register_block("disturbance", "ptsmc_held_noise")
-def _held_noise(seed: int, std: Vec, hold: float, t_max: float, n: int = 1) -> HeldGaussianNoise:
-    return HeldGaussianNoise(jax.random.PRNGKey(seed), std, hold, t_max, n)
-
-
-@register_block("disturbance", "ptsmc_viscous_load")
-def _viscous(coefficient: Vec) -> ViscousLoad:
-    return ViscousLoad(coefficient)
 
 
 # ------------------------------------------------------------------------ simulation

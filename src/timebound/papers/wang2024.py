@@ -6,7 +6,7 @@ integral fixed-time surface (11)/(26) and reaching law (13)/(28)
 (:class:`~timebound.controllers.ftsm.IntegralFTSM`), the auxiliary-variable FTDO (21)–(22)
 (:class:`~timebound.observers.ftdo.FTDO`), the vertical two-link arm with the tip force
 ``f(t)`` mapped by ``J^T`` plus the joint torque ``tau_e(t)``
-(:class:`~timebound.papers.wang2024_blocks.TipForceDisturbance`), and a **placeholder** for
+(:class:`~timebound.disturbances.TipForceDisturbance`), and a **placeholder** for
 the comparison FTSM of ref. [30] (:class:`~timebound.controllers.ftsm.ReferenceFTSM30`).
 
 Scenarios: ``wang2024/tracking`` (Figs. 2–7, claims C1–C10), ``wang2024/ref30_placeholder``
@@ -35,7 +35,6 @@ from .. import metrics
 from ..report import PaperReport, check, save_figure
 from ..scenarios import load_scenario
 from ..sim import Result, simulate, simulate_batch, stack_systems
-from . import wang2024_blocks  # noqa: F401  (registers the paper's blocks)
 from .registry import register_paper
 
 PAPER_ID = "wang2024"

@@ -8,8 +8,9 @@ Every run uses the printed (``cos q2``) gravity form in plant and controller ali
 claim-carrying runs are repeated with the physical form (``cos q1``), and the claims that
 depend on them must hold for both forms.
 
-Controller blocks registered here: ``ftsc`` (7), ``rftsc`` (17)/(25), ``asc`` (26),
-``robust_asc`` (27), ``saturated_ftsc`` (Remark 13) and ``hong_nonsmooth_pd`` ((4), (5)).
+The scenario files use the built-in controller blocks ``ftsc`` (7), ``rftsc`` (17)/(25),
+``asc`` (26), ``robust_asc`` (27), ``saturated_ftsc`` (Remark 13) and ``hong_nonsmooth_pd``
+((4), (5)) of :mod:`timebound.scenarios.builtin`.
 
 Numerics: sampled RK4, torque computed at the start of each step and held (``Ts = dt``),
 ``dt = 1e-4`` s, 10 s horizon; ``fast=True`` uses ``dt = 5e-4`` s. Settling times are the
@@ -29,11 +30,10 @@ import numpy as np
 import pandas as pd
 
 from .. import metrics
-from ..controllers.backstepping import ASC, FTSC, RFTSC, HongNonsmoothPD, RobustASC, SaturatedFTSC
-from ..plants import AbstractManipulator, ParameterSwitch
+from ..controllers.backstepping import ASC, FTSC, RFTSC
+from ..plants import ParameterSwitch
 from ..report import ClaimResult, PaperReport, check, save_figure
 from ..scenarios import Scenario, load_scenario, parse_scenario
-from ..scenarios.registry import register_block
 from ..sim import ClosedLoop, Result, SimConfig, simulate, simulate_batch, stack_systems
 from .registry import register_paper
 
@@ -51,7 +51,6 @@ __all__ = [
 PAPER_ID = "zhao2010"
 FILES = ("case1", "case2", "case3", "case4", "fig9")
 GravityForm = Literal["printed", "physical"]
-Vec = float | list[float]
 
 #: every (file, case) of the paper, run with the printed gravity form
 PRINTED_RUNS: tuple[tuple[str, str], ...] = (
@@ -86,42 +85,6 @@ FIGURES: dict[str, tuple[str, str, str]] = {
     "fig8": ("case4", "robust_asc_k4", "Fig. 8: Case 4, robust ASC K = 4, 10 sin(100 t) on 3.5-5 s"),
 }
 FAST_DT = 5e-4
-
-
-# ----------------------------------------------------------------------------- blocks
-@register_block("controller", "ftsc")
-def _ftsc(model: AbstractManipulator, k1: Vec, k2: Vec, alpha: float = 0.6, delta: Vec = 1e-3,
-          singularity: Literal["literal", "floor"] = "literal") -> FTSC:
-    return FTSC(model, k1, k2, alpha, delta=delta, singularity=singularity)
-
-
-@register_block("controller", "rftsc")
-def _rftsc(model: AbstractManipulator, k1: Vec, k2: Vec, alpha: float = 0.6, b: list[float] = (0.9, 0.1, 0.1),
-           eps: float | None = None, delta: Vec = 1e-3, singularity: Literal["literal", "floor"] = "literal") -> RFTSC:
-    return RFTSC(model, k1, k2, alpha, b, eps=eps, delta=delta, singularity=singularity)
-
-
-@register_block("controller", "asc")
-def _asc(model: AbstractManipulator, k1: Vec, k2: Vec) -> ASC:
-    return ASC(model, k1, k2)
-
-
-@register_block("controller", "robust_asc")
-def _robust_asc(model: AbstractManipulator, k1: Vec, k2: Vec, b: list[float] = (0.9, 0.1, 0.1), eps: float | None = None) -> RobustASC:
-    return RobustASC(model, k1, k2, b, eps=eps)
-
-
-@register_block("controller", "saturated_ftsc")
-def _saturated_ftsc(model: AbstractManipulator, k1: Vec, k2: Vec, alpha: float = 0.6, limit: Vec = 1.0,
-                    sat_form: Literal["clip", "unit"] = "clip", delta: Vec = 1e-3,
-                    singularity: Literal["literal", "floor"] = "literal") -> SaturatedFTSC:
-    return SaturatedFTSC(model, k1, k2, alpha, limit, sat_form=sat_form, delta=delta, singularity=singularity)
-
-
-@register_block("controller", "hong_nonsmooth_pd")
-def _hong(model: AbstractManipulator, l1: Vec, l2: Vec, alpha1: float = 0.6,
-          form: Literal["inverse_dynamics", "gravity_compensation"] = "inverse_dynamics") -> HongNonsmoothPD:
-    return HongNonsmoothPD(model, l1, l2, alpha1, form=form)
 
 
 # ----------------------------------------------------------------------------- running

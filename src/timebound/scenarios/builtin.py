@@ -1,140 +1,492 @@
-"""Generic block types available to every scenario file."""
+"""The built-in scenario block types: every factory a scenario file can name by ``type``.
+
+A factory is a plain function with keyword parameters; its signature (with type
+annotations) is the schema of the block's ``params`` table (see
+:mod:`timebound.scenarios.registry`). :data:`BUILTIN_BLOCKS` at the end of this module is
+the one list of built-in types, kind by kind; nothing registers itself by being imported.
+User blocks come on top of these through :func:`timebound.scenarios.register_block`, the
+``timebound.blocks`` entry-point group or ``--plugin MODULE`` (CONTRIBUTING.md).
+
+The blocks of the papers are here too, under their generic names, so that any scenario can
+use them without a paper module: the backstepping laws of Zhao et al. (2010), the FTDO and
+integral FTSM of Wang et al. (2024), the FxTESDO/ESO and FxTIDTC of Gao et al. (2021), the
+AUV plant, FTSMDO/URED and adaptive fixed-time SMC of the AUV study (2019), the linear
+motor, PTNDO and predefined-time BLF law of the servo study (2025), and the Franka Panda.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Literal
 
 import jax
+import jax.numpy as jnp
+import numpy as np
 
 from .. import actuators, controllers, sensors, signals
+from ..controllers.adaptive_smc import AdaptiveFixedTimeSMC
+from ..controllers.backstepping import ASC, FTSC, RFTSC, HongNonsmoothPD, RobustASC, SaturatedFTSC
+from ..controllers.ftsm import IntegralFTSM, ReferenceFTSM30
+from ..controllers.inverse_dynamics import FxTIDTC
+from ..controllers.predefined import PredefinedTimeBLFController, PredefinedTimeSurface
+from ..differentiators import DifferentiatedReference
+from ..disturbances import TipForceDisturbance, ViscousLoad
+from ..math import ratio
+from ..observers.eso import LinearESO
+from ..observers.ftdo import FTDO
+from ..observers.ftsmdo import FTSMDO, LumpedChainModel, SlidingAuxiliary
+from ..observers.fxtesdo import FxTESDO
+from ..observers.ptndo import PTNDO
+from ..observers.ured import URED
 from ..plants import AbstractManipulator, AbstractPlant, IntegratorChain, ParameterSwitch, TwoLinkArm
 from ..plants import feng_yu_man_arm, point_mass_arm, vertical_arm
-from .registry import register_block
+from ..plants.auv import AUVDepthPlane
+from ..plants.linear_motor import LinearMotor
+from ..plants.urdf import PANDA_FLANGE, UrdfManipulator, panda
+from ..signals import AbstractReference, HeldGaussianNoise, SinusoidalDisturbance
+
+__all__ = ["BUILTIN_BLOCKS"]
 
 Vec = float | list[float]
+Num = float | str  # a number or an exact ratio "p/q" (math.ratio)
 
 
-# plants
-@register_block("plant", "two_link_arm")
+# ----------------------------------------------------------------------------- plants
 def _two_link_arm(
     m1: float, m2: float, l1: float, l2: float, lc1: float | None = None, lc2: float | None = None,
     I1: float = 0.0, I2: float = 0.0, J1: float = 0.0, J2: float = 0.0, g: float = 9.81,
     gravity_form: Literal["physical", "printed"] = "physical",
 ) -> TwoLinkArm:
+    """Planar two-link arm (:class:`~timebound.plants.TwoLinkArm`)."""
     return TwoLinkArm(m1, m2, l1, l2, lc1, lc2, I1, I2, J1, J2, g, gravity_form)
 
 
-@register_block("plant", "feng_yu_man_arm")
 def _feng(m1: float = 0.5, m2: float = 1.5, gravity_form: Literal["physical", "printed"] = "printed", g: float = 9.8):
+    """The two-link arm of Feng, Yu and Man (Zhao et al. 2010's plant)."""
     return feng_yu_man_arm(m1, m2, gravity_form=gravity_form, g=g)
 
 
-@register_block("plant", "point_mass_arm")
 def _point_mass(m1: float = 1.0, m2: float = 1.0, l1: float = 1.0, l2: float = 1.0, g: float = 9.8):
+    """Two-link arm with point masses at the link ends."""
     return point_mass_arm(m1, m2, l1, l2, g=g)
 
 
-@register_block("plant", "vertical_arm")
 def _vertical(m1: float = 2.0, m2: float = 0.85, l1: float = 0.35, l2: float = 0.31, lc1: float | None = None,
               lc2: float | None = None, I1: float = 6.1e-4, I2: float = 2.0e-4, g: float = 9.81):
+    """Two-link arm in the vertical plane (Gao et al. 2021's plant)."""
     return vertical_arm(m1, m2, l1, l2, lc1=lc1, lc2=lc2, I1=I1, I2=I2, g=g)
 
 
-@register_block("plant", "integrator_chain")
 def _chain(order: int):
+    """Chain of ``order`` integrators ``x^(order) = u + w``."""
     return IntegratorChain(order)
 
 
-@register_block("plant", "parameter_switch")
 def _switch(before: AbstractPlant, after: AbstractPlant, t_switch: float):
+    """Plant ``before`` up to ``t_switch``, then ``after`` (e.g. a payload picked up)."""
     return ParameterSwitch(before, after, t_switch)
 
 
-# references
-@register_block("reference", "constant")
+def _auv(
+    I_yy: float = 119.1, M_qdot: float = -93.3, M_theta: float = -28.3, M_uq: float = -1008.7, M_uudelta: float = -118.56,
+    h: float = 1.41, disturbance_input: Literal["d_tur", "d0"] = "d_tur", disturbance_sign: Literal[-1, 1] = -1,
+) -> AUVDepthPlane:
+    """AUV depth plane (pitch and depth), seed 002."""
+    return AUVDepthPlane(I_yy, M_qdot, M_theta, M_uq, M_uudelta, h, disturbance_input, disturbance_sign)
+
+
+def _linear_motor(mass: float, viscous: float = 0.0, coulomb: float = 0.0, coulomb_velocity: float = 0.01,
+                  ripple_amplitude: float = 0.0, ripple_pitch: float = 0.06) -> LinearMotor:
+    """Permanent-magnet linear motor with friction and force ripple, seed 003."""
+    return LinearMotor(mass, viscous, coulomb, coulomb_velocity, ripple_amplitude, ripple_pitch)
+
+
+def _panda(
+    armature: Vec = 0.0,
+    payload_mass: float = 0.0,
+    payload_com: list[float] = (0.0, 0.0, 0.0),
+    payload_inertia_diag: list[float] = (0.0, 0.0, 0.0),
+    payload_frame: str = PANDA_FLANGE,
+    mass_scale: float = 1.0,
+    gravity: float = 9.81,
+) -> UrdfManipulator:
+    """Franka Panda from example-robot-data (fingers locked), optional payload and uniform mass scale."""
+    n = 7
+    arm = np.broadcast_to(np.asarray(armature, dtype=float), (n,))
+    if np.any(arm < 0):
+        raise ValueError(f"armature={armature!r}: must be >= 0")
+    if not mass_scale > 0:
+        raise ValueError(f"mass_scale={mass_scale!r}: must be > 0")
+    robot = panda(
+        payload_mass=payload_mass,
+        payload_com=payload_com,
+        payload_inertia=np.diag(np.asarray(payload_inertia_diag, dtype=float)),
+        payload_frame=payload_frame,
+        gravity=gravity,
+        armature=arm,
+    )
+    return robot if mass_scale == 1.0 else robot.with_mass_scale(mass_scale)
+
+
+# ----------------------------------------------------------------------------- references
 def _const(value: Vec):
+    """Constant set-point."""
     return signals.Constant(value)
 
 
-@register_block("reference", "step")
 def _step(amplitude: Vec, delay: Vec = 0.0, initial: Vec = 0.0):
+    """Step from ``initial`` to ``amplitude`` at ``delay``, per channel."""
     return signals.Step(amplitude, delay, initial)
 
 
-@register_block("reference", "sinusoid")
 def _sin_ref(amplitude: Vec, omega: Vec = 1.0, phase: Vec = 0.0, offset: Vec = 0.0):
+    """``offset + amplitude sin(omega t + phase)``."""
     return signals.Sinusoid(amplitude, omega, phase, offset)
 
 
-@register_block("reference", "quintic")
 def _quintic(start: Vec, goal: Vec, duration: float, t0: float = 0.0):
+    """Quintic rest-to-rest move from ``start`` to ``goal``."""
     return signals.Quintic(start, goal, duration, t0)
 
 
-# disturbances
-@register_block("disturbance", "sinusoid")
+def _diff_ref(signal: AbstractReference, order: int = 4, t1: float = 20.0, dt: float = 1e-3, lam: float = 5.0) -> DifferentiatedReference:
+    """``signal`` with derivatives from the fixed-time differentiator (37) of seed 002."""
+    return DifferentiatedReference(signal, order=order, t1=t1, dt=dt, lam=lam)
+
+
+# ----------------------------------------------------------------------------- disturbances
 def _sin_dist(amplitude: Vec, omega: Vec = 1.0, phase: Vec = 0.0, offset: Vec = 0.0):
+    """``offset + amplitude sin(omega t + phase)``, per channel."""
     return signals.SinusoidalDisturbance(amplitude, omega, phase, offset)
 
 
-@register_block("disturbance", "windowed")
 def _windowed(inner: signals.AbstractDisturbance, t_on: float, t_off: float):
+    """``inner`` switched on for ``t_on <= t <= t_off``."""
     return signals.Windowed(inner, t_on, t_off)
 
 
-@register_block("disturbance", "sum")
 def _sum(terms: list[signals.AbstractDisturbance]):
+    """Sum of disturbances."""
     return signals.SumDisturbance(tuple(terms))
 
 
-@register_block("disturbance", "band_limited_noise")
 def _noise(seed: int, std: Vec, bandwidth: float, n: int = 1, n_tones: int = 64):
+    """Band-limited noise (sum of random tones), from a PRNG seed."""
     return signals.BandLimitedNoise(jax.random.PRNGKey(seed), std, bandwidth, n, n_tones)
 
 
-# actuators
-@register_block("actuator", "ideal")
+def _held_noise(seed: int, std: Vec, hold: float, t_max: float, n: int = 1) -> HeldGaussianNoise:
+    """Gaussian noise held over intervals of ``hold`` s, from a PRNG seed."""
+    return HeldGaussianNoise(jax.random.PRNGKey(seed), std, hold, t_max, n)
+
+
+def _viscous(coefficient: Vec) -> ViscousLoad:
+    """Velocity-proportional load ``w = -c q'``."""
+    return ViscousLoad(coefficient)
+
+
+def _tip_force(
+    arm: AbstractManipulator,
+    force_amplitude: Vec = 0.3,
+    force_omega: Vec = 1.0,
+    force_phase: Vec = [0.0, 1.5707963267948966],  # noqa: B006  (sin t, cos t)
+    torque_amplitude: Vec = 0.1,
+    torque_omega: Vec = 1.0,
+    torque_phase: Vec = [0.0, 1.5707963267948966],  # noqa: B006
+) -> TipForceDisturbance:
+    """Sinusoidal tip force through ``J(q)^T`` plus a sinusoidal joint torque (Wang et al. 2024)."""
+    n = arm.n_joints
+
+    def vec(v):
+        return jnp.broadcast_to(jnp.asarray(v, dtype=float), (n,))
+
+    f = SinusoidalDisturbance(vec(force_amplitude), vec(force_omega), vec(force_phase))
+    te = SinusoidalDisturbance(vec(torque_amplitude), vec(torque_omega), vec(torque_phase))
+    return TipForceDisturbance(arm, f, te)
+
+
+# ----------------------------------------------------------------------------- actuators
 def _ideal():
+    """``u_applied = u``."""
     return actuators.IdealActuator()
 
 
-@register_block("actuator", "saturation")
 def _sat(limit: Vec):
+    """Symmetric saturation at ``limit``."""
     return actuators.Saturation(limit)
 
 
-@register_block("actuator", "dead_zone")
 def _dz(slope: Vec, b_right: Vec, b_left: Vec):
+    """Dead zone with breakpoints ``b_left < 0 < b_right``."""
     return actuators.DeadZone(slope, b_right, b_left)
 
 
-@register_block("actuator", "fault")
 def _fault(effectiveness: Vec, bias: Vec = 0.0, t_fault: float = 0.0):
+    """Loss of effectiveness and bias from ``t_fault`` on."""
     return actuators.ActuatorFault(effectiveness, bias, t_fault)
 
 
-@register_block("actuator", "chain")
 def _chain_act(stages: list[actuators.AbstractActuator]):
+    """Actuators applied in order."""
     return actuators.Chain(tuple(stages))
 
 
-# sensors
-@register_block("sensor", "full_state")
+# ----------------------------------------------------------------------------- sensors
 def _full():
+    """``y = x``."""
     return sensors.FullState()
 
 
-@register_block("sensor", "noisy")
 def _noisy(noise: signals.AbstractDisturbance):
+    """``y = x + noise(t, x)``."""
     return sensors.NoisySensor(noise)
 
 
-# controllers
-@register_block("controller", "pd")
+# ----------------------------------------------------------------------------- observers
+def _ftdo(
+    model: AbstractManipulator,
+    mu1: Vec,
+    mu2: Vec,
+    mu3: Vec,
+    mu4: Vec,
+    lambda1: Num,
+    lambda2: Num,
+    lambda3: Num = 5.0,
+    switching: Literal["tanh", "sign"] = "tanh",
+    initial_error: Vec | None = None,
+) -> FTDO:
+    """Finite-time disturbance observer (21) of Wang et al. (2024)."""
+    return FTDO(model, mu1, mu2, mu3, mu4, ratio(lambda1), ratio(lambda2), ratio(lambda3),
+                switching=switching, initial_error=initial_error)
+
+
+def _fxtesdo(model: AbstractManipulator, k1: float, k2: float, k3: float, alpha: float, beta: float,
+             init_offset: list[list[float]] | None = None, lambda_M: float | None = None, strict: bool = False) -> FxTESDO:
+    """Fixed-time extended state disturbance observer (6) of Gao et al. (2021)."""
+    return FxTESDO(model, k1, k2, k3, alpha, beta, init_offset=init_offset, lambda_M=lambda_M, strict=strict)
+
+
+def _fxtesdo_manipulator(model: AbstractManipulator, k1: float, k2: float, k3: float, alpha: float, beta: float,
+                         lambda_M: float | None = None, strict: bool = True) -> FxTESDO:
+    """FxTESDO (6) for an n-joint arm, with the gain condition checked (``strict``)."""
+    return FxTESDO(model, k1, k2, k3, alpha, beta, lambda_M=lambda_M, strict=strict)
+
+
+def _linear_eso(model: AbstractManipulator, l1: float, l2: float, l3: float, init_offset: list[list[float]] | None = None,
+                lambda_M: float | None = None, strict: bool = False) -> LinearESO:
+    """Linear extended state observer (Han), the baseline of Gao et al. (2021)."""
+    return LinearESO(model, l1, l2, l3, init_offset=init_offset, lambda_M=lambda_M, strict=strict)
+
+
+def _ftsmdo(
+    model: AbstractPlant, c: list[float], phi1: float, phi2: float, eta: float, p: float, m: float = 1.0,
+    initial: Literal["sigma_zero", "Z_zero"] = "sigma_zero", reference: AbstractReference | None = None,
+) -> FTSMDO:
+    """Finite-time sliding-mode disturbance observer of seed 002 (Lemma 3)."""
+    return FTSMDO(SlidingAuxiliary(c, LumpedChainModel(model, m), reference, initial), phi1, phi2, eta, p)
+
+
+def _ured(
+    model: AbstractPlant, c: list[float], k1: float, k2: float, mu1: float = 1.0, mu2: float = 1.0, m: float = 1.0,
+    initial: Literal["sigma_zero", "Z_zero"] = "sigma_zero", reference: AbstractReference | None = None,
+) -> URED:
+    """Uniform robust exact differentiator as a disturbance observer (spec-002 §10)."""
+    return URED(SlidingAuxiliary(c, LumpedChainModel(model, m), reference, initial), k1, k2, mu1, mu2)
+
+
+def _ptndo(model: AbstractManipulator, T_o: float, p_o: float = 0.5, K_o: Vec = 30.0, eps_o: Vec = 2e-3,
+           variant: Literal["layer", "sign"] = "layer", b_min: float = 1.0, sigma0: Vec = 0.0) -> PTNDO:
+    """Predefined-time nonlinear disturbance observer, seed 003."""
+    return PTNDO(model, T_o, p_o, K_o, eps_o, variant=variant, b_min=b_min, sigma0=sigma0)
+
+
+# ----------------------------------------------------------------------------- controllers
 def _pd(kp: Vec, kd: Vec, feedforward: bool = True):
+    """PD with reference feedforward on a chain of double integrators."""
     return controllers.PD(kp, kd, feedforward)
 
 
-@register_block("controller", "computed_torque_pd")
 def _ctpd(model: AbstractManipulator, kp: Vec, kd: Vec):
+    """Computed-torque PD with a nominal model."""
     return controllers.ComputedTorquePD(model, kp, kd)
+
+
+def _ftsc(model: AbstractManipulator, k1: Vec, k2: Vec, alpha: float = 0.6, delta: Vec = 1e-3,
+          singularity: Literal["literal", "floor"] = "literal") -> FTSC:
+    """Finite-time set-point control (7) of Zhao et al. (2010)."""
+    return FTSC(model, k1, k2, alpha, delta=delta, singularity=singularity)
+
+
+def _rftsc(model: AbstractManipulator, k1: Vec, k2: Vec, alpha: float = 0.6, b: list[float] = (0.9, 0.1, 0.1),
+           eps: float | None = None, delta: Vec = 1e-3, singularity: Literal["literal", "floor"] = "literal") -> RFTSC:
+    """Robust finite-time control (17)/(25) of Zhao et al. (2010)."""
+    return RFTSC(model, k1, k2, alpha, b, eps=eps, delta=delta, singularity=singularity)
+
+
+def _asc(model: AbstractManipulator, k1: Vec, k2: Vec) -> ASC:
+    """Asymptotic backstepping control (26) of Zhao et al. (2010)."""
+    return ASC(model, k1, k2)
+
+
+def _robust_asc(model: AbstractManipulator, k1: Vec, k2: Vec, b: list[float] = (0.9, 0.1, 0.1), eps: float | None = None) -> RobustASC:
+    """Robust asymptotic control (27) of Zhao et al. (2010)."""
+    return RobustASC(model, k1, k2, b, eps=eps)
+
+
+def _saturated_ftsc(model: AbstractManipulator, k1: Vec, k2: Vec, alpha: float = 0.6, limit: Vec = 1.0,
+                    sat_form: Literal["clip", "unit"] = "clip", delta: Vec = 1e-3,
+                    singularity: Literal["literal", "floor"] = "literal") -> SaturatedFTSC:
+    """FTSC with saturated virtual control (Remark 13 of Zhao et al. 2010)."""
+    return SaturatedFTSC(model, k1, k2, alpha, limit, sat_form=sat_form, delta=delta, singularity=singularity)
+
+
+def _hong(model: AbstractManipulator, l1: Vec, l2: Vec, alpha1: float = 0.6,
+          form: Literal["inverse_dynamics", "gravity_compensation"] = "inverse_dynamics") -> HongNonsmoothPD:
+    """Nonsmooth PD of Hong et al. ((4), (5) of Zhao et al. 2010)."""
+    return HongNonsmoothPD(model, l1, l2, alpha1, form=form)
+
+
+def _integral_ftsm(
+    model: AbstractManipulator,
+    alpha1: Vec,
+    alpha2: Vec,
+    beta1: Vec,
+    beta2: Vec,
+    r_low: Num,
+    r_high: Num,
+    k1: Vec,
+    p_high: Num,
+    k2: Vec,
+    p_low: Num,
+    k3: Vec = 0.0,
+    k4: Vec = 0.0,
+    lambda3: Num = 5.0,
+    initial_surface: Vec | None = None,
+) -> IntegralFTSM:
+    """Integral fixed-time sliding mode (11)/(26) with reaching law (13)/(28) of Wang et al. (2024)."""
+    return IntegralFTSM(model, alpha1, alpha2, beta1, beta2, ratio(r_low), ratio(r_high), k1, ratio(p_high),
+                        k2, ratio(p_low), k3, k4, ratio(lambda3), initial_surface)
+
+
+def _ref30(
+    model: AbstractManipulator,
+    alpha1: Vec,
+    beta1: Vec,
+    r_low: Num,
+    r_high: Num,
+    k1: Vec,
+    p_high: Num,
+    k2: Vec,
+    p_low: Num,
+    k4: Vec,
+    lambda3: Num = 5.0,
+    e1_floor: float = 1e-9,
+    switching: Literal["sign", "tanh"] = "sign",
+) -> ReferenceFTSM30:
+    """Placeholder for the comparator of ref. [30] of Wang et al. (2024) (reconstructed)."""
+    return ReferenceFTSM30(model, alpha1, beta1, ratio(r_low), ratio(r_high), k1, ratio(p_high), k2, ratio(p_low),
+                           k4, ratio(lambda3), e1_floor, switching)
+
+
+def _fxtidtc(model: AbstractManipulator, c1: Vec, c2: Vec, alpha_c: float = 0.8, beta_c: float = 1.2, c3: Vec | None = None,
+             c4: Vec | None = None, separate_gains: bool = False, compensate: bool = True) -> FxTIDTC:
+    """Fixed-time inverse-dynamics tracking control (19) of Gao et al. (2021)."""
+    return FxTIDTC(model, c1, c2, alpha_c, beta_c, c3=c3, c4=c4, separate_gains=separate_gains, compensate=compensate)
+
+
+def _fxtidtc_manipulator(model: AbstractManipulator, c1: Vec, c2: Vec, alpha_c: float, beta_c: float,
+                         compensate: bool = True) -> FxTIDTC:
+    """FxTIDTC (19) for an n-joint arm (exponents given, one gain pair)."""
+    return FxTIDTC(model, c1, c2, alpha_c, beta_c, compensate=compensate)
+
+
+def _smc(
+    model: AbstractPlant, k: list[float], K: list[float], gamma_n: float = 19 / 20, eta_n: float = 21 / 20, m: float = 1.0,
+    gamma_order: Literal["recurrence", "printed_reverse"] = "recurrence", eta_s: float = 6.0, beta: float = 1.0,
+    phi_hat0: float = 0.0, s_source: Literal["oracle", "differentiator", "u_n"] = "oracle",
+) -> AdaptiveFixedTimeSMC:
+    """Adaptive fixed-time sliding-mode control of seed 002."""
+    return AdaptiveFixedTimeSMC(
+        LumpedChainModel(model, m), k, K, gamma_n, eta_n, gamma_order=gamma_order, eta_s=eta_s, beta=beta,
+        phi_hat0=phi_hat0, s_source=s_source,
+    )
+
+
+def _pt_blf(model: AbstractManipulator, T_s: float, T_c: float, k_b: Vec, p: float = 0.5, eps: float = 0.02,
+            gamma: float = 1.0, eta: float = 1.0) -> PredefinedTimeBLFController:
+    """Predefined-time sliding-mode control with a barrier Lyapunov function, seed 003."""
+    return PredefinedTimeBLFController(model, PredefinedTimeSurface(T_s, p, eps, gamma), T_c, k_b, p=p, eta=eta)
+
+
+def _zero(n: int = 1):
+    """``u = 0`` (open loop, e.g. an observer run alone)."""
+    return controllers.ZeroControl(n)
+
+
+#: every built-in block type, kind by kind: ``{kind: {type name: factory}}``
+BUILTIN_BLOCKS: dict[str, dict[str, Callable]] = {
+    "plant": {
+        "two_link_arm": _two_link_arm,
+        "feng_yu_man_arm": _feng,
+        "point_mass_arm": _point_mass,
+        "vertical_arm": _vertical,
+        "integrator_chain": _chain,
+        "parameter_switch": _switch,
+        "auv_depth_plane": _auv,
+        "linear_motor": _linear_motor,
+        "panda": _panda,
+    },
+    "controller": {
+        "pd": _pd,
+        "computed_torque_pd": _ctpd,
+        "zero": _zero,
+        "ftsc": _ftsc,
+        "rftsc": _rftsc,
+        "asc": _asc,
+        "robust_asc": _robust_asc,
+        "saturated_ftsc": _saturated_ftsc,
+        "hong_nonsmooth_pd": _hong,
+        "integral_ftsm": _integral_ftsm,
+        "reference_ftsm30_placeholder": _ref30,
+        "fxtidtc": _fxtidtc,
+        "fxtidtc_manipulator": _fxtidtc_manipulator,
+        "adaptive_fixed_time_smc": _smc,
+        "predefined_blf_smc": _pt_blf,
+    },
+    "observer": {
+        "ftdo": _ftdo,
+        "fxtesdo": _fxtesdo,
+        "fxtesdo_manipulator": _fxtesdo_manipulator,
+        "linear_eso": _linear_eso,
+        "ftsmdo": _ftsmdo,
+        "ured": _ured,
+        "ptndo": _ptndo,
+    },
+    "actuator": {
+        "ideal": _ideal,
+        "saturation": _sat,
+        "dead_zone": _dz,
+        "fault": _fault,
+        "chain": _chain_act,
+    },
+    "reference": {
+        "constant": _const,
+        "step": _step,
+        "sinusoid": _sin_ref,
+        "quintic": _quintic,
+        "fixed_time_differentiated": _diff_ref,
+    },
+    "disturbance": {
+        "sinusoid": _sin_dist,
+        "windowed": _windowed,
+        "sum": _sum,
+        "band_limited_noise": _noise,
+        "held_gaussian_noise": _held_noise,
+        "viscous_load": _viscous,
+        "tip_force_and_joint_torque": _tip_force,
+    },
+    "sensor": {
+        "full_state": _full,
+        "noisy": _noisy,
+    },
+}

@@ -1,24 +1,62 @@
-"""Registry of block factories that scenario files refer to by ``type``.
+"""The block catalogue: the block factories that scenario files refer to by ``type``.
 
 A factory is a plain function with keyword parameters; its signature (with type
 annotations) is the schema of the block's ``params`` table. A param whose value is a
 table with a ``type`` key is itself built as a block (e.g. a controller's nominal
 model), so ``kind`` for nested blocks is inferred from the parameter annotation or
 given as ``kind`` in the table.
+
+The catalogue is explicit:
+
+* the built-in types are listed in one place, :data:`timebound.scenarios.builtin.BUILTIN_BLOCKS`;
+* user types are added with :func:`register_block` (a decorator), in a module that is
+  imported by the user's code, by ``--plugin MODULE`` on the command line, by a scenario
+  file's top-level ``plugins = ["module"]`` (:func:`load_plugins`), or by an installed
+  package through the ``timebound.blocks`` entry-point group, loaded when the catalogue is
+  first used (:func:`load_entry_points`). Nothing registers itself by being imported
+  inside the package.
 """
 
 from __future__ import annotations
 
+import importlib
+import importlib.metadata
+import importlib.util
 import inspect
-from collections.abc import Callable
+import sys
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import pydantic
 
-KINDS = ("plant", "controller", "observer", "actuator", "reference", "disturbance", "sensor")
+from .builtin import BUILTIN_BLOCKS
 
-_REGISTRY: dict[str, dict[str, Callable]] = {k: {} for k in KINDS}
-_MODELS: dict[tuple[str, str], type[pydantic.BaseModel]] = {}
+__all__ = [
+    "KINDS",
+    "ENTRY_POINT_GROUP",
+    "ScenarioError",
+    "PluginError",
+    "register_block",
+    "block_types",
+    "block_factory",
+    "build_block",
+    "load_plugin",
+    "load_plugins",
+    "load_entry_points",
+]
+
+KINDS = ("plant", "controller", "observer", "actuator", "reference", "disturbance", "sensor")
+#: the entry-point group of installed packages that add block types
+ENTRY_POINT_GROUP = "timebound.blocks"
+
+_USER: dict[str, dict[str, Callable]] = {k: {} for k in KINDS}
+_MODELS: dict[tuple[str, str, Callable], type[pydantic.BaseModel]] = {}
+_entry_points_loaded = False
+
+if set(BUILTIN_BLOCKS) != set(KINDS):
+    raise ImportError(f"BUILTIN_BLOCKS lists kinds {sorted(BUILTIN_BLOCKS)}, must list {sorted(KINDS)}")
 
 
 class ScenarioError(ValueError):
@@ -29,27 +67,163 @@ class ScenarioError(ValueError):
         super().__init__(f"{field} = {value!r}: {rule}")
 
 
+class PluginError(ScenarioError):
+    """A plugin module, or an entry point of ``timebound.blocks``, that cannot be loaded."""
+
+
 def register_block(kind: str, name: str) -> Callable[[Callable], Callable]:
-    """Decorator: register ``factory`` as block type ``name`` of ``kind``."""
+    """Decorator: add ``factory`` to the catalogue as block type ``name`` of ``kind``.
+
+    Arguments:
+        kind: one of :data:`KINDS`.
+        name: the ``type`` a scenario file gives; must not be a built-in type of ``kind``
+            nor a type that another factory registered.
+
+    Returns:
+        the decorator, which returns the factory unchanged. Registering the same function
+        again (same module and qualified name, e.g. after a module reload) replaces it.
+    """
     if kind not in KINDS:
-        raise ValueError(f"kind={kind!r}: must be one of {KINDS}")
+        raise ValueError(f"register_block kind={kind!r}: must be one of {KINDS}")
+    if not (isinstance(name, str) and name):
+        raise ValueError(f"register_block name={name!r}: must be a non-empty string")
+    if name in BUILTIN_BLOCKS[kind]:
+        raise ValueError(f"register_block name={name!r}: is a built-in {kind} type; choose another name")
 
     def deco(factory: Callable) -> Callable:
-        if name in _REGISTRY[kind] and _REGISTRY[kind][name] is not factory:
-            raise ValueError(f"{kind} type {name!r} is already registered")
-        _REGISTRY[kind][name] = factory
+        if not callable(factory):
+            raise TypeError(f"register_block({kind!r}, {name!r}): {factory!r} is not callable")
+        old = _USER[kind].get(name)
+        if old is not None and old is not factory and _origin(old) != _origin(factory):
+            raise ValueError(f"{kind} type {name!r} is already registered by {_origin(old)}")
+        _USER[kind][name] = factory
         return factory
 
     return deco
 
 
+def _origin(factory: Callable) -> str:
+    return f"{getattr(factory, '__module__', '?')}.{getattr(factory, '__qualname__', repr(factory))}"
+
+
+def _catalogue(kind: str) -> dict[str, Callable]:
+    load_entry_points()
+    return {**BUILTIN_BLOCKS[kind], **_USER[kind]}
+
+
 def block_types(kind: str) -> list[str]:
-    _load_builtin()
-    return sorted(_REGISTRY[kind])
+    """The type names of ``kind`` (built-in and user), sorted."""
+    if kind not in KINDS:
+        raise ValueError(f"kind={kind!r}: must be one of {KINDS}")
+    return sorted(_catalogue(kind))
 
 
+def block_factory(kind: str, name: str) -> Callable:
+    """The factory of block type ``name`` of ``kind`` (its signature is the params schema)."""
+    if kind not in KINDS:
+        raise ValueError(f"kind={kind!r}: must be one of {KINDS}")
+    cat = _catalogue(kind)
+    if name not in cat:
+        raise KeyError(f"unknown {kind} type {name!r}; known: {sorted(cat)}")
+    return cat[name]
+
+
+# ----------------------------------------------------------------------------- plugins
+def load_plugin(module: str, *, search: str | Path | None = None, where: str = "--plugin") -> ModuleType:
+    """Import a plugin module, whose :func:`register_block` factories then join the catalogue.
+
+    Arguments:
+        module: an importable module name (``my_blocks``, ``pkg.blocks``), or the path of a
+            ``.py`` file. A name is looked for first in ``search`` and then on ``sys.path``.
+        search: the folder searched first for a module name and against which a relative
+            file path is taken (default: the current directory, as ``python -m`` does; a
+            scenario file's own folder for its ``plugins`` key).
+        where: the field an error names (``--plugin``, ``plugins[0]``).
+
+    Returns:
+        the imported module (imported once; later calls return the same module).
+
+    Raises:
+        PluginError: naming the module and the cause, when it cannot be found or importing
+        it raises.
+    """
+    if not (isinstance(module, str) and module.strip()):
+        raise PluginError(where, module, "must be a module name or the path of a .py file")
+    base = Path(search) if search is not None else Path.cwd()
+    if module.endswith(".py") or "/" in module or "\\" in module:
+        path = (Path(module) if Path(module).is_absolute() else base / module).resolve()
+        if not path.is_file():
+            raise PluginError(where, module, f"no such plugin file ({path})")
+        name = path.stem
+        known = sys.modules.get(name)
+        if known is not None and getattr(known, "__file__", None) == str(path):
+            return known
+        spec = importlib.util.spec_from_file_location(name, path)
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[name] = mod
+        try:
+            spec.loader.exec_module(mod)
+        except Exception as exc:
+            del sys.modules[name]
+            raise PluginError(where, module, f"importing the plugin file raised {type(exc).__name__}: {exc}") from exc
+        return mod
+    first = str(base.resolve())
+    sys.path.insert(0, first)
+    try:
+        return importlib.import_module(module)
+    except ModuleNotFoundError as exc:
+        if exc.name is not None and (module == exc.name or module.startswith(exc.name + ".")):
+            raise PluginError(where, module, f"no module named {exc.name!r} (searched {first}, then sys.path)") from None
+        raise PluginError(where, module, f"importing the plugin raised ModuleNotFoundError: {exc}") from exc
+    except Exception as exc:
+        raise PluginError(where, module, f"importing the plugin raised {type(exc).__name__}: {exc}") from exc
+    finally:
+        sys.path.remove(first)
+
+
+def load_plugins(modules: Iterable[str], *, search: str | Path | None = None, where: str = "plugins") -> list[ModuleType]:
+    """:func:`load_plugin` for each module, in order; an error names ``where[i]``."""
+    return [load_plugin(m, search=search, where=f"{where}[{i}]") for i, m in enumerate(modules)]
+
+
+def load_entry_points(*, force: bool = False) -> list[str]:
+    """Load the ``timebound.blocks`` entry points of the installed packages (once; ``force``
+    loads them again, e.g. after installing a package into a running session).
+
+    Each entry point names a module whose :func:`register_block` factories register when it
+    is imported (``my_blocks = "my_package.blocks"``), or a function that is called once with
+    no arguments (``my_blocks = "my_package.blocks:register"``). Called on the first use of
+    the catalogue. A failing entry point raises :class:`PluginError` (naming the entry point
+    and its distribution), and is tried again on the next use: the catalogue is never left
+    half-filled without an error.
+
+    Returns:
+        the names of the entry points this call loaded (empty once they are loaded).
+    """
+    global _entry_points_loaded
+    if _entry_points_loaded and not force:
+        return []
+    _entry_points_loaded = False
+    names = []
+    for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
+        dist = getattr(getattr(ep, "dist", None), "name", None) or "?"
+        what = f"entry point {ep.name} = {ep.value!r} of group {ENTRY_POINT_GROUP} (distribution {dist})"
+        try:
+            obj = ep.load()
+            if not isinstance(obj, ModuleType):
+                if not callable(obj):
+                    raise TypeError(f"{obj!r} is neither a module nor a callable")
+                obj()
+        except Exception as exc:
+            raise PluginError(ENTRY_POINT_GROUP, ep.value, f"{what} failed: {type(exc).__name__}: {exc}") from exc
+        names.append(ep.name)
+    _entry_points_loaded = True
+    return names
+
+
+# ----------------------------------------------------------------------------- building
 def _params_model(kind: str, name: str, factory: Callable) -> type[pydantic.BaseModel]:
-    key = (kind, name)
+    key = (kind, name, factory)
     if key not in _MODELS:
         fields: dict[str, Any] = {}
         for p in inspect.signature(factory, eval_str=True).parameters.values():
@@ -74,7 +248,6 @@ def _is_block_table(v: Any) -> bool:
 
 def build_block(kind: str, spec: dict, where: str) -> Any:
     """Build a block from ``{"type": ..., "params": {...}}``; errors name ``where``."""
-    _load_builtin()
     if not isinstance(spec, dict):
         raise ScenarioError(where, spec, "must be a table with a 'type' key")
     unknown = set(spec) - {"type", "params", "kind"}
@@ -84,12 +257,16 @@ def build_block(kind: str, spec: dict, where: str) -> Any:
     if kind not in KINDS:
         raise ScenarioError(f"{where}.kind", kind, f"must be one of {list(KINDS)}")
     name = spec.get("type")
-    if not isinstance(name, str) or name not in _REGISTRY[kind]:
-        raise ScenarioError(f"{where}.type", name, f"unknown {kind} type; known: {sorted(_REGISTRY[kind])}")
+    catalogue = _catalogue(kind)
+    if not isinstance(name, str) or name not in catalogue:
+        raise ScenarioError(
+            f"{where}.type", name,
+            f"unknown {kind} type; known: {sorted(catalogue)} (a type of your own: register_block and --plugin)",
+        )
     params = spec.get("params", {})
     if not isinstance(params, dict):
         raise ScenarioError(f"{where}.params", params, "must be a table")
-    factory = _REGISTRY[kind][name]
+    factory = catalogue[name]
     built: dict[str, Any] = {}
     sig = inspect.signature(factory, eval_str=True).parameters
     for key, value in params.items():
@@ -158,14 +335,3 @@ def _kind_from_annotation(param: inspect.Parameter | None) -> str:
         if kind in text:
             return kind
     return "plant"
-
-
-_LOADED = False
-
-
-def _load_builtin() -> None:
-    global _LOADED
-    if not _LOADED:
-        _LOADED = True
-        from . import builtin  # noqa: F401
-        from .. import papers  # noqa: F401  (paper modules register their blocks)

@@ -21,7 +21,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from ..sim.closed_loop import ClosedLoop
 from ..sim.config import SimConfig
-from .registry import ScenarioError, build_block
+from .registry import ScenarioError, build_block, load_plugins
 
 Tag = Literal["TEXT", "TEXT-resolved", "RECONSTRUCTED", "GUESS", "DERIVED", "VERIFIED-SIM", "TYPO", "DEVIATION", "SEED"]
 Expect = Literal["hold", "violated", "not_reproducible", "finding"]
@@ -86,6 +86,9 @@ class Case(_Strict):
 
 class Scenario(_Strict):
     id: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")
+    #: modules (names or .py paths) whose ``register_block`` types this file uses; imported
+    #: when the file is parsed (``timebound.scenarios.load_plugins``)
+    plugins: list[str] = Field(default_factory=list)
     title: str = Field(min_length=1)
     paper: str = ""
     citation: str = ""
@@ -176,8 +179,11 @@ def _set_path(data: dict, path: str, value: Any, where: str) -> None:
     cur[keys[-1]] = copy.deepcopy(value)
 
 
-def parse_scenario(data: Any, source: str = "<data>") -> Scenario:
-    """Validate a scenario given as a mapping; raise :class:`ScenarioError` on any problem."""
+def parse_scenario(data: Any, source: str = "<data>", *, base_dir: str | Path | None = None) -> Scenario:
+    """Validate a scenario given as a mapping; raise :class:`ScenarioError` on any problem.
+
+    The modules of its ``plugins`` key are imported first, a module name searched first in
+    ``base_dir`` (default: the current directory)."""
     if not isinstance(data, dict):
         raise ScenarioError("<root>", type(data).__name__, f"{source}: a scenario must be a table")
     try:
@@ -186,6 +192,7 @@ def parse_scenario(data: Any, source: str = "<data>") -> Scenario:
         err = exc.errors()[0]
         loc = ".".join(str(p) for p in err["loc"]) or "<root>"
         raise ScenarioError(loc, err.get("input"), err["msg"]) from None
+    load_plugins(scen.plugins, search=base_dir, where="plugins")
     names = scen.case_names()
     if len(set(names)) != len(names):
         raise ScenarioError("cases", names, "case names must be unique")
@@ -209,7 +216,14 @@ def load_scenario(path_or_id: str | Path) -> Scenario:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError("<file>", source, f"invalid TOML: {exc}") from None
-    return parse_scenario(data, source)
+    base_dir = p.resolve().parent if p.suffix == ".toml" and p.exists() else None
+    if base_dir is not None and isinstance(data.get("plugins"), list):
+        # a plugin file path is relative to the scenario file (kept absolute for case re-parsing)
+        data["plugins"] = [
+            str(base_dir / m) if isinstance(m, str) and m.endswith(".py") and not Path(m).is_absolute() else m
+            for m in data["plugins"]
+        ]
+    return parse_scenario(data, source, base_dir=base_dir)
 
 
 def packaged_scenarios() -> list[str]:

@@ -15,7 +15,7 @@ _DEFAULT_UNITS = {"time": "s", "e": "", "ref": "", "u": "", "u_applied": "", "d"
 
 
 def _version() -> str:
-    from .. import __version__
+    from .._version import __version__
 
     return __version__
 

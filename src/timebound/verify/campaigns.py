@@ -114,12 +114,22 @@ def resolve_campaign(arg: str, **changes) -> Campaign:
     return Campaign.from_spec(default_spec_for_scenario(arg, **changes))
 
 
-_LOADED = False
+_loaded = False
 
 
 def _load_packaged() -> None:
-    global _LOADED
-    if _LOADED:
+    """Add the packaged campaigns and groups (:mod:`timebound.verify.packaged`) on first use;
+    the flag is set only once every one is in, so a failure raises again on the next use
+    instead of leaving a half-filled registry."""
+    global _loaded
+    if _loaded:
         return
-    _LOADED = True
-    from . import packaged  # noqa: F401  (registers the packaged campaigns)
+    from . import packaged
+
+    for spec in packaged.CAMPAIGNS:
+        if spec.name not in _SPECS:
+            register_campaign(spec)
+    for name, members in packaged.GROUPS.items():
+        if name not in _GROUPS:
+            register_group(name, members)
+    _loaded = True

@@ -1,23 +1,24 @@
-"""The packaged verify campaigns (registered on first use of the campaign registry)."""
+"""The packaged verify campaigns: one list, :data:`CAMPAIGNS`, and the named groups
+:data:`GROUPS`. Plain data: :mod:`timebound.verify.campaigns` reads them on first use; nothing
+registers itself by being imported."""
 
 from __future__ import annotations
 
-from .campaigns import register_campaign, register_group
 from .spec import InitialSpec, VerifySpec
+
+__all__ = ["CAMPAIGNS", "GROUPS", "panda_fxtidtc_fxtesdo"]
 
 # Closed-form test bed: critically damped PD on a double integrator (no finite settling
 # time; the bound is the exact time to enter the band, see tests/test_verify.py).
-register_campaign(
-    VerifySpec(
-        name="pd-double-integrator",
-        description="critically damped PD on x'' = u, log-spaced initial errors (no bound: exponential)",
-        scenario="verify/double_integrator_pd",
-        runs=130,
-        chunk_size=65,
-        band=1e-3,
-        bound={"kind": "none"},
-        initial=InitialSpec(kind="log_radii", radius_min=1e-2, radius_max=1e3, n_radii=13),
-    )
+PD_DOUBLE_INTEGRATOR = VerifySpec(
+    name="pd-double-integrator",
+    description="critically damped PD on x'' = u, log-spaced initial errors (no bound: exponential)",
+    scenario="verify/double_integrator_pd",
+    runs=130,
+    chunk_size=65,
+    band=1e-3,
+    bound={"kind": "none"},
+    initial=InitialSpec(kind="log_radii", radius_min=1e-2, radius_max=1e3, n_radii=13),
 )
 
 
@@ -26,46 +27,42 @@ register_campaign(
 # with the exact model, no disturbance. Initial states q(0), q'(0) on log-spaced radii
 # 1e-2..1e2 times the nominal error ||q(0) - q_d|| = sqrt(2) rad; the bound of Theorem 1 grows
 # with ||x0|| (finite, not fixed time), the horizon 12 s covers it up to 1e2 (10.2 s).
-ZHAO_FTSC = register_campaign(
-    VerifySpec(
-        name="zhao2010-ftsc",
-        description="finite time: FTSC (7), seed 004 Case 1, Theorem 1",
-        scenario="zhao2010/case1",
-        case="ftsc",
-        overrides={"reference.params.delay": [0.0, 0.0]},
-        runs=1000,
-        chunk_size=500,
-        band=1e-3,
-        t1=12.0,
-        dt=1e-3,
-        initial=InitialSpec(kind="log_radii", components="full", radius_min=1e-2, radius_max=1e2, n_radii=9),
-        bound={"kind": "auto"},
-    )
+ZHAO_FTSC = VerifySpec(
+    name="zhao2010-ftsc",
+    description="finite time: FTSC (7), seed 004 Case 1, Theorem 1",
+    scenario="zhao2010/case1",
+    case="ftsc",
+    overrides={"reference.params.delay": [0.0, 0.0]},
+    runs=1000,
+    chunk_size=500,
+    band=1e-3,
+    t1=12.0,
+    dt=1e-3,
+    initial=InitialSpec(kind="log_radii", components="full", radius_min=1e-2, radius_max=1e2, n_radii=9),
+    bound={"kind": "auto"},
 )
 
 # RFTSC (17) of Case 2 with the exact model (so that rho = w) and disturbance torques
 # sampled from bounded multisines with ||w|| <= 0.85 < b0 = 0.9 (A3 holds): Theorem 2.
 # The unit-vector term is discontinuous; at dt = 1e-3 it chatters, so the band is 1e-2.
-ZHAO_RFTSC = register_campaign(
-    VerifySpec(
-        name="zhao2010-rftsc",
-        description="finite time: RFTSC (17) under bounded disturbances, seed 004, Theorem 2",
-        scenario="zhao2010/case2",
-        case=None,
-        overrides={
-            "reference.params.delay": [0.0, 0.0],
-            "controller.params.model.params.m1": 0.5,
-            "controller.params.model.params.m2": 1.5,
-        },
-        runs=200,
-        chunk_size=100,
-        band=1e-2,
-        t1=12.0,
-        dt=1e-3,
-        initial=InitialSpec(kind="log_radii", components="full", radius_min=1e-2, radius_max=1e2, n_radii=9),
-        disturbance={"kind": "multisine", "amplitude": 0.6, "rate": 6.0, "n_tones": 4, "omega_min": 0.2, "omega_max": 20.0},
-        bound={"kind": "auto"},
-    )
+ZHAO_RFTSC = VerifySpec(
+    name="zhao2010-rftsc",
+    description="finite time: RFTSC (17) under bounded disturbances, seed 004, Theorem 2",
+    scenario="zhao2010/case2",
+    case=None,
+    overrides={
+        "reference.params.delay": [0.0, 0.0],
+        "controller.params.model.params.m1": 0.5,
+        "controller.params.model.params.m2": 1.5,
+    },
+    runs=200,
+    chunk_size=100,
+    band=1e-2,
+    t1=12.0,
+    dt=1e-3,
+    initial=InitialSpec(kind="log_radii", components="full", radius_min=1e-2, radius_max=1e2, n_radii=9),
+    disturbance={"kind": "multisine", "amplitude": 0.6, "rate": 6.0, "n_tones": 4, "omega_min": 0.2, "omega_max": 20.0},
+    bound={"kind": "auto"},
 )
 
 # ------------------------------------------------------------------ seed 001: fixed time (integral FTSM)
@@ -73,43 +70,39 @@ ZHAO_RFTSC = register_campaign(
 # (q, q') sampled on radii up to 1e4 times the nominal error (|S(0)| up to ~950, the largest
 # the RK4 step dt = 1e-4 integrates stably for the k1 sig^(5/3) term); verified signal S,
 # band 1e-6 (spec-001 C10), bound T1 = 0.3188 s of Lemma 1 for every S(0).
-WANG_REACHING = register_campaign(
-    VerifySpec(
-        name="wang2024-ftsm-reaching",
-        description="fixed time: integral FTSM reaching (S), seed 001, Theorem 1 T1",
-        scenario="wang2024/reaching",
-        overrides={"controller.params.initial_surface": None},
-        runs=200,
-        chunk_size=100,
-        band=1e-6,
-        signal="S",
-        t1=0.5,
-        dt=1e-4,
-        disturbance={"kind": "none"},
-        initial=InitialSpec(kind="log_radii", components="full", radius_min=1e-2, radius_max=1e4, n_radii=13),
-        bound={"kind": "auto"},
-    )
+WANG_REACHING = VerifySpec(
+    name="wang2024-ftsm-reaching",
+    description="fixed time: integral FTSM reaching (S), seed 001, Theorem 1 T1",
+    scenario="wang2024/reaching",
+    overrides={"controller.params.initial_surface": None},
+    runs=200,
+    chunk_size=100,
+    band=1e-6,
+    signal="S",
+    t1=0.5,
+    dt=1e-4,
+    disturbance={"kind": "none"},
+    initial=InitialSpec(kind="log_radii", components="full", radius_min=1e-2, radius_max=1e4, n_radii=13),
+    bound={"kind": "auto"},
 )
 
 # Sliding phase (S(0) = 0 by eta(0) = -e2(0)): tracking-error settling in |e| <= 1e-2 from
 # position errors up to 1e6 times the nominal 0.064 rad. Fixed time by bi-limit homogeneity
 # (spec-001 §6.1), but without a closed-form T2: the bound is "not applicable" and the
 # campaign measures that the settling time saturates.
-WANG_TRACKING = register_campaign(
-    VerifySpec(
-        name="wang2024-ftsm-sliding",
-        description="fixed time: integral FTSM sliding phase (e), seed 001 (T2 has no closed form)",
-        scenario="wang2024/reaching",
-        overrides={"controller.params.initial_surface": [0.0, 0.0]},
-        runs=39,
-        chunk_size=13,
-        band=1e-2,
-        t1=8.0,
-        dt=1e-4,
-        disturbance={"kind": "none"},
-        initial=InitialSpec(kind="log_radii", components="position", radius_min=1e-2, radius_max=1e6, n_radii=13),
-        bound={"kind": "auto"},
-    )
+WANG_TRACKING = VerifySpec(
+    name="wang2024-ftsm-sliding",
+    description="fixed time: integral FTSM sliding phase (e), seed 001 (T2 has no closed form)",
+    scenario="wang2024/reaching",
+    overrides={"controller.params.initial_surface": [0.0, 0.0]},
+    runs=39,
+    chunk_size=13,
+    band=1e-2,
+    t1=8.0,
+    dt=1e-4,
+    disturbance={"kind": "none"},
+    initial=InitialSpec(kind="log_radii", components="position", radius_min=1e-2, radius_max=1e6, n_radii=13),
+    bound={"kind": "auto"},
 )
 
 # ------------------------------------------------------------------ seed 003: predefined time
@@ -120,31 +113,54 @@ WANG_TRACKING = register_campaign(
 # the lumped D also holds the input-gain error (1/m - 1/m0) u, large while |u| is. Runs with |s(0)| >= k_b are outside
 # the admissible set ("not applicable"); the others must settle in |e| <= eps = 0.02 by the
 # user-set time T_o b_min / b + T_c + T_s = 0.65 + 0.5 + 1 = 2.15 s.
-PTSMC_BLF = register_campaign(
-    VerifySpec(
-        name="ptsmc2025-blf",
-        description="predefined time: PTNDO + BLF SMC, seed 003 Example A, T_o + T_c + T_s",
-        scenario="ptsmc2025/example_a",
-        case="case2",
-        overrides={"controller.params.k_b": 20.0},
-        runs=96,
-        chunk_size=48,
-        band=0.02,
+PTSMC_BLF = VerifySpec(
+    name="ptsmc2025-blf",
+    description="predefined time: PTNDO + BLF SMC, seed 003 Example A, T_o + T_c + T_s",
+    scenario="ptsmc2025/example_a",
+    case="case2",
+    overrides={"controller.params.k_b": 20.0},
+    runs=96,
+    chunk_size=48,
+    band=0.02,
+    t1=3.0,
+    dt=1e-4,
+    disturbance={"kind": "multisine", "amplitude": 3.0, "rate": 30.0, "n_tones": 4, "omega_min": 0.5, "omega_max": 20.0},
+    initial=InitialSpec(kind="log_radii", components="full", radius_min=1e-2, radius_max=1e1, n_radii=12),
+    bound={"kind": "auto"},
+)
+
+# Beyond the papers (issue 10): FxTIDTC + FxTESDO (seed 000) on the 7-joint Panda; no
+# closed-form bound (settling time against ||e(0)|| only). Needs `timebound[robots]`.
+def panda_fxtidtc_fxtesdo(*, fast: bool = False) -> VerifySpec:
+    """The Panda campaign: FxTIDTC + FxTESDO, initial position errors on log-spaced radii
+    1e-2..10 times the nominal 0.05 rad per joint (0.0013 to 1.3 rad), no payload or window
+    inside the 3 s horizon (payload at 4 s), band 1e-3 rad. No closed-form bound exists for
+    this loop (spec-000: the fixed-time bound has unknown constants), so the campaign
+    measures the settling time against ||e(0)||; ``fast`` runs 8 instead of 24."""
+    runs = 8 if fast else 24
+    return VerifySpec(
+        name="panda-fxtidtc-fxtesdo",
+        description="Panda, FxTIDTC + FxTESDO (seed 000), 20 % mass error: settling vs initial position error",
+        scenario="panda/fxtidtc_fxtesdo",
+        case="full",
+        runs=runs,
+        chunk_size=runs,
+        band=1e-3,
         t1=3.0,
-        dt=1e-4,
-        disturbance={"kind": "multisine", "amplitude": 3.0, "rate": 30.0, "n_tones": 4, "omega_min": 0.5, "omega_max": 20.0},
-        initial=InitialSpec(kind="log_radii", components="full", radius_min=1e-2, radius_max=1e1, n_radii=12),
-        bound={"kind": "auto"},
+        initial=InitialSpec(kind="log_radii", components="position", radius_min=1e-2, radius_max=10.0, n_radii=runs // 2),
+        bound={"kind": "none"},
     )
+
+
+PANDA_FXT = panda_fxtidtc_fxtesdo()
+
+#: every packaged campaign, in listing order
+CAMPAIGNS: tuple[VerifySpec, ...] = (
+    PD_DOUBLE_INTEGRATOR, ZHAO_FTSC, ZHAO_RFTSC, WANG_REACHING, WANG_TRACKING, PTSMC_BLF, PANDA_FXT,
 )
 
 # The reviewers' figure (settling time against ||x0||, finite / fixed / predefined side by
 # side, bounds drawn): `timebound verify reviewers` runs this group into one figure.
 REVIEWERS = ("zhao2010-ftsc", "wang2024-ftsm-reaching", "wang2024-ftsm-sliding", "ptsmc2025-blf")
-register_group("reviewers", REVIEWERS)
-
-# Beyond the papers (issue 10): FxTIDTC + FxTESDO (seed 000) on the 7-joint Panda; no
-# closed-form bound (settling time against ||e(0)|| only). Needs `timebound[robots]`.
-from ..papers.panda import verify_spec as _panda_verify_spec  # noqa: E402
-
-PANDA_FXT = register_campaign(_panda_verify_spec())
+#: named groups of packaged campaigns, run together and drawn in one figure
+GROUPS: dict[str, tuple[str, ...]] = {"reviewers": REVIEWERS}

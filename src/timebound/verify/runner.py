@@ -171,7 +171,7 @@ def folder_lock(out: Path):
 
 
 def _manifest(campaign: Campaign) -> dict:
-    from .. import __version__
+    from .._version import __version__
 
     return {
         "name": campaign.spec.name,
