@@ -157,12 +157,7 @@ class SinusoidalDisturbance(AbstractDisturbance):
     phase: Float[Array, " n"]
     offset: Float[Array, " n"]
 
-    def __init__(self, amplitude, omega=1.0, phase=0.0, offset=0.0):
-        a = _vec(amplitude)
-        self.amplitude = a
-        self.omega = jnp.broadcast_to(_vec(omega), a.shape)
-        self.phase = jnp.broadcast_to(_vec(phase), a.shape)
-        self.offset = jnp.broadcast_to(_vec(offset), a.shape)
+    __init__ = Sinusoid.__init__  # the same parameters, broadcast to the amplitude's shape
 
     def __call__(self, t, x):
         return self.offset + self.amplitude * jnp.sin(self.omega * t + self.phase)
