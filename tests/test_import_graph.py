@@ -45,12 +45,7 @@ FACADE_RANK = 2
 
 #: edges that close a cycle owned by work in progress elsewhere, each with its reason; an
 #: entry that no longer closes a cycle fails the test (so the list cannot go stale)
-KNOWN_CYCLE_EDGES: dict[tuple[str, str], str] = {
-    ("timebound.sim.native", "timebound.sim.simulate"): (
-        "sim/native imports the private _ticks/_settling of sim/simulate (function level); being moved "
-        "to the private sim/_tick.py shared by both paths"
-    ),
-}
+KNOWN_CYCLE_EDGES: dict[tuple[str, str], str] = {}
 
 
 def _module_names() -> dict[str, Path]:
@@ -172,8 +167,8 @@ def test_graph_sees_relative_and_function_level_imports():
     assert "timebound.sim.closed_loop" in graph["timebound.sim.simulate"]  # from .closed_loop import ...
     assert "timebound.plants" in graph["timebound.disturbances"]  # package __init__ of from .plants.manipulator
     assert "timebound.scenarios.registry" in graph["timebound.scenarios"]  # package __init__ -> submodule
-    # a function-level import (the C backend is imported lazily by simulate)
-    assert "timebound.sim.native" in graph["timebound.sim.simulate"]
+    # function-level imports (the command imports each layer when its subcommand runs)
+    assert {"timebound.papers", "timebound.verify", "timebound.scenarios"} <= set(graph["timebound.cli"])
 
 
 def test_find_cycle_reports_a_cycle():
