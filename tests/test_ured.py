@@ -27,7 +27,10 @@ def _run(x0, D0, amp=0.0):
     obs = URED(SlidingAuxiliary([], LumpedChainModel(chain), Constant([0.0]), "Z_zero"), 4.0, 12.0, 1.0, 2.0)
     loop = ClosedLoop(plant=chain, controller=ZeroControl(1), reference=Constant([0.0]), observer=obs,
                       disturbance=SinusoidalDisturbance(amp, offset=D0))
-    return simulate(loop, np.array([float(x0)]), SimConfig(t1=4.0, dt=1e-4, mode="continuous", save_every=10))
+    # open loop: the plant x' = D grows without bound by design (x = D0 t), so the relative
+    # divergence rule is off; only the observer error is judged
+    cfg = SimConfig(t1=4.0, dt=1e-4, mode="continuous", save_every=10, divergence_factor=None)
+    return simulate(loop, np.array([float(x0)]), cfg)
 
 
 def test_uniform_in_the_disturbance_initial_state():
