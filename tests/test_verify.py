@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import pandas as pd
@@ -18,8 +19,8 @@ from timebound.math import sig
 from timebound.plants import IntegratorChain
 from timebound.signals import Constant
 from timebound.sim import ClosedLoop, SimConfig
+from timebound.guarantee import Guarantee, GuaranteeContext, Hypothesis
 from timebound.verify import (
-    BoundBatch,
     BoundedMultiSine,
     Campaign,
     VerifyError,
@@ -46,13 +47,25 @@ class SigLaw(AbstractController):
     k: jnp.ndarray
     gamma: jnp.ndarray
     rho: jnp.ndarray
+    claim: float = eqx.field(static=True)
 
-    def __init__(self, k, gamma, rho=0.0):
+    def __init__(self, k, gamma, rho=0.0, claim=1.0):
         self.k, self.gamma, self.rho = (jnp.asarray(v, dtype=float) for v in (k, gamma, rho))
+        self.claim = float(claim)
 
     def control(self, t, s, y, ref, d_hat):
         e = y[:1] - ref[0]
         return -self.k * sig(e, self.gamma) - self.rho * jnp.sign(e)
+
+    def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
+        """A user's own theorem, found by verify with no registration: entry 1 for ``V = |e|``
+        when ``sup |w| <= rho`` (times ``claim``: ``claim = 0.5`` is wrong on purpose)."""
+        x0s = np.asarray(x0s)
+        w, rho = context.disturbance_bound, float(self.rho)
+        res = [B.finite_time_bound(abs(x[0]), float(self.k), float(self.gamma)) for x in x0s]
+        hyps = [Hypothesis.check("sup |w| <= rho", w is not None and w <= rho, f"sup |w| <= {w} vs rho = {rho:g}", len(x0s))]
+        name = "entry 1" if self.claim == 1.0 else "half of entry 1 (wrong on purpose)"
+        return Guarantee.evaluate([self.claim * r.value for r in res], hyps, signal=context.signal, theorem=name)
 
 
 class BacksteppingFT(AbstractController):
@@ -76,13 +89,24 @@ class BacksteppingFT(AbstractController):
         z = x2 + self.k1 * sig(x1, self.a)
         return jnp.atleast_1d(phid - x1 - self.k2 * sig(z, self.a))
 
+    def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
+        """Theorem 1 of Zhao et al. written out (entry 1 on ``V = (x1^2 + z^2)/2``,
+        ``k = 2^gamma min(k1, k2)``, ``gamma = (1 + a)/2``), found by verify unregistered."""
+        k1, k2, a = float(self.k1), float(self.k2), float(self.a)
+        x1, x2 = x0s[:, 0], x0s[:, 1]
+        z = x2 + k1 * np.sign(x1) * np.abs(x1) ** a
+        V = 0.5 * (x1**2 + z**2)
+        gamma = (1 + a) / 2
+        v = [B.finite_time_bound(Vi, 2**gamma * min(k1, k2), gamma).value for Vi in V]
+        return Guarantee.evaluate(v, [], signal=context.signal, theorem="Theorem 1", B=len(v))
+
 
 def first_order_campaign(
     spec_changes=None, *, k=2.0, gamma=0.5, rho=0.0, actuator=None, bound="entry1", dt=1e-3, t1=4.0, mode="continuous"
 ):
     system = ClosedLoop(
         plant=IntegratorChain(1),
-        controller=SigLaw(k, gamma, rho),
+        controller=SigLaw(k, gamma, rho, claim={"entry1": 1.0, "half": 0.5}[bound]),
         reference=Constant(0.0),
         **({"actuator": actuator} if actuator is not None else {}),
     )
@@ -93,21 +117,10 @@ def first_order_campaign(
         chunk_size=12,
         band=1e-3,
         initial={"kind": "log_radii", "radius_min": 0.01, "radius_max": 10.0, "n_radii": 6, "relative": False},
-        bound={"kind": "none"},
     )
     if spec_changes:
         spec = spec.with_(**spec_changes)
-
-    def entry1(system, x0s, t0, t1, band):
-        res = [B.finite_time_bound(abs(x[0]), k, gamma) for x in x0s]
-        return BoundBatch(np.array([r.value for r in res]), np.array([r.applicable for r in res]), tuple(r.reason for r in res), "entry 1")
-
-    def half(system, x0s, t0, t1, band):
-        b = entry1(system, x0s, t0, t1, band)
-        return BoundBatch(0.5 * b.value, b.applicable, b.reason, "half of entry 1 (wrong on purpose)")
-
-    provider = {"entry1": entry1, "half": half}[bound]
-    return Campaign(spec, system, [1.0], SimConfig(t1=t1, dt=dt, mode=mode), bound_provider=provider)
+    return Campaign(spec, system, [1.0], SimConfig(t1=t1, dt=dt, mode=mode))
 
 
 # ------------------------------------------------------------------ closed forms
@@ -173,17 +186,7 @@ def test_backstepping_double_integrator_below_theorem1(tmp_path):
         band=1e-3,
         initial={"kind": "log_radii", "radius_min": 0.05, "radius_max": 20.0, "n_radii": 5, "relative": False, "components": "full"},
     )
-    gamma = (1 + a) / 2
-    kk = 2**gamma * min(k1, k2)
-
-    def theorem1(system, x0s, t0, t1, band):
-        x1, x2 = x0s[:, 0], x0s[:, 1]
-        z = x2 + k1 * np.sign(x1) * np.abs(x1) ** a
-        V = 0.5 * (x1**2 + z**2)
-        v = np.array([B.finite_time_bound(Vi, kk, gamma).value for Vi in V])
-        return BoundBatch(v, np.ones(len(v), bool), ("Theorem 1",) * len(v), "Theorem 1")
-
-    camp = Campaign(spec, system, [1.0, 0.0], SimConfig(t1=12.0, dt=1e-3, mode="continuous"), bound_provider=theorem1)
+    camp = Campaign(spec, system, [1.0, 0.0], SimConfig(t1=12.0, dt=1e-3, mode="continuous"))
     df = run_verify(camp, tmp_path, progress=False).summary
     assert (df["status"] == "ok").all()
     assert (df["verdict"] == "ok").all(), df[["run", "settling", "bound", "explanation"]]

@@ -26,7 +26,8 @@ from timebound.scenarios import load_scenario
 from timebound.sim import simulate
 from timebound.verify import BoundedMultiSine, get_campaign, group_names, run_verify
 from timebound.verify.campaign import _settling_from_signal
-from timebound.verify.providers import find_bound_provider
+from timebound.controllers import AbstractController
+from timebound.verify.providers import loop_guarantee
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -107,7 +108,9 @@ def test_rftsc_theorem2_provider_hypotheses():
         "zhao2010/case2", None,
         {"reference.params.delay": [0.0, 0.0], "controller.params.model.params.m1": 0.5, "controller.params.model.params.m2": 1.5},
     )
-    prov = find_bound_provider(system.controller)
+    def prov(s, x, t0, t1, band):
+        return loop_guarantee(s, x, t0, t1, band)
+
     x0s = np.array([[0.2, -0.5, 0.1, 0.3], [3.0, 2.0, 0.0, 0.0]])
 
     def with_w(amp):
@@ -117,15 +120,15 @@ def test_rftsc_theorem2_provider_hypotheses():
     ok = prov(with_w(0.6), x0s, 0.0, 10.0, 1e-3)  # ||w|| <= 0.6 sqrt(2) = 0.85 < b0 = 0.9
     assert ok.applicable.all()
     # equal to Theorem 1's constant on V4 = V2 (Remark 10), computed by the FTSC method
-    np.testing.assert_allclose(ok.value, np.asarray(system.controller.nominal.settling_time_bound(x0s[:, :2] - 1.0, x0s[:, 2:])), rtol=1e-12)
+    np.testing.assert_allclose(ok.bound, np.asarray(system.controller.nominal.settling_time_bound(x0s[:, :2] - 1.0, x0s[:, 2:])), rtol=1e-12)
     big = prov(with_w(0.7), x0s, 0.0, 10.0, 1e-3)  # 0.99 > b0
-    assert not big.applicable.any() and "is not <= b0 = 0.9" in big.reason[0]
+    assert not big.applicable.any() and "is not <= b0 = 0.9" in big.reasons[0]
     inexact, _, _ = _build("zhao2010/case2", None, {"reference.params.delay": [0.0, 0.0]})
     r = prov(inexact, x0s, 0.0, 10.0, 1e-3)
-    assert not r.applicable.any() and "model differs" in r.reason[0]
+    assert not r.applicable.any() and "model differs" in r.reasons[0]
     step, _, _ = _build("zhao2010/case2", None, {"controller.params.model.params.m1": 0.5, "controller.params.model.params.m2": 1.5})
     r = prov(step, x0s, 0.0, 10.0, 1e-3)  # q2d steps at 0.2 s: not a set-point
-    assert not r.applicable.any() and "set-point" in r.reason[0]
+    assert not r.applicable.any() and "set-point" in r.reasons[0]
 
 
 # ------------------------------------------------------------------ wang2024: fixed time
@@ -163,12 +166,12 @@ def test_ftsm_reaching_campaign_is_fixed_time_and_below_T1(tmp_path):
 
 def test_ftsm_tracking_bound_is_not_applicable_and_says_why():
     system, x0, cfg = _build("wang2024/reaching")
-    r = find_bound_provider(system.controller, "e")(system, x0[None], 0.0, 1.0, 1e-2)
-    assert not r.applicable[0] and "T2 has no closed form" in r.reason[0]
+    r = loop_guarantee(system, x0[None], 0.0, 1.0, 1e-2, "e")
+    assert not r.applicable[0] and "T2 has no closed form" in r.reasons[0]
     # Theorem 1's hypotheses: with the scenario's tip-force disturbance T1 does not apply
     tr, x0t, _ = _build("wang2024/tracking")
-    r = find_bound_provider(tr.controller, "S")(tr, x0t[None], 0.0, 1.0, 1e-6)
-    assert not r.applicable[0] and "disturbance" in r.reason[0]
+    r = loop_guarantee(tr, x0t[None], 0.0, 1.0, 1e-6, "S")
+    assert not r.applicable[0] and "disturbance" in r.reasons[0]
 
 
 # ------------------------------------------------------------------ auv2019: fixed time (bounds only)
@@ -179,18 +182,18 @@ def test_auv_blocks_expose_their_bounds():
     system, x0, cfg = scen.case("B_x001").build()
     # Lemma 4 / entry 13 with the paper's gains: the catalogue's test vector
     e13 = SV["catalogue"]["entry13"][0]
-    assert system.controller.settling_time_bound().value == pytest.approx(e13["value"], abs=2 * printed_tol(e13))
+    assert system.controller.chain_time_bound().value == pytest.approx(e13["value"], abs=2 * printed_tol(e13))
     # Lemma 3 / entry 12: the paper's gains fail the condition; the catalogue's gains give 1.1756464
-    assert not system.observer.settling_time_bound(0.0).applicable
+    assert not system.observer.lemma3_bound(0.0).applicable
     obs = eqx.tree_at(lambda o: o.phi1, system.observer, jnp.asarray(9.456))
     e12 = SV["catalogue"]["entry12"][0]
-    assert obs.settling_time_bound(0.0).value == pytest.approx(e12["value"], abs=2 * printed_tol(e12))
-    r = find_bound_provider(system.controller)(system, x0[None], 0.0, cfg.t1, 1e-3)
+    assert obs.lemma3_bound(0.0).value == pytest.approx(e12["value"], abs=2 * printed_tol(e12))
+    r = loop_guarantee(system, x0[None], 0.0, cfg.t1, 1e-3)
     assert not r.applicable[0]
     ft, _, _ = scen.case("B_finite_time_x001").build()
-    assert "K = 0" in ft.controller.settling_time_bound().reason
+    assert "K = 0" in ft.controller.chain_time_bound().reason
     pr, _, _ = scen.case("B_printed_gamma_x001").build()
-    assert "recurrence" in pr.controller.settling_time_bound().reason
+    assert "recurrence" in pr.controller.chain_time_bound().reason
 
 
 # ------------------------------------------------------------------ ptsmc2025: predefined time
@@ -198,7 +201,9 @@ def test_auv_blocks_expose_their_bounds():
 
 def test_ptsmc_provider_admissible_set_band_and_user_time():
     system, x0, cfg = _build("ptsmc2025/example_a", "case2", {"controller.params.k_b": 20.0})
-    prov = find_bound_provider(system.controller)
+    def prov(s, x, t0, t1, band):
+        return loop_guarantee(s, x, t0, t1, band)
+
     ctrl, obs = system.controller, system.observer
     x0s = np.array([[0.5, 0.0], [1.9, 1.0], [2.9, 1.0], [-3.0, -2.0]])
     r = prov(system, x0s, 0.0, 3.0, 0.02)
@@ -209,10 +214,10 @@ def test_ptsmc_provider_admissible_set_band_and_user_time():
     np.testing.assert_array_equal(r.applicable, np.abs(s0) < 20.0)
     assert r.applicable[:2].all() and not r.applicable[2:].any()
     # T_o b_min / b + T_c + T_s with b = m0 / m = 2 / 2.6 (case 2: mass +30 %)
-    np.testing.assert_allclose(r.value[:2], 0.5 * 2.6 / 2.0 + 0.5 + 1.0, rtol=1e-12)
-    assert "admissible set" in r.reason[2]
+    np.testing.assert_allclose(r.bound[:2], 0.5 * 2.6 / 2.0 + 0.5 + 1.0, rtol=1e-12)
+    assert "admissible set" in r.reasons[2]
     below = prov(system, x0s, 0.0, 3.0, 1e-3)
-    assert not below.applicable.any() and "surface precision eps = 0.02" in below.reason[0]
+    assert not below.applicable.any() and "surface precision eps = 0.02" in below.reasons[0]
     assert float(obs.T_o) == 0.5 and ctrl.surface.eps == 0.02
 
 
@@ -226,7 +231,9 @@ def test_packaged_campaigns_and_reviewers_group():
     assert sliding.radii.max() / sliding.nominal_error == pytest.approx(1e6)
     for name in groups["reviewers"] + ("zhao2010-rftsc",):
         camp = get_campaign(name)
-        assert "no_provider" not in camp.bound_provider.__qualname__, name  # a registered theorem
+        # the controller states its own theorem (not the protocol's "no theorem" default)
+        assert type(camp.block).settling_guarantee is not AbstractController.settling_guarantee, name
+        assert camp.nominal_guarantee.theorem != "no theorem", name
 
 
 @pytest.mark.slow
@@ -320,7 +327,7 @@ def test_replay_of_a_signal_campaign_matches_its_row(tmp_path):
     row = df.loc[11]
     assert rep.seed == row["seed"]
     assert rep.settling == pytest.approx(row["settling"], abs=1e-12)
-    assert rep.bound.value[0] == pytest.approx(row["bound"], rel=1e-12)
+    assert rep.bound.bound[0] == pytest.approx(row["bound"], rel=1e-12)
     assert (tmp_path / "replay_11.nc").exists()
 
 

@@ -40,6 +40,7 @@ from ..math import homogeneous_exponents, is_hurwitz_polynomial, sig
 from ..observers.ftsmdo import LumpedChainModel, _scalar
 from ..plants.base import AbstractPlant
 from ..signals import AbstractDisturbance
+from ..guarantee import Guarantee, GuaranteeContext, Hypothesis
 from .base import AbstractController
 
 __all__ = [
@@ -222,7 +223,7 @@ class AdaptiveFixedTimeSMC(AbstractController):
         return {"s": self.sliding_variable(t, s, y, ref, d_hat), "u_n": s["u_n"], "phi_hat": s["phi_hat"]}
 
     # ---------------------------------------------------------------- bound
-    def settling_time_bound(self, Q=None, Q1=None, r: float | None = None):
+    def chain_time_bound(self, Q=None, Q1=None, r: float | None = None):
         """``T2`` of the sliding phase ``s = 0`` (error chain (36)): Lemma 4, eq. (18) of
         seed 002 (catalogue entry 13, :func:`timebound.bounds.bi_limit_chain_bound`) for
         this controller's ``k``, ``K`` and end exponents. Not applicable for ``K = 0`` (the
@@ -241,6 +242,44 @@ class AdaptiveFixedTimeSMC(AbstractController):
                 and np.allclose(eta, homogeneous_exponents(n, float(eta[-1])), rtol=1e-12, atol=0)):
             return bounds._na("the exponents are not the Bhat-Bernstein recurrence of Lemma 4 (printed_reverse order)", 13, src)
         return bounds.bi_limit_chain_bound(k, K, float(gamma[-1]), float(eta[-1]), Q, Q1, r)
+
+    def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
+        """Seed 002 eq. (31) (catalogue entry 14) for the tracking error: ``T <= T1 + T2`` with
+        ``T1`` the FTSMDO time of Lemma 3, eq. (12) (entry 12, the observer's own
+        :meth:`~timebound.observers.FTSMDO.settling_guarantee` for ``"d_hat error"``) and
+        ``T2`` the chain time of Lemma 4, eq. (18) (entry 13, :meth:`chain_time_bound`). As the
+        catalogue notes, the seed's sum omits the finite-time reaching of ``s``; it is checked
+        as printed."""
+        from .. import bounds
+        from ..observers.ftsmdo import FTSMDO
+
+        name = "auv2019 eq. (31): T1 (Lemma 3) + T2 (Lemma 4)"
+        B = int(np.shape(x0s)[0])
+        if context.signal != "e":
+            return Guarantee.not_applicable(
+                B, f"eq. (31) bounds the tracking error 'e', not {context.signal!r}", signal=context.signal, theorem=name,
+                name="signal e",
+            )
+        obs = context.observer
+        has = isinstance(obs, FTSMDO)
+        hyps = [Hypothesis.check(
+            "an FTSMDO observer (T1)", has,
+            f"the observer is {type(obs).__name__}" if has else "the loop has no FTSMDO (eq. (31) needs the observer time T1)", B,
+        )]
+        if not has:
+            return Guarantee.evaluate(np.inf, hyps, signal="e", theorem=name, B=B)
+        T1 = obs.settling_guarantee(x0s, context.with_signal("d_hat error"))
+        hyps += [Hypothesis(f"T1: {h.name}", h.holds, h.detail) for h in T1.hypotheses]
+        T2 = self.chain_time_bound()
+        hyps.append(Hypothesis.check("T2: Lemma 4 (eq. (18))", T2.applicable, T2.reason.removeprefix("not applicable, because "), B))
+        if not (bool(np.all(T1.applicable)) and T2.applicable):
+            return Guarantee.evaluate(np.inf, hyps, signal="e", theorem=name, B=B)
+        total = bounds.cascade_bound(float(T1.bound[0]), T2)
+        hyps.append(Hypothesis.check("T1 + T2 finite", total.applicable, total.reason.removeprefix("not applicable, because "), B))
+        return Guarantee.evaluate(
+            total.value, hyps, signal="e", theorem=name, B=B,
+            statement=f"{name} = {total.value:.6g} s (reaching of s not included)" if total.applicable else "",
+        )
 
 
 def high_order_finite_time_smc(model: LumpedChainModel, k, gamma_n: float = 19 / 20, **kw) -> AdaptiveFixedTimeSMC:

@@ -45,6 +45,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float
 
+from ..guarantee import Guarantee, GuaranteeContext, Hypothesis, actuator_is_ideal, model_is_exact
 from ..math import sig, spd_solve
 from ..plants.manipulator import AbstractManipulator
 from .base import AbstractController
@@ -228,6 +229,56 @@ def _solve_mass(model: AbstractManipulator, q: Array, v: Array) -> Array:
     return spd_solve(model.mass_matrix(q), v)
 
 
+# ----------------------------------------------------------------------------- guarantees
+def _signal_is_e(B: int, context: GuaranteeContext, theorem: str) -> Hypothesis:
+    return Hypothesis.check(
+        "the signal is the tracking error e",
+        context.signal == "e",
+        f"{theorem} bounds the tracking error 'e', not {context.signal!r}",
+        B,
+    )
+
+
+def _setpoint_hypotheses(B: int, context: GuaranteeContext) -> list[Hypothesis]:
+    """The hypotheses Theorems 1 and 2 of seed 004 share: an ideal actuator and a set-point (A4)."""
+    act = context.actuator
+    return [
+        Hypothesis.check(
+            "ideal actuator",
+            actuator_is_ideal(act),
+            "the actuator is ideal" if actuator_is_ideal(act) else f"the actuator is {type(act).__name__}, not ideal",
+            B,
+        ),
+        Hypothesis.check(
+            "(A4) set-point reference",
+            context.setpoint is not None,
+            "the reference is a set-point over the horizon (A4)"
+            if context.setpoint is not None
+            else "the reference is not a set-point over the horizon (A4)",
+            B,
+        ),
+    ]
+
+
+def _setpoint_bound(ftsc: FTSC, x0s: np.ndarray, context: GuaranteeContext) -> np.ndarray:
+    """Theorem 1/2's constant on ``(x1, x2) = (q(t0) - q_d, q'(t0))`` per run (``inf`` without a set-point)."""
+    if context.setpoint is None:
+        return np.full(x0s.shape[0], np.inf)
+    n = ftsc.model.n_joints
+    qd = np.asarray(context.setpoint)
+    return np.asarray(ftsc.settling_time_bound(x0s[:, :n] - qd, x0s[:, n : 2 * n]))
+
+
+def _singularity_regularisation(floor) -> str | None:
+    name = _singularity_name(floor)
+    return None if name == "literal" else f"singularity={name} (delta floor of rule (8), spec-004 §7.2)"
+
+
+def _join(*parts: str | None) -> str | None:
+    found = [p for p in parts if p]
+    return "; ".join(found) if found else None
+
+
 # ----------------------------------------------------------------------------- FTSC (7)
 class FTSC(AbstractController):
     """Finite-time set-point law (7) of Zhao et al. with the derivative rule (8).
@@ -293,6 +344,36 @@ class FTSC(AbstractController):
         x2_0 = jnp.zeros_like(x1_0) if x2_0 is None else jnp.asarray(x2_0, dtype=float)
         z_0 = x2_0 + self.k1 * sig(x1_0, self.alpha)
         return theorem_settling_time_bound(self.k1, self.k2, self.alpha, x1_0, z_0)
+
+    def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
+        """Zhao et al. (seed 004) Theorem 1, eqs. (10)–(16): ``T <= V2^(1-gamma)(0)/(k (1-gamma))``
+        (:meth:`settling_time_bound`) for the tracking error, with the exact model, no
+        disturbance (``rho = 0``), an ideal actuator and a set-point (A4)."""
+        name = "zhao2010 Theorem 1"
+        x0s = np.asarray(x0s, dtype=float)
+        B = x0s.shape[0]
+        exact = model_is_exact(self.model, context.plant)
+        free = context.disturbance_free
+        hyps = [
+            _signal_is_e(B, context, name),
+            Hypothesis.check(
+                "rho = 0: exact model",
+                exact,
+                "the controller's model is the plant" if exact else "the controller's model differs from the plant (Theorem 1 needs rho = 0)",
+                B,
+            ),
+            Hypothesis.check(
+                "rho = 0: no disturbance",
+                free,
+                "no disturbance acts" if free else "a disturbance acts (Theorem 1 needs rho = 0; RFTSC's Theorem 2 covers it)",
+                B,
+            ),
+            *_setpoint_hypotheses(B, context),
+        ]
+        return Guarantee.evaluate(
+            _setpoint_bound(self, x0s, context), hyps, signal=context.signal, theorem=name,
+            regularisation=_singularity_regularisation(self.delta_floor), B=B,
+        )
 
     def describe(self) -> dict:
         return {"law": "FTSC (7)", "singularity": self.singularity}
@@ -364,6 +445,59 @@ class RFTSC(AbstractController):
         """Theorem 2: ``T4 <= t0 + V4^(1-gamma)(t0) / (k (1 - gamma))`` (returned relative to
         ``t0``); valid only where (A3) holds along the trajectory."""
         return self.nominal.settling_time_bound(x1_0, x2_0)
+
+    def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
+        """Zhao et al. (seed 004) Theorem 2, eqs. (17)–(24): for law (17) with (A3)
+        ``||rho|| <= b0 + b1 ||q|| + b2 ||q'||^2``, ``T <= V4^(1-gamma)(0)/(k (1-gamma))`` (the
+        Theorem 1 constant, :meth:`settling_time_bound`). With the exact model ``rho`` is the
+        disturbance torque ``w``, and (A3) is guaranteed by ``sup ||w|| <= b0``. With another
+        model (A3) would have to cover the model error: at the set-point (``q' = q'' = 0``)
+        ``rho`` is the gravity mismatch ``G0(q_d) - G(q_d)``, reported against
+        ``b0 + b1 ||q_d||`` (spec-004 finding 4: in the paper's Case 2 it exceeds it). The
+        boundary-layer law (25) (``eps > 0``) is checked against the same bound, although
+        Remark 11 gives it only practical convergence (its regularisation)."""
+        name = "zhao2010 Theorem 2"
+        x0s = np.asarray(x0s, dtype=float)
+        B = x0s.shape[0]
+        b = np.asarray(self.b)
+        b0 = float(b[0])
+        exact = model_is_exact(self.nominal.model, context.plant)
+        if exact:
+            a3_model = "exact model: rho is the disturbance torque w"
+        else:
+            a3_model = "the controller's model differs from the plant: (A3) would have to cover the model error"
+            if context.setpoint is not None and context.plant is not None:
+                qd = jnp.asarray(context.setpoint, dtype=float)
+                zero = jnp.zeros_like(qd)
+                rho = float(np.linalg.norm(np.asarray(self.model.bias(qd, zero)) - np.asarray(context.plant.bias(qd, zero))))
+                cap = float(np.asarray(uncertainty_bound(qd, zero, self.b)))
+                verdict = "violated there (spec-004 finding 4)" if rho > cap else "not checked away from the set-point"
+                a3_model += f"; at the set-point ||rho|| = {rho:.4g} (gravity mismatch) vs b0 + b1 ||q_d|| = {cap:.4g}: {verdict}"
+            else:
+                a3_model += " (spec-004 finding 4: it does not)"
+        wbar = context.disturbance_bound
+        if wbar is None:
+            a3_w, w_ok = "no bound on ||w|| is known for the loop's disturbance", False
+        elif wbar <= b0:
+            a3_w, w_ok = f"sup ||w|| <= {wbar:.3g} <= b0 = {b0:g}", True
+        else:
+            a3_w, w_ok = f"sup ||w|| <= {wbar:.4g} is not <= b0 = {b0:g} ((A3) not guaranteed)", False
+        hyps = [
+            _signal_is_e(B, context, name),
+            Hypothesis.check("(A3) covers the model error", exact, a3_model, B),
+            Hypothesis.check("(A3) sup ||w|| <= b0", w_ok, a3_w, B),
+            *_setpoint_hypotheses(B, context),
+        ]
+        law = "law (17)" if self.eps is None else f"boundary layer (25), eps = {float(self.eps):g}"
+        statement = f"{name} ({law}; {a3_w})" if w_ok else ""
+        return Guarantee.evaluate(
+            _setpoint_bound(self.nominal, x0s, context), hyps, signal=context.signal, theorem=name,
+            regularisation=self._regularisation(), statement=statement, B=B,
+        )
+
+    def _regularisation(self) -> str | None:
+        layer = None if self.eps is None else f"boundary layer (25): eps={float(self.eps):g}"
+        return _join(layer, _singularity_regularisation(self.nominal.delta_floor))
 
     def describe(self) -> dict:
         return {
@@ -445,6 +579,15 @@ class RobustASC(AbstractController):
     def signals(self, t, s, y, ref, d_hat):
         q, qd, _, z = self.nominal.errors(y, ref)
         return {"z": z, "rho_bound": uncertainty_bound(q, qd, self.b)}
+
+    def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
+        """None: law (27) is asymptotic (Remark 12, ``alpha = 1``), so no finite settling time
+        is claimed; the result still names the boundary layer when ``eps`` is set."""
+        layer = None if self.eps is None else f"boundary layer (25): eps={float(self.eps):g}"
+        return Guarantee.not_applicable(
+            int(np.shape(x0s)[0]), "the robust ASC (27) is asymptotic (Remark 12): no finite settling time is claimed",
+            signal=context.signal, theorem="zhao2010 Remark 12", name="finite-time law", regularisation=layer,
+        )
 
     def describe(self) -> dict:
         return {"law": "robust ASC (27)", "robust_term": "unit_vector" if self.eps is None else "boundary_layer"}
@@ -532,6 +675,15 @@ class SaturatedFTSC(AbstractController):
 
     def describe(self) -> dict:
         return {"law": "saturated FTSC (Remark 13)", "sat_form": self.sat_form, "singularity": self.singularity}
+
+    def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
+        """None: Remark 13 claims local finite-time stability without a settling-time bound
+        (spec-004 §7.1); the result names the delta floor when it is used."""
+        return Guarantee.not_applicable(
+            int(np.shape(x0s)[0]), "Remark 13 states local finite-time stability only, with no settling-time bound",
+            signal=context.signal, theorem="zhao2010 Remark 13", name="settling-time bound stated",
+            regularisation=_singularity_regularisation(self.delta_floor),
+        )
 
 
 # ----------------------------------------------------------------------------- Hong et al. (4), (5)

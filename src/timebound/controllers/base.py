@@ -6,7 +6,10 @@ import abc
 
 import equinox as eqx
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Bool, Float, PyTree
+
+from ..guarantee import Guarantee, GuaranteeContext
 
 
 class AbstractController(eqx.Module):
@@ -115,3 +118,23 @@ class AbstractController(eqx.Module):
             The loop, with this block's links to the other blocks set.
         """
         return system
+
+    def settling_guarantee(self, x0s: Float[Array, "B nx"], context: GuaranteeContext) -> Guarantee:
+        """The settling-time guarantee this law's theorem gives for ``context.signal``.
+
+        Arguments:
+            x0s: initial plant states of ``B`` runs, shape ``(B, n_states)``.
+            context: the rest of the loop and what is known about it
+                (:class:`~timebound.guarantee.GuaranteeContext`: signal, horizon, band,
+                plant, actuator, observer, set-point, disturbance bounds).
+
+        Returns:
+            A :class:`~timebound.guarantee.Guarantee`: the bound per run (``inf`` where it does
+            not apply), applicability, every hypothesis checked with its numbers, the signal,
+            the theorem cited and the regularisation of the implementation. The default is
+            "not applicable" (no theorem); a law with a theorem overrides this method.
+        """
+        B = int(np.shape(x0s)[0])
+        return Guarantee.not_applicable(
+            B, f"{type(self).__name__} states no settling-time theorem for signal {context.signal!r}", signal=context.signal
+        )

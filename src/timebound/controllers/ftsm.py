@@ -41,6 +41,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from ..guarantee import Guarantee, GuaranteeContext, Hypothesis, actuator_is_ideal, model_is_exact, observer_is_silent
 from ..math import safe_pow, sig
 from ..plants.manipulator import AbstractManipulator
 from .base import AbstractController
@@ -185,6 +186,60 @@ class IntegralFTSM(AbstractController):
         c = self.reaching_constants()
         fn = bounds.least_fixed_time_bound if least else bounds.polyakov_bound
         return fn(c["A"], c["B"], c["p"], c["q"], 1.0)
+
+    def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
+        """Wang et al. (seed 001) Theorem 1 with Lemma 1 (spec-001 §6.3, catalogue entry 3).
+
+        ``signal = "S"``: the sliding variable of surface (11)/(26) reaches 0 within
+        ``T1 = 1/(A (1 - p)) + 1/(B (q - 1))`` from *any* ``S(0)`` (fixed time,
+        :meth:`reaching_time_bound`); needs ``varpi = 0`` (exact model, no disturbance, an
+        observer silent at zero error, ideal actuator). ``signal = "e"``: not applicable —
+        after ``T1`` the sliding dynamics are fixed-time by bi-limit homogeneity
+        (spec-001 §6.1), but ``T2`` has no closed form."""
+        B = int(np.shape(x0s)[0])
+        if context.signal == "e":
+            return Guarantee.not_applicable(
+                B,
+                "the sliding phase's fixed time T2 has no closed form (spec-001 §6.1: bi-limit homogeneity, T2 only estimated numerically)",
+                signal="e", theorem="wang2024 Theorem 1 (T1 + T2)", name="closed-form T2",
+            )
+        name = "wang2024 Theorem 1 (T1, Lemma 1 = entry 3)"
+        if context.signal != "S":
+            return Guarantee.not_applicable(
+                B, f"{name} bounds the sliding variable 'S' (and 'e' has no closed form), not {context.signal!r}",
+                signal=context.signal, theorem=name, name="signal S",
+            )
+        exact = model_is_exact(self.model, context.plant)
+        free = context.disturbance_free
+        ideal = actuator_is_ideal(context.actuator)
+        n_states = 2 * self.model.n_joints if context.plant is None else context.plant.n_states
+        silent = observer_is_silent(context.observer, n_states)
+        res = self.reaching_time_bound()
+        hyps = [
+            Hypothesis.check(
+                "varpi = 0: exact model", exact,
+                "the controller's model is the plant" if exact
+                else "the controller's model differs from the plant (Theorem 1 is stated for varpi = 0)", B,
+            ),
+            Hypothesis.check(
+                "varpi = 0: no disturbance", free,
+                "no disturbance acts" if free
+                else "a disturbance acts (Theorem 1 is stated for varpi = 0; with the FTDO S only reaches a band)", B,
+            ),
+            Hypothesis.check(
+                "ideal actuator", ideal,
+                "the actuator is ideal" if ideal else f"the actuator is {type(context.actuator).__name__}, not ideal", B,
+            ),
+            Hypothesis.check(
+                "d_hat = 0: silent observer", silent,
+                "the observer's estimate is zero at zero error" if silent
+                else f"the observer {type(context.observer).__name__} does not start at zero estimate", B,
+            ),
+            Hypothesis.check("Lemma 1 conditions", res.applicable, res.reason.removeprefix("not applicable, because "), B),
+        ]
+        return Guarantee.evaluate(
+            res.value, hyps, signal="S", theorem=name, statement=f"{name}: T1 = {res.value:.6g} s" if res.applicable else "", B=B,
+        )
 
 
 class ReferenceFTSM30(AbstractController):

@@ -36,11 +36,13 @@ import dataclasses
 import math
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 import scipy.optimize
 from jaxtyping import Array, ArrayLike, Float
 
+from ..guarantee import Guarantee, GuaranteeContext, Hypothesis
 from ..math import safe_pow, sig
 from ..plants.manipulator import AbstractManipulator
 from ..predefined import practical_neighbourhood
@@ -304,6 +306,64 @@ class PredefinedTimeBLFController(AbstractController):
         if not (T_o >= 0 and math.isfinite(T_o)):
             raise ValueError(f"T_o={T_o!r}: must be a finite number >= 0")
         return float(T_o) + self.T_c + self.surface.T_s
+
+    def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
+        """Seed 003 (spec-003 §5, Theorem 2; claim P7) for the tracking error: every run with
+        ``|s(0)| < k_b`` settles in any band ``>= eps`` by the user-set time
+        ``T_o b_min / b + T_c + T_s`` (:meth:`settling_time_bound`, ideal statement, with the
+        PTNDO's own guarantee ``T_o b_min / b`` for ``"d_hat error"``, ``b`` the input-gain
+        ratio at ``q(0)``). Runs outside the BLF's admissible set are "not applicable"; the
+        actuator may lose effectiveness or add a bias (an :class:`ActuatorFault`)."""
+        from ..actuators import ActuatorFault
+        from ..guarantee import actuator_is_ideal
+        from ..observers.ptndo import PTNDO
+
+        name = "ptsmc2025 user-set time T_o + T_c + T_s"
+        x0s = np.asarray(x0s, dtype=float)
+        B = x0s.shape[0]
+        if context.signal != "e":
+            return Guarantee.not_applicable(
+                B, f"Theorem 2 bounds the tracking error 'e', not {context.signal!r}", signal=context.signal, theorem=name, name="signal e"
+            )
+        eps = self.surface.eps
+        band_ok = not context.band < eps * (1 - 1e-12)
+        obs = context.observer
+        act = context.actuator
+        act_ok = actuator_is_ideal(act) or isinstance(act, ActuatorFault)
+        hyps = [
+            Hypothesis.check(
+                "band >= eps", band_ok,
+                f"the band {context.band:g} is >= the surface precision eps = {eps:g}" if band_ok
+                else f"the band {context.band:g} is below the surface precision eps = {eps:g} (|e| < eps converges exponentially)", B,
+            ),
+            Hypothesis.check(
+                "a PTNDO observer", isinstance(obs, PTNDO),
+                f"the observer is {type(obs).__name__}" if isinstance(obs, PTNDO)
+                else "the loop has no PTNDO (Theorem 2 needs the predefined-time observer)", B,
+            ),
+            Hypothesis.check(
+                "actuator: loss of effectiveness and bias only", act_ok,
+                f"the actuator is {type(act).__name__}" + ("" if act_ok else " (Theorem 2 allows loss of effectiveness and bias only)"), B,
+            ),
+        ]
+        if not (band_ok and act_ok and isinstance(obs, PTNDO)) or context.reference0 is None:
+            if context.reference0 is None:
+                hyps.append(Hypothesis.check("reference known at t0", False, "the reference at t0 is not given", B))
+            return Guarantee.evaluate(np.inf, hyps, signal="e", theorem=name, B=B)
+        ref = jnp.asarray(context.reference0)
+        s0 = np.asarray(jax.vmap(lambda x: self.sliding_variable(x, ref))(jnp.asarray(x0s)))
+        adm = np.all(self.admissible(s0), axis=1)
+        kb = float(np.min(np.asarray(self.k_b)))
+        hyps.append(Hypothesis.check(
+            "|s(0)| < k_b (BLF admissible set)", adm,
+            [f"|s(0)| = {np.max(np.abs(s0[i])):.4g} " + (f"< k_b = {kb:g}" if adm[i] else f"is not < k_b = {kb:g} (outside the BLF's admissible set)")
+             for i in range(B)], B,
+        ))
+        T_o = obs.settling_guarantee(x0s, context.with_signal("d_hat error"))
+        hyps += [Hypothesis(f"PTNDO: {h.name}", h.holds, h.detail) for h in T_o.hypotheses]
+        # the PTNDO's error obeys sigma' = D_a - b D_hat: Lemma 3 with the gain scaled by b
+        values = np.array([self.settling_time_bound(T_o=float(T_o.bound[i])) if T_o.applicable[i] else np.inf for i in range(B)])
+        return Guarantee.evaluate(values, hyps, signal="e", theorem=name, B=B)
 
     def run_settling_time_bound(self, y0, ref0, band: float) -> np.ndarray:
         """Per-run version of :meth:`settling_time_bound` for an estimate that is exact from

@@ -7,7 +7,10 @@ import abc
 
 import equinox as eqx
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Bool, Float, PyTree
+
+from ..guarantee import Guarantee, GuaranteeContext
 
 
 class AbstractObserver(eqx.Module):
@@ -100,6 +103,26 @@ class AbstractObserver(eqx.Module):
             The loop, with this block's links to the other blocks set.
         """
         return system
+
+    def settling_guarantee(self, x0s: Float[Array, "B nx"], context: GuaranteeContext) -> Guarantee:
+        """The settling-time guarantee this observer's theorem gives for ``context.signal``
+        (typically ``"d_hat error"``, the estimation error, or an auxiliary variable).
+
+        Arguments:
+            x0s: initial plant states of ``B`` runs, shape ``(B, n_states)`` (the observer
+                starts at ``init(y0)``).
+            context: the rest of the loop and what is known about it
+                (:class:`~timebound.guarantee.GuaranteeContext`).
+
+        Returns:
+            A :class:`~timebound.guarantee.Guarantee` (see
+            :meth:`timebound.controllers.AbstractController.settling_guarantee`). The default
+            is "not applicable" (no theorem).
+        """
+        B = int(np.shape(x0s)[0])
+        return Guarantee.not_applicable(
+            B, f"{type(self).__name__} states no settling-time theorem for signal {context.signal!r}", signal=context.signal
+        )
 
 
 class NoObserver(AbstractObserver):

@@ -39,6 +39,7 @@ from jaxtyping import Array, Float
 
 from ..math import sig
 from ..plants.manipulator import AbstractManipulator
+from ..guarantee import Guarantee, GuaranteeContext, Hypothesis
 from .base import AbstractObserver
 
 Switching = Literal["tanh", "sign"]
@@ -200,6 +201,45 @@ class FTDO(AbstractObserver):
             if not cond.satisfied:
                 res = dataclasses.replace(res, applicable=False, reason=f"{res.reason}; FTDO gain condition fails: {cond.reason}".lstrip("; "))
         return res
+
+    def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
+        """Wang et al. (seed 001), eqs. (21)–(22) with Lemma 1 (spec-001 §2, §7.1, catalogue
+        entry 3) for ``signal = "d_hat error"``: ``xi -> 0`` within ``T_o``
+        (:meth:`settling_time_bound`) when ``mu4 >= sup |varpi|`` per joint
+        (``context.lumped_bound``, rad/s²) and the injection switches with ``sign(xi)``. The
+        default ``tanh`` injection (slope ``lambda3``) is a regularisation: practical
+        convergence only (:meth:`practical_error_bound`)."""
+        name = "wang2024 FTDO (21)-(22), Lemma 1 (entry 3): T_o"
+        B = int(np.shape(x0s)[0])
+        tanh = f"tanh switching, lambda3 = {float(self.lambda3):g}" if self.switching == "tanh" else None
+        if context.signal not in ("d_hat error", "xi"):
+            return Guarantee.not_applicable(
+                B, f"{name} bounds the estimation error ('d_hat error', or its recorded 'xi'), not {context.signal!r}", signal=context.signal,
+                theorem=name, name="signal d_hat error", regularisation=tanh,
+            )
+        mu4 = self._joint(self.mu4)
+        if context.lumped_bound is None:
+            gain = Hypothesis.check("mu4 >= sup|varpi|", False, "no bound on sup|varpi| (the lumped disturbance) is known", B)
+        else:
+            wbar = np.broadcast_to(np.asarray(context.lumped_bound, dtype=float), mu4.shape)
+            ok = bool(np.all(mu4 >= wbar))
+            j = int(np.argmin(mu4 - wbar))
+            gain = Hypothesis.check(
+                "mu4 >= sup|varpi|", ok,
+                f"mu4 = {mu4.tolist()} vs sup|varpi| = {wbar.tolist()}"
+                + ("" if ok else f": mu4[{j}] = {mu4[j]:g} < sup|varpi_{j}| = {wbar[j]:g} (rule: mu4 >= varpi_bar)"), B,
+            )
+        sign = Hypothesis.check(
+            "sign(xi) switching", self.switching == "sign",
+            "switching='sign'" if self.switching == "sign"
+            else "switching='tanh': the fixed-time proof needs sign(xi); the tanh observer is practical", B,
+        )
+        res = self.settling_time_bound()
+        lemma = Hypothesis.check("Lemma 1 conditions", res.applicable, res.reason.removeprefix("not applicable, because "), B)
+        return Guarantee.evaluate(
+            res.value, [gain, sign, lemma], signal=context.signal, theorem=name, regularisation=tanh,
+            statement=f"{name} = {res.value:.6g} s" if res.applicable else "", B=B,
+        )
 
     def min_injection_slope(self) -> np.ndarray:
         """``kappa_min = min_{xi > 0} d varpi_hat / d xi`` per joint (tanh variant; spec-001 §7.1).

@@ -41,6 +41,7 @@ from jaxtyping import Array, Float
 from ..math import sig
 from ..plants.base import AbstractPlant
 from ..signals import AbstractReference
+from ..guarantee import Guarantee, GuaranteeContext, Hypothesis
 from .base import AbstractObserver
 
 __all__ = ["LumpedChainModel", "SlidingAuxiliary", "FTSMDO", "Initial"]
@@ -197,13 +198,46 @@ class FTSMDO(AbstractObserver):
     def signals(self, t, s, y, u):
         return {"sigma": self.aux.sigma(s[0], y), "observer_y": s[1]}
 
-    def settling_time_bound(self, rate_bound: float = 0.0, eps: float | None = None):
+    def lemma3_bound(self, rate_bound: float = 0.0, eps: float | None = None):
         """``T1`` of Lemma 3, eq. (12) of seed 002 (catalogue entry 12,
         :func:`timebound.bounds.fixed_time_super_twisting_bound`) for this observer's gains and
-        ``rate_bound = L >= sup |D'|``. Not applicable when ``eta <= L`` or
-        ``phi1 <= M h(phi1)`` (the seed's gains fail already at ``L = 0``); valid only for
-        ``sigma(0) = 0`` and ``y(0) + D(0) = 0``."""
+        ``rate_bound = L >= sup |D'|``, as a :class:`~timebound.bounds.BoundResult`. Not
+        applicable when ``eta <= L`` or ``phi1 <= M h(phi1)`` (the seed's gains fail already
+        at ``L = 0``); valid only for ``sigma(0) = 0`` and ``y(0) + D(0) = 0``."""
         from .. import bounds
 
         return bounds.fixed_time_super_twisting_bound(float(self.phi1), float(self.phi2), float(self.eta), float(self.p), float(rate_bound), eps)
+
+    def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
+        """Seed 002 Lemma 3, eq. (12) (catalogue entry 12) for ``signal = "d_hat error"``: the
+        estimate of the lumped disturbance ``D`` is exact after ``T1`` (:meth:`lemma3_bound`)
+        with ``L = context.lumped_rate_bound`` (``L = 0`` for a disturbance-free loop). As
+        printed, valid only for ``sigma(0) = 0`` and ``y(0) + D(0) = 0`` (entry 12)."""
+        name = "auv2019 Lemma 3, eq. (12) (entry 12)"
+        B = int(np.shape(x0s)[0])
+        if context.signal not in ("d_hat error", "sigma"):
+            return Guarantee.not_applicable(
+                B, f"{name} bounds the estimation error ('d_hat error', or its recorded 'sigma'), not {context.signal!r}", signal=context.signal, theorem=name,
+                name="signal d_hat error",
+            )
+        if context.lumped_rate_bound is not None:
+            L = float(np.max(np.asarray(context.lumped_rate_bound, dtype=float)))
+        elif context.disturbance_free:
+            L = 0.0
+        else:
+            L = None
+        known = Hypothesis.check(
+            "L >= sup |D'| known", L is not None,
+            f"L = {L:g} bounds |D'|" if L is not None else "a bound L on |D'| of the lumped disturbance is not known for this loop", B,
+        )
+        if L is None:
+            return Guarantee.evaluate(np.inf, [known], signal=context.signal, theorem=name, B=B)
+        res = self.lemma3_bound(L)
+        gains = Hypothesis.check(
+            "eta > L and phi1 > M h(phi1)", res.applicable, res.reason.removeprefix("not applicable, because "), B
+        )
+        return Guarantee.evaluate(
+            res.value, [known, gains], signal=context.signal, theorem=name,
+            statement=f"{name}: T1 = {res.value:.6g} s" if res.applicable else "", B=B,
+        )
 

@@ -41,6 +41,7 @@ from jaxtyping import Array, Float
 
 from ..math import sig
 from ..plants.manipulator import AbstractManipulator
+from ..guarantee import Guarantee, GuaranteeContext, Hypothesis
 from .eso import AbstractManipulatorESO, _split_measurement, check_eso_gains, initial_offset, inverse_inertia_bounds
 
 __all__ = ["FxTESDO", "observer_exponents"]
@@ -162,3 +163,25 @@ class FxTESDO(AbstractManipulatorESO):
     def signals(self, t, s, y, u):
         q, _ = _split_measurement(y, self.model.n_joints)
         return {"q_hat": s[0], "qd_hat": s[1], "obs_e1": s[0] - q}
+
+    def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
+        """Gao et al. (2021), Theorem 1 (eq. (7), Appendix A; spec-000 §3): the error system
+        (8) is fixed-time stable when (C2) ``k1 k2 > k3 lambda_M`` holds and ``alpha, beta``
+        are "close enough" to 1. The paper gives no computable bound on the settling time
+        (nor on how close), so the guarantee is never applicable; the hypotheses report (C2)
+        with its numbers."""
+        name = "gao2021 Theorem 1 (eq. (7), Appendix A)"
+        B = int(np.shape(x0s)[0])
+        lhs, rhs = float(self.k1 * self.k2), float(self.k3) * self.lambda_M
+        c2 = lhs > rhs
+        hyps = [
+            Hypothesis.check(
+                "(C2) k1 k2 > k3 lambda_M", c2,
+                f"k1 k2 = {lhs:.6g} {'>' if c2 else 'is not >'} k3 lambda_M = {rhs:.6g}", B,
+            ),
+            Hypothesis.check(
+                "a computable settling-time bound", False,
+                f"the paper gives no computable bound (alpha = {self.alpha:g}, beta = {self.beta:g} need only be close enough to 1)", B,
+            ),
+        ]
+        return Guarantee.evaluate(np.inf, hyps, signal=context.signal, theorem=name, B=B)

@@ -42,6 +42,7 @@ from jaxtyping import Array, Float
 
 from ..math import sig
 from ..plants.manipulator import AbstractManipulator
+from ..guarantee import Guarantee, GuaranteeContext, Hypothesis
 from .base import AbstractObserver
 
 __all__ = ["PTNDO", "lumped_disturbance"]
@@ -131,6 +132,74 @@ class PTNDO(AbstractObserver):
 
     def signals(self, t, s, y, u):
         return {"sigma_o": self.sigma(s, y)}
+
+    def input_gain_ratio(self, plant, actuator, x0, t1: float) -> float:
+        """``b = rho g / g0`` of spec-003 A4 at ``x0``: the smallest eigenvalue of
+        ``M(q0)^-1 M0(q0)`` (the simulated plant's inertia against this observer's model)
+        times the effectiveness of an :class:`~timebound.actuators.ActuatorFault` that
+        occurs before ``t1``."""
+        from ..actuators import ActuatorFault
+
+        n = plant.n_joints
+        q = jnp.asarray(np.asarray(x0, dtype=float)[:n])
+        M = np.asarray(plant.mass_matrix(q))
+        M0 = np.asarray(self.model.mass_matrix(q))
+        b = float(np.min(np.real(np.linalg.eigvals(np.linalg.solve(M, M0)))))
+        if isinstance(actuator, ActuatorFault) and float(actuator.t_fault) < t1:
+            b *= min(1.0, float(np.min(np.asarray(actuator.effectiveness))))
+        return b
+
+    def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
+        """Seed 003 (spec-003 §3, eq. (20) with Lemma 3) for ``signal = "d_hat error"``: the
+        error ``sigma' = D_a - b D_hat`` reaches ``sigma = 0`` (sign variant) or the layer
+        ``|sigma| <= eps_o`` (layer variant) by ``T_o b_min / b``, with ``b`` the input-gain
+        ratio at ``q(0)`` (:meth:`input_gain_ratio`). The gain condition
+        ``K_o >= D_bar / b_min`` (sign) or ``2 D_bar / b_min`` (layer) is checked against
+        ``context.lumped_bound``; when no bound is known it is the campaign's
+        responsibility (its disturbance family must keep ``D_bar`` below the limit), and the
+        hypothesis reads "assumed"."""
+        name = "ptsmc2025 PTNDO eq. (20): T_o b_min / b"
+        x0s = np.asarray(x0s, dtype=float)
+        B = x0s.shape[0]
+        layer = f"boundary layer chi = sigma / (|sigma| + eps_o), eps_o = {np.asarray(self.eps_o).tolist()}" if self.variant == "layer" else None
+        if context.signal not in ("d_hat error", "sigma_o"):
+            return Guarantee.not_applicable(
+                B, f"{name} bounds the estimation error ('d_hat error', or its recorded 'sigma_o'), not {context.signal!r}", signal=context.signal,
+                theorem=name, name="signal d_hat error", regularisation=layer,
+            )
+        extra = []
+        if context.signal == "sigma_o" and self.variant == "layer":
+            e_o = float(np.max(np.asarray(self.eps_o)))
+            ok = context.band >= e_o
+            extra.append(Hypothesis.check(
+                "band >= eps_o (layer variant)", ok,
+                f"the band {context.band:g} {'is >=' if ok else 'is below'} the layer width eps_o = {e_o:g} (the layer variant reaches |sigma| <= eps_o only)", B,
+            ))
+        factor = 1.0 if self.variant == "sign" else 2.0
+        limit = np.asarray(self.K_o) * float(self.b_min) / factor
+        if context.lumped_bound is None:
+            gain = Hypothesis.check(
+                "K_o >= D_bar / b_min" if self.variant == "sign" else "K_o >= 2 D_bar / b_min", True,
+                f"assumed: the loop keeps D_bar <= K_o b_min / {factor:g} = {limit.tolist()} (no bound on D is given)", B,
+            )
+        else:
+            D = np.broadcast_to(np.asarray(context.lumped_bound, dtype=float), limit.shape)
+            ok = bool(np.all(D <= limit))
+            gain = Hypothesis.check(
+                "K_o >= D_bar / b_min" if self.variant == "sign" else "K_o >= 2 D_bar / b_min", ok,
+                f"D_bar = {D.tolist()} {'<=' if ok else 'is not <='} K_o b_min / {factor:g} = {limit.tolist()}", B,
+            )
+        if context.plant is None:
+            ratio = Hypothesis.check("input-gain ratio b > 0", False, "the plant is not given (b = rho g / g0 unknown)", B)
+            return Guarantee.evaluate(np.inf, [*extra, gain, ratio], signal=context.signal, theorem=name, regularisation=layer, B=B)
+        b = np.array([self.input_gain_ratio(context.plant, context.actuator, x, context.t1) for x in x0s])
+        pos = b > 0
+        ratio = Hypothesis.check(
+            "input-gain ratio b > 0", pos,
+            [f"b = {v:.4g} > 0" if ok else f"the input-gain ratio b = {v:.4g} is not > 0" for v, ok in zip(b, pos)], B,
+        )
+        T = np.where(pos, float(self.T_o) * float(self.b_min) / np.where(pos, b, 1.0), np.inf)
+        return Guarantee.evaluate(T, [*extra, gain, ratio], signal=context.signal, theorem=name, regularisation=layer, B=B)
 
 
 def lumped_disturbance(system, time, x, u) -> np.ndarray:

@@ -13,7 +13,8 @@ from .campaign import Campaign, position_components, reference_state
 from .campaigns import campaign_names, get_campaign, group_names, resolve_campaign, resolve_campaigns
 from .executors import AbstractExecutor, InProcessExecutor, RayExecutor
 from .figure import settling_vs_norm_figure
-from .providers import BoundBatch, constant_bound, find_bound_provider, register_bound_provider
+from ..guarantee import Guarantee, GuaranteeContext, Hypothesis
+from .providers import context_for, loop_guarantee
 from .replay import Replay, replay_run
 from .runner import VerifyError, VerifyOutcome, load_summary, run_verify
 from .sampling import BoundedMultiSine, run_seed
@@ -21,12 +22,14 @@ from .spec import BoundSpec, DisturbanceSpec, GainSpec, InitialSpec, VerifySpec,
 
 __all__ = [
     "AbstractExecutor",
-    "BoundBatch",
     "BoundSpec",
     "BoundedMultiSine",
     "Campaign",
     "DisturbanceSpec",
     "GainSpec",
+    "Guarantee",
+    "GuaranteeContext",
+    "Hypothesis",
     "InProcessExecutor",
     "InitialSpec",
     "RayExecutor",
@@ -36,15 +39,14 @@ __all__ = [
     "VerifySpec",
     "VerifySpecError",
     "campaign_names",
-    "constant_bound",
-    "find_bound_provider",
+    "context_for",
     "get_campaign",
     "group_names",
     "load_summary",
     "load_verify_spec",
+    "loop_guarantee",
     "position_components",
     "reference_state",
-    "register_bound_provider",
     "replay_run",
     "resolve_campaign",
     "resolve_campaigns",

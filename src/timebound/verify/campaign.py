@@ -1,5 +1,6 @@
 """A resolved campaign: the closed loop, the sampling geometry, the simulation settings,
-the bound provider, and the computation of one chunk of runs.
+the verified block (whose :meth:`settling_guarantee` gives the bounds), and the
+computation of one chunk of runs.
 
 A chunk is one compiled, vmapped batch (:func:`timebound.sim.simulate_batch`) of
 ``spec.chunk_size`` runs (the last chunk is padded to the same shape, so every chunk
@@ -25,7 +26,8 @@ from ..signals import SumDisturbance
 from ..sim import simulate_batch
 from ..sim.closed_loop import ClosedLoop
 from ..sim.config import SimConfig
-from .providers import BoundBatch, constant_bound, find_bound_provider, no_bound
+from ..guarantee import Guarantee
+from .providers import constant_guarantee, guarantee_block, loop_guarantee, no_guarantee
 from .sampling import RunSample, log_radii, placeholder_multisine, sample_run
 from .spec import VerifySpec, VerifySpecError
 
@@ -88,8 +90,12 @@ class Campaign:
     """A :class:`VerifySpec` bound to a closed loop.
 
     Build it from the spec's scenario with :meth:`from_spec`, or directly from a closed
-    loop (``system``, ``nominal_x0``, ``config``) for designs that are not scenario files;
-    ``bound_provider`` (``(system, x0s, t0, t1, band) -> BoundBatch``) overrides ``spec.bound``.
+    loop (``system``, ``nominal_x0``, ``config``) for designs that are not scenario files.
+    The bound of every run is the guarantee of the block ``spec.bound.block`` (the loop's
+    controller or observer) for ``spec.signal`` (:func:`~timebound.verify.providers.loop_guarantee`),
+    a constant, or none (``spec.bound.kind``); the regularisation reported by the block's
+    guarantee at the nominal initial state explains violations (unless ``regularisation``
+    is given).
     """
 
     def __init__(
@@ -99,7 +105,6 @@ class Campaign:
         nominal_x0,
         config: SimConfig,
         *,
-        bound_provider=None,
         regularisation: str | None = None,
     ):
         self.spec = spec
@@ -171,22 +176,18 @@ class Campaign:
                 raise VerifySpecError(f"gains[{g.path}].path", g.path, f"is a {type(leaf).__name__}, not an array leaf")
         self.template = template
         self.vary = self._dist_path is not None or bool(spec.gains)
-        # bounds
-        if bound_provider is not None:
-            self.bound_provider = bound_provider
-        elif spec.bound.kind == "constant":
-            self.bound_provider = constant_bound(spec.bound.value, spec.bound.name or f"constant bound {spec.bound.value:g}")
-        elif spec.bound.kind == "none":
-            self.bound_provider = no_bound
-        else:
-            found = find_bound_provider(system.controller, spec.signal)
-            self.bound_provider = found if found is not None else _no_registered(type(system.controller).__name__, spec.signal)
-        self.regularisation = regularisation if regularisation is not None else describe_regularisation(system.controller)
+        # bounds: the verified block's own guarantee (its regularisation explains violations)
+        try:
+            self.block = guarantee_block(system, spec.bound.block)
+        except ValueError as exc:
+            raise VerifySpecError("bound.block", spec.bound.block, str(exc)) from None
+        self.nominal_guarantee = self._block_guarantee(template, self.nominal_x0[None, :])
+        self.regularisation = regularisation if regularisation is not None else self.nominal_guarantee.regularisation
         self._ref_t0 = np.asarray(system.reference(jnp.asarray(float(t0))))
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def from_spec(cls, spec: VerifySpec, *, bound_provider=None, regularisation: str | None = None) -> Campaign:
+    def from_spec(cls, spec: VerifySpec, *, regularisation: str | None = None) -> Campaign:
         from ..scenarios import load_scenario
         from ..scenarios.schema import _set_path, parse_scenario
 
@@ -199,8 +200,8 @@ class Campaign:
                 _set_path(data, path, value, where="overrides")
             scen = parse_scenario(data, source=f"{spec.scenario} with verify overrides")
         system, x0, cfg = scen.build()
-        campaign = cls(spec, system, x0, cfg, bound_provider=bound_provider, regularisation=regularisation)
-        campaign.from_scenario = bound_provider is None and regularisation is None
+        campaign = cls(spec, system, x0, cfg, regularisation=regularisation)
+        campaign.from_scenario = regularisation is None
         return campaign
 
     # ------------------------------------------------------------------ runs
@@ -244,17 +245,25 @@ class Campaign:
             gains.append(base[None] * fac)
         return self._apply(system, fields, gains)
 
-    def bounds_for(self, samples: list[RunSample], x0s: np.ndarray) -> BoundBatch:
-        t0, t1, band = self.config.t0, self.config.t1, self.spec.band
+    def _block_guarantee(self, system: ClosedLoop, x0s: np.ndarray) -> Guarantee:
+        cfg = self.config
+        return loop_guarantee(system, x0s, cfg.t0, cfg.t1, self.spec.band, self.spec.signal, self.spec.bound.block)
+
+    def guarantee(self, system: ClosedLoop, x0s) -> Guarantee:
+        """The bound of runs ``x0s`` of loop ``system`` by ``spec.bound.kind``: the block's
+        guarantee (``"auto"``), a constant, or none."""
+        x0s = np.asarray(x0s, dtype=float)
+        B, b = x0s.shape[0], self.spec.bound
+        if b.kind == "constant":
+            return constant_guarantee(B, b.value, b.name or f"constant bound {b.value:g}", self.spec.signal, self.regularisation)
+        if b.kind == "none":
+            return no_guarantee(B, self.spec.signal, self.regularisation)
+        return self._block_guarantee(system, x0s)
+
+    def bounds_for(self, samples: list[RunSample], x0s: np.ndarray) -> Guarantee:
         if not self.vary:
-            return self.bound_provider(self.template, x0s, t0, t1, band)
-        parts = [self.bound_provider(self.system_for(s), x0s[i : i + 1], t0, t1, band) for i, s in enumerate(samples)]
-        return BoundBatch(
-            np.concatenate([p.value for p in parts]),
-            np.concatenate([p.applicable for p in parts]),
-            tuple(r for p in parts for r in p.reason),
-            parts[0].name,
-        )
+            return self.guarantee(self.template, x0s)
+        return Guarantee.concatenate([self.guarantee(self.system_for(s), x0s[i : i + 1]) for i, s in enumerate(samples)])
 
     def chunk_runs(self, chunk: int) -> np.ndarray:
         cs = self.spec.chunk_size
@@ -288,7 +297,7 @@ class Campaign:
             return np.max(np.asarray(res.settling_online)[:n], axis=2) - t0
         return _settling_from_signal(np.asarray(res.time), np.asarray(res.signals[self.spec.signal])[:n], np.asarray(self.spec.bands), cfg)
 
-    def table(self, samples, x0s, res, bounds: BoundBatch, chunk: int) -> pd.DataFrame:
+    def table(self, samples, x0s, res, bounds: Guarantee, chunk: int) -> pd.DataFrame:
         n = len(samples)
         cfg = self.config
         t0, tick = cfg.t0, cfg.tick
@@ -298,8 +307,8 @@ class Campaign:
         upeak = np.asarray(res.u_peak)[:n]
         e_final = np.asarray(res.signals["e"])[:n, -1]
         bands = np.asarray(self.spec.bands)
-        bound = bounds.value
-        app = bounds.applicable
+        app = np.asarray(bounds.applicable, bool)
+        bound = np.where(app, bounds.bound, np.nan)
         settled_by_bound = settle_b <= (bound[:, None] + tick)
         floor = np.where(app[:, None] & settled_by_bound, bands[None, :], np.inf).min(axis=1)
         reached = np.where(np.isfinite(settle_b), bands[None, :], np.inf).min(axis=1)
@@ -340,7 +349,7 @@ class Campaign:
             cols[f"settling_b{b}"] = settle_b[:, b]
         cols["bound"] = bound
         cols["bound_applicable"] = app
-        cols["bound_reason"] = np.asarray(bounds.reason, dtype=object)
+        cols["bound_reason"] = np.asarray(bounds.reasons, dtype=object)
         cols["verdict"] = verdict.astype(object)
         cols["margin"] = bound - settling
         cols["floor"] = floor
@@ -356,7 +365,7 @@ class Campaign:
         h.update(_tree_fingerprint(self.base_system).encode())
         h.update(np.ascontiguousarray(self.nominal_x0).tobytes())
         h.update(repr(sorted(self.config.to_dict().items())).encode())
-        h.update(getattr(self.bound_provider, "__qualname__", type(self.bound_provider).__name__).encode())
+        h.update(f"{self.spec.bound.kind}:{type(self.block).settling_guarantee.__qualname__}".encode())
         return h.hexdigest()
 
 
@@ -379,36 +388,3 @@ def _settling_from_signal(time: np.ndarray, values: np.ndarray, bands: np.ndarra
         t_last = time[last] + cfg.tick
         out[:, b] = np.where(~any_out, cfg.t0, np.where(last == T - 1, np.inf, t_last))
     return out - cfg.t0
-
-
-def _no_registered(name: str, signal: str = "e"):
-    def provider(system, x0s, t0, t1, band) -> BoundBatch:
-        return BoundBatch.not_applicable(np.asarray(x0s).shape[0], f"no bound provider is registered for {name} and signal {signal!r}", "none")
-
-    provider.__qualname__ = f"no_provider[{name},{signal}]"
-    return provider
-
-
-def describe_regularisation(controller) -> str | None:
-    """A name for the discontinuity treatment a controller declares, or None for an exact
-    (``sign``/literal) law. Looks at the usual fields: ``eps`` / ``phi`` boundary layers,
-    ``singularity`` (power floors), ``regularisation``/``smoothing`` names, ``describe()``."""
-    found = []
-    for name in ("regularisation", "smoothing", "discontinuity"):
-        v = getattr(controller, name, None)
-        if isinstance(v, str) and v not in ("sign", "none", "literal", ""):
-            found.append(f"{name}={v}")
-    sing = getattr(controller, "singularity", None)
-    if isinstance(sing, str) and sing != "literal":
-        found.append(f"singularity={sing}")
-    for name in ("eps", "boundary_layer"):
-        v = getattr(controller, name, None)
-        if v is not None and eqx.is_array_like(v) and np.all(np.asarray(v) > 0):
-            found.append(f"{name}={np.asarray(v).tolist()}")
-    for child in ("nominal",):
-        sub = getattr(controller, child, None)
-        if isinstance(sub, eqx.Module):
-            s = describe_regularisation(sub)
-            if s:
-                found.append(s)
-    return "; ".join(found) if found else None

@@ -10,7 +10,7 @@ import numpy as np
 from ..sim import simulate
 from ..sim.result import Result
 from .campaign import Campaign
-from .providers import BoundBatch
+from ..guarantee import Guarantee
 
 __all__ = ["replay_run", "Replay"]
 
@@ -21,12 +21,12 @@ class Replay:
     seed: int
     x0: np.ndarray
     result: Result
-    bound: BoundBatch
+    bound: Guarantee
     settling: float  # in the verified band, max over outputs, from t0
 
     def describe(self) -> str:
         b = self.bound
-        btxt = f"{b.value[0]:.6g} s" if b.applicable[0] else b.reason[0]
+        btxt = f"{b.bound[0]:.6g} s" if b.applicable[0] else b.reasons[0]
         return (
             f"run {self.run} (seed {self.seed}): status {self.result.status}, settling {self.settling:.6g} s, bound {btxt}, "
             f"peak |u| {np.max(self.result.u_peak):.6g}"
@@ -43,7 +43,7 @@ def replay_run(campaign: Campaign, run: int, out_dir=None, *, plot: bool = True)
     res = simulate(system, sample.x0, cfg, seed=sample.seed, name=f"{campaign.spec.name}[{run}]")
     res.attrs["verify_campaign"] = campaign.spec.name
     res.attrs["verify_run"] = int(run)
-    bound = campaign.bound_provider(system, sample.x0[None, :], cfg.t0, cfg.t1, campaign.spec.band)
+    bound = campaign.guarantee(system, sample.x0[None, :])
     if campaign.spec.signal == "e":
         settling = float(np.max(res.settling_online[0]) - cfg.t0)
     else:
@@ -65,6 +65,6 @@ def replay_run(campaign: Campaign, run: int, out_dir=None, *, plot: bool = True)
             ax.axhline(-campaign.spec.band, color="k", lw=0.6, ls=":")
             if bound.applicable[0]:
                 for a in fig.axes:
-                    a.axvline(cfg.t0 + bound.value[0], color="r", lw=0.8, ls="--")
+                    a.axvline(cfg.t0 + bound.bound[0], color="r", lw=0.8, ls="--")
             save_figure(fig, out / f"replay_{run}")
     return rep

@@ -136,11 +136,13 @@ class GainSpec(_Strict):
 
 
 class BoundSpec(_Strict):
-    """The theoretical bound per run: ``"auto"`` asks the bound-provider registry for the
-    controller's own theorem (see :mod:`timebound.verify.providers`), ``"constant"`` uses
-    ``value`` (e.g. a predefined time ``Tc``), ``"none"`` records no bound."""
+    """The theoretical bound per run: ``"auto"`` asks the verified block for its own theorem
+    (``block.settling_guarantee``, see :mod:`timebound.verify.providers`; ``block`` is the
+    loop's ``"controller"`` or ``"observer"``), ``"constant"`` uses ``value`` (e.g. a
+    predefined time ``Tc``), ``"none"`` records no bound."""
 
     kind: Literal["auto", "constant", "none"] = "auto"
+    block: Literal["controller", "observer"] = "controller"
     value: float | None = Field(default=None, gt=0)
     name: str = ""
 
@@ -158,8 +160,8 @@ class VerifySpec(_Strict):
     error ``position - reference``, tracked online by the simulator at every tick; any other
     name is a recorded signal of the closed loop (e.g. a controller's sliding variable
     ``"S"``), then every tick is saved and the last exit from each band is taken from the
-    saved ticks (the same tick resolution, more memory per chunk). The bound provider is
-    looked up for that signal (a reaching-time theorem bounds ``S``, not ``e``).
+    saved ticks (the same tick resolution, more memory per chunk). The verified block's
+    guarantee is asked for that signal (a reaching-time theorem bounds ``S``, not ``e``).
     """
 
     name: str = Field(default="verify", pattern=r"^[A-Za-z0-9_.-]+$")
@@ -196,7 +198,10 @@ class VerifySpec(_Strict):
 
     def fingerprint(self) -> str:
         """SHA-256 of the canonical JSON of the spec (keys sorted)."""
-        text = json.dumps(self.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
+        data = self.model_dump(mode="json")
+        if data["bound"]["block"] == "controller":  # the default: fingerprints of earlier campaigns stay valid
+            del data["bound"]["block"]
+        text = json.dumps(data, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()
 
     def with_(self, **changes) -> VerifySpec:
