@@ -234,7 +234,7 @@ def _signal_is_e(B: int, context: GuaranteeContext, theorem: str) -> Hypothesis:
     return Hypothesis.check(
         "the signal is the tracking error e",
         context.signal == "e",
-        f"{theorem} bounds the tracking error 'e', not {context.signal!r}",
+        "the signal is the tracking error e" if context.signal == "e" else f"{theorem} bounds the tracking error 'e', not {context.signal!r}",
         B,
     )
 
