@@ -36,11 +36,11 @@ from jaxtyping import Array, Float
 
 from ..actuators import AbstractActuator
 from ..differentiators import FixedTimeDifferentiator
+from ..guarantee import Guarantee, GuaranteeContext, Hypothesis
 from ..math import homogeneous_exponents, is_hurwitz_polynomial, sig
 from ..observers.ftsmdo import LumpedChainModel, _scalar
 from ..plants.base import AbstractPlant
 from ..signals import AbstractDisturbance
-from ..guarantee import Guarantee, GuaranteeContext, Hypothesis
 from .base import AbstractController
 
 __all__ = [

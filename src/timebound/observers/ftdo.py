@@ -37,9 +37,9 @@ import numpy as np
 import scipy.optimize
 from jaxtyping import Array, Float
 
+from ..guarantee import Guarantee, GuaranteeContext, Hypothesis
 from ..math import sig
 from ..plants.manipulator import AbstractManipulator
-from ..guarantee import Guarantee, GuaranteeContext, Hypothesis
 from .base import AbstractObserver
 
 Switching = Literal["tanh", "sign"]

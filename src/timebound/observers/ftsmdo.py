@@ -38,10 +38,10 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from ..guarantee import Guarantee, GuaranteeContext, Hypothesis
 from ..math import sig
 from ..plants.base import AbstractPlant
 from ..signals import AbstractReference
-from ..guarantee import Guarantee, GuaranteeContext, Hypothesis
 from .base import AbstractObserver
 
 __all__ = ["LumpedChainModel", "SlidingAuxiliary", "FTSMDO", "Initial"]

@@ -39,9 +39,9 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from ..guarantee import Guarantee, GuaranteeContext, Hypothesis
 from ..math import sig
 from ..plants.manipulator import AbstractManipulator
-from ..guarantee import Guarantee, GuaranteeContext, Hypothesis
 from .eso import AbstractManipulatorESO, _split_measurement, check_eso_gains, initial_offset, inverse_inertia_bounds
 
 __all__ = ["FxTESDO", "observer_exponents"]

@@ -40,9 +40,9 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from ..guarantee import Guarantee, GuaranteeContext, Hypothesis
 from ..math import sig
 from ..plants.manipulator import AbstractManipulator
-from ..guarantee import Guarantee, GuaranteeContext, Hypothesis
 from .base import AbstractObserver
 
 __all__ = ["PTNDO", "lumped_disturbance"]

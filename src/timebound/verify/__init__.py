@@ -9,11 +9,11 @@ for violations, a cause (:mod:`timebound.verify.explain`). Interrupted campaigns
 (:func:`replay_run`).
 """
 
+from ..guarantee import Guarantee, GuaranteeContext, Hypothesis
 from .campaign import Campaign, position_components, reference_state
 from .campaigns import campaign_names, get_campaign, group_names, resolve_campaign, resolve_campaigns
 from .executors import AbstractExecutor, InProcessExecutor, RayExecutor
 from .figure import settling_vs_norm_figure
-from ..guarantee import Guarantee, GuaranteeContext, Hypothesis
 from .providers import context_for, loop_guarantee
 from .replay import Replay, replay_run
 from .runner import VerifyError, VerifyOutcome, load_summary, run_verify

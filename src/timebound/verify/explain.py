@@ -15,9 +15,10 @@ divided by ``spec.refine``:
    the ladder resolves the floor only to a decade;
 3. **numerical failure** -- the run diverged or went non-finite and refinement does not
    rescue it (recorded with the failure time and peak ``|u|``);
-4. **regularisation** -- the floor does not shrink with the step and the controller
-   declares a discontinuity treatment (boundary layer ``eps``, power floor ...): the law
-   only guarantees practical convergence to a neighbourhood;
+4. **regularisation** -- the floor does not shrink with the step and the verified block's
+   guarantee reports a regularisation (``Guarantee.regularisation``: boundary layer
+   ``eps``, delta floor, tanh ...): the law only guarantees practical convergence to a
+   neighbourhood;
 5. **counterexample** -- none of the above: the floor does not move with the step and the
    law is exact, so the run contradicts the claimed bound (replay it with ``--replay K``).
 """
