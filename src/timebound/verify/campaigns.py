@@ -36,7 +36,8 @@ _GROUPS: dict[str, tuple[str, ...]] = {}
 
 def register_campaign(spec: VerifySpec, build: Callable[[VerifySpec], Campaign] | None = None) -> VerifySpec:
     """Register ``spec`` under ``spec.name``; ``build(spec)`` makes the campaign (default
-    :meth:`Campaign.from_spec`), so a packaged campaign may attach its own bound provider."""
+    :meth:`Campaign.from_spec`), so a packaged campaign may build its loop another way (its
+    bounds still come from the verified block's ``settling_guarantee``)."""
     _SPECS[spec.name] = spec
     _CAMPAIGNS[spec.name] = build or Campaign.from_spec
     return spec
