@@ -9,6 +9,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from . import _config  # noqa: F401
+from ._validate import check_fields, is_concrete
 
 __all__ = ["AbstractActuator", "IdealActuator", "Saturation", "DeadZone", "ActuatorFault", "Chain"]
 
@@ -34,8 +35,8 @@ class Saturation(AbstractActuator):
 
     def __init__(self, limit):
         lim = _vec(limit)
-        if not bool(jnp.all(lim > 0)):
-            raise ValueError(f"limit={limit!r}: must be > 0")
+        if is_concrete(lim) and not bool(jnp.all(lim > 0)):
+            raise ValueError(f"limit={limit!r}: must be > 0 (inf for no limit; not NaN)")
         self.limit = lim
 
     def __call__(self, t, u):
@@ -52,6 +53,7 @@ class DeadZone(AbstractActuator):
 
     def __init__(self, slope, b_right, b_left):
         self.slope, self.b_right, self.b_left = _vec(slope), _vec(b_right), _vec(b_left)
+        check_fields(self, {"slope": "positive", "b_right": "finite", "b_left": "finite"})
         if not bool(jnp.all(self.b_left <= 0)) or not bool(jnp.all(self.b_right >= 0)):
             raise ValueError(f"b_left={b_left!r}, b_right={b_right!r}: need b_left <= 0 <= b_right")
         if not bool(jnp.all(self.slope > 0)):
@@ -81,6 +83,10 @@ class ActuatorFault(AbstractActuator):
         self.effectiveness = e
         self.bias = jnp.broadcast_to(_vec(bias), e.shape)
         self.t_fault = jnp.asarray(t_fault, dtype=float)
+
+    def __check_init__(self):
+        # a NaN t_fault would silently switch the fault off (t >= nan is never true); +inf is "never"
+        check_fields(self, {"bias": "finite", "t_fault": "not_nan"})
 
     def __call__(self, t, u):
         on = t >= self.t_fault

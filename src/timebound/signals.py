@@ -17,6 +17,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float, PRNGKeyArray
 
 from . import _config  # noqa: F401
+from ._validate import check_fields, check_int, check_value, is_concrete
 
 __all__ = [
     "AbstractReference",
@@ -64,6 +65,9 @@ class Constant(AbstractReference):
     def __init__(self, value):
         self.value = _vec(value)
 
+    def __check_init__(self):
+        check_fields(self, {"value": "finite"})
+
     def __call__(self, t):
         return self.value + 0.0 * t
 
@@ -80,6 +84,10 @@ class Step(AbstractReference):
         self.amplitude = a
         self.delay = jnp.broadcast_to(_vec(delay), a.shape)
         self.initial = jnp.broadcast_to(_vec(initial), a.shape)
+
+    def __check_init__(self):
+        # a NaN delay would silently switch the step off (t >= nan is never true); +inf is "never"
+        check_fields(self, {"amplitude": "finite", "delay": "not_nan", "initial": "finite"})
 
     def __call__(self, t):
         return self.initial + jnp.where(t >= self.delay, self.amplitude, 0.0) + 0.0 * t
@@ -100,6 +108,9 @@ class Sinusoid(AbstractReference):
         self.phase = jnp.broadcast_to(_vec(phase), a.shape)
         self.offset = jnp.broadcast_to(_vec(offset), a.shape)
 
+    def __check_init__(self):
+        check_fields(self, {"amplitude": "finite", "omega": "finite", "phase": "finite", "offset": "finite"})
+
     def __call__(self, t):
         return self.offset + self.amplitude * jnp.sin(self.omega * t + self.phase)
 
@@ -119,6 +130,9 @@ class Quintic(AbstractReference):
         self.start, self.goal = _vec(start), _vec(goal)
         self.t0 = jnp.asarray(t0, dtype=float)
         self.duration = jnp.asarray(duration, dtype=float)
+
+    def __check_init__(self):
+        check_fields(self, {"start": "finite", "goal": "finite", "t0": "finite", "duration": "positive"})
 
     def __call__(self, t):
         s = jnp.clip((t - self.t0) / self.duration, 0.0, 1.0)
@@ -159,6 +173,9 @@ class SinusoidalDisturbance(AbstractDisturbance):
 
     __init__ = Sinusoid.__init__  # the same parameters, broadcast to the amplitude's shape
 
+    def __check_init__(self):
+        check_fields(self, {"amplitude": "finite", "omega": "finite", "phase": "finite", "offset": "finite"})
+
     def __call__(self, t, x):
         return self.offset + self.amplitude * jnp.sin(self.omega * t + self.phase)
 
@@ -171,8 +188,8 @@ class Windowed(AbstractDisturbance):
     t_off: Float[Array, ""]
 
     def __init__(self, inner, t_on, t_off):
-        if not float(t_off) > float(t_on):
-            raise ValueError(f"t_off={t_off!r}: must be > t_on={t_on!r}")
+        if is_concrete((t_on, t_off)) and not float(t_off) > float(t_on):
+            raise ValueError(f"t_off={t_off!r}: must be > t_on={t_on!r} (neither NaN)")
         self.inner = inner
         self.t_on = jnp.asarray(t_on, dtype=float)
         self.t_off = jnp.asarray(t_off, dtype=float)
@@ -184,6 +201,10 @@ class Windowed(AbstractDisturbance):
 
 class SumDisturbance(AbstractDisturbance):
     terms: tuple[AbstractDisturbance, ...]
+
+    def __check_init__(self):
+        if len(self.terms) == 0:
+            raise ValueError("SumDisturbance.terms=(): needs at least one term")
 
     def __call__(self, t, x):
         out = self.terms[0](t, x)
@@ -214,8 +235,10 @@ class BandLimitedNoise(AbstractDisturbance):
     phases: Float[Array, "n k"]
 
     def __init__(self, key: PRNGKeyArray, std, bandwidth: float, n: int = 1, n_tones: int = 64):
-        if not bandwidth > 0:
-            raise ValueError(f"bandwidth={bandwidth!r}: must be > 0")
+        check_int("BandLimitedNoise", "n", n)
+        check_int("BandLimitedNoise", "n_tones", n_tones)
+        check_value("BandLimitedNoise", "bandwidth", bandwidth, "positive")
+        check_value("BandLimitedNoise", "std", std, "nonnegative")
         std = jnp.broadcast_to(_vec(std), (n,))
         k1, k2 = jax.random.split(key)
         self.omegas = jax.random.uniform(k1, (n, n_tones), minval=0.0, maxval=bandwidth)

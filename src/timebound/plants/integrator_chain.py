@@ -6,7 +6,9 @@ from collections.abc import Callable
 
 import equinox as eqx
 import jax.numpy as jnp
+import numpy as np
 
+from .._validate import check_int
 from .base import AbstractPlant
 
 
@@ -18,13 +20,12 @@ class IntegratorChain(AbstractPlant):
     The tracked output is ``x_1``.
     """
 
-    order: int = eqx.field(static=True)
+    order: int = eqx.field(static=True, converter=lambda v: int(v) if isinstance(v, np.integer) else v)
     f: Callable | None = eqx.field(static=True, default=None)
     g: Callable | None = eqx.field(static=True, default=None)
 
     def __check_init__(self):
-        if self.order < 1:
-            raise ValueError(f"order={self.order!r}: must be >= 1")
+        check_int("IntegratorChain", "order", self.order)  # IntegratorChain(2.5) or (True) is an error
 
     @property
     def n_states(self) -> int:

@@ -10,6 +10,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from .._validate import check_fields
 from ..math import spd_solve
 from .base import AbstractPlant
 
@@ -34,6 +35,9 @@ class JointFriction(eqx.Module):
     viscous: Float[Array, " n"]
     coulomb: Float[Array, " n"]
     coulomb_smoothing: float = eqx.field(static=True, default=0.0)
+
+    def __check_init__(self):
+        check_fields(self, {"viscous": "nonnegative", "coulomb": "nonnegative", "coulomb_smoothing": "nonnegative"})
 
     def __call__(self, qd: Float[Array, " n"]) -> Float[Array, " n"]:
         if self.coulomb_smoothing > 0:

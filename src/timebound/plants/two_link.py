@@ -19,6 +19,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from .._validate import check_fields
 from .manipulator import AbstractManipulator, JointFriction
 
 GravityForm = Literal["physical", "printed"]
@@ -71,6 +72,11 @@ class TwoLinkArm(AbstractManipulator):
         self.I1, self.I2, self.J1, self.J2, self.g = f(I1), f(I2), f(J1), f(J2), f(g)
         self.gravity_form = gravity_form
         self.joint_friction = joint_friction
+
+    def __check_init__(self):
+        check_fields(self, {"m1": "positive", "m2": "positive", "l1": "positive", "l2": "positive", "lc1": "nonnegative",
+                            "lc2": "nonnegative", "I1": "nonnegative", "I2": "nonnegative", "J1": "nonnegative",
+                            "J2": "nonnegative", "g": "finite"})
 
     @property
     def n_joints(self) -> int:

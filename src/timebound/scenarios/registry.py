@@ -29,6 +29,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
+import numpy as np
 import pydantic
 
 from .builtin import BUILTIN_BLOCKS
@@ -236,10 +237,24 @@ def _params_model(kind: str, name: str, factory: Callable) -> type[pydantic.Base
             fields[p.name] = (ann, default)
         _MODELS[key] = pydantic.create_model(
             f"{kind}_{name}_params",
-            __config__=pydantic.ConfigDict(extra="forbid", arbitrary_types_allowed=True, strict=False),
+            __config__=pydantic.ConfigDict(extra="forbid", arbitrary_types_allowed=True, strict=True),
             **fields,
         )
     return _MODELS[key]
+
+
+def to_builtin(x: Any) -> Any:
+    """NumPy scalars and arrays as Python numbers and lists (for the Python API: a scenario
+    given as a mapping may hold ``np.float64(0.1)`` or ``np.int64(10)``); other values as is."""
+    if isinstance(x, dict):
+        return {k: to_builtin(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [to_builtin(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.generic):
+        return x.item()
+    return x
 
 
 def _is_block_table(v: Any) -> bool:
@@ -277,7 +292,7 @@ def build_block(kind: str, spec: dict, where: str) -> Any:
             nested_kind = _kind_from_annotation(sig.get(key))
             built[key] = [build_block(v.get("kind") or nested_kind, v, f"{where}.params.{key}[{i}]") for i, v in enumerate(value)]
         else:
-            built[key] = value
+            built[key] = to_builtin(value)  # numpy scalars from the Python API; files are validated strictly
     for key, value in built.items():
         classes = _block_classes(sig[key].annotation) if key in sig else ()
         if classes and not isinstance(value, classes) and not (value is None and _allows_none(sig[key].annotation)):
@@ -298,7 +313,21 @@ def build_block(kind: str, spec: dict, where: str) -> Any:
     except ScenarioError:
         raise
     except Exception as exc:  # a factory's own validation: report it as a config error
+        field, value, rule = _factory_error(str(exc), params)
+        if field is not None:
+            raise ScenarioError(f"{where}.params.{field}", value, rule) from None
         raise ScenarioError(f"{where}.params", params, f"{type(exc).__name__}: {exc}") from None
+
+
+def _factory_error(msg: str, params: dict) -> tuple[str | None, Any, str]:
+    """A block's ``"Cls.field=value: rule"`` / ``"field=value: rule"`` message as (field, value, rule)
+    when ``field`` is one of the given params, else ``(None, None, msg)``."""
+    import re
+
+    m = re.match(r"^(?:[A-Za-z_]\w*\.)?([A-Za-z_]\w*)\s*=.*?: (.+)$", msg, re.S)
+    if m and m.group(1) in params:
+        return m.group(1), params[m.group(1)], m.group(2)
+    return None, None, msg
 
 
 def _block_classes(ann: Any) -> tuple[type, ...]:

@@ -21,7 +21,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from ..sim.closed_loop import ClosedLoop
 from ..sim.config import SimConfig
-from .registry import ScenarioError, build_block, load_plugins
+from .registry import ScenarioError, build_block, load_plugins, to_builtin
 
 Tag = Literal["TEXT", "TEXT-resolved", "RECONSTRUCTED", "GUESS", "DERIVED", "VERIFIED-SIM", "TYPO", "DEVIATION", "SEED"]
 Expect = Literal["hold", "violated", "not_reproducible", "finding"]
@@ -179,6 +179,28 @@ def _set_path(data: dict, path: str, value: Any, where: str) -> None:
     cur[keys[-1]] = copy.deepcopy(value)
 
 
+MAX_DEPTH = 64
+
+
+def _depth(x: Any, limit: int = MAX_DEPTH + 1) -> int:
+    """Nesting depth of dicts/lists (stops counting past ``limit``; no recursion)."""
+    best, stack = 0, [(x, 1)]
+    while stack:
+        cur, d = stack.pop()
+        if isinstance(cur, (dict, list, tuple)):
+            best = max(best, d)
+            if d > limit:
+                return d
+            stack += [(v, d + 1) for v in (cur.values() if isinstance(cur, dict) else cur)]
+    return best
+
+
+def _short(value: Any, limit: int = 200) -> Any:
+    """A value for an error message: itself, or its repr cut to ``limit`` characters."""
+    text = repr(value)
+    return value if len(text) <= limit else text[:limit] + "..."
+
+
 def parse_scenario(data: Any, source: str = "<data>", *, base_dir: str | Path | None = None) -> Scenario:
     """Validate a scenario given as a mapping; raise :class:`ScenarioError` on any problem.
 
@@ -186,12 +208,16 @@ def parse_scenario(data: Any, source: str = "<data>", *, base_dir: str | Path | 
     ``base_dir`` (default: the current directory)."""
     if not isinstance(data, dict):
         raise ScenarioError("<root>", type(data).__name__, f"{source}: a scenario must be a table")
+    depth = _depth(data)
+    if depth > MAX_DEPTH:
+        raise ScenarioError("<root>", f"nesting depth {depth}", f"tables or arrays nested deeper than {MAX_DEPTH} levels")
+    data = to_builtin(data)
     try:
-        scen = Scenario.model_validate(data)
+        scen = Scenario.model_validate(data, strict=True)
     except pydantic.ValidationError as exc:
         err = exc.errors()[0]
         loc = ".".join(str(p) for p in err["loc"]) or "<root>"
-        raise ScenarioError(loc, err.get("input"), err["msg"]) from None
+        raise ScenarioError(loc, _short(err.get("input")), err["msg"]) from None
     load_plugins(scen.plugins, search=base_dir, where="plugins")
     names = scen.case_names()
     if len(set(names)) != len(names):
@@ -202,20 +228,55 @@ def parse_scenario(data: Any, source: str = "<data>", *, base_dir: str | Path | 
     return scen
 
 
+_BOM = b"\xef\xbb\xbf"
+
+
+def _decode(raw: bytes, source: str) -> str:
+    """The text of a scenario file: UTF-8, with or without a byte-order mark; anything else
+    is a :class:`ScenarioError` that says what the bytes look like."""
+    if raw.startswith((b"\xff\xfe", b"\xfe\xff")):
+        raise ScenarioError("<file>", source, "the file is UTF-16 text; TOML files must be UTF-8 (save it as UTF-8)")
+    if raw.startswith(_BOM):
+        raw = raw[len(_BOM):]  # a UTF-8 byte-order mark (some editors write one): accepted
+    if b"\x00" in raw:
+        raise ScenarioError("<file>", source, f"binary data (a NUL byte at offset {raw.index(0)}); a scenario is a UTF-8 TOML text file")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw[: exc.start].count(b"\n") + 1
+        raise ScenarioError("<file>", source, f"not valid UTF-8 (byte {raw[exc.start]:#04x} at offset {exc.start}, line {line}); save it as UTF-8") from None
+
+
 def load_scenario(path_or_id: str | Path) -> Scenario:
-    """Load a scenario from a TOML file, or a packaged one by id (``paper/case``, e.g. ``demo/computed_torque``)."""
+    """Load a scenario from a TOML file, or a packaged one by id (``paper/case``, e.g. ``demo/computed_torque``).
+
+    Raises only :class:`ScenarioError` (field, value, rule), whatever the file holds.
+    """
     p = Path(path_or_id)
     if p.suffix == ".toml" and p.exists():
-        text, source = p.read_text(), str(p)
+        source = str(p)
+        if p.is_dir():
+            raise ScenarioError("scenario", source, "is a folder; give a .toml file")
+        try:
+            raw = p.read_bytes()
+        except OSError as exc:
+            raise ScenarioError("scenario", source, f"cannot be read ({exc.strerror or exc})") from None
     else:
-        res = resources.files("timebound.scenarios") / "data" / f"{path_or_id}.toml"
-        if not res.is_file():
+        try:
+            res = resources.files("timebound.scenarios") / "data" / f"{path_or_id}.toml"
+            found = res.is_file()
+        except (OSError, ValueError):
+            found = False
+        if not found:
             raise ScenarioError("scenario", str(path_or_id), f"no such file or packaged scenario; packaged: {packaged_scenarios()}")
-        text, source = res.read_text(), str(path_or_id)
+        raw, source = res.read_bytes(), str(path_or_id)
+    text = _decode(raw, source)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError("<file>", source, f"invalid TOML: {exc}") from None
+    except RecursionError:
+        raise ScenarioError("<file>", source, "tables or arrays nested too deeply") from None
     base_dir = p.resolve().parent if p.suffix == ".toml" and p.exists() else None
     if base_dir is not None and isinstance(data.get("plugins"), list):
         # a plugin file path is relative to the scenario file (kept absolute for case re-parsing)

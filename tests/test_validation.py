@@ -1,0 +1,202 @@
+"""Bad input is a clear error naming the field, never a silent accept or a raw traceback
+(issue 15 items 1, 8 and 9).
+
+* physical parameters are validated when a block is built (positive masses and lengths,
+  finite values, NaN delays and fault times rejected), but not under ``jit``/``vmap``;
+* ``load_scenario`` raises only ``ScenarioError`` for junk files (binary, UTF-16, invalid
+  UTF-8, deep nesting, a folder); a UTF-8 byte-order mark is accepted;
+* scenario files are typed strictly (``t1 = true``, ``"5.0"``, ``feedforward = "yes"`` are
+  errors) while a scenario given from Python may hold NumPy scalars.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from timebound.actuators import ActuatorFault, DeadZone, Saturation
+from timebound.plants import IntegratorChain
+from timebound.plants.manipulator import JointFriction
+from timebound.plants.two_link import TwoLinkArm
+from timebound.scenarios import ScenarioError, build_block, load_scenario, parse_scenario
+from timebound.signals import BandLimitedNoise, Constant, Quintic, Sinusoid, SinusoidalDisturbance, Step, SumDisturbance, Windowed
+
+NAN, INF = float("nan"), float("inf")
+DEMO = Path(__file__).parents[1] / "src" / "timebound" / "scenarios" / "data" / "demo" / "computed_torque.toml"
+
+# ------------------------------------------------------------------ item 1: physical validation
+
+BAD_BLOCKS = [
+    ("TwoLinkArm.m1", lambda: TwoLinkArm(0.0, 1.0, 1.0, 1.0), "> 0"),
+    ("TwoLinkArm.m2", lambda: TwoLinkArm(1.0, -1.0, 1.0, 1.0), "> 0"),
+    ("TwoLinkArm.l2", lambda: TwoLinkArm(1.0, 1.0, 1.0, -1.0), "> 0"),
+    ("TwoLinkArm.I1", lambda: TwoLinkArm(1.0, 1.0, 1.0, 1.0, I1=-0.1), ">= 0"),
+    ("TwoLinkArm.g", lambda: TwoLinkArm(1.0, 1.0, 1.0, 1.0, g=NAN), "finite"),
+    ("TwoLinkArm.m1", lambda: TwoLinkArm(INF, 1.0, 1.0, 1.0), "finite"),
+    ("JointFriction.viscous", lambda: JointFriction(jnp.array([-0.3, 0.2]), jnp.array([0.1, 0.05])), ">= 0"),
+    ("IntegratorChain.order", lambda: IntegratorChain(2.5), "integer"),
+    ("IntegratorChain.order", lambda: IntegratorChain(0), "integer >= 1"),
+    ("IntegratorChain.order", lambda: IntegratorChain(True), "integer"),
+    ("Step.delay", lambda: Step(1.0, delay=NAN), "NaN"),
+    ("Step.amplitude", lambda: Step(INF), "finite"),
+    ("ActuatorFault.t_fault", lambda: ActuatorFault(0.5, t_fault=NAN), "NaN"),
+    ("ActuatorFault.bias", lambda: ActuatorFault(0.5, bias=NAN), "finite"),
+    ("Constant.value", lambda: Constant([0.0, NAN]), "finite"),
+    ("Sinusoid.omega", lambda: Sinusoid(1.0, omega=INF), "finite"),
+    ("SinusoidalDisturbance.amplitude", lambda: SinusoidalDisturbance(NAN), "finite"),
+    ("duration", lambda: Quintic(0.0, 1.0, 0.0), "> 0"),
+    ("Quintic.goal", lambda: Quintic(0.0, NAN, 1.0), "finite"),
+    ("DeadZone.slope", lambda: DeadZone(NAN, 1.0, -1.0), "> 0"),
+    ("limit", lambda: Saturation(NAN), "> 0"),
+    ("t_off", lambda: Windowed(SinusoidalDisturbance(1.0), 0.0, NAN), "NaN"),
+    ("SumDisturbance.terms", lambda: SumDisturbance(()), "at least one"),
+    ("BandLimitedNoise.n_tones", lambda: BandLimitedNoise(jax.random.PRNGKey(0), 1.0, 1.0, n_tones=0), "integer >= 1"),
+    ("BandLimitedNoise.bandwidth", lambda: BandLimitedNoise(jax.random.PRNGKey(0), 1.0, NAN), "> 0"),
+]
+
+
+@pytest.mark.parametrize("field,make,rule", BAD_BLOCKS, ids=[f"{b[0]}-{i}" for i, b in enumerate(BAD_BLOCKS)])
+def test_invalid_block_parameters_are_rejected_naming_the_field(field, make, rule):
+    with pytest.raises(ValueError) as info:
+        make()
+    assert str(info.value).startswith(f"{field}="), str(info.value)
+    assert rule in str(info.value)
+
+
+def test_valid_edge_values_are_accepted():
+    assert float(Step(1.0, delay=INF)(jnp.asarray(5.0))[0]) == 0.0  # an infinite delay: never steps
+    assert float(ActuatorFault(0.5, t_fault=INF)(jnp.asarray(1e9), jnp.ones(1))[0]) == 1.0
+    assert IntegratorChain(np.int64(2)).order == 2 and type(IntegratorChain(np.int64(2)).order) is int
+    assert float(Saturation(INF)(0.0, jnp.array([1e12]))[0]) == 1e12
+    TwoLinkArm(1.0, 1.0, 1.0, 1.0, lc1=0.0, I1=0.0)  # a point mass at the joint is physical
+
+
+def test_validation_does_not_break_jit_or_vmap():
+    # masses that are tracers are not checked (they cannot be), and the law still traces
+    mass_matrix = jax.jit(lambda m: TwoLinkArm(m, 1.0, 1.0, 1.0).mass_matrix(jnp.zeros(2)))
+    M = mass_matrix(2.0)
+    # M11 = m1 lc1^2 + m2 (l1^2 + lc2^2 + 2 l1 lc2) + I1 + I2 with lc = l = 1: 2 + 4 = 6
+    assert math.isclose(float(M[0, 0]), 6.0, rel_tol=1e-12)
+    delays = jax.vmap(lambda d: Step(1.0, delay=d)(jnp.asarray(0.5))[0])(jnp.array([0.1, 1.0]))
+    assert delays.tolist() == [1.0, 0.0]
+
+
+def test_scenario_file_with_bad_plant_names_the_param():
+    with pytest.raises(ScenarioError) as info:
+        build_block("plant", {"type": "two_link_arm", "params": {"m1": -1.0, "m2": 1.0, "l1": 1.0, "l2": 1.0}}, "plant")
+    e = info.value
+    assert (e.field, e.value, e.rule) == ("plant.params.m1", -1.0, "must be a finite number > 0")
+
+
+def test_every_packaged_scenario_still_builds():
+    from timebound.scenarios import packaged_scenarios
+
+    n = 0
+    for sid in packaged_scenarios():
+        scen = load_scenario(sid)
+        for sc in [scen] + [scen.case(c) for c in scen.case_names()]:
+            sc.build()
+            n += 1
+    assert n >= 83
+
+
+# ------------------------------------------------------------------ item 9: load_scenario raises only ScenarioError
+
+
+def _junk_files(tmp_path: Path) -> dict[str, Path]:
+    text = DEMO.read_text()
+    files = {
+        "binary": b"\x00\x01\x02\x89PNG\r\n\x1a\n\xff",
+        "utf16": text.encode("utf-16"),
+        "invalid_utf8": text.encode() + b"\n# caf\xe9 \xff\n",
+        "nested_tables": ("x = " + "{a = " * 500 + "1" + "}" * 500 + "\n").encode(),
+        "nested_arrays": ("x = " + "[" * 500 + "1" + "]" * 500 + "\n").encode(),
+        "empty": b"",
+        "not_toml": b"this is not = = toml",
+    }
+    out = {}
+    for name, raw in files.items():
+        out[name] = tmp_path / f"{name}.toml"
+        out[name].write_bytes(raw)
+    out["directory"] = tmp_path / "folder.toml"
+    out["directory"].mkdir()
+    return out
+
+
+def test_load_scenario_raises_only_scenario_error(tmp_path):
+    rules = {
+        "binary": "binary data",
+        "utf16": "UTF-16",
+        "invalid_utf8": "not valid UTF-8 (byte 0xe9",
+        "nested_tables": "nested",
+        "nested_arrays": "nested",
+        "empty": "Field required",
+        "not_toml": "invalid TOML",
+        "directory": "is a folder",
+    }
+    for name, path in _junk_files(tmp_path).items():
+        with pytest.raises(ScenarioError) as info:
+            load_scenario(path)
+        assert rules[name] in info.value.rule, (name, str(info.value))
+        assert len(str(info.value)) < 400, name  # the whole file is never the "value"
+
+
+def test_utf8_bom_is_accepted(tmp_path):
+    p = tmp_path / "bom.toml"
+    p.write_bytes(b"\xef\xbb\xbf" + DEMO.read_bytes())
+    assert load_scenario(p).model_dump() == load_scenario(DEMO).model_dump()
+
+
+def test_degenerate_block_params_from_a_file_are_scenario_errors():
+    noise = {"type": "band_limited_noise", "params": {"seed": 0, "std": 1.0, "bandwidth": 10.0, "n_tones": 0}}
+    with pytest.raises(ScenarioError) as info:
+        build_block("disturbance", noise, "disturbance")
+    assert (info.value.field, info.value.value) == ("disturbance.params.n_tones", 0)
+    with pytest.raises(ScenarioError) as info:
+        build_block("disturbance", {"type": "sum", "params": {"terms": []}}, "disturbance")
+    assert "at least one term" in info.value.rule
+
+
+# ------------------------------------------------------------------ item 8: strict types in files
+
+
+def _demo_with(tmp_path, old: str, new: str) -> Path:
+    text = DEMO.read_text()
+    assert old in text
+    p = tmp_path / "x.toml"
+    p.write_text(text.replace(old, new, 1))
+    return p
+
+
+@pytest.mark.parametrize("new,field", [("t1 = true", "simulation.t1"), ('t1 = "5.0"', "simulation.t1")])
+def test_file_types_are_strict(tmp_path, new, field):
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(_demo_with(tmp_path, "t1 = 5.0", new))
+    assert info.value.field == field and "valid number" in info.value.rule
+
+
+def test_block_param_types_are_strict():
+    spec = {"type": "pd", "params": {"kp": 25.0, "kd": 10.0, "feedforward": "yes"}}
+    with pytest.raises(ScenarioError) as info:
+        build_block("controller", spec, "controller")
+    assert info.value.field == "controller.params.feedforward" and "boolean" in info.value.rule
+    spec["params"]["feedforward"] = True
+    assert build_block("controller", spec, "controller").feedforward is True
+
+
+def test_python_api_accepts_numpy_scalars():
+    import tomllib
+
+    data = tomllib.loads(DEMO.read_text())
+    data["simulation"]["t1"] = np.float64(data["simulation"]["t1"])
+    data["simulation"]["save_every"] = np.int64(data["simulation"].get("save_every", 1))
+    data["initial_state"] = np.asarray(data["initial_state"], dtype=float)
+    scen = parse_scenario(data)
+    assert type(scen.simulation.t1) is float and scen.simulation.to_config().t1 == float(data["simulation"]["t1"])
+    spec = {"type": "two_link_arm", "params": {"m1": np.float64(1.0), "m2": np.float32(2.0), "l1": 1.0, "l2": 1.0}}
+    assert float(build_block("plant", spec, "plant").m2) == 2.0
