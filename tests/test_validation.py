@@ -200,3 +200,30 @@ def test_python_api_accepts_numpy_scalars():
     assert type(scen.simulation.t1) is float and scen.simulation.to_config().t1 == float(data["simulation"]["t1"])
     spec = {"type": "two_link_arm", "params": {"m1": np.float64(1.0), "m2": np.float32(2.0), "l1": 1.0, "l2": 1.0}}
     assert float(build_block("plant", spec, "plant").m2) == 2.0
+
+
+# ------------------------------------------------------------------ issue 14 item 2: sizes checked at build time
+
+
+@pytest.mark.parametrize(
+    "old,new,field",
+    [
+        ("amplitude = [1.0, 1.0], delay = [0.0, 0.2]", "amplitude = [1.0, 1.0, 1.0], delay = [0.0, 0.2, 0.0]", "reference"),
+        ("kp = [25.0, 25.0]", "kp = [25.0, 25.0, 25.0]", "controller"),
+    ],
+)
+def test_size_mismatch_in_a_file_is_a_scenario_error(tmp_path, old, new, field):
+    scen = load_scenario(_demo_with(tmp_path, old, new))
+    with pytest.raises(ScenarioError) as info:
+        scen.build()
+    assert info.value.field == field and "n_inputs=2" in info.value.rule  # the plant's sizes are named
+
+
+def test_non_finite_initial_state_is_rejected(tmp_path):
+    import tomllib
+
+    data = tomllib.loads(DEMO.read_text())
+    data["initial_state"][0] = NAN
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(data).build()
+    assert info.value.field == "initial_state" and "finite" in info.value.rule

@@ -19,7 +19,7 @@ import numpy as np
 import pydantic
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..sim.closed_loop import ClosedLoop
+from ..sim.closed_loop import ClosedLoop, LoopShapeError
 from ..sim.config import SimConfig
 from .registry import ScenarioError, build_block, load_plugins, to_builtin
 
@@ -151,7 +151,14 @@ class Scenario(_Strict):
         x0 = np.asarray(self.initial_state, dtype=float)
         if x0.shape != (system.plant.n_states,):
             raise ScenarioError("initial_state", self.initial_state, f"must have {system.plant.n_states} entries for this plant")
-        return system, x0, self.simulation.to_config()
+        if not np.all(np.isfinite(x0)):
+            raise ScenarioError("initial_state", self.initial_state, "every entry must be finite")
+        cfg = self.simulation.to_config()
+        try:  # every block's sizes against the plant's, before any tracing (ClosedLoop.check)
+            system.check(x0, cfg.t0)
+        except LoopShapeError as exc:
+            raise ScenarioError(exc.field, exc.value, exc.rule) from None
+        return system, x0, cfg
 
 
 def bind_loop(system: ClosedLoop) -> ClosedLoop:
