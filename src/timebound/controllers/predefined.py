@@ -276,6 +276,11 @@ class PredefinedTimeBLFController(AbstractController):
         ratio = jnp.abs(sv) / self.k_b
         return {"s": sv, "s_over_kb": ratio, "barrier_guard": (ratio >= 1.0 - BARRIER_GUARD).astype(float)}
 
+    def in_domain(self, t, s, y, ref, d_hat):
+        """The BLF's admissible set ``|s| < k_b`` (every component), where ``V_b`` of (35)
+        and the law (37) are defined; a run that leaves it stops as ``left_domain``."""
+        return jnp.all(jnp.abs(self.sliding_variable(y, ref)) < self.k_b)
+
     # ------------------------------------------------------------------ explicit bounds
     def admissible(self, s0) -> np.ndarray:
         """``|s(0)| < k_b`` per component: the BLF's admissible set (the 'global' claim

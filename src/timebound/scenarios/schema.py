@@ -65,6 +65,7 @@ class Simulation(_Strict):
     solver: Literal["rk4", "euler", "heun"] = "rk4"
     save_every: int = Field(default=1, ge=1)
     divergence_threshold: float = Field(default=1e8, gt=0)
+    divergence_factor: float = Field(default=SimConfig.divergence_factor, gt=0)
     bands: list[float] = Field(default_factory=list)
 
     def to_config(self) -> SimConfig:

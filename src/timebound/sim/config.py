@@ -23,12 +23,14 @@ def _bad(field, value, rule):
 
 
 def _real(field, value, *, optional: bool = False) -> float | None:
-    """``value`` as a finite Python float; numpy scalars accepted, ``bool`` and strings not."""
+    """``value`` as a finite Python float; numpy scalars accepted, ``bool`` and strings not.
+    A numpy float narrower than float64 is read as its shortest decimal (``np.float32(1e-3)``
+    is ``1e-3``, not ``0.0010000000474974513``), which is what its writer meant."""
     if value is None and optional:
         return None
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         _bad(field, value, f"must be a real number (got {type(value).__name__})")
-    v = float(value)
+    v = float(str(value)) if isinstance(value, np.floating) and value.dtype.itemsize < 8 else float(value)
     if not math.isfinite(v):
         _bad(field, value, "must be finite")
     return v
