@@ -32,7 +32,7 @@ def test_status_enumeration_and_labels():
 
 
 def _first_crossing(kp, kd, x0, bound, dt, t1):
-    """First grid time ``j dt`` at which ``max|x|`` of the exact solution of
+    """First grid time ``j dt`` at which the position ``|x|`` of the exact solution of
     ``x'' + kd x' + kp x = 0`` exceeds ``bound`` (matrix exponential, independent of the
     simulator)."""
     A = np.array([[0.0, 1.0], [-kp, -kd]])
@@ -40,14 +40,14 @@ def _first_crossing(kp, kd, x0, bound, dt, t1):
     x = np.asarray(x0, dtype=float)
     for j in range(1, round(t1 / dt) + 1):
         x = step @ x
-        if np.max(np.abs(x)) > bound:
+        if abs(x[0]) > bound:
             return j * dt
     return math.inf
 
 
 def test_relative_divergence_rule_on_a_batch_of_unstable_pd_loops():
-    # x'' = u, u = -kp x - kd x' with kp < 0: exponential growth at rate 1.66 .. 2.6 1/s; the
-    # absolute 1e8 threshold would need > 7 s, the relative rule 100 (max|x0| + 0 + 1) = 200
+    # x'' = u, u = -kp x - kd x' with kp < 0: exponential growth at rate 1.66 .. 3.21 1/s; the
+    # absolute 1e8 threshold needs > 5 s, the relative rule 100 (max|x0| + max|r| + 1) = 200
     # fires near 3 s. The stable run (kp = 16, critically damped: x = (1 + 4t) exp(-4t))
     # settles in the 0.05 band; every failed run has NaN settling.
     gains = (16.0, -16.0, -25.0, -36.0)
@@ -112,10 +112,9 @@ ARM = feng_yu_man_arm(0.5, 1.5, gravity_form="physical")
 
 def _first_outside(res_free, factor, x0, ref):
     """From a run with only the absolute threshold: the first saved time at which
-    ``max(|q|, |q'|) > factor (max|x0| + max|ref| + 1)`` (numpy, on the saved trajectory)."""
-    x = np.concatenate([res_free["q"], res_free["qd"]], axis=1)
+    ``max|q| > factor (max|x0| + max|ref| + 1)`` (numpy, on the saved trajectory)."""
     bound = factor * (np.max(np.abs(x0)) + np.max(np.abs(ref)) + 1.0)
-    k = np.flatnonzero(np.max(np.abs(x), axis=1) > bound)
+    k = np.flatnonzero(np.max(np.abs(res_free["q"]), axis=1) > bound)
     return res_free.time[k[0]] if k.size else math.inf
 
 
@@ -263,3 +262,14 @@ def test_numpy_scalars_are_accepted():
     assert cfg.dt == 1e-3 and type(cfg.dt) is float and cfg.save_every == 10 and type(cfg.save_every) is int
     assert cfg.n_ticks == 1000 and cfg.n_saved == 101 and cfg.bands == (0.05,)
     assert cfg == tb.SimConfig(t1=1.0, dt=1e-3, save_every=10, bands=(0.05,))
+
+
+def test_scenario_with_a_three_entry_reference_is_a_scenario_error():
+    from timebound.scenarios import ScenarioError, parse_scenario
+
+    data = load_scenario("demo/computed_torque").model_dump()
+    data["reference"]["params"] = {"amplitude": [1.0, 1.0, 1.0], "delay": 0.0}
+    data["cases"], data["claims"] = [], []
+    with pytest.raises(ScenarioError, match=r"^reference = 'Step': .*must be \(3, 2\)") as exc:
+        parse_scenario(data).build()
+    assert exc.value.field == "reference"

@@ -17,9 +17,10 @@ class Status(enum.IntEnum):
       domain and within the divergence rule.
     * ``NON_FINITE`` (``"non_finite"``): a NaN or an infinity appeared in the state of the
       plant, the observer or the controller.
-    * ``DIVERGED`` (``"diverged"``): the plant state left the divergence bound of
-      :class:`~timebound.sim.SimConfig` (``max|x| > divergence_threshold``, or
-      ``max|x| > divergence_factor * (max|x0| + max|ref(t)| + 1)``).
+    * ``DIVERGED`` (``"diverged"``): the plant left the divergence bound of
+      :class:`~timebound.sim.SimConfig`: ``max|x| > divergence_threshold``, or its tracked
+      output ``p = plant.position(x)`` has ``max|p| > divergence_factor * (max|x0| +
+      max|r(t)| + 1)`` (``r`` the reference).
     * ``LEFT_DOMAIN`` (``"left_domain"``): a block's declared admissible set was left
       (``in_domain`` of the controller or observer returned false at a tick), e.g. a
       barrier-function law with ``|s| >= k_b``.

@@ -114,10 +114,10 @@ def ticks(system: ClosedLoop, cfg: SimConfig) -> Ticks:
             field = system.continuous_field
         Xn = jax.lax.fori_loop(0, nsub, lambda i, Z: step(field, t + i * h, Z, h), X)
         finite = tree_all_finite(Xn)
-        size = _max_abs(Xn.x)
-        diverged = size > cfg.divergence_threshold
+        diverged = _max_abs(Xn.x) > cfg.divergence_threshold
         if cfg.divergence_factor is not None:
-            diverged = diverged | (size > cfg.divergence_factor * (st.x_scale + _max_abs(out.ref) + 1.0))
+            pos = _max_abs(system.plant.position(Xn.x))
+            diverged = diverged | (pos > cfg.divergence_factor * (st.x_scale + _max_abs(out.ref[0]) + 1.0))
         ok = status == OK
         code = jnp.where(~finite, jnp.int32(Status.NON_FINITE), jnp.where(diverged, jnp.int32(Status.DIVERGED), OK))
         new_status = jnp.where(ok, code, status)

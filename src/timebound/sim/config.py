@@ -55,12 +55,14 @@ class SimConfig:
     * ``save_every``: keep one tick in ``save_every``; the final state is always kept.
     * ``bands``: settling bands tracked at every tick, at full resolution, whatever
       ``save_every`` is (last time ``|e_i| > band``).
-    * Divergence rule (status ``diverged``), checked after every tick on the plant state
-      ``x``: ``max|x| > divergence_threshold`` (absolute), or, unless
-      ``divergence_factor`` is ``None``,
-      ``max|x| > divergence_factor * (max|x0| + max|ref(t)| + 1)`` where ``ref(t)`` are the
-      reference and the derivatives the controller uses (relative to the initial state
-      and the reference: a state a hundred times larger than anything it was asked to do).
+    * Divergence rule (status ``diverged``), checked after every tick: the plant state
+      ``x`` has ``max|x| > divergence_threshold`` (absolute), or, unless
+      ``divergence_factor`` is ``None``, the tracked output ``p = plant.position(x)`` has
+      ``max|p| > divergence_factor * (max|x0| + max|r(t)| + 1)`` with ``r(t)`` the
+      reference (relative to the initial state and the reference: an output a hundred
+      times larger than anything the run started from or was asked to follow). The
+      relative rule reads the output, not the velocities, so the large but finite
+      velocity transients of fast finite/fixed/predefined-time laws are not divergence.
     * ``max_ticks`` / ``max_saved``: caps on the number of ticks and of saved points; a
       configuration beyond them is refused with the memory it would take.
 
