@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 from ..signals import SumDisturbance
-from ..sim import simulate_batch
+from ..sim import Status, simulate_batch
 from ..sim.closed_loop import ClosedLoop
 from ..sim.config import SimConfig
 from ..guarantee import Guarantee
@@ -313,7 +313,7 @@ class Campaign:
         floor = np.where(app[:, None] & settled_by_bound, bands[None, :], np.inf).min(axis=1)
         reached = np.where(np.isfinite(settle_b), bands[None, :], np.inf).min(axis=1)
         settling = settle_b[:, 0]
-        ok = status == 0
+        ok = status == Status.OK
         within = settling <= bound + tick
         decidable = np.isfinite(settling) | (bound + tick < horizon)
         verdict = np.where(
@@ -339,9 +339,7 @@ class Campaign:
             cols["dist_amplitude"], cols["dist_rate"] = amp, rate
         for j, g in enumerate(self.spec.gains):
             cols[f"gain_{g.path}"] = np.asarray([s.gain_factors[j] for s in samples])
-        from ..sim.result import STATUS_NAMES
-
-        cols["status"] = np.asarray([STATUS_NAMES[int(k)] for k in status], dtype=object)
+        cols["status"] = np.asarray([Status(int(k)).label for k in status], dtype=object)
         cols["t_fail"] = np.asarray(res.t_fail)[:n]
         cols["signal"] = np.full(n, self.spec.signal, dtype=object)
         cols["settling"] = settling

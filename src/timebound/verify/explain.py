@@ -30,7 +30,7 @@ import dataclasses
 import numpy as np
 import pandas as pd
 
-from ..sim.result import STATUS_NAMES
+from ..sim import Status
 
 __all__ = ["explain_violations", "CAUSES"]
 
@@ -86,7 +86,7 @@ def explain_violations(campaign, df: pd.DataFrame) -> tuple[pd.Series, pd.Series
             cause[i] = "numerical_failure"
             text[i] = (
                 f"numerical failure: {row['status']} at t = {row['t_fail']:.4g} s (peak |u| = {row['u_peak']:.3g}); "
-                f"with dt/{r}: {STATUS_NAMES[int(status_f[j])]}"
+                f"with dt/{r}: {Status(int(status_f[j])).label}"
             )
         elif status_f[j] == 0 and floor_f < floor:
             cause[i] = "discretisation"
@@ -123,7 +123,7 @@ def explain_violations(campaign, df: pd.DataFrame) -> tuple[pd.Series, pd.Series
                     f"the band reached by the bound shrinks from {row['floor']:g} to {floor2:g}")
                 text[i] = f"discretisation: with dt/{r} no change, but with dt/{r2} the run {what}"
             else:
-                text[i] += f"; nor with dt/{r2} (floor {floor2:g}, status {STATUS_NAMES[int(status_2[j])]})"
+                text[i] += f"; nor with dt/{r2} (floor {floor2:g}, status {Status(int(status_2[j])).label})"
     return cause, text
 
 
