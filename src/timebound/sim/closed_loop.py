@@ -51,6 +51,9 @@ class LoopShapeError(ValueError):
         super().__init__(f"ClosedLoop.{field} = {value}: {rule}")
 
 
+_CHECKED: set = set()  # loop structures that passed ClosedLoop.check
+
+
 class ClosedLoop(eqx.Module):
     """A closed loop; every block is an immutable module, every state is explicit."""
 
@@ -134,7 +137,21 @@ class ClosedLoop(eqx.Module):
         * the plant's derivative has ``n_states`` entries, and every block's state
           derivative has the shape of its state.
 
-        Raises :class:`LoopShapeError` naming the block, its type and the rule."""
+        Raises :class:`LoopShapeError` naming the block, its type and the rule. A loop
+        structure that passed (same static parts, leaf shapes, ``x0`` shape and ``t0``) is
+        not traced again."""
+        arrays, static = eqx.partition(self, eqx.is_array)
+        key = (jax.tree.structure(arrays), static, tuple(tuple(np.shape(a)) for a in jax.tree.leaves(arrays)), np.shape(x0), float(t0))
+        try:
+            if key in _CHECKED:
+                return
+        except TypeError:  # an unhashable static part: check every time
+            key = None
+        self._check(x0, t0)
+        if key is not None:
+            _CHECKED.add(key)
+
+    def _check(self, x0, t0: float) -> None:
         x0 = jax.ShapeDtypeStruct(np.shape(x0), jnp.float64)
         t = jnp.asarray(float(t0))
         nx, nu = self.plant.n_states, self.plant.n_inputs

@@ -59,22 +59,9 @@ def _check_x0(system: ClosedLoop, x0, batched: bool):
     return jnp.asarray(x0)
 
 
-_CHECKED: set = set()
-
-
 def _check_loop(system: ClosedLoop, cfg: SimConfig) -> None:
-    """:meth:`ClosedLoop.check` once per loop structure (array shapes, static parts, config)."""
-    arrays, static = eqx.partition(system, eqx.is_array)
-    shapes = tuple(tuple(np.shape(x)) for x in jax.tree.leaves(arrays))
-    key = (jax.tree.structure(arrays), static, shapes, cfg.t0)
-    try:
-        if key in _CHECKED:
-            return
-    except TypeError:  # unhashable static part: check every time
-        key = None
+    """:meth:`ClosedLoop.check` (memoised per loop structure) before anything is traced."""
     system.check(np.zeros(system.plant.n_states), cfg.t0)
-    if key is not None:
-        _CHECKED.add(key)
 
 
 BACKENDS = ("xla", "native", "auto")
