@@ -4,6 +4,7 @@ and carried by the simulator."""
 from __future__ import annotations
 
 import abc
+from typing import Literal
 
 import equinox as eqx
 import jax.numpy as jnp
@@ -11,6 +12,9 @@ import numpy as np
 from jaxtyping import Array, Bool, Float, PyTree
 
 from ..guarantee import Guarantee, GuaranteeContext
+
+
+ObserverInput = Literal["commanded", "applied"]
 
 
 class AbstractObserver(eqx.Module):
@@ -23,7 +27,13 @@ class AbstractObserver(eqx.Module):
     * ``t``: time, shape ``()``;
     * ``s``: the observer's state (the PyTree returned by :meth:`init`);
     * ``y``: the measurement, shape ``(ny,)``;
-    * ``u``: the commanded control (before the actuator), shape ``(n_inputs,)``.
+    * ``u``: the input the observer sees, shape ``(n_inputs,)``: the commanded control
+      (before the actuator) when ``input = "commanded"`` (the default: an observer whose
+      disturbance lumps the actuator's effect, such as seed 002's FTSMDO, which estimates
+      ``D = g h_dz(v) + d``), or the applied input (after saturation, dead-zone and faults)
+      when ``input = "applied"`` (an observer that models the actuator, or that is given
+      the measured actuator output). Every observer's constructor takes ``input=`` as a
+      keyword; the choice is a static field, so it is explicit and fixed per block.
 
     Why this differs from :meth:`AbstractController.control(t, s, y, ref, d_hat)
     <timebound.controllers.base.AbstractController.control>`: an observer reconstructs a
@@ -33,6 +43,12 @@ class AbstractObserver(eqx.Module):
     "No observer" is spelled ``observer=None`` in a :class:`~timebound.sim.ClosedLoop`
     (a :class:`NoObserver` given there is normalised to ``None``).
     """
+
+    input: ObserverInput = eqx.field(static=True, default="commanded", kw_only=True)
+
+    def __check_init__(self):
+        if self.input not in ("commanded", "applied"):
+            raise ValueError(f"{type(self).__name__}.input={self.input!r}: must be 'commanded' (before the actuator) or 'applied' (after it)")
 
     @abc.abstractmethod
     def init(self, y0: Float[Array, " ny"]) -> PyTree:

@@ -33,7 +33,7 @@ import scipy.stats.qmc
 from jaxtyping import Array, Float
 
 from ..plants.manipulator import AbstractManipulator
-from .base import AbstractObserver
+from .base import AbstractObserver, ObserverInput
 
 __all__ = [
     "GainConditionWarning",
@@ -196,7 +196,9 @@ class LinearESO(AbstractManipulatorESO):
     init_offset: Float[Array, "3 n"]
     lambda_M: float = eqx.field(static=True)
 
-    def __init__(self, model: AbstractManipulator, l1, l2, l3, *, init_offset=None, lambda_M: float | None = None, strict: bool = False):
+    def __init__(self, model: AbstractManipulator, l1, l2, l3, *, init_offset=None, lambda_M: float | None = None, strict: bool = False,
+                 input: ObserverInput = "commanded"):
+        self.input = input
         if not isinstance(model, AbstractManipulator):
             raise TypeError(f"model={type(model).__name__}: LinearESO needs an AbstractManipulator nominal model")
         n = model.n_joints

@@ -40,7 +40,7 @@ from jaxtyping import Array, Float
 from ..guarantee import Guarantee, GuaranteeContext, Hypothesis
 from ..math import sig
 from ..plants.manipulator import AbstractManipulator
-from .base import AbstractObserver
+from .base import AbstractObserver, ObserverInput
 
 Switching = Literal["tanh", "sign"]
 
@@ -82,7 +82,9 @@ class FTDO(AbstractObserver):
     initial_error: Float[Array, " n"]
     switching: Switching = eqx.field(static=True, default="tanh")
 
-    def __init__(self, model, mu1, mu2, mu3, mu4, lambda1, lambda2, lambda3=5.0, *, switching: Switching = "tanh", initial_error=None):
+    def __init__(self, model, mu1, mu2, mu3, mu4, lambda1, lambda2, lambda3=5.0, *, switching: Switching = "tanh", initial_error=None,
+                 input: ObserverInput = "commanded"):
+        self.input = input
         if not isinstance(model, AbstractManipulator):
             raise ValueError(f"FTDO.model={type(model).__name__}: must be an AbstractManipulator")
         n = model.n_joints

@@ -42,7 +42,7 @@ from ..guarantee import Guarantee, GuaranteeContext, Hypothesis
 from ..math import sig
 from ..plants.base import AbstractPlant
 from ..signals import AbstractReference
-from .base import AbstractObserver
+from .base import AbstractObserver, ObserverInput
 
 __all__ = ["LumpedChainModel", "SlidingAuxiliary", "FTSMDO", "Initial"]
 
@@ -168,7 +168,8 @@ class FTSMDO(AbstractObserver):
     eta: Float[Array, ""]
     p: Float[Array, ""]
 
-    def __init__(self, aux: SlidingAuxiliary, phi1: float, phi2: float, eta: float, p: float):
+    def __init__(self, aux: SlidingAuxiliary, phi1: float, phi2: float, eta: float, p: float, *, input: ObserverInput = "commanded"):
+        self.input = input
         self.aux = aux
         self.phi1, self.phi2, self.eta = _scalar("phi1", phi1), _scalar("phi2", phi2), _scalar("eta", eta)
         if not float(p) > 1:

@@ -42,6 +42,7 @@ from jaxtyping import Array, Float
 from ..guarantee import Guarantee, GuaranteeContext, Hypothesis
 from ..math import sig
 from ..plants.manipulator import AbstractManipulator
+from .base import ObserverInput
 from .eso import AbstractManipulatorESO, _split_measurement, check_eso_gains, initial_offset, inverse_inertia_bounds
 
 __all__ = ["FxTESDO", "observer_exponents"]
@@ -99,7 +100,9 @@ class FxTESDO(AbstractManipulatorESO):
         init_offset=None,
         lambda_M: float | None = None,
         strict: bool = False,
+        input: ObserverInput = "commanded",
     ):
+        self.input = input
         if not isinstance(model, AbstractManipulator):
             raise TypeError(f"model={type(model).__name__}: FxTESDO needs an AbstractManipulator nominal model")
         a, b = observer_exponents(float(alpha), float(beta))

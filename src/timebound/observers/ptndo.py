@@ -43,7 +43,7 @@ from jaxtyping import Array, Float
 from ..guarantee import Guarantee, GuaranteeContext, Hypothesis
 from ..math import sig
 from ..plants.manipulator import AbstractManipulator
-from .base import AbstractObserver
+from .base import AbstractObserver, ObserverInput
 
 __all__ = ["PTNDO", "lumped_disturbance"]
 
@@ -69,7 +69,9 @@ class PTNDO(AbstractObserver):
     sigma0: Float[Array, " n"]
     variant: Variant = eqx.field(static=True, default="layer")
 
-    def __init__(self, model: AbstractManipulator, T_o, p_o=0.5, K_o=30.0, eps_o=2e-3, *, variant: Variant = "layer", b_min=1.0, sigma0=0.0):
+    def __init__(self, model: AbstractManipulator, T_o, p_o=0.5, K_o=30.0, eps_o=2e-3, *, variant: Variant = "layer", b_min=1.0, sigma0=0.0,
+                 input: ObserverInput = "commanded"):
+        self.input = input
         n = model.n_joints
         if not (float(T_o) > 0 and math.isfinite(float(T_o))):
             raise ValueError(f"PTNDO.T_o={T_o!r}: must be a finite number > 0 (the user-set observer time)")

@@ -23,7 +23,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from ..math import sig
-from .base import AbstractObserver
+from .base import AbstractObserver, ObserverInput
 from .ftsmdo import SlidingAuxiliary, _scalar
 
 __all__ = ["URED", "ured_phi1", "ured_phi2"]
@@ -48,7 +48,8 @@ class URED(AbstractObserver):
     mu1: Float[Array, ""]
     mu2: Float[Array, ""]
 
-    def __init__(self, aux: SlidingAuxiliary, k1: float, k2: float, mu1: float = 1.0, mu2: float = 1.0):
+    def __init__(self, aux: SlidingAuxiliary, k1: float, k2: float, mu1: float = 1.0, mu2: float = 1.0, *, input: ObserverInput = "commanded"):
+        self.input = input
         self.aux = aux
         self.k1, self.k2 = _scalar("k1", k1), _scalar("k2", k2)
         self.mu1 = _scalar("mu1", mu1)

@@ -97,9 +97,16 @@ class ClosedLoop(eqx.Module):
         if self.observer is None:
             ds_o = X.observer
         else:
-            ds_o = self.observer.deriv(t, X.observer, out.y, out.u)
+            ds_o = self.observer.deriv(t, X.observer, out.y, self.observer_input(t, out.u))
         ds_c = self.controller.deriv(t, X.controller, out.y, out.ref, out.d_hat)
         return LoopState(dx, ds_o, ds_c)
+
+    def observer_input(self, t, u: Array) -> Array:
+        """The input the observer sees: ``u`` as commanded, or ``actuator(t, u)`` when the
+        observer was built with ``input = "applied"``."""
+        if self.observer is not None and self.observer.input == "applied":
+            return self.actuator(t, u)
+        return u
 
     def continuous_field(self, t, X: LoopState) -> LoopState:
         return self.derivatives(t, X, self.outputs(t, X))
@@ -109,7 +116,7 @@ class ClosedLoop(eqx.Module):
         admissible sets the blocks declare (``in_domain``; default: everywhere)."""
         inside = jnp.all(jnp.asarray(self.controller.in_domain(t, X.controller, out.y, out.ref, out.d_hat), dtype=bool))
         if self.observer is not None:
-            inside = inside & jnp.all(jnp.asarray(self.observer.in_domain(t, X.observer, out.y, out.u), dtype=bool))
+            inside = inside & jnp.all(jnp.asarray(self.observer.in_domain(t, X.observer, out.y, self.observer_input(t, out.u)), dtype=bool))
         return inside
 
     def record(self, t, X: LoopState, out: LoopOutputs) -> dict[str, Array]:
@@ -123,7 +130,7 @@ class ClosedLoop(eqx.Module):
         rec["e"] = self.plant.position(X.x) - out.ref[0]
         rec.update(self.controller.signals(t, X.controller, out.y, out.ref, out.d_hat))
         if self.observer is not None:
-            rec.update(self.observer.signals(t, X.observer, out.y, out.u))
+            rec.update(self.observer.signals(t, X.observer, out.y, self.observer_input(t, out.u)))
         return rec
 
     def check(self, x0, t0: float = 0.0) -> None:
