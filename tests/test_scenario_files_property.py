@@ -42,8 +42,9 @@ def _mutant(text: str, kind: str, i: int, value: str, junk: bytes) -> bytes:
         del lines[i % len(lines)]
         return "".join(lines).encode()
     if kind == "junk_line":
-        lines.insert(i % (len(lines) + 1), junk.decode("latin-1") + "\n")
-        return "".join(lines).encode("latin-1")
+        raw_lines = [line.encode() for line in lines]
+        raw_lines.insert(i % (len(raw_lines) + 1), junk + b"\n")
+        return b"".join(raw_lines)
     raw = text.encode()
     return raw[: i % (len(raw) + 1)]  # "truncate"
 
