@@ -36,10 +36,11 @@ def _output_error(exc: OSError) -> int:
 
 def _cmd_reproduce(args) -> int:
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
     from .papers import all_papers, get_paper, run_paper
-    from .report.paper_report import write_text_atomic
+    from .report import update_index
 
     console = Console()
     ids = args.papers or [p.id for p in all_papers() if p.id != "demo" or args.include_demo or len(all_papers()) == 1]
@@ -50,31 +51,22 @@ def _cmd_reproduce(args) -> int:
         return 2
     out = Path(args.out)
     check_output_dir(out)
-    index = ["# timebound reproduction index\n", "| paper | claim | paper value | measured | verdict |", "|---|---|---|---|---|"]
     regressions = 0
-    figure_sections: list[str] = []
     start = time.perf_counter()
     for paper in papers:
         console.print(f"[bold]reproducing[/bold] {paper.id}: {paper.title}")
         report = run_paper(paper.id, out / paper.id, fast=args.fast)
         regressions += len(report.regressions)
-        table = Table(title=f"{paper.id} ({report.wall_time_s:.1f} s)")
+        table = Table(title=f"{paper.id} ({report.wall_time_s:.1f} s{', fast mode' if args.fast else ''}): {report.headline}")
         for col in ("claim", "paper", "measured", "verdict"):
             table.add_column(col)
         for c in report.claims:
             colour = {"pass": "green", "fail": "red"}.get(c.verdict, "yellow")
-            table.add_row(c.id, c.paper_value, c.measured, f"[{colour}]{c.shown_verdict}[/{colour}]")
-            cell = lambda s: str(s).replace("|", "\\|")  # noqa: E731
-            index.append(f"| [{paper.id}]({paper.id}/report.md) | {c.id} | {cell(c.paper_value)} | {cell(c.measured)} | {c.shown_verdict} |")
+            table.add_row(escape(c.id), escape(c.paper_value), escape(c.measured), f"[{colour}]{escape(c.shown_verdict)}[/{colour}]")
         console.print(table)
-        pngs = [Path(f) for f in report.figures if Path(f).suffix == ".png"]
-        figure_sections.append(f"\n## {paper.id}: {paper.title}\n\n{paper.citation}\n\nWall time {report.wall_time_s:.1f} s; [report]({paper.id}/report.md).\n")
-        figure_sections += [f"![{f.stem}]({f.relative_to(out).as_posix() if f.is_relative_to(out) else f})" for f in pngs]
     wall = time.perf_counter() - start
-    index.append(f"\nTotal wall time: {wall:.1f} s. Regressions (claims expected to hold that failed): {regressions}.\n")
-    index += figure_sections
-    write_text_atomic(out / "index.md", "\n".join(index))
-    console.print(f"wrote {out / 'index.md'} ({wall:.1f} s); regressions: {regressions}")
+    index = update_index(out)
+    console.print(f"wrote {index} ({wall:.1f} s); regressions: {regressions}")
     return 1 if regressions else 0
 
 

@@ -229,11 +229,7 @@ def _fmt(x: float, unit: str = "s") -> str:
     return "inf" if not np.isfinite(x) else f"{x:.3g} {unit}".strip()
 
 
-@register_paper(
-    PAPER_ID,
-    title="Adaptive fixed-time SMC with a fixed-time super-twisting disturbance observer; AUV depth control (seed 002)",
-    citation="Seed 002 (Complexity, Hindawi, ~2019); reconstruction shared/specs/spec-002-ftsmdo-auv.md",
-)
+@register_paper(PAPER_ID)
 def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
     out_dir = Path(out_dir)
     scen_a, res_a, tab_a, files_a, plants_a = _run_scenario("no_deadzone", out_dir, fast)

@@ -14,7 +14,7 @@ import pandas as pd
 import scipy.optimize
 
 from .. import metrics
-from ..report import PaperReport, check, save_figure
+from ..report import MetricTable, PaperOutput, save_figure
 from ..scenarios import load_scenario
 from ..sim import simulate
 from .registry import register_paper
@@ -25,10 +25,9 @@ def critically_damped_settling(omega: float, band: float) -> float:
     return scipy.optimize.brentq(lambda t: (1 + omega * t) * np.exp(-omega * t) - band, 1e-9, 100.0 / omega)
 
 
-@register_paper("demo", title="Demo: computed-torque PD on a two-link arm", citation="timebound demo scenario (not a paper)")
-def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
+@register_paper("demo")
+def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     scen = load_scenario("demo/computed_torque")
-    claims = {c.id: c for c in scen.claims}
     rows, figures, files, results = [], [], [], {}
     for case in scen.case_names():
         system, x0, cfg = scen.case(case).build()
@@ -49,25 +48,14 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
             }
         )
         figures += save_figure(res.plot(("q", "u"), title=f"demo: {case}"), out_dir / f"{case}")
-    table = pd.DataFrame(rows)
-    omega = 5.0
-    ts = critically_damped_settling(omega, 0.02)
-    exact = table.set_index("case").loc["exact_model"]
-    measured = (exact["settle_2pct_j1"], exact["settle_2pct_j2"] - 0.2)
-    d1 = check(
-        claims["D1"],
-        f"{measured[0]:.4f} s, {measured[1] + 0.2:.4f} s (closed form {ts:.4f} s, {ts + 0.2:.4f} s)",
-        bool(max(abs(measured[0] - ts), abs(measured[1] - ts)) <= 2e-3),
-    )
-    err = table.set_index("case").loc["mass_error"][["final_err_j1", "final_err_j2"]].to_numpy(dtype=float)
-    d2 = check(claims["D2"], f"{err[0]:.3g}, {err[1]:.3g} rad", bool(np.all(err > 1e-3)))
-    return PaperReport(
-        paper_id="demo",
-        title=scen.title,
-        citation=scen.citation,
-        claims=[d1, d2],
-        metrics=table,
-        figures=figures,
-        results=files,
-        notes=[f"flag: {f.item} [{f.tag}] {f.note}" for f in scen.flags],
-    )
+    table = pd.DataFrame(rows).set_index("case", drop=False)
+    values = MetricTable()
+    ts = critically_damped_settling(5.0, 0.02)  # omega = sqrt(kp) = 5 rad/s
+    exact = table.loc["exact_model"]
+    measured = np.array([exact["settle_2pct_j1"], exact["settle_2pct_j2"] - 0.2])  # joint 2 steps at 0.2 s
+    values.add("exact_model", "settle_2pct_after_step", measured)
+    values.add("exact_model", "closed_form_settling", ts)
+    values.add("exact_model", "settle_2pct_abs_error_to_closed_form", np.abs(measured - ts))
+    values.add("mass_error", "final_abs_err", table.loc["mass_error"][["final_err_j1", "final_err_j2"]].to_numpy(dtype=float))
+    return PaperOutput(values=values, metrics=table.reset_index(drop=True), figures=figures, results=files,
+                       notes=[f"flag: {f.item} [{f.tag}] {f.note}" for f in scen.flags])

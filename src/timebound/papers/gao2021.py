@@ -554,11 +554,7 @@ FIGURES = {
 
 
 # ----------------------------------------------------------------------------- reproduce
-@register_paper(
-    PAPER_ID,
-    title="Gao et al.: FxTESDO + FxTIDTC for a two-link manipulator",
-    citation="H. Gao et al., Trans. Inst. Meas. Control (2021), doi:10.1177/0142331220983637; spec-000",
-)
+@register_paper(PAPER_ID)
 def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
     out_dir = Path(out_dir)
     scenarios = {f: load_scenario(f"{PAPER_ID}/{f}") for f in FILES}

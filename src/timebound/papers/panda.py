@@ -193,11 +193,7 @@ def _figure_errors(runs: dict[str, PandaRun]):
 
 
 # ----------------------------------------------------------------------------- reproduce
-@register_paper(
-    PAPER_ID,
-    title="Seed designs on the Franka Panda (7 joints, URDF): RFTSC, FTSM + FTDO, FxTIDTC + FxTESDO",
-    citation="issue 10: seeds 000, 001, 004 on the Franka Emika Panda URDF of example-robot-data",
-)
+@register_paper(PAPER_ID)
 def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
     out_dir = Path(out_dir)
     scenarios = {f: load_scenario(f"{PAPER_ID}/{f}") for f in FILES}

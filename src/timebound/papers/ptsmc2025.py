@@ -489,11 +489,7 @@ def _save_decimated(run: CaseRun, path: Path, every: int) -> Path:
 
 
 # -------------------------------------------------------------------------- reproduce
-@register_paper(
-    PAPER_ID,
-    title="Predefined-time tracking control of mechanical servo systems with a PTNDO (seed 003, reconstructed)",
-    citation="Int. J. Adv. Robotic Systems (SAGE) 2025, doi:10.1177/17298806251414751; design reconstructed in spec-003",
-)
+@register_paper(PAPER_ID)
 def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
     out_dir = Path(out_dir)
     scen_a = load_scenario(f"{PAPER_ID}/example_a")

@@ -1,30 +1,58 @@
-"""Registry of reproducible papers: ``timebound reproduce PAPER_ID``."""
+"""Registry of reproducible papers: ``timebound reproduce PAPER_ID``.
+
+A paper's title, citation and claims come from its scenario files
+(``scenarios/data/PAPER_ID/*.toml``); its ``reproduce`` function computes metrics, figures and
+result files (:class:`~timebound.report.PaperOutput`), and :func:`run_paper` evaluates the
+claims with :func:`timebound.report.report`.
+"""
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable
 from pathlib import Path
 
-from ..report.paper_report import PaperReport
+from ..report.paper_report import PaperOutput, PaperReport, paper_title_and_citation, report
+from ..scenarios.schema import Scenario, load_scenario, packaged_scenarios
+
+
+@functools.cache
+def _scenarios(paper_id: str, files: tuple[str, ...]) -> tuple[Scenario, ...]:
+    names = files or tuple(n.split("/", 1)[1] for n in packaged_scenarios() if n.split("/", 1)[0] == paper_id)
+    return tuple(load_scenario(f"{paper_id}/{f}") for f in names)
 
 
 @dataclasses.dataclass(frozen=True)
 class Paper:
+    """A reproducible paper. ``files``: its scenario files in claim order (default: all of
+    ``scenarios/data/ID/``, sorted)."""
+
     id: str
-    title: str
-    citation: str
-    reproduce: Callable[..., PaperReport]  # reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport
+    reproduce: Callable[..., PaperOutput | PaperReport]  # reproduce(out_dir: Path, *, fast: bool = False)
+    files: tuple[str, ...] = ()
+
+    @property
+    def scenarios(self) -> tuple[Scenario, ...]:
+        return _scenarios(self.id, self.files)
+
+    @property
+    def title(self) -> str:
+        return paper_title_and_citation(self.id, self.scenarios)[0]
+
+    @property
+    def citation(self) -> str:
+        return paper_title_and_citation(self.id, self.scenarios)[1]
 
 
 _PAPERS: dict[str, Paper] = {}
 
 
-def register_paper(paper_id: str, *, title: str, citation: str):
-    """Decorator for ``reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport``."""
+def register_paper(paper_id: str, *, files: tuple[str, ...] = ()):
+    """Decorator for ``reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput``."""
 
-    def deco(fn: Callable[..., PaperReport]):
-        _PAPERS[paper_id] = Paper(paper_id, title, citation, fn)
+    def deco(fn: Callable[..., PaperOutput | PaperReport]):
+        _PAPERS[paper_id] = Paper(paper_id, fn, tuple(files))
         return fn
 
     return deco
@@ -41,11 +69,15 @@ def all_papers() -> list[Paper]:
 
 
 def run_paper(paper_id: str, out_dir: Path, *, fast: bool = False) -> PaperReport:
+    """Reproduce ``paper_id`` into ``out_dir``: its metrics and figures, the verdict of every claim
+    of its scenario files, ``report.md``, ``claims.csv``, ``metrics.csv``."""
     import time
 
     paper = get_paper(paper_id)
     start = time.perf_counter()
-    report = paper.reproduce(Path(out_dir), fast=fast)
-    report.wall_time_s = time.perf_counter() - start
-    report.write(Path(out_dir))
-    return report
+    out = paper.reproduce(Path(out_dir), fast=fast)
+    rep = out if isinstance(out, PaperReport) else report(paper_id, paper.scenarios, out, fast=fast)
+    rep.title, rep.citation, rep.fast = paper.title, paper.citation, fast
+    rep.wall_time_s = time.perf_counter() - start
+    rep.write(Path(out_dir))
+    return rep

@@ -290,11 +290,7 @@ def _figures(out_dir: Path, prop: Result, ref30: Result, varpi: np.ndarray, ics:
 
 
 # --- the reproduction --------------------------------------------------------------------------
-@register_paper(
-    PAPER_ID,
-    title="Wang et al. 2024: fixed-time sliding mode control with a fixed-time disturbance observer (2-link arm)",
-    citation="Fixed-Time Sliding Mode Control for Robotic Manipulators Based on Disturbance Observer, Wiley (Hindawi), 2024, doi:10.1155/2024/1263459",
-)
+@register_paper(PAPER_ID)
 def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
     out_dir = Path(out_dir)
     scen = load_scenario(f"{PAPER_ID}/tracking")

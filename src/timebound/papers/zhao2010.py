@@ -32,7 +32,7 @@ import pandas as pd
 from .. import metrics
 from ..controllers.backstepping import ASC, FTSC, RFTSC
 from ..plants import ParameterSwitch
-from ..report import ClaimResult, PaperReport, check, save_figure
+from ..report import MetricTable, PaperOutput, save_figure
 from ..scenarios import Scenario, load_scenario, parse_scenario
 from ..sim import ClosedLoop, Result, SimConfig, simulate, simulate_batch, stack_systems
 from .registry import register_paper
@@ -44,7 +44,7 @@ __all__ = [
     "run_cases",
     "lumped_uncertainty",
     "metrics_row",
-    "evaluate_claims",
+    "claim_values",
     "reproduce",
 ]
 
@@ -214,10 +214,6 @@ def _settle(run: CaseRun, band: float) -> np.ndarray:
     return np.asarray(run.result.settling_online[_band_index(run.config, band)], dtype=float)
 
 
-def _fmt(v, unit="s", digits=3) -> str:
-    return "/".join(f"{x:.{digits}f}" for x in np.atleast_1d(v)) + (f" {unit}" if unit else "")
-
-
 def _at(res: Result, t: float) -> int:
     k = int(np.argmin(np.abs(res.time - t)))
     if abs(res.time[k] - t) > 1e-9:
@@ -225,141 +221,73 @@ def _at(res: Result, t: float) -> int:
     return k
 
 
-def evaluate_claims(scenarios: dict[str, Scenario], runs: dict[str, CaseRun]) -> tuple[list[ClaimResult], dict]:
-    """Claims C1–C14 of spec-004 §11 from the runs; returns the results and the numbers used."""
-    claims = {c.id: c for s in scenarios.values() for c in s.claims}
-    out: list[ClaimResult] = []
-    info: dict = {}
-    phys = "@physical"
+def _run_values(table: MetricTable, run: CaseRun) -> None:
+    """The per-run quantities the claims read: settling times in every band (per joint and as
+    a vector), final errors, peak torques (whole run and before 3.5 s), window error maxima."""
+    res, key = run.result, run.key
+    for b, band in enumerate(run.config.bands):
+        s = np.asarray(res.settling_online[b], dtype=float)
+        table.add(key, f"settle_{band:g}", s)
+        table.add(key, f"settle_{band:g}_max", s.max())
+        for j in range(s.size):
+            table.add(key, f"settle_{band:g}_j{j + 1}", s[j])
+    table.add(key, "final_abs_err", np.abs(res["e"][-1]))
+    table.add(key, "peak_u", res.u_peak)
+    table.add(key, "peak_u_pre3.5", _window_max(res, "u", -np.inf, 3.5 - 1e-12))
+    table.add(key, "max_err_3.5-5", _window_max(res, "e", 3.5, 5.0))
+    table.add(key, "max_err_after5", _window_max(res, "e", 5.0, np.inf))
 
-    def r(key):
-        return runs[key]
 
-    have_phys = f"case1.ftsc{phys}" in runs
+def claim_values(runs: dict[str, CaseRun]) -> tuple[MetricTable, dict]:
+    """The metrics that claims C1–C14 are checked on (reconstruction §11), and the series of
+    the Theorem 1 bound and of (A3) for the notes and figures."""
+    table, info = MetricTable(), {}
+    for run in runs.values():
+        _run_values(table, run)
 
-    # C1, C2: FTSC Case 1, 1e-4 band
-    ft = _settle(r("case1.ftsc"), 1e-4)
-    ft_p = _settle(r(f"case1.ftsc{phys}"), 1e-4) if have_phys else ft
-    bands_txt = "; bands 0.02/1e-3/1e-6: " + ", ".join(
-        f"{_fmt(_settle(r('case1.ftsc'), b))}" for b in (0.02, 1e-3, 1e-6)
-    )
-    for cid, j, target in (("C1", 0, 1.7), ("C2", 1, 1.9)):
-        ok = abs(ft[j] - target) <= 0.1 and abs(ft_p[j] - target) <= 0.1
-        txt = f"{ft[j]:.4f} s (printed gravity), {ft_p[j]:.4f} s (physical)"
-        out.append(check(claims[cid], txt + (bands_txt if j == 0 else ""), bool(ok)))
+    # C7: robust ASC, Case 3, error after the payload relative to just before it
+    ra3 = runs["case3.robust_asc"].result
+    before, after = np.abs(ra3["e"][_at(ra3, 4.99)]), _window_max(ra3, "e", 5.0, 10.0)
+    table.add("case3.robust_asc", "abs_err_4.99", before)
+    table.add("case3.robust_asc", "max_err_5-10", after)
+    table.add("case3.robust_asc", "max_err_5-10_max", after.max())
+    table.add("case3.robust_asc", "payload_degradation", after.max() / before.max())
+    table.add("case3.robust_asc", "payload_degradation_per_joint", after / before)
 
-    # C3: ASC slower in every band
-    bands = r("case1.ftsc").config.bands
-    asc_all = np.asarray(r("case1.asc").result.settling_online)
-    ft_all = np.asarray(r("case1.ftsc").result.settling_online)
-    ok = bool(np.all(asc_all > ft_all))
-    txt = "; ".join(f"{b:g}: ASC {_fmt(asc_all[i])} vs FTSC {_fmt(ft_all[i])}" for i, b in enumerate(bands))
-    out.append(check(claims["C3"], txt, ok))
+    # C8: robust ASC (K = 4) against RFTSC (K = 1.8), Case 4, 2 % settling
+    s8_a, s8_r = (np.asarray(runs[k].result.settling_online[_band_index(runs[k].config, 0.02)], dtype=float)
+                  for k in ("case4.robust_asc_k4", "case4.rftsc"))
+    table.add("case4.robust_asc_k4", "settle_0.02_abs_diff_to_rftsc", np.abs(s8_a - s8_r))
 
-    # C4: RFTSC Case 2, both joints 1.9 ± 0.15
-    rf = _settle(r("case2.rftsc"), 1e-4)
-    rf_p = _settle(r(f"case2.rftsc{phys}"), 1e-4) if have_phys else rf
-    ok = bool(np.all(np.abs(rf - 1.9) <= 0.15) and np.all(np.abs(rf_p - 1.9) <= 0.15))
-    out.append(check(claims["C4"], f"{_fmt(rf, digits=4)} (printed), {_fmt(rf_p, digits=4)} (physical)", ok))
+    # C12: Fig. 9, K = 0.8 against K = 4
+    s_lo, s_hi = _settle(runs["fig9.rftsc_k0.8"], 0.02), _settle(runs["fig9.rftsc_k4"], 0.02)
+    table.add("fig9", "settle_0.02_max_k0.8_minus_k4", s_lo.max() - s_hi.max())
+    table.add("fig9", "settle_0.02_k0.8_minus_k4", s_lo - s_hi)
 
-    # C5: robust ASC worse than RFTSC, Case 2
-    e_r = np.abs(r("case2.rftsc").result["e"][-1])
-    e_a = np.abs(r("case2.robust_asc").result["e"][-1])
-    s_r, s_a = _settle(r("case2.rftsc"), 0.02), _settle(r("case2.robust_asc"), 0.02)
-    ok = bool(np.all(e_a > 5 * e_r) or np.all(s_a > s_r))
-    txt = (f"final |e|: robust ASC {_fmt(e_a, 'rad', 4)} vs RFTSC {e_r[0]:.2e}/{e_r[1]:.2e} rad "
-           f"(ratio {_fmt(e_a / e_r, '', 0)}); 2 % settling {_fmt(s_a)} vs {_fmt(s_r)}")
-    out.append(check(claims["C5"], txt, ok))
-
-    # C6: RFTSC Case 3 after the payload
-    m6 = _window_max(r("case3.rftsc").result, "e", 5.0, np.inf)
-    m6_p = _window_max(r(f"case3.rftsc{phys}").result, "e", 5.0, np.inf) if have_phys else m6
-    ok = bool(np.all(m6 < 0.01) and np.all(m6_p < 0.01))
-    out.append(check(claims["C6"], f"max_(t>=5) |e| = {_fmt(m6, 'rad', 4)} (printed), {_fmt(m6_p, 'rad', 4)} (physical)", ok))
-
-    # C7: robust ASC Case 3 degrades after 5 s
-    ra3 = r("case3.robust_asc").result
-    before = np.abs(ra3["e"][_at(ra3, 4.99)])
-    after = _window_max(ra3, "e", 5.0, 10.0)
-    ratio = after.max() / before.max()
-    ok = bool(ratio >= 3 and after.max() > 0.03)
-    txt = (f"|e(4.99 s)| = {_fmt(before, 'rad', 4)}; max on 5-10 s = {_fmt(after, 'rad', 4)}; largest-joint ratio {ratio:.2f} "
-           f"(per joint {_fmt(after / before, '', 2)})")
-    low = [f"joint {j + 1}" for j in range(after.size) if after[j] / before[j] < 3]
-    note7 = f"per-joint ratio below 3 for {', '.join(low)}; the verdict uses the largest joint error" if low else ""
-    out.append(check(claims["C7"], txt, ok, note=note7))
-
-    # C8: Case 4 similar step responses (2 % settling)
-    s8_a, s8_r = _settle(r("case4.robust_asc_k4"), 0.02), _settle(r("case4.rftsc"), 0.02)
-    ok = bool(np.all(np.abs(s8_a - s8_r) <= 0.5))
-    out.append(check(claims["C8"], f"2 % settling: robust ASC K=4 {_fmt(s8_a)}, RFTSC K=1.8 {_fmt(s8_r)}", ok))
-
-    # C9: robust ASC K = 4 peak torques
-    p9 = r("case4.robust_asc_k4").result.u_peak
-    p9_p = r(f"case4.robust_asc_k4{phys}").result.u_peak if have_phys else p9
-    want9 = np.array([184.0, 104.0])
-    ok = bool(np.all(np.abs(p9 - want9) <= 1.0) and np.all(np.abs(p9_p - want9) <= 1.0))
-    out.append(check(claims["C9"], f"{_fmt(p9, 'N m', 2)} (printed), {_fmt(p9_p, 'N m', 2)} (physical)", ok))
-
-    # C10: RFTSC K = 1.8 peak torques before the window
-    r10 = r("case4.rftsc")
-    p10 = _window_max(r10.result, "u", -np.inf, 3.5 - 1e-12)
-    p10_p = _window_max(r(f"case4.rftsc{phys}").result, "u", -np.inf, 3.5 - 1e-12) if have_phys else p10
-    want10 = np.array([59.0, 28.0])
-    ok = bool(np.all(np.abs(p10 - want10) <= 1.0) and np.all(np.abs(p10_p - want10) <= 1.0))
-    whole = r10.result.u_peak
-    floor = r("case4.rftsc_delta_floor").result.u_peak
-    txt = (f"t < 3.5 s: {_fmt(p10, 'N m', 2)} (printed), {_fmt(p10_p, 'N m', 2)} (physical); whole run (every tick, "
-           f"dt = {r10.config.dt:g} s): {_fmt(whole, 'N m', 2)}; with the delta-floor variant: {_fmt(floor, 'N m', 2)}")
-    out.append(check(claims["C10"], txt, ok, note="in-window spikes come from rule (8) at zero crossings of x1i (spec-004 finding 5)"))
-
-    # C11: behaviour in the disturbance window
-    w_r = _window_max(r("case4.rftsc").result, "e", 3.5, 5.0)
-    w_a = _window_max(r("case4.robust_asc_k4").result, "e", 3.5, 5.0)
-    ok = bool(np.all(w_r < 0.01) and np.all(w_a < 0.01))
-    out.append(check(claims["C11"], f"max |e| on 3.5-5 s: RFTSC {_fmt(w_r, 'rad', 5)}, robust ASC {_fmt(w_a, 'rad', 5)}", ok))
-
-    # C12: Fig. 9 gain variants
-    lo, hi = r("fig9.rftsc_k0.8"), r("fig9.rftsc_k4")
-    s_lo, s_hi = _settle(lo, 0.02), _settle(hi, 0.02)
-    arm_gain = s_lo.max() - s_hi.max()
-    w_lo, w_hi = _window_max(lo.result, "e", 3.5, 5.0), _window_max(hi.result, "e", 3.5, 5.0)
-    ok = bool(arm_gain > 1.5 and np.all(w_lo < 0.02) and np.all(w_hi < 0.02))
-    txt = (f"2 % settling K=0.8 {_fmt(s_lo)}, K=4 {_fmt(s_hi)}: arm faster by {arm_gain:.3f} s (per joint {_fmt(s_lo - s_hi)}); "
-           f"max |e| on 3.5-5 s: {_fmt(w_lo, 'rad', 4)} (K=0.8), {_fmt(w_hi, 'rad', 4)} (K=4)")
-    note = "joint 2 alone is faster by less than 1.5 s" if (s_lo - s_hi)[1] <= 1.5 else ""
-    out.append(check(claims["C12"], txt, ok, note=note))
-
-    # C13: Theorem 1 bound, Case 1
-    run1 = r("case1.ftsc")
+    # C13: Theorem 1 bound, Case 1, from t = 0 and after the joint-2 step at 0.2 s
+    run1 = runs["case1.ftsc"]
     res1, ctrl1 = run1.result, run1.system.controller
-    conv = _settle(run1, 1e-6)
     ref0 = np.asarray(res1["ref"][0])
     b0 = float(ctrl1.settling_time_bound(jnp.asarray(res1["q"][0] - ref0), jnp.asarray(res1["qd"][0])))
     k2 = _at(res1, 0.2)
     step2 = np.ones(2)  # both references are 1 rad from t = 0.2 s on
     b2 = 0.2 + float(ctrl1.settling_time_bound(jnp.asarray(res1["q"][k2] - step2), jnp.asarray(res1["qd"][k2])))
-    ok = bool(conv[0] <= b0 and conv.max() <= b2)
-    txt = f"joint 1: {conv[0]:.4f} s <= {b0:.4f} s; both joints after the 0.2 s step: {conv.max():.4f} s <= {b2:.4f} s"
-    out.append(check(claims["C13"], txt, ok))
-    info["C13"] = {"bound_t0": b0, "bound_step2": b2, "converged": conv.tolist()}
+    table.add("case1.ftsc", "theorem1_bound_t0", b0)
+    table.add("case1.ftsc", "theorem1_bound_after_step2", b2)
+    info["C13"] = {"bound_t0": b0, "bound_step2": b2, "converged": _settle(run1, 1e-6).tolist()}
 
     # C14: (A3) against the lumped uncertainty, Cases 2 and 3
-    t2_, rho2, bnd2 = lumped_uncertainty(r("case2.rftsc"))
-    t3_, rho3, bnd3 = lumped_uncertainty(r("case3.rftsc"))
-    pre3 = (t3_ > 4.0) & (t3_ < 5.0)
-    post3 = t3_ > 9.0
-    viol2 = float(np.mean(rho2 > bnd2))
-    violated = bool(rho2[-1] > bnd2[-1])
-    txt = (f"set-point (t = 10 s): ||rho|| = {rho2[-1]:.3f} N m > bound {bnd2[-1]:.3f} N m (Case 2); Case 3 before the payload "
-           f"{np.median(rho3[pre3]):.3f}, after {np.median(rho3[post3]):.3f} N m vs bound {np.median(bnd3[post3]):.3f}; "
-           f"violated on {100 * viol2:.0f} % of Case 2's samples")
-    out.append(
-        check(claims["C14"], txt, None if violated else False, verdict="finding" if violated else None,
-              note="a finding about the paper: Theorem 2's assumption (A3) fails in its own example; RFTSC still converges" if violated else "expected violation not observed")
-    )
+    t2_, rho2, bnd2 = lumped_uncertainty(runs["case2.rftsc"])
+    t3_, rho3, bnd3 = lumped_uncertainty(runs["case3.rftsc"])
+    pre3, post3 = (t3_ > 4.0) & (t3_ < 5.0), t3_ > 9.0
+    table.add("case2.rftsc", "rho_norm_end", rho2[-1])
+    table.add("case2.rftsc", "a3_bound_end", bnd2[-1])
+    table.add("case2.rftsc", "a3_violated_fraction", np.mean(rho2 > bnd2))
+    table.add("case3.rftsc", "rho_norm_median_4-5", np.median(rho3[pre3]))
+    table.add("case3.rftsc", "rho_norm_median_after9", np.median(rho3[post3]))
+    table.add("case3.rftsc", "a3_bound_median_after9", np.median(bnd3[post3]))
     info["C14"] = {"t2": t2_, "rho2": rho2, "bound2": bnd2, "t3": t3_, "rho3": rho3, "bound3": bnd3}
-    return out, info
+    return table, info
 
 
 # ----------------------------------------------------------------------------- figures
@@ -431,18 +359,13 @@ def _figure_a3(info: dict):
 
 
 # ----------------------------------------------------------------------------- reproduce
-@register_paper(
-    PAPER_ID,
-    title="Zhao, Li, Zhu, Gao: a new robust finite-time control approach for robotic manipulators (FTSC / RFTSC)",
-    citation="D. Zhao, S. Li, Q. Zhu, F. Gao, A New Robust Finite-Time Control Approach for Robotic Manipulators, "
-    "IET Control Theory & Applications (author manuscript, ~2010); spec-004",
-)
-def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
+@register_paper(PAPER_ID, files=FILES)
+def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     out_dir = Path(out_dir)
     scenarios = {f: load_scenario(f"{PAPER_ID}/{f}") for f in FILES}
     specs = [(f, c, "printed") for f, c in PRINTED_RUNS] + [(f, c, "physical") for f, c in PHYSICAL_RUNS]
     runs = run_cases(specs, fast=fast)
-    claims, info = evaluate_claims(scenarios, runs)
+    values, info = claim_values(runs)
 
     files = [run.result.save(out_dir / f"{run.key.replace('@', '_')}.nc") for run in runs.values()]
     figures = []
@@ -469,13 +392,4 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
     notes += [f"flag [{f.tag}] {f.item}: {f.note}" for f in scenarios["case1"].flags]
     notes += [f"flag [{f.tag}] {f.item}: {f.note}" for f in scenarios["case4"].flags if f.item in ("cases.rftsc_delta_floor", "C10 window", "Case 4 text 'entered steady state after t = 3.5 s'")]
     notes += [f"flag [{f.tag}] {f.item}: {f.note}" for f in scenarios["fig9"].flags if f.item == "C12 tolerance"]
-    return PaperReport(
-        paper_id=PAPER_ID,
-        title="Zhao, Li, Zhu, Gao (~2010): robust finite-time set-point control of a two-link arm (FTSC / RFTSC)",
-        citation=scenarios["case1"].citation,
-        claims=claims,
-        metrics=table,
-        figures=figures,
-        results=files,
-        notes=notes,
-    )
+    return PaperOutput(values=values, metrics=table, figures=figures, results=files, notes=notes)

@@ -1,6 +1,20 @@
-"""Reports: claim checks, paper reports, figures."""
+"""Reports: claims evaluated from a metrics table, paper reports, the reproduction index, figures."""
 
-from .claims import ClaimResult, check
-from .paper_report import PaperReport, save_figure, write_text_atomic
+from .claims import ClaimResult, MetricTable, check, evaluate_check, evaluate_claim
+from .paper_report import PaperOutput, PaperReport, headline, plain, report, save_figure, update_index, write_text_atomic
 
-__all__ = ["ClaimResult", "check", "PaperReport", "save_figure", "write_text_atomic"]
+__all__ = [
+    "ClaimResult",
+    "MetricTable",
+    "PaperOutput",
+    "PaperReport",
+    "check",
+    "evaluate_check",
+    "evaluate_claim",
+    "headline",
+    "plain",
+    "report",
+    "save_figure",
+    "update_index",
+    "write_text_atomic",
+]

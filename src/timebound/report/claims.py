@@ -1,13 +1,26 @@
-"""Claim checks: the paper's value, the measured value, the tolerance, the verdict."""
+"""Claim evaluation: the metrics table, the typed tolerances of :mod:`timebound.scenarios.claims`,
+the verdict.
+
+A paper's reproduction computes a :class:`MetricTable` (named quantities per run) and
+nothing else about its claims; :func:`evaluate_claim` compares them with the numbers and
+tolerances of the scenario files.
+"""
 
 from __future__ import annotations
 
 import dataclasses
+import operator
 from typing import Literal
 
+import numpy as np
+import pandas as pd
+
+from ..scenarios.claims import Absolute, Check, Compare, Interval, Relative
 from ..scenarios.schema import Claim
 
 Verdict = Literal["pass", "fail", "not_reproducible", "finding"]
+
+_OPS = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,24 +61,123 @@ class ClaimResult:
 
 
 def check(claim: Claim, measured: str, passed: bool | None, *, note: str = "", verdict: Verdict | None = None) -> ClaimResult:
-    """Turn a measurement of ``claim`` into a :class:`ClaimResult`.
+    """Turn a measurement of ``claim`` made by the caller into a :class:`ClaimResult`.
 
-    ``passed`` is the outcome of comparing the measurement against the tolerance
-    (computed by the caller from numbers, never from strings). ``passed=None`` together
-    with ``verdict`` marks ``not_reproducible`` or ``finding``.
+    For claims whose checks are not data yet; claims with ``checks`` go through
+    :func:`evaluate_claim`. ``passed=None`` together with ``verdict`` marks
+    ``not_reproducible`` or ``finding``.
     """
     if verdict is None:
         if passed is None:
             raise ValueError(f"claim {claim.id}: give passed=True/False or an explicit verdict")
         verdict = "pass" if passed else "fail"
-    return ClaimResult(
-        id=claim.id,
-        text=claim.text,
-        source=claim.source,
-        paper_value=claim.paper_value,
-        measured=measured,
-        tolerance=claim.tolerance,
-        verdict=verdict,
-        expect=claim.expect,
-        note=note,
-    )
+    return ClaimResult(id=claim.id, text=claim.text, source=claim.source, paper_value=claim.paper_value, measured=measured,
+                       tolerance=claim.tolerance, verdict=verdict, expect=claim.expect, note=note or claim.note)
+
+
+@dataclasses.dataclass
+class MetricTable:
+    """Named quantities of a reproduction: ``(run, metric) -> float array`` (a scalar is a
+    one-entry array). The paper code fills it; the claims read it."""
+
+    values: dict[tuple[str, str], np.ndarray] = dataclasses.field(default_factory=dict)
+
+    def add(self, run: str, metric: str, value) -> np.ndarray:
+        """Store ``value`` (scalar or vector) under ``(run, metric)`` and return it as an array."""
+        arr = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
+        if (run, metric) in self.values:
+            raise ValueError(f"metric {metric!r} of run {run!r}: already set")
+        self.values[(run, metric)] = arr
+        return arr
+
+    def get(self, run: str, metric: str) -> np.ndarray:
+        try:
+            return self.values[(run, metric)]
+        except KeyError:
+            known = sorted(m for r, m in self.values if r == run)
+            runs = sorted({r for r, _ in self.values})
+            where = f"known metrics of run {run!r}: {known}" if known else f"unknown run; known runs: {runs}"
+            raise KeyError(f"metric {metric!r} of run {run!r} is not computed by the reproduction; {where}") from None
+
+    def frame(self) -> pd.DataFrame:
+        """Long form: one row per entry (``run``, ``metric``, ``index``, ``value``)."""
+        rows = [{"run": r, "metric": m, "index": i, "value": float(x)} for (r, m), v in self.values.items() for i, x in enumerate(v)]
+        return pd.DataFrame(rows, columns=["run", "metric", "index", "value"])
+
+
+def _fmt(v: np.ndarray) -> str:
+    return ", ".join(f"{x:.5g}" for x in v)
+
+
+def _rule(check: Check) -> str:
+    tol, pv = check.tolerance, check.paper_value
+    pvs = _fmt(np.atleast_1d(pv)) if pv is not None else ""
+    match tol:
+        case Absolute():
+            return f"|x - {pvs}| <= {tol.tol:g}"
+        case Relative():
+            return f"|x - {pvs}| <= {tol.rtol:g} |{pvs}|"
+        case Interval():
+            lo = f"{tol.lo:g} <= " if tol.lo is not None else ""
+            hi = f" <= {tol.hi:g}" if tol.hi is not None else ""
+            return f"{lo}x{hi}"
+        case Compare():
+            factor = f"{tol.factor:g} * " if tol.factor != 1.0 else ""
+            other = f"{tol.metric} ({tol.run or check.run})" if tol.metric is not None else f"{tol.value:g}"
+            return f"x {tol.op} {factor}{other}"
+    return ""
+
+
+def evaluate_check(check: Check, metrics: MetricTable) -> tuple[bool | None, str]:
+    """Evaluate one check: ``(outcome, text)``. ``outcome`` is ``None`` for a check without a
+    tolerance (shown only); it holds when the rule holds for every entry of the metric."""
+    x = metrics.get(check.run, check.metric)
+    label = check.label or (f"{check.metric} ({check.run})" if check.run else check.metric)
+    unit = f" {check.unit}" if check.unit else ""
+    text = f"{label} = {_fmt(x)}{unit}"
+    tol = check.tolerance
+    if tol is None:
+        return None, text
+    pv = None if check.paper_value is None else np.asarray(check.paper_value, dtype=float)
+    if pv is not None and pv.ndim == 1 and pv.size not in (1, x.size):
+        raise ValueError(f"claim check {check.metric} ({check.run}): paper_value has {pv.size} entries, the metric {x.size}")
+    match tol:
+        case Absolute():
+            ok = bool(np.all(np.abs(x - pv) <= tol.tol))
+        case Relative():
+            ok = bool(np.all(np.abs(x - pv) <= tol.rtol * np.abs(pv)))
+        case Interval():
+            ok = bool((tol.lo is None or np.all(x >= tol.lo)) and (tol.hi is None or np.all(x <= tol.hi)))
+        case Compare():
+            if tol.metric is not None:
+                other = metrics.get(tol.run if tol.run is not None else check.run, tol.metric)
+                if other.size not in (1, x.size):
+                    raise ValueError(f"claim check {check.metric} ({check.run}) vs {tol.metric}: {x.size} against {other.size} entries")
+                text += f", other = {_fmt(other)}{unit}"
+            else:
+                other = np.asarray(tol.value)
+            ok = bool(np.all(_OPS[tol.op](x, tol.factor * other)))
+    return ok, f"{text} [{_rule(check)}: {'yes' if ok else 'no'}]"
+
+
+def evaluate_claim(claim: Claim, metrics: MetricTable) -> ClaimResult:
+    """The verdict of ``claim`` from ``metrics``.
+
+    The checks are combined with ``all`` or ``any`` (``claim.combine``); the outcome becomes
+    ``pass``/``fail`` for ``expect = hold|violated``, ``finding``/``fail`` for
+    ``expect = finding`` (the checks state the finding) and ``not_reproducible`` for
+    ``expect = not_reproducible`` (whose checks are shown only).
+    """
+    outcomes = [evaluate_check(c, metrics) for c in claim.checks]
+    measured = "; ".join(text for _, text in outcomes)
+    if claim.expect == "not_reproducible":
+        verdict: Verdict = "not_reproducible"
+    else:
+        oks = [ok for ok, _ in outcomes if ok is not None]
+        if not oks:
+            raise ValueError(f"claim {claim.id}: no check with a tolerance to evaluate")
+        ok = all(oks) if claim.combine == "all" else any(oks)
+        verdict = ("finding" if claim.expect == "finding" else "pass") if ok else "fail"
+    return ClaimResult(id=claim.id, text=claim.text, source=claim.source, paper_value=claim.paper_value, measured=measured,
+                       tolerance=claim.tolerance or "; ".join(_rule(c) for c in claim.checks if c.tolerance is not None),
+                       verdict=verdict, expect=claim.expect, note=claim.note)

@@ -1,14 +1,21 @@
-"""A paper's reproduction report: claims table, metrics table, figures, result files."""
+"""A paper's reproduction report: claims table, metrics table, figures, result files, and the
+``index.md`` over all reproduced papers."""
 
 from __future__ import annotations
 
 import dataclasses
+import json
+import re
+from collections.abc import Sequence
 from pathlib import Path
 
 import pandas as pd
 
 from .._io import atomic_write, write_text_atomic
-from .claims import ClaimResult
+from ..scenarios.schema import Scenario
+from .claims import ClaimResult, MetricTable, evaluate_claim
+
+SUMMARY = "summary.json"
 
 
 def save_figure(fig, path: Path) -> list[Path]:
@@ -24,18 +31,66 @@ def save_figure(fig, path: Path) -> list[Path]:
     return out
 
 
+_JARGON = [
+    (re.compile(r"\s*\((?:the )?seed \d{3}(?:, )?\)", re.I), ""),
+    (re.compile(r"\(seed \d{3}, ", re.I), "("),
+    (re.compile(r",? seeds? \d{3}(?:, \d{3})*", re.I), ""),
+    (re.compile(r"\bseed \d{3}\b", re.I), "the paper's text"),
+    (re.compile(r";?\s*(?:the )?acceptance of issue \d+", re.I), ""),
+    (re.compile(r"\bissue \d+ acceptance\b", re.I), "acceptance test"),
+    (re.compile(r"\s*\(issue \d+\)", re.I), ""),
+    (re.compile(r"\bspec-\d{3}\b"), "reconstruction"),
+]
+
+
+def plain(text: str) -> str:
+    """``text`` without the project's internal references (seed numbers, issue numbers); a
+    reference to a reconstruction document ("spec-004 §9.2") becomes "reconstruction §9.2",
+    which the report header explains."""
+    out = str(text)
+    for pat, rep in _JARGON:
+        out = pat.sub(rep, out)
+    return re.sub(r"\(\s*\)", "", out).strip().strip(";").strip()
+
+
+def _plural(n: int, one: str, many: str) -> str:
+    return f"{n} {one if n == 1 else many}"
+
+
+def headline(claims: Sequence[ClaimResult]) -> str:
+    """The count by verdict, e.g. ``10 hold · 1 expected violation · 1 not reproducible · 6 findings``."""
+    n_hold = sum(c.verdict == "pass" for c in claims)
+    n_expected = sum(c.verdict == "fail" and c.expect != "hold" for c in claims)
+    n_regress = sum(c.regression for c in claims)
+    n_nr = sum(c.verdict == "not_reproducible" for c in claims)
+    n_find = sum(c.verdict == "finding" for c in claims)
+    parts = [f"{n_hold} hold"]
+    if n_regress:
+        parts.append(_plural(n_regress, "fails (regression)", "fail (regressions)"))
+    if n_expected:
+        parts.append(_plural(n_expected, "expected violation", "expected violations"))
+    if n_nr:
+        parts.append(f"{n_nr} not reproducible")
+    if n_find:
+        parts.append(_plural(n_find, "finding", "findings"))
+    return " · ".join(parts)
+
+
+def _cell(v) -> str:
+    return f"{v:.6g}" if isinstance(v, float) else plain(str(v)).replace("|", "\\|").replace("\n", " ")
+
+
 def _md_table(df: pd.DataFrame) -> str:
     if df.empty:
         return "_(empty)_\n"
     cols = list(df.columns)
     lines = ["| " + " | ".join(str(c) for c in cols) + " |", "|" + "---|" * len(cols)]
-    for _, row in df.iterrows():
-        cells = []
-        for c in cols:
-            v = row[c]
-            cells.append(f"{v:.6g}" if isinstance(v, float) else str(v).replace("|", "\\|").replace("\n", " "))
-        lines.append("| " + " | ".join(cells) + " |")
+    lines += ["| " + " | ".join(_cell(row[c]) for c in cols) + " |" for _, row in df.iterrows()]
     return "\n".join(lines) + "\n"
+
+
+def _mode(fast: bool) -> str:
+    return "fast" if fast else "full"
 
 
 @dataclasses.dataclass
@@ -51,23 +106,40 @@ class PaperReport:
     results: list[Path] = dataclasses.field(default_factory=list)
     notes: list[str] = dataclasses.field(default_factory=list)
     wall_time_s: float = float("nan")
+    fast: bool = False
+    values: pd.DataFrame | None = None  # the claim metrics (long form), when the claims are data
 
     @property
     def regressions(self) -> list[ClaimResult]:
         return [c for c in self.claims if c.regression]
 
+    @property
+    def headline(self) -> str:
+        return headline(self.claims)
+
     def claims_frame(self) -> pd.DataFrame:
-        return pd.DataFrame([c.as_row() for c in self.claims])
+        df = pd.DataFrame([c.as_row() for c in self.claims])
+        for col in ("text", "source", "paper_value", "measured", "tolerance", "note"):
+            if col in df:
+                df[col] = df[col].map(plain)
+        return df.assign(mode=_mode(self.fast))
 
     def write(self, out_dir: Path) -> Path:
-        """Write ``report.md``, ``claims.csv`` and ``metrics.csv`` into ``out_dir``."""
+        """Write ``report.md``, ``claims.csv``, ``metrics.csv`` (and ``claim_metrics.csv``, the
+        quantities the claims were checked on) and ``summary.json`` into ``out_dir``."""
         out_dir = Path(out_dir)
         claims = self.claims_frame()
         write_text_atomic(out_dir / "claims.csv", claims.to_csv(index=False))
         write_text_atomic(out_dir / "metrics.csv", self.metrics.to_csv(index=False))
-        md = [f"# {self.title}\n", f"{self.citation}\n", f"Paper id: `{self.paper_id}`; wall time {self.wall_time_s:.1f} s.\n"]
-        n_pass = sum(c.verdict == "pass" for c in self.claims)
-        md.append(f"Claims: {n_pass}/{len(self.claims)} pass; regressions: {len(self.regressions)}.\n")
+        if self.values is not None:
+            write_text_atomic(out_dir / "claim_metrics.csv", self.values.to_csv(index=False))
+        md = [f"# {plain(self.title)}\n", f"{plain(self.citation)}\n"]
+        mode = ("**Fast mode**: coarser steps than the paper's settings, for smoke tests; the reference numbers come from a "
+                "full run." if self.fast else "Full settings.")
+        md.append(f"{mode} Wall time {self.wall_time_s:.1f} s.\n")
+        md.append(f"**Claims: {self.headline}.** Regressions (claims expected to hold that failed): {len(self.regressions)}.\n")
+        md.append(f"References of the form \"reconstruction §N\" point to the reconstruction of the paper "
+                  f"(`docs/papers/{self.paper_id}.md`).\n")
         md.append("## Claims\n")
         if not claims.empty:
             claims = claims.assign(verdict=[c.shown_verdict for c in self.claims])[
@@ -78,9 +150,80 @@ class PaperReport:
         md.append(_md_table(self.metrics))
         if self.notes:
             md.append("## Notes\n")
-            md += [f"- {n}\n" for n in self.notes]
-        pngs = [f for f in self.figures if Path(f).suffix == ".png"]
+            md += [f"- {plain(n)}\n" for n in self.notes]
+        pngs = [Path(f) for f in self.figures if Path(f).suffix == ".png"]
         if pngs:
             md.append("## Figures\n")
-            md += [f"![{Path(f).stem}]({Path(f).relative_to(out_dir) if Path(f).is_relative_to(out_dir) else f})\n" for f in pngs]
+            md += [f"![{f.stem}]({f.relative_to(out_dir) if f.is_relative_to(out_dir) else f})\n" for f in pngs]
+        summary = {
+            "paper_id": self.paper_id, "title": plain(self.title), "citation": plain(self.citation), "mode": _mode(self.fast),
+            "wall_time_s": self.wall_time_s, "headline": self.headline, "regressions": len(self.regressions),
+            "claims": [{"id": c.id, "paper_value": plain(c.paper_value), "measured": plain(c.measured), "verdict": c.shown_verdict}
+                       for c in self.claims],
+            "figures": [f.relative_to(out_dir).as_posix() if f.is_relative_to(out_dir) else str(f) for f in pngs],
+        }
+        write_text_atomic(out_dir / SUMMARY, json.dumps(summary, indent=1))
         return write_text_atomic(out_dir / "report.md", "\n".join(md))
+
+
+@dataclasses.dataclass
+class PaperOutput:
+    """What a paper's reproduction computes: the claim metrics, the metrics table shown in the
+    report, figures, result files and notes. The claims themselves are data (scenario files)."""
+
+    values: MetricTable
+    metrics: pd.DataFrame
+    figures: list[Path] = dataclasses.field(default_factory=list)
+    results: list[Path] = dataclasses.field(default_factory=list)
+    notes: list[str] = dataclasses.field(default_factory=list)
+
+
+def paper_title_and_citation(paper_id: str, scenarios: Sequence[Scenario]) -> tuple[str, str]:
+    """The title and citation of a paper: from the one scenario file that sets ``paper_title``."""
+    heads = [s for s in scenarios if s.paper_title]
+    if len(heads) != 1:
+        raise ValueError(f"paper {paper_id!r}: exactly one scenario file must set paper_title; found {[s.id for s in heads]}")
+    return heads[0].paper_title, heads[0].paper_citation or heads[0].citation
+
+
+def report(paper_id: str, scenarios: Sequence[Scenario], output: PaperOutput, *, fast: bool = False) -> PaperReport:
+    """Evaluate every claim of ``scenarios`` (in order) on ``output.values``; the paper's report."""
+    title, citation = paper_title_and_citation(paper_id, scenarios)
+    claims = [evaluate_claim(c, output.values) for s in scenarios for c in s.claims]
+    return PaperReport(paper_id=paper_id, title=title, citation=citation, claims=claims, metrics=output.metrics,
+                       figures=list(output.figures), results=list(output.results), notes=list(output.notes), fast=fast,
+                       values=output.values.frame())
+
+
+def update_index(out_root: Path) -> Path:
+    """Write ``out_root/index.md`` from the ``summary.json`` of every paper reproduced under
+    ``out_root`` so far: reproducing one paper adds or replaces its lines, the others stay."""
+    out_root = Path(out_root)
+    summaries = []
+    for sub in sorted(p for p in out_root.iterdir() if p.is_dir()) if out_root.is_dir() else []:
+        f = sub / SUMMARY
+        if f.is_file():
+            try:
+                summaries.append((sub.name, json.loads(f.read_text())))
+            except (json.JSONDecodeError, OSError):
+                continue
+    lines = ["# timebound reproduction index\n"]
+    fast = [d for d, s in summaries if s.get("mode") == "fast"]
+    if fast:
+        lines.append(f"**Fast mode** (coarser steps, for smoke tests) for: {', '.join(fast)}. The reference numbers come from a "
+                     "full run.\n")
+    lines += ["| paper | mode | claims | regressions | wall time [s] |", "|---|---|---|---|---|"]
+    lines += [f"| [{d}]({d}/report.md) | {s.get('mode', '')} | {s.get('headline', '')} | {s.get('regressions', '')} | "
+              f"{s.get('wall_time_s', float('nan')):.1f} |" for d, s in summaries]
+    lines += ["\n| paper | claim | paper value | measured | verdict |", "|---|---|---|---|---|"]
+    for d, s in summaries:
+        lines += [f"| [{d}]({d}/report.md) | {c['id']} | {_cell(c['paper_value'])} | {_cell(c['measured'])} | {c['verdict']} |"
+                  for c in s.get("claims", [])]
+    total = sum(s.get("wall_time_s", 0.0) for _, s in summaries)
+    regress = sum(s.get("regressions", 0) for _, s in summaries)
+    lines.append(f"\nTotal wall time: {total:.1f} s. Regressions (claims expected to hold that failed): {regress}.\n")
+    for d, s in summaries:
+        lines.append(f"\n## {d}: {s.get('title', '')}\n\n{s.get('citation', '')}\n\n"
+                     f"{s.get('mode', '')} settings, wall time {s.get('wall_time_s', float('nan')):.1f} s; [report]({d}/report.md).\n")
+        lines += [f"![{Path(f).stem}]({d}/{f})" for f in s.get("figures", [])]
+    return write_text_atomic(out_root / "index.md", "\n".join(lines))

@@ -21,10 +21,10 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from ..sim.closed_loop import ClosedLoop, LoopShapeError
 from ..sim.config import SimConfig
+from .claims import Claim
 from .registry import ScenarioError, build_block, load_plugins, to_builtin
 
 Tag = Literal["TEXT", "TEXT-resolved", "RECONSTRUCTED", "GUESS", "DERIVED", "VERIFIED-SIM", "TYPO", "DEVIATION", "SEED"]
-Expect = Literal["hold", "violated", "not_reproducible", "finding"]
 
 
 class _Strict(BaseModel):
@@ -43,17 +43,6 @@ class Flag(_Strict):
     tag: Tag
     value: Any = None
     note: str = ""
-
-
-class Claim(_Strict):
-    """A claim of the paper: what it says, its printed value, the tolerance accepted."""
-
-    id: str = Field(min_length=1)
-    text: str = Field(min_length=1)
-    source: str = ""
-    paper_value: str = ""
-    tolerance: str = ""
-    expect: Expect = "hold"
 
 
 class Simulation(_Strict):
@@ -92,6 +81,8 @@ class Scenario(_Strict):
     plugins: list[str] = Field(default_factory=list)
     title: str = Field(min_length=1)
     paper: str = ""
+    paper_title: str = ""  # set in exactly one file of a paper: the paper's title in reports
+    paper_citation: str = ""  # in that file, where the paper's citation is not this file's citation
     citation: str = ""
     equations: list[str] = Field(default_factory=list)
     description: str = ""
