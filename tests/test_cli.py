@@ -23,7 +23,7 @@ def test_reproduce_demo_writes_reports(tmp_path):
     assert "| [demo](demo/report.md) | D1 |" in index
     assert "![exact_model](demo/exact_model.png)" in index
     report = (tmp_path / "demo" / "report.md").read_text()
-    assert "Claims: 2/2 pass" in report
+    assert "**Claims: 2 hold.**" in report
     assert (tmp_path / "demo" / "exact_model.nc").exists() and (tmp_path / "demo" / "exact_model.png").exists()
 
 

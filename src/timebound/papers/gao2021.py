@@ -40,7 +40,7 @@ from ..controllers.inverse_dynamics import FxTIDTC
 from ..observers.eso import eso_error_matrix
 from ..observers.fxtesdo import FxTESDO
 from ..plants import AbstractManipulator
-from ..report import ClaimResult, PaperReport, check, save_figure
+from ..report import MetricTable, PaperOutput, save_figure
 from ..scenarios import Scenario, load_scenario, parse_scenario
 from ..signals import SinusoidalDisturbance
 from ..sim import ClosedLoop, Result, SimConfig, simulate, simulate_batch, stack_systems
@@ -298,63 +298,54 @@ def _fmt(v, digits=4, unit="") -> str:
 
 
 # ----------------------------------------------------------------------------- claims
-def evaluate_claims(scenarios: dict[str, Scenario], runs: dict[str, Run], *, fast: bool = False) -> tuple[list[ClaimResult], dict]:
-    """Claims A1-A11 of spec-000 §10; returns the results and the numbers used."""
-    claims = {c.id: c for s in scenarios.values() for c in s.claims}
-    out: list[ClaimResult] = []
-    info: dict = {}
+def claim_values(runs: dict[str, Run], *, fast: bool = False) -> tuple[MetricTable, dict]:
+    """The metrics that claims A1-A11 (reconstruction §10) are checked on; also returns the
+    Table 1 metrics of every run and the fixed-time studies (for the tables and figures)."""
+    table, info = MetricTable(), {}
     m = {k: table1_metrics(r.result) for k, r in runs.items() if not k.startswith(("A1b", "A2"))}
     info["metrics"] = m
-
-    def resid(key):
-        return np.array([m[key]["resid_1"], m[key]["resid_2"]])
-
+    for key, row in m.items():
+        table.add(key, "resid", [row["resid_1"], row["resid_2"]])
+        table.add(key, "ts", [row["ts_1"], row["ts_2"]])
+        for c in TABLE1_COLS:
+            table.add(key, c, row[c])
     s4_system = runs["S4"].system
     obs: FxTESDO = s4_system.observer
     ctrl: FxTIDTC = runs["S1"].system.controller
     model = obs.model
 
     # A1: (a) error system (8) along M^-1(q_d(t)); (b) closed loop
-    spread = A1_SPREAD_FAST if fast else A1_SPREAD
-    Ta = observer_error_settling(obs, model, s4_system.reference, spread, rtol=1e-6 if fast else 1e-9, atol=1e-10 if fast else 1e-12)
+    spread = np.asarray(A1_SPREAD_FAST if fast else A1_SPREAD)
+    Ta = observer_error_settling(obs, model, s4_system.reference, tuple(spread), rtol=1e-6 if fast else 1e-9, atol=1e-10 if fast else 1e-12)
     a1b_keys = sorted((k for k in runs if k.startswith("A1b@")), key=lambda k: float(k.split("@")[1]))
     s_b = np.array([float(k.split("@")[1]) for k in a1b_keys])
-    Tb = []
-    for k in a1b_keys:
-        res = runs[k].result
-        Tb.append(float(np.max(_last_exit(res.time, res["d_hat"] - res["d"], 1e-3))))
-    Tb = np.asarray(Tb)
-    sa = np.asarray(spread)
-    big = sa >= 1e4
+    Tb = np.asarray([float(np.max(_last_exit(runs[k].result.time, runs[k].result["d_hat"] - runs[k].result["d"], 1e-3))) for k in a1b_keys])
+    big = spread >= 1e4
     incr = np.diff(Ta[big])
-    steps = np.diff(np.log10(sa[big]))
-    two_dec = np.all(np.isclose(steps, 2.0))
-    ratios = incr[1:] / incr[:-1] if incr.size >= 2 else np.array([])
-    mono = bool(np.all(np.diff(Ta) > 0))
-    sat_ok = bool(two_dec and ratios.size >= 1 and np.all(np.abs(ratios - 0.52) <= 0.15))
-    ok_b = bool(np.all(np.isfinite(Tb)) and np.all(Tb < 6.0))
-    txt = (f"(a) s = {_fmt(sa, 2)}: T = {_fmt(Ta, 4)} s; two-decade increment ratios above 1e4: {_fmt(ratios, 3)} "
-           f"(0-limit prediction 10^(-2(beta-1)/(2beta-1)) = {10 ** (-2 * (obs.beta - 1) / (2 * obs.beta - 1)):.3f}); "
-           f"(b) closed loop, s = {_fmt(s_b, 2)}: T = {_fmt(Tb, 4)} s (max {np.max(Tb):.3f} s)")
-    out.append(check(claims["A1"], txt, mono and sat_ok and ok_b,
-                     note="bounded but not small: T grows ~2x per decade while the error stays in the 0-limit regime (|e1| < 1); spec-000 R4"))
-    info["A1"] = {"s_a": sa, "T_a": Ta, "s_b": s_b, "T_b": Tb}
+    table.add("A1", "observer_spread", spread)
+    table.add("A1", "observer_settling", Ta)
+    table.add("A1", "observer_settling_increments", np.diff(Ta))
+    table.add("A1", "spread_steps_above_1e4_decades", np.diff(np.log10(spread[big])))
+    table.add("A1", "increment_ratio_above_1e4", incr[1:] / incr[:-1] if incr.size >= 2 else np.array([]))
+    table.add("A1", "zero_limit_increment_ratio", 10 ** (-2 * (obs.beta - 1) / (2 * obs.beta - 1)))
+    table.add("A1b", "closed_loop_spread", s_b)
+    table.add("A1b", "closed_loop_observer_settling", Tb)
+    info["A1"] = {"s_a": spread, "T_a": Ta, "s_b": s_b, "T_b": Tb}
 
     # A2: neighbourhood vs disturbance amplitude
     scales, errs = [], []
     for k in A2_SCALES:
         key = "S4" if k == 1.0 and "S4" in runs and f"A2@{k:g}" not in runs else f"A2@{k:g}"
-        if key not in runs:
-            continue
-        res = runs[key].result
-        scales.append(k)
-        errs.append(float(np.max(metrics.max_abs(res.time, res["d_hat"] - res["d"], 4.0))))
+        if key in runs:
+            res = runs[key].result
+            scales.append(k)
+            errs.append(float(np.max(metrics.max_abs(res.time, res["d_hat"] - res["d"], 4.0))))
     scales, errs = np.asarray(scales), np.asarray(errs)
-    r2 = errs[1:] / errs[:-1]
-    ok = bool(len(errs) >= 2 and np.all(np.diff(errs) > 0) and np.all(np.abs(r2 - 2.83) <= 0.3))
-    slope = np.polyfit(np.log(scales), np.log(errs), 1)[0] if len(errs) >= 2 else np.nan
-    out.append(check(claims["A2"], f"scale {_fmt(scales, 2)}: max_(t>4 s) ||d_hat - d||_inf = {_fmt(errs, 4, 'N m')}; ratio per doubling "
-                     f"{_fmt(r2, 3)}; fitted exponent {slope:.3f} (prediction (2a-1)/(3a-2) = {(2 * obs.alpha - 1) / (3 * obs.alpha - 2):.3f})", ok))
+    table.add("A2", "disturbance_scale", scales)
+    table.add("A2", "dhat_err_steady", errs)
+    table.add("A2", "dhat_err_increments", np.diff(errs))
+    table.add("A2", "dhat_err_ratio_per_doubling", errs[1:] / errs[:-1])
+    table.add("A2", "fitted_exponent", np.polyfit(np.log(scales), np.log(errs), 1)[0] if len(errs) >= 2 else np.nan)
     info["A2"] = {"scales": scales, "errors": errs}
 
     # A3: controller error system, fixed time, entry-13 bound
@@ -363,9 +354,14 @@ def evaluate_claims(scenarios: dict[str, Scenario], runs: dict[str, Run], *, fas
     bound = bi_limit_chain_bound(np.asarray(ctrl.c1[:1].tolist() + ctrl.c2[:1].tolist()), np.asarray(ctrl.c3[:1].tolist() + ctrl.c4[:1].tolist()),
                                  ctrl.alpha_c, ctrl.beta_c)
     inc = np.diff(Tc)
-    ok = bool(Tc[sc == 1000.0][0] < 2 * Tc[sc == 1.0][0] and np.all(inc[1:] < inc[:-1]) and bound.applicable and np.all(Tc < bound.value))
-    out.append(check(claims["A3"], f"e1(0) = {_fmt(sc, 2)}: T(max(|e1|, |e2|) < 1e-3) = {_fmt(Tc, 4)} s; T(1000)/T(1) = {Tc[sc == 1000.0][0] / Tc[sc == 1.0][0]:.3f}; "
-                     f"entry-13 bound (settling-time-bounds.md, heuristic) = {bound.value:.3f} s", ok))
+    table.add("A3", "initial_error", sc)
+    table.add("A3", "controller_settling", Tc)
+    table.add("A3", "T1000_over_T1", Tc[sc == 1000.0][0] / Tc[sc == 1.0][0])
+    table.add("A3", "T1000", Tc[sc == 1000.0][0])
+    table.add("A3", "T1", Tc[sc == 1.0][0])
+    table.add("A3", "settling_increment_change", inc[1:] - inc[:-1])
+    table.add("A3", "entry13_bound", bound.value)
+    table.add("A3", "entry13_bound_applicable", float(bound.applicable))
     info["A3"] = {"s": sc, "T": Tc, "bound": bound.value}
 
     # A4: C2 on a grid of q2
@@ -375,48 +371,26 @@ def evaluate_claims(scenarios: dict[str, Scenario], runs: dict[str, Run], *, fas
     lam_M_grid = float(np.linalg.eigvalsh(Minvs)[:, -1].max())
     hurwitz = bool(all(np.all(np.linalg.eigvals(eso_error_matrix(float(obs.k1), float(obs.k2), float(obs.k3), Mi)).real < 0)
                        for Mi in Minvs[::20]))
-    lhs, rhs = float(obs.k1 * obs.k2), float(obs.k3) * lam_M_grid
-    out.append(check(claims["A4"], f"k1 k2 = {lhs:.1f} > k3 lambda_M = {rhs:.1f} (lambda_M = {lam_M_grid:.5f} on the grid, {obs.lambda_M:.5f} "
-                     f"by the observer's search; 3 + 2 sqrt 2 = {3 + 2 * np.sqrt(2):.5f}); A(q) Hurwitz on the grid: {hurwitz}", bool(lhs > rhs and hurwitz)))
+    table.add("A4", "k1_k2", float(obs.k1 * obs.k2))
+    table.add("A4", "k3_lambda_M", float(obs.k3) * lam_M_grid)
+    table.add("A4", "lambda_M_grid", lam_M_grid)
+    table.add("A4", "lambda_M_observer", obs.lambda_M)
+    table.add("A4", "A_hurwitz_on_grid", float(hurwitz))
 
-    # A5: S1 residual, ordering
-    s1 = m["S1"]
-    ok = bool(np.isfinite(s1["ts_1"]) and np.isfinite(s1["ts_2"]) and np.all(resid("S1") < 1e-4) and s1["ts_2"] >= s1["ts_1"])
-    out.append(check(claims["A5"], f"ts = {s1['ts_1']:.4f}/{s1['ts_2']:.4f} s; max_(t>3 s) |e| = {_fmt(resid('S1'), 3, 'rad')}", ok))
-
-    # A6, A7, A8
-    r1, r2_, r3, r4 = resid("S1"), resid("S2"), resid("S3"), resid("S4")
-    out.append(check(claims["A6"], f"S2 {_fmt(r2_, 4, 'rad')} vs S1 {_fmt(r1, 3, 'rad')} (ratio {_fmt(r2_ / r1, 3)})", bool(np.all(r2_ > 10 * r1))))
-    out.append(check(claims["A7"], f"S3 {_fmt(r3, 4, 'rad')} vs S2 {_fmt(r2_, 4, 'rad')} (ratio {_fmt(r3 / r2_, 3)})", bool(np.all(r3 <= r2_ / 3))))
-    rel = {c: m["S4"][c] / m["S1"][c] - 1 for c in TABLE1_COLS}
-    ok = bool(np.all(r4 <= r2_ / 100) and all(abs(v) <= 0.15 for v in rel.values()))
-    out.append(check(claims["A8"], f"residual S4 {_fmt(r4, 3, 'rad')} = S2 / {_fmt(r2_ / r4, 4)}; S4 vs S1: "
-                     + ", ".join(f"{c} {100 * v:+.1f} %" for c, v in rel.items()), ok))
+    # A8: S4 against S1, Table 1 columns
+    table.add("S4", "table1_rel_change_vs_S1", [m["S4"][c] / m["S1"][c] - 1 for c in TABLE1_COLS])
 
     # A9: estimation time
     res4 = runs["S4"].result
     d = res4["d"]
-    t9 = _last_exit(res4.time, res4["d_hat"] - d, 0.05 * np.max(np.abs(d), axis=0))
-    out.append(check(claims["A9"], f"|d_hat - d| < 5 % of max|d| from t = {_fmt(t9, 4, 's')} on; max_(t>1 s) |d_hat - d| = "
-                     f"{_fmt([m['S4']['dhat_err_1'], m['S4']['dhat_err_2']], 4, 'N m')}", bool(np.all(t9 < 1.0))))
+    table.add("S4", "dhat_lock_time", _last_exit(res4.time, res4["d_hat"] - d, 0.05 * np.max(np.abs(d), axis=0)))
+    table.add("S4", "dhat_err", [m["S4"]["dhat_err_1"], m["S4"]["dhat_err_2"]])
 
-    # A10: Table 1 relations
-    pr = {c: TABLE1["Case 2"][c] / TABLE1["Case 1"][c] for c in TABLE1_COLS}
-    mr = {c: m["S4"][c] / m["S1"][c] for c in TABLE1_COLS}
-    within = {c: abs(mr[c] / pr[c] - 1) <= 0.15 for c in ("e_bar_1", "e_bar_2", "ts_1", "ts_2")}
-    order = all((m[k]["e_bar_2"] > m[k]["e_bar_1"]) and (m[k]["ts_2"] > m[k]["ts_1"]) for k in ("S1", "S4"))
-    txt = "; ".join(f"{c}: measured {mr[c]:.3f} vs paper {pr[c]:.3f}" for c in TABLE1_COLS) + f"; joint 2 larger e_bar and ts in both cases: {order}"
-    j_order = all(m[k]["J_2"] > m[k]["J_1"] for k in ("S1", "S4"))
-    out.append(check(claims["A10"], txt, bool(all(within.values()) and order),
-                     note=f"J excluded (spec-000 R6): J_2 > J_1 as in the paper: {j_order} (measured J_1/J_2 = {m['S1']['J_1'] / m['S1']['J_2']:.2f} in Case 1)"))
-
-    # A11: absolute values, side by side only
-    txt = "; ".join(f"Case {i}: " + ", ".join(f"{c} {m[k][c]:.4g}" for c in TABLE1_COLS) for i, k in ((1, "S1"), (2, "S4")))
-    out.append(check(claims["A11"], txt, None, verdict="not_reproducible",
-                     note="plant, reference, disturbance and gains lost; the guessed set gives other scales (e.g. J ~ 1e3 vs ~1)"))
-    order_ids = ["A1", "A2", "A3", "A4", "A5", "A6", "A7", "A8", "A9", "A10", "A11"]
-    out.sort(key=lambda c: order_ids.index(c.id))
-    return out, info
+    # A10: Table 1 relations (Case 2 = S4 over Case 1 = S1)
+    table.add("S4", "table1_ratio_vs_S1", [m["S4"][c] / m["S1"][c] for c in ("e_bar_1", "e_bar_2", "ts_1", "ts_2")])
+    for k in ("S1", "S4"):
+        table.add(k, "J_1_over_J_2", m[k]["J_1"] / m[k]["J_2"])
+    return table, info
 
 
 def table1_frame(m: dict[str, dict[str, float]]) -> pd.DataFrame:
@@ -554,12 +528,12 @@ FIGURES = {
 
 
 # ----------------------------------------------------------------------------- reproduce
-@register_paper(PAPER_ID)
-def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
+@register_paper(PAPER_ID, files=FILES)
+def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     out_dir = Path(out_dir)
     scenarios = {f: load_scenario(f"{PAPER_ID}/{f}") for f in FILES}
     runs = simulate_runs(fast=fast)
-    claims, info = evaluate_claims(scenarios, runs, fast=fast)
+    values, info = claim_values(runs, fast=fast)
 
     files = [run.result.save(out_dir / f"{key.replace('@', '_at_')}.nc") for key, run in runs.items()
              if not key.startswith(("A1b", "A2"))]
@@ -606,13 +580,4 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
                  "quadratic Lyapunov function exists for these gains), and GAS of the full bi-limit field is supported numerically only.")
     notes += [f"flag [{f.tag}] {f.item}: {f.note}" for f in scenarios["s4_fxtesdo"].flags]
     notes.append(f"flag [GUESS] controller large gains: {next(f.note for f in scenarios['s3_large_gains'].flags if 'large gains' in f.item)}")
-    return PaperReport(
-        paper_id=PAPER_ID,
-        title="Gao et al. (2021): FxTESDO + FxTIDTC on a two-link arm (seed 000)",
-        citation=scenarios["s4_fxtesdo"].citation,
-        claims=claims,
-        metrics=table,
-        figures=figures,
-        results=files,
-        notes=notes,
-    )
+    return PaperOutput(values=values, metrics=table, figures=figures, results=files, notes=notes)

@@ -36,13 +36,13 @@ import pandas as pd
 from .. import metrics
 from ..controllers.inverse_dynamics import FxTIDTC
 from ..observers.fxtesdo import FxTESDO
-from ..report import PaperReport, check, save_figure
+from ..report import MetricTable, PaperOutput, save_figure
 from ..scenarios import Scenario, load_scenario, parse_scenario
 from ..sim import ClosedLoop, Result, SimConfig, simulate
 from ..verify.packaged import panda_fxtidtc_fxtesdo as verify_spec
 from .registry import register_paper
 
-__all__ = ["FILES", "PandaRun", "panda_scenario", "run_designs", "metrics_row", "evaluate_claims", "verify_spec", "reproduce"]
+__all__ = ["FILES", "PandaRun", "panda_scenario", "run_designs", "metrics_row", "claim_values", "verify_spec", "reproduce"]
 
 PAPER_ID = "panda"
 FILES = ("rftsc", "ftsm_ftdo", "fxtidtc_fxtesdo")
@@ -133,20 +133,15 @@ def metrics_row(run: PandaRun) -> dict:
     return row
 
 
-def evaluate_claims(scenarios: dict[str, Scenario], runs: dict[str, PandaRun]):
-    out = []
+def claim_values(runs: dict[str, PandaRun]) -> MetricTable:
+    """Per design: the largest joint error after settling (every joint), the last exit from the
+    1e-3 rad band, and whether the run finished (``run_ok`` = 1)."""
+    table = MetricTable()
     for file, run in runs.items():
-        claim = next(c for c in scenarios[file].claims if c.id == CLAIM_OF[file])
-        err = max_error_after_settling(run)
-        settle = run.timeline[0]
-        s = np.asarray(run.result.settling_online[list(run.config.bands).index(BAND)])
-        txt = (f"max_(t >= {settle:g} s) |e| = {err.max():.3e} rad (joint {int(err.argmax()) + 1}); per joint "
-               + "/".join(f"{v:.2e}" for v in err) + f"; last exit from 1e-3 rad: {s.max():.3f} s"
-               + (f" (run status {run.result.status})" if run.result.status != "ok" else ""))
-        ok = bool(run.result.status == "ok" and np.all(err < BAND))
-        note = "reduced timeline (fast)" if run.fast else ""
-        out.append(check(claim, txt, ok, note=note))
-    return out
+        table.add(file, "max_err_after_settle", max_error_after_settling(run))
+        table.add(file, "settle_1e-3_max", np.max(run.result.settling_online[list(run.config.bands).index(BAND)]))
+        table.add(file, "run_ok", float(run.result.status == "ok"))
+    return table
 
 
 # ----------------------------------------------------------------------------- verify
@@ -193,12 +188,11 @@ def _figure_errors(runs: dict[str, PandaRun]):
 
 
 # ----------------------------------------------------------------------------- reproduce
-@register_paper(PAPER_ID)
-def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
+@register_paper(PAPER_ID, files=FILES)
+def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     out_dir = Path(out_dir)
     scenarios = {f: load_scenario(f"{PAPER_ID}/{f}") for f in FILES}
     runs = run_designs(fast=fast)
-    claims = evaluate_claims(scenarios, runs)
     files = [run.result.save(out_dir / f"{file}.nc") for file, run in runs.items()]
     figures = save_figure(_figure_errors(runs), out_dir / "panda_errors")
     table = pd.DataFrame([metrics_row(run) for run in runs.values()])
@@ -215,13 +209,4 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
     ]
     for f in FILES:
         notes += [f"{f}: flag [{fl.tag}] {fl.item}: {fl.note}" for fl in scenarios[f].flags]
-    return PaperReport(
-        paper_id=PAPER_ID,
-        title="Seed designs on the Franka Panda (issue 10)",
-        citation="seeds 000 (Gao et al. 2021), 001 (Wang et al. 2024), 004 (Zhao et al. ~2010) on the example-robot-data Panda",
-        claims=claims,
-        metrics=table,
-        figures=figures,
-        results=files,
-        notes=notes,
-    )
+    return PaperOutput(values=claim_values(runs), metrics=table, figures=figures, results=files, notes=notes)

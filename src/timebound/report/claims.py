@@ -130,7 +130,8 @@ def _rule(check: Check) -> str:
 
 def evaluate_check(check: Check, metrics: MetricTable) -> tuple[bool | None, str]:
     """Evaluate one check: ``(outcome, text)``. ``outcome`` is ``None`` for a check without a
-    tolerance (shown only); it holds when the rule holds for every entry of the metric."""
+    tolerance (shown only); it holds when the rule holds for every entry of the metric (an
+    empty metric, nothing measured, fails; so does NaN)."""
     x = metrics.get(check.run, check.metric)
     label = check.label or (f"{check.metric} ({check.run})" if check.run else check.metric)
     unit = f" {check.unit}" if check.unit else ""
@@ -138,6 +139,8 @@ def evaluate_check(check: Check, metrics: MetricTable) -> tuple[bool | None, str
     tol = check.tolerance
     if tol is None:
         return None, text
+    if x.size == 0:
+        return False, f"{label} = (nothing measured) [{_rule(check)}: no]"
     pv = None if check.paper_value is None else np.asarray(check.paper_value, dtype=float)
     if pv is not None and pv.ndim == 1 and pv.size not in (1, x.size):
         raise ValueError(f"claim check {check.metric} ({check.run}): paper_value has {pv.size} entries, the metric {x.size}")

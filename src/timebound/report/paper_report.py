@@ -34,7 +34,7 @@ def save_figure(fig, path: Path) -> list[Path]:
 _JARGON = [
     (re.compile(r"\s*\((?:the )?seed \d{3}(?:, )?\)", re.I), ""),
     (re.compile(r"\(seed \d{3}, ", re.I), "("),
-    (re.compile(r",? seeds? \d{3}(?:, \d{3})*", re.I), ""),
+    (re.compile(r"(?:,\s*|\b)seeds \d{3}(?:, \d{3})*(?: and \d{3})?", re.I), ""),
     (re.compile(r"\bseed \d{3}\b", re.I), "the paper's text"),
     (re.compile(r";?\s*(?:the )?acceptance of issue \d+", re.I), ""),
     (re.compile(r"\bissue \d+ acceptance\b", re.I), "acceptance test"),
@@ -186,10 +186,15 @@ def paper_title_and_citation(paper_id: str, scenarios: Sequence[Scenario]) -> tu
     return heads[0].paper_title, heads[0].paper_citation or heads[0].citation
 
 
+def _natural(cid: str) -> list:
+    return [(0, int(p), "") if p.isdigit() else (1, 0, p) for p in re.split(r"(\d+)", cid) if p]
+
+
 def report(paper_id: str, scenarios: Sequence[Scenario], output: PaperOutput, *, fast: bool = False) -> PaperReport:
-    """Evaluate every claim of ``scenarios`` (in order) on ``output.values``; the paper's report."""
+    """Evaluate every claim of ``scenarios`` on ``output.values``; the paper's report (claims in
+    natural order of their ids: C2 before C10)."""
     title, citation = paper_title_and_citation(paper_id, scenarios)
-    claims = [evaluate_claim(c, output.values) for s in scenarios for c in s.claims]
+    claims = sorted((evaluate_claim(c, output.values) for s in scenarios for c in s.claims), key=lambda c: _natural(c.id))
     return PaperReport(paper_id=paper_id, title=title, citation=citation, claims=claims, metrics=output.metrics,
                        figures=list(output.figures), results=list(output.results), notes=list(output.notes), fast=fast,
                        values=output.values.frame())
