@@ -32,7 +32,7 @@ import pandas as pd
 import scipy.integrate
 
 from .. import metrics
-from ..report import PaperReport, check, save_figure
+from ..report import MetricTable, PaperOutput, save_figure
 from ..scenarios import load_scenario
 from ..sim import Result, simulate, simulate_batch, stack_systems
 from .registry import register_paper
@@ -291,12 +291,11 @@ def _figures(out_dir: Path, prop: Result, ref30: Result, varpi: np.ndarray, ics:
 
 # --- the reproduction --------------------------------------------------------------------------
 @register_paper(PAPER_ID)
-def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
+def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     out_dir = Path(out_dir)
     scen = load_scenario(f"{PAPER_ID}/tracking")
     scen30 = load_scenario(f"{PAPER_ID}/ref30_placeholder")
     scen_r = load_scenario(f"{PAPER_ID}/reaching")
-    claims = {c.id: c for c in scen.claims}
     t_end = 10.0 if fast else scen.simulation.t1
     t_ss = 5.0  # start of the steady-state window (spec-001 §11)
     rows, files = [], []
@@ -372,64 +371,37 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
                      "t_slide(1e-2)": ts_})
     table = pd.DataFrame(rows)
 
-    # --- claims ---------------------------------------------------------------------------
-    mp, m30 = rows[0], rows[1]
-    ic_rows = {c: next(r for r in rows if r["run"] == f"{c} (dt={sweep_dt:g})" and r["controller"] == "proposed") for c in IC_CASES}
-    ic30_rows = {c: next(r for r in rows if r["run"] == f"{c} (dt={sweep_dt:g})" and r["controller"] != "proposed") for c in IC_CASES}
-    win = f"[{t_ss:g}, {t_end:g}] s"
-    emax_p = max(mp[f"max|e1_{j}| [{t_ss:g},end]"] for j in (1, 2))
-    emax_30 = max(m30[f"max|e1_{j}| [{t_ss:g},end]"] for j in (1, 2))
-    out = []
-    out.append(check(claims["C1"], f"max|e1| on {win}: proposed {emax_p:.3g} rad, [30] placeholder {emax_30:.3g} rad (dt={main_dt:g})",
-                     bool(emax_p < 1e-3 and emax_30 < 1e-3)))
-    tc2, tc3 = mp["t_c(0.01)"], mp["t_c(0.001)"]
-    out.append(check(claims["C2"], f"t_c(1e-2) = {tc2:.3f} s (t_c(1e-3) = {tc3:.3f} s, t_c(2e-4) = {mp['t_c(0.0002)']:.3f} s), IC [0.05; 0.1]",
-                     bool(abs(tc2 - 0.7) <= 0.3)))
-    tc30 = m30["t_c(0.01)"]
-    r1, r2 = 1 - tc2 / tc30, (tc30 - tc2) / tc2
-    out.append(check(claims["C3"], f"placeholder only: t_c(1e-2) proposed {tc2:.3f} s vs [30] placeholder {tc30:.3f} s; "
-                     f"1 - t_prop/t_30 = {r1:.2f}, (t_30 - t_prop)/t_prop = {r2:.2f}", None, verdict="not_reproducible",
-                     note="ref. [30] is unidentified; the placeholder (spec-001 §8) is faster than the proposed law, so the 58.8 % cannot be checked; nothing was tuned"))
-    c4_in = 3e-5 <= emax_p <= 3e-4
-    out.append(check(claims["C4"], f"max_i max|e1_i| on {win} = {emax_p:.3g} rad (joint 1 {mp[f'max|e1_1| [{t_ss:g},end]']:.3g}, joint 2 {mp[f'max|e1_2| [{t_ss:g},end]']:.3g})", bool(c4_in)))
-    rms_p = [mp[f"rms e1_{j} [{t_ss:g},end]"] for j in (1, 2)]
-    rms_30 = [m30[f"rms e1_{j} [{t_ss:g},end]"] for j in (1, 2)]
-    c5 = all(a <= b for a, b in zip(rms_p, rms_30))
-    out.append(check(claims["C5"], f"RMS e1 on {win}: proposed {rms_p[0]:.2g} / {rms_p[1]:.2g} rad vs [30] placeholder {rms_30[0]:.2g} / {rms_30[1]:.2g} rad "
-                     f"(proposed {'<=' if c5 else '>'} placeholder)", None, verdict="not_reproducible",
-                     note="against the placeholder the comparison " + ("holds" if c5 else "fails: its sign term (k4 = 10 > |varpi - varpi_hat|) rejects the observer residual") + "; not testable without the real [30]"))
-    rate_p = [mp[f"max|tau'_{j}| t>2"] for j in (1, 2)]
-    rate_30 = [m30[f"max|tau'_{j}| t>2"] for j in (1, 2)]
-    c6 = max(rate_p) < 10 and all(b >= 10 * a for a, b in zip(rate_p, rate_30))
-    out.append(check(claims["C6"], f"max|tau'| t > 2 s: proposed {rate_p[0]:.3g} / {rate_p[1]:.3g} N m/s, [30] placeholder {rate_30[0]:.3g} / {rate_30[1]:.3g} N m/s "
-                     f"(dt={main_dt:g}); energy above 50 Hz: {mp['HF>50Hz_1']:.2g} / {mp['HF>50Hz_2']:.2g} vs {m30['HF>50Hz_1']:.2g} / {m30['HF>50Hz_2']:.2g}", bool(c6),
-                     note="the placeholder's max|tau'| scales like 1/dt"))
-    tv_p = [mp[f"TV(S_{j}) [2,end]"] for j in (1, 2)]
-    tv_30 = [m30[f"TV(S_{j}) [2,end]"] for j in (1, 2)]
-    c7 = all(a < b for a, b in zip(tv_p, tv_30))
-    out.append(check(claims["C7"], f"TV(S) on [2, {t_end:g}] s: proposed {tv_p[0]:.3g} / {tv_p[1]:.3g}, [30] placeholder {tv_30[0]:.3g} / {tv_30[1]:.3g} (dt={main_dt:g})",
-                     bool(c7), note="proposed against the placeholder; the placeholder's value depends on dt"))
-    rel = [mp[f"FTDO rel err_{j}"] for j in (1, 2)]
-    out.append(check(claims["C8"], f"max|varpi - varpi_hat| / max|varpi| on t > 2 s: {100 * rel[0]:.2f} % / {100 * rel[1]:.2f} % "
-                     f"(abs {mp['FTDO err_1 t>2']:.3g} / {mp['FTDO err_2 t>2']:.3g} rad/s^2)", bool(max(rel) <= 0.05)))
-    tcs = [ic_rows[c]["t_c(0.01)"] for c in IC_CASES]
-    spread = max(tcs) - min(tcs)
-    tcs30 = [ic30_rows[c]["t_c(0.01)"] for c in IC_CASES]
-    out.append(check(claims["C9"], f"t_c(1e-2) = {', '.join(f'{v:.3f}' for v in tcs)} s (spread {spread:.3f} s); [30] placeholder {', '.join(f'{v:.3f}' for v in tcs30)} s",
-                     bool(max(tcs) <= 1.5 and spread <= 0.7)))
-    t_reach = reach_df["t_reach_sim"].to_numpy()
-    worst28 = reach_df[reach_df.case.str.startswith("law28")]["t_reach_sim"].to_numpy()
-    worst13 = reach_df[reach_df.case.str.startswith("law13")]["t_reach_sim"].to_numpy()
-    c10 = T1.applicable and bool(np.all(t_reach <= T1.value))
-    out.append(check(claims["C10"],
-                     f"T1 = {T1.value:.4f} s (Lemma 1, entry 3; least bound {T1_least.value:.4f} s); reaching to |S|<1e-6 from |S(0)| = 0.1, 1, 10: "
-                     f"law (28) {', '.join(f'{v:.3f}' for v in worst28)} s, law (13) {', '.join(f'{v:.3f}' for v in worst13)} s "
-                     f"(quadrature {', '.join(f'{v:.3f}' for v in reach_df['t_reach_quadrature'])}); "
-                     f"T_o = {To_formula.value:.3f} s (least {To_least.value:.3f} s) but {gain.reason}; sliding phase (S = 0, varpi = 0), "
-                     f"time to max(|e1|, |e2|^(9/8)) < 1e-2, worst of {n_dir} directions: "
-                     + ", ".join(f"{v:.2f} s (|e(0)| = {r0:g})" for r0, v in sweep.items()),
-                     bool(c10), note="the verdict is the reaching time against T1; the observer bound T_o does not apply to the paper's gains "
-                     "(practical FTDO); T_2 has no closed form (spec-001 §6.1), the sliding-phase sweep (LSODA) is reported, not judged"))
+    # --- the metrics the claims C1-C10 read ----------------------------------------------------
+    values = MetricTable()
+    ss = f"[{t_ss:g},end]"
+    for run, row in (("proposed", rows[0]), ("ref30", rows[1])):
+        e_ss = [row[f"max|e1_{j}| {ss}"] for j in (1, 2)]
+        values.add(run, "max_e1_steady", e_ss)
+        values.add(run, "max_e1_steady_max", max(e_ss))
+        values.add(run, "rms_e1_steady", [row[f"rms e1_{j} {ss}"] for j in (1, 2)])
+        values.add(run, "max_torque_rate_after2", [row[f"max|tau'_{j}| t>2"] for j in (1, 2)])
+        values.add(run, "hf_energy_above50Hz", [row[f"HF>50Hz_{j}"] for j in (1, 2)])
+        values.add(run, "tv_S_after2", [row[f"TV(S_{j}) [2,end]"] for j in (1, 2)])
+        for band in ("0.01", "0.001", "0.0002"):
+            values.add(run, f"t_c_{band}", row[f"t_c({band})"])
+    values.add("proposed", "ftdo_rel_err", [rows[0][f"FTDO rel err_{j}"] for j in (1, 2)])
+    values.add("proposed", "ftdo_abs_err_after2", [rows[0][f"FTDO err_{j} t>2"] for j in (1, 2)])
+    tc2, tc30 = rows[0]["t_c(0.01)"], rows[1]["t_c(0.01)"]
+    values.add("proposed", "t_c_0.01_reduction_vs_ref30", 1 - tc2 / tc30)
+    values.add("proposed", "t_c_0.01_increase_of_ref30", (tc30 - tc2) / tc2)
+    for run, name in (("fig7.proposed", "proposed"), ("fig7.ref30", "ref30 placeholder")):
+        tcs = [next(r for r in rows if r["run"] == f"{c} (dt={sweep_dt:g})" and r["controller"] == name)["t_c(0.01)"] for c in IC_CASES]
+        values.add(run, "t_c_0.01", tcs)
+        values.add(run, "t_c_0.01_spread", max(tcs) - min(tcs))
+    values.add("reaching", "t_reach_sim", reach_df["t_reach_sim"].to_numpy())
+    values.add("reaching", "t_reach_quadrature", reach_df["t_reach_quadrature"].to_numpy())
+    values.add("reaching", "T1", T1.value)
+    values.add("reaching", "T1_least", T1_least.value)
+    values.add("reaching", "T1_applicable", float(T1.applicable))
+    values.add("reaching", "T_o", To_formula.value)
+    values.add("reaching", "T_o_least", To_least.value)
+    values.add("sliding", "initial_error_norm", list(sweep))
+    values.add("sliding", "t_slide_0.01", list(sweep.values()))
 
     figures = _figures(out_dir, prop, ref30, varpi, ics, reach, T1.value)
     notes = [f"flag: {f.item} [{f.tag}] {'' if f.value is None else f'= {f.value} '}{f.note}" for f in scen.flags]
@@ -444,13 +416,4 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
     ]
     if fast:
         notes.append("fast mode: every tracking run at dt = 1e-3 over 10 s; steady-state windows are [5, 10] s")
-    return PaperReport(
-        paper_id=PAPER_ID,
-        title=scen.title,
-        citation=scen.citation,
-        claims=out,
-        metrics=table,
-        figures=figures,
-        results=files,
-        notes=notes,
-    )
+    return PaperOutput(values=values, metrics=table, figures=figures, results=files, notes=notes)
