@@ -30,7 +30,7 @@ import pandas as pd
 from ..controllers.predefined import PredefinedTimeBLFController, phi_eps, phi_eps_prime, surface_coefficients
 from ..observers.ptndo import PTNDO, lumped_disturbance
 from ..plants.linear_motor import LinearMotor
-from ..report import PaperReport, check, save_figure
+from ..report import MetricTable, PaperOutput, save_figure
 from ..scenarios import load_scenario
 from ..sim import BatchResult, ClosedLoop, Result, SimConfig, simulate_batch, stack_systems
 from .registry import register_paper
@@ -490,11 +490,10 @@ def _save_decimated(run: CaseRun, path: Path, every: int) -> Path:
 
 # -------------------------------------------------------------------------- reproduce
 @register_paper(PAPER_ID)
-def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
+def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     out_dir = Path(out_dir)
     scen_a = load_scenario(f"{PAPER_ID}/example_a")
     scen_b = load_scenario(f"{PAPER_ID}/example_b")
-    claims = {c.id: c for c in scen_a.claims + scen_b.claims}
     dt = 1e-4 if fast else None
     A = run_cases(f"{PAPER_ID}/example_a", dt=dt)
     B = run_cases(f"{PAPER_ID}/example_b", dt=dt)
@@ -507,45 +506,28 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
     ctrl_a, obs_a = A["case1"].controller, A["case1"].observer
     T_o, T_c, T_s = float(obs_a.T_o), ctrl_a.T_c, ctrl_a.surface.T_s
     theta = 0.5
-    out = []
+    v = MetricTable()
+    v.add("design", "T_o", T_o)
+    v.add("design", "T_o_plus_T_c_over_1_minus_theta", T_o + T_c / (1 - theta))
+    v.add("design", "T_o_plus_T_c_plus_T_s", T_o + T_c + T_s)
+    v.add("design", "T_o_plus_T_c_plus_T_s_over_1_minus_theta", T_o + (T_c + T_s) / (1 - theta))
+    for ex, t in (("A", ta), ("B", tb_)):
+        v.add(ex, "D_tilde_median_over_D_bar", t["D_tilde_median"] / t["D_bar"])
+        for col in ("max_s_over_kb", "barrier_guard_hits", "max_e_after_2s", "limsup_e_bound", "e_inf"):
+            v.add(ex, col, t[col])
+    for col in ("D_tilde_sup_step", "Delta", "settle_s_Delta", "settle_0.02"):
+        v.add("A", col, ta[col])
+    v.add("A", "u_hf_fraction_noise_free", ta.loc[["case1", "case2"], "u_hf_fraction"])
+    v.add("A", "max_abs_du_dt_noise_free", ta.loc[["case1", "case2"], "max_abs_du_dt_1_2.9"])
 
     # P1: observer time
     p1 = observer_settling(dt=1e-4 if fast else 5e-5)
-    worst = max(r["t_obs"] for r in p1)
-    ok_s = all(r["max_s_over_kb"] < 1 for r in p1)
-    out.append(check(claims["P1"], "; ".join(f"sigma(0)={r['sigma0']:g}: {r['t_obs']:.3f} s, max|s|/k_b={r['max_s_over_kb']:.3f} (k_b={r['k_b']:g})" for r in p1),
-                     bool(worst <= T_o and ok_s),
-                     note=f"theory bound with unscaled gains T_o/b = {p1[0]['bound_T_o_over_b']:.2f} s (b = 2/2.6); pass rule <= T_o = {T_o} s"))
-
-    # P2: estimate under noise
-    med = ta["D_tilde_median"] / ta["D_bar"]
-    out.append(check(claims["P2"], "median |D~|/D_bar: " + ", ".join(f"{c} {v:.2%}" for c, v in med.items())
-                     + "; per-step sup: " + ", ".join(f"{c} {v:.3g}" for c, v in ta["D_tilde_sup_step"].items())
-                     + "; B: " + ", ".join(f"{c} {v:.2%}" for c, v in (tb_["D_tilde_median"] / tb_["D_bar"]).items()),
-                     bool((med <= 0.02).all() and ((tb_["D_tilde_median"] / tb_["D_bar"]) <= 0.02).all()),
-                     note="spikes at the 3 s load step, the fault onsets (4 s A, 5 s B) and each noise jump, where A1's bound on D' fails"))
-
-    # P3: sliding variable
-    t_rule = T_o + T_c / (1 - theta)
-    p3_ok = bool((table["max_s_over_kb"] < 1).all() and (table["barrier_guard_hits"] == 0).all() and (ta["settle_s_Delta"] <= t_rule).all())
-    out.append(check(claims["P3"], "A: " + ", ".join(f"{c}: Delta={r.Delta:.3g}, |s|<=Delta from {r.settle_s_Delta:.3f} s, max|s|/k_b={r.max_s_over_kb:.3f}" for c, r in ta.iterrows())
-                     + "; B max|s|/k_b: " + ", ".join(f"{v:.3f}" for v in tb_["max_s_over_kb"]), p3_ok,
-                     note=f"rule: <= T_o + T_c/(1-theta) = {t_rule} s and |s| < k_b at every step"))
-
-    # P4 / P5
-    out.append(check(claims["P4"], ", ".join(f"{c}: {v:.2g}" for c, v in ta["max_e_after_2s"].items()), bool((ta["max_e_after_2s"] < 0.02).all())))
-    out.append(check(claims["P5"], ", ".join(f"{c}: {v:.3f} s" for c, v in ta["settle_0.02"].items()), bool((ta["settle_0.02"] <= T_o + T_c + T_s).all()),
-                     note=f"layer observer: the theorem certifies only T_o + (T_c+T_s)/(1-theta) = {T_o + (T_c + T_s) / (1 - theta)} s to e_inf"))
-
-    # P6: continuity / no chattering (noise-free cases)
-    hf = ta.loc[["case1", "case2"], "u_hf_fraction"]
-    out.append(check(claims["P6"], ", ".join(f"{c}: {v:.2g}" for c, v in hf.items()) + "; max|du/dt| " + ", ".join(f"{v:.0f}" for v in ta.loc[["case1", "case2"], "max_abs_du_dt_1_2.9"]) + " N/s",
-                     bool((hf < 1e-4).all())))
+    for col in ("sigma0", "t_obs", "max_s_over_kb", "k_b", "bound_T_o_over_b"):
+        v.add("P1", col, [r[col] for r in p1])
 
     # P7: sweep over initial positions, >= 1000 admissible initial states, the barrier's edge,
     # very large initial errors with k_b from s(0), and what happens outside |s(0)| < k_b
     nx = 9 if fast else 41
-    t_pd = T_o + T_c + T_s
     sweeps = []
     for case in ("case1", "case2", "case3"):
         df = sweep_initial_positions(np.linspace(-2, 2, nx), case=case, k_b=20.0, dt=1e-4, t1=2.5)
@@ -557,42 +539,29 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
     mc = sweep_initial_positions(mc_x0[:, 0], v0_values=mc_x0[:, 1], case="case3", k_b=20.0, dt=1e-4, t1=2.5, chunk_size=250)
     edge = barrier_edge_runs(dt=5e-5, t1=1.0)
     large = large_initial_conditions()
-    adm = sweep[sweep.admissible]
-    p7_ok = bool(
-        sweep.admissible.all() and (adm.settle_eps <= t_pd).all() and (adm.max_s_over_kb < 1).all() and (adm.status == "ok").all()
-        and mc.admissible.all() and (mc.settle_eps <= t_pd).all() and (mc.max_s_over_kb < 1).all() and (mc.status == "ok").all()
-        and (edge.max_s_over_kb < 1).all() and (edge["settle_0.02"] <= t_pd).all()
-        and (large.settle_eps <= t_pd).all() and (large.max_s_over_kb < 1).all()
-    )
     outside = sweep_initial_positions(np.linspace(-2, 2, nx), case="case2", k_b=5.0, dt=1e-4, t1=2.5)
-    inside5 = outside[outside.admissible]
-    bad5 = outside[~outside.admissible]
-    out.append(check(claims["P7"], f"k_b=20, {len(sweep)} runs (x(0) in [-2,2], cases 1-3): worst settling {adm.settle_eps.max():.3f} s, "
-                     f"max_(t>2)|e| {adm.max_e_after_2s.max():.2g}, max|s|/k_b {adm.max_s_over_kb.max():.2f}, peak|u| {adm.u_peak.max():.0f} N; "
-                     f"{len(mc)} admissible states (case 3, x(0) in [-2,2], |s(0)| < 0.999 k_b): worst settling {mc.settle_eps.max():.3f} s, "
-                     f"max|s|/k_b {mc.max_s_over_kb.max():.4f}, status {_counts(mc.status)}; "
-                     f"s(0) = r k_b (k_b=5, r to 0.99999): settling {edge['settle_0.02'].min():.3f}-{edge['settle_0.02'].max():.3f} s, "
-                     f"max|s|/|s(0)| {edge.max_s_over_s0.max():.6f}, peak|u| {edge.u_peak.min():.0f}-{edge.u_peak.max():.0f} N; "
-                     f"x(0) = {', '.join(f'{v:g}' for v in large.x0)} with k_b = 2|s(0)|: settling {', '.join(f'{v:.3f}' for v in large.settle_eps)} s "
-                     f"(ideal bound {large.bound_ideal.max():.3f} s); "
-                     f"k_b=5: {len(inside5)}/{len(outside)} of the x(0) grid admissible (x(0) in [{inside5.x0.min():.2f}, {inside5.x0.max():.2f}]), worst settling {inside5.settle_eps.max():.3f} s",
-                     p7_ok,
-                     note="outside |s(0)|<k_b (k_b=5): " + _outside_summary(bad5)))
-
-    # P8: explicit ultimate bound
-    p8 = table.set_index(["example", "case"])
-    p8_ok = bool((p8["max_e_after_2s"] <= p8["limsup_e_bound"]).all())
-    out.append(check(claims["P8"], "; ".join(f"{ex}{c[-1]}: bound {r.limsup_e_bound:.2g} (e_inf {r.e_inf:.2g}) vs measured {r.max_e_after_2s:.2g}" for (ex, c), r in p8.iterrows()),
-                     p8_ok, note="bounds from the per-step sup|D~| for t >= T_o; 4-7 orders conservative"))
-
-    # P9: robot
-    out.append(check(claims["P9"], ", ".join(f"{c}: {v:.2g} rad" for c, v in tb_["max_e_after_2s"].items()), bool((tb_["max_e_after_2s"] < 0.02).all())))
+    for run, df in (("P7.grid", sweep), ("P7.admissible_batch", mc)):
+        adm = df[df.admissible]
+        v.add(run, "runs", len(df))
+        v.add(run, "all_admissible", float(df.admissible.all()))
+        v.add(run, "all_status_ok", float((adm.status == "ok").all()))
+        for col in ("settle_eps", "max_s_over_kb", "max_e_after_2s", "u_peak"):
+            v.add(run, col, adm[col])
+    for col in ("r", "settle_0.02", "max_s_over_kb", "max_s_over_s0", "u_peak"):
+        v.add("P7.barrier_edge", col, edge[col])
+    for col in ("x0", "settle_eps", "max_s_over_kb", "bound_ideal"):
+        v.add("P7.large_initial", col, large[col])
+    inside5, bad5 = outside[outside.admissible], outside[~outside.admissible]
+    v.add("P7.kb5", "admissible_fraction", len(inside5) / len(outside))
+    v.add("P7.kb5", "admissible_settle_eps", inside5.settle_eps)
+    v.add("P7.kb5", "outside_status_ok_fraction", float((bad5.status == "ok").mean()) if len(bad5) else np.nan)
+    v.add("P7.kb5", "outside_guard_hit_runs", float((bad5.barrier_guard_hits > 0).sum()))
+    v.add("P7.kb5", "outside_peak_u", bad5.u_peak.max() if len(bad5) else np.nan)
 
     # P10: Appendix A
     pc = phi_checks()
-    p10_ok = pc["jump_phi"] < 1e-9 and pc["jump_dphi"] < 1e-9 and pc["inner_excess"] <= 1e-12 and pc["lower_margin"] >= -1e-12 and pc["upper_margin"] >= -1e-12 and pc["odd_margin"] >= -1e-15
-    out.append(check(claims["P10"], f"jumps {pc['jump_phi']:.1e} / {pc['jump_dphi']:.1e}; max(Phi'-l1) on |e|<=eps {pc['inner_excess']:.1e}; "
-                     f"margins lower {pc['lower_margin']:.2e}, upper {pc['upper_margin']:.2e}, Phi e - 2e^2 {pc['odd_margin']:.1e}", bool(p10_ok)))
+    for key in ("jump_phi", "jump_dphi", "inner_excess", "lower_margin", "upper_margin", "odd_margin"):
+        v.add("P10", key, pc[key])
 
     files = [_save_decimated(r, out_dir / f"example_a_{n}.nc", every) for n, r in A.items()]
     files += [_save_decimated(r, out_dir / f"example_b_{n}.nc", every) for n, r in B.items()]
@@ -605,8 +574,8 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
     figures = _figures(A, B, sweep, out_dir, every, mc)
     notes = [f"flag: {f.item} [{f.tag}] {f.note}" for f in scen_a.flags + scen_b.flags]
     notes.insert(0, f"dt = {step:g} s ({'fast' if fast else 'full'} run); sup |D~| and max |s| over every step; NetCDF decimated to {every * step:g} s")
-    return PaperReport(paper_id=PAPER_ID, title=scen_a.title.split(":")[0], citation=scen_a.citation, claims=out, metrics=table,
-                       figures=figures, results=files, notes=notes)
+    notes.append("P7 outside the admissible set (k_b = 5): " + _outside_summary(bad5))
+    return PaperOutput(values=v, metrics=table, figures=figures, results=files, notes=notes)
 
 
 def _counts(col) -> str:
