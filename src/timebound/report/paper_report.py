@@ -31,22 +31,26 @@ def save_figure(fig, path: Path) -> list[Path]:
     return out
 
 
+#: reconstruction number -> paper id (its reconstruction is ``docs/papers/<id>.md``)
+_RECONSTRUCTIONS = {"000": "gao2021", "001": "wang2024", "002": "auv2019", "003": "ptsmc2025", "004": "zhao2010"}
+
 _JARGON = [
     (re.compile(r"\s*\((?:the )?seed \d{3}(?:, )?\)", re.I), ""),
     (re.compile(r"\(seed \d{3}, ", re.I), "("),
     (re.compile(r"(?:,\s*|\b)seeds \d{3}(?:, \d{3})*(?: and \d{3})?", re.I), ""),
-    (re.compile(r"\bseed \d{3}\b", re.I), "the paper's text"),
+    (re.compile(r"\bseed (\d{3})\b", re.I), lambda m: _RECONSTRUCTIONS.get(m.group(1), "the paper")),
     (re.compile(r";?\s*(?:the )?acceptance of issue \d+", re.I), ""),
     (re.compile(r"\bissue \d+ acceptance\b", re.I), "acceptance test"),
     (re.compile(r"\s*\(issue \d+\)", re.I), ""),
-    (re.compile(r"\bspec-\d{3}\b"), "reconstruction"),
+    (re.compile(r"\bspec-(\d{3})\b"), lambda m: f"docs/papers/{_RECONSTRUCTIONS[m.group(1)]}.md" if m.group(1) in _RECONSTRUCTIONS
+     else "the reconstruction"),
 ]
 
 
 def plain(text: str) -> str:
-    """``text`` without the project's internal references (seed numbers, issue numbers); a
-    reference to a reconstruction document ("spec-004 §9.2") becomes "reconstruction §9.2",
-    which the report header explains."""
+    """``text`` without the project's internal references (seed and issue numbers); a reference
+    to a paper's reconstruction ("spec-004 §9.2") becomes the in-repository document
+    ("docs/papers/zhao2010.md §9.2")."""
     out = str(text)
     for pat, rep in _JARGON:
         out = pat.sub(rep, out)
@@ -138,8 +142,8 @@ class PaperReport:
                 "full run." if self.fast else "Full settings.")
         md.append(f"{mode} Wall time {self.wall_time_s:.1f} s.\n")
         md.append(f"**Claims: {self.headline}.** Regressions (claims expected to hold that failed): {len(self.regressions)}.\n")
-        md.append(f"References of the form \"reconstruction §N\" point to the reconstruction of the paper "
-                  f"(`docs/papers/{self.paper_id}.md`).\n")
+        md.append("Section references (§) to `docs/papers/*.md` point to the reconstruction of a paper: its equations, "
+                  "parameters, flags and claims, written from the paper's text.\n")
         md.append("## Claims\n")
         if not claims.empty:
             claims = claims.assign(verdict=[c.shown_verdict for c in self.claims])[
