@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +30,7 @@ from ..observers.ftsmdo import FTSMDO, LumpedChainModel, SlidingAuxiliary
 from ..observers.ured import URED
 from ..plants.auv import AUVDepthPlane
 from ..plants.integrator_chain import IntegratorChain
-from ..report import PaperReport, check, save_figure
+from ..report import MetricTable, PaperOutput, save_figure
 from ..scenarios import load_scenario
 from ..scenarios.schema import bind_loop
 from ..signals import Constant, SinusoidalDisturbance
@@ -225,46 +224,43 @@ def _first_factor_12(phi1: float, phi2: float, p: float, eps: float) -> float:
     return 1 / (phi2 * (p - 1) * eps ** (p - 1)) + 2 * math.sqrt(eps) / phi1
 
 
-def _fmt(x: float, unit: str = "s") -> str:
-    return "inf" if not np.isfinite(x) else f"{x:.3g} {unit}".strip()
+def _recurrence_residual(g) -> float:
+    """``max_i |gamma_{i-1} (2 gamma_{i+1} - gamma_i) - gamma_i gamma_{i+1}|`` with ``gamma_{n+1} = 1``
+    (Lemma 4's recurrence; zero for a consistent list)."""
+    ge = np.append(np.asarray(g, dtype=float), 1.0)
+    return max(abs(ge[i - 1] * (2 * ge[i + 1] - ge[i]) - ge[i] * ge[i + 1]) for i in range(1, 3))
 
 
-@register_paper(PAPER_ID)
-def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
-    out_dir = Path(out_dir)
-    scen_a, res_a, tab_a, files_a, plants_a = _run_scenario("no_deadzone", out_dir, fast)
-    scen_b, res_b, tab_b, files_b, plants_b = _run_scenario("deadzone", out_dir, fast)
-    claims = {c.id: c for c in scen_a.claims + scen_b.claims}
+def claim_values(tab_a: pd.DataFrame, tab_b: pd.DataFrame, plants_a: dict, *, fast: bool = False) -> MetricTable:
+    """The metrics that claims C1-C10 and findings F1-F12 read: every column of the case table
+    (run = case name), the bounds (12) and (18), the Lemma 3 runs of F2, the split level of F9
+    and the exponent recurrence of F10."""
+    v = MetricTable()
+    for tab in (tab_a, tab_b):
+        for _, row in tab.iterrows():
+            for col, x in row.items():
+                if col not in ("case", "status", "scenario"):
+                    v.add(row["case"], col, x)
+    cases = set(tab_a["case"]) | set(tab_b["case"])
     A = tab_a.set_index("case")
-    Bt = tab_b.set_index("case")
-    out = []
+    v.add("B", "T_e1_1e-2_abs_diff", abs(A.loc["B_x001", "T_e1_1e-2"] - A.loc["B_x111", "T_e1_1e-2"]))
 
-    # C1 tracking by 7 s, both initial states
-    T = [A.loc[c, "T_e1_1e-2"] for c in ("B_x001", "B_x111")]
-    out.append(check(claims["C1"], f"T(|e1|<1e-2) = {T[0]:.3f} s ([0;0;1]), {T[1]:.3f} s ([1;1;1])", bool(max(T) <= 7.0)))
-
-    # C2 observer by 2 s
-    To = [A.loc[c, "T_obs_1pct"] for c in ("B_x001", "B_x111")]
-    out.append(check(claims["C2"], f"last exit of |D - D_hat| > 1% max|D| (= {0.01 * A.loc['B_x001', 'max_D']:.3g}): "
-                     f"{To[0]:.3f} s, {To[1]:.3f} s", bool(max(To) <= 2.0)))
-
-    # C3 near independence
-    out.append(check(claims["C3"], f"|{T[0]:.3f} - {T[1]:.3f}| = {abs(T[0] - T[1]):.3f} s", bool(abs(T[0] - T[1]) <= 1.0)))
-
-    # C4 chattering
-    hf = [A.loc[c, "hf_ratio_v"] for c in ("B_x001", "B_x111")]
-    out.append(check(claims["C4"], f"HF RMS / RMS(v) = {hf[0]:.2e}, {hf[1]:.2e}", bool(max(hf) < 0.01)))
-
-    # bounds
+    # bounds (12) (Lemma 3) and (18) (Lemma 4) for the paper's gains
     L_B = float(np.max(np.abs(np.asarray(plants_a["B_x001"].chain_disturbance(1000.0)))))  # sup|d'| for d = a sin t
     b12_0 = bounds.fixed_time_super_twisting_bound(4.0, 8.0, 6.0, 1.5, 0.0)
     b12_L = bounds.fixed_time_super_twisting_bound(4.0, 8.0, 6.0, 1.5, L_B)
-    b18 = bounds.bi_limit_chain_bound((6, 11, 6), (6, 11, 6), 19 / 20, 21 / 20)
-    b18_printed = bounds.bi_limit_chain_bound((6, 11, 6), (6, 11, 6), 19 / 22, 21 / 20)
-    T3 = [A.loc[c, "T_e1_1e-3"] for c in ("B_x001", "B_x111")]
-    out.append(check(claims["C5"], f"T1 (12): {b12_L.reason}; T2 (18) = {b18.value:.1f} s; measured T(|e1|<1e-3) = "
-                     f"{T3[0]:.2f}, {T3[1]:.2f} s (below T2 alone, but (31) cannot be evaluated)", None, verdict="not_reproducible"))
-    out.append(check(claims["F1"], f"L = 0: {b12_0.reason}. L = sup|D'| = {L_B:.3f}: {b12_L.reason}", None, verdict="finding"))
+    v.add("bounds", "sup_abs_dD", L_B)
+    v.add("bounds", "bound12_applicable_L0", float(b12_0.applicable))
+    v.add("bounds", "bound12_applicable_L", float(b12_L.applicable))
+    v.add("bounds", "bound18", bounds.bi_limit_chain_bound((6, 11, 6), (6, 11, 6), 19 / 20, 21 / 20).value)
+    v.add("bounds", "bound18_printed_gamma", bounds.bi_limit_chain_bound((6, 11, 6), (6, 11, 6), 19 / 22, 21 / 20).value)
+    if "B_bound12_valid_x001" in cases:
+        b12v = bounds.fixed_time_super_twisting_bound(21.01, 8.0, 10.0, 1.5, L_B)
+        v.add("bounds", "bound12_valid_gains", b12v.value)
+        v.add("bounds", "bound12_valid_gains_applicable", float(b12v.applicable))
+        un0 = float(A.loc["B_bound12_valid_x001", "u_n_at_T_sigma"])
+        v.add("B_bound12_valid_x001", "abs_u_n_at_T_sigma", abs(un0))
+        v.add("B_bound12_valid_x001", "reaching_time_bound_u_n", abs(un0) / 6.0)  # |u_n| / eta_s
 
     # F2: Lemma 3 in isolation, gains that satisfy (12)'s conditions
     b12_ok = bounds.fixed_time_super_twisting_bound(9.456, 8.0, 6.0, 1.5, 0.0)
@@ -274,122 +270,37 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
         r = lemma3_run(9.456, 8.0, 6.0, 1.5, x0, D0, t1=4.0 if fast else 6.0, dt=1e-3 if fast else 1e-4)
         t_sig[lab] = metrics.settling_time(r.time, r["sigma"], 1e-3)
         t_zeta[lab] = metrics.settling_time(r.time, r["observer_y"] + D0, 1e-3)  # zeta = y + D, D = D0
-    uniform = [v for k, v in t_sig.items() if k.endswith("zeta0=0")]
-    shifted = [v for k, v in t_sig.items() if not k.endswith("zeta0=0")]
-    nonuni = min(shifted) > b12_ok.value and max(uniform) <= b12_ok.value
-    out.append(check(claims["F2"], "(12) = %.3f s; T(|sigma|<1e-3): " % b12_ok.value + ", ".join(f"{k}: {v:.3f} s" for k, v in t_sig.items())
-                     + "; T(|zeta|<1e-3): " + ", ".join(f"{v:.3f}" for v in t_zeta.values())
-                     + f" s (zeta cannot reach 0 before |zeta0|/(eta+L) = {10 / 6:.3f} s)", None, verdict="finding" if nonuni else "fail"))
-
-    # F3 residual
-    if "B_eta10_x001" in A.index:
-        r6, r10, Dm = A.loc["B_x001", "resid_15_20"], A.loc["B_eta10_x001", "resid_15_20"], A.loc["B_x001", "max_D"]
-        ok = r6 > 1e-2 and r10 < 1e-3 * Dm
-        out.append(check(claims["F3"], f"max|D - D_hat| over 15-20 s: eta = 6: {r6:.3g}; eta = 10: {r10:.3g} (sup|D'| = {L_B:.3f})",
-                         None, verdict="finding" if ok else "fail"))
-    # F4 bound (18)
-    out.append(check(claims["F4"], f"(18) = {b18.value:.1f} s (gamma_n = 19/20), {b18_printed.value:.1f} s (gamma_n = 19/22); "
-                     f"measured T(|e1|<1e-3) = {T3[0]:.2f}, {T3[1]:.2f} s", None, verdict="finding"))
-    # F5 reading A
-    if "A_literal_x001" in A.index:
-        a = A.loc["A_literal_x001"]
-        out.append(check(claims["F5"], f"A: max|delta_s| over 15-20 s = {a['max_abs_delta_15_20']:.0f} rad, max|e1| over 15-20 s = "
-                         f"{a['max_e1_15_20']:.3g} m, T(|e1|<1e-2) = {_fmt(a['T_e1_1e-2'])}; B: {A.loc['B_x001', 'max_abs_delta_15_20']:.2f} rad",
-                         None, verdict="finding"))
-    if "B_far_xm100" in A.index:
-        out.append(check(claims["F6"], f"T(|e1|<1e-2) = {A.loc['B_far_xm100', 'T_e1_1e-2']:.2f} s from (-100, 0, 0) vs {T[0]:.2f} s from (0, 0, 1)",
-                         None, verdict="finding"))
+    v.add("lemma3", "bound12", b12_ok.value)
+    v.add("lemma3", "sigma_settling_zeta0_zero", [t for k, t in t_sig.items() if k.endswith("zeta0=0")])
+    v.add("lemma3", "sigma_settling_zeta0_nonzero", [t for k, t in t_sig.items() if not k.endswith("zeta0=0")])
+    v.add("lemma3", "zeta_settling", list(t_zeta.values()))
+    v.add("lemma3", "zeta_lower_bound", 10 / 6)  # |zeta0| / (eta + L), L = 0
 
     # F9: the seed's "optimal" eps of (12) is not the minimiser of its first factor (spec-002 §0.3)
     eps_star = (4.0 / 8.0) ** (1 / (1.5 - 0.5))
     eps_seed = (4.0 / 8.0) ** (1 / (1.5 + 0.5))
     opt = scipy.optimize.minimize_scalar(lambda le: _first_factor_12(4.0, 8.0, 1.5, math.exp(le)), bounds=(-10, 10), method="bounded",
                                          options={"xatol": 1e-10})
-    f_star, f_seed = _first_factor_12(4.0, 8.0, 1.5, eps_star), _first_factor_12(4.0, 8.0, 1.5, eps_seed)
-    b_star = bounds.fixed_time_super_twisting_bound(9.456, 8.0, 6.0, 1.5, 0.0)
-    b_seed = bounds.fixed_time_super_twisting_bound(9.456, 8.0, 6.0, 1.5, 0.0, eps="seed")
-    ok9 = abs(math.exp(opt.x) - eps_star) < 1e-6 and f_seed > f_star
-    out.append(check(claims["F9"], f"phi1 = 4, phi2 = 8, p = 1.5: first factor {f_star:.4f} at eps* = (phi1/phi2)^(1/(p-1/2)) = {eps_star:.4f}, "
-                     f"{f_seed:.4f} at the seed's (phi1/phi2)^(1/(p+1/2)) = {eps_seed:.4f}; numerical minimiser {math.exp(opt.x):.6f}; "
-                     f"(12) for phi1 = 9.456, eta = 6, L = 0: {b_star.value:.4f} s (eps*), {b_seed.value:.4f} s (seed's eps)",
-                     None, verdict="finding" if ok9 else "fail"))
+    v.add("split_level", "minimiser_minus_eps_star", abs(math.exp(opt.x) - eps_star))
+    v.add("split_level", "first_factor_seed_eps", _first_factor_12(4.0, 8.0, 1.5, eps_seed))
+    v.add("split_level", "first_factor_eps_star", _first_factor_12(4.0, 8.0, 1.5, eps_star))
+    v.add("split_level", "bound12_eps_star", bounds.fixed_time_super_twisting_bound(9.456, 8.0, 6.0, 1.5, 0.0).value)
+    v.add("split_level", "bound12_seed_eps", bounds.fixed_time_super_twisting_bound(9.456, 8.0, 6.0, 1.5, 0.0, eps="seed").value)
 
-    # F10: the printed gamma list breaks Lemma 4's recurrence (spec-002 §0.4); settling with either order
+    # F10: the printed gamma list breaks Lemma 4's recurrence (spec-002 §0.4)
     g_rec, _ = fixed_time_smc_exponents(3, 19 / 20, 21 / 20)
     g_pr, _ = fixed_time_smc_exponents(3, 19 / 20, 21 / 20, "printed_reverse")
+    v.add("exponents", "recurrence_residual_printed", _recurrence_residual(g_pr))
+    v.add("exponents", "recurrence_residual_generated", _recurrence_residual(g_rec))
+    return v
 
-    def rec_residual(g):  # gamma_{i-1} (2 gamma_{i+1} - gamma_i) - gamma_i gamma_{i+1}, gamma_{n+1} = 1
-        ge = np.append(np.asarray(g, dtype=float), 1.0)
-        return max(abs(ge[i - 1] * (2 * ge[i + 1] - ge[i]) - ge[i] * ge[i + 1]) for i in range(1, 3))
 
-    if all(c in A.index for c in ("B_printed_gamma_x001", "B_printed_gamma_x111")):
-        tp2 = [A.loc[c, "T_e1_1e-2"] for c in ("B_printed_gamma_x001", "B_printed_gamma_x111")]
-        tp3 = [A.loc[c, "T_e1_1e-3"] for c in ("B_printed_gamma_x001", "B_printed_gamma_x111")]
-        T3r = [A.loc[c, "T_e1_1e-3"] for c in ("B_x001", "B_x111")]
-        out.append(check(claims["F10"], f"recurrence residual: printed (19/20, 19/21, 19/22) {rec_residual(g_pr):.2e}, generated "
-                         f"({', '.join(str(Fraction(x).limit_denominator(100)) for x in g_rec)}) {rec_residual(g_rec):.1e}; "
-                         f"T(|e1|<1e-2) printed {tp2[0]:.2f}, {tp2[1]:.2f} s vs generated {T[0]:.2f}, {T[1]:.2f} s; "
-                         f"T(|e1|<1e-3) printed {tp3[0]:.2f}, {tp3[1]:.2f} s vs generated {T3r[0]:.2f}, {T3r[1]:.2f} s",
-                         None, verdict="finding" if rec_residual(g_pr) > 1e-3 > rec_residual(g_rec) else "fail"))
-
-    # F11: (31) T_z <= T1 + T2 leaves out the reaching phase of s = u_n + (D - D_hat) (spec-002 §0.7, §6)
-    if "B_bound12_valid_x001" in A.index:
-        v = A.loc["B_bound12_valid_x001"]
-        b12v = bounds.fixed_time_super_twisting_bound(21.01, 8.0, 10.0, 1.5, L_B)
-        un0, eta_s = v["u_n_at_T_sigma"], 6.0
-        out.append(check(claims["F11"], f"phi1 = 21.01, eta = 10 ((12) = {b12v.value:.3f} s): the observer converges (|sigma| < 1e-3) at "
-                         f"{v['T_sigma_1e-3']:.3f} s, where s = u_n = {un0:.3f} (not 0): a further reaching phase of up to |u_n|/eta_s = "
-                         f"{abs(un0) / eta_s:.3f} s follows; measured last exit of |u_n| > 0.1 at {_fmt(v['T_u_n_0.1'])}",
-                         None, verdict="finding" if abs(un0) > 1e-2 else "fail",
-                         note="|s| itself stays above 1e-2 in this case (T(|s|<1e-2) = " + _fmt(v["T_s_1e-2"]) + "): s = u_n + (D - D_hat) "
-                         "carries the step-size-limited observer residual of the large phi1"))
-
-    if "B_bound12_valid_x001" in A.index:
-        b12v = bounds.fixed_time_super_twisting_bound(21.01, 8.0, 10.0, 1.5, L_B)
-        ts = A.loc["B_bound12_valid_x001", "T_sigma_1e-3"]
-        out.append(check(claims["C10"], f"(12) = {b12v.value:.3f} s; T(|sigma|<1e-3) = {ts:.3f} s; D_hat within 1% at "
-                         f"{A.loc['B_bound12_valid_x001', 'T_obs_1pct']:.3f} s", bool(b12v.applicable and ts <= b12v.value)))
-    if "B_ref_differentiator_x001" in A.index:
-        rd = A.loc["B_ref_differentiator_x001"]
-        out.append(check(claims["F12"], f"T(|e1|<1e-2) = {_fmt(rd['T_e1_1e-2'])}, T(|e1|<1e-3) = {_fmt(rd['T_e1_1e-3'])}, max|e1| over 15-20 s = "
-                         f"{rd['max_e1_15_20']:.2g} m (analytic derivatives: {T[0]:.2f} s, {T3[0]:.2f} s, {A.loc['B_x001', 'max_e1_15_20']:.1g} m)",
-                         None, verdict="finding"))
-    if "B_differentiator_x001" in A.index:
-        dd = A.loc["B_differentiator_x001"]
-        out.append(check(claims["F8"], f"T(|e1|<1e-2) = {_fmt(dd['T_e1_1e-2'])}, T(|e1|<1e-3) = {_fmt(dd['T_e1_1e-3'])}, max|e1| over "
-                         f"15-20 s = {dd['max_e1_15_20']:.2g} m, HF ratio {dd['hf_ratio_v']:.2g} (oracle: {T[0]:.2f} s, "
-                         f"{A.loc['B_x001', 'max_e1_15_20']:.1g} m, {hf[0]:.1g})", None, verdict="finding"))
-
-    # dead-zone claims: the paper's printed model (41) for C6/C7, the derived sign reported alongside
-    def pair(col, prefix):
-        return [Bt.loc[f"{prefix}_{x}", col] for x in ("x001", "x111")]
-
-    printed = all(f"proposed_printed_sign_{x}" in Bt.index for x in ("x001", "x111"))
-    mx = pair("max_e1_15_20", "proposed")
-    if printed:
-        mxp = pair("max_e1_15_20", "proposed_printed_sign")
-        out.append(check(claims["C6"], f"max|e1| over 15-20 s, d = +h d0: {mxp[0]:.2e}, {mxp[1]:.2e} m (d = -h d0: {mx[0]:.2e}, {mx[1]:.2e} m)",
-                         bool(max(mxp) < 1e-2)))
-        dl = [Bt.loc[f"proposed_{x}", "max_abs_delta_15_20"] for x in ("x001", "x111")]
-        out.append(check(claims["F7"], f"d = -h d0: max|e1| over 15-20 s = {mx[0]:.3g}, {mx[1]:.3g} m, max|delta_s| = {dl[0]:.2f} rad; "
-                         f"d = +h d0: {mxp[0]:.3g}, {mxp[1]:.3g} m", None, verdict="finding"))
-    else:
-        out.append(check(claims["C6"], f"max|e1| over 15-20 s, d = -h d0: {mx[0]:.2e}, {mx[1]:.2e} m (printed-sign cases not run)", None,
-                         verdict="not_reproducible"))
-    tp, to, rs = pair("T_e1_1e-2", "proposed"), pair("T_obs_1pct", "proposed"), pair("resid_15_20", "proposed")
-    urd = ""
-    if all(f"compared_{x}" in Bt.index for x in ("x001", "x111")):
-        tc, rsc = pair("T_e1_1e-2", "compared"), pair("resid_15_20", "compared")
-        urd = f"; URED {rsc[0]:.3g}, {rsc[1]:.3g}"
-        txt = f"d = -h d0: proposed {_fmt(tp[0])}, {_fmt(tp[1])}; compared {_fmt(tc[0])}, {_fmt(tc[1])}"
-        if printed and all(f"compared_printed_sign_{x}" in Bt.index for x in ("x001", "x111")):
-            tpp, tcp = pair("T_e1_1e-2", "proposed_printed_sign"), pair("T_e1_1e-2", "compared_printed_sign")
-            out.append(check(claims["C7"], f"T(|e1|<1e-2), d = +h d0: proposed {_fmt(tpp[0])}, {_fmt(tpp[1])}; compared {_fmt(tcp[0])}, "
-                             f"{_fmt(tcp[1])}. " + txt, bool(tpp[0] < tcp[0] and tpp[1] < tcp[1])))
-    out.append(check(claims["C8"], f"last exit from 1% of max|D| = {0.01 * Bt.loc['proposed_x001', 'max_D']:.3g}: {_fmt(to[0])}, "
-                     f"{_fmt(to[1])}; max|D - D_hat| over 15-20 s: FTSMDO {rs[0]:.3g}, {rs[1]:.3g}" + urd, bool(max(to) <= 2.0)))
-    hfb = [Bt.loc[c, "hf_ratio_v"] for c in ("proposed_x001", "proposed_x111")]
-    out.append(check(claims["C9"], f"HF RMS / RMS(v) = {hfb[0]:.2e}, {hfb[1]:.2e}", bool(max(hfb) < 0.01)))
+@register_paper(PAPER_ID)
+def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
+    out_dir = Path(out_dir)
+    scen_a, res_a, tab_a, files_a, plants_a = _run_scenario("no_deadzone", out_dir, fast)
+    scen_b, res_b, tab_b, files_b, plants_b = _run_scenario("deadzone", out_dir, fast)
+    values = claim_values(tab_a, tab_b, plants_a, fast=fast)
 
     # figures
     figs = []
@@ -431,5 +342,5 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperReport:
     table = pd.concat([tab_a, tab_b], ignore_index=True)
     notes = [f"flag ({s.id}): {f.item} [{f.tag}] {f.value}: {f.note}" for s in (scen_a, scen_b) for f in s.flags]
     notes.append(f"fast mode: dt = {FAST_DT} and a subset of cases" if fast else "full mode: every case at the scenario's dt")
-    return PaperReport(paper_id=PAPER_ID, title=scen_a.title, citation=scen_a.citation, claims=out, metrics=table,
-                       figures=figs, results=files_a + files_b, notes=notes)
+    not_run = {c for s in (scen_a, scen_b) for c in s.case_names()} - set(table["case"])
+    return PaperOutput(values=values, metrics=table, figures=figs, results=files_a + files_b, notes=notes, not_run=not_run)

@@ -180,6 +180,7 @@ class PaperOutput:
     figures: list[Path] = dataclasses.field(default_factory=list)
     results: list[Path] = dataclasses.field(default_factory=list)
     notes: list[str] = dataclasses.field(default_factory=list)
+    not_run: set[str] = dataclasses.field(default_factory=set)  # runs of the scenario files left out (e.g. in fast mode)
 
 
 def paper_title_and_citation(paper_id: str, scenarios: Sequence[Scenario]) -> tuple[str, str]:
@@ -198,9 +199,17 @@ def report(paper_id: str, scenarios: Sequence[Scenario], output: PaperOutput, *,
     """Evaluate every claim of ``scenarios`` on ``output.values``; the paper's report (claims in
     natural order of their ids: C2 before C10)."""
     title, citation = paper_title_and_citation(paper_id, scenarios)
-    claims = sorted((evaluate_claim(c, output.values) for s in scenarios for c in s.claims), key=lambda c: _natural(c.id))
+    todo, skipped = [], []
+    for c in (c for s in scenarios for c in s.claims):
+        runs = {k.run for k in c.checks} | {k.tolerance.run for k in c.checks if getattr(k.tolerance, "run", None)}
+        (skipped if runs & output.not_run else todo).append(c)
+    claims = sorted((evaluate_claim(c, output.values) for c in todo), key=lambda c: _natural(c.id))
+    notes = list(output.notes)
+    if skipped:
+        notes.append("Not evaluated in this mode (their runs were not simulated): "
+                     + ", ".join(sorted((c.id for c in skipped), key=_natural)) + ".")
     return PaperReport(paper_id=paper_id, title=title, citation=citation, claims=claims, metrics=output.metrics,
-                       figures=list(output.figures), results=list(output.results), notes=list(output.notes), fast=fast,
+                       figures=list(output.figures), results=list(output.results), notes=notes, fast=fast,
                        values=output.values.frame())
 
 
