@@ -39,6 +39,7 @@ from .registry import register_paper
 
 PAPER_ID = "wang2024"
 IC_CASES = ("ic1", "ic2", "ic3")
+T_SS = 5.0  #: start of the steady-state window (reconstruction §11)
 S_BAND = 1e-6  # |S_i| threshold of the reaching-time check (spec-001 §11, C10)
 
 
@@ -290,6 +291,44 @@ def _figures(out_dir: Path, prop: Result, ref30: Result, varpi: np.ndarray, ics:
 
 
 # --- the reproduction --------------------------------------------------------------------------
+def claim_values(rows: list[dict], sweep_dt: float, reach_df: pd.DataFrame, sweep: dict, *, T1, T1_least, T_o, T_o_least) -> MetricTable:
+    """The metrics that claims C1-C10 (reconstruction §11) read, from the metrics rows (main runs
+    first: proposed, then the [30] placeholder), the Fig. 7 runs, the reaching runs, the bounds
+    and the sliding-phase sweep."""
+    values = MetricTable()
+    t_ss = T_SS
+    ss = f"[{t_ss:g},end]"
+    for run, row in (("proposed", rows[0]), ("ref30", rows[1])):
+        e_ss = [row[f"max|e1_{j}| {ss}"] for j in (1, 2)]
+        values.add(run, "max_e1_steady", e_ss)
+        values.add(run, "max_e1_steady_max", max(e_ss))
+        values.add(run, "rms_e1_steady", [row[f"rms e1_{j} {ss}"] for j in (1, 2)])
+        values.add(run, "max_torque_rate_after2", [row[f"max|tau'_{j}| t>2"] for j in (1, 2)])
+        values.add(run, "hf_energy_above50Hz", [row[f"HF>50Hz_{j}"] for j in (1, 2)])
+        values.add(run, "tv_S_after2", [row[f"TV(S_{j}) [2,end]"] for j in (1, 2)])
+        for band in ("0.01", "0.001", "0.0002"):
+            values.add(run, f"t_c_{band}", row[f"t_c({band})"])
+    values.add("proposed", "ftdo_rel_err", [rows[0][f"FTDO rel err_{j}"] for j in (1, 2)])
+    values.add("proposed", "ftdo_abs_err_after2", [rows[0][f"FTDO err_{j} t>2"] for j in (1, 2)])
+    tc2, tc30 = rows[0]["t_c(0.01)"], rows[1]["t_c(0.01)"]
+    values.add("proposed", "t_c_0.01_reduction_vs_ref30", 1 - tc2 / tc30)
+    values.add("proposed", "t_c_0.01_increase_of_ref30", (tc30 - tc2) / tc2)
+    for run, name in (("fig7.proposed", "proposed"), ("fig7.ref30", "ref30 placeholder")):
+        tcs = [next(r for r in rows if r["run"] == f"{c} (dt={sweep_dt:g})" and r["controller"] == name)["t_c(0.01)"] for c in IC_CASES]
+        values.add(run, "t_c_0.01", tcs)
+        values.add(run, "t_c_0.01_spread", max(tcs) - min(tcs))
+    values.add("reaching", "t_reach_sim", reach_df["t_reach_sim"].to_numpy())
+    values.add("reaching", "t_reach_quadrature", reach_df["t_reach_quadrature"].to_numpy())
+    values.add("reaching", "T1", T1.value)
+    values.add("reaching", "T1_least", T1_least.value)
+    values.add("reaching", "T1_applicable", float(T1.applicable))
+    values.add("reaching", "T_o", T_o.value)
+    values.add("reaching", "T_o_least", T_o_least.value)
+    values.add("sliding", "initial_error_norm", list(sweep))
+    values.add("sliding", "t_slide_0.01", list(sweep.values()))
+    return values
+
+
 @register_paper(PAPER_ID)
 def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     out_dir = Path(out_dir)
@@ -297,7 +336,7 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     scen30 = load_scenario(f"{PAPER_ID}/ref30_placeholder")
     scen_r = load_scenario(f"{PAPER_ID}/reaching")
     t_end = 10.0 if fast else scen.simulation.t1
-    t_ss = 5.0  # start of the steady-state window (spec-001 §11)
+    t_ss = T_SS
     rows, files = [], []
 
     # Fig. 7 initial states, both controllers, dt = 1e-3 (one compiled batch each)
@@ -371,38 +410,7 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
                      "t_slide(1e-2)": ts_})
     table = pd.DataFrame(rows)
 
-    # --- the metrics the claims C1-C10 read ----------------------------------------------------
-    values = MetricTable()
-    ss = f"[{t_ss:g},end]"
-    for run, row in (("proposed", rows[0]), ("ref30", rows[1])):
-        e_ss = [row[f"max|e1_{j}| {ss}"] for j in (1, 2)]
-        values.add(run, "max_e1_steady", e_ss)
-        values.add(run, "max_e1_steady_max", max(e_ss))
-        values.add(run, "rms_e1_steady", [row[f"rms e1_{j} {ss}"] for j in (1, 2)])
-        values.add(run, "max_torque_rate_after2", [row[f"max|tau'_{j}| t>2"] for j in (1, 2)])
-        values.add(run, "hf_energy_above50Hz", [row[f"HF>50Hz_{j}"] for j in (1, 2)])
-        values.add(run, "tv_S_after2", [row[f"TV(S_{j}) [2,end]"] for j in (1, 2)])
-        for band in ("0.01", "0.001", "0.0002"):
-            values.add(run, f"t_c_{band}", row[f"t_c({band})"])
-    values.add("proposed", "ftdo_rel_err", [rows[0][f"FTDO rel err_{j}"] for j in (1, 2)])
-    values.add("proposed", "ftdo_abs_err_after2", [rows[0][f"FTDO err_{j} t>2"] for j in (1, 2)])
-    tc2, tc30 = rows[0]["t_c(0.01)"], rows[1]["t_c(0.01)"]
-    values.add("proposed", "t_c_0.01_reduction_vs_ref30", 1 - tc2 / tc30)
-    values.add("proposed", "t_c_0.01_increase_of_ref30", (tc30 - tc2) / tc2)
-    for run, name in (("fig7.proposed", "proposed"), ("fig7.ref30", "ref30 placeholder")):
-        tcs = [next(r for r in rows if r["run"] == f"{c} (dt={sweep_dt:g})" and r["controller"] == name)["t_c(0.01)"] for c in IC_CASES]
-        values.add(run, "t_c_0.01", tcs)
-        values.add(run, "t_c_0.01_spread", max(tcs) - min(tcs))
-    values.add("reaching", "t_reach_sim", reach_df["t_reach_sim"].to_numpy())
-    values.add("reaching", "t_reach_quadrature", reach_df["t_reach_quadrature"].to_numpy())
-    values.add("reaching", "T1", T1.value)
-    values.add("reaching", "T1_least", T1_least.value)
-    values.add("reaching", "T1_applicable", float(T1.applicable))
-    values.add("reaching", "T_o", To_formula.value)
-    values.add("reaching", "T_o_least", To_least.value)
-    values.add("sliding", "initial_error_norm", list(sweep))
-    values.add("sliding", "t_slide_0.01", list(sweep.values()))
-
+    values = claim_values(rows, sweep_dt, reach_df, sweep, T1=T1, T1_least=T1_least, T_o=To_formula, T_o_least=To_least)
     figures = _figures(out_dir, prop, ref30, varpi, ics, reach, T1.value)
     notes = [f"flag: {f.item} [{f.tag}] {'' if f.value is None else f'= {f.value} '}{f.note}" for f in scen.flags]
     notes += [f"flag (ref30_placeholder): {f.item} [{f.tag}] {f.note}" for f in scen30.flags[:2]]
