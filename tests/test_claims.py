@@ -207,15 +207,17 @@ def test_a_good_claim_table_parses():
     assert (chk.metric, chk.run, chk.paper_value, chk.tolerance.type, chk.tolerance.rtol) == ("m", "a", [1.0, 2.0], "relative", 0.1)
 
 
-CONVERTED = ("demo", "panda", "zhao2010")
+def test_every_packaged_claim_is_data():
+    claims = [(n, c) for n in packaged_scenarios() for c in load_scenario(n).claims]
+    assert len(claims) >= 70
+    for n, c in claims:
+        assert c.checks, (n, c.id)  # not_reproducible claims too: they show what was measured instead
+        assert c.expect == "not_reproducible" or any(k.tolerance is not None for k in c.checks), (n, c.id)
 
 
-@pytest.mark.parametrize("paper", CONVERTED)
-def test_every_claim_of_a_converted_paper_is_data(paper):
-    claims = [c for n in packaged_scenarios() if n.startswith(paper + "/") for c in load_scenario(n).claims]
-    assert claims
-    for c in claims:
-        assert c.checks, c.id
+def test_a_claim_without_checks_is_refused():
+    with pytest.raises(ScenarioError, match="needs at least one check with a tolerance"):
+        _parse("")
 
 
 def test_every_paper_has_one_title_and_a_full_citation():

@@ -43,11 +43,14 @@ def test_console_script_entry_point():
 def test_expected_violation_is_shown_and_not_a_regression(tmp_path):
     import pandas as pd
 
-    from timebound.report import PaperReport, check
+    from timebound.report import MetricTable, PaperReport, evaluate_claim
     from timebound.scenarios.schema import Claim
 
-    held = check(Claim(id="A", text="holds"), "1.0", False)
-    expected = check(Claim(id="B", text="the paper's bound", expect="violated"), "2.0", False)
+    table = MetricTable()
+    table.add("r", "x", 2.0)
+    rule = {"metric": "x", "run": "r", "tolerance": {"type": "compare", "op": "<", "value": 1.0}}  # 2 < 1: fails
+    held = evaluate_claim(Claim(id="A", text="holds", checks=[rule]), table)
+    expected = evaluate_claim(Claim(id="B", text="the paper's bound", expect="violated", checks=[rule]), table)
     assert held.regression and not expected.regression
     assert (held.shown_verdict, expected.shown_verdict) == ("fail", "fail (expected: violated)")
     rep = PaperReport("x", "X", "cite", [held, expected], pd.DataFrame())

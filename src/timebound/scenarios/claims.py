@@ -130,6 +130,6 @@ class Claim(_Strict):
         evaluated = [c for c in self.checks if c.tolerance is not None]
         if self.expect == "not_reproducible" and evaluated:
             raise ValueError(f"claim {self.id}: expect = 'not_reproducible' takes checks without tolerance (shown, not evaluated)")
-        if self.checks and self.expect != "not_reproducible" and not evaluated:
-            raise ValueError(f"claim {self.id}: expect = {self.expect!r} needs at least one check with a tolerance")
+        if self.expect != "not_reproducible" and not evaluated:
+            raise ValueError(f"claim {self.id}: expect = {self.expect!r} needs at least one check with a tolerance (claims.checks)")
         return self
