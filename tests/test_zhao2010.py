@@ -37,7 +37,9 @@ def test_scenario_files_carry_every_claim_once_and_flag_the_reconstructions():
     assert sorted(ids, key=lambda s: int(s[1:])) == CLAIM_IDS
     assert {"TYPO", "GUESS", "RECONSTRUCTED", "DERIVED", "DEVIATION"} <= tags
     c14 = next(c for c in load_scenario("zhao2010/case2").claims if c.id == "C14")
-    assert c14.expect == "violated"
+    assert c14.expect == "finding"  # the finding: (A3) fails at the set-point of Case 2
+    (rule,) = [k for k in c14.checks if k.tolerance is not None]
+    assert (rule.metric, rule.run, rule.tolerance.op, rule.tolerance.metric) == ("rho_norm_end", "case2.rftsc", ">", "a3_bound_end")
 
 
 def test_every_case_builds_with_the_paper_parameters():
