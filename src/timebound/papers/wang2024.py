@@ -290,7 +290,7 @@ def _figures(out_dir: Path, prop: Result, ref30: Result, varpi: np.ndarray, ics:
     return figs
 
 
-# --- the reproduction --------------------------------------------------------------------------
+# --- the claim metrics --------------------------------------------------------------------------
 def claim_values(rows: list[dict], sweep_dt: float, reach_df: pd.DataFrame, sweep: dict, *, T1, T1_least, T_o, T_o_least) -> MetricTable:
     """The metrics that claims C1-C10 (reconstruction §11) read, from the metrics rows (main runs
     first: proposed, then the [30] placeholder), the Fig. 7 runs, the reaching runs, the bounds
@@ -329,6 +329,7 @@ def claim_values(rows: list[dict], sweep_dt: float, reach_df: pd.DataFrame, swee
     return values
 
 
+# --- the reproduction --------------------------------------------------------------------------
 @register_paper(PAPER_ID)
 def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     out_dir = Path(out_dir)
