@@ -121,12 +121,12 @@ def test_gravity_is_gradient_of_potential_and_mass_grad():
     arm = feng_yu_man_urdf_arm()
     q = jnp.array([0.9, 0.3])
     np.testing.assert_allclose(jax.jit(jax.grad(arm.potential_energy))(q), arm.gravity(q), rtol=0, atol=1e-12)
-    # G is linear in the masses: dG/dm2 = G(m2 = 1) - G(m2 = 0) for the closed form.
+    # G is linear in the masses: dG/dm2 = G(m2 = 2) - G(m2 = 1) for the closed form (m2 = 0 is not a physical arm).
     def g_sum(m2):
         return jnp.sum(eqx.tree_at(lambda s: s.mass, arm, arm.mass.at[1].set(m2)).gravity(q))
 
     closed = lambda m2: jnp.sum(feng_yu_man_arm(0.5, m2, gravity_form="physical").gravity(q))  # noqa: E731
-    np.testing.assert_allclose(jax.jit(jax.grad(g_sum))(1.5), closed(1.0) - closed(0.0), rtol=1e-12)
+    np.testing.assert_allclose(jax.jit(jax.grad(g_sum))(1.5), closed(2.0) - closed(1.0), rtol=1e-12)
 
 
 def test_skew_symmetry_two_link():

@@ -227,3 +227,19 @@ def test_non_finite_initial_state_is_rejected(tmp_path):
     with pytest.raises(ScenarioError) as info:
         parse_scenario(data).build()
     assert info.value.field == "initial_state" and "finite" in info.value.rule
+
+
+def test_urdf_manipulator_rejects_non_physical_values():
+    import dataclasses
+
+    from timebound.plants.urdf import UrdfManipulator
+
+    urdf = Path(__file__).parents[1] / "src" / "timebound" / "plants" / "data" / "feng_yu_man_arm.urdf"
+    arm = UrdfManipulator.from_urdf(urdf)
+    dataclasses.replace(arm, mass=arm.mass)  # the packaged arm is valid
+    with pytest.raises(ValueError, match=r"^UrdfManipulator.mass=\[-1.0, .*must be a finite number >= 0"):
+        dataclasses.replace(arm, mass=arm.mass.at[0].set(-1.0))
+    with pytest.raises(ValueError, match=r"^UrdfManipulator.inertia_com=.*finite"):
+        dataclasses.replace(arm, inertia_com=arm.inertia_com.at[0, 0, 0].set(NAN))
+    with pytest.raises(ValueError, match=r"^UrdfManipulator.position_lower=.*not NaN"):
+        dataclasses.replace(arm, position_lower=arm.position_lower.at[0].set(NAN))

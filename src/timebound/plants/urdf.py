@@ -36,6 +36,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from .._validate import check_fields
 from .manipulator import AbstractManipulator, JointFriction
 from .spatial import inertia_parameters, spatial_inertia
 from .urdf_parse import kinematic_tree, read_urdf
@@ -176,6 +177,12 @@ class UrdfManipulator(AbstractManipulator):
             got = jnp.shape(getattr(self, name))
             if got != shape:
                 raise ValueError(f"{name}: shape {got} must be {shape} for {n} joints")
+        # physical values (issue 15 item 1); joint limits may be infinite (continuous joints), never NaN
+        check_fields(self, {
+            "mass": "nonnegative", "com": "finite", "inertia_com": "finite", "armature": "nonnegative",
+            "tree_rotation": "finite", "tree_translation": "finite", "axis": "finite", "gravity_vector": "finite",
+            "position_lower": "not_nan", "position_upper": "not_nan", "effort_limit": "not_nan",
+        })
 
     # ------------------------------------------------------------------ construction
     @classmethod
