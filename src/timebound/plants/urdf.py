@@ -4,17 +4,21 @@ Dynamics ``M(q) q'' + C(q, q') q' + G(q) + F(q') = tau + w`` of a fixed-base kin
 (a serial chain is the common case) with revolute and prismatic joints, after
 R. Featherstone, *Rigid Body Dynamics Algorithms* (RBDA), Springer 2008:
 
-- ``M(q)``: composite-rigid-body algorithm (RBDA §6.2), plus the joint armature
+- ``M(q)``: composite-rigid-body algorithm (RBDA §6.2, eq. 6.13), plus the joint armature
   (rotor inertia reflected to the joint) on the diagonal;
 - ``C(q, q') q' + G(q)``: recursive Newton-Euler algorithm (RBDA Table 5.1) with
   ``q'' = 0``, gravity as a fictitious base acceleration ``a_0 = -g`` (RBDA §5.3);
 
-both in base coordinates (RBDA §5.3, "RNEA in absolute coordinates"), so the recursions
-over ancestors and subtrees are products with a static 0/1 ancestor matrix and every
-per-body step is vectorised: small XLA programs (fast compiles) and no per-body Python
-work beyond the 3x3 pose composition;
-- ``C(q, q')``: the Christoffel-symbol matrix of the base class, so ``dM/dt - 2C`` is
-  skew-symmetric; its product with ``q'`` equals the RNEA velocity term (tested);
+both in base coordinates (RBDA §5.3, "RNEA in absolute coordinates"). The tree topology and
+the joint types are static Python data, so the recursions over bodies are **unrolled at
+trace time**: the traced program is straight-line arithmetic on 3-vectors and 3x3 matrices
+(no gather, no scatter, no loop), with a spatial inertia held as its three parts
+``(m, h = m c, I_o)`` and a spatial vector as ``(angular, linear)`` 3-vectors, so no
+product with a structural zero or one is ever formed. The same program is what XLA
+compiles and what :mod:`timebound.sim.jaxpr_to_c` writes as C;
+- ``C(q, q')``: the Christoffel-consistent matrix of Echeandia & Wensing (2021), so
+  ``dM/dt - 2C`` is skew-symmetric; its product with ``q'`` equals the RNEA velocity term
+  (tested);
 - forward dynamics: Cholesky solve ``M q'' = tau + w - (C q' + G + F)`` (base class).
 
 Every inertial and kinematic parameter (masses, centres of mass, inertias, joint origins,
@@ -28,6 +32,7 @@ from __future__ import annotations
 import importlib.metadata
 import os
 from collections.abc import Mapping, Sequence
+from typing import NamedTuple
 from pathlib import Path
 
 import equinox as eqx
@@ -101,6 +106,120 @@ def _spatial_inertia_batch(mass: Array, com: Array, inertia_com: Array) -> Array
     top = jnp.concatenate([inertia_com + m * _mm(c, ct), m * c], -1)
     bottom = jnp.concatenate([m * ct, m * jnp.broadcast_to(jnp.eye(3), c.shape)], -1)
     return jnp.concatenate([top, bottom], -2)
+
+
+def _rodrigues(axis: Array, c: Array, s: Array) -> Array:
+    """Batched ``cos(q) 1 + sin(q) [a]x + (1 - cos(q)) a a^T`` (unit ``a``), entry by entry."""
+    a0, a1, a2 = axis[..., 0], axis[..., 1], axis[..., 2]
+    k = 1.0 - c
+    rows = [
+        [c + k * a0 * a0, k * a0 * a1 - s * a2, k * a0 * a2 + s * a1],
+        [k * a0 * a1 + s * a2, c + k * a1 * a1, k * a1 * a2 - s * a0],
+        [k * a0 * a2 - s * a1, k * a1 * a2 + s * a0, c + k * a2 * a2],
+    ]
+    return jnp.stack([jnp.stack(r, axis=-1) for r in rows], axis=-2)
+
+
+def _gram_skew(c: Array) -> Array:
+    """Batched ``[c]x [c]x^T = |c|^2 1 - c c^T``, entry by entry (no product with a structural zero)."""
+    c0, c1, c2 = c[..., 0], c[..., 1], c[..., 2]
+    rows = [
+        [c1 * c1 + c2 * c2, -(c0 * c1), -(c0 * c2)],
+        [-(c0 * c1), c0 * c0 + c2 * c2, -(c1 * c2)],
+        [-(c0 * c2), -(c1 * c2), c0 * c0 + c1 * c1],
+    ]
+    return jnp.stack([jnp.stack(r, axis=-1) for r in rows], axis=-2)
+
+
+def _sum(*terms):
+    """Sum of the terms that are not ``None`` (a ``None`` is a structural zero); ``None`` if all are."""
+    out = None
+    for t in terms:
+        if t is not None:
+            out = t if out is None else out + t
+    return out
+
+
+def _scale(x, a):
+    return None if x is None or a is None else x * a
+
+
+def _roll(v: Array, k: int) -> Array:
+    """``(v_k, v_k+1, v_k+2)`` cyclically on the last axis: slices and a concatenation, no gather."""
+    return jnp.concatenate([v[..., k:], v[..., :k]], axis=-1)
+
+
+def _cross3(a: Array, b: Array) -> Array:
+    """``a x b`` on the last axis, in ``jnp.cross``'s operation order, as two products of rotations."""
+    return _roll(a, 1) * _roll(b, 2) - _roll(a, 2) * _roll(b, 1)
+
+
+def _cross(a, b):
+    return None if a is None or b is None else _cross3(a, b)
+
+
+def _dot(a: Array, b: Array) -> Array:
+    return jnp.sum(a * b, axis=-1)
+
+
+class _Spatial(NamedTuple):
+    """A spatial vector ``[angular; linear]`` in base coordinates; a part may be ``None`` (zero)."""
+
+    ang: Array | None
+    lin: Array | None
+
+    def __add__(self, other):  # type: ignore[override]
+        return _Spatial(_sum(self.ang, other.ang), _sum(self.lin, other.lin))
+
+    def scale(self, a):
+        return _Spatial(_scale(self.ang, a), _scale(self.lin, a))
+
+    def cross_motion(self, m: _Spatial) -> _Spatial:
+        """``self x m`` for motion vectors (RBDA eq. 2.31): ``(w x m_w, w x m_v + v x m_w)``."""
+        return _Spatial(_cross(self.ang, m.ang), _sum(_cross(self.ang, m.lin), _cross(self.lin, m.ang)))
+
+    def cross_force(self, f: _Spatial) -> _Spatial:
+        """``self x* f`` for a force ``f`` (RBDA eq. 2.32): ``(w x n + v x f, w x f)``."""
+        return _Spatial(_sum(_cross(self.ang, f.ang), _cross(self.lin, f.lin)), _cross(self.ang, f.lin))
+
+    def dot(self, f: _Spatial) -> Array:
+        """Motion-force pairing ``self . f`` (power)."""
+        terms = [_dot(a, b) for a, b in ((self.ang, f.ang), (self.lin, f.lin)) if a is not None and b is not None]
+        return _sum(*terms) if terms else jnp.zeros(())
+
+
+class _BodyInertia(NamedTuple):
+    """Spatial inertia about the base origin (RBDA eq. 2.63) as ``(m, h = m c, I_o)``,
+    ``I_o = I_c + m [c]x [c]x^T``; composite inertias are sums of these parts."""
+
+    mass: Array
+    h: Array
+    rot: Array
+
+    def __add__(self, other):  # type: ignore[override]
+        return _BodyInertia(self.mass + other.mass, self.h + other.h, self.rot + other.rot)
+
+    def apply(self, v: _Spatial) -> _Spatial:
+        """``I v = (I_o w + h x v_o, m v_o - h x w)``."""
+        ang = _sum(None if v.ang is None else _mv(self.rot, v.ang), _cross(self.h, v.lin))
+        lin = _sum(_scale(v.lin, self.mass), _cross(v.ang, self.h))
+        return _Spatial(ang, lin)
+
+    def matrix(self) -> Array:
+        """The 6x6 matrix ``[[I_o, [h]x], [[h]x^T, m 1]]``."""
+        hx = _skew(self.h)
+        return jnp.concatenate(
+            [jnp.concatenate([self.rot, hx], -1), jnp.concatenate([hx.T, self.mass * jnp.eye(3)], -1)], -2
+        )
+
+
+class _TreeModel(NamedTuple):
+    """Per body, base coordinates: rotation, joint-frame origin, motion subspace, spatial inertia."""
+
+    rotations: list
+    positions: list
+    subspaces: list
+    inertias: list
 
 
 def _np_spatial_inertia(mass, com, inertia_com) -> np.ndarray:
@@ -254,34 +373,66 @@ class UrdfManipulator(AbstractManipulator):
                 j = self.parents[j]
         return a
 
-    def _local_poses(self, q: Array) -> tuple[Array, Array]:
-        """Pose of every body in its parent body: joint origin, then the joint motion.
+    def _local_poses(self, q: Array) -> tuple[list, list]:
+        """Pose of every body in its parent body (lists over bodies): joint origin, then the joint motion.
 
-        Revolute: Rodrigues ``R = cos(q) 1 + sin(q) [a]x + (1 - cos(q)) a a^T`` (unit ``a``);
-        prismatic: a shift ``q a`` along the axis (joint frame).
+        Revolute: Rodrigues ``R = cos(q) 1 + sin(q) [a]x + (1 - cos(q)) a a^T`` (unit ``a``),
+        evaluated for all joints at once; prismatic: a shift ``q a`` along the axis (joint frame).
         """
-        revolute = np.array([t == "revolute" for t in self.joint_types], dtype=float)
-        ang = q * revolute
-        c, s = jnp.cos(ang)[:, None, None], jnp.sin(ang)[:, None, None]
-        outer = self.axis[:, :, None] * self.axis[:, None, :]
-        motion = c * jnp.eye(3) + s * _skew(self.axis) + (1.0 - c) * outer
-        rot = _mm(self.tree_rotation, motion)
-        trans = self.tree_translation + _mv(self.tree_rotation, self.axis * (q * (1.0 - revolute))[:, None])
-        return rot, trans
+        motion = _rodrigues(self.axis, jnp.cos(q), jnp.sin(q))
+        rot_all = _mm(self.tree_rotation, motion)
+        rots, trans = [], []
+        for i, kind in enumerate(self.joint_types):
+            if kind == "revolute":
+                rots.append(rot_all[i])
+                trans.append(self.tree_translation[i])
+            else:
+                rots.append(self.tree_rotation[i])
+                trans.append(self.tree_translation[i] + _mv(self.tree_rotation[i], self.axis[i] * q[i]))
+        return rots, trans
 
-    def body_poses(self, q: Float[Array, " n"]) -> tuple[Array, Array]:
-        """Base-frame rotations ``(n, 3, 3)`` and positions ``(n, 3)`` of the body frames."""
+    def _world_poses(self, q: Array) -> tuple[list, list]:
+        """Base-frame rotation and origin of every body, composed down the tree (unrolled)."""
         loc_r, loc_p = self._local_poses(q)
         rots, poss = [], []
-        for i in range(self.n_joints):
-            par = self.parents[i]
+        for i, par in enumerate(self.parents):
             if par < 0:
                 rots.append(loc_r[i])
                 poss.append(loc_p[i])
             else:
                 rots.append(_mm(rots[par], loc_r[i]))
                 poss.append(poss[par] + _mv(rots[par], loc_p[i]))
+        return rots, poss
+
+    def body_poses(self, q: Float[Array, " n"]) -> tuple[Array, Array]:
+        """Base-frame rotations ``(n, 3, 3)`` and positions ``(n, 3)`` of the body frames."""
+        rots, poss = self._world_poses(q)
         return jnp.stack(rots), jnp.stack(poss)
+
+    def _tree_model(self, q: Array) -> _TreeModel:
+        """Joint motion subspaces and body spatial inertias in base coordinates, per body.
+
+        Revolute: ``s = [a; p x a]`` (axis ``a`` through the joint origin ``p``); prismatic
+        ``s = [0; a]`` (RBDA §4.4 in base coordinates). Inertia about the base origin,
+        RBDA eq. 2.63 with the base-frame centre of mass ``c`` and rotated inertia
+        ``R I_c R^T``: ``(m, m c, R I_c R^T + m [c]x [c]x^T)``. The per-body products are
+        evaluated for all bodies at once (one array op each), then split per body.
+        """
+        rots, poss = self._world_poses(q)
+        r, p = jnp.stack(rots), jnp.stack(poss)
+        axes = _mv(r, self.axis)
+        moments = _cross3(p, axes)
+        centres = p + _mv(r, self.com)
+        rot_inertia = _mm(_mm(r, self.inertia_com), jnp.swapaxes(r, 1, 2)) + self.mass[:, None, None] * _gram_skew(centres)
+        h = self.mass[:, None] * centres
+        subspaces, inertias = [], []
+        for i, kind in enumerate(self.joint_types):
+            if kind == "revolute":
+                subspaces.append(_Spatial(axes[i], moments[i]))
+            else:
+                subspaces.append(_Spatial(None, axes[i]))
+            inertias.append(_BodyInertia(self.mass[i], h[i], rot_inertia[i]))
+        return _TreeModel(rots, poss, subspaces, inertias)
 
     def frame_pose(self, q: Float[Array, " n"], frame: str) -> tuple[Array, Array]:
         """Base-frame rotation and position of the URDF link ``frame``."""
@@ -299,65 +450,70 @@ class UrdfManipulator(AbstractManipulator):
         return self.frame_names.index(frame)
 
     def _base_frame_model(self, q: Array) -> tuple[Array, Array]:
-        """Joint motion subspaces ``s_i`` (n, 6) and body spatial inertias ``I_i`` (n, 6, 6), base coordinates.
-
-        Revolute: ``s = [a; p x a]`` (axis ``a`` through the joint origin ``p``); prismatic
-        ``s = [0; a]`` (RBDA §4.4 in base coordinates). ``I_i`` about the base origin,
-        RBDA eq. 2.63 with the base-frame centre of mass and rotated inertia.
-        """
-        rots, poss = self.body_poses(q)
-        axes = _mv(rots, self.axis)
-        revolute = np.array([t == "revolute" for t in self.joint_types], dtype=bool)[:, None]
-        s = jnp.where(
-            revolute,
-            jnp.concatenate([axes, jnp.cross(poss, axes)], axis=1),
-            jnp.concatenate([jnp.zeros_like(axes), axes], axis=1),
-        )
-        centres = poss + _mv(rots, self.com)
-        inertias = _mm(_mm(rots, self.inertia_com), jnp.swapaxes(rots, 1, 2))
-        return s, _spatial_inertia_batch(self.mass, centres, inertias)
+        """Stacked motion subspaces ``(n, 6)`` and 6x6 spatial inertias ``(n, 6, 6)`` of :meth:`_tree_model`."""
+        model = self._tree_model(q)
+        s = jnp.stack([jnp.concatenate([jnp.zeros(3) if sp.ang is None else sp.ang, sp.lin]) for sp in model.subspaces])
+        return s, jnp.stack([inertia.matrix() for inertia in model.inertias])
 
     # ------------------------------------------------------------------ dynamics
     def mass_matrix(self, q: Float[Array, " n"]) -> Float[Array, "n n"]:
         """Composite-rigid-body algorithm (RBDA §6.2) in base coordinates, plus ``diag(armature)``.
 
-        ``I^c_j = sum of I_k over the subtree of j``; ``H_ij = s_i^T I^c_k s_j`` with ``k``
-        the deeper of ``i, j`` when one supports the other, else ``H_ij = 0`` (RBDA eq. 6.13).
+        ``I^c_j = I_j + sum of I^c over the children of j`` (leaves to root);
+        ``H_ij = s_j^T I^c_i s_i`` for ``j`` an ancestor of ``i`` (and symmetric), ``H_ij = 0``
+        when neither supports the other (RBDA eq. 6.13). Unrolled over the static tree.
         """
         n = self.n_joints
-        anc = self._ancestors()
-        s, inertia = self._base_frame_model(q)
-        composite = jnp.sum(anc[:, :, None, None] * inertia[:, None], axis=0)  # subtree sums
-        deeper = np.zeros((n, n), dtype=int)
-        related = np.zeros((n, n))
+        model = self._tree_model(q)
+        composite = list(model.inertias)
+        for i in range(n - 1, -1, -1):
+            if self.parents[i] >= 0:
+                composite[self.parents[i]] = composite[self.parents[i]] + composite[i]
+        h = [[None] * n for _ in range(n)]
         for i in range(n):
-            for j in range(n):
-                if anc[i, j]:
-                    deeper[i, j], related[i, j] = i, 1.0
-                elif anc[j, i]:
-                    deeper[i, j], related[i, j] = j, 1.0
-        h = jnp.sum(s[:, None, :, None] * composite[deeper] * s[None, :, None, :], axis=(-2, -1)) * related
-        return h + jnp.diag(self.armature)
+            force = composite[i].apply(model.subspaces[i])
+            h[i][i] = model.subspaces[i].dot(force) + self.armature[i]
+            j = self.parents[i]
+            while j >= 0:
+                h[i][j] = h[j][i] = model.subspaces[j].dot(force)
+                j = self.parents[j]
+        zero = jnp.zeros((), dtype=jnp.result_type(q))
+        return jnp.stack([jnp.stack([zero if x is None else x for x in row]) for row in h])
+
+    def _rnea(self, q: Array, qd: Array | None, qdd: Array | None, with_gravity: bool) -> Array:
+        """RNEA (RBDA Table 5.1) in base coordinates, unrolled; ``None`` for ``qd``/``qdd`` is a
+        structural zero (its terms are not formed)."""
+        n = self.n_joints
+        model = self._tree_model(q)
+        none = _Spatial(None, None)
+        a0 = _Spatial(None, -self.gravity_vector) if with_gravity else none
+        vel, acc, force = [none] * n, [none] * n, [none] * n
+        for i, par in enumerate(self.parents):
+            s_i = model.subspaces[i]
+            v_joint = none if qd is None else s_i.scale(qd[i])
+            v_par, a_par = (vel[par], acc[par]) if par >= 0 else (none, a0)
+            vel[i] = v_par + v_joint
+            # a_i = a_p + s qdd + v_i x (s qd) = a_p + s qdd + v_p x (s qd)  (since s x s = 0)
+            acc[i] = a_par + (none if qdd is None else s_i.scale(qdd[i])) + v_par.cross_motion(v_joint)
+            inertia = model.inertias[i]
+            force[i] = inertia.apply(acc[i]) + vel[i].cross_force(inertia.apply(vel[i]))
+        tau = [None] * n
+        for i in range(n - 1, -1, -1):
+            tau[i] = model.subspaces[i].dot(force[i])
+            if self.parents[i] >= 0:
+                force[self.parents[i]] = force[self.parents[i]] + force[i]
+        return jnp.stack(tau)
 
     def rnea(
         self, q: Float[Array, " n"], qd: Float[Array, " n"], qdd: Float[Array, " n"], *, with_gravity: bool = True
     ) -> Float[Array, " n"]:
         """Recursive Newton-Euler (RBDA Table 5.1) in base coordinates; rigid bodies only (no armature, friction).
 
-        ``v_i = v_p + s_i qd_i``, ``a_i = a_p + s_i qdd_i + (v_i x s_i) qd_i`` with
+        ``v_i = v_p + s_i qd_i``, ``a_i = a_p + s_i qdd_i + v_p x s_i qd_i`` with
         ``a_0 = [0; -g]`` (gravity as base acceleration), ``f_i = I_i a_i + v_i x* I_i v_i``,
-        ``tau_i = s_i^T (sum of f over the subtree of i)``. The recursions over ancestors
-        and subtrees are products with the static ancestor matrix.
+        ``tau_i = s_i^T (f_i + sum of f over the subtree of i)``, unrolled over the static tree.
         """
-        anc = self._ancestors()[:, :, None]
-        s, inertia = self._base_frame_model(q)
-        sqd = s * qd[:, None]
-        v = jnp.sum(anc * sqd[None], axis=1)
-        a0 = jnp.concatenate([jnp.zeros(3), -self.gravity_vector]) if with_gravity else jnp.zeros(6)
-        a = a0 + jnp.sum(anc * (s * qdd[:, None] + _cross_motion(v, sqd))[None], axis=1)
-        f = _mv(inertia, a) + _cross_force(v, _mv(inertia, v))
-        subtree = jnp.sum(jnp.swapaxes(anc, 0, 1) * f[None], axis=1)
-        return jnp.sum(s * subtree, axis=1)
+        return self._rnea(q, qd, qdd, with_gravity)
 
     def coriolis_matrix(self, q: Float[Array, " n"], qd: Float[Array, " n"]) -> Float[Array, "n n"]:
         """Christoffel-consistent ``C(q, q')`` without differentiating ``M`` (Echeandia & Wensing 2021).
@@ -382,29 +538,30 @@ class UrdfManipulator(AbstractManipulator):
 
     def coriolis_vector(self, q: Float[Array, " n"], qd: Float[Array, " n"]) -> Float[Array, " n"]:
         """``C(q, q') q'`` by RNEA with ``q'' = 0`` and no gravity."""
-        return self.rnea(q, qd, jnp.zeros_like(qd), with_gravity=False)
+        return self._rnea(q, qd, None, False)
 
     def gravity(self, q: Float[Array, " n"]) -> Float[Array, " n"]:
         """``G(q)`` by RNEA with ``q' = q'' = 0``."""
-        z = jnp.zeros_like(q)
-        return self.rnea(q, z, z, with_gravity=True)
+        return self._rnea(q, None, None, True)
 
     def friction(self, qd):
         return jnp.zeros_like(qd) if self.joint_friction is None else self.joint_friction(qd)
 
     def bias(self, q, qd):
         """``C(q, q') q' + G(q) + F(q')`` in one RNEA pass."""
-        return self.rnea(q, qd, jnp.zeros_like(qd), with_gravity=True) + self.friction(qd)
+        tau = self._rnea(q, qd, None, True)
+        return tau if self.joint_friction is None else tau + self.joint_friction(qd)
 
     def inverse_dynamics(self, q, qd, qdd):
         """``M(q) q'' + C q' + G + F`` by one RNEA pass plus the armature term."""
-        return self.rnea(q, qd, qdd, with_gravity=True) + self.armature * qdd + self.friction(qd)
+        tau = self._rnea(q, qd, qdd, True) + self.armature * qdd
+        return tau if self.joint_friction is None else tau + self.joint_friction(qd)
 
     def potential_energy(self, q: Float[Array, " n"]) -> Float[Array, ""]:
         """``V(q) = -sum_i m_i g . p_ci(q)``, so ``G = dV/dq``."""
         rots, poss = self.body_poses(q)
         centres = poss + _mv(rots, self.com)
-        return -jnp.sum(self.mass * (centres @ self.gravity_vector))
+        return -jnp.sum(self.mass * _mv(centres, self.gravity_vector))
 
     # ------------------------------------------------------------------ parameter edits
     def with_payload(
