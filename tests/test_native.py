@@ -57,7 +57,7 @@ def _assert_results_close(a, b, rtol):
 @needs_cc
 def test_single_run_equals_xla_and_c_reference(case4):
     system, x0, cfg = case4
-    rx = tb.simulate(system, x0, cfg)
+    rx = tb.simulate(system, x0, cfg, backend="xla")
     rn = tb.simulate(system, x0, cfg, backend="native")
     assert rx.attrs["backend"] == "xla" and rn.attrs["backend"] == "native"
     assert rn.status == "ok"
@@ -90,7 +90,7 @@ def test_batch_equals_xla(case4):
     # the XLA batch is a loop of XLA runs (tests/test_sim.py); the runs reuse one compilation.
     # The vectorised build uses glibc's vector libm (<= 4 ulp): agreement to rounding, not bits.
     for i in range(5):
-        _assert_results_close(tb.simulate(system, x0s[i], cfg), bn[i], rtol=1e-9)
+        _assert_results_close(tb.simulate(system, x0s[i], cfg, backend="xla"), bn[i], rtol=1e-9)
 
 
 @needs_cc
@@ -101,7 +101,7 @@ def test_statuses_of_failing_runs_match_xla():
     x0s = np.array([[0.5, 0.0], [-0.5, -20.0], [0.1, 0.0]])
     cfg = tb.SimConfig(t1=3.0, dt=1e-3, save_every=10)
     stacked = tb.stack_systems(systems)
-    bx = tb.simulate_batch(stacked, x0s, cfg, vary_system=True)
+    bx = tb.simulate_batch(stacked, x0s, cfg, vary_system=True, backend="xla")
     bn = tb.simulate_batch(stacked, x0s, cfg, vary_system=True, backend="native")
     assert bn.status_names == bx.status_names == ["ok", "non_finite", "diverged"]
     np.testing.assert_array_equal(bn.t_fail, bx.t_fail)
@@ -120,8 +120,9 @@ def test_backend_argument_and_missing_compiler(monkeypatch):
     monkeypatch.setattr(native, "compiler", lambda: None)
     with pytest.raises(RuntimeError, match="C compiler"):
         tb.simulate(system, [1.0, 0.0], cfg, backend="native")
-    r = tb.simulate(system, [1.0, 0.0], cfg, backend="auto")  # falls back to XLA
+    r = tb.simulate(system, [1.0, 0.0], cfg)  # the default, auto, falls back to XLA
     assert r.attrs["backend"] == "xla" and r.status == "ok"
+    assert r.attrs["backend_reason"] == "auto: no C compiler on PATH ($CC or cc)"
     b = tb.simulate_batch(system, np.array([[1.0, 0.0], [0.5, 0.0]]), cfg, backend="auto")
     assert b.attrs["backend"] == "xla"
 
@@ -138,3 +139,24 @@ def test_native_program_reuses_one_build_for_new_values(case4):
 
 def eqx_is_float(a):
     return isinstance(a, jax.Array) and jnp.issubdtype(a.dtype, jnp.floating)
+
+
+@needs_cc
+def test_library_cache_is_keyed_by_the_traced_program(case4, tmp_path, monkeypatch):
+    """A second program of the same loop finds the library by the hash of its traced programs
+    and is not translated again; a changed config is a different program and key."""
+    monkeypatch.setenv("TIMEBOUND_CACHE", str(tmp_path))
+    system, x0, cfg = case4
+    cfg = dataclasses.replace(cfg, t1=0.2)
+    p1 = native.NativeProgram(system, cfg)
+    p1.compile()
+    assert p1.timings["cached"] is False and p1.timings["translate_s"] > 0
+    p2 = native.NativeProgram(system, cfg)
+    assert p2.key == p1.key and p2.timings["translate_s"] == 0.0
+    p2.compile()
+    assert p2.timings["cached"] is True and p2._source is None  # never translated
+    r1, r2 = p1.run(system, x0), p2.run(system, x0)
+    for a, b in zip(jax.tree.leaves(r1["final_state"]), jax.tree.leaves(r2["final_state"])):
+        np.testing.assert_array_equal(a, b)
+    p3 = native.NativeProgram(system, dataclasses.replace(cfg, dt=cfg.dt / 2))
+    assert p3.key != p1.key

@@ -1,5 +1,49 @@
-"""Process-wide numerical configuration: float64 everywhere."""
+"""Process-wide numerical configuration: float64 everywhere, and a persistent XLA compilation cache.
+
+The cache keeps compiled XLA executables on disk, so a rerun of a job (``reproduce``, a test
+session, a verify campaign) does not recompile the same programs. Where: ``$TIMEBOUND_JAX_CACHE``
+if set, else ``$XDG_CACHE_HOME/timebound/jax`` (``~/.cache/timebound/jax``). Off with
+``TIMEBOUND_JAX_CACHE=0`` (or ``off``), or from Python with :func:`compilation_cache`. A
+directory the user gave JAX itself (``JAX_COMPILATION_CACHE_DIR``) is left alone.
+"""
+
+import os
+from pathlib import Path
 
 import jax
 
 jax.config.update("jax_enable_x64", True)
+
+_OFF = ("0", "off", "false", "no", "")
+
+
+def default_cache_root() -> Path:
+    """``$XDG_CACHE_HOME/timebound`` or ``~/.cache/timebound``."""
+    base = os.environ.get("XDG_CACHE_HOME")
+    return (Path(base) if base else Path.home() / ".cache") / "timebound"
+
+
+def compilation_cache(enabled: bool = True, directory: str | os.PathLike | None = None) -> str | None:
+    """Turn JAX's persistent compilation cache on (in ``directory``, default as in the module
+    docstring) or off. Returns the directory in use, or ``None`` when off."""
+    if not enabled:
+        jax.config.update("jax_compilation_cache_dir", None)
+        return None
+    path = str(directory) if directory is not None else os.environ.get("TIMEBOUND_JAX_CACHE") or str(default_cache_root() / "jax")
+    jax.config.update("jax_compilation_cache_dir", path)
+    # the closed loops compile in 0.5-10 s; cache everything that took noticeable time
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    return path
+
+
+def _from_environment() -> None:
+    if os.environ.get("JAX_COMPILATION_CACHE_DIR") or jax.config.jax_compilation_cache_dir:
+        return  # the user's own JAX setting wins
+    value = os.environ.get("TIMEBOUND_JAX_CACHE")
+    if value is not None and value.strip().lower() in _OFF:
+        return
+    compilation_cache(True)
+
+
+_from_environment()

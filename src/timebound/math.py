@@ -193,7 +193,7 @@ def lyapunov(A: ArrayLike, Q: ArrayLike | None = None) -> Float[np.ndarray, "n n
     return 0.5 * (P + P.T)
 
 
-SMALL_SPD = 6
+SMALL_SPD = 12
 """Largest size :func:`spd_solve` factors with unrolled scalar code (larger: LAPACK)."""
 
 

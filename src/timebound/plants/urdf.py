@@ -29,6 +29,7 @@ types and the tree topology are static.
 
 from __future__ import annotations
 
+import functools
 import importlib.metadata
 import os
 from collections.abc import Mapping, Sequence
@@ -42,6 +43,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .._validate import check_fields
+from ..math import spd_solve
 from .manipulator import AbstractManipulator, JointFriction
 from .spatial import inertia_parameters, spatial_inertia
 from .urdf_parse import kinematic_tree, read_urdf
@@ -234,6 +236,18 @@ def _np_inertia_parameters(spatial: np.ndarray) -> tuple[float, np.ndarray, np.n
     com = np.array([mc_skew[2, 1], mc_skew[0, 2], mc_skew[1, 0]]) / mass if mass > 0 else np.zeros(3)
     c = np.array([[0.0, -com[2], com[1]], [com[2], 0.0, -com[0]], [-com[1], com[0], 0.0]])
     return mass, com, spatial[:3, :3] - mass * c @ c.T
+
+
+def _outlined(method):
+    """Trace ``method`` as one ``jit`` sub-program (inlined by XLA; one shared C function for
+    :mod:`timebound.sim.jaxpr_to_c`, so the four RK4 stages compile one forward dynamics)."""
+    jitted = jax.jit(method)
+
+    @functools.wraps(method)
+    def wrapper(self, *args):
+        return jitted(self, *args)
+
+    return wrapper
 
 
 def _is_concrete(*trees) -> bool:
@@ -456,7 +470,12 @@ class UrdfManipulator(AbstractManipulator):
         return s, jnp.stack([inertia.matrix() for inertia in model.inertias])
 
     # ------------------------------------------------------------------ dynamics
+    @_outlined
     def mass_matrix(self, q: Float[Array, " n"]) -> Float[Array, "n n"]:
+        """``M(q)``: see :meth:`_mass_matrix`."""
+        return self._mass_matrix(q)
+
+    def _mass_matrix(self, q: Array) -> Array:
         """Composite-rigid-body algorithm (RBDA §6.2) in base coordinates, plus ``diag(armature)``.
 
         ``I^c_j = I_j + sum of I^c over the children of j`` (leaves to root);
@@ -536,10 +555,12 @@ class UrdfManipulator(AbstractManipulator):
         proj = jnp.sum(s[None, :, None, :] * p[:, None, :, :], axis=-1)  # [k, j, l] = s_j . p[k, l]
         return jnp.sum(anc[:, :, None] * anc[:, None, :] * proj, axis=0)
 
+    @_outlined
     def coriolis_vector(self, q: Float[Array, " n"], qd: Float[Array, " n"]) -> Float[Array, " n"]:
         """``C(q, q') q'`` by RNEA with ``q'' = 0`` and no gravity."""
         return self._rnea(q, qd, None, False)
 
+    @_outlined
     def gravity(self, q: Float[Array, " n"]) -> Float[Array, " n"]:
         """``G(q)`` by RNEA with ``q' = q'' = 0``."""
         return self._rnea(q, None, None, True)
@@ -547,15 +568,25 @@ class UrdfManipulator(AbstractManipulator):
     def friction(self, qd):
         return jnp.zeros_like(qd) if self.joint_friction is None else self.joint_friction(qd)
 
-    def bias(self, q, qd):
-        """``C(q, q') q' + G(q) + F(q')`` in one RNEA pass."""
+    def _bias(self, q: Array, qd: Array) -> Array:
         tau = self._rnea(q, qd, None, True)
         return tau if self.joint_friction is None else tau + self.joint_friction(qd)
 
+    @_outlined
+    def bias(self, q, qd):
+        """``C(q, q') q' + G(q) + F(q')`` in one RNEA pass."""
+        return self._bias(q, qd)
+
+    @_outlined
     def inverse_dynamics(self, q, qd, qdd):
         """``M(q) q'' + C q' + G + F`` by one RNEA pass plus the armature term."""
         tau = self._rnea(q, qd, qdd, True) + self.armature * qdd
         return tau if self.joint_friction is None else tau + self.joint_friction(qd)
+
+    @_outlined
+    def forward_dynamics(self, q, qd, tau):
+        """``q'' = M(q)^{-1} (tau - C q' - G - F)``: CRBA, RNEA (one kinematics pass shared) and a Cholesky solve."""
+        return spd_solve(self._mass_matrix(q), tau - self._bias(q, qd))
 
     def potential_energy(self, q: Float[Array, " n"]) -> Float[Array, ""]:
         """``V(q) = -sum_i m_i g . p_ci(q)``, so ``G = dV/dq``."""

@@ -13,8 +13,14 @@ arithmetic as C, one scalar variable per array element:
   arithmetic on literals is folded;
 * ``dot_general`` and reductions become explicit sums (left to right); ``cholesky`` and
   ``triangular_solve`` become the unblocked LAPACK algorithms (``dpotf2``, ``dtrsm``);
-* ``jit``/``custom_jvp_call``/``custom_vjp_call`` are inlined; ``scan`` and ``while`` become
-  C loops (short ``scan``s are unrolled); ``cond`` evaluates its branches and selects.
+* ``custom_jvp_call``/``custom_vjp_call`` and small ``jit`` calls are inlined; a ``jit`` call
+  of at least :attr:`FunctionTable.min_eqns` equations (a block's dynamics, say) becomes one C
+  function, written once per distinct sub-program and called wherever it is used (the four
+  stages of an RK4 step call one forward-dynamics function), when the writer has a
+  :class:`FunctionTable`. The arithmetic is the same either way; only the C compiler's work
+  shrinks (it is superlinear in the size of one function);
+* ``scan`` and ``while`` become C loops (short ``scan``s are unrolled); ``cond`` evaluates
+  its branches and selects.
 
 The generated code has no control flow in the elementwise part, so a C compiler can
 vectorise a loop over independent runs ("lanes") that calls it. A primitive that is not
@@ -23,6 +29,7 @@ supported raises :class:`UnsupportedPrimitive` naming it; the caller then keeps 
 
 from __future__ import annotations
 
+import hashlib
 import math
 from collections.abc import Sequence
 
@@ -30,7 +37,7 @@ import jax
 import numpy as np
 from jax.extend import core as jcore
 
-__all__ = ["UnsupportedPrimitive", "CFunctionWriter", "c_literal", "C_PRELUDE"]
+__all__ = ["UnsupportedPrimitive", "CFunctionWriter", "FunctionTable", "c_literal", "C_PRELUDE"]
 
 
 class UnsupportedPrimitive(NotImplementedError):
@@ -99,6 +106,86 @@ def c_literal(value, dtype) -> str:
     return f"({s})" if v < 0 else s
 
 
+def _count_eqns(jaxpr) -> int:
+    """Equations of ``jaxpr``, sub-programs included (a size measure)."""
+    j = jaxpr.jaxpr if isinstance(jaxpr, jcore.ClosedJaxpr) else jaxpr
+    n = 0
+    for e in j.eqns:
+        n += 1
+        for v in e.params.values():
+            for sub in v if isinstance(v, (tuple, list)) else (v,):
+                if isinstance(sub, (jcore.ClosedJaxpr, jcore.Jaxpr)):
+                    n += _count_eqns(sub)
+    return n
+
+
+class FunctionTable:
+    """The C functions outlined from ``jit`` sub-programs of one generated file.
+
+    ``inline``: declare them always-inline (a vectorised lane loop needs the body inlined to
+    vectorise it) instead of ``noinline`` (a scalar build: each function compiled once).
+    :attr:`sources` lists their definitions, callees before callers.
+    """
+
+    def __init__(self, *, inline: bool = False, min_eqns: int = 400, prefix: str = "tb_f"):
+        self.inline = inline
+        self.min_eqns = min_eqns
+        self.prefix = prefix
+        self.sources: list[str] = []
+        self._by_key: dict = {}
+        self._sizes: dict = {}
+
+    def wants(self, sub) -> bool:
+        key = id(sub)
+        if key not in self._sizes:
+            self._sizes[key] = (_count_eqns(sub), sub)  # keep ``sub`` alive: ids stay unique
+        return self._sizes[key][0] >= self.min_eqns
+
+    def function(self, sub: jcore.ClosedJaxpr, in_dtypes, unroll_limit: int) -> str:
+        """The C name of ``sub`` translated as ``void f(const double *in, double *out)``."""
+        consts = tuple((np.shape(c), str(np.asarray(c).dtype), hashlib.sha256(np.ascontiguousarray(c).tobytes()).hexdigest()) for c in sub.consts)
+        key = (str(sub.jaxpr), consts, tuple(str(d) for d in in_dtypes))
+        name = self._by_key.get(key)
+        if name is not None:
+            return name
+        name = f"{self.prefix}{len(self._by_key)}"
+        self._by_key[key] = name
+        try:
+            return self._translate(name, sub, unroll_limit)
+        except BaseException:
+            del self._by_key[key]
+            raise
+
+    def _translate(self, name: str, sub: jcore.ClosedJaxpr, unroll_limit: int) -> str:
+        w = CFunctionWriter(unroll_limit=unroll_limit, prefix=f"{name}_", functions=self)
+        args = []
+        off = 0
+        for v in sub.jaxpr.invars:
+            shape, dt = tuple(v.aval.shape), np.dtype(v.aval.dtype)
+            atoms = np.empty(shape, dtype=object)
+            for idx in np.ndindex(shape):
+                atoms[idx] = w.tmp(dt, _from_double(f"in[{off}]", dt))
+                off += 1
+            args.append(_Value(atoms, dt))
+        outs = w.run(sub, args)
+        k = 0
+        for o in outs:
+            for idx in np.ndindex(o.shape):
+                w._emit(f"out[{k}] = (double)({o.atoms[idx]});")
+                k += 1
+        attr = "TB_INLINE" if self.inline else "static __attribute__((noinline))"
+        body = "\n".join(w.lines)
+        self.sources.append(f"{attr} void {name}(const double *__restrict__ in, double *__restrict__ out)\n{{\n    (void)in;\n{body}\n}}\n")
+        return name
+
+
+def _from_double(src: str, dt: np.dtype) -> str:
+    if dt.kind == "b":
+        return f"({src} != 0.0)"
+    ct = _ctype(dt)
+    return src if ct == "double" else f"(({ct}){src})"
+
+
 def _is_dropvar(v) -> bool:
     return isinstance(v, jcore.DropVar)
 
@@ -158,7 +245,8 @@ class CFunctionWriter:
     closed jaxpr, and :attr:`lines` for the emitted statements.
     """
 
-    def __init__(self, *, unroll_limit: int = 16, prefix: str = "v"):
+    def __init__(self, *, unroll_limit: int = 16, prefix: str = "v", functions: FunctionTable | None = None):
+        self.functions = functions
         self.lines: list[str] = []
         self._n = 0
         self._consts: dict[str, object] = {}
@@ -394,6 +482,8 @@ class CFunctionWriter:
             sub = p.get("jaxpr") or p.get("call_jaxpr") or p.get("fun_jaxpr")
             if sub is None:
                 raise UnsupportedPrimitive(f"{name} without a jaxpr")
+            if name in ("jit", "pjit") and self.functions is not None and isinstance(sub, jcore.ClosedJaxpr) and self.functions.wants(sub):
+                return self._call(sub, ins)
             return self.run(sub, ins)
         if name == "scan":
             return self._scan(ins, p)
@@ -404,6 +494,33 @@ class CFunctionWriter:
         raise UnsupportedPrimitive(f"primitive {name!r} has no C translation")
 
     # ------------------------------------------------------------------ helpers
+    def _call(self, sub: jcore.ClosedJaxpr, ins: list[_Value]) -> list[_Value]:
+        """A call of the outlined C function of ``sub``: arguments packed into a ``double``
+        array, results read back from one (every dtype of a tick round-trips through double)."""
+        fname = self.functions.function(sub, [a.dtype for a in ins], self.unroll_limit)
+        flat = [f"(double)({a.atoms[idx]})" if a.dtype != np.float64 else str(a.atoms[idx]) for a in ins for idx in np.ndindex(a.shape)]
+        memo_key = ("call", fname + "(" + ", ".join(flat) + ")")  # a pure function: one call per argument list
+        for scope in reversed(self._memo):
+            if memo_key in scope:
+                return scope[memo_key]
+        n_out = sum(int(np.prod(v.aval.shape)) for v in sub.jaxpr.outvars)
+        tag = f"{self._prefix}x{self._n}"
+        self._n += 1
+        if flat:
+            self._emit(f"const double {tag}_in[{len(flat)}] = {{{', '.join(flat)}}};")
+        self._emit(f"double {tag}_out[{max(n_out, 1)}];")
+        self._emit(f"{fname}({tag}_in, {tag}_out);" if flat else f"{fname}(0, {tag}_out);")
+        outs, k = [], 0
+        for v in sub.jaxpr.outvars:
+            shape, dt = tuple(v.aval.shape), np.dtype(v.aval.dtype)
+            atoms = np.empty(shape, dtype=object)
+            for idx in np.ndindex(shape):
+                atoms[idx] = self.tmp(dt, _from_double(f"{tag}_out[{k}]", dt))
+                k += 1
+            outs.append(_Value(atoms, dt))
+        self._memo[-1][memo_key] = outs
+        return outs
+
     def _convert(self, x: _Value, new: np.dtype) -> _Value:
         if new == x.dtype:
             return x

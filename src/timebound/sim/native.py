@@ -33,6 +33,7 @@ from __future__ import annotations
 import ctypes
 import dataclasses
 import hashlib
+import json
 import os
 import shutil
 import subprocess
@@ -48,7 +49,7 @@ import numpy as np
 from ._tick import raw_result, ticks
 from .closed_loop import ClosedLoop
 from .config import SimConfig
-from .jaxpr_to_c import C_PRELUDE, CFunctionWriter, UnsupportedPrimitive, _Value, _ctype
+from .jaxpr_to_c import C_PRELUDE, CFunctionWriter, FunctionTable, UnsupportedPrimitive, _Value, _ctype
 
 __all__ = ["NativeProgram", "build", "native_available", "UnsupportedPrimitive", "cache_dir"]
 
@@ -93,6 +94,34 @@ def build_shared_library(source: Path, flags: tuple[str, ...], libs: tuple[str, 
         raise RuntimeError(f"C build failed ({' '.join(cmd)}):\n{res.stderr[-4000:]}")
     os.replace(tmp, out)
     return False
+
+
+_TRANSLATOR_FILES = (Path(__file__), Path(__file__).with_name("jaxpr_to_c.py"))
+
+
+def program_key(jaxprs, extra: tuple[str, ...] = ()) -> str:
+    """Cache key of a generated library: a hash of the traced programs (equations, literals and
+    the bytes of every closed-over constant), the build flags in ``extra`` and the translator's
+    own source, so a rerun of the same loop finds its library without translating again and a
+    changed block, config or translator never reuses a stale one."""
+    h = hashlib.sha256()
+    for f in _TRANSLATOR_FILES:
+        h.update(f.read_bytes())
+    for j in jaxprs:
+        h.update(str(j.jaxpr).encode())
+        for c in j.consts:
+            c = np.asarray(c)
+            h.update(f"{c.shape}{c.dtype.str}".encode())
+            h.update(np.ascontiguousarray(c).tobytes())
+    h.update(repr(extra).encode())
+    return h.hexdigest()[:20]
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
 
 
 def native_available() -> bool:
@@ -147,10 +176,11 @@ def _write_group(w: CFunctionWriter, g: _Group, vals: list[_Value]):
         off += flat.size
 
 
-def _function(name: str, jaxpr, groups_in: list, scalars: list, group_out: _Group, prefix: str) -> str:
+def _function(name: str, jaxpr, groups_in: list, scalars: list, group_out: _Group, prefix: str, functions: FunctionTable | None = None) -> str:
     """C source of ``void name(...)`` evaluating ``jaxpr`` (inputs: the groups' leaves and the
-    scalar arguments, in jaxpr order given by ``groups_in``/``scalars`` interleaving)."""
-    w = CFunctionWriter(prefix=prefix)
+    scalar arguments, in jaxpr order given by ``groups_in``/``scalars`` interleaving); large
+    ``jit`` sub-programs go to ``functions``."""
+    w = CFunctionWriter(prefix=prefix, functions=functions)
     args = []
     for item in groups_in:
         if isinstance(item, _Group):
@@ -312,21 +342,53 @@ class NativeProgram:
         self.n_p, self.n_c, self.n_r = Pg.size, Cg.size, Rg.size
         self._c_shapes, self._c_dtypes = c_shapes, c_dtypes
         self._r_shapes = r_shapes
+        def init_flat(p_flat, x0):
+            return jax.tree.leaves(pieces_of(p_flat).init(x0))
+
+        j_init = jax.make_jaxpr(init_flat)(p_ex, jax.ShapeDtypeStruct((nx,), np.dtype(np.float64)))
+        self.n_x = nx
+        self._jaxprs = (j_tick, j_rec, j_close, j_init)
+        self._groups = (Pg, Cg, Rg)
+        self.flags = BATCH_FLAGS if batch else SINGLE_FLAGS
+        self.libs = ("-lmvec", "-lm") if batch else ("-lm",)
+        self.key = program_key(self._jaxprs, (*self.flags, *self.libs, f"lanes={LANES}", f"batch={batch}", f"vary={vary_system}", f"nx={nx}"))
+        self.timings = {"trace_s": time.perf_counter() - t0}
+        self._source: str | None = None
+        self.c_init: bool | None = None
+        meta = cache_dir() / f"tb_{self.key}.json"
+        if meta.exists() and (cache_dir() / f"tb_{self.key}.so").exists():
+            self.c_init = bool(json.loads(meta.read_text())["c_init"])  # translated before: not again
+            self.timings["translate_s"] = 0.0
+        self.timings["trace_and_translate_s"] = self.timings["trace_s"] + self.timings.get("translate_s", 0.0)
+        self._lib = None
+        self._init_fns: dict = {}
+
+    @property
+    def source(self) -> str:
+        """The generated C file (translated on first use; a cached library needs none)."""
+        if self._source is None:
+            t0 = time.perf_counter()
+            self._source = self._translate()
+            self.timings["translate_s"] = time.perf_counter() - t0
+            self.timings["trace_and_translate_s"] = self.timings["trace_s"] + self.timings["translate_s"]
+        return self._source
+
+    def _translate(self) -> str:
+        j_tick, j_rec, j_close, j_init = self._jaxprs
+        Pg, Cg, Rg = self._groups
+        batch, vary_system, nx = self.batch, self.vary_system, self.n_x
         k = ("k", np.dtype(np.int64))
+        # scalar build: large jit sub-programs (a plant's forward dynamics, ...) become shared
+        # noinline C functions, so cc compiles each once; the vectorised build inlines all
+        table = None if batch else FunctionTable(inline=False)
         fns = [
-            _function("tb_tick", j_tick, [Pg, k, Cg], [], Cg, "t"),
-            _function("tb_record", j_rec, [Pg, k, Cg], [], Rg, "r"),
-            _function("tb_close", j_close, [Pg, Cg], [], Cg, "c"),
+            _function("tb_tick", j_tick, [Pg, k, Cg], [], Cg, "t", table),
+            _function("tb_record", j_rec, [Pg, k, Cg], [], Rg, "r", table),
+            _function("tb_close", j_close, [Pg, Cg], [], Cg, "c", table),
         ]
         # the initial carry (``ticks(...).init``) in C too: no jit and no dispatch per call
-        self.n_x = nx
         try:
-
-            def init_flat(p_flat, x0):
-                return jax.tree.leaves(pieces_of(p_flat).init(x0))
-
-            j_init = jax.make_jaxpr(init_flat)(p_ex, jax.ShapeDtypeStruct((nx,), np.dtype(np.float64)))
-            fns.append(_function("tb_init", j_init, [Pg, _Group("X", "xs", [(nx,)], [np.dtype(np.float64)])], [], Cg, "i"))
+            fns.append(_function("tb_init", j_init, [Pg, _Group("X", "xs", [(nx,)], [np.dtype(np.float64)])], [], Cg, "i", table))
             self.c_init = True
         except UnsupportedPrimitive:
             fns.append("TB_INLINE void tb_init(const double *P, const long ps, const double *X, const long xs, double *C, const long cs) { (void)P; (void)ps; (void)X; (void)xs; (void)C; (void)cs; }\n")
@@ -342,24 +404,22 @@ class NativeProgram:
         sizes = f"#define TB_NP {self.n_p}\n#define TB_NC {self.n_c}\n#define TB_NR {self.n_r}\n#define TB_NX {nx}\n#define TB_LANES {LANES}\n"
         if batch:
             sizes += f"#define TB_BATCH 1\n#define TB_P_PER_LANE {int(vary_system)}\n"
-        self.source = includes + "\n".join(head) + "\n" + route + "#define TB_INLINE" + helpers + sizes + "\n".join(fns) + _DRIVER
-        self.timings = {"trace_and_translate_s": time.perf_counter() - t0}
-        self._lib = None
-        self._init_fns: dict = {}
-
+        return includes + "\n".join(head) + "\n" + route + "#define TB_INLINE" + helpers + sizes + "\n".join((table.sources if table else []) + fns) + _DRIVER
     # --------------------------------------------------------------- build
     def compile(self, directory: Path | None = None) -> Path:
-        flags = BATCH_FLAGS if self.batch else SINGLE_FLAGS
-        libs = ("-lmvec", "-lm") if self.batch else ("-lm",)
-        key = hashlib.sha256((self.source + " ".join(flags + libs)).encode()).hexdigest()[:16]
+        flags, libs, key = self.flags, self.libs, self.key
         directory = Path(directory) if directory else cache_dir()
         out = directory / f"tb_{key}.so"
+        meta = directory / f"tb_{key}.json"
         t0 = time.perf_counter()
         src = directory / f"tb_{key}.c"
-        if not out.exists():
+        if not (out.exists() and meta.exists()):
             directory.mkdir(parents=True, exist_ok=True)
             src.write_text(self.source)
+            out.unlink(missing_ok=True)
         cached = build_shared_library(src, flags, libs, out)
+        if not meta.exists():
+            _write_atomic(meta, json.dumps({"c_init": self.c_init, "flags": list(flags + libs)}))
         self.timings["cc_s"] = time.perf_counter() - t0
         self.timings["cached"] = cached
         lib = ctypes.CDLL(str(out))

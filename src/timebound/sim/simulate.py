@@ -68,23 +68,29 @@ BACKENDS = ("xla", "native", "auto")
 
 
 def _native_program(system: ClosedLoop, config: SimConfig, backend: str, *, batch: bool, vary_system: bool = False):
-    """The compiled native program for ``backend`` ("native" or "auto"), or ``None`` for the
-    XLA path. "native" raises if there is no C compiler or the loop cannot be translated;
-    "auto" then falls back to XLA."""
+    """``(program, reason)``: the compiled native program for ``backend`` ("native" or "auto"),
+    or ``None`` for the XLA path, and why that path was taken (kept in ``result.attrs``).
+    "native" raises if there is no C compiler, the loop cannot be translated or the C build
+    fails; "auto" then falls back to XLA and says why."""
     if backend not in BACKENDS:
         raise ValueError(f"backend={backend!r}: must be one of {BACKENDS}")
     if backend == "xla":
-        return None
+        return None, "requested"
     if not native.native_available():
         if backend == "native":
             raise RuntimeError("backend='native' needs a C compiler: none found on PATH (set $CC or install cc)")
-        return None
+        return None, "auto: no C compiler on PATH ($CC or cc)"
     try:
-        return native.build(system, config, batch=batch, vary_system=vary_system)
-    except native.UnsupportedPrimitive:
+        prog = native.build(system, config, batch=batch, vary_system=vary_system)
+    except native.UnsupportedPrimitive as exc:
         if backend == "native":
             raise
-        return None
+        return None, f"auto: the tick does not translate to C ({exc})"
+    except RuntimeError as exc:  # the C build failed
+        if backend == "native":
+            raise
+        return None, f"auto: the C build failed ({str(exc).splitlines()[0]})"
+    return prog, "requested" if backend == "native" else "auto: C compiler found and the tick translates"
 
 
 def simulate(
@@ -94,26 +100,29 @@ def simulate(
     *,
     seed: int | None = None,
     name: str = "run",
-    backend: str = "xla",
+    backend: str = "auto",
 ) -> Result:
     """Simulate one closed loop from ``x0``. Never raises on divergence: the result's
     ``status`` says ``ok``, ``non_finite``, ``diverged`` or ``left_domain`` (see
     :class:`~timebound.sim.Status`). Raises :class:`~timebound.sim.LoopShapeError` before
     any tracing if a block's sizes do not fit the plant (:meth:`ClosedLoop.check`).
 
-    ``backend``: ``"xla"`` (default; the jitted ``lax.scan``, differentiable), ``"native"``
-    (the same tick traced to C and compiled with ``cc``, see :mod:`timebound.sim.native`;
-    raises if there is no compiler) or ``"auto"`` (native where a compiler is present and the
-    loop translates, XLA otherwise). ``result.attrs["backend"]`` records which one ran."""
+    ``backend``: ``"auto"`` (default: native where a C compiler is present and the tick
+    translates, XLA otherwise), ``"xla"`` (the jitted ``lax.scan``; the differentiable path,
+    the one to use under ``jax.grad``/``vmap`` of :func:`timebound.sim.simulate._run`) or
+    ``"native"`` (the same tick traced to C and compiled with ``cc``, see
+    :mod:`timebound.sim.native`; raises if that is not possible).
+    ``result.attrs["backend"]`` records which one ran and ``result.attrs["backend_reason"]`` why."""
     x0 = _check_x0(system, x0, batched=False)
     _check_loop(system, config)
-    prog = _native_program(system, config, backend, batch=False)
+    prog, reason = _native_program(system, config, backend, batch=False)
     if prog is None:
         raw = jax.device_get(_run_jit(system, x0, config))
     else:
         raw = prog.run(system, np.asarray(x0))
     res = Result.from_raw(raw, system, config, seed=seed, name=name)
     res.attrs["backend"] = "xla" if prog is None else "native"
+    res.attrs["backend_reason"] = reason
     return res
 
 
@@ -126,7 +135,7 @@ def simulate_batch(
     seeds=None,
     chunk_size: int | None = None,
     name: str = "batch",
-    backend: str = "xla",
+    backend: str = "auto",
 ) -> BatchResult:
     """Simulate ``B`` runs as one compiled, vmapped computation.
 
@@ -145,7 +154,7 @@ def simulate_batch(
         if sizes != {B}:
             raise ValueError(f"vary_system=True: every array leaf needs leading axis {B}, found sizes {sorted(sizes)}")
     _check_loop(_take(system, 0) if vary_system else system, config)
-    prog = _native_program(system, config, backend, batch=True, vary_system=vary_system)
+    prog, reason = _native_program(system, config, backend, batch=True, vary_system=vary_system)
     if prog is not None:
         raw = prog.run_batch(system, np.asarray(x0s), vary_system=vary_system)
     elif chunk_size is None or chunk_size >= B:
@@ -161,6 +170,7 @@ def simulate_batch(
         raw = jax.tree.map(lambda *a: np.concatenate(a, axis=0), *parts)
     res = BatchResult.from_raw(raw, system, config, seeds=seeds, name=name)
     res.attrs["backend"] = "xla" if prog is None else "native"
+    res.attrs["backend_reason"] = reason
     return res
 
 
