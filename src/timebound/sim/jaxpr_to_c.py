@@ -127,7 +127,7 @@ class FunctionTable:
     :attr:`sources` lists their definitions, callees before callers.
     """
 
-    def __init__(self, *, inline: bool = False, min_eqns: int = 400, prefix: str = "tb_f"):
+    def __init__(self, *, inline: bool = False, min_eqns: int = 100, prefix: str = "tb_f"):
         self.inline = inline
         self.min_eqns = min_eqns
         self.prefix = prefix
