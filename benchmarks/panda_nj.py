@@ -152,7 +152,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     scen = panda_scenario("rftsc")
     system, x0, cfg = scen.build()
-    cfg = dataclasses.replace(cfg, t1=cfg.t0 + args.ticks * cfg.dt, save_every=args.ticks // 10 or 1)
+    cfg = dataclasses.replace(cfg, t1=cfg.t0 + args.ticks * cfg.dt)  # the scenario's save_every (20) divides 2000
     rows, results = timebound_rows(scen, cfg, x0, system)
     try:
         import pinocchio as pin

@@ -378,9 +378,11 @@ class NativeProgram:
         Pg, Cg, Rg = self._groups
         batch, vary_system, nx = self.batch, self.vary_system, self.n_x
         k = ("k", np.dtype(np.int64))
-        # scalar build: large jit sub-programs (a plant's forward dynamics, ...) become shared
-        # noinline C functions, so cc compiles each once; the vectorised build inlines all
-        table = None if batch else FunctionTable(inline=False)
+        # large jit sub-programs (an n-joint plant's kinematics and forward dynamics) become
+        # shared noinline C functions, so cc compiles each once (its time grows faster than the
+        # size of a function). In a batch build a lane loop that calls one is not vectorised:
+        # it runs lane by lane on the OpenMP threads; loops without such calls vectorise as before.
+        table = FunctionTable(inline=False)
         fns = [
             _function("tb_tick", j_tick, [Pg, k, Cg], [], Cg, "t", table),
             _function("tb_record", j_rec, [Pg, k, Cg], [], Rg, "r", table),
@@ -404,7 +406,7 @@ class NativeProgram:
         sizes = f"#define TB_NP {self.n_p}\n#define TB_NC {self.n_c}\n#define TB_NR {self.n_r}\n#define TB_NX {nx}\n#define TB_LANES {LANES}\n"
         if batch:
             sizes += f"#define TB_BATCH 1\n#define TB_P_PER_LANE {int(vary_system)}\n"
-        return includes + "\n".join(head) + "\n" + route + "#define TB_INLINE" + helpers + sizes + "\n".join((table.sources if table else []) + fns) + _DRIVER
+        return includes + "\n".join(head) + "\n" + route + "#define TB_INLINE" + helpers + sizes + "\n".join(table.sources + fns) + _DRIVER
     # --------------------------------------------------------------- build
     def compile(self, directory: Path | None = None) -> Path:
         flags, libs, key = self.flags, self.libs, self.key
