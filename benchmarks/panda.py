@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/panda.py [--out out/bench] [--quick]
     PYTHONPATH=/path/to/adam benchmarks/panda.py     # also times adam-robotics' JAX backend
 
-Three measurements (issue 10), every one after a warm-up call (compile time reported apart):
+Three measurements, every one after a warm-up call (compile time reported apart):
 
 1. dynamics: ``forward_dynamics`` (and ``mass_matrix``, ``bias``) of the Panda from
    :class:`~timebound.plants.urdf.UrdfManipulator` (own CRBA + RNEA in JAX), of the
@@ -11,8 +11,8 @@ Three measurements (issue 10), every one after a warm-up call (compile time repo
    imports, of the Panda by adam's JAX backend (fixed base: base pose identity, base velocity
    zero; ``M`` = joint block of its mass matrix, ``bias`` = joint part of its RNEA, then the same
    Cholesky solve). One jitted call, and a vmapped batch of 1024 states (throughput).
-2. single run: the same closed loop (integral FTSM + FTDO of seed 001, sampled RK4, 1 ms, 10 s)
-   on the Panda (``panda/ftsm_ftdo``) and on the vertical two-link arm of seed 001
+2. single run: the same closed loop (integral FTSM + FTDO of wang2024, sampled RK4, 1 ms, 10 s)
+   on the Panda (``panda/ftsm_ftdo``) and on the vertical two-link arm of wang2024
    (``wang2024/tracking`` with dt = 1 ms, 10 s, sampled): compile time and run time.
 3. batch: both loops over 16 initial states (2 s horizon), ``simulate_batch``: runs/s and
    integrator steps/s.

@@ -1,4 +1,4 @@
-"""n-joint closed loop (issue 18): the Panda under RFTSC, timebound against Pinocchio loops.
+"""n-joint closed loop: the Panda under RFTSC, timebound against Pinocchio loops.
 
     .venv/bin/python benchmarks/panda_nj.py [--ticks 2000] [--out out/bench]
 
@@ -142,7 +142,7 @@ def cpp_row():
         return {"row": "C++ loop over Pinocchio", "skipped": "Eigen headers not found (/usr/include/eigen3 or $EIGEN3_INCLUDE_DIR): install libeigen3-dev to build it"}
     if shutil.which("c++") is None:
         return {"row": "C++ loop over Pinocchio", "skipped": "no C++ compiler (c++) on PATH"}
-    return {"row": "C++ loop over Pinocchio", "skipped": "not implemented in this benchmark yet (issue 18): Eigen found but the loop is not written"}
+    return {"row": "C++ loop over Pinocchio", "skipped": "not implemented in this benchmark yet: Eigen found but the loop is not written"}
 
 
 def main(argv=None):

@@ -1,6 +1,6 @@
 """The RFTSC-2link closed loop in plain Python/NumPy: what a user would write without timebound.
 
-The same equations as ``rftsc_ref.c`` (spec-004: Zhao, Li, Zhu, Gao ~2010, RFTSC law (17)
+The same equations as ``rftsc_ref.c`` (docs/papers/zhao2010.md: Zhao, Li, Zhu, Gao ~2010, RFTSC law (17)
 with the singularity-avoiding derivative (8), Feng–Yu–Man arm of §9.1 with the printed
 gravity of §9.2, Case 4 disturbance of §10), written once over an ``ops`` namespace so that one
 definition serves scalars (``math``, for ``scipy.integrate.solve_ivp`` and python-control,
@@ -46,7 +46,7 @@ SCALAR, ARRAY = _ScalarOps(), _ArrayOps()
 
 
 def _arm(w, ops, m1, m2, q1, q2, v1, v2):
-    """M(q) entries and h = C(q, q') q' + G(q) (spec-004 §9.1, printed gravity §9.2)."""
+    """M(q) entries and h = C(q, q') q' + G(q) (docs/papers/zhao2010.md §9.1, printed gravity §9.2)."""
     r1, r2, g = w.r1, w.r2, w.g
     c2, s2, c12 = ops.cos(q2), ops.sin(q2), ops.cos(q1 + q2)
     M11 = (m1 + m2) * r1 * r1 + m2 * r2 * r2 + 2.0 * m2 * r1 * r2 * c2 + w.J1

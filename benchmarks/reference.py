@@ -9,7 +9,7 @@ libraries (loaded with :mod:`ctypes`):
   libmvec for vector ``pow``/``sin``/``cos``) — the batch's lane loop is vectorised and
   chunks of lanes run on OpenMP threads: the practical throughput limit of the machine.
 
-The workload's parameters live in :class:`Workload` (spec-004 §9.3, §10 Case 4) and are
+The workload's parameters live in :class:`Workload` (docs/papers/zhao2010.md §9.3, §10 Case 4) and are
 passed to C as one ``double`` vector, in the order of the C enum.
 """
 
@@ -34,7 +34,7 @@ VECTOR_FLAGS = ("-O3", "-march=native", "-ffast-math", "-fopenmp", "-mprefer-vec
 
 @dataclasses.dataclass(frozen=True)
 class Workload:
-    """Seed 004 Case 4 (spec-004 §10): RFTSC with K = 1.8, alpha = 3/5 on the Feng–Yu–Man
+    """Seed 004 Case 4 (docs/papers/zhao2010.md §10): RFTSC with K = 1.8, alpha = 3/5 on the Feng–Yu–Man
     arm; nominal masses 0.4/1.2, true 0.5/1.5; ``10 sin(100 t)`` on both joints for
     3.5 <= t <= 5 s; steps ``q_d1 = 1`` at 0 and ``q_d2 = 1`` at 1 s; printed gravity."""
 

@@ -1,7 +1,7 @@
-"""Benchmark suite of issue 9: the RFTSC-2link workload against a C reference and the usual
+"""Benchmark suite: the RFTSC-2link workload against a C reference and the usual
 Python tools (``make bench`` -> ``python benchmarks/run.py --out out/bench``).
 
-Workload (seed 004 Case 4, spec-004 §10): Zhao et al. RFTSC, law (17) with rule (8),
+Workload (zhao2010 Case 4, docs/papers/zhao2010.md §10): Zhao et al. RFTSC, law (17) with rule (8),
 K = 1.8, alpha = 3/5, on the Feng–Yu–Man arm with 20 % mass error, 10 sin(100 t) on both
 joints for 3.5 <= t <= 5 s, steps q1d = 1 (t = 0), q2d = 1 (t = 1 s); 10 s, sampled data
 (torque held over each tick), classical RK4. Single runs from x0 = 0 at dt = 1e-4 and 1e-3;
@@ -485,7 +485,7 @@ def _find(g: Group, prefix: str) -> Row | None:
 
 
 def bar(gs: list[Group], compile_rows: list[dict]) -> list[tuple[str, str, str]]:
-    """(criterion, measured, verdict) for the bar of issue 9."""
+    """(criterion, measured, verdict) for the bar."""
     out = []
     single = next(g for g in gs if g.kind == "single" and g.dt == 1e-4)
     c = _find(single, "C strict")
@@ -523,10 +523,10 @@ def bar(gs: list[Group], compile_rows: list[dict]) -> list[tuple[str, str, str]]
 
 
 def write_report(path: Path, gs: list[Group], compile_rows, mach: dict, args, wall_s: float):
-    L = ["# Benchmarks: RFTSC-2link (issue 9)", ""]
+    L = ["# Benchmarks: RFTSC-2link", ""]
     L += [
         f"Measured {mach['date_utc']} by `benchmarks/run.py` ({'quick' if args.quick else 'default'} settings, {wall_s:.0f} s wall).",
-        "Workload: seed 004 Case 4 (Zhao et al., RFTSC law (17) with rule (8), K = 1.8, α = 3/5, Feng–Yu–Man arm, "
+        "Workload: zhao2010 Case 4 (Zhao et al., RFTSC law (17) with rule (8), K = 1.8, α = 3/5, Feng–Yu–Man arm, "
         "20 % mass error, 10 sin(100 t) on 3.5–5 s), 10 s, sampled data, RK4.",
         "Every ratio is a ratio of medians measured in this one process (repeats interleaved round-robin). "
         f"Rows with the same discretisation as C were checked against the strict C reference to {AGREE_TOL:g} "

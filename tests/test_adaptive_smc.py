@@ -1,4 +1,4 @@
-"""Adaptive fixed-time SMC (26)-(30) of seed 002 on integrator chains of order 2, 3, 4."""
+"""Adaptive fixed-time SMC (26)-(30) of auv2019 on integrator chains of order 2, 3, 4."""
 
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ from timebound.signals import Sinusoid, SinusoidalDisturbance
 
 
 def closed_form_exponents(n: int, gamma: float) -> np.ndarray:
-    """Spec-002 §4: gamma_i = (1 + n kappa) / (1 + (i - 1) kappa), kappa = (gamma - 1)/(n - (n - 1) gamma)."""
+    """docs/papers/auv2019.md §4: gamma_i = (1 + n kappa) / (1 + (i - 1) kappa), kappa = (gamma - 1)/(n - (n - 1) gamma)."""
     kappa = (gamma - 1) / (n - (n - 1) * gamma)
     i = np.arange(1, n + 1)
     return (1 + n * kappa) / (1 + (i - 1) * kappa)
@@ -83,7 +83,7 @@ CHAINS = {2: ([2.0, 3.0], [1.0], 0.9), 4: ([24.0, 50.0, 35.0, 10.0], [1.0, 3.0, 
 def test_chain_tracking_and_lemma4_bound(n):
     """Chains of order 2 and 4 with f = -0.5 x_n, g = 2. (i) D = 0 and sigma(0) = 0: D_hat = 0 and
     s = u_n = 0, so the error obeys (36) and must settle within bound (18) of Lemma 4.
-    (ii) d = 0.5 sin 2t: tracking to 1e-3 and the identity s = u_n + (D - D_hat) (spec-002 §6)."""
+    (ii) d = 0.5 sin 2t: tracking to 1e-3 and the identity s = u_n + (D - D_hat) (docs/papers/auv2019.md §6)."""
     k, c, gamma_n = CHAINS[n]
     plant = IntegratorChain(n, f=_drift, g=_gain)
     model = LumpedChainModel(plant)

@@ -1,4 +1,4 @@
-"""`timebound reproduce auv2019` (seed 002): scenarios, the fast reproduction in the default run,
+"""`timebound reproduce auv2019` (auv2019): scenarios, the fast reproduction in the default run,
 the full one (and a step-size check) as slow tests."""
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ def test_reproduce_fast(tmp_path):
     rep = run_paper("auv2019", tmp_path, fast=True)
     c = _claims(rep)
     assert not rep.regressions, [(r.id, r.measured) for r in rep.regressions]
-    # acceptance (issue 6): depth < 1e-2 by 7 s, observer within 1 % by 2 s, dead-zone < 1e-2 after 15 s
+    # acceptance: depth < 1e-2 by 7 s, observer within 1 % by 2 s, dead-zone < 1e-2 after 15 s
     for cid in ("C1", "C2", "C3", "C4", "C6", "C9"):
         assert c[cid].verdict == "pass", (cid, c[cid].measured)
     for cid in ("F1", "F2", "F3", "F4", "F7", "F9"):
@@ -73,7 +73,7 @@ def test_reproduce_full(tmp_path):
     # the residual of eta = 6 < sup|D'| and its disappearance with eta = 10 (1e-3 of max|D|)
     assert m.loc["B_x001", "resid_15_20"] > 1e-2
     assert m.loc["B_eta10_x001", "resid_15_20"] < 1e-3 * m.loc["B_x001", "max_D"]
-    # the printed gamma order reproduces the spec's independent check (spec-002 §11: 6.18/10.9 s, 6.01/10.5 s)
+    # the printed gamma order reproduces the spec's independent check (docs/papers/auv2019.md §11: 6.18/10.9 s, 6.01/10.5 s)
     assert m.loc["B_printed_gamma_x001", "T_e1_1e-2"] == pytest.approx(6.18, abs=0.05)
     assert m.loc["B_printed_gamma_x111", "T_e1_1e-3"] == pytest.approx(10.5, abs=0.1)
 

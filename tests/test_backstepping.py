@@ -1,9 +1,9 @@
-"""Tests of the backstepping laws of Zhao et al. (seed 004) and Hong et al.'s nonsmooth PD.
+"""Tests of the backstepping laws of Zhao et al. (zhao2010) and Hong et al.'s nonsmooth PD.
 
-Independent sources: hand-computed torques from the paper's parameters (spec-004 §9.2, §12),
+Independent sources: hand-computed torques from the paper's parameters (docs/papers/zhao2010.md §9.2, §12),
 Lyapunov identities (14) and (23) evaluated through the *plant's* forward dynamics, the
 closed form of the linear ASC loop (matrix exponential), a plain-NumPy RK4 integration of
-the closed loop (9), and the Theorem 1 numbers derived in spec-004 §4.4.
+the closed loop (9), and the Theorem 1 numbers derived in docs/papers/zhao2010.md §4.4.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ def _sig(x, a):
 
 
 def _mass_numpy(m1, m2, q2, r1=1.0, r2=0.8, J1=5.0, J2=5.0):
-    """Spec-004 §9.1 inertia matrix, written out again (second implementation)."""
+    """docs/papers/zhao2010.md §9.1 inertia matrix, written out again (second implementation)."""
     a11 = (m1 + m2) * r1**2 + m2 * r2**2 + 2 * m2 * r1 * r2 * np.cos(q2) + J1
     a12 = m2 * r2**2 + m2 * r1 * r2 * np.cos(q2)
     a22 = m2 * r2**2 + J2
@@ -93,7 +93,7 @@ def test_virtual_control_rate_is_the_time_derivative_of_phi():
 
 # --------------------------------------------------------------------------- printed peak torques at t = 0
 def test_rftsc_initial_torque_matches_hand_computation():
-    """spec-004 §9.2/§12: tau_1(0) = 9.288 * 3.561 + 25.09 + 0.86 = 59.03 N m (RFTSC, K = 1.8)."""
+    """docs/papers/zhao2010.md §9.2/§12: tau_1(0) = 9.288 * 3.561 + 25.09 + 0.86 = 59.03 N m (RFTSC, K = 1.8)."""
     nom = feng_yu_man_arm(0.4, 1.2)
     ctrl = RFTSC(nom, 1.8, 1.8, ALPHA, (0.9, 0.1, 0.1))
     ref = jnp.array([[1.0, 0.0]])
@@ -207,7 +207,7 @@ def test_robust_term_unit_vector_and_boundary_layer():
 
 
 def test_uncertainty_bound_at_set_point_is_1_04():
-    """spec-004 finding 4: b0 + b1 ||(1, 1)|| = 0.9 + 0.1 sqrt(2) = 1.0414."""
+    """docs/papers/zhao2010.md finding 4: b0 + b1 ||(1, 1)|| = 0.9 + 0.1 sqrt(2) = 1.0414."""
     assert float(uncertainty_bound(jnp.ones(2), jnp.zeros(2), jnp.array([0.9, 0.1, 0.1]))) == pytest.approx(
         0.9 + 0.1 * np.sqrt(2), rel=1e-14
     )

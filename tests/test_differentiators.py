@@ -1,4 +1,4 @@
-"""Fixed-time differentiator (37) of seed 002."""
+"""Fixed-time differentiator (37) of auv2019."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ def exact(t):
 
 def test_default_exponents_and_gains():
     d = FixedTimeDifferentiator(3, lam=5.0)
-    np.testing.assert_allclose(d.a, [0.75, 0.5, 0.25])  # spec-002 §7 (public implementation)
+    np.testing.assert_allclose(d.a, [0.75, 0.5, 0.25])  # docs/papers/auv2019.md §7 (public implementation)
     np.testing.assert_allclose(d.b, [1.25, 1.5, 1.75])
     np.testing.assert_allclose(d.k, [15.0, 75.0, 125.0])  # (s + 5)^3
     # a = b = 1: the error system is linear with characteristic polynomial (s + lam)^3 -> Hurwitz
@@ -59,7 +59,7 @@ def test_sinusoid_leaves_small_residual():
     late = t > 10
     assert np.max(np.abs(xi[late, 1] - np.cos(t[late]))) < 1e-3
     res2 = np.max(np.abs(xi[late, 2] + np.sin(t[late])))
-    assert 1e-4 < res2 < 5e-2  # a_n > 0: not exact when y''' != 0 (spec-002 §7)
+    assert 1e-4 < res2 < 5e-2  # a_n > 0: not exact when y''' != 0 (docs/papers/auv2019.md §7)
 
 
 @pytest.mark.parametrize("kw, word", [({"a": 0.5}, "a="), ({"b": 0.9}, "b="), ({"lam": -1.0}, "lam="), ({"order": 0}, "order=")])
@@ -91,7 +91,7 @@ def test_differentiated_reference_matches_the_offline_run():
 
 @pytest.mark.slow
 def test_differentiated_reference_closes_a_loop():
-    """A chain controller with ref_order = 2 (the adaptive SMC of seed 002 on x'' = u + d) tracks
+    """A chain controller with ref_order = 2 (the adaptive SMC of auv2019 on x'' = u + d) tracks
     the true signal when its reference derivatives come from (37)."""
     import timebound as tb
     from timebound.controllers.adaptive_smc import AdaptiveFixedTimeSMC, attach_oracle

@@ -1,4 +1,4 @@
-"""Auxiliary-variable FTDO (Wang et al. 2024, (21)–(22); spec-001 §7.1): constants of the
+"""Auxiliary-variable FTDO (Wang et al. 2024, (21)–(22); docs/papers/wang2024.md §7.1): constants of the
 fixed-time proof, the gain condition, the practical (tanh) error bound and the per-joint
 comparison bounds on the convergence of ``xi``, checked against closed forms."""
 
@@ -29,7 +29,7 @@ def ftdo(model=None, **kw):
 
 
 def test_min_injection_slope_matches_spec_and_autodiff():
-    """kappa_min = 40.9 1/s at |xi| ≈ 0.48 (spec-001 §7.1); second source: jax.grad of (21) on a grid."""
+    """kappa_min = 40.9 1/s at |xi| ≈ 0.48 (docs/papers/wang2024.md §7.1); second source: jax.grad of (21) on a grid."""
     obs = ftdo()
     kappa = obs.min_injection_slope()
     assert kappa == pytest.approx([40.9, 40.9], abs=0.05)
@@ -60,7 +60,7 @@ def test_gain_condition_against_the_stated_disturbance_bound():
     assert not paper.settling_time_bound([7.01, 31.9]).applicable
     with pytest.raises(ValueError, match="mu4"):
         paper.require_gain_condition(31.9)
-    # the consistent fix of spec-001 §7.1: sign(xi) and mu4 = 35 >= 31.9
+    # the consistent fix of docs/papers/wang2024.md §7.1: sign(xi) and mu4 = 35 >= 31.9
     fixed = ftdo(mu4=35.0, switching="sign")
     assert fixed.check_gain_condition([7.01, 31.9]).satisfied
     fixed.require_gain_condition([7.01, 31.9])
@@ -115,7 +115,7 @@ def test_sign_variant_converges_within_the_comparison_bounds_and_To():
 def test_tanh_variant_meets_its_practical_bound_on_a_three_joint_arm():
     """Generic n: a 3-joint manipulator with constant inertia diag(m) and a disturbance
     w = a sin(omega t): varpi = a/m sin(omega t), sup|varpi'| = a omega / m (closed form), so
-    |varpi - varpi_hat| must settle below a omega / (m kappa_min) (spec-001 §7.1)."""
+    |varpi - varpi_hat| must settle below a omega / (m kappa_min) (docs/papers/wang2024.md §7.1)."""
     m = jnp.array([0.5, 1.0, 2.0])
     arm = Manipulator(n=3, mass_matrix_fn=lambda q: jnp.diag(m), gravity_fn=lambda q: jnp.zeros(3),
                       coriolis_fn=lambda q, qd: jnp.zeros((3, 3)))

@@ -1,5 +1,5 @@
-"""Integral FTSM (Wang et al. 2024, (11)/(26) + (13)/(28); spec-001 §6) and the [30]
-placeholder (spec-001 §8), checked against closed forms and quadratures.
+"""Integral FTSM (Wang et al. 2024, (11)/(26) + (13)/(28); docs/papers/wang2024.md §6) and the [30]
+placeholder (docs/papers/wang2024.md §8), checked against closed forms and quadratures.
 
 The plant is a 2-joint double integrator written as a manipulator (``M = I``, ``C = G = 0``),
 so the closed loop reduces exactly to the reconstructed sliding/reaching dynamics.
@@ -20,7 +20,7 @@ from timebound.plants import Manipulator
 from timebound.signals import Constant
 from timebound.sim import ClosedLoop, SimConfig, simulate
 
-# the paper's table (spec-001 §5)
+# the paper's table (docs/papers/wang2024.md §5)
 A1, A2, B1, B2 = 7.0, 3.0, 5.0, 7.0
 R_LO, R_HI = 7 / 9, 9 / 5
 K1, P_HI, K2, P_LO, K3, K4, L3 = 100.0, 5 / 3, 16.0, 7 / 9, 2.0, 10.0, 5.0
@@ -61,7 +61,7 @@ def test_velocity_exponents_keep_the_surface_homogeneous():
 
 
 def test_theorem1_constants_and_T1_match_spec():
-    """spec-001 §6.3: A = 2^(8/9) 16 = 29.63, B = 200, p = 8/9, q = 4/3, T1 = 0.3037 + 0.0150."""
+    """docs/papers/wang2024.md §6.3: A = 2^(8/9) 16 = 29.63, B = 200, p = 8/9, q = 4/3, T1 = 0.3037 + 0.0150."""
     c = ftsm().reaching_constants()
     assert c["A"] == pytest.approx(2 ** (8 / 9) * 16, rel=1e-12)
     assert c["A"] == pytest.approx(29.63, abs=5e-3)
@@ -75,7 +75,7 @@ def test_theorem1_constants_and_T1_match_spec():
 
 def test_T1_bounds_the_exact_supremum_of_the_reaching_time():
     """Per joint, law (13) without disturbance is S' = -k1 sig^(5/3) S - k2 sig^(7/9) S; its
-    exact supremal reaching time (quadrature to infinity) is 0.198 s (spec-001 review)."""
+    exact supremal reaching time (quadrature to infinity) is 0.198 s (docs/papers/wang2024.md review)."""
     R = lambda s: K1 * s**P_HI + K2 * s**P_LO  # noqa: E731
     sup = quad_log(lambda s: 1 / R(s), 1e-80, 1e80)
     assert sup == pytest.approx(0.198, abs=1e-3)
@@ -103,7 +103,7 @@ def test_reaching_time_matches_quadrature_and_stays_below_T1(law):
 
 
 def test_sliding_phase_follows_the_reconstructed_sliding_dynamics():
-    """With S(0) = 0 the error obeys e'' = -Psi(e, e') (spec-001 §6.1); compared with an
+    """With S(0) = 0 the error obeys e'' = -Psi(e, e') (docs/papers/wang2024.md §6.1); compared with an
     independent adaptive integration (scipy, rtol 1e-11) of that ODE."""
     ctrl = ftsm(initial_surface=0.0)
     sys = ClosedLoop(plant=DOUBLE_INTEGRATOR, controller=ctrl, reference=Constant([0.0, 0.0]))
@@ -126,7 +126,7 @@ def test_sliding_phase_follows_the_reconstructed_sliding_dynamics():
 
 
 def test_reference_ftsm30_slides_on_its_terminal_surface():
-    """Placeholder of [30] (spec-001 §8): starting on S30 = 0, e1' = -alpha1 sig^r e1 - beta1 sig^R e1,
+    """Placeholder of [30] (docs/papers/wang2024.md §8): starting on S30 = 0, e1' = -alpha1 sig^r e1 - beta1 sig^R e1,
     whose time from e0 to 1e-2 is int de / (alpha1 e^r + beta1 e^R)."""
     ctrl = ReferenceFTSM30(DOUBLE_INTEGRATOR, A1, B1, R_LO, R_HI, K1, P_HI, K2, P_LO, K4)
     e0 = np.array([0.8, -0.05])

@@ -1,11 +1,11 @@
-"""FxTESDO (Gao et al. 2021, eq. (6); spec-000 §3) and the linear ESO baseline.
+"""FxTESDO (Gao et al. 2021, eq. (6); docs/papers/gao2021.md §3) and the linear ESO baseline.
 
 Independent checks: closed forms of the exponent rule (C1) and of lambda_M for the point-mass
 arm; Routh–Hurwitz of A(q) (C2) against its eigenvalues; the algebraic identity
 "observer (6) minus plant = error system (8)" on random states (2 and 3 joints); exact
 recovery of a constant disturbance; the closed-loop settling times of the spec's
-independent numpy check (spec-000 R4(b)); homogeneity of the 0-limit approximation against
-catalogue entry 15 (settling-time-bounds.md); the linear ESO against expm of its linear
+independent numpy check (docs/papers/gao2021.md R4(b)); homogeneity of the 0-limit approximation against
+catalogue entry 15 (docs/settling-time-bounds.md); the linear ESO against expm of its linear
 error dynamics.
 """
 
@@ -90,7 +90,7 @@ def test_c1_violations_raise_naming_the_field(alpha, beta, field):
 def test_lambda_M_of_the_point_mass_arm_is_the_closed_form():
     lam_m, lam_M = inverse_inertia_bounds(point_mass_arm())
     assert lam_M == pytest.approx(LAM_M, rel=1e-9)
-    assert lam_m == pytest.approx(1 / LAM_M, rel=1e-9)  # 3 - 2 sqrt 2, also at q2 = 0 (spec-000 R1)
+    assert lam_m == pytest.approx(1 / LAM_M, rel=1e-9)  # 3 - 2 sqrt 2, also at q2 = 0 (docs/papers/gao2021.md R1)
     assert FxTESDO(point_mass_arm(), 30, 300, 1000, 0.8, 1.2).lambda_M == pytest.approx(LAM_M, rel=1e-9)
 
 
@@ -159,7 +159,7 @@ def test_three_joint_observer_gain_condition_uses_the_searched_bound():
 # ----------------------------------------------------------------------------- homogeneity (entry 15)
 def test_zero_limit_settling_time_scales_as_catalogue_entry_15():
     """f_0 (alpha-terms only) is homogeneous of degree alpha - 1 for r_0: T(Lambda_l x0) =
-    l^(1 - alpha) T(x0) (settling-time-bounds.md entry 15), with the band dilated too."""
+    l^(1 - alpha) T(x0) (docs/settling-time-bounds.md entry 15), with the band dilated too."""
     arm = point_mass_arm()
     obs = FxTESDO(arm, 30, 300, 1000, 0.8, 1.2)
     r = np.tile(np.asarray(obs.weights_zero)[:, None], (1, 2)).reshape(-1)
@@ -188,7 +188,7 @@ def test_zero_limit_settling_time_scales_as_catalogue_entry_15():
 # ----------------------------------------------------------------------------- closed loop
 @pytest.fixture(scope="module")
 def constant_d_batch():  # one compiled batch (~10-20 s on a loaded 2-core machine): the tests using it are slow
-    """S4 loop (spec-000 §6) with a constant d = (1, 2) N m and x3_hat(0) = d + s (1, -0.5)."""
+    """S4 loop (docs/papers/gao2021.md §6) with a constant d = (1, 2) N m and x3_hat(0) = d + s (1, -0.5)."""
     arm = point_mass_arm()
     ref = Sinusoid([1.0, 1.0], 1.0, [0.0, np.pi / 2])
     dist = SinusoidalDisturbance([0.0, 0.0], 1.0, 0.0, [1.0, 2.0])
@@ -218,7 +218,7 @@ def test_constant_disturbance_is_recovered_exactly(constant_d_batch):
 
 @pytest.mark.slow
 def test_closed_loop_settling_times_match_the_independent_check(constant_d_batch):
-    """Last time with ||d_hat - d||_inf > 1e-3: spec-000 R4(b) (independent numpy, adaptive DP5)."""
+    """Last time with ||d_hat - d||_inf > 1e-3: docs/papers/gao2021.md R4(b) (independent numpy, adaptive DP5)."""
     spread, results = constant_d_batch
     spec = {1e-2: 0.063, 1.0: 0.424, 1e2: 1.70}
     from timebound.metrics import settling_time

@@ -1,10 +1,10 @@
-"""FxTIDTC (Gao et al. 2021, eq. (19); spec-000 §4).
+"""FxTIDTC (Gao et al. 2021, eq. (19); docs/papers/gao2021.md §4).
 
 Independent checks: the exponent recurrence (C4) in closed form; the closed loop on the
 exact model against a scipy integration of the decoupled error system (20) (2 and 3 joints);
-the Lyapunov function of spec-000 §4.2 decreasing at the predicted rate; the settling times
+the Lyapunov function of docs/papers/gao2021.md §4.2 decreasing at the predicted rate; the settling times
 of the spec's independent check (§9) and the catalogue bound of entry 13
-(settling-time-bounds.md); the steady offset without compensation (scalar root) and exact
+(docs/settling-time-bounds.md); the steady offset without compensation (scalar root) and exact
 cancellation with a perfect estimate.
 """
 
@@ -97,7 +97,7 @@ def test_exact_model_gives_the_predicted_error_dynamics(which):
         pred = _scipy_error_system(c, a, b, -r0[0, j], -r0[1, j], res.time)
         np.testing.assert_allclose(res["e"][:, j], pred, atol=2e-6)
     if which == "2-link":
-        # spec-000 §9: S1 metrics of the independent numpy check
+        # docs/papers/gao2021.md §9: S1 metrics of the independent numpy check
         from timebound.metrics import settling_time
 
         ts = settling_time(res.time, res["e"], 0.01)
@@ -156,7 +156,7 @@ def test_fixed_time_settling_matches_the_independent_check_and_entry_13_bound():
     ctrl = FxTIDTC(point_mass_arm(), 20, 10, 0.8, 1.2)
     s = (0.1, 1.0, 10.0, 100.0, 1e3, 1e4)
     T = controller_error_settling(ctrl, s)
-    np.testing.assert_allclose(T, [1.34, 2.34, 3.19, 3.66, 3.91, 4.04], atol=0.02)  # spec-000 §9 (independent numpy)
+    np.testing.assert_allclose(T, [1.34, 2.34, 3.19, 3.66, 3.91, 4.04], atol=0.02)  # docs/papers/gao2021.md §9 (independent numpy)
     assert T[4] < 2 * T[1]  # A3: T(1000) < 2 T(1)
     assert np.all(np.diff(np.diff(T)) < 0)  # increments shrink
     bound = bi_limit_chain_bound((20.0, 10.0), (20.0, 10.0), 0.8, 1.2)

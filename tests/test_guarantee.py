@@ -110,7 +110,7 @@ def test_default_observer_and_context_validation():
 
 
 def test_rftsc_case2_reports_A3_against_spec_004_finding_4():
-    """spec-004 finding 4 / claim C14: at the set-point q_d = (1, 1) of Case 2 the lumped
+    """docs/papers/zhao2010.md finding 4 / claim C14: at the set-point q_d = (1, 1) of Case 2 the lumped
     uncertainty is the gravity mismatch, ||rho|| = 1.50 N m > b0 + b1 ||q_d|| = 0.9 + 0.1 sqrt(2) = 1.04."""
     system, x0, cfg = _build("zhao2010/case2", None, {"reference.params.delay": [0.0, 0.0]})
     g = loop_guarantee(system, x0[None], 0.0, cfg.t1, 1e-3)
@@ -126,7 +126,7 @@ def test_rftsc_case2_reports_A3_against_spec_004_finding_4():
 
 
 def test_ftdo_gain_condition_names_mu4_against_varpi_bar():
-    """spec-001 §7.1: mu4 = 7 against varpi_bar = 31.9 rad/s² (joint 2) fails by a factor 4.6;
+    """docs/papers/wang2024.md §7.1: mu4 = 7 against varpi_bar = 31.9 rad/s² (joint 2) fails by a factor 4.6;
     with mu4 = 40 and sign switching the bound is Lemma 1 (entry 3) for the FTDO error,
     written out here: A = 2^p mu2, B = 2^q n^((1-l1)/2) mu1, p = (1+l2)/2, q = (1+l1)/2,
     T = 1/(A (1-p)) + 1/(B (q-1))."""

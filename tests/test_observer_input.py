@@ -1,4 +1,4 @@
-"""Observers see the applied input when they say so (issue 15, "Also").
+"""Observers see the applied input when they say so.
 
 An observer built with ``input="applied"`` receives ``actuator(t, u)`` (after saturation,
 dead-zone and faults); with ``input="commanded"`` (the default) it receives ``u``. The
@@ -52,7 +52,7 @@ class InputIntegral(AbstractObserver):
         return {"seen_integral": s[0], "seen_u": u[0]}
 
 
-# dead-zone of seed 002 (6): slope 2, b_r = 0.5: DZ(1.5) = 2 (1.5 - 0.5) = 2.0
+# dead-zone of auv2019 (6): slope 2, b_r = 0.5: DZ(1.5) = 2 (1.5 - 0.5) = 2.0
 DZ = DeadZone(2.0, 0.5, -0.5)
 
 

@@ -1,5 +1,5 @@
 """Bad output locations are reported before any computing, with their own exit code
-(issue 15 item 6, issue 14 items 3 and 4); written files respect the umask."""
+; written files respect the umask."""
 
 from __future__ import annotations
 

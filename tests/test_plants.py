@@ -70,7 +70,7 @@ def test_printed_gravity_differs_and_has_no_potential():
     printed, physical = feng_yu_man_arm(gravity_form="printed"), feng_yu_man_arm(gravity_form="physical")
     q = jnp.array([0.3, 1.1])
     assert abs(float(printed.gravity(q)[0] - physical.gravity(q)[0])) > 1.0
-    # equal wherever cos q1 = cos q2 (spec-004 §9.2: the set-point q = (1, 1))
+    # equal wherever cos q1 = cos q2 (docs/papers/zhao2010.md §9.2: the set-point q = (1, 1))
     np.testing.assert_allclose(printed.gravity(jnp.array([1.0, 1.0])), physical.gravity(jnp.array([1.0, 1.0])))
     with pytest.raises(ValueError, match="potential"):
         printed.potential_energy(q)
@@ -79,7 +79,7 @@ def test_printed_gravity_differs_and_has_no_potential():
 
 
 def test_feng_numbers_from_spec():
-    # spec-004 §12: alpha11 = 9.288, alpha12 = 1.728, alpha22 = 5.768 at q = 0 (nominal masses 0.4/1.2)
+    # docs/papers/zhao2010.md §12: alpha11 = 9.288, alpha12 = 1.728, alpha22 = 5.768 at q = 0 (nominal masses 0.4/1.2)
     M = feng_yu_man_arm(0.4, 1.2).mass_matrix(jnp.zeros(2))
     np.testing.assert_allclose(M, [[9.288, 1.728], [1.728, 5.768]], rtol=1e-12)
     # G0(0) = 9.8 (1.6 + 0.96) = 25.088 for the nominal masses
@@ -87,7 +87,7 @@ def test_feng_numbers_from_spec():
 
 
 def test_vertical_arm_numbers_from_spec():
-    # spec-001 §3.3: G(0, 0.14) = [7.632, 1.280], cond(M) = 64.6
+    # docs/papers/wang2024.md §3.3: G(0, 0.14) = [7.632, 1.280], cond(M) = 64.6
     arm = vertical_arm()
     q = jnp.array([0.0, 0.14])
     np.testing.assert_allclose(arm.gravity(q), [7.632, 1.280], atol=5e-4)

@@ -1,4 +1,4 @@
-"""PTNDO (seed 003, eqs. (16)–(22); spec-003 §3): the estimate against an independent
+"""PTNDO (ptsmc2025, eqs. (16)–(22); docs/papers/ptsmc2025.md §3): the estimate against an independent
 formula, the predefined observer time T_o against independent (scipy) integrations of the
 error equation from many and very large sigma(0), the 1/b scaling of A4, and the lumped
 disturbance of eq. (4) against its closed form in a closed-loop run."""
@@ -37,7 +37,7 @@ def test_estimate_matches_the_formula():
 
 
 def _error_time(obs, sigma0, D, b=1.0, level=0.0, t_max=2.0):
-    """Integrate sigma' = D(t) - b D_hat(sigma) (spec-003 §3, A4) with scipy; the first time
+    """Integrate sigma' = D(t) - b D_hat(sigma) (docs/papers/ptsmc2025.md §3, A4) with scipy; the first time
     |sigma| <= level (0: the first zero crossing), and the trajectory after it."""
     f = jax.jit(lambda s: obs.estimate(jnp.zeros(1), jnp.stack([jnp.zeros(()), s]))[0])
     est = lambda s: float(f(jnp.asarray(s)))  # noqa: E731
@@ -71,7 +71,7 @@ def test_layer_variant_reaches_the_layer_within_T_o(sigma0):
 
 
 def test_uncertain_input_gain_scales_the_time_by_one_over_b():
-    # spec-003 §3 review (A4): sigma' = D_a - b D_hat(sigma). With D_a = 0 the time is exactly
+    # docs/papers/ptsmc2025.md §3 review (A4): sigma' = D_a - b D_hat(sigma). With D_a = 0 the time is exactly
     # (time for b = 1) / b (a time rescaling); with |D_a| <= 8 it stays below T_o b_min / b;
     # gains scaled by 1/b_min restore the b = 1 time. (The spec's 0.215 / 0.280 / 0.349 s come
     # from an unstated D_a with |D_a| <= 8; ours, 8 sin 3t, gives 0.217 / 0.291 / 0.381 s.)

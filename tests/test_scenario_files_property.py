@@ -1,4 +1,4 @@
-"""Property test over scenario *files* (issue 15, "Also"): a packaged TOML file with one
+"""Property test over scenario *files*: a packaged TOML file with one
 value replaced (wrong type, sign, NaN/inf, huge, empty, wrong length), one line deleted, a
 junk line added or its bytes cut either loads and builds into a loop whose sizes fit
 (``ClosedLoop.check``, before tracing), or raises :class:`ScenarioError` with a field, a

@@ -137,7 +137,7 @@ def test_unstable_laws_on_the_two_link_arm_are_diverged(name):
 
 
 def test_barrier_controller_outside_its_set_is_left_domain():
-    # seed 003 (ptsmc2025 Example A, case 2) with k_b = 5: x(0) = 2 gives |s(0)| >= k_b (the
+    # ptsmc2025 (ptsmc2025 Example A, case 2) with k_b = 5: x(0) = 2 gives |s(0)| >= k_b (the
     # BLF is undefined there); x(0) = 0.2 is inside and runs "ok".
     system, _, cfg = load_scenario("ptsmc2025/example_a").case("case2").build()
     system = eqx.tree_at(lambda s: s.controller.k_b, system, jnp.array([5.0]))

@@ -1,4 +1,4 @@
-"""Every packaged scenario and every case runs from ``timebound simulate`` (issue 15, item 5).
+"""Every packaged scenario and every case runs from ``timebound simulate``.
 
 Both auv2019 scenarios used to crash there: ``Scenario.build()`` did not attach the
 controller's simulation oracle that the paper's reproduce code attached by hand.
@@ -17,7 +17,7 @@ from timebound.cli import main
 from timebound.scenarios import load_scenario, packaged_scenarios
 
 
-# in the default run: both auv2019 files (the crash of issue 15 item 5) and the first file of
+# in the default run: both auv2019 files (the crash item 5) and the first file of
 # every other paper; every other scenario and case (31 distinct structures, 83 runs in all,
 # 20-60 s of compilation each on a loaded machine) runs with -m slow.
 def _runs():

@@ -1,4 +1,4 @@
-"""URED observer (spec-002 §10) against the FTSMDO on Lemma 3's scalar system."""
+"""URED observer (docs/papers/auv2019.md §10) against the FTSMDO on Lemma 3's scalar system."""
 
 from __future__ import annotations
 
@@ -35,7 +35,7 @@ def _run(x0, D0, amp=0.0):
 
 def test_uniform_in_the_disturbance_initial_state():
     """With the like-for-like gains of the scenario (k1 mu1 = 4, k2 mu1^2/2 = 6) the FTSMDO cannot
-    converge before |zeta0|/eta (= 166.7 s for zeta0 = 1000, spec-002 §3); the URED's linear and
+    converge before |zeta0|/eta (= 166.7 s for zeta0 = 1000, docs/papers/auv2019.md §3); the URED's linear and
     quadratic correction terms make it uniform: it converges within ~1 s for zeta0 = 10 ... 1000."""
     T = []
     for D0 in (10.0, 1000.0):

@@ -1,5 +1,5 @@
 """Bad input is a clear error naming the field, never a silent accept or a raw traceback
-(issue 15 items 1, 8 and 9).
+.
 
 * physical parameters are validated when a block is built (positive masses and lengths,
   finite values, NaN delays and fault times rejected), but not under ``jit``/``vmap``;
@@ -202,7 +202,7 @@ def test_python_api_accepts_numpy_scalars():
     assert float(build_block("plant", spec, "plant").m2) == 2.0
 
 
-# ------------------------------------------------------------------ issue 14 item 2: sizes checked at build time
+# ------------------------------------------------------------------ sizes checked at build time
 
 
 @pytest.mark.parametrize(

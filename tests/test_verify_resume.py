@@ -1,4 +1,4 @@
-"""Resume trusts only chunks that pass their fingerprint check (issue 15, item 7).
+"""Resume trusts only chunks that pass their fingerprint check.
 
 A small packaged campaign (the PD double integrator, 12 runs in 3 chunks of 4) is run
 once; chunk files are then emptied, truncated, replaced by another seed's chunk or edited,

@@ -1,4 +1,4 @@
-"""Construction-time checks of physical parameters (issue 15, item 1).
+"""Construction-time checks of physical parameters.
 
 Blocks call :func:`check_fields` from their equinox ``__check_init__``: masses, lengths
 and inertias must be positive, every parameter finite, and a violation is a ``ValueError``

@@ -45,7 +45,7 @@ class Saturation(AbstractActuator):
 
 class DeadZone(AbstractActuator):
     """Dead-zone ``D(u) = m (u - b_r)`` for ``u >= b_r``, ``0`` on ``(b_l, b_r)``,
-    ``m (u - b_l)`` for ``u <= b_l`` (seed 002, eqs. (6)–(7))."""
+    ``m (u - b_l)`` for ``u <= b_l`` (auv2019, eqs. (6)–(7))."""
 
     slope: Float[Array, " nu"]
     b_right: Float[Array, " nu"]
@@ -69,7 +69,7 @@ class ActuatorFault(AbstractActuator):
     """Loss of effectiveness and bias: ``u_a = rho(t) u + bias(t)``.
 
     ``rho`` drops from 1 to ``effectiveness`` and the ``bias`` switches on at ``t_fault``
-    (seed 003; spec-003). ``effectiveness`` in (0, 1].
+    (ptsmc2025; docs/papers/ptsmc2025.md). ``effectiveness`` in (0, 1].
     """
 
     effectiveness: Float[Array, " nu"]

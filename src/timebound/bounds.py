@@ -1,6 +1,6 @@
 """Closed-form settling-time bounds with their applicability conditions.
 
-Every entry of the catalogue ``shared/specs/settling-time-bounds.md`` (entries 1–15) is a
+Every entry of the catalogue ``docs/settling-time-bounds.md`` (entries 1–15) is a
 function returning a :class:`BoundResult`: the bound when the entry's conditions hold, or a
 structured "not applicable" naming the failed condition. Notation: ``V >= 0`` is a Lyapunov
 function with ``dV/dt <= -Phi(V)``; then ``T(x0) <= int_0^{V(x0)} dV / Phi(V)`` and the
@@ -247,9 +247,9 @@ _SRC = {
     9: "Jimenez-Rodriguez, Munoz-Vazquez, Sanchez-Torres, Defoort, Loukianov, IEEE TAC 65(6) 2020",
     10: "practical fixed-time lemma (entry 3 with alpha -> theta alpha, beta -> theta beta; primary source not verified)",
     11: "Moreno & Osorio, IEEE TAC 57(4) 2012",
-    12: "seed 002 (Complexity 2019) eq. (12), Lemma 3, attributed to Basin et al. (ref [33])",
-    13: "seed 002 (Complexity 2019) eq. (18), Lemma 4, attributed to its ref [2] (Basin, Shtessel, Aldukali 2016)",
-    14: "seed 002 (Complexity 2019) eq. (31)",
+    12: "auv2019 (Complexity 2019) eq. (12), Lemma 3, attributed to Basin et al. (ref [33])",
+    13: "auv2019 (Complexity 2019) eq. (18), Lemma 4, attributed to its ref [2] (Basin, Shtessel, Aldukali 2016)",
+    14: "auv2019 (Complexity 2019) eq. (31)",
     15: "Bhat & Bernstein, MCSS 17 (2005); Andrieu, Praly, Astolfi, SICON 47 (2008)",
 }
 
@@ -486,7 +486,7 @@ def super_twisting_bound(V0: float, P, Q) -> BoundResult:
 def fixed_time_super_twisting_bound(
     phi1: float, phi2: float, eta: float, p: float, L: float, eps: float | str | None = None
 ) -> BoundResult:
-    """Entry 12: fixed-time super-twisting-like law of seed 002, Lemma 3 (eq. (12), attributed
+    """Entry 12: fixed-time super-twisting-like law of auv2019, Lemma 3 (eq. (12), attributed
     to Basin et al.): ``u = -phi1 sig^(1/2) x - phi2 sig^p x + y``, ``dy/dt = -eta sign x``,
     ``|df/dt| <= L``;
 
@@ -494,8 +494,8 @@ def fixed_time_super_twisting_bound(
 
     with ``M = eta + L``, ``m = eta - L``, ``h(phi1) = 1/phi1 + (2 e/(m phi1))^(1/3)`` (``e``
     Euler's number), any ``eps > 0``; ``eps=None`` takes ``eps* = (phi1/phi2)^(1/(p - 1/2))``,
-    the minimiser of the first factor; ``eps="seed"`` takes the seed's printed
-    ``(phi1/phi2)^(1/(p + 1/2))``, which is not the minimiser (spec-002 §0.3, §12 item 1).
+    the minimiser of the first factor; ``eps="seed"`` takes the paper's printed
+    ``(phi1/phi2)^(1/(p + 1/2))``, which is not the minimiser (docs/papers/auv2019.md §0.3, §12 item 1).
 
     Conditions: ``phi1, phi2 > 0``, ``p > 1``, ``L >= 0``, ``eta > L`` and
     ``phi1 > M h(phi1)``. **Valid only for ``y(t0) + f(t0) = 0``**: in general the settling
@@ -518,7 +518,7 @@ def fixed_time_super_twisting_bound(
     elif isinstance(eps, str):
         if eps != "seed":
             raise ValueError(f"eps={eps!r}: must be a number > 0, None (eps*) or 'seed' ((phi1/phi2)^(1/(p + 1/2)))")
-        eps_v = (phi1 / phi2) ** (1 / (p + 0.5))  # as printed in seed 002; not the minimiser (spec-002 §0.3)
+        eps_v = (phi1 / phi2) ** (1 / (p + 0.5))  # as printed in auv2019; not the minimiser (docs/papers/auv2019.md §0.3)
     else:
         eps_v = _real("eps", eps)
         if not eps_v > 0:
@@ -555,7 +555,7 @@ def bi_limit_chain_bound(
     Q1=None,
     r: float | None = None,
 ) -> BoundResult:
-    """Entry 13: bi-limit homogeneous chain controller of seed 002, Lemma 4 (eq. (18),
+    """Entry 13: bi-limit homogeneous chain controller of auv2019, Lemma 4 (eq. (18),
     attributed to its ref [2]): ``u = -sum k_i sig^(gamma_i) x_i - sum K_i sig^(eta_i) x_i``;
 
     ``T <= lambda_max(P)^rho / (r0 rho) + 1 / (r1 varpi r^varpi)``
@@ -630,11 +630,11 @@ def bi_limit_chain_bound(
 
 
 def cascade_bound(T1: float | BoundResult, T2: float | BoundResult, *, reaching: float | None = None) -> BoundResult:
-    """Entry 14: observer + controller cascade of seed 002, eq. (31): ``T_z <= T1 + T2`` when
+    """Entry 14: observer + controller cascade of auv2019, eq. (31): ``T_z <= T1 + T2`` when
     the observer converges within ``T1`` (entry 12) and the controller within ``T2``
     (entry 13) from the state reached at ``T1``.
 
-    Caveat (catalogue entry 14): the seed's bound is not tight **and incomplete** — it omits
+    Caveat (catalogue entry 14): the paper's bound is not tight **and incomplete** — it omits
     the finite-time reaching of the sliding variable ``s`` (at most ``|u_n(T1)| / eta_s``).
     Pass that reaching time as ``reaching`` to include it; otherwise ``details["reaching"]``
     is ``nan`` to mark the omission. ``T1`` and ``T2`` may be floats or :class:`BoundResult`;

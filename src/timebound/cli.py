@@ -100,7 +100,7 @@ def _cmd_simulate(args) -> int:
 
 
 def _cmd_verify(args) -> int:
-    """``timebound verify``: Monte Carlo check of settling-time bounds (issue 8)."""
+    """``timebound verify``: Monte Carlo check of settling-time bounds."""
     from rich.console import Console
     from rich.table import Table
 

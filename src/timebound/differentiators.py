@@ -1,12 +1,12 @@
-"""Fixed-time (bi-limit homogeneous) differentiator, seed 002 eq. (37) (ref. [34]).
+"""Fixed-time (bi-limit homogeneous) differentiator, auv2019 eq. (37) (ref. [34]).
 
 For a measured signal ``y(t)`` the ``n``-th order differentiator
 
     xi_i' = xi_{i+1} - k_i sig^{a_i}(xi_1 - y) - kappa_i sig^{b_i}(xi_1 - y),   i < n,
     xi_n' =          - k_n sig^{a_n}(xi_1 - y) - kappa_n sig^{b_n}(xi_1 - y),
 
-gives ``xi_i -> y^{(i-1)}``. The seed does not print the exponents ("figured according to
-Theorem 2 in [34]"); the standard bi-limit choice (spec-002 §7) is
+gives ``xi_i -> y^{(i-1)}``. The paper's text does not print the exponents ("figured according to
+Theorem 2 in [34]"); the standard bi-limit choice (docs/papers/auv2019.md §7) is
 
     a_i = i a - (i - 1),  a in (1 - 1/n, 1);      b_i = i b - (i - 1),  b in (1, 1 + eps),
 
@@ -21,7 +21,7 @@ with the default ``a = n/(n+1)``, ``b = (n+2)/(n+1)`` (``a = (3/4, 1/2, 1/4)``,
 that any controller or observer can carry in its own state;
 :func:`differentiate` runs it on a known signal (one ``lax.scan``);
 :class:`DifferentiatedReference` wraps a reference so that any controller receives the
-differentiator's estimates as its reference derivatives (the seed's use of (37) for the
+differentiator's estimates as its reference derivatives (the paper's use of (37) for the
 derivatives of ``z_d``) instead of the exact autodiff derivatives.
 """
 
@@ -116,7 +116,7 @@ def differentiate(
 
 class DifferentiatedReference(AbstractReference):
     """A reference whose value and derivatives are the estimates ``xi_1, ..., xi_n`` of the
-    fixed-time differentiator (37) run on ``signal`` (seed 002, Section 3: the reference
+    fixed-time differentiator (37) run on ``signal`` (auv2019, Section 3: the reference
     derivatives are obtained by the differentiator (37)).
 
     The differentiator of a known signal is causal and does not depend on the loop, so it

@@ -6,9 +6,9 @@ manipulator). Pure functions of time (sinusoids, windows, noise) are in
 physical load into that channel:
 
 * :class:`TipForceDisturbance` — a force at the arm's tip through the tip Jacobian, plus a
-  joint torque (Wang et al. 2024, Section 5; docs/papers/wang2024.md, spec-001 §3.1);
+  joint torque (Wang et al. 2024, Section 5; docs/papers/wang2024.md, docs/papers/wang2024.md §3.1);
 * :class:`ViscousLoad` — a velocity-proportional load torque ``w = -c q'`` (the load of the
-  predefined-time servo study, docs/papers/ptsmc2025.md, spec-003 §8).
+  predefined-time servo study, docs/papers/ptsmc2025.md, docs/papers/ptsmc2025.md §8).
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ __all__ = ["TipForceDisturbance", "ViscousLoad"]
 
 
 class TipForceDisturbance(AbstractDisturbance):
-    """``w(t, x) = -(J(q)^T f(t) + tau_e(t))`` (Wang et al. 2024, Section 5; spec-001 §3.1).
+    """``w(t, x) = -(J(q)^T f(t) + tau_e(t))`` (Wang et al. 2024, Section 5; docs/papers/wang2024.md §3.1).
 
     The paper's disturbance enters as ``M q'' + C q' + G + J^T(q) f + tau_e = tau``: in the
     simulator's channel (``M q'' + C q' + G = tau + w``) that is ``w = -(J^T f + tau_e)``, and
@@ -63,7 +63,7 @@ class TipForceDisturbance(AbstractDisturbance):
 
 class ViscousLoad(AbstractDisturbance):
     """``w = -c q'``: a velocity-proportional load torque, on the left-hand side of the plant
-    (spec-003 §8: ``tau_d = [2 sin t + 0.5 q1'; 2 cos t + 0.5 q2']``). The state is
+    (docs/papers/ptsmc2025.md §8: ``tau_d = [2 sin t + 0.5 q1'; 2 cos t + 0.5 q2']``). The state is
     ``x = (q, q')`` with ``n`` = the length of ``coefficient`` channels."""
 
     coefficient: Float[Array, " n"]

@@ -218,7 +218,7 @@ class GuaranteeContext:
       ``sup_t ||w'(t)||_2`` of the exogenous disturbance (``0``: none; ``None``: unknown);
     * ``lumped_bound`` / ``lumped_rate_bound`` — per-channel bounds on the lumped disturbance
       an observer estimates and on its rate (e.g. ``sup |varpi|`` of Wang et al. 2024,
-      ``L >= sup |D'|`` of seed 002; ``None``: unknown).
+      ``L >= sup |D'|`` of auv2019; ``None``: unknown).
     """
 
     signal: str = "e"

@@ -3,7 +3,7 @@
 * ``sig(x, a) = |x|^a sign(x)`` with value and gradient finite at 0;
 * ``safe_pow(x, a) = |x|^a``, the same guarantee;
 * the Bhat–Bernstein homogeneous exponent recurrence (Bhat & Bernstein 2005;
-  seed 002, Lemma 4), used by bi-limit homogeneous chain controllers;
+  auv2019, Lemma 4), used by bi-limit homogeneous chain controllers;
 * Hurwitz checks of gain polynomials and companion matrices;
 * the continuous Lyapunov equation ``A^T P + P A = -Q``.
 """
@@ -97,7 +97,7 @@ def homogeneous_exponents(n: int, kappa: float) -> np.ndarray:
     """Bhat–Bernstein exponents for an ``n``-th order integrator chain.
 
     ``a_{n+1} = 1``, ``a_n = kappa`` and ``a_{i-1} = a_i a_{i+1} / (2 a_{i+1} - a_i)``
-    (Bhat & Bernstein 2005, Prop. 8.1; seed 002, Lemma 4). Returns ``(a_1, ..., a_n)``.
+    (Bhat & Bernstein 2005, Prop. 8.1; auv2019, Lemma 4). Returns ``(a_1, ..., a_n)``.
     ``kappa`` in ``(1 - eps, 1)`` gives finite-time (negative degree) exponents, and
     ``kappa`` in ``(1, 1 + eps)`` the fixed-time (positive degree) counterpart. Each
     exponent must stay positive; otherwise ``ValueError`` names the failing index.
@@ -123,7 +123,7 @@ def homogeneous_exponents(n: int, kappa: float) -> np.ndarray:
 
 def bi_limit_exponents(n: int, alpha: float, beta: float) -> tuple[np.ndarray, np.ndarray]:
     """Exponents of a bi-limit homogeneous chain: the recurrence for ``alpha < 1`` near 0
-    and for ``beta > 1`` near infinity (fixed-time designs of seeds 000 and 002)."""
+    and for ``beta > 1`` near infinity (fixed-time designs of gao2021 and auv2019)."""
     if not (0 < alpha < 1):
         raise ValueError(f"alpha={alpha!r}: must satisfy 0 < alpha < 1")
     if not beta > 1:

@@ -1,4 +1,4 @@
-"""The predefined-time stability lemma (seed 003, Lemma 3, inequality (7); spec-003 §1).
+"""The predefined-time stability lemma (ptsmc2025, Lemma 3, inequality (7); docs/papers/ptsmc2025.md §1).
 
 Sánchez-Torres form. Let ``0 < p < 1`` and ``T > 0``. If ``V >= 0`` satisfies
 
@@ -11,13 +11,13 @@ then ``V(t) = 0`` for all ``t >= T``, whatever ``V(0)``: ``T`` is the *user-set*
     t*(V0) = (2T / pi) arctan(V0^(p/2)) < T,
 
 so ``T`` is the least upper bound, approached only as ``V0 -> infinity``. This is entry 8
-of the settling-time catalogue (``settling-time-bounds.md``) with ``p -> p/2``, and a
+of the settling-time catalogue (``docs/settling-time-bounds.md``) with ``p -> p/2``, and a
 special case of the general criterion of entry 9 (Jiménez-Rodríguez et al., IEEE TAC
 65(6), 2020): any ``Phi`` with ``Phi(0) = 0``, ``Phi > 0`` on ``(0, inf)`` and
 ``int_0^inf dz / Phi(z) = T_f`` becomes predefined-time with time ``T_c`` after the
 time-scaling ``Phi -> (T_f / T_c) Phi`` (:func:`time_scaled`).
 
-Practical version (Lemma 3', spec-003 §1, derived there and re-checked here): if
+Practical version (Lemma 3', docs/papers/ptsmc2025.md §1, derived there and re-checked here): if
 ``V' <= -Phi(V) + delta`` with ``delta >= 0`` and ``0 < theta < 1``, then ``V`` enters
 and stays in ``{V <= V*}`` within ``T / (1 - theta)``, where
 
@@ -98,7 +98,7 @@ def comparison_settling_time(V0: ArrayLike, p: float, T: float) -> Array:
 
 def scalar_predefined_field(x: ArrayLike, p: float, T: float) -> Array:
     """``x' = -(pi / (2 p T)) (sig^(1-p)(x) + sig^(1+p)(x))``: the scalar system whose
-    ``V = x^2`` satisfies (7) with equality (spec-003 §1, scalar check)."""
+    ``V = x^2`` satisfies (7) with equality (docs/papers/ptsmc2025.md §1, scalar check)."""
     _check_p_T(p, T)
     x = jnp.asarray(x, dtype=float)
     return -(math.pi / (2.0 * p * T)) * (sig(x, 1.0 - p) + sig(x, 1.0 + p))
@@ -132,7 +132,7 @@ class PracticalNeighbourhood:
 
 
 def practical_neighbourhood(delta: float, p: float, T: float, theta: float = 0.5) -> PracticalNeighbourhood:
-    """Lemma 3' (spec-003 §1): ``V' <= -c (V^(1-p/2) + V^(1+p/2)) + delta``, ``c = pi/(pT)``.
+    """Lemma 3' (docs/papers/ptsmc2025.md §1): ``V' <= -c (V^(1-p/2) + V^(1+p/2)) + delta``, ``c = pi/(pT)``.
 
     ``V`` enters ``{V <= V*}`` within ``T / (1 - theta)`` and stays, with
     ``V* = min((delta/(theta c))^(2/(2-p)), (delta/(theta c))^(2/(2+p)))`` (the minimum is

@@ -253,7 +253,7 @@ class BandLimitedNoise(AbstractDisturbance):
 class HeldGaussianNoise(AbstractDisturbance):
     """Gaussian noise ``N(0, std^2)`` per channel, held constant over each interval of
     length ``hold`` (zero-order hold), drawn once from a PRNG key: the sampled measurement
-    noise of the predefined-time servo study (docs/papers/ptsmc2025.md, spec-003 §7 case 3
+    noise of the predefined-time servo study (docs/papers/ptsmc2025.md, docs/papers/ptsmc2025.md §7 case 3
     and §8 case 2). Defined on ``[0, t_max]``; the last value is held beyond."""
 
     table: Float[Array, "k n"]

@@ -1,5 +1,5 @@
 """Adaptive fixed-time sliding-mode control of an integrator chain with input dead-zone,
-seed 002 eqs. (26)–(30) and the AUV instance (43)–(45); with ``K = 0`` the high-order
+auv2019 eqs. (26)–(30) and the AUV instance (43)–(45); with ``K = 0`` the high-order
 finite-time (full-order) SMC used as the comparison of Figs. 8–10.
 
 Sliding manifold (26) and control (27)–(30), with ``e_i = x_i - x_{id}``:
@@ -11,15 +11,15 @@ Sliding manifold (26) and control (27)–(30), with ``e_i = x_i - x_{id}``:
 
 ``u_n`` and ``phi_hat`` are integrator states, so ``v`` is continuous. On ``s = 0`` the error
 obeys (36), the bi-limit homogeneous chain of Lemma 4. The exponents come from the
-Bhat–Bernstein recurrence (:func:`fixed_time_smc_exponents`); the seed prints the
+Bhat–Bernstein recurrence (:func:`fixed_time_smc_exponents`); the paper prints the
 ``gamma_i`` in the reverse order, available as ``gamma_order = "printed_reverse"``.
 
-``s`` contains ``e_n'``, i.e. the unknown ``D``: ``s = u_n + (D - D_hat)`` (spec-002 §6). The
+``s`` contains ``e_n'``, i.e. the unknown ``D``: ``s = u_n + (D - D_hat)`` (docs/papers/auv2019.md §6). The
 seed's simulation needs the true ``e_n'``; ``s_source`` names how it is obtained:
 
 * ``"oracle"``: the true ``x_n'`` from the simulated plant, actuator and disturbance
   (:class:`ChainOracle`, attached with :func:`attach_oracle`) — a simulation oracle, as
-  the seed's results presumably used; not implementable on hardware;
+  the paper's results presumably used; not implementable on hardware;
 * ``"differentiator"``: ``x_n'`` estimated by a second-order fixed-time differentiator (37)
   of the measured ``x_n`` (:class:`~timebound.differentiators.FixedTimeDifferentiator`);
 * ``"u_n"``: ``s = u_n`` (exact once ``D_hat = D``; the adaptive term then only decays).
@@ -62,8 +62,8 @@ def fixed_time_smc_exponents(n: int, gamma_n: float, eta_n: float, gamma_order: 
 
     ``gamma_{i-1} = gamma_i gamma_{i+1} / (2 gamma_{i+1} - gamma_i)``, ``gamma_{n+1} = 1``,
     ``gamma_n = gamma_n`` in ``(1 - eps, 1)``; the same for ``eta`` with ``eta_n > 1``.
-    ``gamma_order = "printed_reverse"`` returns the gammas reversed, as the seed prints them
-    (``19/20, 19/21, 19/22`` for ``gamma_n = 19/20``; spec-002 §0.4).
+    ``gamma_order = "printed_reverse"`` returns the gammas reversed, as the paper prints them
+    (``19/20, 19/21, 19/22`` for ``gamma_n = 19/20``; docs/papers/auv2019.md §0.4).
     """
     if not (0 < gamma_n < 1):
         raise ValueError(f"gamma_n={gamma_n!r}: must satisfy 0 < gamma_n < 1")
@@ -96,7 +96,7 @@ class AdaptiveFixedTimeSMC(AbstractController):
 
     ``k``, ``K``: gains ``(k_1..k_n)`` with ``s^n + k_n s^{n-1} + ... + k_1`` Hurwitz (and the
     same for ``K``, unless ``K = 0``: the finite-time comparison). ``eta_s`` is the switching
-    gain of (29) (the seed reuses the symbol ``eta``), ``beta`` the adaptation constant.
+    gain of (29) (the paper reuses the symbol ``eta``), ``beta`` the adaptation constant.
     """
 
     model: LumpedChainModel
@@ -225,7 +225,7 @@ class AdaptiveFixedTimeSMC(AbstractController):
     # ---------------------------------------------------------------- bound
     def chain_time_bound(self, Q=None, Q1=None, r: float | None = None):
         """``T2`` of the sliding phase ``s = 0`` (error chain (36)): Lemma 4, eq. (18) of
-        seed 002 (catalogue entry 13, :func:`timebound.bounds.bi_limit_chain_bound`) for
+        auv2019 (catalogue entry 13, :func:`timebound.bounds.bi_limit_chain_bound`) for
         this controller's ``k``, ``K`` and end exponents. Not applicable for ``K = 0`` (the
         finite-time comparison law has no fixed-time bound) or for exponents that do not
         come from the recurrence (``gamma_order = "printed_reverse"``). Heuristic and very
@@ -234,7 +234,7 @@ class AdaptiveFixedTimeSMC(AbstractController):
 
         k, K = np.asarray(self.k), np.asarray(self.K)
         gamma, eta = np.asarray(self.gamma), np.asarray(self.eta_exp)
-        src = "seed 002 Lemma 4, eq. (18)"
+        src = "auv2019 Lemma 4, eq. (18)"
         if np.all(K == 0):
             return bounds._na("K = 0: the finite-time law has no fixed-time (Lemma 4) bound", 13, src)
         n = self.model.order
@@ -248,7 +248,7 @@ class AdaptiveFixedTimeSMC(AbstractController):
         ``T1`` the FTSMDO time of Lemma 3, eq. (12) (entry 12, the observer's own
         :meth:`~timebound.observers.FTSMDO.settling_guarantee` for ``"d_hat error"``) and
         ``T2`` the chain time of Lemma 4, eq. (18) (entry 13, :meth:`chain_time_bound`). As the
-        catalogue notes, the seed's sum omits the finite-time reaching of ``s``; it is checked
+        catalogue notes, the paper's sum omits the finite-time reaching of ``s``; it is checked
         as printed."""
         from .. import bounds
         from ..observers.ftsmdo import FTSMDO

@@ -1,4 +1,4 @@
-"""Backstepping set-point laws of Zhao, Li, Zhu & Gao (seed 004; spec-004), and the
+"""Backstepping set-point laws of Zhao, Li, Zhu & Gao (zhao2010; docs/papers/zhao2010.md), and the
 nonsmooth PD regulators of Hong, Xu & Huang (2002) that the paper compares against.
 
 Set-point errors (eq. (3)): ``x1 = q - q_d`` with ``q_d`` constant (A4), ``x2 = q'``.
@@ -22,10 +22,10 @@ state).
 
 Discontinuity treatments (named, recorded in :meth:`describe`):
 
-* ``singularity = "literal"`` — rule (8) as reconstructed in spec-004 §4.2: the
+* ``singularity = "literal"`` — rule (8) as reconstructed in docs/papers/zhao2010.md §4.2: the
   power ``|x1i|^(alpha-1)`` is used whenever ``x1i != 0``; ``delta_i`` replaces ``|x1i|``
   only when ``x1i`` is exactly 0 (this is what the paper prints).
-* ``singularity = "floor"`` — the implementation variant of spec-004 §7.2 (NOT in the
+* ``singularity = "floor"`` — the implementation variant of docs/papers/zhao2010.md §7.2 (NOT in the
   paper, off by default): ``max(|x1i|, delta_i)^(alpha-1)``, which removes the spikes of
   ``phi'`` when ``x1i`` crosses zero with non-zero velocity.
 * robust term ``eps = None`` — the discontinuous unit vector of (17)/(27);
@@ -118,7 +118,7 @@ def _check_singularity(value: str) -> Array:
     """``singularity`` as a boolean leaf (``True`` = delta-floor), so that both treatments of
     rule (8) share one compiled program and can be batched."""
     if value not in ("literal", "floor"):
-        raise ValueError(f"singularity={value!r}: must be 'literal' (rule (8) as printed) or 'floor' (spec-004 §7.2)")
+        raise ValueError(f"singularity={value!r}: must be 'literal' (rule (8) as printed) or 'floor' (docs/papers/zhao2010.md §7.2)")
     return jnp.asarray(value == "floor")
 
 
@@ -156,10 +156,10 @@ def virtual_control_rate(
 ) -> Float[Array, " n"]:
     """``phi'(x1)`` for ``phi = -K1 sig(x1)^alpha`` by the singularity-avoiding rule (8).
 
-    Per component (Zhao et al., eq. (8); spec-004 §4.2), ``phi'_i = -k1i psi_i`` with
+    Per component (Zhao et al., eq. (8); docs/papers/zhao2010.md §4.2), ``phi'_i = -k1i psi_i`` with
     ``psi_i = alpha |x1i|^(alpha-1) x1i'`` if ``x1i != 0`` and ``x1i' != 0``,
     ``alpha delta_i^(alpha-1) x1i'`` if ``x1i = 0`` and ``x1i' != 0``, and ``0`` if
-    ``x1i' = 0``. With ``singularity = "floor"`` (spec-004 §7.2, not in the paper) the
+    ``x1i' = 0``. With ``singularity = "floor"`` (docs/papers/zhao2010.md §7.2, not in the paper) the
     first two branches become ``alpha max(|x1i|, delta_i)^(alpha-1) x1i'``. ``singularity`` is
     the name or a boolean array (``True`` = floor).
     """
@@ -188,7 +188,7 @@ def robust_term(w: Float[Array, " n"], rho_bar: Float[Array, ""], eps: Array | N
 
     ``eps = None``: unit-vector term of (17)/(27), ``-rho_bar w / ||w||`` (``0`` at ``w = 0``).
     ``eps > 0``: boundary-layer version (25), ``-rho_bar w / ||w||`` for ``||w|| > eps`` and
-    ``-rho_bar w / eps`` inside the layer (spec-004 §5.4, [RECONSTRUCTED]).
+    ``-rho_bar w / eps`` inside the layer (docs/papers/zhao2010.md §5.4, [RECONSTRUCTED]).
     """
     nw = _safe_norm(w)
     if eps is None:
@@ -240,7 +240,7 @@ def _signal_is_e(B: int, context: GuaranteeContext, theorem: str) -> Hypothesis:
 
 
 def _setpoint_hypotheses(B: int, context: GuaranteeContext) -> list[Hypothesis]:
-    """The hypotheses Theorems 1 and 2 of seed 004 share: an ideal actuator and a set-point (A4)."""
+    """The hypotheses Theorems 1 and 2 of zhao2010 share: an ideal actuator and a set-point (A4)."""
     act = context.actuator
     return [
         Hypothesis.check(
@@ -271,7 +271,7 @@ def _setpoint_bound(ftsc: FTSC, x0s: np.ndarray, context: GuaranteeContext) -> n
 
 def _singularity_regularisation(floor) -> str | None:
     name = _singularity_name(floor)
-    return None if name == "literal" else f"singularity={name} (delta floor of rule (8), spec-004 §7.2)"
+    return None if name == "literal" else f"singularity={name} (delta floor of rule (8), docs/papers/zhao2010.md §7.2)"
 
 
 def _join(*parts: str | None) -> str | None:
@@ -311,7 +311,7 @@ class FTSC(AbstractController):
 
     @property
     def singularity(self) -> str:
-        """``"literal"`` (rule (8) as printed) or ``"floor"`` (spec-004 §7.2)."""
+        """``"literal"`` (rule (8) as printed) or ``"floor"`` (docs/papers/zhao2010.md §7.2)."""
         return _singularity_name(self.delta_floor)
 
     def errors(self, y, ref):
@@ -346,7 +346,7 @@ class FTSC(AbstractController):
         return theorem_settling_time_bound(self.k1, self.k2, self.alpha, x1_0, z_0)
 
     def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
-        """Zhao et al. (seed 004) Theorem 1, eqs. (10)–(16): ``T <= V2^(1-gamma)(0)/(k (1-gamma))``
+        """Zhao et al. (zhao2010) Theorem 1, eqs. (10)–(16): ``T <= V2^(1-gamma)(0)/(k (1-gamma))``
         (:meth:`settling_time_bound`) for the tracking error, with the exact model, no
         disturbance (``rho = 0``), an ideal actuator and a set-point (A4)."""
         name = "zhao2010 Theorem 1"
@@ -447,13 +447,13 @@ class RFTSC(AbstractController):
         return self.nominal.settling_time_bound(x1_0, x2_0)
 
     def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
-        """Zhao et al. (seed 004) Theorem 2, eqs. (17)–(24): for law (17) with (A3)
+        """Zhao et al. (zhao2010) Theorem 2, eqs. (17)–(24): for law (17) with (A3)
         ``||rho|| <= b0 + b1 ||q|| + b2 ||q'||^2``, ``T <= V4^(1-gamma)(0)/(k (1-gamma))`` (the
         Theorem 1 constant, :meth:`settling_time_bound`). With the exact model ``rho`` is the
         disturbance torque ``w``, and (A3) is guaranteed by ``sup ||w|| <= b0``. With another
         model (A3) would have to cover the model error: at the set-point (``q' = q'' = 0``)
         ``rho`` is the gravity mismatch ``G0(q_d) - G(q_d)``, reported against
-        ``b0 + b1 ||q_d||`` (spec-004 finding 4: in the paper's Case 2 it exceeds it). The
+        ``b0 + b1 ||q_d||`` (docs/papers/zhao2010.md finding 4: in the paper's Case 2 it exceeds it). The
         boundary-layer law (25) (``eps > 0``) is checked against the same bound, although
         Remark 11 gives it only practical convergence (its regularisation)."""
         name = "zhao2010 Theorem 2"
@@ -471,10 +471,10 @@ class RFTSC(AbstractController):
                 zero = jnp.zeros_like(qd)
                 rho = float(np.linalg.norm(np.asarray(self.model.bias(qd, zero)) - np.asarray(context.plant.bias(qd, zero))))
                 cap = float(np.asarray(uncertainty_bound(qd, zero, self.b)))
-                verdict = "violated there (spec-004 finding 4)" if rho > cap else "not checked away from the set-point"
+                verdict = "violated there (docs/papers/zhao2010.md finding 4)" if rho > cap else "not checked away from the set-point"
                 a3_model += f"; at the set-point ||rho|| = {rho:.4g} (gravity mismatch) vs b0 + b1 ||q_d|| = {cap:.4g}: {verdict}"
             else:
-                a3_model += " (spec-004 finding 4: it does not)"
+                a3_model += " (docs/papers/zhao2010.md finding 4: it does not)"
         wbar = context.disturbance_bound
         if wbar is None:
             a3_w, w_ok = "no bound on ||w|| is known for the loop's disturbance", False
@@ -595,7 +595,7 @@ class RobustASC(AbstractController):
 
 # ----------------------------------------------------------------------------- Remark 13
 class SaturatedFTSC(AbstractController):
-    """Actuator-saturation variant of law (7) (Zhao et al., Remark 13; spec-004 §7.1,
+    """Actuator-saturation variant of law (7) (Zhao et al., Remark 13; docs/papers/zhao2010.md §7.1,
     [RECONSTRUCTED], local finite-time stability without uncertainty only):
 
     ``phi_s = -s(K1 sig(x1)^alpha)``, ``z = x2 - phi_s``,
@@ -678,7 +678,7 @@ class SaturatedFTSC(AbstractController):
 
     def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
         """None: Remark 13 claims local finite-time stability without a settling-time bound
-        (spec-004 §7.1); the result names the delta floor when it is used."""
+        (docs/papers/zhao2010.md §7.1); the result names the delta floor when it is used."""
         return Guarantee.not_applicable(
             int(np.shape(x0s)[0]), "Remark 13 states local finite-time stability only, with no settling-time bound",
             signal=context.signal, theorem="zhao2010 Remark 13", name="settling-time bound stated",

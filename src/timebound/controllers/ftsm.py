@@ -2,7 +2,7 @@
 
 Wang et al., *Fixed-Time Sliding Mode Control for Robotic Manipulators Based on
 Disturbance Observer* (2024, doi:10.1155/2024/1263459). The paper's equations are lost;
-the forms below are the reconstruction of spec-001 (every one RECONSTRUCTED):
+the forms below are the reconstruction of docs/papers/wang2024.md (every one RECONSTRUCTED):
 
 * :class:`IntegralFTSM` — the integral sliding surface (11)/(26) (spec §6.1)::
 
@@ -69,7 +69,7 @@ def _exponent(cls: str, name: str, v, lo: float, hi: float) -> Array:
 
 def reaching_lyapunov_constants(k1, p_hi, k2, p_lo, n: int) -> dict[str, float]:
     """Constants of ``V1' <= -A V1^p - B V1^q`` for ``S' = -k1 sig^p_hi(S) - k2 sig^p_lo(S)``
-    (spec-001 §6.3), smallest gains over joints."""
+    (docs/papers/wang2024.md §6.3), smallest gains over joints."""
     k1m = float(np.min(np.asarray(k1, dtype=float)))
     k2m = float(np.min(np.asarray(k2, dtype=float)))
     p, q = (1 + p_lo) / 2, (1 + p_hi) / 2
@@ -174,7 +174,7 @@ class IntegralFTSM(AbstractController):
         return {"S": self.surface(s, y, ref), "eta": s}
 
     def reaching_constants(self) -> dict[str, float]:
-        """``A, B, p, q`` of Theorem 1 (spec-001 §6.3)."""
+        """``A, B, p, q`` of Theorem 1 (docs/papers/wang2024.md §6.3)."""
         return reaching_lyapunov_constants(self.k1, float(self.p_high), self.k2, float(self.p_low), self.model.n_joints)
 
     def reaching_time_bound(self, *, least: bool = False):
@@ -188,19 +188,19 @@ class IntegralFTSM(AbstractController):
         return fn(c["A"], c["B"], c["p"], c["q"], 1.0)
 
     def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
-        """Wang et al. (seed 001) Theorem 1 with Lemma 1 (spec-001 §6.3, catalogue entry 3).
+        """Wang et al. (wang2024) Theorem 1 with Lemma 1 (docs/papers/wang2024.md §6.3, catalogue entry 3).
 
         ``signal = "S"``: the sliding variable of surface (11)/(26) reaches 0 within
         ``T1 = 1/(A (1 - p)) + 1/(B (q - 1))`` from *any* ``S(0)`` (fixed time,
         :meth:`reaching_time_bound`); needs ``varpi = 0`` (exact model, no disturbance, an
         observer silent at zero error, ideal actuator). ``signal = "e"``: not applicable —
         after ``T1`` the sliding dynamics are fixed-time by bi-limit homogeneity
-        (spec-001 §6.1), but ``T2`` has no closed form."""
+        (docs/papers/wang2024.md §6.1), but ``T2`` has no closed form."""
         B = int(np.shape(x0s)[0])
         if context.signal == "e":
             return Guarantee.not_applicable(
                 B,
-                "the sliding phase's fixed time T2 has no closed form (spec-001 §6.1: bi-limit homogeneity, T2 only estimated numerically)",
+                "the sliding phase's fixed time T2 has no closed form (docs/papers/wang2024.md §6.1: bi-limit homogeneity, T2 only estimated numerically)",
                 signal="e", theorem="wang2024 Theorem 1 (T1 + T2)", name="closed-form T2",
             )
         name = "wang2024 Theorem 1 (T1, Lemma 1 = entry 3)"
@@ -244,7 +244,7 @@ class IntegralFTSM(AbstractController):
 
 class ReferenceFTSM30(AbstractController):
     """PLACEHOLDER for the comparison FTSM of ref. [30] of Wang et al. (2024) — a
-    RECONSTRUCTION (spec-001 §8), not the published law: a terminal surface without
+    RECONSTRUCTION (docs/papers/wang2024.md §8), not the published law: a terminal surface without
     integral terms, ``S30 = e2 + alpha1 sig^r(e1) + beta1 sig^R(e1)``, and the reaching law
     ``k1 sig^p_hi + k2 sig^p_lo + k4 s(S30)`` with ``s = sign`` (default) or
     ``tanh(lambda3 ·)``. ``e1_floor`` regularises ``|e1|^(r-1)`` near ``e1 = 0``.
@@ -311,7 +311,7 @@ class ReferenceFTSM30(AbstractController):
         return {"S": self.surface_of(e1, e2)}
 
     def sliding_time_bound(self, *, least: bool = False):
-        """Bound on the sliding phase ``e1' = -alpha1 sig^r(e1) - beta1 sig^R(e1)`` (spec-001 §8):
+        """Bound on the sliding phase ``e1' = -alpha1 sig^r(e1) - beta1 sig^R(e1)`` (docs/papers/wang2024.md §8):
         Lemma 1 with ``V = |e1|`` (catalogue entry 3, or entry 4 with ``least=True``),
         smallest gains over joints."""
         from .. import bounds

@@ -1,7 +1,7 @@
 """Fixed-time inverse-dynamics tracking control (FxTIDTC) for n-joint manipulators.
 
-Gao et al. (2021), *Trans. Inst. Meas. Control*, doi 10.1177/0142331220983637 (seed 000),
-eq. (19), as reconstructed in spec-000 §4 (the paper's equations were lost):
+Gao et al. (2021), *Trans. Inst. Meas. Control*, doi 10.1177/0142331220983637 (gao2021),
+eq. (19), as reconstructed in docs/papers/gao2021.md §4 (the paper's equations were lost):
 
 ``tau = M0(q) [q_d'' - c1 (sig(e1)^a1 + sig(e1)^b1) - c2 (sig(e2)^a2 + sig(e2)^b2)]
         + C0(q, q') q' + G0(q) - d_hat``,
@@ -9,7 +9,7 @@ eq. (19), as reconstructed in spec-000 §4 (the paper's equations were lost):
 ``e1 = q - q_d``, ``e2 = q' - q_d'``; ``M0, C0, G0`` are the controller's nominal model and
 ``d_hat`` the observer's disturbance estimate (zero without an observer: Remark 2).
 With ``separate_gains=True`` each power has its own gain (the Su & Zheng 2019 form of
-spec-000 §4.1): ``-c1 sig(e1)^a1 - c2 sig(e2)^a2 - c3 sig(e1)^b1 - c4 sig(e2)^b2``.
+docs/papers/gao2021.md §4.1): ``-c1 sig(e1)^a1 - c2 sig(e2)^a2 - c3 sig(e1)^b1 - c4 sig(e2)^b2``.
 
 Exponents (C4): the homogeneous recurrence of Basin et al. (2017) / Bhat & Bernstein
 (:func:`timebound.math.bi_limit_exponents`, ``n = 2``): ``a2 = alpha_c``,
@@ -20,7 +20,7 @@ Gains (C3): ``A_c = [[0, I], [-c1 I, -c2 I]]`` Hurwitz, i.e. ``c1, c2 > 0`` (and
 is, per joint, ``e1' = e2``, ``e2' = -c1 (...) - c2 (...)`` (eq. (20)), and
 ``V = c1 |e1|^(1+a1)/(1+a1) + c3 |e1|^(1+b1)/(1+b1) + e2^2/2`` gives
 ``V' = -c2 |e2|^(1+a2) - c4 |e2|^(1+b2)``: global asymptotic stability for any
-``0 < alpha_c < 1 < beta_c < 2`` (spec-000 §4.2), fixed-time by bi-limit homogeneity.
+``0 < alpha_c < 1 < beta_c < 2`` (docs/papers/gao2021.md §4.2), fixed-time by bi-limit homogeneity.
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ def _gain(name: str, value, n: int) -> Array:
 
 
 class FxTIDTC(AbstractController):
-    """FxTIDTC, Gao et al. (2021) eq. (19) (spec-000 §4), with or without ``d_hat``.
+    """FxTIDTC, Gao et al. (2021) eq. (19) (docs/papers/gao2021.md §4), with or without ``d_hat``.
 
     ``compensate=False`` ignores the observer estimate (the controller of Figs. 6–9 even
     when an observer runs alongside). It is stored as the leaf ``dhat_weight`` (1 or 0),

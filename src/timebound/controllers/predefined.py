@@ -1,5 +1,5 @@
-"""Predefined-time sliding-mode tracking with a barrier Lyapunov function (seed 003,
-eqs. (23)–(43) and Appendix A; spec-003 §4–§5, RECONSTRUCTED).
+"""Predefined-time sliding-mode tracking with a barrier Lyapunov function (ptsmc2025,
+eqs. (23)–(43) and Appendix A; docs/papers/ptsmc2025.md §4–§5, RECONSTRUCTED).
 
 Sliding surface with the error-compensation term ``gamma e`` (eqs. (23)–(25)):
 
@@ -24,7 +24,7 @@ k_b sqrt(1 - exp(-2 V*))`` within ``T_c / (1 - theta)`` (41)–(43);
 :meth:`PredefinedTimeBLFController.bounds` computes ``Delta`` and the ultimate tracking
 error of Theorem 1 from the parameters. The law has no sign function.
 
-Numerics (spec-003 §5, reviewed): ``V_b = -(1/2) log1p(-s^2/k_b^2)`` (the plain ``ln``
+Numerics (docs/papers/ptsmc2025.md §5, reviewed): ``V_b = -(1/2) log1p(-s^2/k_b^2)`` (the plain ``ln``
 form loses the ``sig^(1-p)`` part for ``|s| < 5e-8``); ``|s|`` is *not* clipped at
 ``0.999 k_b``; it is guarded only against round-off at ``(1 - 1e-12) k_b`` and every
 hit is recorded in the signal ``barrier_guard`` as a constraint violation.
@@ -132,7 +132,7 @@ def barrier_law(s: ArrayLike, k_b, c1, p, eta) -> Array:
 
 @dataclasses.dataclass(frozen=True)
 class UltimateErrorBound:
-    """Theorem 1 (spec-003 §4) for ``|s| <= Delta``: ``|e| <= e_inf = max(eps, e_Delta)`` within
+    """Theorem 1 (docs/papers/ptsmc2025.md §4) for ``|s| <= Delta``: ``|e| <= e_inf = max(eps, e_Delta)`` within
     ``reach_time = T_s / (1 - theta)``; ``limsup |e| <= limsup`` (and ``<= limsup_sharp``
     when that is below ``eps``)."""
 
@@ -146,7 +146,7 @@ class UltimateErrorBound:
 
 @dataclasses.dataclass(frozen=True)
 class SlidingNeighbourhood:
-    """Theorem 2 (spec-003 §5): ``delta = sup D_tilde^2 / (2 eta)``, ``V*`` of Lemma 3',
+    """Theorem 2 (docs/papers/ptsmc2025.md §5): ``delta = sup D_tilde^2 / (2 eta)``, ``V*`` of Lemma 3',
     ``Delta = k_b sqrt(1 - exp(-2 V*))`` (42), reached within ``reach_time = T_c / (1 - theta)``."""
 
     sup_d_tilde: float
@@ -158,7 +158,7 @@ class SlidingNeighbourhood:
 
 class PredefinedTimeSurface(eqx.Module):
     """Sliding surface (24)–(25) with user time ``T_s``, precision ``eps`` and error
-    compensation ``gamma e`` (spec-003 §4)."""
+    compensation ``gamma e`` (docs/papers/ptsmc2025.md §4)."""
 
     T_s: float = eqx.field(static=True)
     p: float = eqx.field(static=True)
@@ -192,7 +192,7 @@ class PredefinedTimeSurface(eqx.Module):
         return self.kappa_s * self.phi_prime(e) + self.gamma
 
     def ultimate_bound(self, Delta: float, theta: float = 0.5) -> UltimateErrorBound:
-        """Theorem 1 items 1–2 for ``|s| <= Delta`` (spec-003 §4)."""
+        """Theorem 1 items 1–2 for ``|s| <= Delta`` (docs/papers/ptsmc2025.md §4)."""
         if not (0 < theta < 1):
             raise ValueError(f"theta={theta!r}: must satisfy 0 < theta < 1")
         if not (Delta >= 0 and math.isfinite(Delta)):
@@ -219,7 +219,7 @@ class PredefinedTimeSurface(eqx.Module):
 
 
 class PredefinedTimeBLFController(AbstractController):
-    """Predefined-time sliding-mode control with a barrier Lyapunov function (spec-003 §5).
+    """Predefined-time sliding-mode control with a barrier Lyapunov function (docs/papers/ptsmc2025.md §5).
 
     ``model`` is the controller's nominal plant (``f0``, ``g0`` via its inverse
     dynamics), ``surface`` the sliding surface (``T_s``), ``T_c`` the user-set reaching
@@ -302,7 +302,7 @@ class PredefinedTimeBLFController(AbstractController):
         return np.max(np.where(r < 1, t, np.inf), axis=-1)
 
     def settling_time_bound(self, T_o: float = 0.0) -> float:
-        """Theorem 2, ideal statement (spec-003 §5): with the exact (sign) PTNDO converged by
+        """Theorem 2, ideal statement (docs/papers/ptsmc2025.md §5): with the exact (sign) PTNDO converged by
         ``T_o`` (its guaranteed time, e.g. :meth:`PTNDO.guaranteed_time`), every run with
         ``|s(0)| < k_b`` has ``|e| <= eps`` for good by ``T_o + T_c + T_s``, whatever the
         initial state. Valid for bands ``>= eps`` only (inside ``eps`` the convergence is
@@ -313,7 +313,7 @@ class PredefinedTimeBLFController(AbstractController):
         return float(T_o) + self.T_c + self.surface.T_s
 
     def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
-        """Seed 003 (spec-003 §5, Theorem 2; claim P7) for the tracking error: every run with
+        """Seed 003 (docs/papers/ptsmc2025.md §5, Theorem 2; claim P7) for the tracking error: every run with
         ``|s(0)| < k_b`` settles in any band ``>= eps`` by the user-set time
         ``T_o b_min / b + T_c + T_s`` (:meth:`settling_time_bound`, ideal statement, with the
         PTNDO's own guarantee ``T_o b_min / b`` for ``"d_hat error"``, ``b`` the input-gain

@@ -1,12 +1,12 @@
 """Disturbance observers (one module per family)."""
 
 from .base import AbstractObserver, NoObserver
-from .eso import LinearESO  # seed 000 baseline (Han)
-from .ftdo import FTDO, GainCondition  # seed 001
-from .ftsmdo import FTSMDO, LumpedChainModel, SlidingAuxiliary  # seed 002
-from .fxtesdo import FxTESDO  # seed 000
-from .ptndo import PTNDO, lumped_disturbance  # seed 003
-from .ured import URED  # seed 002 comparison
+from .eso import LinearESO  # gao2021 baseline (Han)
+from .ftdo import FTDO, GainCondition  # wang2024
+from .ftsmdo import FTSMDO, LumpedChainModel, SlidingAuxiliary  # auv2019
+from .fxtesdo import FxTESDO  # gao2021
+from .ptndo import PTNDO, lumped_disturbance  # ptsmc2025
+from .ured import URED  # auv2019 comparison
 
 __all__ = [
     "AbstractObserver",

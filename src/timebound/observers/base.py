@@ -29,7 +29,7 @@ class AbstractObserver(eqx.Module):
     * ``y``: the measurement, shape ``(ny,)``;
     * ``u``: the input the observer sees, shape ``(n_inputs,)``: the commanded control
       (before the actuator) when ``input = "commanded"`` (the default: an observer whose
-      disturbance lumps the actuator's effect, such as seed 002's FTSMDO, which estimates
+      disturbance lumps the actuator's effect, such as auv2019's FTSMDO, which estimates
       ``D = g h_dz(v) + d``), or the applied input (after saturation, dead-zone and faults)
       when ``input = "applied"`` (an observer that models the actuator, or that is given
       the measured actuator output). Every observer's constructor takes ``input=`` as a

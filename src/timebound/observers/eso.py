@@ -1,21 +1,21 @@
 """Model-based linear extended-state observer (Han's ESO with linear gains) for manipulators.
 
-The baseline that the FxTESDO of Gao et al. (2021, seed 000; spec-000 §3) improves on.
+The baseline that the FxTESDO of Gao et al. (2021, gao2021; docs/papers/gao2021.md §3) improves on.
 Han (2009) treats the lumped disturbance as an extra state and observes it with output
 injection from the position error; with linear injection and the bandwidth
 parametrisation of Gao (2003) the gains are ``l = (3 w, 3 w^2, w^3)``.
 
 Here the extended state is the disturbance torque ``d`` of
-``M(q) q'' + C(q, q') q' + G(q) = tau + d`` (spec-000 §2, eq. (5)), so the nominal model's
+``M(q) q'' + C(q, q') q' + G(q) = tau + d`` (docs/papers/gao2021.md §2, eq. (5)), so the nominal model's
 ``M^{-1}(q)`` multiplies the estimate, exactly as in the FxTESDO (6):
 
 ``x1_hat' = x2_hat - l1 e1``,
 ``x2_hat' = M^{-1}(q) (tau + x3_hat - C(q, q') q' - G(q)) - l2 e1``,
 ``x3_hat' = -l3 e1``,  with ``e1 = x1_hat - q`` (per joint).
 
-The estimation error obeys ``e' = A(q) e + [0; 0; -d']`` with ``A(q)`` of spec-000 eq. (7),
+The estimation error obeys ``e' = A(q) e + [0; 0; -d']`` with ``A(q)`` of docs/papers/gao2021.md eq. (7),
 which is Hurwitz for every frozen ``q`` iff ``l1 l2 > l3 lambda_j`` for each eigenvalue
-``lambda_j`` of ``M^{-1}(q)`` (Routh–Hurwitz; spec-000 Appendix A). This module also holds
+``lambda_j`` of ``M^{-1}(q)`` (Routh–Hurwitz; docs/papers/gao2021.md Appendix A). This module also holds
 the helpers the FxTESDO shares: the ``M^{-1}`` eigenvalue bounds and that gain test.
 """
 
@@ -46,7 +46,7 @@ __all__ = [
 
 
 class GainConditionWarning(UserWarning):
-    """A sufficient gain condition of a theorem (e.g. spec-000 C2) is not met."""
+    """A sufficient gain condition of a theorem (e.g. docs/papers/gao2021.md C2) is not met."""
 
 
 class GainConditionError(ValueError):
@@ -62,7 +62,7 @@ def inverse_inertia_bounds(
     refine: bool = True,
 ) -> tuple[float, float]:
     """``(lambda_m, lambda_M)``: the extreme eigenvalues of ``M^{-1}(q)`` over the box
-    ``q_low <= q <= q_high`` (spec-000 §1.2: ``lambda_m = 1 / max_q lambda_max(M)``,
+    ``q_low <= q <= q_high`` (docs/papers/gao2021.md §1.2: ``lambda_m = 1 / max_q lambda_max(M)``,
     ``lambda_M = 1 / min_q lambda_min(M)``).
 
     The search is numerical: a scrambled Halton design of ``n_samples`` configurations
@@ -100,13 +100,13 @@ def inverse_inertia_bounds(
 
 
 def check_eso_gains(name: str, k1: float, k2: float, k3: float, lambda_M: float, *, strict: bool) -> None:
-    """Spec-000 (C2), eq. (7): ``k1 k2 > k3 lambda_M`` with ``k_i > 0``.
+    """docs/papers/gao2021.md (C2), eq. (7): ``k1 k2 > k3 lambda_M`` with ``k_i > 0``.
 
     Non-positive gains always raise ``ValueError``. A violated product condition warns
     (:class:`GainConditionWarning`) or, with ``strict=True``, raises
     :class:`GainConditionError`. The condition is sufficient for ``A(q)`` to be Hurwitz at
     every frozen ``q`` (Routh–Hurwitz); it does not by itself cover a time-varying
-    ``q(t)`` (spec-000 review note R3).
+    ``q(t)`` (docs/papers/gao2021.md review note R3).
     """
     for i, k in enumerate((k1, k2, k3), start=1):
         if not (np.isfinite(k) and k > 0):
@@ -115,7 +115,7 @@ def check_eso_gains(name: str, k1: float, k2: float, k3: float, lambda_M: float,
         msg = (
             f"{name}: gain condition C2 violated: k1*k2 = {k1 * k2:.6g} must exceed "
             f"k3*lambda_M = {k3 * lambda_M:.6g} (lambda_M = {lambda_M:.6g} = max eigenvalue of M^-1(q)); "
-            "A(q) of spec-000 eq. (7) is then not Hurwitz for some q"
+            "A(q) of docs/papers/gao2021.md eq. (7) is then not Hurwitz for some q"
         )
         if strict:
             raise GainConditionError(msg)
@@ -123,7 +123,7 @@ def check_eso_gains(name: str, k1: float, k2: float, k3: float, lambda_M: float,
 
 
 def eso_error_matrix(k1: float, k2: float, k3: float, Minv: Float[np.ndarray, "n n"]) -> np.ndarray:
-    """``A(q)`` of spec-000 eq. (7) for a given ``M^{-1}(q)``, state order ``(e1, e2, e3)``."""
+    """``A(q)`` of docs/papers/gao2021.md eq. (7) for a given ``M^{-1}(q)``, state order ``(e1, e2, e3)``."""
     Minv = np.asarray(Minv, dtype=float)
     n = Minv.shape[0]
     I, Z = np.eye(n), np.zeros((n, n))
@@ -151,7 +151,7 @@ class AbstractManipulatorESO(AbstractObserver):
     ``x1' = x2 - i_1(e1)``, ``x2' = M^-1(q) (u + x3 - C q' - G) - i_2(e1)``, ``x3' = -i_3(e1)``,
     ``e1 = x1 - q``. State ``s`` has shape ``(3, n)``; ``init(y0) = (q0, q0', 0) + init_offset``;
     ``estimate`` returns ``d_hat = x3``. Subclasses give :meth:`injection`
-    (linear: Han's ESO; bi-limit homogeneous: the FxTESDO of seed 000).
+    (linear: Han's ESO; bi-limit homogeneous: the FxTESDO of gao2021).
     """
 
     model: eqx.AbstractVar[AbstractManipulator]

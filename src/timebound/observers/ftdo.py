@@ -2,7 +2,7 @@
 
 Wang et al., *Fixed-Time Sliding Mode Control for Robotic Manipulators Based on
 Disturbance Observer* (2024, doi:10.1155/2024/1263459), eqs. (21)–(22), as reconstructed
-in spec-001 §7.1 (the paper's equations are lost; every form here is RECONSTRUCTED).
+in docs/papers/wang2024.md §7.1 (the paper's equations are lost; every form here is RECONSTRUCTED).
 
 For the manipulator ``q'' = M^{-1}(q) [tau - C(q, q') q' - G(q)] + varpi`` (eq. (6)) with
 the lumped acceleration disturbance ``varpi`` (|varpi_i| <= varpi_bar, Assumption 1)::
@@ -16,7 +16,7 @@ the lumped acceleration disturbance ``varpi`` (|varpi_i| <= varpi_bar, Assumptio
 chattering; the default) or ``sign(xi)`` (the provable variant). With ``sign`` and
 ``mu4 >= varpi_bar`` the Lyapunov function ``V2 = xi^T xi / 2`` obeys
 ``V2' <= -A_o V2^((1+l2)/2) - B_o V2^((1+l1)/2)`` with ``A_o = 2^((1+l2)/2) mu2`` and
-``B_o = 2^((1+l1)/2) n^((1-l1)/2) mu1`` (spec-001 §7.1), so ``xi`` reaches 0 within the
+``B_o = 2^((1+l1)/2) n^((1-l1)/2) mu1`` (docs/papers/wang2024.md §7.1), so ``xi`` reaches 0 within the
 fixed time ``T_o`` of Lemma 1 and ``varpi_hat = varpi`` (equivalent control) thereafter.
 With ``tanh`` the observer is practical: ``|varpi - varpi_hat|`` decays at a rate of at
 least ``kappa_min = min_xi d varpi_hat / d xi`` to ``sup|varpi'| / kappa_min``.
@@ -49,7 +49,7 @@ __all__ = ["FTDO", "GainCondition"]
 
 @dataclasses.dataclass(frozen=True)
 class GainCondition:
-    """Outcome of the FTDO gain condition ``mu4 >= varpi_bar`` (spec-001 §7.1)."""
+    """Outcome of the FTDO gain condition ``mu4 >= varpi_bar`` (docs/papers/wang2024.md §7.1)."""
 
     satisfied: bool
     reason: str
@@ -149,7 +149,7 @@ class FTDO(AbstractObserver):
         return np.broadcast_to(np.asarray(a, dtype=float), (self.model.n_joints,))
 
     def lyapunov_constants(self) -> dict[str, float]:
-        """``V2' <= -A_o V2^p - B_o V2^q`` (spec-001 §7.1), with the smallest gains over joints.
+        """``V2' <= -A_o V2^p - B_o V2^q`` (docs/papers/wang2024.md §7.1), with the smallest gains over joints.
 
         From ``sum |xi_i|^(1+l) >= (2 V2)^((1+l)/2)`` for ``l < 1`` and
         ``>= n^((1-l)/2) (2 V2)^((1+l)/2)`` for ``l > 1``.
@@ -187,7 +187,7 @@ class FTDO(AbstractObserver):
             raise ValueError(f"FTDO gain condition: {cond.reason}")
 
     def settling_time_bound(self, disturbance_bound=None, *, least: bool = False):
-        """Fixed-time bound ``T_o`` on ``xi -> 0`` from Lemma 1 (spec-001 §2, catalogue entry 3,
+        """Fixed-time bound ``T_o`` on ``xi -> 0`` from Lemma 1 (docs/papers/wang2024.md §2, catalogue entry 3,
         or entry 4 with ``least=True``) applied to :meth:`lyapunov_constants`.
 
         With ``disturbance_bound`` given and the gain condition failing, the result is marked
@@ -205,7 +205,7 @@ class FTDO(AbstractObserver):
         return res
 
     def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
-        """Wang et al. (seed 001), eqs. (21)–(22) with Lemma 1 (spec-001 §2, §7.1, catalogue
+        """Wang et al. (wang2024), eqs. (21)–(22) with Lemma 1 (docs/papers/wang2024.md §2, §7.1, catalogue
         entry 3) for ``signal = "d_hat error"``: ``xi -> 0`` within ``T_o``
         (:meth:`settling_time_bound`) when ``mu4 >= sup |varpi|`` per joint
         (``context.lumped_bound``, rad/s²) and the injection switches with ``sign(xi)``. The
@@ -244,7 +244,7 @@ class FTDO(AbstractObserver):
         )
 
     def min_injection_slope(self) -> np.ndarray:
-        """``kappa_min = min_{xi > 0} d varpi_hat / d xi`` per joint (tanh variant; spec-001 §7.1).
+        """``kappa_min = min_{xi > 0} d varpi_hat / d xi`` per joint (tanh variant; docs/papers/wang2024.md §7.1).
 
         ``|varpi - varpi_hat|`` then decays at a rate of at least ``kappa_min`` to at most
         ``sup|varpi'| / kappa_min``.

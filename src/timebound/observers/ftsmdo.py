@@ -1,4 +1,4 @@
-"""Fixed-time super-twisting sliding-mode disturbance observer (FTSMDO), seed 002,
+"""Fixed-time super-twisting sliding-mode disturbance observer (FTSMDO), auv2019,
 eqs. (20)–(25) and the AUV instance (46)–(50).
 
 Plant: the integrator chain (1) behind the dead-zone (6), written as (8)–(9),
@@ -8,7 +8,7 @@ Plant: the integrator chain (1) behind the dead-zone (6), written as (8)–(9),
 with ``v`` the commanded input, ``m`` the known dead-zone slope and ``D`` the lumped
 disturbance. The observer builds ``sigma = S0 + Z`` with ``S0 = c_1 e_1 + ... +
 c_{n-1} e_{n-1} + e_n`` (20) and an auxiliary ``Z`` integrated from (23) (with the sign of
-the ``g m v`` term corrected, spec-002 §0.5; the AUV version (49) has it right), so that
+the ``g m v`` term corrected, docs/papers/auv2019.md §0.5; the AUV version (49) has it right), so that
 
     sigma' = u_in + D   exactly,
 
@@ -154,7 +154,7 @@ class SlidingAuxiliary(eqx.Module):
 
 
 class FTSMDO(AbstractObserver):
-    """Fixed-time super-twisting sliding-mode disturbance observer, seed 002 eqs. (20)–(25),
+    """Fixed-time super-twisting sliding-mode disturbance observer, auv2019 eqs. (20)–(25),
     (46)–(50). State ``(Z, y)``; estimate ``D_hat = -u_in`` of the lumped disturbance (8).
 
     ``phi1, phi2, eta > 0`` and ``p > 1`` are the gains of Lemma 3 (11); by Lemma 3
@@ -200,10 +200,10 @@ class FTSMDO(AbstractObserver):
         return {"sigma": self.aux.sigma(s[0], y), "observer_y": s[1]}
 
     def lemma3_bound(self, rate_bound: float = 0.0, eps: float | None = None):
-        """``T1`` of Lemma 3, eq. (12) of seed 002 (catalogue entry 12,
+        """``T1`` of Lemma 3, eq. (12) of auv2019 (catalogue entry 12,
         :func:`timebound.bounds.fixed_time_super_twisting_bound`) for this observer's gains and
         ``rate_bound = L >= sup |D'|``, as a :class:`~timebound.bounds.BoundResult`. Not
-        applicable when ``eta <= L`` or ``phi1 <= M h(phi1)`` (the seed's gains fail already
+        applicable when ``eta <= L`` or ``phi1 <= M h(phi1)`` (the paper's gains fail already
         at ``L = 0``); valid only for ``sigma(0) = 0`` and ``y(0) + D(0) = 0``."""
         from .. import bounds
 

@@ -1,7 +1,7 @@
 """Fixed-time extended-state disturbance observer (FxTESDO) for n-joint manipulators.
 
-Gao et al. (2021), *Trans. Inst. Meas. Control*, doi 10.1177/0142331220983637 (seed 000),
-eq. (6), as reconstructed in spec-000 §3 (the paper's equations were lost). With the
+Gao et al. (2021), *Trans. Inst. Meas. Control*, doi 10.1177/0142331220983637 (gao2021),
+eq. (6), as reconstructed in docs/papers/gao2021.md §3 (the paper's equations were lost). With the
 disturbance torque ``d`` as the extended state ``x3`` (eq. (5)) and, per joint,
 ``e1 = x1_hat - q``, ``phi_i(e) = sig(e)^alpha_i + sig(e)^beta_i``:
 
@@ -27,7 +27,7 @@ Conditions checked at construction:
 Design choice (the observer protocol returns one estimate): :meth:`FxTESDO.estimate`
 returns the **disturbance** estimate ``d_hat = x3_hat``, which is what FxTIDTC (19)
 subtracts; the state estimates ``q_hat``, ``qd_hat`` and the injection error ``e1`` are
-exposed through :meth:`FxTESDO.signals` (recorded in results). Spec-000 §4 feeds the
+exposed through :meth:`FxTESDO.signals` (recorded in results). docs/papers/gao2021.md §4 feeds the
 controller the *measured* ``q, q'``; feeding it ``x2_hat`` would make a different,
 output-feedback loop that the paper does not analyse.
 """
@@ -49,11 +49,11 @@ __all__ = ["FxTESDO", "observer_exponents"]
 
 
 def observer_exponents(alpha: float, beta: float, order: int = 3) -> tuple[np.ndarray, np.ndarray]:
-    """Spec-000 (C1): ``alpha_i = i alpha - (i - 1)`` and ``beta_i = i beta - (i - 1)``, ``i = 1..order``.
+    """docs/papers/gao2021.md (C1): ``alpha_i = i alpha - (i - 1)`` and ``beta_i = i beta - (i - 1)``, ``i = 1..order``.
 
     These follow from the homogeneity weights ``r_0 = (1, alpha, 2 alpha - 1, ...)`` of
     degree ``alpha - 1`` and ``r_inf = (1, beta, 2 beta - 1, ...)`` of degree ``beta - 1``
-    (spec-000 §3.3). Raises ``ValueError`` unless ``(order - 1)/order < alpha < 1 < beta``
+    (docs/papers/gao2021.md §3.3). Raises ``ValueError`` unless ``(order - 1)/order < alpha < 1 < beta``
     (the last low exponent must stay positive).
     """
     if order < 2:
@@ -68,10 +68,10 @@ def observer_exponents(alpha: float, beta: float, order: int = 3) -> tuple[np.nd
 
 
 class FxTESDO(AbstractManipulatorESO):
-    """FxTESDO, Gao et al. (2021) eq. (6) (spec-000 §3), on any :class:`AbstractManipulator`.
+    """FxTESDO, Gao et al. (2021) eq. (6) (docs/papers/gao2021.md §3), on any :class:`AbstractManipulator`.
 
     State ``s`` has shape ``(3, n)``: rows ``x1_hat ~ q``, ``x2_hat ~ q'``, ``x3_hat ~ d``.
-    ``init(y0)`` starts at ``(q0, q0', 0) + init_offset`` (spec-000 §6). Gains ``k1, k2, k3``
+    ``init(y0)`` starts at ``(q0, q0', 0) + init_offset`` (docs/papers/gao2021.md §6). Gains ``k1, k2, k3``
     are scalars shared by all joints: Appendix A's similarity ``blockdiag(U, U, U)``
     diagonalising ``A(q)`` needs ``k_i I_n``. ``lambda_M`` is computed from the model by
     :func:`~timebound.observers.eso.inverse_inertia_bounds` unless given.
@@ -131,12 +131,12 @@ class FxTESDO(AbstractManipulatorESO):
     ) -> Float[Array, "3 n"]:
         """The estimation-error system (8): ``e' = f(e) + [0; 0; -h]`` at a given ``M^{-1}(q)``
         and disturbance rate ``h = d'``. Identical to ``deriv`` minus the plant when the
-        observer's model is the plant (used for the fixed-time study, spec-000 A1(a)).
+        observer's model is the plant (used for the fixed-time study, docs/papers/gao2021.md A1(a)).
 
         ``limit="zero"`` keeps only the ``alpha_i`` terms (the 0-limit approximation ``f_0``,
         homogeneous of degree ``alpha - 1`` for the weights :attr:`weights_zero`);
         ``limit="infinity"`` keeps only the ``beta_i`` terms (``f_inf``, degree ``beta - 1``,
-        weights :attr:`weights_infinity`); spec-000 §3.3."""
+        weights :attr:`weights_infinity`); docs/papers/gao2021.md §3.3."""
         if limit not in ("full", "zero", "infinity"):
             raise ValueError(f"limit={limit!r}: must be 'full', 'zero' or 'infinity'")
         k = jnp.stack([self.k1, self.k2, self.k3])[:, None]
@@ -168,7 +168,7 @@ class FxTESDO(AbstractManipulatorESO):
         return {"q_hat": s[0], "qd_hat": s[1], "obs_e1": s[0] - q}
 
     def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
-        """Gao et al. (2021), Theorem 1 (eq. (7), Appendix A; spec-000 §3): the error system
+        """Gao et al. (2021), Theorem 1 (eq. (7), Appendix A; docs/papers/gao2021.md §3): the error system
         (8) is fixed-time stable when (C2) ``k1 k2 > k3 lambda_M`` holds and ``alpha, beta``
         are "close enough" to 1. The paper gives no computable bound on the settling time
         (nor on how close), so the guarantee is never applicable; the hypotheses report (C2)

@@ -1,5 +1,5 @@
-"""Predefined-time nonlinear disturbance observer, PTNDO (seed 003, eqs. (16)–(22);
-spec-003 §3, RECONSTRUCTED).
+"""Predefined-time nonlinear disturbance observer, PTNDO (ptsmc2025, eqs. (16)–(22);
+docs/papers/ptsmc2025.md §3, RECONSTRUCTED).
 
 For a mechanical plant ``x1' = x2``, ``x2' = f0(x) + g0(x) u + D`` (eq. (4)) with a
 nominal model ``f0 + g0 u = M0^{-1}(u - C0 x2 - G0 - F0)``, per component ``i``:
@@ -20,7 +20,7 @@ so that ``sigma' = D - D_hat`` (18). With ``V_o = sigma^2`` (19),
   ``sigma = 0`` for ``t >= T_o`` and ``D_hat = D`` in the equivalent-control sense, but
   ``D_hat`` is discontinuous.
 
-``b_min`` is the known lower bound of the input-gain ratio ``b = rho g / g0`` (spec-003
+``b_min`` is the known lower bound of the input-gain ratio ``b = rho g / g0`` (docs/papers/ptsmc2025.md
 A4): with an uncertain input gain the error equation is ``sigma' = D_a - b D_hat`` and
 the guaranteed time is ``T_o b_min / b``. ``b_min = 1`` is the unscaled design of the
 spec's RECON-SIM. ``sigma0`` sets ``xi(0) = x2(0) - sigma0`` (default ``0``).
@@ -58,7 +58,7 @@ def _vec(v, n: int, name: str) -> Array:
 
 
 class PTNDO(AbstractObserver):
-    """PTNDO of spec-003 §3 (see the module docstring); state ``xi`` (one per joint)."""
+    """PTNDO of docs/papers/ptsmc2025.md §3 (see the module docstring); state ``xi`` (one per joint)."""
 
     model: AbstractManipulator
     T_o: Float[Array, ""]
@@ -97,7 +97,7 @@ class PTNDO(AbstractObserver):
 
     @property
     def kappa_o(self) -> Float[Array, ""]:
-        """``pi / (2 p_o b_min T_o)`` (spec-003 §3, gains scaled by ``1 / b_min``)."""
+        """``pi / (2 p_o b_min T_o)`` (docs/papers/ptsmc2025.md §3, gains scaled by ``1 / b_min``)."""
         return jnp.pi / (2.0 * self.p_o * self.b_min * self.T_o)
 
     def guaranteed_time(self, b: float = 1.0) -> float:
@@ -136,7 +136,7 @@ class PTNDO(AbstractObserver):
         return {"sigma_o": self.sigma(s, y)}
 
     def input_gain_ratio(self, plant, actuator, x0, t1: float) -> float:
-        """``b = rho g / g0`` of spec-003 A4 at ``x0``: the smallest eigenvalue of
+        """``b = rho g / g0`` of docs/papers/ptsmc2025.md A4 at ``x0``: the smallest eigenvalue of
         ``M(q0)^-1 M0(q0)`` (the simulated plant's inertia against this observer's model)
         times the effectiveness of an :class:`~timebound.actuators.ActuatorFault` that
         occurs before ``t1``."""
@@ -152,7 +152,7 @@ class PTNDO(AbstractObserver):
         return b
 
     def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
-        """Seed 003 (spec-003 §3, eq. (20) with Lemma 3) for ``signal = "d_hat error"``: the
+        """Seed 003 (docs/papers/ptsmc2025.md §3, eq. (20) with Lemma 3) for ``signal = "d_hat error"``: the
         error ``sigma' = D_a - b D_hat`` reaches ``sigma = 0`` (sign variant) or the layer
         ``|sigma| <= eps_o`` (layer variant) by ``T_o b_min / b``, with ``b`` the input-gain
         ratio at ``q(0)`` (:meth:`input_gain_ratio`). The gain condition

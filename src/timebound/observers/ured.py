@@ -1,7 +1,7 @@
 """Uniform robust exact differentiator (URED) used as a disturbance observer: the
-comparison observer ``d_1`` of seed 002, Figs. 8–10 (spec-002 §10).
+comparison observer ``d_1`` of auv2019, Figs. 8–10 (docs/papers/auv2019.md §10).
 
-The seed cites "an exact uniform robust disturbance observer" [27], not identified; the
+The paper cites "an exact uniform robust disturbance observer" [27], not identified; the
 construction here is the uniform robust exact differentiator of Cruz-Zavala, Moreno and
 Fridman (IEEE TAC 56(11), 2011) applied to the same auxiliary variable ``sigma`` as the
 FTSMDO (``sigma' = u_in + D``, :class:`~timebound.observers.ftsmdo.SlidingAuxiliary`):
@@ -13,7 +13,7 @@ FTSMDO (``sigma' = u_in + D``, :class:`~timebound.observers.ftsmdo.SlidingAuxili
 Compared with the FTSMDO's injection (22) the correction term ``y'`` also carries the
 linear and quadratic terms of ``phi_2``, which make the convergence uniform in ``sigma(0)``
 and ``y(0)``. The gain conditions of the source (quadratic Lyapunov function) were not
-recovered; the seed's scenario uses ``k1 mu1 = phi1``, ``k1 mu2 = phi2``,
+recovered; the paper's scenario uses ``k1 mu1 = phi1``, ``k1 mu2 = phi2``,
 ``k2 mu1^2/2 = eta`` of the FTSMDO (a like-for-like choice, flagged GUESS).
 """
 
@@ -40,7 +40,7 @@ def ured_phi2(s, mu1, mu2) -> Array:
 
 
 class URED(AbstractObserver):
-    """URED observer of the lumped disturbance (spec-002 §10). State ``(Z, y)``."""
+    """URED observer of the lumped disturbance (docs/papers/auv2019.md §10). State ``(Z, y)``."""
 
     aux: SlidingAuxiliary
     k1: Float[Array, ""]

@@ -1,4 +1,4 @@
-"""Reproduction of seed 002: FTSMDO + adaptive fixed-time SMC, AUV depth control
+"""Reproduction of auv2019: FTSMDO + adaptive fixed-time SMC, AUV depth control
 (scenarios ``auv2019/no_deadzone`` for Figs. 2–7 and ``auv2019/deadzone`` for Figs. 8–10).
 
 The scenario files use the built-in blocks ``auv_depth_plane`` (plant), ``ftsmdo`` and
@@ -276,7 +276,7 @@ def claim_values(tab_a: pd.DataFrame, tab_b: pd.DataFrame, plants_a: dict, *, fa
     v.add("lemma3", "zeta_settling", list(t_zeta.values()))
     v.add("lemma3", "zeta_lower_bound", 10 / 6)  # |zeta0| / (eta + L), L = 0
 
-    # F9: the seed's "optimal" eps of (12) is not the minimiser of its first factor (spec-002 §0.3)
+    # F9: the paper's "optimal" eps of (12) is not the minimiser of its first factor (docs/papers/auv2019.md §0.3)
     eps_star = (4.0 / 8.0) ** (1 / (1.5 - 0.5))
     eps_seed = (4.0 / 8.0) ** (1 / (1.5 + 0.5))
     opt = scipy.optimize.minimize_scalar(lambda le: _first_factor_12(4.0, 8.0, 1.5, math.exp(le)), bounds=(-10, 10), method="bounded",
@@ -287,7 +287,7 @@ def claim_values(tab_a: pd.DataFrame, tab_b: pd.DataFrame, plants_a: dict, *, fa
     v.add("split_level", "bound12_eps_star", bounds.fixed_time_super_twisting_bound(9.456, 8.0, 6.0, 1.5, 0.0).value)
     v.add("split_level", "bound12_seed_eps", bounds.fixed_time_super_twisting_bound(9.456, 8.0, 6.0, 1.5, 0.0, eps="seed").value)
 
-    # F10: the printed gamma list breaks Lemma 4's recurrence (spec-002 §0.4)
+    # F10: the printed gamma list breaks Lemma 4's recurrence (docs/papers/auv2019.md §0.4)
     g_rec, _ = fixed_time_smc_exponents(3, 19 / 20, 21 / 20)
     g_pr, _ = fixed_time_smc_exponents(3, 19 / 20, 21 / 20, "printed_reverse")
     v.add("exponents", "recurrence_residual_printed", _recurrence_residual(g_pr))

@@ -1,15 +1,15 @@
-"""Reproduction of seed 000: H. Gao et al., *Fixed-time extended-state disturbance observer
+"""Reproduction of gao2021: H. Gao et al., *Fixed-time extended-state disturbance observer
 (FxTESDO) based fixed-time inverse-dynamics tracking control (FxTIDTC) of a two-link
-manipulator*, Trans. Inst. Meas. Control (2021), doi 10.1177/0142331220983637 (spec-000).
+manipulator*, Trans. Inst. Meas. Control (2021), doi 10.1177/0142331220983637 (docs/papers/gao2021.md).
 
-The seed lost every equation and every number of Section 5 except Table 1, so the plant,
-reference, disturbance and gains are the GUESSES of spec-000 §6 (flagged in the scenario
+The paper's text lost every equation and every number of Section 5 except Table 1, so the plant,
+reference, disturbance and gains are the GUESSES of docs/papers/gao2021.md §6 (flagged in the scenario
 files) and Table 1 can only be compared through relations (Case 2 / Case 1, joint order).
 
 Scenario files ``gao2021/s1_no_disturbance`` (Figs. 4-5, Table 1 Case 1),
 ``s2_disturbance_no_observer`` (Figs. 6-7), ``s3_large_gains`` (Figs. 8-9) and
 ``s4_fxtesdo`` (Figs. 10-13, Table 1 Case 2; plus a sampled-data variant and the linear-ESO
-baseline). Claims A1-A11 of spec-000 §10.
+baseline). Claims A1-A11 of docs/papers/gao2021.md §10.
 
 The scenario files use the built-in blocks observers ``fxtesdo`` (eq. (6)) and
 ``linear_eso`` (Han), controller ``fxtidtc`` (eq. (19)) of :mod:`timebound.scenarios.builtin`.
@@ -71,15 +71,15 @@ RUNS: tuple[tuple[str, str, str | None], ...] = (
 )
 FAST_RUNS = ("S1", "S2", "S3", "S4")
 FAST_DT = 2e-3
-BAND = 0.01  # settling band of Table 1 [GUESS, spec-000 §7]
+BAND = 0.01  # settling band of Table 1 [GUESS, docs/papers/gao2021.md §7]
 
-#: Table 1 of the paper [TEXT values; column mapping RECONSTRUCTED, spec-000 §7]
+#: Table 1 of the paper [TEXT values; column mapping RECONSTRUCTED, docs/papers/gao2021.md §7]
 TABLE1: dict[str, dict[str, float]] = {
     "Case 1": {"e_bar_1": 0.024, "e_bar_2": 0.087, "ts_1": 0.100, "ts_2": 0.300, "J_1": 0.835, "J_2": 1.736},
     "Case 2": {"e_bar_1": 0.026, "e_bar_2": 0.095, "ts_1": 0.100, "ts_2": 0.300, "J_1": 0.875, "J_2": 1.728},
 }
 TABLE1_COLS = ("e_bar_1", "e_bar_2", "ts_1", "ts_2", "J_1", "J_2")
-#: spec-000 R4: observer fixed-time study, error system (8) along q_d(t) (reference values)
+#: docs/papers/gao2021.md R4: observer fixed-time study, error system (8) along q_d(t) (reference values)
 A1_SPREAD = (1e-2, 1e-1, 1.0, 1e1, 1e2, 1e3, 1e4, 1e6, 1e8, 1e10)
 A1_SPREAD_FAST = (1e-2, 1.0, 1e2, 1e4, 1e6, 1e8)
 A1B_SPREAD = (1e-2, 1e-1, 1.0, 1e1, 1e2, 1e3)
@@ -153,7 +153,7 @@ def _simulate_groups(items: list[tuple[str, ClosedLoop, np.ndarray, SimConfig]])
 def simulate_runs(*, fast: bool = False, keys=None, a1b=None, a2=None) -> dict[str, Run]:
     """Simulate the scenario runs ``keys`` plus the closed-loop observer studies:
     ``A1b@s`` (S4 with a constant ``d = (1, 2)`` N m and ``x3_hat(0) = d + s (1, -0.5)``,
-    spec-000 A1(b)) for ``s`` in ``a1b``
+    docs/papers/gao2021.md A1(b)) for ``s`` in ``a1b``
     and ``A2@k`` (S4 with the disturbance scaled by ``k``, A2) for ``k`` in ``a2``."""
     keys = (FAST_RUNS if fast else tuple(k for k, _, _ in RUNS)) if keys is None else tuple(keys)
     a1b = (A1B_SPREAD_FAST if fast else A1B_SPREAD) if a1b is None else tuple(a1b)
@@ -186,7 +186,7 @@ def simulate_runs(*, fast: bool = False, keys=None, a1b=None, a2=None) -> dict[s
 
 # ----------------------------------------------------------------------------- metrics
 def table1_metrics(res: Result, band: float = BAND) -> dict[str, float]:
-    """Table 1 metrics of spec-000 §7 on the saved grid: ``e_bar_i = (1/T) int |e1_i|``,
+    """Table 1 metrics of docs/papers/gao2021.md §7 on the saved grid: ``e_bar_i = (1/T) int |e1_i|``,
     ``ts_i`` = last exit from ``|e1_i| <= band`` (interpolated), ``J_i = int_0^ts_i tau_i^2``;
     and the alternatives ``J_T = int_0^T ||tau||^2``, ``int |tau_i|``, RMS error, residual."""
     t, e, u = res.time, res["e"], res["u"]
@@ -240,7 +240,7 @@ def _stop_event(level: float):
 def observer_error_settling(observer: FxTESDO, model: AbstractManipulator, reference, s_values, *, band: float = 1e-3,
                             direction=(1.0, -0.5), t_end: float = 20.0, rtol: float = 1e-9, atol: float = 1e-12,
                             limit: str = "full", stop: float = 1e-7) -> np.ndarray:
-    """Spec-000 A1(a): the error system (8) (``observer.error_field``, ``h = 0``) along
+    """docs/papers/gao2021.md A1(a): the error system (8) (``observer.error_field``, ``h = 0``) along
     ``M^{-1}(q_d(t))`` from ``e = (0, 0, s * direction)``; returns, per ``s``, the last time
     with ``||e||_inf > band`` (adaptive Dormand-Prince 8(5,3), scipy ``DOP853``), integrating
     until ``||e||_inf`` first falls to ``stop`` (far below ``band``) or ``t_end``."""
@@ -270,10 +270,10 @@ def observer_error_settling(observer: FxTESDO, model: AbstractManipulator, refer
 
 def controller_error_settling(ctrl: FxTIDTC, s_values, *, band: float = 1e-3, t_end: float = 12.0, rtol: float = 1e-10,
                               atol: float = 1e-13, stop: float = 1e-7) -> np.ndarray:
-    """Spec-000 A3: the controller error system (20) with ``d_tilde = 0``
+    """docs/papers/gao2021.md A3: the controller error system (20) with ``d_tilde = 0``
     (``ctrl.closed_loop_field``), joint 1 from ``e1(0) = s``, ``e2(0) = 0``; returns, per ``s``,
     the last time with ``max(|e1|, |e2|) > band`` for joint 1 (the error-system state, as in
-    spec-000 §9; scipy ``DOP853``)."""
+    docs/papers/gao2021.md §9; scipy ``DOP853``)."""
     import scipy.integrate
 
     n = ctrl.model.n_joints
@@ -551,7 +551,7 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     m = info["metrics"]
     notes = [
         "Every number of Section 5 except Table 1 was lost: plant, reference, disturbance, gains and initial state are the "
-        "GUESSES of spec-000 §6 (flags below), so Table 1's absolute values are not reproducible (A11); the relations are checked (A10).",
+        "GUESSES of docs/papers/gao2021.md §6 (flags below), so Table 1's absolute values are not reproducible (A11); the relations are checked (A10).",
         "Table 1 columns read as [e_bar_1, e_bar_2, ts_1, ts_2, J_1, J_2]; e_bar = time mean of |e1| over [0, 10 s]; ts = last exit "
         f"from |e1| <= {BAND} rad (GUESS band); J_i = int_0^ts_i tau_i^2 dt. Also listed: residual max_(t>3 s) |e|, J_T = int ||tau||^2 "
         "over [0, T], peak |tau|, max_(t>1 s) |d_hat - d|.",
@@ -574,9 +574,9 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
                      f"{_fmt([m['S4_linear_eso']['resid_1'], m['S4_linear_eso']['resid_2']], 3)} rad, against the FxTESDO's "
                      f"{_fmt([m['S4']['dhat_err_1'], m['S4']['dhat_err_2']], 3)} N m and {_fmt([m['S4']['resid_1'], m['S4']['resid_2']], 3)} rad.")
     if "S3_80_20" in m:
-        notes.append(f"Large gains alternative (80, 20) of spec-000 R7.3: residual {_fmt([m['S3_80_20']['resid_1'], m['S3_80_20']['resid_2']], 3)} rad, "
+        notes.append(f"Large gains alternative (80, 20) of docs/papers/gao2021.md R7.3: residual {_fmt([m['S3_80_20']['resid_1'], m['S3_80_20']['resid_2']], 3)} rad, "
                      f"ts {_fmt([m['S3_80_20']['ts_1'], m['S3_80_20']['ts_2']], 3)} s (A7 uses (80, 40)).")
-    notes.append("Proof gaps inherited from the paper (spec-000 R3, R7): C2 makes A(q) Hurwitz only for each frozen q (no common "
+    notes.append("Proof gaps inherited from the paper (docs/papers/gao2021.md R3, R7): C2 makes A(q) Hurwitz only for each frozen q (no common "
                  "quadratic Lyapunov function exists for these gains), and GAS of the full bi-limit field is supported numerically only.")
     notes += [f"flag [{f.tag}] {f.item}: {f.note}" for f in scenarios["s4_fxtesdo"].flags]
     notes.append(f"flag [GUESS] controller large gains: {next(f.note for f in scenarios['s3_large_gains'].flags if 'large gains' in f.item)}")

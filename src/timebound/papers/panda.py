@@ -1,28 +1,28 @@
-"""The seed designs on a 7-joint arm: Franka Panda scenarios of issue 10.
+"""The paper designs on a 7-joint arm: Franka Panda scenarios.
 
 Not a paper: the five seeds stop at two joints. This module runs three of their designs on
 the Franka Emika Panda (URDF of ``example-robot-data``, dynamics by
 :class:`timebound.plants.urdf.UrdfManipulator`: CRBA, RNEA, RBDA §6.2 and Table 5.1):
 
-* ``panda/rftsc`` — RFTSC (17) of Zhao et al. (seed 004, spec-004), a set-point law: a
+* ``panda/rftsc`` — RFTSC (17) of Zhao et al. (zhao2010, docs/papers/zhao2010.md), a set-point law: a
   quintic move (0–2 s) then a hold;
 * ``panda/ftsm_ftdo`` — integral FTSM (26) + reaching law (28) with the FTDO (21) of Wang
-  et al. (seed 001, spec-001);
-* ``panda/fxtidtc_fxtesdo`` — FxTIDTC (19) with the FxTESDO (6) of Gao et al. (seed 000,
-  spec-000).
+  et al. (wang2024, docs/papers/wang2024.md);
+* ``panda/fxtidtc_fxtesdo`` — FxTIDTC (19) with the FxTESDO (6) of Gao et al. (gao2021,
+  docs/papers/gao2021.md).
 
 Common to the three: a 2 kg payload picked up at the flange (``panda_link8``) at 4 s
 (:class:`~timebound.plants.ParameterSwitch` of two Panda models whose only difference is
 the last body's inertia), a nominal model (controller and observer) with every link mass
 and inertia at 80 % (``with_mass_scale(0.8)``), a windowed ``2 sin(10 t)`` N m disturbance
 on every joint on 6–7 s, 0.1 kg m² armature per joint (flagged), a 10 s horizon. Claims P1–P3
-are the acceptance of issue 10: every joint error below 1e-3 rad after settling (``t >= 2 s``),
+are the acceptance criterion: every joint error below 1e-3 rad after settling (``t >= 2 s``),
 through the payload and the window. ``fast=True`` runs a reduced timeline (payload at 2 s,
 window 2.5–3 s, 3.5 s horizon, the RFTSC move 1.5 s long, settling checked from 1.5 s).
 
 The scenario files use the built-in blocks plant ``panda``, controller
 ``fxtidtc_manipulator`` and observer ``fxtesdo_manipulator`` (the n-joint constructors of
-seed 000) of :mod:`timebound.scenarios.builtin`.
+gao2021) of :mod:`timebound.scenarios.builtin`.
 """
 
 from __future__ import annotations

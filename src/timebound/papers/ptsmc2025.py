@@ -1,11 +1,11 @@
-"""Reproduction of seed 003: predefined-time tracking control of nonlinear mechanical servo
+"""Reproduction of ptsmc2025: predefined-time tracking control of nonlinear mechanical servo
 systems with a predefined-time nonlinear disturbance observer (PTNDO), Int. J. Adv.
-Robotic Systems (SAGE), 2025, doi:10.1177/17298806251414751 (spec-003).
+Robotic Systems (SAGE), 2025, doi:10.1177/17298806251414751 (docs/papers/ptsmc2025.md).
 
-Almost everything of the paper was lost; spec-003 rebuilds a complete, checked design,
+Almost everything of the paper was lost; docs/papers/ptsmc2025.md rebuilds a complete, checked design,
 and every equation and value used here is RECONSTRUCTED (see the scenario files'
 ``[[flags]]``). Scenarios ``ptsmc2025/example_a`` (linear motor, cases 1–3) and
-``ptsmc2025/example_b`` (two-link arm, cases 1–2). Claims P1–P10 of spec-003 §9.
+``ptsmc2025/example_b`` (two-link arm, cases 1–2). Claims P1–P10 of docs/papers/ptsmc2025.md §9.
 
 The scenario files use the built-in blocks plant ``linear_motor``, observer ``ptndo``,
 controller ``predefined_blf_smc``, and disturbances ``held_gaussian_noise``
@@ -13,7 +13,7 @@ controller ``predefined_blf_smc``, and disturbances ``held_gaussian_noise``
 seed) and ``viscous_load`` (:class:`~timebound.disturbances.ViscousLoad`, ``w = -c q'``).
 
 Every supremum of the estimation error is taken over every integration step (the runs
-save every step), as spec-003 §5 and §7 require; NetCDF files are decimated to 1 ms.
+save every step), as docs/papers/ptsmc2025.md §5 and §7 require; NetCDF files are decimated to 1 ms.
 """
 
 from __future__ import annotations
@@ -140,7 +140,7 @@ def last_exit(t: np.ndarray, x: np.ndarray, level: float, t_end: float | None = 
 
 def u_high_frequency_fraction(t: np.ndarray, u: np.ndarray, f_cut: float = 100.0, t_start: float = 1.0, t_end: float = 2.9) -> float:
     """Fraction of the power of ``u`` above ``f_cut`` Hz on ``[t_start, t_end]`` (P6,
-    spec-003 §9): the linear trend between the end points is removed and a Hann window
+    docs/papers/ptsmc2025.md §9): the linear trend between the end points is removed and a Hann window
     applied before the FFT, so the window edges do not leak into high frequencies."""
     m = (t >= t_start) & (t <= t_end)
     tt, uu = t[m], np.asarray(u)[m].reshape(m.sum(), -1)
@@ -157,7 +157,7 @@ def u_high_frequency_fraction(t: np.ndarray, u: np.ndarray, f_cut: float = 100.0
 
 
 def case_metrics(run: CaseRun, *, theta: float = 0.5) -> dict:
-    """The numbers of spec-003 §7/§8 and §9 for one case (every step); a window the run
+    """The numbers of docs/papers/ptsmc2025.md §7/§8 and §9 for one case (every step); a window the run
     does not reach (e.g. ``t > 2`` s in a short run) gives ``nan``."""
     res, ctrl, obs = run.result, run.controller, run.observer
     t, e, u = res.time, res["e"], res["u"]
@@ -205,7 +205,7 @@ def case_metrics(run: CaseRun, *, theta: float = 0.5) -> dict:
 
 
 def observer_settling(sigma0s=(2.0, 20.0), *, k_b: float = 50.0, dt: float = 5e-5, t_end: float = 3.0, level: float = 0.05) -> list[dict]:
-    """P1 (spec-003 §9): Example A case 2 with ``sigma(0)`` in ``sigma0s``, noise-free, on
+    """P1 (docs/papers/ptsmc2025.md §9): Example A case 2 with ``sigma(0)`` in ``sigma0s``, noise-free, on
     ``t < 3`` s (before the load step); last time ``|D - D_hat| > level`` at every step,
     and ``max |s| / k_b`` of the same run (unclipped law; ``k_b = 50`` as the spec allows)."""
     scen = load_scenario(f"{PAPER_ID}/example_a").case("case2")
@@ -239,7 +239,7 @@ def observer_settling(sigma0s=(2.0, 20.0), *, k_b: float = 50.0, dt: float = 5e-
 
 def sweep_initial_positions(x0_values, *, case: str = "case2", k_b: float = 20.0, v0_values=None, dt: float = 5e-5,
                             t1: float = 3.0, save_dt: float = 1e-3, chunk_size: int | None = None) -> pd.DataFrame:
-    """P7 (spec-003 §9): Example A from ``x(0)`` (and ``x'(0)``, default 0) with barrier ``k_b``.
+    """P7 (docs/papers/ptsmc2025.md §9): Example A from ``x(0)`` (and ``x'(0)``, default 0) with barrier ``k_b``.
 
     Returns one row per run: ``s(0)``, whether it is admissible (``|s(0)| < k_b``), the
     settling time in the ``eps`` band at tick resolution (online, exact), ``max_{t>2}|e|``,
@@ -277,10 +277,10 @@ def sweep_initial_positions(x0_values, *, case: str = "case2", k_b: float = 20.0
 def sample_admissible_states(n: int, *, k_b: float = 20.0, x_range=(-2.0, 2.0), r_max: float = 0.999, seed: int = 7,
                              case: str = "case2") -> np.ndarray:
     """``n`` initial states ``(x(0), x'(0))`` of Example A drawn uniformly in the BLF's
-    admissible set (P7 acceptance, spec-003 §9): ``x(0)`` uniform in ``x_range`` and the
+    admissible set (P7 acceptance, docs/papers/ptsmc2025.md §9): ``x(0)`` uniform in ``x_range`` and the
     sliding variable ``s(0)`` uniform in ``(-r_max k_b, r_max k_b)``; ``x'(0)`` is solved
     from the surface (24): ``x'(0) = x_d'(0) + s(0) - kappa_s Phi_eps(e0) - gamma e0``.
-    ``r_max < 1`` keeps explicit RK4 stable near the barrier at ``dt = 1e-4`` (spec-003 §5:
+    ``r_max < 1`` keeps explicit RK4 stable near the barrier at ``dt = 1e-4`` (docs/papers/ptsmc2025.md §5:
     ``dt <~ 2.8 k_b^2 (1 - r^2)^2 / eta``). Seeded PRNG (``jax.random.PRNGKey(seed)``)."""
     if not (isinstance(n, int) and n >= 1):
         raise ValueError(f"n={n!r}: must be an integer >= 1")
@@ -299,7 +299,7 @@ def sample_admissible_states(n: int, *, k_b: float = 20.0, x_range=(-2.0, 2.0), 
 
 def barrier_edge_runs(r_values=(0.5, 0.9, 0.99, 0.999, 0.9995, 0.9999, 0.99999), *, k_b: float = 5.0, dt: float = 5e-5,
                       t1: float = 1.0, case: str = "case2") -> pd.DataFrame:
-    """Runs that start at the barrier's edge (spec-003 §5, "Behaviour near the barrier"):
+    """Runs that start at the barrier's edge (docs/papers/ptsmc2025.md §5, "Behaviour near the barrier"):
     Example A ``case``, ``sigma(0) = 0``, ``x(0) = 0.5`` and ``x'(0)`` chosen so that
     ``s(0) = r k_b``. Per run: ``max |s| / |s(0)|`` (every step), ``max |s| / k_b``, the
     settling time in ``|e| <= 0.02`` (last exit, every step), peak ``|u|`` and the status."""
@@ -334,7 +334,7 @@ def large_initial_conditions(x0_values=(10.0, -100.0, 1000.0), *, case: str = "c
                              t1: float = 2.2) -> pd.DataFrame:
     """Very large initial errors with the barrier chosen from the initial state,
     ``k_b = kb_factor |s(0)|`` (the only sense in which the BLF design is 'global',
-    spec-003 §10 item 9). Example A ``case`` from ``(x(0), 0)``; per run ``s(0)``, ``k_b``,
+    docs/papers/ptsmc2025.md §10 item 9). Example A ``case`` from ``(x(0), 0)``; per run ``s(0)``, ``k_b``,
     the settling time in the ``eps`` band (online, tick resolution), ``max |s| / k_b``, the
     ideal bound ``reaching_time_bound(s(0)) + T_s`` and the predefined ``T_o + T_c + T_s``."""
     base = load_scenario(f"{PAPER_ID}/example_a").case(case)
@@ -362,7 +362,7 @@ def large_initial_conditions(x0_values=(10.0, -100.0, 1000.0), *, case: str = "c
 
 
 def phi_checks(p: float = 0.5, eps_values=(0.02, 0.01)) -> dict:
-    """P10 (Appendix A; spec-003 §9): relative jumps of ``Phi_eps`` and ``Phi_eps'`` across
+    """P10 (Appendix A; docs/papers/ptsmc2025.md §9): relative jumps of ``Phi_eps`` and ``Phi_eps'`` across
     ``|e| = eps`` at offsets ``1e-12 eps``; ``Phi_eps' <= l1`` on ``|e| <= eps``; global
     bounds ``2 sqrt(1-p^2) <= Phi_eps' <= l1 + (1+p)|e|^p``; ``Phi_eps(e) e >= 2 e^2``."""
     worst = {"jump_phi": 0.0, "jump_dphi": 0.0, "inner_excess": -np.inf, "lower_margin": np.inf, "upper_margin": np.inf, "odd_margin": np.inf}

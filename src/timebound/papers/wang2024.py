@@ -1,7 +1,7 @@
 """Reproduction of Wang et al. (2024), *Fixed-Time Sliding Mode Control for Robotic
 Manipulators Based on Disturbance Observer* (Wiley/Hindawi, doi:10.1155/2024/1263459).
 
-The paper's equations are lost; spec-001 reconstructs them (every form RECONSTRUCTED):
+The paper's equations are lost; docs/papers/wang2024.md reconstructs them (every form RECONSTRUCTED):
 integral fixed-time surface (11)/(26) and reaching law (13)/(28)
 (:class:`~timebound.controllers.ftsm.IntegralFTSM`), the auxiliary-variable FTDO (21)–(22)
 (:class:`~timebound.observers.ftdo.FTDO`), the vertical two-link arm with the tip force
@@ -40,7 +40,7 @@ from .registry import register_paper
 PAPER_ID = "wang2024"
 IC_CASES = ("ic1", "ic2", "ic3")
 T_SS = 5.0  #: start of the steady-state window (reconstruction §11)
-S_BAND = 1e-6  # |S_i| threshold of the reaching-time check (spec-001 §11, C10)
+S_BAND = 1e-6  # |S_i| threshold of the reaching-time check (docs/papers/wang2024.md §11, C10)
 
 
 # --- measurements ----------------------------------------------------------------------------
@@ -93,7 +93,7 @@ def reaching_time_quadrature(ctrl, s0: float, band: float = S_BAND, *, joint: in
 def sliding_phase_time(ctrl, e0: float, v0: float, band: float = 1e-2, *, joint: int = 0, t_max: float = 12.0,
                        n_eval: int = 24001) -> float:
     """Time for the sliding dynamics of surface (11)/(26), ``e'' = -Psi(e, e')`` (``S = 0``,
-    ``varpi = 0``; spec-001 §6.1), to enter ``max(|e|, |e'|^(1/w2)) <= band`` for good, with
+    ``varpi = 0``; docs/papers/wang2024.md §6.1), to enter ``max(|e|, |e'|^(1/w2)) <= band`` for good, with
     ``w2 = (1 + r_low)/2`` the homogeneity weight of ``e'`` (``|e'|^(9/8)`` for ``r_low = 7/9``).
 
     Integrated by scipy's LSODA (rtol 1e-9; independent of the simulator) on ``[0, t_max]``;
@@ -352,7 +352,7 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
             store[c] = batch[i]
     sys_prop = scen.case("ic1").build()[0]
 
-    # main 40 s runs (IC 1): dt = 1e-4 (spec-001 §9) unless fast
+    # main 40 s runs (IC 1): dt = 1e-4 (docs/papers/wang2024.md §9) unless fast
     if fast:
         prop, ref30, main_dt = ics["ic1"], ics30["ic1"], sweep_dt
     else:
@@ -402,7 +402,7 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     for rr in reach_rows:
         rows.append({"run": f"reaching {rr['case']}", "controller": "proposed", "dt": cfg_r.dt, "status": reach[rr["case"]].status,
                      "t_reach(|S|<1e-6)": rr["t_reach_sim"], "t_reach quadrature": rr["t_reach_quadrature"]})
-    # sliding phase of Theorem 1 (spec-001 §6.1, C10): the time to 1e-2 saturates as |e(0)| grows
+    # sliding phase of Theorem 1 (docs/papers/wang2024.md §6.1, C10): the time to 1e-2 saturates as |e(0)| grows
     radii = (0.14, 1e2, 1e6) if fast else (0.14, 1.0, 10.0, 1e2, 1e4, 1e6)
     n_dir = 6 if fast else 24
     sweep = sliding_phase_sweep(sys_prop.controller, radii, n_dir)

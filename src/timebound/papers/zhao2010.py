@@ -1,9 +1,9 @@
-"""Reproduction of seed 004: D. Zhao, S. Li, Q. Zhu, F. Gao, *A New Robust Finite-Time
+"""Reproduction of zhao2010: D. Zhao, S. Li, Q. Zhu, F. Gao, *A New Robust Finite-Time
 Control Approach for Robotic Manipulators* (IET Control Theory & Applications, ~2010;
-spec-004).
+docs/papers/zhao2010.md).
 
 Scenario files ``zhao2010/case1`` … ``zhao2010/case4`` and ``zhao2010/fig9`` (one per case of
-Section 4, cases within a file are the laws compared). Claims C1–C14 of spec-004 §11.
+Section 4, cases within a file are the laws compared). Claims C1–C14 of docs/papers/zhao2010.md §11.
 Every run uses the printed (``cos q2``) gravity form in plant and controller alike; the
 claim-carrying runs are repeated with the physical form (``cos q1``), and the claims that
 depend on them must hold for both forms.
@@ -385,7 +385,7 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
         "from the band, tick resolution; peak torques over every tick except C10's pre-window peaks (saved 1 ms grid).",
         f"Theorem 1 bound (C13): {info['C13']['bound_t0']:.4f} s from t = 0, {info['C13']['bound_step2']:.4f} s after the joint-2 step.",
         "C14 is a finding about the paper, not a defect of the reproduction: the example violates (A3) at the set-point, so "
-        "Theorem 2 does not strictly apply in Cases 2-4 (spec-004 finding 4).",
+        "Theorem 2 does not strictly apply in Cases 2-4 (docs/papers/zhao2010.md finding 4).",
         "Fig. 1 of the paper is said to show coupling; with the exact model (Case 1) the joints decouple completely "
         "(joint 2 moves < 1e-5 rad before its step here, ZOH round-off only).",
     ]

@@ -1,4 +1,4 @@
-"""AUV vertical-plane (depth) model of seed 002, eqs. (38)–(42), in chain coordinates.
+"""AUV vertical-plane (depth) model of auv2019, eqs. (38)–(42), in chain coordinates.
 
 The model (38) is
 
@@ -16,8 +16,8 @@ becomes the third-order integrator chain (41)
 
     z' = w,  w' = p,  p' = M1 p + M2 w - h M3 delta_s + d,   d = -h d0,
 
-an instance of eq. (1) with ``g = -h M3 > 0`` and ``f = M1 p + M2 w``. The seed prints
-``d = +h d0``; the substitution gives ``-h d0`` (spec-002 §0.5). Both the sign and the
+an instance of eq. (1) with ``g = -h M3 > 0`` and ``f = M1 p + M2 w``. The paper prints
+``d = +h d0``; the substitution gives ``-h d0`` (docs/papers/auv2019.md §0.5). Both the sign and the
 reading of the disturbance units are explicit options:
 
 * ``disturbance_input = "d_tur"`` (reading B): the exogenous input ``w_ext`` is the pitch
@@ -27,7 +27,7 @@ reading of the disturbance units are explicit options:
 * ``disturbance_sign = -1`` (derived, default) or ``+1`` (as printed).
 
 The plant state is ``(z, w, p)``; the pitch angle and rate ``theta = -w/h``, ``q = -p/h``
-are recorded as signals. Numbers (Section 4 of the seed): ``I_yy = 119.1``,
+are recorded as signals. Numbers (Section 4 of the paper): ``I_yy = 119.1``,
 ``M_qdot = -93.3``, ``M_theta = -28.3``, ``M_uq = -1008.7``, ``M_uudelta = -118.56``
 (printed as "M_uu"), ``h = 1.41``.
 """

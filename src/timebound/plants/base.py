@@ -48,7 +48,7 @@ class AbstractPlant(eqx.Module):
 class ParameterSwitch(AbstractPlant):
     """Plant whose parameters jump from ``before`` to ``after`` at ``t_switch``.
 
-    Models a payload picked up at a known time (seed 004, Case 3). ``before`` and
+    Models a payload picked up at a known time (zhao2010, Case 3). ``before`` and
     ``after`` must be the same plant class with the same structure.
     """
 

@@ -1,4 +1,4 @@
-"""Integrator chains ``x_i' = x_{i+1}``, ``x_n' = g(x, t) u + f(x, t) + w`` (seed 002, eq. (1))."""
+"""Integrator chains ``x_i' = x_{i+1}``, ``x_n' = g(x, t) u + f(x, t) + w`` (auv2019, eq. (1))."""
 
 from __future__ import annotations
 

@@ -1,15 +1,15 @@
-"""Permanent-magnet linear-motor positioning stage (seed 003, Example A; spec-003 §7).
+"""Permanent-magnet linear-motor positioning stage (ptsmc2025, Example A; docs/papers/ptsmc2025.md §7).
 
     m x'' = u - B x' - A_f tanh(x' / v_s) + A_r sin(2 pi x / P) + w
 
 ``u`` is the motor force (after any actuator block, e.g. an
 :class:`~timebound.actuators.ActuatorFault`), ``w`` the exogenous force. The force
-ripple ``A_r sin(2 pi x / P)`` (spec-003 §7 lists it inside ``d``; it depends only on
+ripple ``A_r sin(2 pi x / P)`` (docs/papers/ptsmc2025.md §7 lists it inside ``d``; it depends only on
 the position, so it is modelled here as a property of the motor) enters through
 :meth:`LinearMotor.gravity` as ``-A_r sin(2 pi x / P)`` so that the stage is a 1-DOF
 :class:`~timebound.plants.AbstractManipulator` (``M = m``, ``C = 0``,
 ``G = -ripple``, ``F = B x' + A_f tanh(x'/v_s)``). Every value is RECONSTRUCTED:
-ref. 1 of the seed, the real motor, was not identified.
+ref. 1 of the paper, the real motor, was not identified.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ __all__ = ["LinearMotor", "pmlm_stage"]
 
 
 class LinearMotor(AbstractManipulator):
-    """Linear-motor stage, state ``(x, x')`` in m and m/s, input force in N (spec-003 §7)."""
+    """Linear-motor stage, state ``(x, x')`` in m and m/s, input force in N (docs/papers/ptsmc2025.md §7)."""
 
     mass: Float[Array, ""]
     viscous: Float[Array, ""]
@@ -88,6 +88,6 @@ class LinearMotor(AbstractManipulator):
 
 
 def pmlm_stage(mass=2.0, viscous=10.0, coulomb=5.0, ripple_amplitude=2.0, ripple_pitch=0.06, coulomb_velocity=0.01) -> LinearMotor:
-    """The Example A stage of spec-003 §7 [RECONSTRUCTED]: ``m = 2`` kg, ``B = 10`` N s/m,
+    """The Example A stage of docs/papers/ptsmc2025.md §7 [RECONSTRUCTED]: ``m = 2`` kg, ``B = 10`` N s/m,
     ``A_f = 5`` N (smoothed by ``tanh(x'/0.01)``), ripple 2 N with a 60 mm pitch."""
     return LinearMotor(mass, viscous, coulomb, coulomb_velocity, ripple_amplitude, ripple_pitch)

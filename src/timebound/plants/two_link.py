@@ -1,4 +1,4 @@
-"""Planar two-link arms of the seed papers, as parameter sets of one model.
+"""Planar two-link arms of the paper papers, as parameter sets of one model.
 
 Links move in the vertical plane, angles measured from the horizontal, gravity along
 ``-y``. Link ``i`` has mass ``m_i``, length ``l_i``, centre of mass at ``lc_i`` from its
@@ -28,8 +28,8 @@ GravityForm = Literal["physical", "printed"]
 class TwoLinkArm(AbstractManipulator):
     """Planar two-link arm (see the module docstring for the equations).
 
-    ``gravity = "printed"`` reproduces the typo of Zhao et al. (seed 004, Section 4;
-    spec-004 §9.2): ``cos q2`` instead of ``cos q1`` in the first term of ``G_1``. That
+    ``gravity = "printed"`` reproduces the typo of Zhao et al. (zhao2010, Section 4;
+    docs/papers/zhao2010.md §9.2): ``cos q2`` instead of ``cos q1`` in the first term of ``G_1``. That
     form is not the gradient of any potential.
     """
 
@@ -128,7 +128,7 @@ class TwoLinkArm(AbstractManipulator):
 
 
 def feng_yu_man_arm(m1=0.5, m2=1.5, *, gravity_form: GravityForm = "printed", g=9.8) -> TwoLinkArm:
-    """Feng–Yu–Man two-link arm used by Zhao et al. (seed 004; spec-004 §9.3).
+    """Feng–Yu–Man two-link arm used by Zhao et al. (zhao2010; docs/papers/zhao2010.md §9.3).
 
     Point masses at the link ends (``lc_i = r_i``), ``r = (1, 0.8)`` m, rotor inertias
     ``J = (5, 5)`` kg m², ``g = 9.8`` [GUESS]. Default gravity is the printed form.
@@ -137,14 +137,14 @@ def feng_yu_man_arm(m1=0.5, m2=1.5, *, gravity_form: GravityForm = "printed", g=
 
 
 def point_mass_arm(m1=1.0, m2=1.0, l1=1.0, l2=1.0, *, g=9.8) -> TwoLinkArm:
-    """Point masses at the link tips, no inertias (seed 000; spec-000 §1.1, §6 [GUESS values])."""
+    """Point masses at the link tips, no inertias (gao2021; docs/papers/gao2021.md §1.1, §6 [GUESS values])."""
     return TwoLinkArm(m1, m2, l1, l2, g=g)
 
 
 def vertical_arm(
     m1=2.0, m2=0.85, l1=0.35, l2=0.31, *, lc1=None, lc2=None, I1=6.1e-4, I2=2.0e-4, g=9.81
 ) -> TwoLinkArm:
-    """Vertical arm of seed 001 (spec-001 §3.3): masses, lengths and inertias from the seed,
+    """Vertical arm of wang2024 (docs/papers/wang2024.md §3.3): masses, lengths and inertias from the paper,
     ``lc_i = l_i / 2`` and ``g = 9.81`` [RECONSTRUCTED]."""
     lc1 = l1 / 2 if lc1 is None else lc1
     lc2 = l2 / 2 if lc2 is None else lc2

@@ -311,7 +311,7 @@ class UrdfManipulator(AbstractManipulator):
             got = jnp.shape(getattr(self, name))
             if got != shape:
                 raise ValueError(f"{name}: shape {got} must be {shape} for {n} joints")
-        # physical values (issue 15 item 1); joint limits may be infinite (continuous joints), never NaN
+        # physical values; joint limits may be infinite (continuous joints), never NaN
         check_fields(self, {
             "mass": "nonnegative", "com": "finite", "inertia_com": "finite", "armature": "nonnegative",
             "tree_rotation": "finite", "tree_translation": "finite", "axis": "finite", "gravity_vector": "finite",
@@ -703,7 +703,7 @@ def ur5(*, gravity: float = 9.81) -> UrdfManipulator:
 
 
 def feng_yu_man_urdf_path() -> Path:
-    """The URDF of the Feng-Yu-Man two-link arm (seed 004), shipped with timebound."""
+    """The URDF of the Feng-Yu-Man two-link arm (zhao2010), shipped with timebound."""
     return DATA_DIR / "feng_yu_man_arm.urdf"
 
 

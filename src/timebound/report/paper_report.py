@@ -49,7 +49,7 @@ _JARGON = [
 
 def plain(text: str) -> str:
     """``text`` without the project's internal references (seed and issue numbers); a reference
-    to a paper's reconstruction ("spec-004 §9.2") becomes the in-repository document
+    to a paper's reconstruction ("docs/papers/zhao2010.md §9.2") becomes the in-repository document
     ("docs/papers/zhao2010.md §9.2")."""
     out = str(text)
     for pat, rep in _JARGON:

@@ -91,13 +91,13 @@ def _auv(
     I_yy: float = 119.1, M_qdot: float = -93.3, M_theta: float = -28.3, M_uq: float = -1008.7, M_uudelta: float = -118.56,
     h: float = 1.41, disturbance_input: Literal["d_tur", "d0"] = "d_tur", disturbance_sign: Literal[-1, 1] = -1,
 ) -> AUVDepthPlane:
-    """AUV depth plane (pitch and depth), seed 002."""
+    """AUV depth plane (pitch and depth), auv2019."""
     return AUVDepthPlane(I_yy, M_qdot, M_theta, M_uq, M_uudelta, h, disturbance_input, disturbance_sign)
 
 
 def _linear_motor(mass: float, viscous: float = 0.0, coulomb: float = 0.0, coulomb_velocity: float = 0.01,
                   ripple_amplitude: float = 0.0, ripple_pitch: float = 0.06) -> LinearMotor:
-    """Permanent-magnet linear motor with friction and force ripple, seed 003."""
+    """Permanent-magnet linear motor with friction and force ripple, ptsmc2025."""
     return LinearMotor(mass, viscous, coulomb, coulomb_velocity, ripple_amplitude, ripple_pitch)
 
 
@@ -150,7 +150,7 @@ def _quintic(start: Vec, goal: Vec, duration: float, t0: float = 0.0):
 
 
 def _diff_ref(signal: AbstractReference, order: int = 4, t1: float = 20.0, dt: float = 1e-3, lam: float = 5.0) -> DifferentiatedReference:
-    """``signal`` with derivatives from the fixed-time differentiator (37) of seed 002."""
+    """``signal`` with derivatives from the fixed-time differentiator (37) of auv2019."""
     return DifferentiatedReference(signal, order=order, t1=t1, dt=dt, lam=lam)
 
 
@@ -282,7 +282,7 @@ def _ftsmdo(
     model: AbstractPlant, c: list[float], phi1: float, phi2: float, eta: float, p: float, m: float = 1.0,
     initial: Literal["sigma_zero", "Z_zero"] = "sigma_zero", reference: AbstractReference | None = None,
 ) -> FTSMDO:
-    """Finite-time sliding-mode disturbance observer of seed 002 (Lemma 3)."""
+    """Finite-time sliding-mode disturbance observer of auv2019 (Lemma 3)."""
     return FTSMDO(SlidingAuxiliary(c, LumpedChainModel(model, m), reference, initial), phi1, phi2, eta, p)
 
 
@@ -290,13 +290,13 @@ def _ured(
     model: AbstractPlant, c: list[float], k1: float, k2: float, mu1: float = 1.0, mu2: float = 1.0, m: float = 1.0,
     initial: Literal["sigma_zero", "Z_zero"] = "sigma_zero", reference: AbstractReference | None = None,
 ) -> URED:
-    """Uniform robust exact differentiator as a disturbance observer (spec-002 §10)."""
+    """Uniform robust exact differentiator as a disturbance observer (docs/papers/auv2019.md §10)."""
     return URED(SlidingAuxiliary(c, LumpedChainModel(model, m), reference, initial), k1, k2, mu1, mu2)
 
 
 def _ptndo(model: AbstractManipulator, T_o: float, p_o: float = 0.5, K_o: Vec = 30.0, eps_o: Vec = 2e-3,
            variant: Literal["layer", "sign"] = "layer", b_min: float = 1.0, sigma0: Vec = 0.0) -> PTNDO:
-    """Predefined-time nonlinear disturbance observer, seed 003."""
+    """Predefined-time nonlinear disturbance observer, ptsmc2025."""
     return PTNDO(model, T_o, p_o, K_o, eps_o, variant=variant, b_min=b_min, sigma0=sigma0)
 
 
@@ -405,7 +405,7 @@ def _smc(
     gamma_order: Literal["recurrence", "printed_reverse"] = "recurrence", eta_s: float = 6.0, beta: float = 1.0,
     phi_hat0: float = 0.0, s_source: Literal["oracle", "differentiator", "u_n"] = "oracle",
 ) -> AdaptiveFixedTimeSMC:
-    """Adaptive fixed-time sliding-mode control of seed 002."""
+    """Adaptive fixed-time sliding-mode control of auv2019."""
     return AdaptiveFixedTimeSMC(
         LumpedChainModel(model, m), k, K, gamma_n, eta_n, gamma_order=gamma_order, eta_s=eta_s, beta=beta,
         phi_hat0=phi_hat0, s_source=s_source,
@@ -414,7 +414,7 @@ def _smc(
 
 def _pt_blf(model: AbstractManipulator, T_s: float, T_c: float, k_b: Vec, p: float = 0.5, eps: float = 0.02,
             gamma: float = 1.0, eta: float = 1.0) -> PredefinedTimeBLFController:
-    """Predefined-time sliding-mode control with a barrier Lyapunov function, seed 003."""
+    """Predefined-time sliding-mode control with a barrier Lyapunov function, ptsmc2025."""
     return PredefinedTimeBLFController(model, PredefinedTimeSurface(T_s, p, eps, gamma), T_c, k_b, p=p, eta=eta)
 
 

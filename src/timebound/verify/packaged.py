@@ -22,14 +22,14 @@ PD_DOUBLE_INTEGRATOR = VerifySpec(
 )
 
 
-# ------------------------------------------------------------------ seed 004: finite time (FTSC, RFTSC)
+# ------------------------------------------------------------------ zhao2010: finite time (FTSC, RFTSC)
 # Zhao et al., Case 1 with both steps at t = 0 (Theorem 1 needs a set-point, A4): FTSC (7)
 # with the exact model, no disturbance. Initial states q(0), q'(0) on log-spaced radii
 # 1e-2..1e2 times the nominal error ||q(0) - q_d|| = sqrt(2) rad; the bound of Theorem 1 grows
 # with ||x0|| (finite, not fixed time), the horizon 12 s covers it up to 1e2 (10.2 s).
 ZHAO_FTSC = VerifySpec(
     name="zhao2010-ftsc",
-    description="finite time: FTSC (7), seed 004 Case 1, Theorem 1",
+    description="finite time: FTSC (7), zhao2010 Case 1, Theorem 1",
     scenario="zhao2010/case1",
     case="ftsc",
     overrides={"reference.params.delay": [0.0, 0.0]},
@@ -47,7 +47,7 @@ ZHAO_FTSC = VerifySpec(
 # The unit-vector term is discontinuous; at dt = 1e-3 it chatters, so the band is 1e-2.
 ZHAO_RFTSC = VerifySpec(
     name="zhao2010-rftsc",
-    description="finite time: RFTSC (17) under bounded disturbances, seed 004, Theorem 2",
+    description="finite time: RFTSC (17) under bounded disturbances, zhao2010, Theorem 2",
     scenario="zhao2010/case2",
     case=None,
     overrides={
@@ -65,14 +65,14 @@ ZHAO_RFTSC = VerifySpec(
     bound={"kind": "auto"},
 )
 
-# ------------------------------------------------------------------ seed 001: fixed time (integral FTSM)
+# ------------------------------------------------------------------ wang2024: fixed time (integral FTSM)
 # Reaching phase of Theorem 1 (varpi = 0): S = e2 + eta with eta(0) = 0, so S(0) = e2(0);
 # (q, q') sampled on radii up to 1e4 times the nominal error (|S(0)| up to ~950, the largest
 # the RK4 step dt = 1e-4 integrates stably for the k1 sig^(5/3) term); verified signal S,
-# band 1e-6 (spec-001 C10), bound T1 = 0.3188 s of Lemma 1 for every S(0).
+# band 1e-6 (docs/papers/wang2024.md C10), bound T1 = 0.3188 s of Lemma 1 for every S(0).
 WANG_REACHING = VerifySpec(
     name="wang2024-ftsm-reaching",
-    description="fixed time: integral FTSM reaching (S), seed 001, Theorem 1 T1",
+    description="fixed time: integral FTSM reaching (S), wang2024, Theorem 1 T1",
     scenario="wang2024/reaching",
     overrides={"controller.params.initial_surface": None},
     runs=200,
@@ -88,11 +88,11 @@ WANG_REACHING = VerifySpec(
 
 # Sliding phase (S(0) = 0 by eta(0) = -e2(0)): tracking-error settling in |e| <= 1e-2 from
 # position errors up to 1e6 times the nominal 0.064 rad. Fixed time by bi-limit homogeneity
-# (spec-001 §6.1), but without a closed-form T2: the bound is "not applicable" and the
+# (docs/papers/wang2024.md §6.1), but without a closed-form T2: the bound is "not applicable" and the
 # campaign measures that the settling time saturates.
 WANG_TRACKING = VerifySpec(
     name="wang2024-ftsm-sliding",
-    description="fixed time: integral FTSM sliding phase (e), seed 001 (T2 has no closed form)",
+    description="fixed time: integral FTSM sliding phase (e), wang2024 (T2 has no closed form)",
     scenario="wang2024/reaching",
     overrides={"controller.params.initial_surface": [0.0, 0.0]},
     runs=39,
@@ -105,7 +105,7 @@ WANG_TRACKING = VerifySpec(
     bound={"kind": "auto"},
 )
 
-# ------------------------------------------------------------------ seed 003: predefined time
+# ------------------------------------------------------------------ ptsmc2025: predefined time
 # Example A (linear motor), case 2 (m, B +30 %, A_f +50 %), barrier k_b = 20 as in claim P7;
 # the scenario's force disturbance replaced by bounded multisines (|w| <= 3 N, |w'| <= 30 N/s),
 # on top of the unmodelled friction and ripple; (x, x') on radii 1e-2..1e1 times the nominal
@@ -115,7 +115,7 @@ WANG_TRACKING = VerifySpec(
 # user-set time T_o b_min / b + T_c + T_s = 0.65 + 0.5 + 1 = 2.15 s.
 PTSMC_BLF = VerifySpec(
     name="ptsmc2025-blf",
-    description="predefined time: PTNDO + BLF SMC, seed 003 Example A, T_o + T_c + T_s",
+    description="predefined time: PTNDO + BLF SMC, ptsmc2025 Example A, T_o + T_c + T_s",
     scenario="ptsmc2025/example_a",
     case="case2",
     overrides={"controller.params.k_b": 20.0},
@@ -129,18 +129,18 @@ PTSMC_BLF = VerifySpec(
     bound={"kind": "auto"},
 )
 
-# Beyond the papers (issue 10): FxTIDTC + FxTESDO (seed 000) on the 7-joint Panda; no
+# Beyond the papers: FxTIDTC + FxTESDO (gao2021) on the 7-joint Panda; no
 # closed-form bound (settling time against ||e(0)|| only). Needs `timebound[robots]`.
 def panda_fxtidtc_fxtesdo(*, fast: bool = False) -> VerifySpec:
     """The Panda campaign: FxTIDTC + FxTESDO, initial position errors on log-spaced radii
     1e-2..10 times the nominal 0.05 rad per joint (0.0013 to 1.3 rad), no payload or window
     inside the 3 s horizon (payload at 4 s), band 1e-3 rad. No closed-form bound exists for
-    this loop (spec-000: the fixed-time bound has unknown constants), so the campaign
+    this loop (docs/papers/gao2021.md: the fixed-time bound has unknown constants), so the campaign
     measures the settling time against ||e(0)||; ``fast`` runs 8 instead of 24."""
     runs = 8 if fast else 24
     return VerifySpec(
         name="panda-fxtidtc-fxtesdo",
-        description="Panda, FxTIDTC + FxTESDO (seed 000), 20 % mass error: settling vs initial position error",
+        description="Panda, FxTIDTC + FxTESDO (gao2021), 20 % mass error: settling vs initial position error",
         scenario="panda/fxtidtc_fxtesdo",
         case="full",
         runs=runs,
