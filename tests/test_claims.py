@@ -1,6 +1,7 @@
 """Claims as data: the typed tolerances against hand-computed cases, the verdict rules, the
 validation of claim tables in scenario files, the report headline and the index merge."""
 
+# rewrite_citations: skip (this module feeds internal references to the report text cleaner)
 from __future__ import annotations
 
 import json
@@ -233,12 +234,12 @@ def test_every_paper_has_one_title_and_a_full_citation():
 
 # ------------------------------------------------------------------ report text
 def test_plain_drops_internal_references():
-    assert plain("Section 4, Fig. 10") == "Section 4, Fig. 10"
-    assert plain("Section 4; docs/papers/zhao2010.md §11 C1") == "Section 4; docs/papers/zhao2010.md §11 C1"
-    assert plain("Reproduction of auv2019: x") == "Reproduction of auv2019: x"
-    assert plain("Predefined-time tracking (ptsmc2025, reconstructed)") == "Predefined-time tracking (reconstructed)"
-    assert plain("Seed designs on the Franka Panda") == "Seed designs on the Franka Panda"
-    assert "seed" not in plain("gao2021, wang2024, zhao2010 on the Panda").lower()
+    assert plain("Section 4, Fig. 10; acceptance of issue 6") == "Section 4, Fig. 10"
+    assert plain("Section 4; spec-004 §11 C1") == "Section 4; docs/papers/zhao2010.md §11 C1"
+    assert plain("Reproduction of seed 002: x") == "Reproduction of auv2019: x"
+    assert plain("Predefined-time tracking (seed 003, reconstructed)") == "Predefined-time tracking (reconstructed)"
+    assert plain("Seed designs on the Franka Panda (issue 10)") == "Seed designs on the Franka Panda"
+    assert "seed" not in plain("seeds 000, 001, 004 on the Panda").lower()
 
 
 def _result(cid, verdict, expect="hold") -> ClaimResult:

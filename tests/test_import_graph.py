@@ -232,3 +232,24 @@ def test_no_paper_module_defines_a_block_type(path):
                 if text in ("eqx.Module", "equinox.Module", "Module") or last.startswith("Abstract"):
                     blocks.append(f"{node.name}({text}) at line {node.lineno}")
     assert not blocks, f"{path.name} defines block types: {blocks}"
+
+
+def test_packaged_papers_are_listed_explicitly_and_a_user_paper_is_added_by_call():
+    """Every module of ``papers/`` (but the registry) is in ``PACKAGED_PAPERS`` and defines
+    ``PAPER``; a user's paper joins by an explicit ``register_paper`` call, and an id that is
+    taken is refused."""
+    from timebound.papers import PACKAGED_PAPERS, Paper, all_papers, get_paper, register_paper
+
+    modules = {p.stem for p in (SRC / ROOT / "papers").glob("*.py")} - {"__init__", "registry"}
+    assert set(PACKAGED_PAPERS) == modules
+    assert {p.id for p in all_papers()} >= set(PACKAGED_PAPERS)
+
+    def reproduce(out_dir, *, fast=False):  # never run here
+        raise AssertionError
+
+    mine = register_paper(Paper("my_paper_for_the_registry_test", reproduce))
+    assert get_paper("my_paper_for_the_registry_test") is mine
+    with pytest.raises(ValueError, match="already taken"):
+        register_paper(Paper("zhao2010", reproduce))
+    with pytest.raises(TypeError, match="must be a timebound.papers.Paper"):
+        register_paper("zhao2010")

@@ -1,12 +1,6 @@
-"""Paper reproductions. Each module registers itself (and its scenario blocks) on import."""
+"""Paper reproductions: each module assembles its scenarios, metrics and figures and defines
+``PAPER``; :data:`PACKAGED_PAPERS` lists them explicitly (nothing registers itself on import)."""
 
-import importlib
-import pkgutil
+from .registry import PACKAGED_PAPERS, Paper, all_papers, get_paper, register_paper, run_paper
 
-from .registry import Paper, all_papers, get_paper, register_paper, run_paper
-
-for _mod in pkgutil.iter_modules(__path__):
-    if _mod.name != "registry" and not _mod.name.startswith("_"):
-        importlib.import_module(f"{__name__}.{_mod.name}")
-
-__all__ = ["Paper", "all_papers", "get_paper", "register_paper", "run_paper"]
+__all__ = ["PACKAGED_PAPERS", "Paper", "all_papers", "get_paper", "register_paper", "run_paper"]

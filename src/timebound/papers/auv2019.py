@@ -35,7 +35,7 @@ from ..scenarios import load_scenario
 from ..scenarios.schema import bind_loop
 from ..signals import Constant, SinusoidalDisturbance
 from ..sim import ClosedLoop, SimConfig, simulate
-from .registry import register_paper
+from .registry import Paper
 
 __all__ = ["prepare_loop", "lumped_disturbance", "lemma3_run", "reproduce"]
 
@@ -295,7 +295,6 @@ def claim_values(tab_a: pd.DataFrame, tab_b: pd.DataFrame, plants_a: dict, *, fa
     return v
 
 
-@register_paper(PAPER_ID)
 def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     out_dir = Path(out_dir)
     scen_a, res_a, tab_a, files_a, plants_a = _run_scenario("no_deadzone", out_dir, fast)
@@ -344,3 +343,6 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     notes.append(f"fast mode: dt = {FAST_DT} and a subset of cases" if fast else "full mode: every case at the scenario's dt")
     not_run = {c for s in (scen_a, scen_b) for c in s.case_names()} - set(table["case"])
     return PaperOutput(values=values, metrics=table, figures=figs, results=files_a + files_b, notes=notes, not_run=not_run)
+
+
+PAPER = Paper(PAPER_ID, reproduce)

@@ -17,7 +17,7 @@ from .. import metrics
 from ..report import MetricTable, PaperOutput, save_figure
 from ..scenarios import load_scenario
 from ..sim import simulate
-from .registry import register_paper
+from .registry import Paper
 
 
 def critically_damped_settling(omega: float, band: float) -> float:
@@ -25,7 +25,6 @@ def critically_damped_settling(omega: float, band: float) -> float:
     return scipy.optimize.brentq(lambda t: (1 + omega * t) * np.exp(-omega * t) - band, 1e-9, 100.0 / omega)
 
 
-@register_paper("demo")
 def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     scen = load_scenario("demo/computed_torque")
     rows, figures, files, results = [], [], [], {}
@@ -59,3 +58,6 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     values.add("mass_error", "final_abs_err", table.loc["mass_error"][["final_err_j1", "final_err_j2"]].to_numpy(dtype=float))
     return PaperOutput(values=values, metrics=table.reset_index(drop=True), figures=figures, results=files,
                        notes=[f"flag: {f.item} [{f.tag}] {f.note}" for f in scen.flags])
+
+
+PAPER = Paper("demo", reproduce)

@@ -44,7 +44,7 @@ from ..report import MetricTable, PaperOutput, save_figure
 from ..scenarios import Scenario, load_scenario, parse_scenario
 from ..signals import SinusoidalDisturbance
 from ..sim import ClosedLoop, Result, SimConfig, simulate, simulate_batch, stack_systems
-from .registry import register_paper
+from .registry import Paper
 
 __all__ = [
     "FILES",
@@ -528,7 +528,6 @@ FIGURES = {
 
 
 # ----------------------------------------------------------------------------- reproduce
-@register_paper(PAPER_ID, files=FILES)
 def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     out_dir = Path(out_dir)
     scenarios = {f: load_scenario(f"{PAPER_ID}/{f}") for f in FILES}
@@ -581,3 +580,6 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     notes += [f"flag [{f.tag}] {f.item}: {f.note}" for f in scenarios["s4_fxtesdo"].flags]
     notes.append(f"flag [GUESS] controller large gains: {next(f.note for f in scenarios['s3_large_gains'].flags if 'large gains' in f.item)}")
     return PaperOutput(values=values, metrics=table, figures=figures, results=files, notes=notes)
+
+
+PAPER = Paper(PAPER_ID, reproduce, FILES)

@@ -40,7 +40,7 @@ from ..report import MetricTable, PaperOutput, save_figure
 from ..scenarios import Scenario, load_scenario, parse_scenario
 from ..sim import ClosedLoop, Result, SimConfig, simulate
 from ..verify.packaged import panda_fxtidtc_fxtesdo as verify_spec
-from .registry import register_paper
+from .registry import Paper
 
 __all__ = ["FILES", "PandaRun", "panda_scenario", "run_designs", "metrics_row", "claim_values", "verify_spec", "reproduce"]
 
@@ -188,7 +188,6 @@ def _figure_errors(runs: dict[str, PandaRun]):
 
 
 # ----------------------------------------------------------------------------- reproduce
-@register_paper(PAPER_ID, files=FILES)
 def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     out_dir = Path(out_dir)
     scenarios = {f: load_scenario(f"{PAPER_ID}/{f}") for f in FILES}
@@ -210,3 +209,6 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     for f in FILES:
         notes += [f"{f}: flag [{fl.tag}] {fl.item}: {fl.note}" for fl in scenarios[f].flags]
     return PaperOutput(values=claim_values(runs), metrics=table, figures=figures, results=files, notes=notes)
+
+
+PAPER = Paper(PAPER_ID, reproduce, FILES)

@@ -33,7 +33,7 @@ from ..plants.linear_motor import LinearMotor
 from ..report import MetricTable, PaperOutput, save_figure
 from ..scenarios import load_scenario
 from ..sim import BatchResult, ClosedLoop, Result, SimConfig, simulate_batch, stack_systems
-from .registry import register_paper
+from .registry import Paper
 
 __all__ = [
     "CaseRun",
@@ -489,7 +489,6 @@ def _save_decimated(run: CaseRun, path: Path, every: int) -> Path:
 
 
 # -------------------------------------------------------------------------- reproduce
-@register_paper(PAPER_ID)
 def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     out_dir = Path(out_dir)
     scen_a = load_scenario(f"{PAPER_ID}/example_a")
@@ -593,3 +592,6 @@ def _outside_summary(df: pd.DataFrame) -> str:
     return (f"{n} runs with |s(0)| >= k_b (x(0) in {[float(v) for v in sorted(set(np.round(df.x0, 2)))]}): the BLF is undefined there; "
             f"status {_counts(df.status)}, {hits} hit the round-off guard, {len(settled)} settle by 2 s ({worst}), "
             f"peak |u| up to {df.u_peak.max():.3g} N. The 'global' claim needs k_b > |s(0)|, i.e. k_b chosen from the initial state")
+
+
+PAPER = Paper(PAPER_ID, reproduce)

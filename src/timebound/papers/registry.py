@@ -45,27 +45,53 @@ class Paper:
         return paper_title_and_citation(self.id, self.scenarios)[1]
 
 
-_PAPERS: dict[str, Paper] = {}
+#: The packaged reproductions, listed explicitly (no module registers itself by being imported).
+PACKAGED_PAPERS: tuple[str, ...] = ("auv2019", "demo", "gao2021", "panda", "ptsmc2025", "wang2024", "zhao2010")
+
+_USER_PAPERS: dict[str, Paper] = {}
 
 
-def register_paper(paper_id: str, *, files: tuple[str, ...] = ()):
-    """Decorator for ``reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput``."""
+@functools.cache
+def _packaged() -> dict[str, Paper]:
+    import importlib
 
-    def deco(fn: Callable[..., PaperOutput | PaperReport]):
-        _PAPERS[paper_id] = Paper(paper_id, fn, tuple(files))
-        return fn
+    out: dict[str, Paper] = {}
+    for name in PACKAGED_PAPERS:
+        paper = importlib.import_module(f"{__package__}.{name}").PAPER
+        out[paper.id] = paper
+    return out
 
-    return deco
+
+def register_paper(paper: Paper) -> Paper:
+    """Add a user's :class:`Paper` (``Paper(id, reproduce, files)``) to ``timebound reproduce``.
+
+    Arguments:
+        paper: the paper; its id must not be a packaged paper's or an already added one's.
+
+    Returns:
+        ``paper``.
+    """
+    if not isinstance(paper, Paper):
+        raise TypeError(f"paper = {paper!r}: must be a timebound.papers.Paper")
+    if paper.id in _packaged() or (paper.id in _USER_PAPERS and _USER_PAPERS[paper.id] is not paper):
+        raise ValueError(f"paper id {paper.id!r} is already taken")
+    _USER_PAPERS[paper.id] = paper
+    return paper
+
+
+def _papers() -> dict[str, Paper]:
+    return {**_packaged(), **_USER_PAPERS}
 
 
 def get_paper(paper_id: str) -> Paper:
-    if paper_id not in _PAPERS:
-        raise KeyError(f"unknown paper id {paper_id!r}; known: {sorted(_PAPERS)}")
-    return _PAPERS[paper_id]
+    papers = _papers()
+    if paper_id not in papers:
+        raise KeyError(f"unknown paper id {paper_id!r}; known: {sorted(papers)}")
+    return papers[paper_id]
 
 
 def all_papers() -> list[Paper]:
-    return [p for _, p in sorted(_PAPERS.items())]
+    return [p for _, p in sorted(_papers().items())]
 
 
 def run_paper(paper_id: str, out_dir: Path, *, fast: bool = False) -> PaperReport:

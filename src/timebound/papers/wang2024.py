@@ -35,7 +35,7 @@ from .. import metrics
 from ..report import MetricTable, PaperOutput, save_figure
 from ..scenarios import load_scenario
 from ..sim import Result, simulate, simulate_batch, stack_systems
-from .registry import register_paper
+from .registry import Paper
 
 PAPER_ID = "wang2024"
 IC_CASES = ("ic1", "ic2", "ic3")
@@ -330,7 +330,6 @@ def claim_values(rows: list[dict], sweep_dt: float, reach_df: pd.DataFrame, swee
 
 
 # --- the reproduction --------------------------------------------------------------------------
-@register_paper(PAPER_ID)
 def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     out_dir = Path(out_dir)
     scen = load_scenario(f"{PAPER_ID}/tracking")
@@ -426,3 +425,6 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     if fast:
         notes.append("fast mode: every tracking run at dt = 1e-3 over 10 s; steady-state windows are [5, 10] s")
     return PaperOutput(values=values, metrics=table, figures=figures, results=files, notes=notes)
+
+
+PAPER = Paper(PAPER_ID, reproduce)

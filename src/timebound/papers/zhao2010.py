@@ -35,7 +35,7 @@ from ..plants import ParameterSwitch
 from ..report import MetricTable, PaperOutput, save_figure
 from ..scenarios import Scenario, load_scenario, parse_scenario
 from ..sim import ClosedLoop, Result, SimConfig, simulate, simulate_batch, stack_systems
-from .registry import register_paper
+from .registry import Paper
 
 __all__ = [
     "FILES",
@@ -359,7 +359,6 @@ def _figure_a3(info: dict):
 
 
 # ----------------------------------------------------------------------------- reproduce
-@register_paper(PAPER_ID, files=FILES)
 def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     out_dir = Path(out_dir)
     scenarios = {f: load_scenario(f"{PAPER_ID}/{f}") for f in FILES}
@@ -393,3 +392,6 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     notes += [f"flag [{f.tag}] {f.item}: {f.note}" for f in scenarios["case4"].flags if f.item in ("cases.rftsc_delta_floor", "C10 window", "Case 4 text 'entered steady state after t = 3.5 s'")]
     notes += [f"flag [{f.tag}] {f.item}: {f.note}" for f in scenarios["fig9"].flags if f.item == "C12 tolerance"]
     return PaperOutput(values=values, metrics=table, figures=figures, results=files, notes=notes)
+
+
+PAPER = Paper(PAPER_ID, reproduce, FILES)
