@@ -9,6 +9,8 @@ reconstruction (a second implementation), not from the paper.
 
 from __future__ import annotations
 
+import re
+
 import math
 
 import jax
@@ -192,7 +194,9 @@ def test_fast_reproduction_reports_the_placeholder_comparison(fast_report):
     assert r1 == pytest.approx(v["one_minus_tprop_over_t30"], abs=0.15)
     assert r2 == pytest.approx(v["t30_minus_tprop_over_tprop"], abs=0.01)
     c3 = next(c for c in report.claims if c.id == "C3")
-    assert "placeholder" in c3.measured and f"{r1:.2f}" in c3.measured and f"{r2:.2f}" in c3.measured
+    assert "placeholder" in c3.measured
+    shown = [float(x) for x in re.findall(r"=\s*(-?\d+\.\d+)(?!\s*s)", c3.measured)]
+    assert any(abs(x - r1) <= 5e-4 for x in shown) and any(abs(x - r2) <= 5e-4 for x in shown), c3.measured
 
 
 # --- the same observer and controller on the Feng-Yu-Man arm (zhao2010) ------------------------
