@@ -24,20 +24,10 @@ from timebound.signals import Constant
 from timebound.sim import ClosedLoop, SimConfig
 from timebound.verify import Campaign, VerifySpec, VerifySpecError, run_verify
 from timebound.verify.providers import context_for, loop_guarantee
+from scenario_helpers import build_scenario
 
 
-def _build(scenario, case=None, overrides=None):
-    from timebound.scenarios.schema import _set_path, parse_scenario
-
-    scen = load_scenario(scenario)
-    if case:
-        scen = scen.case(case)
-    if overrides:
-        data = scen.model_dump()
-        for k, v in overrides.items():
-            _set_path(data, k, v, where="test")
-        scen = parse_scenario(data)
-    return scen.build()
+_build = build_scenario
 
 
 class PowerLaw(AbstractController):

@@ -28,22 +28,12 @@ from timebound.verify import BoundedMultiSine, get_campaign, group_names, run_ve
 from timebound.verify.campaign import _settling_from_signal
 from timebound.controllers import AbstractController
 from timebound.verify.providers import loop_guarantee
+from scenario_helpers import build_scenario
 
 REPO = Path(__file__).resolve().parents[1]
 
 
-def _build(scenario, case=None, overrides=None):
-    from timebound.scenarios.schema import _set_path, parse_scenario
-
-    scen = load_scenario(scenario)
-    if case:
-        scen = scen.case(case)
-    if overrides:
-        data = scen.model_dump()
-        for k, v in overrides.items():
-            _set_path(data, k, v, where="test")
-        scen = parse_scenario(data)
-    return scen.build()
+_build = build_scenario
 
 
 # ------------------------------------------------------------------ signal settling = online tracker

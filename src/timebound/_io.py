@@ -129,6 +129,18 @@ def _probe_writable(folder: Path) -> str | None:
     return None
 
 
+def _writable_below(path: Path, start: Path) -> Path:
+    """``path`` when the nearest existing folder at or above ``start`` is a writable folder;
+    :class:`OutputPathError` otherwise."""
+    base = _nearest_existing(start)
+    if not base.is_dir():
+        raise OutputPathError(path, f"its parent {str(base)!r} is a file, not a folder")
+    reason = _probe_writable(base)
+    if reason:
+        raise OutputPathError(path, reason)
+    return path
+
+
 def check_output_dir(path: str | Path) -> Path:
     """Check that ``path`` is, or can be created as, a writable folder; raise
     :class:`OutputPathError` otherwise. Creates nothing (a probe file in the nearest
@@ -136,13 +148,7 @@ def check_output_dir(path: str | Path) -> Path:
     path = Path(path).expanduser()
     if path.exists() and not path.is_dir():
         raise OutputPathError(path, "exists and is not a folder (an output folder is expected here)")
-    base = _nearest_existing(path.absolute())
-    if not base.is_dir():
-        raise OutputPathError(path, f"its parent {str(base)!r} is a file, not a folder")
-    reason = _probe_writable(base)
-    if reason:
-        raise OutputPathError(path, reason)
-    return path
+    return _writable_below(path, path.absolute())
 
 
 def check_output_file(path: str | Path) -> Path:
@@ -153,10 +159,4 @@ def check_output_file(path: str | Path) -> Path:
         raise OutputPathError(path, "is an existing folder; give a file path (e.g. run.nc)")
     if str(path).endswith(os.sep) or path.name in ("", ".", ".."):
         raise OutputPathError(path, "names a folder; give a file path (e.g. run.nc)")
-    base = _nearest_existing(path.absolute().parent)
-    if not base.is_dir():
-        raise OutputPathError(path, f"its parent {str(base)!r} is a file, not a folder")
-    reason = _probe_writable(base)
-    if reason:
-        raise OutputPathError(path, reason)
-    return path
+    return _writable_below(path, path.absolute().parent)
