@@ -158,16 +158,7 @@ class FunctionTable:
 
     def _translate(self, name: str, sub: jcore.ClosedJaxpr, unroll_limit: int) -> str:
         w = CFunctionWriter(unroll_limit=unroll_limit, prefix=f"{name}_", functions=self)
-        args = []
-        off = 0
-        for v in sub.jaxpr.invars:
-            shape, dt = tuple(v.aval.shape), np.dtype(v.aval.dtype)
-            atoms = np.empty(shape, dtype=object)
-            for idx in np.ndindex(shape):
-                atoms[idx] = w.tmp(dt, _from_double(f"in[{off}]", dt))
-                off += 1
-            args.append(_Value(atoms, dt))
-        outs = w.run(sub, args)
+        outs = w.run(sub, _values_from_buffer(w, sub.jaxpr.invars, "in"))
         k = 0
         for o in outs:
             for idx in np.ndindex(o.shape):
@@ -184,6 +175,20 @@ def _from_double(src: str, dt: np.dtype) -> str:
         return f"({src} != 0.0)"
     ct = _ctype(dt)
     return src if ct == "double" else f"(({ct}){src})"
+
+
+def _values_from_buffer(writer, variables, buffer: str) -> list:
+    """One :class:`_Value` per jaxpr variable, its atoms read in order (row-major) from the
+    flat ``double`` C array ``buffer`` into temporaries of ``writer``."""
+    values, k = [], 0
+    for v in variables:
+        shape, dt = tuple(v.aval.shape), np.dtype(v.aval.dtype)
+        atoms = np.empty(shape, dtype=object)
+        for idx in np.ndindex(shape):
+            atoms[idx] = writer.tmp(dt, _from_double(f"{buffer}[{k}]", dt))
+            k += 1
+        values.append(_Value(atoms, dt))
+    return values
 
 
 def _is_dropvar(v) -> bool:
@@ -510,14 +515,7 @@ class CFunctionWriter:
             self._emit(f"const double {tag}_in[{len(flat)}] = {{{', '.join(flat)}}};")
         self._emit(f"double {tag}_out[{max(n_out, 1)}];")
         self._emit(f"{fname}({tag}_in, {tag}_out);" if flat else f"{fname}(0, {tag}_out);")
-        outs, k = [], 0
-        for v in sub.jaxpr.outvars:
-            shape, dt = tuple(v.aval.shape), np.dtype(v.aval.dtype)
-            atoms = np.empty(shape, dtype=object)
-            for idx in np.ndindex(shape):
-                atoms[idx] = self.tmp(dt, _from_double(f"{tag}_out[{k}]", dt))
-                k += 1
-            outs.append(_Value(atoms, dt))
+        outs = _values_from_buffer(self, sub.jaxpr.outvars, f"{tag}_out")
         self._memo[-1][memo_key] = outs
         return outs
 
