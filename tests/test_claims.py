@@ -192,7 +192,7 @@ def _parse(extra: str):
         ('[[claims.checks]]\nmetric = "m"\n', "claims.0", "at least one check with a tolerance"),
         ('expect = "not_reproducible"\n[[claims.checks]]\nmetric = "m"\ntolerance = { type = "interval", hi = 1.0 }\n',
          "claims.0", "without tolerance"),
-        ('[[claims.checks]]\nmetric = "m"\ntolerence = { type = "interval", hi = 1.0 }\n', "claims.0.checks.0.tolerence", "Extra"),
+        ('[[claims.checks]]\nmetric = "m"\ntolerence = { type = "interval", hi = 1.0 }\n', "claims.0.checks.0.tolerence", "unknown key (did you mean 'tolerance'?)"),
     ],
 )
 def test_bad_claim_tables_give_a_scenario_error_naming_the_field(extra, field, words):

@@ -61,28 +61,28 @@ def _two_link_arm(
     return TwoLinkArm(m1, m2, l1, l2, lc1, lc2, I1, I2, J1, J2, g, gravity_form)
 
 
-def _feng(m1: float = 0.5, m2: float = 1.5, gravity_form: Literal["physical", "printed"] = "printed", g: float = 9.8):
+def _feng(m1: float = 0.5, m2: float = 1.5, gravity_form: Literal["physical", "printed"] = "printed", g: float = 9.8) -> TwoLinkArm:
     """The two-link arm of Feng, Yu and Man (Zhao et al. 2010's plant)."""
     return feng_yu_man_arm(m1, m2, gravity_form=gravity_form, g=g)
 
 
-def _point_mass(m1: float = 1.0, m2: float = 1.0, l1: float = 1.0, l2: float = 1.0, g: float = 9.8):
+def _point_mass(m1: float = 1.0, m2: float = 1.0, l1: float = 1.0, l2: float = 1.0, g: float = 9.8) -> TwoLinkArm:
     """Two-link arm with point masses at the link ends."""
     return point_mass_arm(m1, m2, l1, l2, g=g)
 
 
 def _vertical(m1: float = 2.0, m2: float = 0.85, l1: float = 0.35, l2: float = 0.31, lc1: float | None = None,
-              lc2: float | None = None, I1: float = 6.1e-4, I2: float = 2.0e-4, g: float = 9.81):
+              lc2: float | None = None, I1: float = 6.1e-4, I2: float = 2.0e-4, g: float = 9.81) -> TwoLinkArm:
     """Two-link arm in the vertical plane (Gao et al. 2021's plant)."""
     return vertical_arm(m1, m2, l1, l2, lc1=lc1, lc2=lc2, I1=I1, I2=I2, g=g)
 
 
-def _chain(order: int):
+def _chain(order: int) -> IntegratorChain:
     """Chain of ``order`` integrators ``x^(order) = u + w``."""
     return IntegratorChain(order)
 
 
-def _switch(before: AbstractPlant, after: AbstractPlant, t_switch: float):
+def _switch(before: AbstractPlant, after: AbstractPlant, t_switch: float) -> ParameterSwitch:
     """Plant ``before`` up to ``t_switch``, then ``after`` (e.g. a payload picked up)."""
     return ParameterSwitch(before, after, t_switch)
 
@@ -129,22 +129,22 @@ def _panda(
 
 
 # ----------------------------------------------------------------------------- references
-def _const(value: Vec):
+def _const(value: Vec) -> signals.Constant:
     """Constant set-point."""
     return signals.Constant(value)
 
 
-def _step(amplitude: Vec, delay: Vec = 0.0, initial: Vec = 0.0):
+def _step(amplitude: Vec, delay: Vec = 0.0, initial: Vec = 0.0) -> signals.Step:
     """Step from ``initial`` to ``amplitude`` at ``delay``, per channel."""
     return signals.Step(amplitude, delay, initial)
 
 
-def _sin_ref(amplitude: Vec, omega: Vec = 1.0, phase: Vec = 0.0, offset: Vec = 0.0):
+def _sin_ref(amplitude: Vec, omega: Vec = 1.0, phase: Vec = 0.0, offset: Vec = 0.0) -> signals.Sinusoid:
     """``offset + amplitude sin(omega t + phase)``."""
     return signals.Sinusoid(amplitude, omega, phase, offset)
 
 
-def _quintic(start: Vec, goal: Vec, duration: float, t0: float = 0.0):
+def _quintic(start: Vec, goal: Vec, duration: float, t0: float = 0.0) -> signals.Quintic:
     """Quintic rest-to-rest move from ``start`` to ``goal``."""
     return signals.Quintic(start, goal, duration, t0)
 
@@ -155,22 +155,22 @@ def _diff_ref(signal: AbstractReference, order: int = 4, t1: float = 20.0, dt: f
 
 
 # ----------------------------------------------------------------------------- disturbances
-def _sin_dist(amplitude: Vec, omega: Vec = 1.0, phase: Vec = 0.0, offset: Vec = 0.0):
+def _sin_dist(amplitude: Vec, omega: Vec = 1.0, phase: Vec = 0.0, offset: Vec = 0.0) -> signals.SinusoidalDisturbance:
     """``offset + amplitude sin(omega t + phase)``, per channel."""
     return signals.SinusoidalDisturbance(amplitude, omega, phase, offset)
 
 
-def _windowed(inner: signals.AbstractDisturbance, t_on: float, t_off: float):
+def _windowed(inner: signals.AbstractDisturbance, t_on: float, t_off: float) -> signals.Windowed:
     """``inner`` switched on for ``t_on <= t <= t_off``."""
     return signals.Windowed(inner, t_on, t_off)
 
 
-def _sum(terms: list[signals.AbstractDisturbance]):
+def _sum(terms: list[signals.AbstractDisturbance]) -> signals.SumDisturbance:
     """Sum of disturbances."""
     return signals.SumDisturbance(tuple(terms))
 
 
-def _noise(seed: int, std: Vec, bandwidth: float, n: int = 1, n_tones: int = 64):
+def _noise(seed: int, std: Vec, bandwidth: float, n: int = 1, n_tones: int = 64) -> signals.BandLimitedNoise:
     """Band-limited noise (sum of random tones), from a PRNG seed."""
     return signals.BandLimitedNoise(jax.random.PRNGKey(seed), std, bandwidth, n, n_tones)
 
@@ -206,38 +206,38 @@ def _tip_force(
 
 
 # ----------------------------------------------------------------------------- actuators
-def _ideal():
+def _ideal() -> actuators.IdealActuator:
     """``u_applied = u``."""
     return actuators.IdealActuator()
 
 
-def _sat(limit: Vec):
+def _sat(limit: Vec) -> actuators.Saturation:
     """Symmetric saturation at ``limit``."""
     return actuators.Saturation(limit)
 
 
-def _dz(slope: Vec, b_right: Vec, b_left: Vec):
+def _dz(slope: Vec, b_right: Vec, b_left: Vec) -> actuators.DeadZone:
     """Dead zone with breakpoints ``b_left < 0 < b_right``."""
     return actuators.DeadZone(slope, b_right, b_left)
 
 
-def _fault(effectiveness: Vec, bias: Vec = 0.0, t_fault: float = 0.0):
+def _fault(effectiveness: Vec, bias: Vec = 0.0, t_fault: float = 0.0) -> actuators.ActuatorFault:
     """Loss of effectiveness and bias from ``t_fault`` on."""
     return actuators.ActuatorFault(effectiveness, bias, t_fault)
 
 
-def _chain_act(stages: list[actuators.AbstractActuator]):
+def _chain_act(stages: list[actuators.AbstractActuator]) -> actuators.Chain:
     """Actuators applied in order."""
     return actuators.Chain(tuple(stages))
 
 
 # ----------------------------------------------------------------------------- sensors
-def _full():
+def _full() -> sensors.FullState:
     """``y = x``."""
     return sensors.FullState()
 
 
-def _noisy(noise: signals.AbstractDisturbance):
+def _noisy(noise: signals.AbstractDisturbance) -> sensors.NoisySensor:
     """``y = x + noise(t, x)``."""
     return sensors.NoisySensor(noise)
 
@@ -301,12 +301,12 @@ def _ptndo(model: AbstractManipulator, T_o: float, p_o: float = 0.5, K_o: Vec = 
 
 
 # ----------------------------------------------------------------------------- controllers
-def _pd(kp: Vec, kd: Vec, feedforward: bool = True):
+def _pd(kp: Vec, kd: Vec, feedforward: bool = True) -> controllers.PD:
     """PD with reference feedforward on a chain of double integrators."""
     return controllers.PD(kp, kd, feedforward)
 
 
-def _ctpd(model: AbstractManipulator, kp: Vec, kd: Vec):
+def _ctpd(model: AbstractManipulator, kp: Vec, kd: Vec) -> controllers.ComputedTorquePD:
     """Computed-torque PD with a nominal model."""
     return controllers.ComputedTorquePD(model, kp, kd)
 
@@ -418,7 +418,7 @@ def _pt_blf(model: AbstractManipulator, T_s: float, T_c: float, k_b: Vec, p: flo
     return PredefinedTimeBLFController(model, PredefinedTimeSurface(T_s, p, eps, gamma), T_c, k_b, p=p, eta=eta)
 
 
-def _zero(n: int = 1):
+def _zero(n: int = 1) -> controllers.ZeroControl:
     """``u = 0`` (open loop, e.g. an observer run alone)."""
     return controllers.ZeroControl(n)
 

@@ -72,6 +72,48 @@ class PluginError(ScenarioError):
     """A plugin module, or an entry point of ``timebound.blocks``, that cannot be loaded."""
 
 
+class Shown:
+    """A stand-in for a value in an error message: its repr is ``text`` (e.g. ``(not given)``
+    for a missing field, or a short summary of a table, so that a message never prints a
+    whole parsed file or a built block's repr as the value)."""
+
+    def __init__(self, text: str):
+        self.text = text
+
+    def __repr__(self) -> str:
+        return self.text
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Shown) and other.text == self.text
+
+    def __hash__(self) -> int:
+        return hash(self.text)
+
+
+#: the value an error shows for a required field that is not given
+NOT_GIVEN = Shown("(not given)")
+
+
+def suggest(name: Any, options: Iterable[str]) -> str:
+    """``" (did you mean 'kp'?)"`` for the closest of ``options`` to ``name`` (difflib), or ``""``."""
+    if not isinstance(name, str):
+        return ""
+    import difflib
+
+    close = difflib.get_close_matches(name, sorted(set(options)), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def shown_value(value: Any, limit: int = 200) -> Any:
+    """A value for an error message: itself when short; a table as the list of its keys; else
+    its repr cut to ``limit`` characters (a :class:`Shown`)."""
+    if isinstance(value, dict):
+        keys = ", ".join(map(str, value))
+        return Shown(f"(a table with keys {keys})"[:limit] if value else "(an empty table)")
+    text = repr(value)
+    return value if len(text) <= limit else Shown(text[:limit] + "...")
+
+
 def register_block(kind: str, name: str) -> Callable[[Callable], Callable]:
     """Decorator: add ``factory`` to the catalogue as block type ``name`` of ``kind``.
 
@@ -267,7 +309,8 @@ def build_block(kind: str, spec: dict, where: str) -> Any:
         raise ScenarioError(where, spec, "must be a table with a 'type' key")
     unknown = set(spec) - {"type", "params", "kind"}
     if unknown:
-        raise ScenarioError(f"{where}.{sorted(unknown)[0]}", spec[sorted(unknown)[0]], "unknown key (allowed: type, params, kind)")
+        key = sorted(unknown)[0]
+        raise ScenarioError(f"{where}.{key}", shown_value(spec[key]), f"unknown key{suggest(key, ('type', 'params', 'kind'))}; allowed: type, params, kind")
     kind = spec.get("kind", kind)
     if kind not in KINDS:
         raise ScenarioError(f"{where}.kind", kind, f"must be one of {list(KINDS)}")
@@ -276,7 +319,7 @@ def build_block(kind: str, spec: dict, where: str) -> Any:
     if not isinstance(name, str) or name not in catalogue:
         raise ScenarioError(
             f"{where}.type", name,
-            f"unknown {kind} type; known: {sorted(catalogue)} (a type of your own: register_block and --plugin)",
+            f"unknown {kind} type{suggest(name, catalogue)}; known: {sorted(catalogue)} (a type of your own: register_block and --plugin)",
         )
     params = spec.get("params", {})
     if not isinstance(params, dict):
@@ -284,6 +327,13 @@ def build_block(kind: str, spec: dict, where: str) -> Any:
     factory = catalogue[name]
     built: dict[str, Any] = {}
     sig = inspect.signature(factory, eval_str=True).parameters
+    accepted = [p.name for p in sig.values() if p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)]
+    what = f"of {kind} type {name!r}"
+    listing = f"its parameters: {', '.join(sorted(accepted)) or 'none'}"
+    if not any(p.kind is p.VAR_KEYWORD for p in sig.values()):
+        for key in params:  # a misspelt name is reported as itself, before the "missing" one it leaves
+            if key not in sig:
+                raise ScenarioError(f"{where}.params.{key}", shown_value(params[key]), f"not a parameter {what}{suggest(key, accepted)}; {listing}")
     for key, value in params.items():
         if _is_block_table(value):
             nested_kind = value.get("kind") or _kind_from_annotation(sig.get(key))
@@ -304,9 +354,10 @@ def build_block(kind: str, spec: dict, where: str) -> Any:
     try:
         validated = model.model_validate(built)
     except pydantic.ValidationError as exc:
-        err = exc.errors()[0]
-        loc = ".".join(str(p) for p in err["loc"])
-        raise ScenarioError(f"{where}.params.{loc}", err.get("input"), err["msg"]) from None
+        field, value, rule = validation_error(exc, model)
+        if value is NOT_GIVEN:
+            rule = f"{rule}: a required parameter {what}; {listing}"
+        raise ScenarioError(f"{where}.params.{field}", value, rule) from None
     kwargs = {k: getattr(validated, k) for k in model.model_fields}
     try:
         return factory(**kwargs)
@@ -317,6 +368,63 @@ def build_block(kind: str, spec: dict, where: str) -> Any:
         if field is not None:
             raise ScenarioError(f"{where}.params.{field}", value, rule) from None
         raise ScenarioError(f"{where}.params", params, f"{type(exc).__name__}: {exc}") from None
+
+
+def validation_error(exc: pydantic.ValidationError, model: type[pydantic.BaseModel] | None = None) -> tuple[str, Any, str]:
+    """The first error of a pydantic validation as ``(field, value, rule)``: a missing field
+    shows :data:`NOT_GIVEN` (not the table it is missing from), an unknown key is named with
+    the closest accepted key of ``model`` at that place, a wrong choice with the closest
+    choice, and a long value is cut (:func:`shown_value`)."""
+    err = exc.errors()[0]
+    loc = tuple(err["loc"])
+    field = ".".join(str(p) for p in loc) or "<root>"
+    kind, msg, value = err["type"], err["msg"], err.get("input")
+    if kind == "missing":
+        return field, NOT_GIVEN, msg
+    if kind == "extra_forbidden":
+        names = _model_fields_at(model, loc[:-1]) if model is not None else []
+        allowed = f"; allowed: {', '.join(names)}" if names and len(names) <= 12 else ""
+        return field, shown_value(value), f"unknown key{suggest(loc[-1], names)}{allowed}"
+    if kind == "literal_error" and isinstance(value, str):
+        import re
+
+        choices = re.findall(r"'([^']*)'", str((err.get("ctx") or {}).get("expected", "")))
+        return field, value, f"{msg}{suggest(value, choices)}"
+    return field, shown_value(value), msg
+
+
+def _model_fields_at(model: Any, loc: tuple) -> list[str]:
+    """The field names of the pydantic model found by following ``loc`` (field names, list
+    indices, discriminator tags) from ``model``; ``[]`` where the path leads elsewhere."""
+    import typing
+
+    def unwrap(t: Any, tag: Any = None) -> list[Any]:
+        origin = typing.get_origin(t)
+        if origin is typing.Annotated:
+            return unwrap(typing.get_args(t)[0], tag)
+        if origin in (typing.Union, __import__("types").UnionType):
+            return [m for a in typing.get_args(t) for m in unwrap(a, tag)]
+        return [t]
+
+    current: list[Any] = [model]
+    for part in loc:
+        nxt: list[Any] = []
+        for t in current:
+            for m in unwrap(t):
+                if isinstance(part, int) and typing.get_origin(m) in (list, tuple):
+                    nxt += [typing.get_args(m)[0]]
+                elif isinstance(m, type) and issubclass(m, pydantic.BaseModel) and part in m.model_fields:
+                    nxt.append(m.model_fields[part].annotation)
+                elif isinstance(m, type) and issubclass(m, pydantic.BaseModel) and isinstance(part, str):
+                    tags = [f for f in m.model_fields.values() if typing.get_origin(f.annotation) is typing.Literal]
+                    if any(part in typing.get_args(f.annotation) for f in tags):
+                        nxt.append(m)  # a discriminated union's member, named by its tag
+        current = nxt
+    for t in current:
+        for m in unwrap(t):
+            if isinstance(m, type) and issubclass(m, pydantic.BaseModel):
+                return sorted(m.model_fields)
+    return []
 
 
 def _factory_error(msg: str, params: dict) -> tuple[str | None, Any, str]:

@@ -22,7 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from ..sim.closed_loop import ClosedLoop, LoopShapeError
 from ..sim.config import SimConfig
 from .claims import Claim
-from .registry import ScenarioError, build_block, load_plugins, to_builtin
+from .registry import NOT_GIVEN, ScenarioError, build_block, load_plugins, suggest, to_builtin, validation_error
 
 Tag = Literal["TEXT", "TEXT-resolved", "RECONSTRUCTED", "GUESS", "DERIVED", "VERIFIED-SIM", "TYPO", "DEVIATION", "SEED"]
 
@@ -117,7 +117,7 @@ class Scenario(_Strict):
                     return parse_scenario(data, source=f"{self.id} case {name}")
                 except ScenarioError as exc:
                     raise ScenarioError(f"cases[{name}].overrides -> {exc.field}", exc.value, exc.rule) from None
-        raise ScenarioError("case", name, f"unknown case; known: {self.case_names()}")
+        raise ScenarioError("case", name, f"unknown case{suggest(name, self.case_names())}; known: {self.case_names()}")
 
     def with_overrides(self, overrides: dict[str, Any], where: str = "overrides") -> Scenario:
         """This scenario with ``overrides`` (dotted path -> value, as in a case) applied and
@@ -171,7 +171,8 @@ def _set_path(data: dict, path: str, value: Any, where: str) -> None:
             if isinstance(cur, dict) and key not in cur and i >= 1:
                 cur[key] = {}
             else:
-                raise ScenarioError(f"{where}.{path}", value, f"path does not exist at {'.'.join(keys[: i + 1])!r}")
+                hint = suggest(key, [k for k in cur if isinstance(k, str)]) if isinstance(cur, dict) else ""
+                raise ScenarioError(f"{where}.{path}", value, f"path does not exist at {'.'.join(keys[: i + 1])!r}{hint}")
         cur = cur[key]
     if not isinstance(cur, dict):
         raise ScenarioError(f"{where}.{path}", value, "path does not lead to a table")
@@ -194,12 +195,6 @@ def _depth(x: Any, limit: int = MAX_DEPTH + 1) -> int:
     return best
 
 
-def _short(value: Any, limit: int = 200) -> Any:
-    """A value for an error message: itself, or its repr cut to ``limit`` characters."""
-    text = repr(value)
-    return value if len(text) <= limit else text[:limit] + "..."
-
-
 def parse_scenario(data: Any, source: str = "<data>", *, base_dir: str | Path | None = None) -> Scenario:
     """Validate a scenario given as a mapping; raise :class:`ScenarioError` on any problem.
 
@@ -214,9 +209,10 @@ def parse_scenario(data: Any, source: str = "<data>", *, base_dir: str | Path | 
     try:
         scen = Scenario.model_validate(data, strict=True)
     except pydantic.ValidationError as exc:
-        err = exc.errors()[0]
-        loc = ".".join(str(p) for p in err["loc"]) or "<root>"
-        raise ScenarioError(loc, _short(err.get("input")), err["msg"]) from None
+        field, value, rule = validation_error(exc, Scenario)
+        if value is NOT_GIVEN and "." not in field:
+            rule = f"{rule}: every scenario file sets {field!r} at its top level"
+        raise ScenarioError(field, value, rule) from None
     load_plugins(scen.plugins, search=base_dir, where="plugins")
     names = scen.case_names()
     if len(set(names)) != len(names):
@@ -267,7 +263,8 @@ def load_scenario(path_or_id: str | Path) -> Scenario:
         except (OSError, ValueError):
             found = False
         if not found:
-            raise ScenarioError("scenario", str(path_or_id), f"no such file or packaged scenario; packaged: {packaged_scenarios()}")
+            known = packaged_scenarios()
+            raise ScenarioError("scenario", str(path_or_id), f"no such file or packaged scenario{suggest(str(path_or_id), known)}; packaged: {known}")
         raw, source = res.read_bytes(), str(path_or_id)
     text = _decode(raw, source)
     try:

@@ -217,9 +217,9 @@ def parse_verify_spec(data: Any, source: str = "<data>") -> VerifySpec:
     try:
         return VerifySpec.model_validate(data)
     except pydantic.ValidationError as exc:
-        err = exc.errors()[0]
-        loc = ".".join(str(p) for p in err["loc"]) or "<root>"
-        raise VerifySpecError(loc, err.get("input"), err["msg"]) from None
+        from ..scenarios.registry import validation_error
+
+        raise VerifySpecError(*validation_error(exc, VerifySpec)) from None
 
 
 def load_verify_spec(path: str | Path) -> VerifySpec:
