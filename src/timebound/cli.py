@@ -78,6 +78,12 @@ def _cmd_scenarios(args) -> int:
     return 0
 
 
+def _cmd_blocks(args) -> int:
+    from .scenarios.catalogue import blocks_command
+
+    return blocks_command(args.names, as_json=args.json)
+
+
 def _cmd_simulate(args) -> int:
     from .scenarios import ScenarioError, load_scenario
     from .sim import simulate
@@ -218,6 +224,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("scenarios", help="list packaged scenario files")
     _add_plugin_option(p)
     p.set_defaults(func=_cmd_scenarios)
+
+    p = sub.add_parser("blocks", help="list the block types a scenario file can name, with their parameters (docs/blocks.md)")
+    p.add_argument("names", nargs="*", metavar="[KIND] [TYPE]", help="a kind (plant, controller, ...), a type, or both (default: every block type)")
+    p.add_argument("--json", action="store_true", help="print JSON instead of text")
+    _add_plugin_option(p)
+    p.set_defaults(func=_cmd_blocks)
 
     p = sub.add_parser("simulate", help="simulate one scenario (file or packaged id) and save NetCDF", **_EXIT_HELP)
     p.add_argument("scenario", help="path to a .toml file or a packaged id such as demo/computed_torque")

@@ -19,6 +19,7 @@ from .registry import (
     register_block,
 )
 from .schema import Block, Case, Claim, Flag, Scenario, Simulation, load_scenario, packaged_scenarios, parse_scenario
+from .units import Unit
 
 __all__ = [
     "ENTRY_POINT_GROUP",
@@ -41,4 +42,5 @@ __all__ = [
     "load_scenario",
     "packaged_scenarios",
     "parse_scenario",
+    "Unit",
 ]

@@ -17,7 +17,7 @@ motor, PTNDO and predefined-time BLF law of the servo study (2025), and the Fran
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Literal
+from typing import Annotated, Literal
 
 import jax
 import jax.numpy as jnp
@@ -44,35 +44,45 @@ from ..plants.auv import AUVDepthPlane
 from ..plants.linear_motor import LinearMotor
 from ..plants.urdf import PANDA_FLANGE, UrdfManipulator, panda
 from ..signals import AbstractReference, HeldGaussianNoise, SinusoidalDisturbance
+from .units import Unit
 
 __all__ = ["BUILTIN_BLOCKS"]
 
 Vec = float | list[float]
 Num = float | str  # a number or an exact ratio "p/q" (math.ratio)
+# parameters with a unit (shown by `timebound blocks` and docs/blocks.md; ignored by validation)
+Seconds = Annotated[float, Unit("s")]
+Kg = Annotated[float, Unit("kg")]
+Metre = Annotated[float, Unit("m")]
+MaybeMetre = Annotated[float | None, Unit("m")]
+Inertia = Annotated[float, Unit("kg m^2")]
+Gravity = Annotated[float, Unit("m/s^2")]
+RadPerS = Annotated[Vec, Unit("rad/s")]
+Rad = Annotated[Vec, Unit("rad")]
 
 
 # ----------------------------------------------------------------------------- plants
 def _two_link_arm(
-    m1: float, m2: float, l1: float, l2: float, lc1: float | None = None, lc2: float | None = None,
-    I1: float = 0.0, I2: float = 0.0, J1: float = 0.0, J2: float = 0.0, g: float = 9.81,
+    m1: Kg, m2: Kg, l1: Metre, l2: Metre, lc1: MaybeMetre = None, lc2: MaybeMetre = None,
+    I1: Inertia = 0.0, I2: Inertia = 0.0, J1: Inertia = 0.0, J2: Inertia = 0.0, g: Gravity = 9.81,
     gravity_form: Literal["physical", "printed"] = "physical",
 ) -> TwoLinkArm:
     """Planar two-link arm (:class:`~timebound.plants.TwoLinkArm`)."""
     return TwoLinkArm(m1, m2, l1, l2, lc1, lc2, I1, I2, J1, J2, g, gravity_form)
 
 
-def _feng(m1: float = 0.5, m2: float = 1.5, gravity_form: Literal["physical", "printed"] = "printed", g: float = 9.8) -> TwoLinkArm:
+def _feng(m1: Kg = 0.5, m2: Kg = 1.5, gravity_form: Literal["physical", "printed"] = "printed", g: Gravity = 9.8) -> TwoLinkArm:
     """The two-link arm of Feng, Yu and Man (Zhao et al. 2010's plant)."""
     return feng_yu_man_arm(m1, m2, gravity_form=gravity_form, g=g)
 
 
-def _point_mass(m1: float = 1.0, m2: float = 1.0, l1: float = 1.0, l2: float = 1.0, g: float = 9.8) -> TwoLinkArm:
+def _point_mass(m1: Kg = 1.0, m2: Kg = 1.0, l1: Metre = 1.0, l2: Metre = 1.0, g: Gravity = 9.8) -> TwoLinkArm:
     """Two-link arm with point masses at the link ends."""
     return point_mass_arm(m1, m2, l1, l2, g=g)
 
 
-def _vertical(m1: float = 2.0, m2: float = 0.85, l1: float = 0.35, l2: float = 0.31, lc1: float | None = None,
-              lc2: float | None = None, I1: float = 6.1e-4, I2: float = 2.0e-4, g: float = 9.81) -> TwoLinkArm:
+def _vertical(m1: Kg = 2.0, m2: Kg = 0.85, l1: Metre = 0.35, l2: Metre = 0.31, lc1: MaybeMetre = None,
+              lc2: MaybeMetre = None, I1: Inertia = 6.1e-4, I2: Inertia = 2.0e-4, g: Gravity = 9.81) -> TwoLinkArm:
     """Two-link arm in the vertical plane (Gao et al. 2021's plant)."""
     return vertical_arm(m1, m2, l1, l2, lc1=lc1, lc2=lc2, I1=I1, I2=I2, g=g)
 
@@ -82,7 +92,7 @@ def _chain(order: int) -> IntegratorChain:
     return IntegratorChain(order)
 
 
-def _switch(before: AbstractPlant, after: AbstractPlant, t_switch: float) -> ParameterSwitch:
+def _switch(before: AbstractPlant, after: AbstractPlant, t_switch: Seconds) -> ParameterSwitch:
     """Plant ``before`` up to ``t_switch``, then ``after`` (e.g. a payload picked up)."""
     return ParameterSwitch(before, after, t_switch)
 
@@ -95,20 +105,21 @@ def _auv(
     return AUVDepthPlane(I_yy, M_qdot, M_theta, M_uq, M_uudelta, h, disturbance_input, disturbance_sign)
 
 
-def _linear_motor(mass: float, viscous: float = 0.0, coulomb: float = 0.0, coulomb_velocity: float = 0.01,
-                  ripple_amplitude: float = 0.0, ripple_pitch: float = 0.06) -> LinearMotor:
+def _linear_motor(mass: Kg, viscous: Annotated[float, Unit("N s/m")] = 0.0, coulomb: Annotated[float, Unit("N")] = 0.0,
+                  coulomb_velocity: Annotated[float, Unit("m/s")] = 0.01, ripple_amplitude: Annotated[float, Unit("N")] = 0.0,
+                  ripple_pitch: Metre = 0.06) -> LinearMotor:
     """Permanent-magnet linear motor with friction and force ripple, ptsmc2025."""
     return LinearMotor(mass, viscous, coulomb, coulomb_velocity, ripple_amplitude, ripple_pitch)
 
 
 def _panda(
-    armature: Vec = 0.0,
-    payload_mass: float = 0.0,
-    payload_com: list[float] = (0.0, 0.0, 0.0),
-    payload_inertia_diag: list[float] = (0.0, 0.0, 0.0),
+    armature: Annotated[Vec, Unit("kg m^2")] = 0.0,
+    payload_mass: Kg = 0.0,
+    payload_com: Annotated[list[float], Unit("m")] = (0.0, 0.0, 0.0),
+    payload_inertia_diag: Annotated[list[float], Unit("kg m^2")] = (0.0, 0.0, 0.0),
     payload_frame: str = PANDA_FLANGE,
     mass_scale: float = 1.0,
-    gravity: float = 9.81,
+    gravity: Gravity = 9.81,
 ) -> UrdfManipulator:
     """Franka Panda from example-robot-data (fingers locked), optional payload and uniform mass scale."""
     n = 7
@@ -134,33 +145,33 @@ def _const(value: Vec) -> signals.Constant:
     return signals.Constant(value)
 
 
-def _step(amplitude: Vec, delay: Vec = 0.0, initial: Vec = 0.0) -> signals.Step:
+def _step(amplitude: Vec, delay: Annotated[Vec, Unit("s")] = 0.0, initial: Vec = 0.0) -> signals.Step:
     """Step from ``initial`` to ``amplitude`` at ``delay``, per channel."""
     return signals.Step(amplitude, delay, initial)
 
 
-def _sin_ref(amplitude: Vec, omega: Vec = 1.0, phase: Vec = 0.0, offset: Vec = 0.0) -> signals.Sinusoid:
+def _sin_ref(amplitude: Vec, omega: RadPerS = 1.0, phase: Rad = 0.0, offset: Vec = 0.0) -> signals.Sinusoid:
     """``offset + amplitude sin(omega t + phase)``."""
     return signals.Sinusoid(amplitude, omega, phase, offset)
 
 
-def _quintic(start: Vec, goal: Vec, duration: float, t0: float = 0.0) -> signals.Quintic:
+def _quintic(start: Vec, goal: Vec, duration: Seconds, t0: Seconds = 0.0) -> signals.Quintic:
     """Quintic rest-to-rest move from ``start`` to ``goal``."""
     return signals.Quintic(start, goal, duration, t0)
 
 
-def _diff_ref(signal: AbstractReference, order: int = 4, t1: float = 20.0, dt: float = 1e-3, lam: float = 5.0) -> DifferentiatedReference:
+def _diff_ref(signal: AbstractReference, order: int = 4, t1: Seconds = 20.0, dt: Seconds = 1e-3, lam: float = 5.0) -> DifferentiatedReference:
     """``signal`` with derivatives from the fixed-time differentiator (37) of auv2019."""
     return DifferentiatedReference(signal, order=order, t1=t1, dt=dt, lam=lam)
 
 
 # ----------------------------------------------------------------------------- disturbances
-def _sin_dist(amplitude: Vec, omega: Vec = 1.0, phase: Vec = 0.0, offset: Vec = 0.0) -> signals.SinusoidalDisturbance:
+def _sin_dist(amplitude: Vec, omega: RadPerS = 1.0, phase: Rad = 0.0, offset: Vec = 0.0) -> signals.SinusoidalDisturbance:
     """``offset + amplitude sin(omega t + phase)``, per channel."""
     return signals.SinusoidalDisturbance(amplitude, omega, phase, offset)
 
 
-def _windowed(inner: signals.AbstractDisturbance, t_on: float, t_off: float) -> signals.Windowed:
+def _windowed(inner: signals.AbstractDisturbance, t_on: Seconds, t_off: Seconds) -> signals.Windowed:
     """``inner`` switched on for ``t_on <= t <= t_off``."""
     return signals.Windowed(inner, t_on, t_off)
 
@@ -170,12 +181,12 @@ def _sum(terms: list[signals.AbstractDisturbance]) -> signals.SumDisturbance:
     return signals.SumDisturbance(tuple(terms))
 
 
-def _noise(seed: int, std: Vec, bandwidth: float, n: int = 1, n_tones: int = 64) -> signals.BandLimitedNoise:
+def _noise(seed: int, std: Vec, bandwidth: Annotated[float, Unit("rad/s")], n: int = 1, n_tones: int = 64) -> signals.BandLimitedNoise:
     """Band-limited noise (sum of random tones), from a PRNG seed."""
     return signals.BandLimitedNoise(jax.random.PRNGKey(seed), std, bandwidth, n, n_tones)
 
 
-def _held_noise(seed: int, std: Vec, hold: float, t_max: float, n: int = 1) -> HeldGaussianNoise:
+def _held_noise(seed: int, std: Vec, hold: Seconds, t_max: Seconds, n: int = 1) -> HeldGaussianNoise:
     """Gaussian noise held over intervals of ``hold`` s, from a PRNG seed."""
     return HeldGaussianNoise(jax.random.PRNGKey(seed), std, hold, t_max, n)
 
@@ -188,11 +199,11 @@ def _viscous(coefficient: Vec) -> ViscousLoad:
 def _tip_force(
     arm: AbstractManipulator,
     force_amplitude: Vec = 0.3,
-    force_omega: Vec = 1.0,
-    force_phase: Vec = [0.0, 1.5707963267948966],  # noqa: B006  (sin t, cos t)
+    force_omega: RadPerS = 1.0,
+    force_phase: Rad = [0.0, 1.5707963267948966],  # noqa: B006  (sin t, cos t)
     torque_amplitude: Vec = 0.1,
-    torque_omega: Vec = 1.0,
-    torque_phase: Vec = [0.0, 1.5707963267948966],  # noqa: B006
+    torque_omega: RadPerS = 1.0,
+    torque_phase: Rad = [0.0, 1.5707963267948966],  # noqa: B006
 ) -> TipForceDisturbance:
     """Sinusoidal tip force through ``J(q)^T`` plus a sinusoidal joint torque (Wang et al. 2024)."""
     n = arm.n_joints
@@ -221,7 +232,7 @@ def _dz(slope: Vec, b_right: Vec, b_left: Vec) -> actuators.DeadZone:
     return actuators.DeadZone(slope, b_right, b_left)
 
 
-def _fault(effectiveness: Vec, bias: Vec = 0.0, t_fault: float = 0.0) -> actuators.ActuatorFault:
+def _fault(effectiveness: Vec, bias: Vec = 0.0, t_fault: Seconds = 0.0) -> actuators.ActuatorFault:
     """Loss of effectiveness and bias from ``t_fault`` on."""
     return actuators.ActuatorFault(effectiveness, bias, t_fault)
 
@@ -294,7 +305,7 @@ def _ured(
     return URED(SlidingAuxiliary(c, LumpedChainModel(model, m), reference, initial), k1, k2, mu1, mu2)
 
 
-def _ptndo(model: AbstractManipulator, T_o: float, p_o: float = 0.5, K_o: Vec = 30.0, eps_o: Vec = 2e-3,
+def _ptndo(model: AbstractManipulator, T_o: Seconds, p_o: float = 0.5, K_o: Vec = 30.0, eps_o: Vec = 2e-3,
            variant: Literal["layer", "sign"] = "layer", b_min: float = 1.0, sigma0: Vec = 0.0) -> PTNDO:
     """Predefined-time nonlinear disturbance observer, ptsmc2025."""
     return PTNDO(model, T_o, p_o, K_o, eps_o, variant=variant, b_min=b_min, sigma0=sigma0)
@@ -412,7 +423,7 @@ def _smc(
     )
 
 
-def _pt_blf(model: AbstractManipulator, T_s: float, T_c: float, k_b: Vec, p: float = 0.5, eps: float = 0.02,
+def _pt_blf(model: AbstractManipulator, T_s: Seconds, T_c: Seconds, k_b: Vec, p: float = 0.5, eps: float = 0.02,
             gamma: float = 1.0, eta: float = 1.0) -> PredefinedTimeBLFController:
     """Predefined-time sliding-mode control with a barrier Lyapunov function, ptsmc2025."""
     return PredefinedTimeBLFController(model, PredefinedTimeSurface(T_s, p, eps, gamma), T_c, k_b, p=p, eta=eta)
