@@ -27,6 +27,7 @@ from ..observers.base import AbstractObserver, NoObserver
 from ..plants.base import AbstractPlant
 from ..sensors import AbstractSensor, FullState
 from ..signals import AbstractDisturbance, AbstractReference, Zero
+from ._leaves import TRACER_ERRORS
 
 
 class LoopState(NamedTuple):
@@ -166,8 +167,8 @@ class ClosedLoop(eqx.Module):
         def shape_of(field, block, call, what):
             try:
                 return jax.eval_shape(call)
-            except LoopShapeError:
-                raise
+            except (LoopShapeError, *TRACER_ERRORS):
+                raise  # a tracer error: a float field used as a number (named by simulate)
             except Exception as exc:  # noqa: BLE001 - any failure of a block on these shapes
                 msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
                 raise LoopShapeError(field, type(block).__name__, f"{what} fails on the plant's sizes (n_states={nx}, n_inputs={nu}): {msg}") from None

@@ -3,9 +3,16 @@
 The whole simulation of a run, or of a batch, is one compiled computation: a
 ``lax.scan`` over saved ticks with an inner loop over the ticks between saves and a
 ``fori_loop`` over the fixed integrator steps of each tick.
+
+Array leaves *and Python float leaves* of the loop (gains written ``kp: float = 25.0``)
+are run-time inputs of that computation (:func:`timebound.sim._leaves.dynamic_floats`):
+a new gain value reuses the compiled program, on the XLA path and on the native one.
+Ints, bools, strings and ``eqx.field(static=True)`` fields are compile-time constants.
 """
 
 from __future__ import annotations
+
+import contextlib
 
 import equinox as eqx
 import jax
@@ -14,6 +21,7 @@ import numpy as np
 
 from .. import _config  # noqa: F401
 from . import native
+from ._leaves import TRACER_ERRORS, dynamic_floats, traced_float_error
 from ._status import STATUS_NAMES
 from ._tick import raw_result, ticks
 from .closed_loop import ClosedLoop
@@ -57,6 +65,20 @@ def _check_x0(system: ClosedLoop, x0, batched: bool):
     if (batched and (x0.ndim != 2 or x0.shape[1] != nx)) or (not batched and x0.shape != (nx,)):
         raise ValueError(f"x0 has shape {x0.shape}: must be {want} for a plant with {nx} states")
     return jnp.asarray(x0)
+
+
+@contextlib.contextmanager
+def _float_fields_named(user_system: ClosedLoop, x0, cfg: SimConfig):
+    """Turn a tracer error caused by a float field used as a concrete number into a
+    :class:`~timebound.sim._leaves.TracedFloatError` naming the field (``user_system``: the
+    loop as given, with its float leaves; ``x0``: one run's initial state)."""
+    try:
+        yield
+    except TRACER_ERRORS as exc:
+        err = traced_float_error(user_system, lambda s: eqx.filter_eval_shape(_run, s, x0, cfg), exc)
+        if err is None:
+            raise
+        raise err from None
 
 
 def _check_loop(system: ClosedLoop, cfg: SimConfig) -> None:
@@ -112,15 +134,23 @@ def simulate(
     the one to use under ``jax.grad``/``vmap`` of :func:`timebound.sim.simulate._run`) or
     ``"native"`` (the same tick traced to C and compiled with ``cc``, see
     :mod:`timebound.sim.native`; raises if that is not possible).
-    ``result.attrs["backend"]`` records which one ran and ``result.attrs["backend_reason"]`` why."""
+    ``result.attrs["backend"]`` records which one ran and ``result.attrs["backend_reason"]`` why.
+
+    Python float fields of the blocks are run-time inputs (see the module docstring): a
+    second call with only a gain value changed neither retraces nor recompiles. A float the
+    block's code needs as a concrete number raises
+    :class:`~timebound.sim._leaves.TracedFloatError` naming the field (declare it
+    ``eqx.field(static=True)``)."""
     x0 = _check_x0(system, x0, batched=False)
-    _check_loop(system, config)
-    prog, reason = _native_program(system, config, backend, batch=False)
-    if prog is None:
-        raw = jax.device_get(_run_jit(system, x0, config))
-    else:
-        raw = prog.run(system, np.asarray(x0))
-    res = Result.from_raw(raw, system, config, seed=seed, name=name)
+    user_system, system = system, dynamic_floats(system)
+    with _float_fields_named(user_system, x0, config):
+        _check_loop(system, config)
+        prog, reason = _native_program(system, config, backend, batch=False)
+        if prog is None:
+            raw = jax.device_get(_run_jit(system, x0, config))
+        else:
+            raw = prog.run(system, np.asarray(x0))
+    res = Result.from_raw(raw, user_system, config, seed=seed, name=name)
     res.attrs["backend"] = "xla" if prog is None else "native"
     res.attrs["backend_reason"] = reason
     return res
@@ -145,9 +175,22 @@ def simulate_batch(
     the batch runs in equal chunks of one compiled shape. Each run carries its status;
     a failing run never spoils the others. ``seeds`` (one per run) are stored so that any
     run can be replayed. ``backend`` as in :func:`simulate`; the native batch runs lanes
-    in vectorised chunks on OpenMP threads and ignores ``chunk_size``.
+    in vectorised chunks on OpenMP threads and ignores ``chunk_size``. Python float fields
+    are run-time inputs as in :func:`simulate` (shared by every run of a ``vary_system``
+    batch).
     """
     x0s = _check_x0(system, x0s, batched=True)
+    B = x0s.shape[0]
+    user_system, system = system, dynamic_floats(system, batch=B if vary_system else None)
+    with _float_fields_named(_take(user_system, 0) if vary_system else user_system, x0s[0], config):
+        raw, prog, reason = _batch_raw(system, x0s, config, vary_system, chunk_size, backend)
+    res = BatchResult.from_raw(raw, user_system, config, seeds=seeds, name=name)
+    res.attrs["backend"] = "xla" if prog is None else "native"
+    res.attrs["backend_reason"] = reason
+    return res
+
+
+def _batch_raw(system, x0s, config: SimConfig, vary_system: bool, chunk_size, backend: str):
     B = x0s.shape[0]
     if vary_system:
         sizes = {leaf.shape[0] for leaf in jax.tree.leaves(eqx.filter(system, eqx.is_array)) if leaf.ndim > 0}
@@ -168,10 +211,7 @@ def simulate_batch(
             n_keep = min(chunk_size, B - start)
             parts.append(jax.tree.map(lambda a: a[:n_keep], part))
         raw = jax.tree.map(lambda *a: np.concatenate(a, axis=0), *parts)
-    res = BatchResult.from_raw(raw, system, config, seeds=seeds, name=name)
-    res.attrs["backend"] = "xla" if prog is None else "native"
-    res.attrs["backend_reason"] = reason
-    return res
+    return raw, prog, reason
 
 
 def _take(system, idx):
@@ -180,7 +220,10 @@ def _take(system, idx):
 
 
 def stack_systems(systems: list[ClosedLoop]) -> ClosedLoop:
-    """Stack same-structure systems into one whose array leaves have a leading batch axis."""
+    """Stack same-structure systems into one whose array leaves have a leading batch axis.
+    Python float leaves are stacked too (they are run-time inputs, see
+    :func:`simulate`), so systems that differ only in a float gain stack into one batch."""
+    systems = [dynamic_floats(s) for s in systems]
     arrays = [eqx.filter(s, eqx.is_array) for s in systems]
     static = eqx.filter(systems[0], eqx.is_array, inverse=True)
     stacked = jax.tree.map(lambda *a: jnp.stack(a), *arrays)
