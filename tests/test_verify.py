@@ -211,7 +211,7 @@ def test_sign_law_chattering_is_discretisation(tmp_path):
     assert len(viol) > 0
     assert (viol["cause"] == "discretisation").all(), viol[["run", "explanation"]].to_string()
     # the coarser ladder band (1e-2) is reached within the bound by every run
-    assert np.all(df["settling_b2"] <= df["bound"] + camp.config.tick)
+    assert np.all(df["settling_0.01"] <= df["bound"] + camp.config.tick)
     assert df["dist_amplitude"].max() <= 0.5 + 1e-12 and df["dist_rate"].max() <= 5.0 + 1e-12
 
 

@@ -31,6 +31,30 @@ def _units_for(system) -> dict[str, str]:
     return units
 
 
+def band_label(band: float) -> str:
+    """The band as written in column names (``settling_<band>_<joint>``): ``%g`` when that
+    reads back as the same float (``0.01``), else ``repr`` (every digit kept)."""
+    text = f"{float(band):g}"
+    return text if float(text) == float(band) else repr(float(band))
+
+
+def _trailing_dims(key: str, shape: tuple[int, ...], n_pos: int | None) -> tuple[str, ...]:
+    """Names of a signal's axes after ``time``: the plant state ``x`` along ``state``, any
+    vector with one entry per tracked output (``q``, ``e``, ``u``, ``S`` ... on an n-joint
+    arm) along the shared ``joint`` axis, anything else along its own ``<key>_dim<i>``."""
+    if len(shape) == 1 and key == "x":
+        return ("state",)
+    if len(shape) == 1 and n_pos is not None and shape[0] == n_pos:
+        return ("joint",)
+    return tuple(f"{key}_dim{i}" for i in range(len(shape)))
+
+
+def _n_pos(signals: dict[str, np.ndarray], lead: int) -> int | None:
+    """Size of the tracked output (the ``e`` signal's last axis), or ``None``."""
+    e = signals.get("e")
+    return None if e is None or e.ndim != lead + 1 else int(e.shape[-1])
+
+
 class Result:
     """One simulation run.
 
@@ -117,8 +141,9 @@ class Result:
         import xarray as xr
 
         data_vars = {}
+        n_pos = _n_pos(self.signals, 1)
         for key, value in self.signals.items():
-            dims = ("time",) + tuple(f"{key}_dim{i}" for i in range(value.ndim - 1))
+            dims = ("time",) + _trailing_dims(key, value.shape[1:], n_pos)
             data_vars[key] = xr.Variable(dims, value, attrs={"units": self.units.get(key, "")})
         attrs = dict(self.attrs)
         attrs.update({"status": self.status, "t_fail": self.t_fail, "name": self.name})
@@ -128,7 +153,10 @@ class Result:
             # inf (never settled) as -1, NaN (a failed run) as NaN
             attrs["settling_online"] = json.dumps(np.where(np.isinf(self.settling_online), -1.0, self.settling_online).tolist())
         attrs = {k: (json.dumps(v) if isinstance(v, (list, dict)) else v) for k, v in attrs.items()}
-        return xr.Dataset(data_vars, coords={"time": ("time", self.time, {"units": "s"})}, attrs=attrs)
+        coords = {"time": ("time", self.time, {"units": "s"})}
+        if n_pos is not None:
+            coords["joint"] = ("joint", np.arange(n_pos), {"long_name": "tracked output (joint) index, 0-based"})
+        return xr.Dataset(data_vars, coords=coords, attrs=attrs)
 
     @classmethod
     def from_xarray(cls, ds) -> Result:
@@ -159,32 +187,80 @@ class Result:
             return cls.from_xarray(ds.load())
 
     def plot(self, signals=("e", "u"), *, axes=None, title: str | None = None):
-        """Plot named signals against time, one subplot per signal; returns the figure."""
-        import matplotlib
+        """Plot named signals against time, one subplot per signal; returns the figure.
 
-        matplotlib.use("Agg", force=False)
-        import matplotlib.pyplot as plt
+        Arguments:
+            signals: a signal name or several (``"q"``, ``"e"``, ``"u"``, ...).
+            axes: existing axes, one per signal (default: a new figure).
+            title: the figure's title (on the first subplot).
 
+        Returns:
+            The matplotlib figure. Components are labelled 1-based (``joint 1``); the panel of
+            the tracked output (``q`` on an arm) also shows the reference, dashed."""
         signals = [signals] if isinstance(signals, str) else list(signals)
-        if axes is None:
-            fig, axes = plt.subplots(len(signals), 1, sharex=True, figsize=(7, 2.2 * len(signals)), squeeze=False)
-            axes = axes[:, 0]
-        else:
-            fig = axes[0].figure
+        fig, axes = _panels(signals, axes)
+        n_pos = _n_pos(self.signals, 1)
         for ax, key in zip(axes, signals):
             v = self[key].reshape(self.time.size, -1)
+            names = _component_names(key, self[key].shape[1:], n_pos)
             for i in range(v.shape[1]):
-                ax.plot(self.time, v[:, i], label=f"{key}[{i}]")
-            unit = self.units.get(key, "")
-            ax.set_ylabel(f"{key} [{unit}]" if unit else key)
-            ax.grid(True, alpha=0.3)
-            if v.shape[1] > 1:
-                ax.legend(loc="best", fontsize="small")
-        axes[-1].set_xlabel("time [s]")
-        if title:
-            axes[0].set_title(title)
-        fig.tight_layout()
-        return fig
+                line = ax.plot(self.time, v[:, i], label=names[i])[0]
+                if _is_tracked_output(self.signals, key, 1):
+                    ax.plot(self.time, self.signals["ref"][:, i], "--", color=line.get_color(), lw=1.0, label=f"reference, {names[i]}")
+            _finish_panel(ax, key, self.units.get(key, ""))
+        return _finish_figure(fig, axes, title)
+
+
+def _panels(signals, axes):
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    if axes is None:
+        fig, axes = plt.subplots(len(signals), 1, sharex=True, figsize=(7, 2.2 * len(signals)), squeeze=False)
+        return fig, list(axes[:, 0])
+    axes = list(np.atleast_1d(axes))
+    if len(axes) != len(signals):
+        raise ValueError(f"axes has {len(axes)} entries: must be one per signal ({len(signals)}: {signals})")
+    return axes[0].figure, axes
+
+
+def _component_names(key: str, shape: tuple[int, ...], n_pos: int | None) -> list[str]:
+    """1-based labels of a signal's components: ``joint j`` along the joint axis, ``key_j``
+    otherwise (``x_3``)."""
+    n = int(np.prod(shape)) if shape else 1
+    if not shape:
+        return [key]
+    if _trailing_dims(key, shape, n_pos) == ("joint",):
+        return [f"joint {j + 1}" for j in range(n)]
+    return [f"{key}_{j + 1}" for j in range(n)]
+
+
+def _is_tracked_output(signals: dict, key: str, lead: int) -> bool:
+    """Whether ``signals[key]`` is the tracked output ``p`` (``p - ref == e`` at every saved
+    point), so that its panel shows the reference."""
+    v, ref, e = signals.get(key), signals.get("ref"), signals.get("e")
+    if key in ("ref", "e") or v is None or ref is None or e is None or v.shape != ref.shape:
+        return False
+    with np.errstate(invalid="ignore"):
+        return bool(np.allclose(v - ref, e, rtol=1e-9, atol=1e-12, equal_nan=True))
+
+
+def _finish_panel(ax, key: str, unit: str) -> None:
+    ax.set_ylabel(f"{key} [{unit}]" if unit else key)
+    ax.grid(True, alpha=0.3)
+    handles, _ = ax.get_legend_handles_labels()
+    if len(handles) > 1:
+        ax.legend(loc="best", fontsize="small")
+
+
+def _finish_figure(fig, axes, title):
+    axes[-1].set_xlabel("time [s]")
+    if title:
+        axes[0].set_title(title)
+    fig.tight_layout()
+    return fig
 
 
 class BatchResult:
@@ -259,5 +335,146 @@ class BatchResult:
         bands = json.loads(self.attrs["config"])["bands"]
         for b, band in enumerate(bands):
             for j in range(self.settling_online.shape[2]):
-                rows[f"settling_{band:g}_{j}"] = self.settling_online[:, b, j]
+                rows[f"settling_{band_label(band)}_{j}"] = self.settling_online[:, b, j]
         return pd.DataFrame(rows)
+
+    # ------------------------------------------------------------------ inspection
+    def status_counts(self) -> dict[str, int]:
+        """How many runs ended with each status (only the statuses that occur)."""
+        codes, counts = np.unique(self.status, return_counts=True)
+        return {Status(int(c)).label: int(n) for c, n in zip(codes, counts)}
+
+    def __repr__(self) -> str:
+        t = f"t = {self.time[0]:g} .. {self.time[-1]:g} s" if self.time.size else "no samples"
+        counts = ", ".join(f"{k} {v}" for k, v in self.status_counts().items())
+        backend = f", backend={self.attrs['backend']!r}" if "backend" in self.attrs else ""
+        return f"BatchResult({self.name!r}, runs={len(self)}, T={self.time.size} ({t}), status: {counts}{backend}, signals={sorted(self.signals)})"
+
+    # ------------------------------------------------------------------ files
+    def to_xarray(self):
+        """An ``xarray.Dataset`` with dimensions ``run``, ``time``, the shared ``joint`` (one
+        entry per tracked output; ``q``, ``e``, ``u``, ``settling_online`` ... all use it),
+        ``state`` (for ``x``), ``band`` (coordinate: the band values of ``config.bands``) and
+        ``input`` (``u_peak`` when it is not per joint). ``status`` holds the
+        :class:`~timebound.sim.Status` codes with CF ``flag_values``/``flag_meanings``;
+        settling times keep ``inf`` (never settled) and NaN (a failed run)."""
+        import xarray as xr
+
+        n_pos = _n_pos(self.signals, 2)
+        data_vars = {}
+        for key, value in self.signals.items():
+            dims = ("run", "time") + _trailing_dims(key, value.shape[2:], n_pos)
+            data_vars[key] = xr.Variable(dims, value, attrs={"units": self.units.get(key, "")})
+        data_vars["status"] = xr.Variable(("run",), self.status.astype(np.int32), attrs={"flag_values": [int(s) for s in Status], "flag_meanings": " ".join(s.label for s in Status)})
+        data_vars["t_fail"] = xr.Variable(("run",), self.t_fail, attrs={"units": "s"})
+        u_dim = "joint" if n_pos is not None and self.u_peak.shape[1] == n_pos else "input"
+        data_vars["u_peak"] = xr.Variable(("run", u_dim), self.u_peak, attrs={"units": self.units.get("u", "")})
+        data_vars["settling_online"] = xr.Variable(("run", "band", "joint"), self.settling_online, attrs={"units": "s"})
+        if self.seeds is not None:
+            data_vars["seed"] = xr.Variable(("run",), self.seeds)
+        bands = json.loads(self.attrs["config"])["bands"] if "config" in self.attrs else list(range(self.settling_online.shape[1]))
+        coords = {"run": ("run", np.arange(len(self))), "time": ("time", self.time, {"units": "s"}), "band": ("band", np.asarray(bands, dtype=float))}
+        if n_pos is not None or self.settling_online.shape[2]:
+            coords["joint"] = ("joint", np.arange(self.settling_online.shape[2]), {"long_name": "tracked output (joint) index, 0-based"})
+        attrs = {k: (json.dumps(v) if isinstance(v, (list, dict, tuple)) else v) for k, v in self.attrs.items()}
+        attrs["name"] = self.name
+        attrs["units"] = json.dumps(self.units)
+        return xr.Dataset(data_vars, coords=coords, attrs=attrs)
+
+    @classmethod
+    def from_xarray(cls, ds) -> BatchResult:
+        """The inverse of :meth:`to_xarray`."""
+        attrs = dict(ds.attrs)
+        name = attrs.pop("name", "batch")
+        units = json.loads(attrs.pop("units", "{}"))
+        fixed = {"status", "t_fail", "u_peak", "settling_online", "seed"}
+        signals = {k: ds[k].values for k in ds.data_vars if k not in fixed}
+        for k in signals:
+            units.setdefault(k, ds[k].attrs.get("units", ""))
+        return cls(
+            ds["time"].values,
+            signals,
+            units,
+            ds["status"].values.astype(np.int32),
+            t_fail=ds["t_fail"].values,
+            u_peak=ds["u_peak"].values,
+            settling_online=ds["settling_online"].values,
+            attrs=attrs,
+            seeds=ds["seed"].values if "seed" in ds.data_vars else None,
+            name=name,
+        )
+
+    def save(self, path) -> Path:
+        """Write NetCDF (h5netcdf) atomically (see :meth:`to_xarray`); :meth:`load` reads it back."""
+        ds = self.to_xarray()
+        return atomic_write(Path(path), lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
+
+    @classmethod
+    def load(cls, path) -> BatchResult:
+        """Read a file written by :meth:`save`."""
+        import xarray as xr
+
+        with xr.open_dataset(path, engine="h5netcdf") as ds:
+            return cls.from_xarray(ds.load())
+
+    # ------------------------------------------------------------------ figures
+    def plot(self, signals=("e", "u"), *, runs=None, axes=None, title: str | None = None, max_runs: int = 20):
+        """Plot a batch against time, one subplot per signal; returns the figure.
+
+        Arguments:
+            signals: a signal name or several.
+            runs: ``None`` for the envelope over the runs whose status is ``ok`` (per
+                component: the min..max band shaded, the median drawn); or run indices
+                (at most ``max_runs``) to draw those runs one by one.
+            axes: existing axes, one per signal (default: a new figure).
+            title: the figure's title (default: the batch's name and status counts).
+            max_runs: the most runs ``runs`` may select (a figure stays readable).
+
+        Returns:
+            The matplotlib figure. Components are labelled 1-based (``joint 1``); on the
+            panel of the tracked output the reference (the same for every run) is dashed."""
+        signals = [signals] if isinstance(signals, str) else list(signals)
+        for key in signals:
+            self._signal(key)
+        fig, axes = _panels(signals, axes)
+        n_pos = _n_pos(self.signals, 2)
+        ok = self.status == int(Status.OK)
+        if runs is not None:
+            runs = [int(r) for r in np.atleast_1d(runs)]
+            bad = [r for r in runs if not -len(self) <= r < len(self)]
+            if bad:
+                raise ValueError(f"runs={bad}: must be run indices in [0, {len(self)})")
+            if len(runs) > max_runs:
+                raise ValueError(f"runs has {len(runs)} entries: at most max_runs={max_runs} are drawn one by one (omit runs for the envelope)")
+        for ax, key in zip(axes, signals):
+            v = self.signals[key].reshape(len(self), self.time.size, -1)
+            names = _component_names(key, self.signals[key].shape[2:], n_pos)
+            tracked = _is_tracked_output({k: a[0] for k, a in self.signals.items()}, key, 1)
+            colours = [f"C{i % 10}" for i in range(v.shape[2])]
+            if runs is None:
+                if ok.any():
+                    sel = v[ok]
+                    for i in range(v.shape[2]):
+                        ax.fill_between(self.time, sel[:, :, i].min(axis=0), sel[:, :, i].max(axis=0), color=colours[i], alpha=0.2, lw=0, label=f"{names[i]}: min..max")
+                        ax.plot(self.time, np.median(sel[:, :, i], axis=0), color=colours[i], label=f"{names[i]}: median")
+            else:
+                styles = ("-", "--", ":", "-.")
+                for n_run, r in enumerate(runs):
+                    for i in range(v.shape[2]):
+                        ax.plot(self.time, v[r, :, i], styles[i % len(styles)], color=f"C{n_run % 10}", label=f"run {r % len(self)}, {names[i]}")
+            if tracked:
+                ref = self.signals["ref"][int(np.flatnonzero(ok)[0]) if ok.any() else 0]
+                for i in range(v.shape[2]):
+                    ax.plot(self.time, ref[:, i], "k--", lw=0.8, label="reference" if i == 0 else None)
+            _finish_panel(ax, key, self.units.get(key, ""))
+        if title is None:
+            counts = ", ".join(f"{n} {k}" for k, n in self.status_counts().items())
+            what = "envelope over the ok runs" if runs is None else f"runs {', '.join(str(r) for r in runs)}"
+            title = f"{self.name}: {len(self)} runs ({counts}); {what}"
+        return _finish_figure(fig, axes, title)
+
+    def _signal(self, key: str) -> np.ndarray:
+        try:
+            return self.signals[key]
+        except KeyError:
+            raise KeyError(f"no signal {key!r}; available: {sorted(self.signals)}") from None

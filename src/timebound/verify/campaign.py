@@ -26,6 +26,7 @@ from ..signals import SumDisturbance
 from ..sim import Status, simulate_batch
 from ..sim.closed_loop import ClosedLoop
 from ..sim.config import SimConfig
+from ..sim.result import band_label
 from ..guarantee import Guarantee
 from .providers import constant_guarantee, guarantee_block, loop_guarantee, no_guarantee
 from .sampling import RunSample, log_radii, placeholder_multisine, sample_run
@@ -343,8 +344,8 @@ class Campaign:
         cols["t_fail"] = np.asarray(res.t_fail)[:n]
         cols["signal"] = np.full(n, self.spec.signal, dtype=object)
         cols["settling"] = settling
-        for b in range(bands.size):
-            cols[f"settling_b{b}"] = settle_b[:, b]
+        for b in range(bands.size):  # the band in the name, as in BatchResult.summary()
+            cols[f"settling_{band_label(bands[b])}"] = settle_b[:, b]
         cols["bound"] = bound
         cols["bound_applicable"] = app
         cols["bound_reason"] = np.asarray(bounds.reasons, dtype=object)
@@ -364,6 +365,7 @@ class Campaign:
         h.update(np.ascontiguousarray(self.nominal_x0).tobytes())
         h.update(repr(sorted(self.config.to_dict().items())).encode())
         h.update(f"{self.spec.bound.kind}:{type(self.block).settling_guarantee.__qualname__}".encode())
+        h.update(b"columns: settling_<band>")  # chunks with the older settling_b<index> columns are not resumed into these
         return h.hexdigest()
 
 
