@@ -71,7 +71,7 @@ def _cmd_reproduce(args) -> int:
 
 
 def _cmd_scenarios(args) -> int:
-    from .scenarios import packaged_scenarios
+    from .scenarios.files import packaged_scenarios  # imports no block and no JAX
 
     for name in packaged_scenarios():
         print(name)
@@ -264,8 +264,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from . import _config  # noqa: F401
-
+    # no JAX here: the modules a command imports load timebound._config (float64) themselves,
+    # so that `timebound scenarios` and `--help` start quickly
     parser = build_parser()
     args = parser.parse_args(argv)
     if getattr(args, "plugin", None):

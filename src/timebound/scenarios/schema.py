@@ -22,6 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from ..sim.closed_loop import ClosedLoop, LoopShapeError
 from ..sim.config import SimConfig
 from .claims import Claim
+from .files import packaged_scenarios
 from .registry import NOT_GIVEN, ScenarioError, build_block, load_plugins, suggest, to_builtin, validation_error
 
 Tag = Literal["TEXT", "TEXT-resolved", "RECONSTRUCTED", "GUESS", "DERIVED", "VERIFIED-SIM", "TYPO", "DEVIATION", "SEED"]
@@ -281,12 +282,3 @@ def load_scenario(path_or_id: str | Path) -> Scenario:
             for m in data["plugins"]
         ]
     return parse_scenario(data, source, base_dir=base_dir)
-
-
-def packaged_scenarios() -> list[str]:
-    root = resources.files("timebound.scenarios") / "data"
-    out = []
-    for paper in sorted(root.iterdir(), key=lambda r: r.name):
-        if paper.is_dir():
-            out += [f"{paper.name}/{f.name[:-5]}" for f in sorted(paper.iterdir(), key=lambda r: r.name) if f.name.endswith(".toml")]
-    return out
