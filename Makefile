@@ -1,11 +1,12 @@
 # Fresh machine with Python 3.11 and pip:
 #   make reproduce   -> venv, install, run `timebound reproduce` (all papers) into out/
 #   make test        -> venv, install with test extras, run the default (fast) test suite
+#   make docs        -> venv, install the docs extra, build the documentation site into site/
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: venv reproduce test test-slow bench clean
+.PHONY: venv reproduce test test-slow bench docs clean
 
 $(BIN)/timebound: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -28,5 +29,9 @@ bench: venv
 	-$(BIN)/pip install --quiet -e '.[bench]'
 	$(BIN)/python benchmarks/run.py --out out/bench
 
+docs: venv
+	$(BIN)/pip install --quiet -e '.[docs]'
+	$(BIN)/mkdocs build --strict
+
 clean:
-	rm -rf $(VENV) out
+	rm -rf $(VENV) out site

@@ -1,0 +1,43 @@
+# The documentation site: `make docs` (or `mkdocs build --strict`) writes it into site/.
+# The home page is README.md (tools/mkdocs_hooks.py adds it, its docs/ links made relative);
+# docs/README.md, the index of the paper documents, is published as documents.md.
+site_name: timebound
+site_description: Robust tracking control with settling-time guarantees, in JAX
+docs_dir: docs
+site_dir: site
+strict: true
+theme:
+  name: material
+  font: false  # no web fonts: the site works offline
+  features:
+    - navigation.sections
+    - content.code.copy
+hooks:
+  - tools/mkdocs_hooks.py
+markdown_extensions:
+  - tables
+  - toc:
+      permalink: true
+  - admonition
+  - pymdownx.superfences
+  - pymdownx.highlight
+validation:
+  nav:
+    omitted_files: warn
+    not_found: warn
+  links:
+    not_found: warn
+    anchors: warn
+nav:
+  - Getting started: index.md
+  - Scenario files:
+      - Schema: scenario-schema.md
+      - Block types: blocks.md
+  - Papers:
+      - Documents and citations: documents.md
+      - gao2021: papers/gao2021.md
+      - wang2024: papers/wang2024.md
+      - auv2019: papers/auv2019.md
+      - ptsmc2025: papers/ptsmc2025.md
+      - zhao2010: papers/zhao2010.md
+  - Settling-time bounds: settling-time-bounds.md
