@@ -39,7 +39,7 @@ def _cmd_reproduce(args) -> int:
     from rich.markup import escape
     from rich.table import Table
 
-    from .papers import all_papers, get_paper, run_paper
+    from .papers import all_papers, get_paper
     from .report import update_index
 
     console = Console()
@@ -53,9 +53,7 @@ def _cmd_reproduce(args) -> int:
     check_output_dir(out)
     regressions = 0
     start = time.perf_counter()
-    for paper in papers:
-        console.print(f"[bold]reproducing[/bold] {paper.id}: {paper.title}")
-        report = run_paper(paper.id, out / paper.id, fast=args.fast)
+    for paper, report in _run_papers_with_progress(papers, out, args, console):
         regressions += len(report.regressions)
         table = Table(title=f"{paper.id} ({report.wall_time_s:.1f} s{', fast mode' if args.fast else ''}): {report.headline}")
         for col in ("claim", "paper", "measured", "verdict"):
@@ -68,6 +66,23 @@ def _cmd_reproduce(args) -> int:
     index = update_index(out)
     console.print(f"wrote {index} ({wall:.1f} s); regressions: {regressions}")
     return 1 if regressions else 0
+
+
+def _run_papers_with_progress(papers, out: Path, args, console):
+    """``(paper, report)`` per paper, under a progress display (one line for the papers, one
+    for the simulations of the current paper, named by case) unless --no-progress or not a
+    terminal."""
+    from . import _progress
+    from .papers import run_paper
+
+    with _progress.display(False if args.no_progress else None):
+        with _progress.job("papers", total=len(papers)) as overall:
+            for paper in papers:
+                console.print(f"[bold]reproducing[/bold] {paper.id}: {paper.title}")
+                with _progress.job(paper.id, total=None, counts=True):
+                    report = run_paper(paper.id, out / paper.id, fast=args.fast)
+                overall.advance(1)
+                yield paper, report
 
 
 def _cmd_scenarios(args) -> int:
@@ -218,6 +233,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out", help="output folder (default: out/)")
     p.add_argument("--fast", action="store_true", help="coarser steps where a paper allows it (for smoke tests)")
     p.add_argument("--include-demo", action="store_true", help="also run the demo scenario")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars (they show only on a terminal anyway)")
     _add_plugin_option(p)
     p.set_defaults(func=_cmd_reproduce)
 

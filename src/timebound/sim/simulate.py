@@ -13,6 +13,7 @@ Ints, bools, strings and ``eqx.field(static=True)`` fields are compile-time cons
 from __future__ import annotations
 
 import contextlib
+import os
 
 import equinox as eqx
 import jax
@@ -20,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _config  # noqa: F401
+from .. import _progress
 from . import native
 from ._leaves import TRACER_ERRORS, dynamic_floats, traced_float_error
 from ._status import STATUS_NAMES
@@ -153,7 +155,13 @@ def simulate(
     res = Result.from_raw(raw, user_system, config, seed=seed, name=name)
     res.attrs["backend"] = "xla" if prog is None else "native"
     res.attrs["backend_reason"] = reason
+    _progress.note(name)
     return res
+
+
+#: a batch of at least this many run-ticks (runs x ticks x integrator steps) shows a
+#: progress bar by default (on a terminal): several seconds of work on the XLA path
+LONG_BATCH_STEPS = 10**7
 
 
 def simulate_batch(
@@ -166,6 +174,7 @@ def simulate_batch(
     chunk_size: int | None = None,
     name: str = "batch",
     backend: str = "auto",
+    progress: bool | None = None,
 ) -> BatchResult:
     """Simulate ``B`` runs as one compiled, vmapped computation.
 
@@ -178,19 +187,44 @@ def simulate_batch(
     in vectorised chunks on OpenMP threads and ignores ``chunk_size``. Python float fields
     are run-time inputs as in :func:`simulate` (shared by every run of a ``vary_system``
     batch).
+
+    ``progress``: a progress bar (rich, on standard output): ``None`` (default) shows one on
+    a terminal for a long batch (at least :data:`LONG_BATCH_STEPS` run-steps), ``True``
+    always, ``False`` never (pass it when the caller draws its own bar). The bar advances
+    per chunk (``chunk_size``) or, on the native backend, per slice of runs; an unchunked
+    XLA batch is one computation (a spinner with the elapsed time). Results do not depend
+    on it.
     """
     x0s = _check_x0(system, x0s, batched=True)
     B = x0s.shape[0]
     user_system, system = system, dynamic_floats(system, batch=B if vary_system else None)
-    with _float_fields_named(_take(user_system, 0) if vary_system else user_system, x0s[0], config):
-        raw, prog, reason = _batch_raw(system, x0s, config, vary_system, chunk_size, backend)
+    if progress is None:
+        progress = None if B * config.n_ticks * config.substeps >= LONG_BATCH_STEPS else False
+    with _progress.job(f"{name}: {B} runs", total=B, enabled=progress) as line:
+        with _float_fields_named(_take(user_system, 0) if vary_system else user_system, x0s[0], config):
+            raw, prog, reason = _batch_raw(system, x0s, config, vary_system, chunk_size, backend, line)
     res = BatchResult.from_raw(raw, user_system, config, seeds=seeds, name=name)
     res.attrs["backend"] = "xla" if prog is None else "native"
     res.attrs["backend_reason"] = reason
+    _progress.note(f"{name} ({B} runs)")
     return res
 
 
-def _batch_raw(system, x0s, config: SimConfig, vary_system: bool, chunk_size, backend: str):
+def _native_slices(B: int) -> list[np.ndarray]:
+    """Run indices in about 20 slices of whole native lane chunks (at least 4 chunks per
+    core each, so the threads stay busy): what a progress bar advances by. Every lane is
+    computed alone, so slicing changes no result (tests/test_progress.py)."""
+    lanes = native.LANES
+    size = max(-(-B // 20), 4 * lanes * (os.cpu_count() or 1))
+    size = -(-size // lanes) * lanes
+    return [np.arange(a, min(a + size, B)) for a in range(0, B, size)]
+
+
+def _concat_raw(parts):
+    return jax.tree.map(lambda *a: np.concatenate(a, axis=0), *parts)
+
+
+def _batch_raw(system, x0s, config: SimConfig, vary_system: bool, chunk_size, backend: str, line: _progress.Job):
     B = x0s.shape[0]
     if vary_system:
         sizes = {leaf.shape[0] for leaf in jax.tree.leaves(eqx.filter(system, eqx.is_array)) if leaf.ndim > 0}
@@ -199,9 +233,16 @@ def _batch_raw(system, x0s, config: SimConfig, vary_system: bool, chunk_size, ba
     _check_loop(_take(system, 0) if vary_system else system, config)
     prog, reason = _native_program(system, config, backend, batch=True, vary_system=vary_system)
     if prog is not None:
-        raw = prog.run_batch(system, np.asarray(x0s), vary_system=vary_system)
+        slices = _native_slices(B) if line.shown else [np.arange(B)]
+        parts = []
+        for idx in slices:
+            sub_sys = _take(system, idx) if vary_system and len(slices) > 1 else system
+            parts.append(prog.run_batch(sub_sys, np.asarray(x0s)[idx], vary_system=vary_system))
+            line.advance(idx.size)
+        raw = parts[0] if len(parts) == 1 else _concat_raw(parts)
     elif chunk_size is None or chunk_size >= B:
         raw = jax.device_get(_run_batch(system, x0s, config, vary_system))
+        line.advance(B)
     else:
         parts = []
         for start in range(0, B, chunk_size):
@@ -210,7 +251,8 @@ def _batch_raw(system, x0s, config: SimConfig, vary_system: bool, chunk_size, ba
             part = jax.device_get(_run_batch(sub_sys, x0s[idx], config, vary_system))
             n_keep = min(chunk_size, B - start)
             parts.append(jax.tree.map(lambda a: a[:n_keep], part))
-        raw = jax.tree.map(lambda *a: np.concatenate(a, axis=0), *parts)
+            line.advance(n_keep)
+        raw = _concat_raw(parts)
     return raw, prog, reason
 
 

@@ -278,7 +278,7 @@ class Campaign:
         n = len(samples)
         padded = samples + [samples[0]] * max(0, (pad_to or n) - n)
         x0s = np.stack([s.x0 for s in padded])
-        res = simulate_batch(self.batch_system(padded), x0s, config or self.config, vary_system=self.vary, name=self.spec.name)
+        res = simulate_batch(self.batch_system(padded), x0s, config or self.config, vary_system=self.vary, name=self.spec.name, progress=False)  # the runner draws the bar
         return samples, x0s[:n], res
 
     def run_chunk(self, chunk: int) -> pd.DataFrame:
