@@ -1,5 +1,6 @@
 # The documentation site: `make docs` (or `mkdocs build --strict`) writes it into site/.
-# The home page is README.md (tools/mkdocs_hooks.py adds it, its docs/ links made relative);
+# The home page is README.md and contributing.md is CONTRIBUTING.md (tools/mkdocs_hooks.py adds
+# them, their docs/ links made relative);
 # docs/README.md, the index of the paper documents, is published as documents.md.
 site_name: timebound
 site_description: Robust tracking control with settling-time guarantees, in JAX
@@ -14,6 +15,25 @@ theme:
     - content.code.copy
 hooks:
   - tools/mkdocs_hooks.py
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [src]
+          options:
+            docstring_style: google
+            docstring_options:
+              # the docstrings document grouped arguments ("t, s, y, ref, d_hat: ...") and
+              # types in the signatures' annotations, not in the docstrings
+              warn_missing_types: false
+              warn_unknown_params: false
+              returns_multiple_items: false
+            show_source: false
+            show_root_heading: true
+            heading_level: 3
+            members_order: source
+            filters: ["!^_"]
 markdown_extensions:
   - tables
   - toc:
@@ -41,3 +61,5 @@ nav:
       - ptsmc2025: papers/ptsmc2025.md
       - zhao2010: papers/zhao2010.md
   - Settling-time bounds: settling-time-bounds.md
+  - API reference: api.md
+  - Contributing (layers, block protocol): contributing.md

@@ -21,7 +21,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 NAV_PAGES = ["index.html", "scenario-schema/index.html", "blocks/index.html", "documents/index.html",
-             "settling-time-bounds/index.html"] + [f"papers/{p.stem}/index.html" for p in sorted((ROOT / "docs/papers").glob("*.md"))]
+             "settling-time-bounds/index.html", "api/index.html", "contributing/index.html"] + [f"papers/{p.stem}/index.html" for p in sorted((ROOT / "docs/papers").glob("*.md"))]
 
 
 def _mkdocs() -> list[str] | None:
@@ -48,10 +48,16 @@ def site(tmp_path_factory) -> Path:
 
 def test_strict_build_has_every_page_of_the_nav(site):
     missing = [p for p in NAV_PAGES if not (site / p).is_file()]
-    assert not missing and len(NAV_PAGES) == 10
+    assert not missing and len(NAV_PAGES) == 12
     # the generated reference pages are on the site with their content
     assert "computed_torque_pd" in (site / "blocks/index.html").read_text()
     assert "divergence_factor" in (site / "scenario-schema/index.html").read_text()
+    # the API reference is rendered from the docstrings: the protocol methods and their sections
+    api = (site / "api/index.html").read_text()
+    for anchor in ("timebound.sim.simulate.simulate_batch", "timebound.controllers.base.AbstractController.control",
+                   "timebound.observers.base.AbstractObserver.estimate", "timebound.scenarios.registry.register_block"):
+        assert f'id="{anchor}"' in api, anchor
+    assert ":func:<code>" not in api and ":class:<code>" not in api
 
 
 class _Dom(html.parser.HTMLParser):

@@ -187,8 +187,8 @@ def load_plugin(module: str, *, search: str | Path | None = None, where: str = "
         the imported module (imported once; later calls return the same module).
 
     Raises:
-        PluginError: naming the module and the cause, when it cannot be found or importing
-        it raises.
+        PluginError: naming the module and the cause, when it cannot be found or
+            importing it raises.
     """
     if not (isinstance(module, str) and module.strip()):
         raise PluginError(where, module, "must be a module name or the path of a .py file")
