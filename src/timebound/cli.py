@@ -206,6 +206,13 @@ def _cmd_verify(args) -> int:
     return 1 if bad else 0
 
 
+def _cmd_tune(args) -> int:
+    """``timebound tune``: gain search inside the theorems (handler in :mod:`timebound.tune.cli`)."""
+    from .tune.cli import cmd_tune
+
+    return cmd_tune(args)
+
+
 _EXIT_HELP = {"epilog": EXIT_CODES_HELP, "formatter_class": argparse.RawDescriptionHelpFormatter}
 
 
@@ -276,6 +283,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--list", action="store_true", help="list the packaged campaigns")
     _add_plugin_option(p)
     p.set_defaults(func=_cmd_verify)
+
+    p = sub.add_parser("tune", help="search gains inside a theorem's conditions (Optuna; --executor ray), then verify them", **_EXIT_HELP)
+    p.add_argument("spec", help="study TOML file (see README: timebound tune)")
+    p.add_argument("--out", help="output folder (default: out/tune/NAME); the SQLite study there resumes")
+    p.add_argument("--trials", type=int, help="total number of trials (overrides [budget] trials; a resumed study is extended)")
+    p.add_argument("--seed", type=int, help="study seed (overrides the spec)")
+    p.add_argument("--executor", choices=["local", "ray"], default="local", help="where trials are evaluated (default: this process)")
+    p.add_argument("--ray-address", help="address of a running Ray cluster (default: start a local one)")
+    p.add_argument("--fresh", action="store_true", help="discard an earlier study in the output folder")
+    p.add_argument("--no-verify", action="store_true", help="skip the verify campaign on the chosen gains")
+    p.add_argument("--no-progress", action="store_true", help="no progress lines")
+    _add_plugin_option(p)
+    p.set_defaults(func=_cmd_tune)
     return parser
 
 

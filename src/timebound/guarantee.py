@@ -88,7 +88,10 @@ class Guarantee:
     ``theorem`` — the citation (paper, theorem, equations); ``regularisation`` — the block's
     description of how its implementation departs from the exact discontinuous law (boundary
     layer, delta floor, tanh), ``None`` for the exact law; ``statement`` — the text recorded
-    for a run where the bound applies (default: ``theorem``).
+    for a run where the bound applies (default: ``theorem``); ``value`` — ``(B,)`` the theorem's
+    constant before the hypotheses are applied (what ``bound`` would be if every hypothesis
+    held; ``None``: not computed), read by a caller that waives a hypothesis on purpose (e.g.
+    ``timebound tune`` with a documented finding) and must say so.
     Build it with :meth:`evaluate` or :meth:`not_applicable`.
     """
 
@@ -99,6 +102,7 @@ class Guarantee:
     theorem: str
     regularisation: str | None = None
     statement: str = ""
+    value: np.ndarray | None = None
 
     def __post_init__(self):
         B = np.asarray(self.bound).shape[0] if np.ndim(self.bound) else -1
@@ -132,7 +136,7 @@ class Guarantee:
         ok = np.isfinite(b)
         for h in hyps:
             ok = ok & h.holds
-        return cls(np.where(ok, b, np.inf), ok, hyps, signal, theorem, regularisation, statement)
+        return cls(np.where(ok, b, np.inf), ok, hyps, signal, theorem, regularisation, statement, b)
 
     @classmethod
     def not_applicable(
@@ -166,7 +170,8 @@ class Guarantee:
         """The runs ``index`` (an index array or slice) of this guarantee."""
         idx = np.arange(self.size)[index]
         hyps = tuple(Hypothesis(h.name, h.holds[idx], tuple(h.detail[i] for i in idx)) for h in self.hypotheses)
-        return Guarantee(self.bound[idx], self.applicable[idx], hyps, self.signal, self.theorem, self.regularisation, self.statement)
+        value = None if self.value is None else self.value[idx]
+        return Guarantee(self.bound[idx], self.applicable[idx], hyps, self.signal, self.theorem, self.regularisation, self.statement, value)
 
     @classmethod
     def concatenate(cls, parts: list[Guarantee]) -> Guarantee:
@@ -194,6 +199,7 @@ class Guarantee:
             first.theorem,
             first.regularisation,
             first.statement,
+            None if any(p.value is None for p in parts) else np.concatenate([p.value for p in parts]),
         )
 
     def __repr__(self) -> str:

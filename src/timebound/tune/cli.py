@@ -1,0 +1,70 @@
+"""The ``timebound tune SPEC`` handler (the parser entry is in :mod:`timebound.cli`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+__all__ = ["cmd_tune"]
+
+
+def cmd_tune(args) -> int:
+    """Run a study file; exit 0 when a feasible candidate was found and its verify campaign
+    holds, 1 when the study is infeasible or verify finds a violation, 2 for a bad spec."""
+    from rich.console import Console
+
+    from .._io import check_output_dir
+    from ..verify.runner import VerifyError
+    from ..verify.spec import VerifySpecError
+    from .spec import TuneSpecError, load_tune_spec
+    from .study import TuneError, infeasible_message, run_tune
+
+    console = Console(stderr=False)
+    try:
+        spec = load_tune_spec(args.spec)
+        changes = {k: v for k, v in (("seed", args.seed),) if v is not None}
+        if args.trials is not None:
+            changes["budget"] = spec.budget.model_dump() | {"trials": args.trials}
+        if changes:
+            spec = spec.with_(**changes)
+    except TuneSpecError as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        return 2
+    out = Path(args.out) if args.out else Path("out/tune") / spec.name
+    check_output_dir(out)
+    executor = None
+    if args.executor == "ray":
+        from .executors import RayExecutor
+
+        executor = RayExecutor(args.ray_address)
+
+    def progress(done, total):
+        if not args.no_progress:
+            console.print(f"  trial {done}/{total}", highlight=False)
+
+    try:
+        outcome = run_tune(spec, out, executor=executor, fresh=args.fresh, verify=not args.no_verify, progress=progress)
+    except (TuneSpecError, VerifySpecError) as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        return 2
+    except (TuneError, VerifyError) as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        return 2
+    finally:
+        if executor is not None:
+            executor.close()
+    console.print(f"[bold]{spec.name}[/bold]: {len(outcome.trials)} trials ({outcome.evaluated} evaluated now), {outcome.wall_s:.1f} s")
+    if outcome.chosen is None:
+        console.print(f"[red]infeasible:[/red] {infeasible_message(outcome)}")
+        console.print(f"  wrote {outcome.files.get('report', out)}")
+        return 1
+    ev = outcome.trial(outcome.chosen).evaluation
+    console.print("  gains: " + ", ".join(f"{k} = {v:.6g}" for k, v in ev.params.items()) + f" (trial {outcome.chosen})")
+    console.print("  objectives: " + ", ".join(f"{o.label} = {v:.6g}" for o, v in zip(spec.objectives, ev.objectives)))
+    active = outcome.active_constraints()
+    console.print(f"  active constraints: {active if active else 'none'}")
+    if outcome.verify_verdict is not None:
+        console.print(f"  verify: {outcome.verify_verdict}")
+    for key in ("scenario", "figure", "report"):
+        console.print(f"  wrote {outcome.files[key]}")
+    bad = outcome.verify_counts is not None and (outcome.verify_counts.get("violation", 0) or outcome.verify_counts.get("failed", 0))
+    return 1 if bad else 0

@@ -1,0 +1,97 @@
+"""Where a study's candidates are evaluated.
+
+The sampler never leaves the driver: every candidate is suggested there by the study's
+seeded Optuna sampler (:mod:`timebound.tune.study`), and an executor only evaluates a batch
+of suggested parameter sets, returning their :class:`~timebound.tune.problem.Evaluation`\\ s
+in the order given. So the local and the Ray executor give the same study for the same spec.
+
+* :class:`LocalExecutor` — in this process, one after the other (the default);
+* :class:`RayExecutor` — one Ray task per trial (optional extra ``timebound[ray]``); each
+  worker rebuilds the problem from the spec once and keeps it (one compile per worker).
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Sequence
+
+__all__ = ["AbstractTuneExecutor", "LocalExecutor", "RayExecutor"]
+
+
+class AbstractTuneExecutor(abc.ABC):
+    """Evaluates candidates of a problem."""
+
+    @abc.abstractmethod
+    def evaluate(self, problem, candidates: Sequence[dict[str, float]]) -> list:
+        """Evaluate ``candidates`` of ``problem``.
+
+        Arguments:
+            problem: a :class:`~timebound.tune.problem.Problem` (its ``spec`` rebuilds it).
+            candidates: parameter sets, gain label -> value.
+
+        Returns:
+            one :class:`~timebound.tune.problem.Evaluation` per candidate, in order.
+        """
+
+    def close(self) -> None:  # noqa: B027 (optional hook)
+        pass
+
+
+class LocalExecutor(AbstractTuneExecutor):
+    def evaluate(self, problem, candidates):
+        return [problem.evaluate(c) for c in candidates]
+
+
+_WORKER_PROBLEMS: dict = {}
+
+
+def _ray_evaluate(spec_json: dict, params: dict) -> dict:
+    from .problem import Problem
+    from .spec import TuneSpec
+
+    spec = TuneSpec.model_validate(spec_json)
+    key = spec.fingerprint()
+    if key not in _WORKER_PROBLEMS:
+        _WORKER_PROBLEMS[key] = Problem(spec)
+    return _WORKER_PROBLEMS[key].evaluate(params).to_dict()
+
+
+class RayExecutor(AbstractTuneExecutor):
+    """One Ray task per trial.
+
+    ``address=None`` connects to a running cluster if ``ray.init`` finds one, else starts a
+    local instance with ``num_cpus`` workers (stopped again by :meth:`close`).
+    """
+
+    def __init__(self, address: str | None = None, *, num_cpus: int | None = None):
+        try:
+            import ray
+        except ImportError as exc:  # pragma: no cover - depends on the environment
+            raise ImportError("--executor ray needs the optional dependency 'ray' (pip install 'timebound[ray]')") from exc
+        self._ray = ray
+        self._started = False
+        if not ray.is_initialized():
+            kwargs = {"include_dashboard": False, "log_to_driver": False}
+            if address is not None:
+                kwargs["address"] = address
+            elif num_cpus is not None:
+                kwargs["num_cpus"] = num_cpus
+            ray.init(**kwargs)
+            self._started = True
+        self._task = ray.remote(_ray_evaluate)
+        self.tasks_submitted = 0
+
+    def evaluate(self, problem, candidates):
+        from .problem import Evaluation
+
+        ray = self._ray
+        spec_json = problem.spec.model_dump(mode="json")
+        ref = ray.put(spec_json)
+        futures = [self._task.remote(ref, dict(c)) for c in candidates]
+        self.tasks_submitted += len(futures)
+        return [Evaluation.from_dict(d) for d in ray.get(futures)]
+
+    def close(self) -> None:
+        if self._started:
+            self._ray.shutdown()
+            self._started = False

@@ -1,0 +1,340 @@
+"""The study driver: Optuna in SQLite under the output folder, resumable and deterministic;
+the choice of gains; the scenario file of the chosen gains; the verify campaign on it; the
+report.
+
+Layout of an output folder::
+
+    manifest.json        the study (spec, fingerprint); fixed at first run
+    study.sqlite3        the Optuna study (every trial: parameters, values, constraints,
+                         the evaluation's numbers in the trial's user attributes)
+    trials.csv           one row per finished trial
+    pareto.png / .pdf    the objectives of every trial, the feasible front, the chosen one
+    tuned_scenario.toml  the scenario with the chosen gains, ready for simulate / verify
+    verify/              the verify campaign run on tuned_scenario.toml
+    report.md, result.json   gains, objectives, constraints (active ones marked), verdict
+
+**Determinism.** Trial ``n``'s suggestion comes from a sampler created for it, seeded with
+``(spec.seed, n)``; the sampler's only other input is the history stored in the study.
+So an interrupted study resumed from its SQLite file suggests what an uninterrupted one
+would have, a trial left running by the interruption is evaluated again with the
+parameters it was given, and the Ray executor (which only evaluates) gives the same study
+as the local one.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import json
+import math
+import shutil
+import time
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .._io import write_text_atomic
+from .executors import AbstractTuneExecutor, LocalExecutor
+from .problem import Evaluation, Problem
+from .report import close_the_loop, infeasible_message
+from .spec import TuneSpec
+
+__all__ = ["TuneOutcome", "TuneError", "run_tune", "trial_seed", "pareto_front", "STUDY_FILE", "infeasible_message"]
+
+STUDY_FILE = "study.sqlite3"
+#: a constraint is reported "active" at the chosen gains when its slack is within this
+#: fraction of its limit (or, for a hypothesis, always: it holds with no margin reported)
+ACTIVE_SLACK = 0.05
+
+
+class TuneError(RuntimeError):
+    pass
+
+
+def trial_seed(seed: int, number: int) -> int:
+    """The sampler seed of trial ``number`` of a study seeded ``seed`` (a fixed mix, < 2**32)."""
+    return int((seed * 1_000_003 + number * 7_919 + 12_345) % (2**32 - 1))
+
+
+def _sampler(spec: TuneSpec, number: int):
+    import optuna
+
+    b = spec.budget
+    seed = trial_seed(spec.seed, number)
+    cons = _constraints_of
+    if b.sampler == "random":
+        return optuna.samplers.RandomSampler(seed=seed)
+    if b.sampler == "nsga2":
+        return optuna.samplers.NSGAIISampler(seed=seed, constraints_func=cons, population_size=max(4, b.batch))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        return optuna.samplers.TPESampler(seed=seed, n_startup_trials=b.startup_trials, constraints_func=cons, multivariate=True)
+
+
+def _constraints_of(trial) -> list[float]:
+    return trial.user_attrs["constraints"]
+
+
+def _distributions(spec: TuneSpec) -> dict:
+    import optuna
+
+    return {g.label: optuna.distributions.FloatDistribution(g.low, g.high, log=g.log) for g in spec.gains}
+
+
+@dataclass(frozen=True)
+class TrialRecord:
+    number: int
+    evaluation: Evaluation
+
+    @property
+    def params(self) -> dict[str, float]:
+        return self.evaluation.params
+
+
+@dataclass(frozen=True)
+class TuneOutcome:
+    """A finished (or stopped) study: every trial, the feasible Pareto front, the chosen
+    trial (``None`` if no trial is feasible; then ``closest`` and ``binding`` say which
+    candidate came nearest and which constraint binds it), the files written and the
+    verify verdict."""
+
+    spec: TuneSpec
+    out_dir: Path
+    trials: tuple[TrialRecord, ...]
+    front: tuple[int, ...]
+    chosen: int | None
+    closest: int | None
+    binding: str | None
+    evaluated: int
+    complete: bool
+    converted: tuple[int, ...]
+    files: dict[str, Path]
+    verify_counts: dict[str, int] | None = None
+    verify_verdict: str | None = None
+    wall_s: float = 0.0
+
+    def trial(self, number: int) -> TrialRecord:
+        return next(t for t in self.trials if t.number == number)
+
+    @property
+    def feasible(self) -> bool:
+        return self.chosen is not None
+
+    @property
+    def chosen_gains(self) -> dict[str, float] | None:
+        return None if self.chosen is None else dict(self.trial(self.chosen).params)
+
+    def active_constraints(self, number: int | None = None) -> list[str]:
+        """The constraints at (or within :data:`ACTIVE_SLACK` of) their limit at trial ``number``
+        (default: the chosen one)."""
+        n = self.chosen if number is None else number
+        if n is None:
+            return []
+        out = []
+        for c in self.trial(n).evaluation.constraints:
+            if c.limit is not None and c.kind not in ("status",) and -ACTIVE_SLACK <= c.violation <= 0:
+                out.append(c.label)
+        return out
+
+
+def pareto_front(values: list[tuple[float, ...]], directions: list[str]) -> list[int]:
+    """Indices of the non-dominated points (every objective to ``directions``)."""
+    sgn = np.array([1.0 if d == "minimize" else -1.0 for d in directions])
+    V = np.asarray(values, float) * sgn
+    out = []
+    for i in range(len(V)):
+        dominated = np.any(np.all(V <= V[i], axis=1) & np.any(V < V[i], axis=1))
+        if not dominated:
+            out.append(i)
+    return out
+
+
+def _choose(records: list[TrialRecord], spec: TuneSpec) -> tuple[list[int], int | None]:
+    """The feasible front (trial numbers) and the chosen trial: the best for one objective;
+    for several, the front point with the least sum of objectives each scaled to [0, 1]
+    over the front (ties: the lowest trial number)."""
+    feas = [r for r in records if r.evaluation.feasible and all(math.isfinite(v) for v in r.evaluation.objectives)]
+    if not feas:
+        return [], None
+    dirs = [o.direction for o in spec.objectives]
+    vals = [r.evaluation.objectives for r in feas]
+    idx = pareto_front(vals, dirs)
+    front = [feas[i] for i in idx]
+    V = np.asarray([r.evaluation.objectives for r in front], float)
+    V = V * np.array([1.0 if d == "minimize" else -1.0 for d in dirs])
+    span = V.max(axis=0) - V.min(axis=0)
+    S = ((V - V.min(axis=0)) / np.where(span > 0, span, 1.0)).sum(axis=1)
+    order = sorted(range(len(front)), key=lambda i: (S[i], front[i].number))
+    return sorted(r.number for r in front), front[order[0]].number
+
+
+def _closest(records: list[TrialRecord]) -> tuple[int | None, str | None]:
+    """The trial with the least total violation, and its most violated constraint."""
+    if not records:
+        return None, None
+    def total(r):
+        return sum(max(0.0, v) for v in r.evaluation.violations)
+
+    best = min(records, key=lambda r: (total(r), r.number))
+    c = max(best.evaluation.constraints, key=lambda c: c.violation)
+    return best.number, f"{c.label} ({c.detail})"
+
+
+@contextlib.contextmanager
+def _quiet_optuna():
+    import optuna
+
+    level = optuna.logging.get_verbosity()
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    try:
+        yield
+    finally:
+        optuna.logging.set_verbosity(level)
+
+
+def _manifest(spec: TuneSpec) -> dict:
+    return {"name": spec.name, "fingerprint": spec.fingerprint(), "spec": spec.model_dump(mode="json")}
+
+
+def run_tune(
+    spec: TuneSpec,
+    out_dir,
+    *,
+    executor: AbstractTuneExecutor | None = None,
+    fresh: bool = False,
+    max_new_trials: int | None = None,
+    verify: bool = True,
+    progress=None,
+    problem: Problem | None = None,
+) -> TuneOutcome:
+    """Run (or resume) ``spec`` into ``out_dir`` and close the loop.
+
+    ``max_new_trials`` stops after that many evaluations in this call (a staged run; the
+    outcome is then ``complete=False`` and nothing is chosen or verified). ``progress`` is
+    called with ``(done, total)`` after each batch. ``verify=False`` skips the verify step.
+    """
+    import optuna
+
+    start = time.perf_counter()
+    out = Path(out_dir)
+    if fresh and out.exists():
+        for name in (STUDY_FILE, "manifest.json", "trials.csv", "report.md", "result.json", "tuned_scenario.toml"):
+            (out / name).unlink(missing_ok=True)
+        shutil.rmtree(out / "verify", ignore_errors=True)
+    out.mkdir(parents=True, exist_ok=True)
+    manifest = _manifest(spec)
+    mpath = out / "manifest.json"
+    if mpath.exists():
+        try:
+            old = json.loads(mpath.read_text())
+        except (OSError, ValueError) as exc:
+            raise TuneError(f"{mpath} is unreadable ({type(exc).__name__}: {exc}); use --fresh to discard the folder") from None
+        if not isinstance(old, dict) or old.get("fingerprint") != manifest["fingerprint"]:
+            raise TuneError(f"{out} holds a different study ({(old or {}).get('name')!r}); use another --out, or --fresh to discard it")
+    problem = problem or Problem(spec)
+    if not mpath.exists():
+        write_text_atomic(mpath, json.dumps(manifest, indent=2, sort_keys=True))
+    executor = executor or LocalExecutor()
+    dists = _distributions(spec)
+    directions = [o.direction for o in spec.objectives]
+    evaluated = 0
+    with _quiet_optuna():
+        storage = optuna.storages.RDBStorage(f"sqlite:///{(out / STUDY_FILE).resolve()}")
+        study = optuna.create_study(storage=storage, study_name=spec.name, directions=directions, load_if_exists=True,
+                                    sampler=_sampler(spec, 0))
+        # trials an interrupted session left running: evaluate them again with their parameters
+        stale = [t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.RUNNING]
+        for t in stale:
+            if max_new_trials is not None and evaluated >= max_new_trials:
+                break
+            ev = executor.evaluate(problem, [dict(t.params)])[0]
+            _tell(study, spec, t.number, ev)
+            evaluated += 1
+        while True:
+            n_done = len(study.get_trials(deepcopy=False))
+            running = [t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.RUNNING]
+            if running or n_done >= spec.budget.trials:
+                break
+            if max_new_trials is not None and evaluated >= max_new_trials:
+                break
+            q = min(spec.budget.batch, spec.budget.trials - n_done)
+            if max_new_trials is not None:
+                q = min(q, max_new_trials - evaluated)
+            asked = []
+            for _ in range(q):
+                study.sampler = _sampler(spec, len(study.get_trials(deepcopy=False)))
+                asked.append(study.ask(fixed_distributions=dists))
+            evs = executor.evaluate(problem, [dict(t.params) for t in asked])
+            for t, ev in zip(asked, evs):
+                _tell(study, spec, t.number, ev)
+            evaluated += len(asked)
+            if progress is not None:
+                progress(len(study.get_trials(deepcopy=False)), spec.budget.trials)
+        records = _records(study)
+    complete = len(records) >= spec.budget.trials
+    files: dict[str, Path] = {"study": out / STUDY_FILE, "manifest": mpath, "trials": _write_trials(records, spec, out / "trials.csv")}
+    front, chosen = _choose(records, spec) if complete else ([], None)
+    closest, binding = (None, None)
+    if complete and chosen is None:
+        closest, binding = _closest(records)
+    outcome = TuneOutcome(spec, out, tuple(records), tuple(front), chosen, closest, binding, evaluated, complete, problem.converted, files)
+    if not complete:
+        return outcome
+    return close_the_loop(outcome, problem, verify=verify, wall_s=time.perf_counter() - start)
+
+
+def _tell(study, spec: TuneSpec, number: int, ev: Evaluation) -> None:
+    from optuna.trial import TrialState
+
+    tid = study._storage.get_trial_id_from_study_id_trial_number(study._study_id, number)
+    storage = study._storage
+    storage.set_trial_user_attr(tid, "constraints", ev.violations)
+    storage.set_trial_user_attr(tid, "evaluation", ev.to_dict())
+    storage.set_trial_user_attr(tid, "sampler_seed", trial_seed(spec.seed, number))
+    storage.set_trial_user_attr(tid, "x0_seed", ev.seed)
+    study.tell(number, ev.sampler_values, state=TrialState.COMPLETE)
+
+
+def _records(study) -> list[TrialRecord]:
+    from optuna.trial import TrialState
+
+    out = []
+    for t in study.get_trials(deepcopy=False):
+        if t.state == TrialState.COMPLETE and "evaluation" in t.user_attrs:
+            out.append(TrialRecord(t.number, Evaluation.from_dict(t.user_attrs["evaluation"])))
+    return sorted(out, key=lambda r: r.number)
+
+
+def _write_trials(records: list[TrialRecord], spec: TuneSpec, path: Path) -> Path:
+    labels = [g.label for g in spec.gains]
+    objs = [o.label for o in spec.objectives]
+    rows = []
+    cons_labels: list[str] = []
+    for r in records:
+        for c in r.evaluation.constraints:
+            if c.label not in cons_labels:
+                cons_labels.append(c.label)
+    for r in records:
+        ev = r.evaluation
+        row = {"trial": r.number, "feasible": ev.feasible, "sampler_seed": trial_seed(spec.seed, r.number), "x0_seed": ev.seed}
+        row.update({f"gain {k}": repr(ev.params[k]) for k in labels})
+        row.update({f"objective {k}": repr(v) for k, v in zip(objs, ev.objectives)})
+        cv = {c.label: c for c in ev.constraints}
+        for lab in cons_labels:
+            c = cv.get(lab)
+            row[f"violation {lab}"] = "" if c is None else repr(c.violation)
+        row["error"] = ev.error or ""
+        rows.append(row)
+    import io
+
+    buf = io.StringIO()
+    fields = list(rows[0]) if rows else ["trial"]
+    w = csv.DictWriter(buf, fieldnames=fields)
+    w.writeheader()
+    w.writerows(rows)
+    return write_text_atomic(path, buf.getvalue())
+
+
+__all__ += ["TrialRecord"]
