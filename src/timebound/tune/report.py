@@ -58,9 +58,21 @@ def pareto_figure(outcome, path: Path) -> list[Path]:
     feas = [r for r in recs if r.evaluation.feasible]
     infe = [r for r in recs if not r.evaluation.feasible]
 
+    # one objective: against the first constraint with a limit (the trade-off the limit
+    # cuts), else against the trial number
+    axis_c = None
+    if len(labels) == 1 and recs:
+        for j, c in enumerate(recs[0].evaluation.constraints):
+            if c.kind not in ("status",) and c.limit is not None and c.kind != "settling_within_bound":
+                axis_c = j
+                break
+
     def xy(rs):
         if len(labels) == 1:
-            return [r.number for r in rs], [r.evaluation.objectives[0] for r in rs]
+            ys = [r.evaluation.objectives[0] for r in rs]
+            if axis_c is None:
+                return [r.number for r in rs], ys
+            return [r.evaluation.constraints[axis_c].measured for r in rs], ys
         return [r.evaluation.objectives[0] for r in rs], [r.evaluation.objectives[1] for r in rs]
 
     def finite(xs, ys):
@@ -78,17 +90,28 @@ def pareto_figure(outcome, path: Path) -> list[Path]:
         cx, cy = xy([outcome.trial(outcome.chosen)])
         ax.scatter(cx, cy, marker="*", s=220, color="C1", zorder=5, label=f"chosen (trial {outcome.chosen})")
     if len(labels) == 1:
-        ax.set_xlabel("trial")
+        if axis_c is None:
+            ax.set_xlabel("trial")
+        else:
+            c0 = recs[0].evaluation.constraints[axis_c]
+            ax.axvline(c0.limit, color="k", ls="--", lw=1, label=f"limit {c0.limit:g}")
+            ax.set_xlabel(c0.label.rsplit("<=", 1)[0].strip() if "<=" in c0.label else c0.label)
         ax.set_ylabel(labels[0])
     else:
         ax.set_xlabel(labels[0])
         ax.set_ylabel(labels[1])
+    ys = [v for r in recs for v in r.evaluation.objectives[-1:] if math.isfinite(v) and v > 0]
+    if ys and max(ys) / min(ys) > 100:
+        ax.set_yscale("log")
+    xs = [x for x in finite(*xy(recs))[0] if x > 0]
+    if len(labels) > 1 and xs and max(xs) / min(xs) > 100:
+        ax.set_xscale("log")
     ax.set_title(f"timebound tune: {spec.name}", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
     paths = []
-    for ext in ("png", "pdf"):
+    for ext in ("png",):
         p = path.with_suffix(f".{ext}")
         fig.savefig(p, dpi=130)
         paths.append(p)
@@ -102,7 +125,9 @@ def _verify_spec(outcome, scenario_path: Path):
     spec, v = outcome.spec, outcome.spec.verify
     ev = outcome.trial(outcome.chosen).evaluation
     bound: dict = {"kind": "auto", "block": v.block}
-    if v.bound == "none":
+    if isinstance(v.bound, float):
+        bound = {"kind": "constant", "value": v.bound, "name": v.bound_name or f"constant bound {v.bound:g} s"}
+    elif v.bound == "none":
         bound = {"kind": "none"}
     elif v.bound == "tuned":
         vals = [c.measured for c in ev.constraints if c.kind == "bound" and math.isfinite(c.measured)]
@@ -223,7 +248,7 @@ def report_text(outcome) -> str:
     lines += ["", "## Constraints at the chosen gains", "", "| constraint | measured | limit | slack | active | detail |", "|---|---|---|---|---|---|"]
     for c in ev.constraints:
         lim = "holds" if c.limit is None else f"{c.limit:g}"
-        slack = "" if c.limit is None else f"{-c.violation:.3g}"
+        slack = "" if c.limit is None or c.kind == "status" else f"{-c.violation:.3g}"
         lines.append(f"| {c.label} | {c.measured:.6g} | {lim} | {slack} | {'yes' if c.label in active else ''} | {c.detail} |")
     if len(spec.objectives) > 1:
         lines += ["", f"Pareto front: trials {list(outcome.front)}; the chosen one has the least sum of objectives scaled to [0, 1] over the front."]

@@ -217,7 +217,8 @@ class VerifyStep(_Strict):
     """The verify campaign run on the chosen gains (:mod:`timebound.verify`), on the scenario
     file the study writes. ``bound = "theorem"`` verifies the block's own guarantee,
     ``"tuned"`` the bound the study constrained (the chosen trial's ``bound`` constraint value,
-    as a constant: for a study that waives a hypothesis), ``"none"`` no bound."""
+    as a constant: for a study that waives a hypothesis), ``"none"`` no bound, a number: that
+    constant (e.g. a time the paper claims); ``bound_name`` says where a constant comes from."""
 
     runs: int = Field(default=1000, ge=1)
     seed: int | None = Field(default=None, ge=0)
@@ -225,7 +226,8 @@ class VerifyStep(_Strict):
     chunk_size: int = Field(default=250, ge=1)
     initial: InitialSpec | None = None
     disturbance: DisturbanceSpec = Field(default_factory=DisturbanceSpec)
-    bound: Literal["theorem", "tuned", "none"] = "theorem"
+    bound: Literal["theorem", "tuned", "none"] | Annotated[float, Field(gt=0)] = "theorem"
+    bound_name: str = ""
     block: _BLOCK = "controller"
     signal: str = "e"
     t1: float | None = Field(default=None, gt=0)

@@ -8,7 +8,7 @@ Layout of an output folder::
     study.sqlite3        the Optuna study (every trial: parameters, values, constraints,
                          the evaluation's numbers in the trial's user attributes)
     trials.csv           one row per finished trial
-    pareto.png / .pdf    the objectives of every trial, the feasible front, the chosen one
+    pareto.png           the objectives of every trial, the feasible front, the chosen one
     tuned_scenario.toml  the scenario with the chosen gains, ready for simulate / verify
     verify/              the verify campaign run on tuned_scenario.toml
     report.md, result.json   gains, objectives, constraints (active ones marked), verdict
@@ -58,12 +58,20 @@ def trial_seed(seed: int, number: int) -> int:
     return int((seed * 1_000_003 + number * 7_919 + 12_345) % (2**32 - 1))
 
 
+def _set_constraint_api() -> bool:
+    """Optuna >= 5 takes constraints per trial (``Trial.set_constraint``); 4 through the
+    sampler's ``constraints_func``."""
+    import optuna
+
+    return hasattr(optuna.trial.Trial, "set_constraint")
+
+
 def _sampler(spec: TuneSpec, number: int):
     import optuna
 
     b = spec.budget
     seed = trial_seed(spec.seed, number)
-    cons = _constraints_of
+    cons = None if _set_constraint_api() else _constraints_of
     if b.sampler == "random":
         return optuna.samplers.RandomSampler(seed=seed)
     if b.sampler == "nsga2":
@@ -194,8 +202,14 @@ def _quiet_optuna():
         optuna.logging.set_verbosity(level)
 
 
-def _manifest(spec: TuneSpec) -> dict:
-    return {"name": spec.name, "fingerprint": spec.fingerprint(), "spec": spec.model_dump(mode="json")}
+def _manifest(spec: TuneSpec, problem: Problem) -> dict:
+    """The study's identity: the spec (less the trial count and the verify step) and the
+    scenario it resolved to (an edited scenario file is a different study)."""
+    import hashlib
+
+    h = hashlib.sha256(spec.fingerprint().encode())
+    h.update(json.dumps(problem.scenario.model_dump(mode="json"), sort_keys=True, default=str).encode())
+    return {"name": spec.name, "fingerprint": h.hexdigest(), "spec": spec.model_dump(mode="json")}
 
 
 def run_tune(
@@ -224,7 +238,8 @@ def run_tune(
             (out / name).unlink(missing_ok=True)
         shutil.rmtree(out / "verify", ignore_errors=True)
     out.mkdir(parents=True, exist_ok=True)
-    manifest = _manifest(spec)
+    problem = problem or Problem(spec)
+    manifest = _manifest(spec, problem)
     mpath = out / "manifest.json"
     if mpath.exists():
         try:
@@ -233,7 +248,6 @@ def run_tune(
             raise TuneError(f"{mpath} is unreadable ({type(exc).__name__}: {exc}); use --fresh to discard the folder") from None
         if not isinstance(old, dict) or old.get("fingerprint") != manifest["fingerprint"]:
             raise TuneError(f"{out} holds a different study ({(old or {}).get('name')!r}); use another --out, or --fresh to discard it")
-    problem = problem or Problem(spec)
     if not mpath.exists():
         write_text_atomic(mpath, json.dumps(manifest, indent=2, sort_keys=True))
     executor = executor or LocalExecutor()
@@ -250,7 +264,7 @@ def run_tune(
             if max_new_trials is not None and evaluated >= max_new_trials:
                 break
             ev = executor.evaluate(problem, [dict(t.params)])[0]
-            _tell(study, spec, t.number, ev)
+            _tell(study, spec, t._trial_id, ev)
             evaluated += 1
         while True:
             n_done = len(study.get_trials(deepcopy=False))
@@ -268,7 +282,7 @@ def run_tune(
                 asked.append(study.ask(fixed_distributions=dists))
             evs = executor.evaluate(problem, [dict(t.params) for t in asked])
             for t, ev in zip(asked, evs):
-                _tell(study, spec, t.number, ev)
+                _tell(study, spec, t._trial_id, ev)
             evaluated += len(asked)
             if progress is not None:
                 progress(len(study.get_trials(deepcopy=False)), spec.budget.trials)
@@ -285,16 +299,19 @@ def run_tune(
     return close_the_loop(outcome, problem, verify=verify, wall_s=time.perf_counter() - start)
 
 
-def _tell(study, spec: TuneSpec, number: int, ev: Evaluation) -> None:
+def _tell(study, spec: TuneSpec, trial_id: int, ev: Evaluation) -> None:
+    import optuna
     from optuna.trial import TrialState
 
-    tid = study._storage.get_trial_id_from_study_id_trial_number(study._study_id, number)
-    storage = study._storage
-    storage.set_trial_user_attr(tid, "constraints", ev.violations)
-    storage.set_trial_user_attr(tid, "evaluation", ev.to_dict())
-    storage.set_trial_user_attr(tid, "sampler_seed", trial_seed(spec.seed, number))
-    storage.set_trial_user_attr(tid, "x0_seed", ev.seed)
-    study.tell(number, ev.sampler_values, state=TrialState.COMPLETE)
+    trial = optuna.trial.Trial(study, trial_id)
+    # one attribute per trial (each is a SQLite commit): the evaluation with both seeds
+    trial.set_user_attr("evaluation", ev.to_dict() | {"sampler_seed": trial_seed(spec.seed, trial.number)})
+    if _set_constraint_api():
+        for i, v in enumerate(ev.violations):
+            trial.set_constraint(f"{i:03d}", v)
+    else:  # pragma: no cover - Optuna 4
+        trial.set_user_attr("constraints", ev.violations)
+    study.tell(trial, ev.sampler_values, state=TrialState.COMPLETE)
 
 
 def _records(study) -> list[TrialRecord]:
