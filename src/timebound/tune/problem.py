@@ -431,7 +431,8 @@ class Problem:
         if c.kind == "settling_within_bound":
             return f"measured settling <= {c.block} bound"
         if c.kind == "metric":
-            return f"{c.metric} <= {c.max:g}"
+            band = f" ({c.band:g})" if c.metric == "settling" and c.band is not None else ""
+            return f"{c.metric}{band} <= {c.max:g}"
         return f"peak |u| <= {c.limit:g}"
 
     def _constraint(self, i: int, c, m: dict, gtee) -> ConstraintValue:
