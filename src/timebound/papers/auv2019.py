@@ -145,6 +145,7 @@ def _fig_pitch(results, cases, title):
         ax[0].plot(r.time, r["x"][:, 0], label=c)
         ax[1].plot(r.time, r["theta"], label=c)
         ax[2].plot(r.time, r["q_pitch"], label=c)
+    ax[0].plot(results[cases[0]].time, results[cases[0]]["ref"][:, 0], "k--", lw=0.8, label="z_d")  # the reference, as in Fig. 2
     for a, lab in zip(ax, ("z [m]", "θ [rad]", "q [rad/s]")):
         a.set_ylabel(lab)
     ax[0].legend(fontsize=7)

@@ -167,9 +167,9 @@ def _figure_errors(runs: dict[str, PandaRun]):
         for j in range(res["e"].shape[1]):
             ax.semilogy(res.time, np.maximum(np.abs(res["e"][:, j]), 1e-9), lw=0.8, label=f"joint {j + 1}")
         ax.axhline(BAND, color="k", ls="--", lw=1.0, label="1e-3 rad")
-        for tt in (t_switch, t_on, t_off):
-            ax.axvline(tt, color="grey", ls=":", lw=0.8)
-        ax.axvline(settle, color="r", ls=":", lw=1.0)
+        for k, tt in enumerate((t_switch, t_on, t_off)):
+            ax.axvline(tt, color="grey", ls=":", lw=0.8, label="payload switch, disturbance window" if k == 0 else None)
+        ax.axvline(settle, color="r", ls=":", lw=1.0, label="settling checked from here")
         ax.set_ylim(1e-8, 1.0)
         ax.set_title(f"panda/{file}")
         ax.set_ylabel("|q - q_d| [rad]")
@@ -182,7 +182,7 @@ def _figure_errors(runs: dict[str, PandaRun]):
         ax.set_ylabel("torque [N m]")
         ax.set_xlabel("time [s]")
         ax.grid(True, alpha=0.3)
-    fig.suptitle("Franka Panda: tracking errors and torques (payload, window: dotted; settling check from the red line)")
+    fig.suptitle("Franka Panda: tracking errors and torques")
     fig.tight_layout()
     return fig
 

@@ -420,7 +420,7 @@ def _figures(A: dict[str, CaseRun], B: dict[str, CaseRun], sweep: pd.DataFrame, 
                        f"Fig. {k}: Example A {name}, tracking", "position [m]"), out_dir / f"fig{k:02d}_A_{name}_tracking")
         k += 1
     figs += save_figure(_fig_lines([(r.result.time[::every], np.abs(r.result["e"][::every, 0]) + 1e-16, n, "-") for n, r in A.items()]
-                                   + [(A["case1"].result.time[[0, -1]], [0.02, 0.02], "0.02", "k:")],
+                                   + [(A["case1"].result.time[[0, -1]], [0.02, 0.02], "band |e| = 0.02", "k:")],
                                    "Fig. 5: Example A tracking errors |e|", "|e| [m]", logy=True), out_dir / "fig05_A_errors")
     ser = []
     for n, r in A.items():
@@ -441,7 +441,7 @@ def _figures(A: dict[str, CaseRun], B: dict[str, CaseRun], sweep: pd.DataFrame, 
             r = run.result
             t = r.time[::every]
             if kind == "e":
-                ser = [(t, np.abs(r["e"][::every, j]) + 1e-16, f"joint {j + 1}", "-") for j in range(2)] + [(t[[0, -1]], [0.02, 0.02], "0.02", "k:")]
+                ser = [(t, np.abs(r["e"][::every, j]) + 1e-16, f"joint {j + 1}", "-") for j in range(2)] + [(t[[0, -1]], [0.02, 0.02], "band |e| = 0.02", "k:")]
             elif kind == "D":
                 ser = []
                 for j in range(2):
@@ -455,7 +455,7 @@ def _figures(A: dict[str, CaseRun], B: dict[str, CaseRun], sweep: pd.DataFrame, 
     fig, ax = plt.subplots(figsize=(6.4, 3.0))
     for case, g in sweep.groupby("case"):
         ax.plot(g["x0"], g["settle_eps"], "o-", ms=3, label=case)
-    ax.axhline(2.0, color="k", ls=":", label="T_o + T_c + T_s")
+    ax.axhline(2.0, color="k", ls=":", label="bound T_o + T_c + T_s = 2 s")
     ax.set_xlabel("x(0) [m]")
     ax.set_ylabel("settling time in |e| <= 0.02 [s]")
     ax.set_title("P7: settling time against the initial position (k_b = 20)", fontsize="medium")

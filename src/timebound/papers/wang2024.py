@@ -279,7 +279,7 @@ def _figures(out_dir: Path, prop: Result, ref30: Result, varpi: np.ndarray, ics:
     for name, r in reach.items():
         ax.semilogy(*_envelope(r.time, np.maximum(np.max(np.abs(r["S"]), axis=1), 1e-14)), lw=1.0, label=name)
     ax.axvline(T1, color="k", ls="--", label=f"T1 bound {T1:.3f} s")
-    ax.axhline(S_BAND, color="gray", ls=":")
+    ax.axhline(S_BAND, color="gray", ls=":", label=f"band |S| = {S_BAND:g}")
     ax.set_xlabel("time [s]")
     ax.set_ylabel(r"$\max_i |S_i|$")
     ax.set_title(r"Theorem 1: reaching phase, $\varpi = 0$")

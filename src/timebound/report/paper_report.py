@@ -19,9 +19,13 @@ SUMMARY = "summary.json"
 
 
 def save_figure(fig, path: Path) -> list[Path]:
-    """Save ``fig`` as PNG and PDF (atomically) and close it; returns both paths."""
+    """Save ``fig`` as PNG and PDF (atomically) and close it; returns both paths. Titles
+    that do not fit are shrunk and wrapped first (:func:`~timebound.report.figure_text.fit_titles`)."""
     import matplotlib.pyplot as plt
 
+    from .figure_text import fit_titles
+
+    fit_titles(fig)
     out = []
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

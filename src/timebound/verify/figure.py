@@ -29,6 +29,7 @@ def settling_vs_norm_figure(panels: list[tuple[str, pd.DataFrame]], path, *, x: 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
+    from ..report.figure_text import wrap_title
     from ..report.paper_report import save_figure
 
     import textwrap
@@ -76,7 +77,7 @@ def settling_vs_norm_figure(panels: list[tuple[str, pd.DataFrame]], path, *, x: 
         ax.set_xlabel("||x0 - x_ref(0)||" if x == "x0_err_norm" else x.replace("_", " "))
         sig_name = str(df["signal"].iloc[0]) if "signal" in df and len(df) else "e"
         ax.set_ylabel(f"settling time of {sig_name} [s]" + (" (0: drawn at bottom)" if positive.size < np.isfinite(df["settling"]).sum() else ""))
-        ax.set_title("\n".join(textwrap.wrap(title, 48)), fontsize=9)
+        ax.set_title(wrap_title(title, 48), fontsize=9)  # never "Theorem / 1"
         ax.grid(True, which="both", alpha=0.25)
         ax.legend(fontsize=6.5, loc="lower right", framealpha=0.6)
     fig.tight_layout()
