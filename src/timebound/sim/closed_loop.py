@@ -75,10 +75,15 @@ class ClosedLoop(eqx.Module):
     def init(self, x0: Array) -> LoopState:
         x0 = jnp.asarray(x0, dtype=float)
         y0 = self.sensor(jnp.asarray(0.0), x0)
-        s_o = jnp.zeros((0,)) if self.observer is None else self.observer.init(y0)
         ref0 = self.reference.derivatives(jnp.asarray(0.0), self.controller.ref_order)
-        s_c = self.controller.init(y0, ref0)
+        s_o, s_c = self.law_init(y0, ref0)
         return LoopState(x0, s_o, s_c)
+
+    def law_init(self, y0, ref0) -> tuple[PyTree, PyTree]:
+        """The observer's and the controller's initial states from the first measurement
+        ``y0`` and reference ``ref0`` (the law's part of :meth:`init`)."""
+        s_o = jnp.zeros((0,)) if self.observer is None else self.observer.init(y0)
+        return s_o, self.controller.init(y0, ref0)
 
     def disturbance_at(self, t, x) -> Array:
         if self.disturbance is None:
@@ -87,20 +92,36 @@ class ClosedLoop(eqx.Module):
 
     def outputs(self, t, X: LoopState) -> LoopOutputs:
         y = self.sensor(t, X.x)
-        d_hat = jnp.zeros(self.plant.n_inputs) if self.observer is None else self.observer.estimate(X.observer, y)
-        ref = self.reference.derivatives(t, self.controller.ref_order)
-        u = self.controller.control(t, X.controller, y, ref, d_hat)
+        return self.law_outputs(t, X.observer, X.controller, y, self.reference.derivatives(t, self.controller.ref_order))
+
+    def law_outputs(self, t, s_o, s_c, y, ref) -> LoopOutputs:
+        """The law's part of :meth:`outputs`: ``d_hat`` from the observer state ``s_o`` and
+        the measurement ``y``, then ``u`` from the controller state ``s_c``, ``y``, the
+        reference ``ref`` and ``d_hat``."""
+        d_hat = jnp.zeros(self.plant.n_inputs) if self.observer is None else self.observer.estimate(s_o, y)
+        u = self.controller.control(t, s_c, y, ref, d_hat)
         return LoopOutputs(y, d_hat, ref, u)
 
     def derivatives(self, t, X: LoopState, out: LoopOutputs) -> LoopState:
-        w = self.disturbance_at(t, X.x)
-        dx = self.plant.dynamics(t, X.x, self.actuator(t, out.u), w)
-        if self.observer is None:
-            ds_o = X.observer
-        else:
-            ds_o = self.observer.deriv(t, X.observer, out.y, self.observer_input(t, out.u))
-        ds_c = self.controller.deriv(t, X.controller, out.y, out.ref, out.d_hat)
+        dx = self.plant_derivative(t, X.x, out.u)
+        ds_o, ds_c = self.law_derivatives(t, X.observer, X.controller, out)
         return LoopState(dx, ds_o, ds_c)
+
+    def plant_derivative(self, t, x, u) -> Array:
+        """The plant's part of :meth:`derivatives`: ``x'`` under the commanded input ``u``
+        (through the actuator) and the disturbance."""
+        w = self.disturbance_at(t, x)
+        return self.plant.dynamics(t, x, self.actuator(t, u), w)
+
+    def law_derivatives(self, t, s_o, s_c, out: LoopOutputs) -> tuple[PyTree, PyTree]:
+        """The law's part of :meth:`derivatives`: the observer's and the controller's state
+        derivatives given the held outputs ``out`` (they do not read the plant state)."""
+        if self.observer is None:
+            ds_o = s_o
+        else:
+            ds_o = self.observer.deriv(t, s_o, out.y, self.observer_input(t, out.u))
+        ds_c = self.controller.deriv(t, s_c, out.y, out.ref, out.d_hat)
+        return ds_o, ds_c
 
     def observer_input(self, t, u: Array) -> Array:
         """The input the observer sees: ``u`` as commanded, or ``actuator(t, u)`` when the

@@ -124,11 +124,14 @@ class FunctionTable:
 
     ``inline``: declare them always-inline (a vectorised lane loop needs the body inlined to
     vectorise it) instead of ``noinline`` (a scalar build: each function compiled once).
+    ``portable``: plain ISO C99 definitions instead (``static``, ``restrict``; no GNU
+    attributes), for code compiled by other people's compilers (:mod:`timebound.export`).
     :attr:`sources` lists their definitions, callees before callers.
     """
 
-    def __init__(self, *, inline: bool = False, min_eqns: int = 100, prefix: str = "tb_f"):
+    def __init__(self, *, inline: bool = False, min_eqns: int = 100, prefix: str = "tb_f", portable: bool = False):
         self.inline = inline
+        self.portable = portable
         self.min_eqns = min_eqns
         self.prefix = prefix
         self.sources: list[str] = []
@@ -164,9 +167,10 @@ class FunctionTable:
             for idx in np.ndindex(o.shape):
                 w._emit(f"out[{k}] = (double)({o.atoms[idx]});")
                 k += 1
-        attr = "TB_INLINE" if self.inline else "static __attribute__((noinline))"
+        attr = "static" if self.portable else "TB_INLINE" if self.inline else "static __attribute__((noinline))"
+        restrict = "restrict" if self.portable else "__restrict__"
         body = "\n".join(w.lines)
-        self.sources.append(f"{attr} void {name}(const double *__restrict__ in, double *__restrict__ out)\n{{\n    (void)in;\n{body}\n}}\n")
+        self.sources.append(f"{attr} void {name}(const double *{restrict} in, double *{restrict} out)\n{{\n    (void)in;\n{body}\n}}\n")
         return name
 
 
