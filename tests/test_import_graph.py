@@ -36,7 +36,7 @@ LAYERS: dict[str, int] = {
     "predefined": CORE, "differentiators": CORE, "disturbances": CORE, "_version": CORE, "_integrators": CORE, "guarantee": CORE,
     "sim": 1,
     "scenarios": 2,
-    "report": 3, "verify": 3,
+    "report": 3, "verify": 3, "export": 3,
     "tune": 4,
     "papers": 5,
     "cli": 6,

@@ -216,6 +216,12 @@ def _cmd_tune(args) -> int:
 _EXIT_HELP = {"epilog": EXIT_CODES_HELP, "formatter_class": argparse.RawDescriptionHelpFormatter}
 
 
+def _cmd_export(args) -> int:
+    from .export.cli import run
+
+    return run(args)
+
+
 def _add_plugin_option(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--plugin",
@@ -296,6 +302,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress lines")
     _add_plugin_option(p)
     p.set_defaults(func=_cmd_tune)
+
+    p = sub.add_parser("export", help="write a scenario's controller and observer as a dependency-free C99 library", **_EXIT_HELP)
+    p.add_argument("scenario", help="path to a .toml file or a packaged id such as zhao2010/case4")
+    p.add_argument("--case", help="case name within the scenario")
+    p.add_argument("--out", required=True, help="output folder for <name>.h, <name>.c and <name>.json")
+    p.add_argument("--force", action="store_true", help="write into an existing, non-empty --out")
+    p.add_argument("--params", choices=["compiled", "struct"], default="compiled", help="gains compiled in (default), or read from a <name>_params struct given to <name>_init")
+    p.add_argument("--name", help="C prefix of every symbol (default: from the scenario id and case)")
+    p.add_argument("--as-sampled", action="store_true", help="export the sampled (zero-order-hold) version of a continuous-mode scenario")
+    _add_plugin_option(p)
+    p.set_defaults(func=_cmd_export)
     return parser
 
 

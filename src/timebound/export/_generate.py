@@ -19,6 +19,7 @@ module only lays the translated bodies out as a plain ISO C99 library:
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import re
 from collections.abc import Callable
 
@@ -150,7 +151,10 @@ class Traced:
             "plant_output": mk(lambda p, t, x: [sys_of(p).sensor(t, x)])(self.p_specs, t_spec, x_spec),
             "plant_step": mk(plant_step_fn)(self.p_specs, t_spec, x_spec, u_spec),
         }
-        self.key = program_key(list(self.jaxprs.values()), (cfg.solver, repr(cfg.dt), repr(cfg.tick)))
+        # the traced programs, the solver settings and the value of every array leaf (the gains
+        # and models compiled in or given as struct defaults): one hash names one exported law
+        values = hashlib.sha256(b"".join(np.ascontiguousarray(np.asarray(x)).tobytes() + str(np.shape(x)).encode() for x in p_leaves)).hexdigest()
+        self.key = program_key(list(self.jaxprs.values()), (cfg.solver, repr(cfg.dt), repr(cfg.tick), values))
         self._sys_of = sys_of
 
 

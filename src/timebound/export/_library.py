@@ -93,10 +93,11 @@ def _describe(system, cfg, meta, leaves, key, params) -> str:
 
 def _c_string(text: str) -> str:
     out = []
-    for line in text.split("\n"):
+    lines = text.split("\n")
+    for i, line in enumerate(lines):
         esc = line.replace("\\", "\\\\").replace('"', '\\"')
         esc = "".join(ch if 32 <= ord(ch) < 127 else "?" for ch in esc)
-        out.append(f'    "{esc}\\n"')
+        out.append(f'    "{esc}' + ('\\n"' if i < len(lines) - 1 else '"'))
     return "\n".join(out)
 
 

@@ -73,7 +73,6 @@ class ExportedLibrary:
             f(s).argtypes, f(s).restype = args, None
         if self.struct:
             f("default_params").argtypes, f("default_params").restype = [ctypes.c_void_p], None
-            self._params_size = 8 * (1 + self._state_size // 8)  # a params struct is smaller than the state holding it
 
     def _call(self, s, argtypes, restype):
         fn = getattr(self._lib, f"{self.name}_{s}")
@@ -83,39 +82,45 @@ class ExportedLibrary:
     def _buf(self, nbytes: int):
         return (ctypes.c_double * (nbytes // 8 + 1))()
 
-    def default_params(self):
-        buf = self._buf(self._params_size)
-        getattr(self._lib, f"{self.name}_default_params")(buf)
-        return buf
+    def params_type(self) -> type[ctypes.Structure]:
+        """The ``<name>_params`` struct as a ctypes type (fields as in ``<name>.json``)."""
+        ctype = {"float64": ctypes.c_double, "float32": ctypes.c_float, "bool": ctypes.c_int, "int32": ctypes.c_int, "int64": ctypes.c_longlong, "uint32": ctypes.c_uint, "uint8": ctypes.c_ubyte}
+        fields = []
+        for fd in self.manifest["param_fields"]:
+            n = int(np.prod(fd["shape"]))
+            t = ctype[fd["dtype"]]
+            fields.append((fd["field"], t if not fd["shape"] else t * n))
+        return type(f"{self.name}_params", (ctypes.Structure,), {"_fields_": fields})
 
-    def params_from(self, values: dict | None = None):
-        """A params struct: the scenario's gains, with ``values`` (field -> array) replaced.
-        The fields are laid out as in ``<name>.json`` (all double, in order)."""
-        buf = self.default_params()
-        if values:
-            arr = np.ctypeslib.as_array(buf)
-            off = 0
-            by = {fd["field"]: fd for fd in self.manifest["param_fields"]}
-            for k in values:
-                if k not in by:
-                    raise KeyError(f"params field {k!r}: not one of {sorted(by)}")
-            for fd in self.manifest["param_fields"]:
-                if fd["dtype"] != "float64":
-                    raise TypeError(f"params field {fd['field']}: dtype {fd['dtype']} cannot be set from Python here")
-                n = int(np.prod(fd["shape"]))
-                if fd["field"] in values:
-                    arr[off : off + n] = np.broadcast_to(np.asarray(values[fd["field"]], float), tuple(fd["shape"])).reshape(-1)
-                off += n
-        return buf
+    def default_params(self) -> ctypes.Structure:
+        """The scenario's gains, from ``<name>_default_params``."""
+        p = self.params_type()()
+        getattr(self._lib, f"{self.name}_default_params")(ctypes.byref(p))
+        return p
+
+    def params_from(self, values: dict | None = None) -> ctypes.Structure:
+        """A params struct: the scenario's gains, with ``values`` (field -> value) replaced."""
+        p = self.default_params()
+        by = {fd["field"]: fd for fd in self.manifest["param_fields"]}
+        for k, v in (values or {}).items():
+            if k not in by:
+                raise KeyError(f"params field {k!r}: not one of {sorted(by)}")
+            shape = tuple(by[k]["shape"])
+            if shape:
+                arr = np.ctypeslib.as_array(getattr(p, k))
+                arr[:] = np.broadcast_to(np.asarray(v), shape).reshape(-1)
+            else:
+                setattr(p, k, np.asarray(v).item())
+        return p
 
     def init(self, y0, ref0, params=None):
         state = self._buf(self._state_size)
         y0 = np.ascontiguousarray(y0, dtype=np.float64).reshape(self.ny)
         ref0 = np.ascontiguousarray(ref0, dtype=np.float64).reshape(self.nref)
         if self.struct:
-            p = params if isinstance(params, ctypes.Array) else self.params_from(params)
+            p = params if isinstance(params, ctypes.Structure) else self.params_from(params)
             self._init.argtypes = [ctypes.c_void_p, ctypes.c_void_p, _dp, _dp]
-            self._init(state, p, _ptr(y0), _ptr(ref0))
+            self._init(state, ctypes.byref(p), _ptr(y0), _ptr(ref0))
         else:
             self._init.argtypes = [ctypes.c_void_p, _dp, _dp]
             self._init(state, _ptr(y0), _ptr(ref0))
