@@ -297,3 +297,17 @@ def test_every_sampled_scenario_exports_to_the_simulated_law(sid, case, as_sampl
     _check_portable(out, name, tmp_path)
     system, x0, cfg = _scenario(sid, case).build()
     _check_closed_loop(load(out), system, x0, cfg, 200, "native")
+
+
+def test_dead_zone_is_exported_beside_the_law_and_the_header_says_so(tmp_path):
+    """auv2019's dead-zone (6)-(7) with m = 1, b_r = 6, b_l = -5 (the scenario file): exported
+    as <name>_actuator, not applied by <name>_step (u_out is the command), and said so."""
+    out = export_scenario("auv2019/deadzone", tmp_path / "auv", case="proposed_x001", as_sampled=True)
+    name = "auv2019_deadzone_proposed_x001"
+    header = " ".join((out / f"{name}.h").read_text().replace(" * ", " ").split())
+    assert "actuator: DeadZone" in header and f"is NOT applied to u_out by {name}_step" in header
+    assert "sampled (zero-order-hold) version" in header
+    lib = load(out)
+    for u in (-20.0, -5.0, -4.999, 0.0, 5.999, 6.0, 17.5):
+        expect = 1.0 * (u - 6.0) if u >= 6.0 else 1.0 * (u + 5.0) if u <= -5.0 else 0.0
+        assert lib.actuator(0.3, [u])[0] == expect

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import re
+import textwrap
 
 import numpy as np
 
@@ -28,12 +29,20 @@ class Library:
     manifest: dict
 
 
+_ASCII = {"\u2013": "-", "\u2014": "-", "\u2212": "-", "\u2019": "'", "\u2018": "'", "\u201c": '"', "\u201d": '"', "\u2264": "<=", "\u2265": ">=", "\u00d7": "x", "\u2016": "||", "\u00b7": "*", "\u2192": "->", "\u221e": "inf"}  # fmt: skip
+
+
+def ascii_text(text: str) -> str:
+    """``text`` in the basic source character set of C (common symbols spelled out, others ``?``)."""
+    return "".join(_ASCII.get(ch, ch if 32 <= ord(ch) < 127 or ch == "\n" else "?") for ch in text)
+
+
 def _first_sentence(doc: str | None) -> str:
+    """The first paragraph of a block's docstring (it names the paper and the equations)."""
     if not doc:
         return ""
-    text = " ".join(doc.strip().split())
-    m = re.match(r"(.+?[.:])(\s|$)", text)
-    return (m.group(1) if m else text)[:300]
+    text = " ".join(doc.strip().split("\n\n")[0].split()).replace("``", "")
+    return text if len(text) <= 400 else text[:397] + "..."
 
 
 def _fmt_value(v: np.ndarray) -> str:
@@ -88,7 +97,7 @@ def _describe(system, cfg, meta, leaves, key, params) -> str:
             break
         budget -= len(s) + 1
         lines.append(s)
-    return "\n".join(lines).replace("NAME", meta["name"])
+    return ascii_text("\n".join(lines).replace("NAME", meta["name"]))
 
 
 def _c_string(text: str) -> str:
@@ -102,7 +111,12 @@ def _c_string(text: str) -> str:
 
 
 def _comment(text: str) -> str:
-    return "\n".join(" * " + ln if ln else " *" for ln in text.replace("*/", "* /").split("\n"))
+    """``text`` as the lines of a C block comment, long lines wrapped."""
+    out = []
+    for ln in text.replace("*/", "* /").split("\n"):
+        indent = " " * (len(ln) - len(ln.lstrip()) + 2)
+        out += [" * " + w for w in textwrap.wrap(ln, 95, subsequent_indent=indent, break_on_hyphens=False)] or [" *"]
+    return "\n".join(out)
 
 
 def _params_of(tr: Traced, w: Writer, leaves: list[Leaf], struct_expr: str | None):
@@ -229,7 +243,7 @@ def generate(system: ClosedLoop, cfg: SimConfig, *, name: str, params: str = "co
         + code
     )
     layout = _state_layout(tr)
-    header = _header(name, tr, cfg, describe, _actuator_note(system).replace("NAME", name), struct_fields, layout, params)
+    header = _header(name, tr, cfg, describe, ascii_text(_actuator_note(system).replace("NAME", name)), struct_fields, layout, params)
     manifest = {
         "name": name,
         "timebound_version": __version__,
@@ -281,7 +295,7 @@ def _header(name, tr: Traced, cfg, describe, act_note, fields, layout, params) -
  *
 {_comment(describe)}
  *
- * {act_note}
+{_comment(act_note)}
  *
  * Usage, at every tick k (t = t0 + k Ts, Ts = {N}_TS s):
  *   measure y; ref = [r, r', ..., r^({tr.order})] (row-major {tr.ref_shape}, e.g. {name}_reference(t, ref));
