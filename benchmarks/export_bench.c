@@ -1,10 +1,15 @@
 /* Per-call time of an exported law's <name>_step in a closed loop on the exported plant model.
    Built by benchmarks/export_step.py with -DTB_NAME=<name> -DTB_NAME_UPPER=<NAME> -DTB_HEADER='"<name>.h"'.
-   Usage: bench N  -> prints "median_ns p999_ns max_ns timer_ns codes" (timer_ns: the median
-   cost of an empty pair of clock_gettime calls, included in the figures). */
+
+   Usage: bench N  -> two lines "all median_ns p999_ns max_ns n_calls codes" and
+   "uninterrupted ...": every call timed with CLOCK_MONOTONIC; the second line keeps only the
+   calls during which the process was not switched out (getrusage context-switch counts read
+   just before and just after the timed window, outside it), i.e. what the call costs on a core
+   the loop owns. A third line "timer median_ns" is the cost of an empty timed window (included). */
 #define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
 #include <stdlib.h>
+#include <sys/resource.h>
 #include <time.h>
 #include TB_HEADER
 
@@ -20,20 +25,33 @@ static double now_ns(void)
     return (double)ts.tv_sec * 1e9 + (double)ts.tv_nsec;
 }
 
+static long switches(void)
+{
+    struct rusage r;
+    getrusage(RUSAGE_SELF, &r);
+    return r.ru_nvcsw + r.ru_nivcsw;
+}
+
 static int cmp(const void *a, const void *b)
 {
     const double x = *(const double *)a, y = *(const double *)b;
     return (x > y) - (x < y);
 }
 
+static void report(const char *what, double *v, long n, int codes)
+{
+    qsort(v, (size_t)n, sizeof(double), cmp);
+    printf("%s %.1f %.1f %.1f %ld %d\n", what, v[n / 2], v[(long)(0.999 * (double)n)], v[n - 1], n, codes);
+}
+
 int main(int argc, char **argv)
 {
     const long n = argc > 1 ? atol(argv[1]) : 1000000;
-    double *d = malloc(sizeof(double) * (size_t)n), *e = malloc(sizeof(double) * (size_t)n);
+    double *all = malloc(sizeof(double) * (size_t)n), *quiet = malloc(sizeof(double) * (size_t)n);
     double x[SIZE(NX)], y[SIZE(NY)], ref[SIZE(NREF)], u[SIZE(NU)];
     FN(state) st;
     int codes = 0;
-    long k;
+    long k, n_quiet = 0;
     FN(plant_initial_state)(x);
     FN(plant_output)(0.0, x, y);
     FN(reference)(0.0, ref);
@@ -45,22 +63,27 @@ int main(int argc, char **argv)
     for (k = 0; k < n; k++) {
         const double t = k * SIZE(TS);
         double a, b;
+        long s0, s1;
         FN(plant_output)(t, x, y);
         FN(reference)(t, ref);
+        s0 = switches();
         a = now_ns();
         codes |= FN(step)(&st, t, y, ref, u);
         b = now_ns();
-        d[k] = b - a;
+        s1 = switches();
+        all[k] = b - a;
+        if (s1 == s0) quiet[n_quiet++] = b - a;
         FN(plant_step)(t, x, u);
     }
+    report("all", all, n, codes);
+    report("uninterrupted", quiet, n_quiet, codes);
     for (k = 0; k < n; k++) {
         const double a = now_ns();
-        e[k] = now_ns() - a;
+        all[k] = now_ns() - a;
     }
-    qsort(d, (size_t)n, sizeof(double), cmp);
-    qsort(e, (size_t)n, sizeof(double), cmp);
-    printf("%.1f %.1f %.1f %.1f %d\n", d[n / 2], d[(long)(0.999 * (double)n)], d[n - 1], e[n / 2], codes);
-    free(d);
-    free(e);
+    qsort(all, (size_t)n, sizeof(double), cmp);
+    printf("timer %.1f\n", all[n / 2]);
+    free(all);
+    free(quiet);
     return 0;
 }
