@@ -24,6 +24,7 @@ import re
 from pathlib import Path
 
 from .._io import check_output_dir
+from ..sim._leaves import dynamic_floats
 from ..sim.closed_loop import ClosedLoop
 from ..sim.config import SimConfig
 from ._generate import STEP_LEFT_DOMAIN, STEP_NON_FINITE, STEP_OK, ExportError
@@ -112,6 +113,7 @@ def export(
             )
         cfg = dataclasses.replace(cfg, mode="sampled")
     out = _check_out(Path(out), name, force)
+    system = dynamic_floats(system)  # float gains are parameters, as in simulate (compiled in, or struct fields)
     system.check(x0 if x0 is not None else [0.0] * system.plant.n_states, cfg.t0)
     lib = generate(system, cfg, name=name, params=params, x0=x0, meta=dict(meta or {}, as_sampled=as_sampled))
     out.mkdir(parents=True, exist_ok=True)
