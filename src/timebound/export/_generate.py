@@ -155,7 +155,6 @@ class Traced:
         # and models compiled in or given as struct defaults): one hash names one exported law
         values = hashlib.sha256(b"".join(np.ascontiguousarray(np.asarray(x)).tobytes() + str(np.shape(x)).encode() for x in p_leaves)).hexdigest()
         self.key = program_key(list(self.jaxprs.values()), (cfg.solver, repr(cfg.dt), repr(cfg.tick), values))
-        self._sys_of = sys_of
 
 
 def probe_blocks(system: ClosedLoop, cfg: SimConfig) -> None:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import re
 import textwrap
 
 import numpy as np
@@ -143,7 +142,7 @@ def generate(system: ClosedLoop, cfg: SimConfig, *, name: str, params: str = "co
     meta = dict(meta or {}, name=name)
     leaves = system_leaves(system, params)
     tr = Traced(system, cfg)
-    table = FunctionTable(inline=False, portable=True, prefix=f"tb_f")
+    table = FunctionTable(inline=False, portable=True, prefix="tb_f")
     struct = params == "struct"
     N = name.upper()
     fns: dict[str, str] = {}
@@ -223,7 +222,6 @@ def generate(system: ClosedLoop, cfg: SimConfig, *, name: str, params: str = "co
     outlined = ["\n".join(dead_code(src.split("\n"))) for src in table.sources]
     code = portable("\n".join(outlined + [fns[k] for k in ("init", "step", "reference", "actuator", "plant_output", "plant_step")] + extra))
     used = set(_TOKEN.findall(code))
-    helpers = []
     changed = True
     chosen: set[str] = set()
     while changed:
