@@ -17,7 +17,7 @@ import pytest
 import timebound as tb
 from timebound.plants import IntegratorChain
 from timebound.sim import native
-from timebound.sim._leaves import TracedFloatError
+from timebound.sim import TracedFloatError
 from timebound.signals import Constant
 
 TRACES = {"n": 0}

@@ -1,5 +1,6 @@
 """Closed-loop simulation: assembly, fixed-step integrators, sampled-data scan, results."""
 
+from ._leaves import TracedFloatError
 from ._status import STATUS_NAMES, Status
 from .closed_loop import ClosedLoop, LoopOutputs, LoopShapeError, LoopState
 from .config import SimConfig
@@ -12,6 +13,7 @@ __all__ = [
     "LoopOutputs",
     "LoopShapeError",
     "LoopState",
+    "TracedFloatError",
     "SimConfig",
     "STEPPERS",
     "euler_step",

@@ -372,6 +372,9 @@ class BatchResult:
         data_vars["settling_online"] = xr.Variable(("run", "band", "joint"), self.settling_online, attrs={"units": "s"})
         if self.seeds is not None:
             data_vars["seed"] = xr.Variable(("run",), self.seeds)
+        for key, value in (getattr(self, "windowed", None) or {}).items():  # per-run metrics of each window
+            value = np.asarray(value)
+            data_vars[f"windowed_{key}"] = xr.Variable(("run",) + tuple(f"windowed_{key}_dim{i}" for i in range(value.ndim - 1)), value)
         bands = json.loads(self.attrs["config"])["bands"] if "config" in self.attrs else list(range(self.settling_online.shape[1]))
         coords = {"run": ("run", np.arange(len(self))), "time": ("time", self.time, {"units": "s"}), "band": ("band", np.asarray(bands, dtype=float))}
         if n_pos is not None or self.settling_online.shape[2]:
@@ -388,7 +391,8 @@ class BatchResult:
         name = attrs.pop("name", "batch")
         units = json.loads(attrs.pop("units", "{}"))
         fixed = {"status", "t_fail", "u_peak", "settling_online", "seed"}
-        signals = {k: ds[k].values for k in ds.data_vars if k not in fixed}
+        windowed = {k.removeprefix("windowed_"): ds[k].values for k in ds.data_vars if k.startswith("windowed_")}
+        signals = {k: ds[k].values for k in ds.data_vars if k not in fixed and not k.startswith("windowed_")}
         for k in signals:
             units.setdefault(k, ds[k].attrs.get("units", ""))
         return cls(
@@ -402,6 +406,7 @@ class BatchResult:
             attrs=attrs,
             seeds=ds["seed"].values if "seed" in ds.data_vars else None,
             name=name,
+            **({"windowed": windowed} if windowed else {}),
         )
 
     def save(self, path) -> Path:

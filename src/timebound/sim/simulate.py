@@ -72,7 +72,7 @@ def _check_x0(system: ClosedLoop, x0, batched: bool):
 @contextlib.contextmanager
 def _float_fields_named(user_system: ClosedLoop, x0, cfg: SimConfig):
     """Turn a tracer error caused by a float field used as a concrete number into a
-    :class:`~timebound.sim._leaves.TracedFloatError` naming the field (``user_system``: the
+    :class:`~timebound.sim.TracedFloatError` naming the field (``user_system``: the
     loop as given, with its float leaves; ``x0``: one run's initial state)."""
     try:
         yield
@@ -141,7 +141,7 @@ def simulate(
     Python float fields of the blocks are run-time inputs (see the module docstring): a
     second call with only a gain value changed neither retraces nor recompiles. A float the
     block's code needs as a concrete number raises
-    :class:`~timebound.sim._leaves.TracedFloatError` naming the field (declare it
+    :class:`~timebound.sim.TracedFloatError` naming the field (declare it
     ``eqx.field(static=True)``)."""
     x0 = _check_x0(system, x0, batched=False)
     user_system, system = system, dynamic_floats(system)
