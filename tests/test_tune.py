@@ -140,9 +140,10 @@ def test_two_objectives_give_the_non_dominated_feasible_trials(tmp_path):
         name="ftsc-pareto", objectives=[{"metric": "u_peak"}, {"metric": "bound"}],
         constraints=[{"kind": "hypotheses"}], budget={"trials": 6, "startup_trials": 6}, verify=None,
     ))
-    out = run_tune(spec, tmp_path)
+    prob = Problem(spec)
+    out = run_tune(spec, tmp_path, problem=prob)
     # the controller's bound objective is Theorem 1's worst case over the batch (independent: closed form)
-    x0s = Problem(spec).x0s
+    x0s = prob.x0s
     for r in out.trials:
         worst = max(theorem1(r.params["K1"], r.params["K2"], x1=x0[:2] - 1.0) for x0 in x0s)
         assert r.evaluation.objectives[1] == pytest.approx(worst, rel=1e-12)
