@@ -202,6 +202,27 @@ def _quiet_optuna():
         optuna.logging.set_verbosity(level)
 
 
+def _storage(path: Path):
+    """The study's SQLite storage, in WAL mode with ``synchronous = NORMAL``: a commit (Optuna
+    makes several per trial) does not wait for a full fsync; a crash can lose the last
+    trials, never the file's consistency, and a lost trial is evaluated again on resume."""
+    import optuna
+    from sqlalchemy import event
+
+    storage = optuna.storages.RDBStorage(f"sqlite:///{path.resolve()}")
+
+    def pragmas(conn, _record):
+        cur = conn.cursor()
+        cur.execute("PRAGMA synchronous=NORMAL")
+        cur.close()
+
+    event.listen(storage.engine, "connect", pragmas)
+    storage.engine.dispose()  # the pooled connections get the pragma from now on
+    with storage.engine.connect() as conn:
+        conn.exec_driver_sql("PRAGMA journal_mode=WAL")
+    return storage
+
+
 def _manifest(spec: TuneSpec, problem: Problem) -> dict:
     """The study's identity: the spec (less the trial count and the verify step) and the
     scenario it resolved to (an edited scenario file is a different study)."""
@@ -234,7 +255,7 @@ def run_tune(
     start = time.perf_counter()
     out = Path(out_dir)
     if fresh and out.exists():
-        for name in (STUDY_FILE, "manifest.json", "trials.csv", "report.md", "result.json", "tuned_scenario.toml"):
+        for name in (STUDY_FILE, STUDY_FILE + "-wal", STUDY_FILE + "-shm", "manifest.json", "trials.csv", "report.md", "result.json", "tuned_scenario.toml"):
             (out / name).unlink(missing_ok=True)
         shutil.rmtree(out / "verify", ignore_errors=True)
     out.mkdir(parents=True, exist_ok=True)
@@ -255,7 +276,7 @@ def run_tune(
     directions = [o.direction for o in spec.objectives]
     evaluated = 0
     with _quiet_optuna():
-        storage = optuna.storages.RDBStorage(f"sqlite:///{(out / STUDY_FILE).resolve()}")
+        storage = _storage(out / STUDY_FILE)
         study = optuna.create_study(storage=storage, study_name=spec.name, directions=directions, load_if_exists=True,
                                     sampler=_sampler(spec, 0))
         # trials an interrupted session left running: evaluate them again with their parameters
