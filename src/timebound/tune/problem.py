@@ -429,7 +429,7 @@ class Problem:
         if c.kind == "bound":
             return f"{c.block} bound ({c.over}) <= {c.max:g} s"
         if c.kind == "settling_within_bound":
-            return f"measured settling <= {c.block} bound"
+            return f"measured settling - {c.block} bound <= 0 s (worst run)"
         if c.kind == "metric":
             band = f" ({c.band:g})" if c.metric == "settling" and c.band is not None else ""
             return f"{c.metric}{band} <= {c.max:g}"
