@@ -138,6 +138,27 @@ class Guarantee:
             ok = ok & h.holds
         return cls(np.where(ok, b, np.inf), ok, hyps, signal, theorem, regularisation, statement, b)
 
+    def assuming(self, names) -> Guarantee:
+        """The guarantee as a claim that skips hypotheses ``names`` would state it: those
+        hypotheses count as holding, so the theorem's constant (:attr:`value`) applies wherever
+        the others hold (``timebound falsify --assume``: a paper's bound used where one of its
+        conditions fails, e.g. (A3) of zhao2010 Theorem 2 at a set-point where it does not hold).
+        A name matches every hypothesis whose name contains it; a name matching none is an error."""
+        names = tuple(names)
+        if not names:
+            return self
+        if self.value is None:
+            raise ValueError(f"{self.theorem}: the guarantee records no value before its hypotheses, so none can be assumed")
+        for n in names:
+            if not any(n in h.name for h in self.hypotheses):
+                raise ValueError(f"assume = {n!r}: no hypothesis of {self.theorem!r} contains it; hypotheses: {[h.name for h in self.hypotheses]}")
+        ok = np.isfinite(self.value)
+        for h in self.hypotheses:
+            if not any(n in h.name for n in names):
+                ok = ok & h.holds
+        return Guarantee(np.where(ok, self.value, np.inf), ok, self.hypotheses, self.signal, self.theorem, self.regularisation,
+                         self.statement or self.theorem, self.value)
+
     @classmethod
     def not_applicable(
         cls, B: int, why: str, *, signal: str, theorem: str = "no theorem", name: str = "no theorem", regularisation: str | None = None

@@ -347,5 +347,9 @@ def report_text(campaign: Campaign, df: pd.DataFrame, *, wall: float, computed: 
         ratio = app["settling"] / app["bound"]
         lines += ["", f"Largest settling/bound ratio: {ratio.max():.4g} (run {int(app.loc[ratio.idxmax(), 'run'])}); "
                   f"settling time range {app['settling'].min():.4g}..{app['settling'].max():.4g} s."]
+    from .stats import sampling_distribution, violation_statement
+
+    n_viol = int((df["verdict"] == "violation").sum())
+    lines += ["", violation_statement(len(df), n_viol, sampling_distribution(spec)).text()]
     lines += ["", f"Wall time this session: {wall:.1f} s ({computed} chunks computed, {reused} reused from disk).", ""]
     return "\n".join(lines)

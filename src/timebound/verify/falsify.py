@@ -1,0 +1,737 @@
+"""``timebound falsify``: search for the worst case of a verify campaign instead of sampling it.
+
+A verify campaign (:class:`~timebound.verify.Campaign`) samples initial states, disturbances
+and gains from its spec's distribution. The falsifier searches the *same space* for the run
+that is furthest from satisfying the campaign's property, with an optimiser:
+
+* the **search space** (:class:`SearchSpace`) is the unit cube ``[0, 1]^d`` mapped onto what
+  the spec samples: the initial-state box / ball / radius range (radius and direction), the
+  bounded multisines' frequencies, phases and weights (scaled so that ``|w| <= amplitude``
+  and ``|w'| <= rate`` hold exactly as in :func:`~timebound.verify.sampling.sample_run`), the
+  constant bias, and the gain factors;
+* the **robustness score** of a run is ``settling / bound`` (a violation iff verify's verdict
+  is ``violation``, i.e. ``score > 1`` up to one tick, or the run failed); a run that has not
+  settled by the horizon scores ``horizon / bound`` plus the decades between its final error
+  and the band (divided by the ladder length), a failed run ``horizon / bound + 1``, and a run
+  the bound does not cover ``-1`` (never a counterexample);
+* the **searchers**: ``"cmaes"`` (batched CMA-ES, Hansen's ask/tell algorithm from the
+  ``cmaes`` package, one generation = one compiled batch), ``"gradient"`` (multi-start
+  projected gradient ascent on a smooth surrogate, ``jax.grad`` through the XLA simulation:
+  the soft time outside the band ``tick * sum_k sigmoid((log10 |e_k| - log10 band) / tau)``
+  over the bound, the bound's derivative by central differences of the guarantee), and
+  ``"uniform"`` (i.i.d. uniform draws on the cube, the baseline);
+* every evaluation batch is a table of verify's columns (:meth:`Campaign.table`: settling,
+  bound, verdict, floor, peak ``|u|`` ...) computed by one of verify's executors (in-process or
+  Ray; the gradient searcher runs in-process since it needs the gradients), plus the
+  candidate's id, seed, generation, score and cube coordinates ``u_j`` -- so
+  :func:`replay_candidate` (``timebound falsify ... --replay K``) re-simulates it exactly;
+* the output folder holds one chunk per generation, with verify's fingerprint/checksum
+  metadata and folder lock (:mod:`timebound.verify.runner`): an interrupted search resumes by
+  re-running the deterministic searcher and checking each stored generation against what it
+  asks (a mismatch is recomputed from there on), then ``results.parquet``, ``report.md``
+  (best score, the counterexample with verify's violation cause, simulations used, the
+  statistical statement of the uniform evaluations) and ``convergence.png``.
+
+``assume`` names hypotheses of the verified block's theorem that the claim under test skips
+(:meth:`~timebound.guarantee.Guarantee.assuming`): a paper's bound used where one of its
+conditions fails (zhao2010 (A3) at the set-point, auv2019 (12) with ``eta < sup |D'|``).
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pandas as pd
+from pydantic import BaseModel, ConfigDict, Field
+
+from .._io import remove_stale_tmp
+from ..guarantee import Guarantee
+from .campaign import Campaign, _get_path
+from .executors import AbstractExecutor, InProcessExecutor
+from .runner import VerifyError, _write_chunk, _write_parquet, _write_text, check_chunk, chunk_path, folder_lock
+from .sampling import RunSample, run_seed
+from .stats import violation_statement
+
+__all__ = [
+    "FalsifySettings",
+    "SearchSpace",
+    "FalsifyOutcome",
+    "run_falsify",
+    "replay_candidate",
+    "score_table",
+    "SEARCHERS",
+    "CMAESSearcher",
+    "GradientSearcher",
+    "UniformSearcher",
+]
+
+SEARCHERS = ("cmaes", "gradient", "uniform")
+
+
+class FalsifySettings(BaseModel):
+    """How to search (everything that changes the result is here, fingerprinted)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    searcher: Literal["cmaes", "gradient", "uniform"] = "cmaes"
+    budget: int = Field(default=1000, ge=1, description="maximum number of simulations")
+    batch: int = Field(default=16, ge=2, description="candidates per generation (one compiled batch)")
+    seed: int = Field(default=0, ge=0)
+    assume: tuple[str, ...] = ()
+    stop_on_violation: bool = True
+    sigma0: float = Field(default=0.3, gt=0, le=1.0, description="CMA-ES initial step in cube units")
+    lr: float = Field(default=0.08, gt=0, le=1.0, description="gradient ascent step (max-norm, cube units)")
+    tau: float = Field(default=0.1, gt=0, description="surrogate temperature in decades of |e|")
+    explain: bool = True
+
+    def fingerprint(self) -> str:
+        import hashlib
+
+        return hashlib.sha256(json.dumps(self.model_dump(mode="json"), sort_keys=True).encode()).hexdigest()
+
+
+# ------------------------------------------------------------------ the search space
+
+
+class SearchSpace:
+    """The unit cube ``[0, 1]^d`` mapped onto what campaign ``campaign`` samples (see the
+    module docstring); ``names`` says what each coordinate is."""
+
+    def __init__(self, campaign: Campaign):
+        self.campaign = campaign
+        spec = campaign.spec
+        ini, dist = spec.initial, spec.disturbance
+        self.m = int(campaign.components.size)
+        names: list[str] = []
+        if ini.kind == "box":
+            names += [f"x0[{int(c)}]" for c in campaign.components]
+        elif ini.kind in ("ball", "log_radii"):
+            names += ["radius"] + ([f"direction[{int(c)}]" for c in campaign.components] if self.m > 1 else ["sign"])
+        self.n_init = len(names)
+        self.n_inputs = campaign.n_inputs
+        if dist.kind == "constant":
+            names += [f"bias[{i}]" for i in range(self.n_inputs)]
+        elif dist.kind == "multisine":
+            k = dist.n_tones
+            for what in ("omega", "phase", "weight"):
+                names += [f"{what}[{i},{j}]" for i in range(self.n_inputs) for j in range(k)]
+        self.n_dist = len(names) - self.n_init
+        names += [f"gain:{g.path}" for g in spec.gains]
+        self.names = tuple(names)
+        if not names:
+            raise VerifyError(
+                f"campaign {spec.name!r} samples nothing (initial 'nominal', no sampled disturbance, no gains): nothing to search"
+            )
+        self.radii = None
+        if ini.kind == "log_radii":
+            self.radii = (float(campaign.radii.min()), float(campaign.radii.max()))
+        self._amp = self._rate = None
+        if dist.kind in ("constant", "multisine"):
+            from .sampling import _channel_vec
+
+            self._amp = _channel_vec("disturbance.amplitude", dist.amplitude, self.n_inputs)
+            if dist.kind == "multisine":
+                self._rate = _channel_vec("disturbance.rate", dist.rate, self.n_inputs)
+
+    @property
+    def dim(self) -> int:
+        return len(self.names)
+
+    def parts(self, u, xp=np):
+        """``(x0, disturbance fields or None, gain factors)`` of cube point ``u`` (``xp`` is
+        NumPy or ``jax.numpy``; the JAX form is differentiable in ``u``)."""
+        c = self.campaign
+        spec = c.spec
+        ini, dist = spec.initial, spec.disturbance
+        comps = np.asarray(c.components)
+        x0 = xp.asarray(c.center, dtype=float) if ini.kind != "nominal" else xp.asarray(c.nominal_x0, dtype=float)
+        ui = u[: self.n_init]
+        if ini.kind == "box":
+            from .sampling import _channel_vec
+
+            hw = _channel_vec("initial.half_width", ini.half_width, self.m)
+            dx = (2.0 * ui - 1.0) * hw
+        elif ini.kind in ("ball", "log_radii"):
+            if ini.kind == "ball":
+                r = ini.radius * ui[0]
+            else:
+                lo, hi = np.log(self.radii[0]), np.log(self.radii[1])
+                r = xp.exp(lo + ui[0] * (hi - lo))
+            v = 2.0 * ui[1:] - 1.0
+            if self.m == 1:
+                direction = xp.where(v >= 0, 1.0, -1.0)
+            else:
+                direction = v / xp.sqrt(xp.sum(v * v) + 1e-300)
+            dx = r * direction
+        else:
+            dx = None
+        if dx is not None:
+            if xp is np:
+                x0 = np.array(x0)
+                x0[comps] += dx
+            else:
+                x0 = x0.at[comps].add(dx)
+        fields = None
+        ud = u[self.n_init : self.n_init + self.n_dist]
+        n = self.n_inputs
+        if dist.kind == "constant":
+            z = xp.zeros((n, dist.n_tones))
+            fields = {"amplitudes": z, "omegas": z, "phases": z, "offset": (2.0 * ud - 1.0) * self._amp}
+        elif dist.kind == "multisine":
+            k = dist.n_tones
+            lo, hi = np.log(dist.omega_min), np.log(dist.omega_max)
+            omegas = xp.exp(lo + ud[: n * k].reshape(n, k) * (hi - lo))
+            phases = 2 * np.pi * ud[n * k : 2 * n * k].reshape(n, k)
+            weights = ud[2 * n * k :].reshape(n, k) + 1e-12
+            wsum = weights.sum(axis=1)
+            rsum = (weights * omegas).sum(axis=1)
+            scale = xp.minimum(self._amp / wsum, self._rate / rsum)
+            fields = {"amplitudes": weights * scale[:, None], "omegas": omegas, "phases": phases, "offset": xp.zeros(n)}
+        ug = u[self.n_init + self.n_dist :]
+        factors = []
+        for j, g in enumerate(spec.gains):
+            if g.log:
+                factors.append(xp.exp(np.log(g.low) + ug[j] * (np.log(g.high) - np.log(g.low))))
+            else:
+                factors.append(g.low + ug[j] * (g.high - g.low))
+        return x0, fields, factors
+
+    def sample(self, u, candidate: int, seed: int) -> RunSample:
+        """The :class:`RunSample` of cube point ``u`` as candidate ``candidate``."""
+        u = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
+        x0, fields, factors = self.parts(u)
+        return RunSample(int(candidate), int(seed), np.asarray(x0, dtype=float), -1, fields, tuple(float(f) for f in factors))
+
+    def system_jax(self, u):
+        """``(closed loop, x0)`` of cube point ``u`` with JAX arrays (for ``jax.grad``)."""
+        c = self.campaign
+        x0, fields, factors = self.parts(u, jnp)
+        gains = [jnp.asarray(_get_path(c.template, g.path)) * f for g, f in zip(c.spec.gains, factors)]
+        return c._apply(c.template, fields, gains), x0
+
+
+# ------------------------------------------------------------------ candidates as a campaign
+
+
+class _Candidates:
+    """A campaign whose runs are given candidates (not seeded draws): ``sample(run)`` returns
+    the candidate, so verify's table, explanation (:func:`~timebound.verify.explain.explain_violations`)
+    and replay (:func:`~timebound.verify.replay_run`) work on them unchanged. ``assume``
+    applies :meth:`Guarantee.assuming` to every bound. Executors call :meth:`run_chunk`."""
+
+    from_scenario = False  # Ray workers receive it pickled
+
+    def __init__(self, campaign: Campaign, samples: list[RunSample], assume=(), chunk_size: int | None = None, generation: int = 0):
+        self.campaign = campaign
+        self.samples = {s.run: s for s in samples}
+        self.order = [s.run for s in samples]
+        self.assume = tuple(assume)
+        self.chunk_size = chunk_size or max(1, len(samples))
+        self.generation = generation
+
+    def __getattr__(self, name):  # spec, config, replay_config, base_system, regularisation, settling_times ...
+        if name in ("campaign", "samples", "order", "assume", "chunk_size", "generation"):
+            raise AttributeError(name)
+        return getattr(self.campaign, name)
+
+    def sample(self, run: int) -> RunSample:
+        if run not in self.samples:
+            raise ValueError(f"candidate {run!r}: not in this batch (candidates {self.order[0]}..{self.order[-1]})")
+        return self.samples[run]
+
+    def guarantee(self, system, x0s) -> Guarantee:
+        return self.campaign.guarantee(system, x0s).assuming(self.assume)
+
+    def bounds_for(self, samples, x0s) -> Guarantee:
+        return self.campaign.bounds_for(samples, x0s).assuming(self.assume)
+
+    def simulate_runs(self, runs, config=None, pad_to=None):
+        from ..sim import simulate_batch
+
+        c = self.campaign
+        samples = [self.sample(int(k)) for k in runs]
+        n = len(samples)
+        padded = samples + [samples[0]] * max(0, (pad_to or n) - n)
+        x0s = np.stack([s.x0 for s in padded])
+        res = simulate_batch(c.batch_system(padded), x0s, config or c.config, vary_system=c.vary, name=c.spec.name)
+        return samples, x0s[:n], res
+
+    @property
+    def n_chunks(self) -> int:
+        return -(-len(self.order) // self.chunk_size)
+
+    def chunk_runs(self, chunk: int) -> np.ndarray:
+        return np.asarray(self.order[chunk * self.chunk_size : (chunk + 1) * self.chunk_size])
+
+    def run_chunk(self, chunk: int) -> pd.DataFrame:
+        runs = self.chunk_runs(chunk)
+        samples, x0s, res = self.simulate_runs(runs, pad_to=self.chunk_size)
+        return self.campaign.table(samples, x0s, res, self.bounds_for(samples, x0s), self.generation)
+
+
+def score_table(campaign: Campaign, df: pd.DataFrame) -> np.ndarray:
+    """The robustness score of every row of a verify table (see the module docstring)."""
+    cfg = campaign.config
+    horizon = cfg.t1 - cfg.t0
+    bound = df["bound"].to_numpy(float)
+    app = df["bound_applicable"].to_numpy(bool) & np.isfinite(bound) & (bound > 0)
+    safe_b = np.where(app, bound, 1.0)
+    settling = df["settling"].to_numpy(float)
+    ok = (df["status"] == "ok").to_numpy()
+    fin = np.isfinite(settling)
+    final = np.maximum(df["final_err"].to_numpy(float), campaign.spec.band)
+    decades = np.log10(np.where(np.isfinite(final), final, campaign.spec.band * 10.0**campaign.spec.ladder) / campaign.spec.band)
+    unsettled = horizon / safe_b + decades / campaign.spec.ladder
+    score = np.where(~ok, horizon / safe_b + 1.0, np.where(fin, settling / safe_b, unsettled))
+    return np.where(app, score, -1.0)
+
+
+# ------------------------------------------------------------------ searchers
+
+
+class _Searcher:
+    """Ask/tell: :meth:`ask` gives the next generation's cube points ``(batch, d)``;
+    :meth:`tell` takes their scores (and, for the gradient searcher, gradients).
+    Deterministic given the seed, so a resumed search replays the stored generations."""
+
+    needs_gradient = False
+
+    def __init__(self, dim: int, settings: FalsifySettings):
+        self.dim, self.s = dim, settings
+        self.rng = np.random.default_rng(np.random.SeedSequence([settings.seed, 0x5EA7C4]))
+
+    def ask(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def tell(self, u: np.ndarray, scores: np.ndarray, grads: np.ndarray | None = None) -> None:
+        raise NotImplementedError
+
+
+class UniformSearcher(_Searcher):
+    """i.i.d. uniform points on the cube (the baseline, and verify's box sampling in cube form)."""
+
+    def ask(self):
+        return self.rng.uniform(0.0, 1.0, (self.s.batch, self.dim))
+
+    def tell(self, u, scores, grads=None):
+        pass
+
+
+class CMAESSearcher(_Searcher):
+    """Batched CMA-ES (``cmaes.CMA``, population = ``batch``) maximising the score, on
+    ``z in R^d`` evaluated at the projection ``u = clip(z, 0, 1)`` with the penalty
+    ``0.01 ||z - u||^2`` (boundary handling by projection and a quadratic penalty, Hansen's
+    CMA-ES tutorial, arXiv:1604.00772, appendix B): worst cases on the boundary of the space (a
+    corner of the box, the largest amplitude) are then reached by a set of positive measure
+    instead of a boundary that the sampling distribution can only approach. The mean starts
+    at the cube's centre with step ``sigma0``; a stopped run restarts at the best point."""
+
+    def __init__(self, dim, settings):
+        super().__init__(dim, settings)
+        self._new(np.full(dim, 0.5), int(settings.seed) % (2**31))
+
+    def _new(self, mean, seed):
+        from cmaes import CMA
+
+        self.opt = CMA(mean=mean, sigma=self.s.sigma0, seed=seed, population_size=self.s.batch)
+
+    def ask(self):
+        self._z = np.stack([self.opt.ask() for _ in range(self.s.batch)])
+        return np.clip(self._z, 0.0, 1.0)
+
+    def tell(self, u, scores, grads=None):
+        z = self._z
+        pen = 0.01 * np.sum((z - np.clip(z, 0.0, 1.0)) ** 2, axis=1)
+        self.opt.tell([(z[i], -float(scores[i]) + float(pen[i])) for i in range(z.shape[0])])
+        if self.opt.should_stop():
+            self._new(np.clip(z[int(np.argmax(scores))], 0.0, 1.0), int(self.rng.integers(2**31)))
+
+
+class GradientSearcher(_Searcher):
+    """Multi-start projected gradient ascent: ``batch`` uniform starts, then
+    ``u <- clip(u + lr * g / max|g|)`` per start (a normalised step: the score's scale varies by
+    decades across problems). A start whose gradient is not finite or zero is restarted at a
+    fresh uniform point; the step halves every time a start's score drops."""
+
+    needs_gradient = True
+
+    def __init__(self, dim, settings):
+        super().__init__(dim, settings)
+        self.u = self.rng.uniform(0.0, 1.0, (settings.batch, dim))
+        self.lr = np.full(settings.batch, settings.lr)
+        self.last = np.full(settings.batch, -np.inf)
+
+    def ask(self):
+        return self.u.copy()
+
+    def tell(self, u, scores, grads=None):
+        g = np.asarray(grads, dtype=float)
+        nxt = u.copy()
+        for i in range(u.shape[0]):
+            if scores[i] < self.last[i]:
+                self.lr[i] *= 0.5
+            self.last[i] = scores[i]
+            gi = g[i]
+            big = np.max(np.abs(gi)) if np.all(np.isfinite(gi)) else np.nan
+            if not np.isfinite(big) or big == 0 or self.lr[i] < 1e-4:
+                nxt[i] = self.rng.uniform(0.0, 1.0, self.dim)
+                self.lr[i], self.last[i] = self.s.lr, -np.inf
+            else:
+                nxt[i] = np.clip(u[i] + self.lr[i] * gi / big, 0.0, 1.0)
+        self.u = nxt
+
+
+def make_searcher(dim: int, settings: FalsifySettings) -> _Searcher:
+    return {"cmaes": CMAESSearcher, "gradient": GradientSearcher, "uniform": UniformSearcher}[settings.searcher](dim, settings)
+
+
+# ------------------------------------------------------------------ the surrogate's gradient
+
+
+def _surrogate_fn(space: SearchSpace, cfg, tau: float):
+    """``u -> (soft time outside the band, raw run)`` for one candidate, differentiable."""
+    from ..sim.simulate import _run
+
+    band = space.campaign.spec.band
+    lb = np.log10(band)
+
+    def f(u):
+        system, x0 = space.system_jax(u)
+        raw = _run(system, x0, cfg)
+        e = raw["signals"]["e"]  # (T, ny)
+        a = jnp.max(jnp.abs(e), axis=-1)
+        z = (jnp.log10(jnp.maximum(a, 1e-300)) - lb) / tau
+        # exactly zero (no cotangent) far inside the band: the chattering tail stays out of the gradient
+        s = jnp.where(z > -30.0, jax.nn.sigmoid(jnp.where(z > -30.0, z, 0.0)), 0.0)
+        soft = cfg.tick * jnp.sum(s[:-1])
+        return soft, raw
+
+    return f
+
+
+class _GradientEvaluator:
+    """One compiled ``vmap(value_and_grad)`` batch: the runs (verify's table from the same
+    simulation) and the gradient of ``soft time / bound`` (bound derivative by central
+    differences of the guarantee)."""
+
+    def __init__(self, space: SearchSpace, cand_assume, tau: float):
+        import dataclasses
+
+        self.space = space
+        c = space.campaign
+        self.cfg = dataclasses.replace(c.config, save_every=1)
+        f = _surrogate_fn(space, self.cfg, tau)
+        self._vg = jax.jit(jax.vmap(jax.value_and_grad(f, has_aux=True)))
+        self.assume = cand_assume
+
+    def bounds(self, U: np.ndarray) -> np.ndarray:
+        c, sp = self.space.campaign, self.space
+        samples = [sp.sample(u, 0, 0) for u in U]
+        g = c.bounds_for(samples, np.stack([s.x0 for s in samples])).assuming(self.assume)
+        return np.where(g.applicable, g.bound, np.nan)
+
+    def __call__(self, batch: _Candidates, U: np.ndarray):
+        from ..sim.result import BatchResult
+
+        c = self.space.campaign
+        (soft, raw), gsoft = self._vg(jnp.asarray(U))
+        raw = jax.device_get(raw)
+        samples = [batch.sample(int(k)) for k in batch.order]
+        x0s = np.stack([s.x0 for s in samples])
+        res = BatchResult.from_raw(raw, c.batch_system(samples), self.cfg, name=c.spec.name)
+        bounds = batch.bounds_for(samples, x0s)
+        table = c.table(samples, x0s, res, bounds, batch.generation)
+        b = np.where(bounds.applicable, bounds.bound, np.nan)
+        h = 1e-5
+        db = np.zeros_like(U)
+        for j in range(U.shape[1]):  # central differences of the (numpy) bound
+            up, dn = np.clip(U.copy(), 0, 1), np.clip(U.copy(), 0, 1)
+            up[:, j] = np.minimum(U[:, j] + h, 1.0)
+            dn[:, j] = np.maximum(U[:, j] - h, 0.0)
+            width = up[:, j] - dn[:, j]
+            db[:, j] = (self.bounds(up) - self.bounds(dn)) / np.where(width > 0, width, 1.0)
+        soft, gsoft = np.asarray(soft), np.asarray(gsoft)
+        grad = (gsoft * b[:, None] - soft[:, None] * db) / (b[:, None] ** 2)
+        return table, grad
+
+
+# ------------------------------------------------------------------ the driver
+
+
+@dataclass(frozen=True)
+class FalsifyOutcome:
+    out_dir: Path
+    results: pd.DataFrame
+    best: pd.Series
+    sims_used: int
+    sims_to_counterexample: int | None  # candidates evaluated up to the first violation (sequential order)
+    counterexample: pd.Series | None
+    generations_computed: int
+    generations_reused: int
+    wall_s: float
+
+    @property
+    def found(self) -> bool:
+        return self.counterexample is not None
+
+
+def _manifest(campaign: Campaign, settings: FalsifySettings, space: SearchSpace) -> dict:
+    import hashlib
+
+    from .._version import __version__
+
+    fp = hashlib.sha256((campaign.fingerprint() + settings.fingerprint()).encode()).hexdigest()
+    return {
+        "kind": "falsify",
+        "name": campaign.spec.name,
+        "fingerprint": fp,
+        "campaign": campaign.spec.model_dump(mode="json"),
+        "settings": settings.model_dump(mode="json"),
+        "space": list(space.names),
+        "timebound_version": __version__,
+    }
+
+
+def _candidate_seed(settings: FalsifySettings, cid: int) -> int:
+    return run_seed(settings.seed, cid)
+
+
+def run_falsify(
+    campaign: Campaign,
+    out_dir,
+    settings: FalsifySettings | None = None,
+    *,
+    executor: AbstractExecutor | None = None,
+    fresh: bool = False,
+    max_generations: int | None = None,
+    progress=None,
+) -> FalsifyOutcome | None:
+    """Search ``campaign``'s space for its worst case into ``out_dir`` (resuming what is there);
+    returns the outcome, or ``None`` when ``max_generations`` stopped it early (for staged runs
+    and tests). ``progress(generation, sims, best)`` is called after every generation."""
+    settings = settings or FalsifySettings()
+    out = Path(out_dir)
+    with folder_lock(out):
+        return _falsify_locked(campaign, out, settings, executor, fresh, max_generations, progress)
+
+
+def _falsify_locked(campaign, out: Path, settings, executor, fresh, max_generations, progress):
+    start = time.perf_counter()
+    space = SearchSpace(campaign)
+    if fresh and out.exists():
+        shutil.rmtree(out / "chunks", ignore_errors=True)
+        for f in ("manifest.json", "results.parquet", "report.md", "timings.json", "convergence.png", "convergence.pdf"):
+            (out / f).unlink(missing_ok=True)
+    remove_stale_tmp(out)
+    remove_stale_tmp(out / "chunks")
+    manifest = _manifest(campaign, settings, space)
+    fp = manifest["fingerprint"]
+    mpath = out / "manifest.json"
+    if mpath.exists():
+        try:
+            old = json.loads(mpath.read_text())
+        except (OSError, ValueError) as exc:
+            raise VerifyError(f"{mpath} is unreadable ({type(exc).__name__}: {exc}); use --fresh to discard the folder") from None
+        if not isinstance(old, dict) or old.get("fingerprint") != fp:
+            raise VerifyError(f"{out} holds a different campaign or search ({old.get('name') if isinstance(old, dict) else None!r}); "
+                              f"use another --out, or --fresh to discard it")
+    else:
+        _write_text(json.dumps(manifest, indent=2, sort_keys=True), mpath, fsync=True)
+    searcher = make_searcher(space.dim, settings)
+    grad_eval = _GradientEvaluator(space, settings.assume, settings.tau) if searcher.needs_gradient else None
+    executor = executor or InProcessExecutor()
+    ucols = [f"u_{j}" for j in range(space.dim)]
+    tables, computed, reused = [], 0, 0
+    used, gen, found = 0, 0, False
+    stale = False  # once a stored generation does not match, every later one is recomputed
+    while used < settings.budget and not (found and settings.stop_on_violation):
+        if max_generations is not None and computed >= max_generations:
+            return None
+        U = searcher.ask()
+        n = min(settings.batch, settings.budget - used)
+        cids = list(range(used, used + settings.batch))
+        samples = [space.sample(U[i], cids[i], _candidate_seed(settings, cids[i])) for i in range(settings.batch)]
+        batch = _Candidates(campaign, samples, settings.assume, generation=gen)
+        expected = {"campaign": fp, "chunk": gen, "runs": cids, "seeds": [s.seed for s in samples]}
+        path = chunk_path(out, gen)
+        table = None
+        if path.exists() and not stale:
+            df, reason = check_chunk(path, expected)
+            if reason is None and np.array_equal(df[ucols].to_numpy(), np.clip(U, 0, 1)):
+                table = df
+                reused += 1
+            else:
+                stale = True
+        if table is None:
+            if path.exists():
+                path.unlink()
+            if grad_eval is not None:
+                table, grads = grad_eval(batch, np.clip(U, 0, 1))
+                for j in range(space.dim):
+                    table[f"grad_{j}"] = grads[:, j]
+            else:
+                parts = dict(executor.map_chunks(batch, range(batch.n_chunks)))
+                table = pd.concat([parts[c] for c in sorted(parts)], ignore_index=True)
+            table = table.rename(columns={"run": "candidate", "chunk": "generation"})
+            table.insert(2, "searcher", settings.searcher)
+            table["score"] = score_table(campaign, table)
+            for j, c in enumerate(ucols):
+                table[c] = np.clip(U[:, j], 0, 1)
+            table = table.rename(columns={"candidate": "run"})
+            _write_chunk(table, path, expected)
+            computed += 1
+        scores = table["score"].to_numpy(float)
+        grads = table[[f"grad_{j}" for j in range(space.dim)]].to_numpy() if grad_eval is not None else None
+        searcher.tell(np.clip(U, 0, 1), scores, grads)
+        tables.append(table.iloc[:n])
+        used += n
+        found = found or bool((table.iloc[:n]["verdict"] == "violation").any())
+        if progress is not None:
+            progress(gen, used, float(max(t["score"].max() for t in tables)))
+        gen += 1
+    wall = time.perf_counter() - start
+    results = pd.concat(tables, ignore_index=True).rename(columns={"run": "candidate", "chunk": "generation"})
+    results["best_so_far"] = np.maximum.accumulate(results["score"].to_numpy(float))
+    viol = results.index[results["verdict"] == "violation"]
+    ce = None
+    first = None
+    best_i = int(results["score"].idxmax())
+    results["cause"] = ""
+    results["explanation"] = ""
+    if len(viol):
+        first = int(viol[0]) + 1
+        # the counterexample: the violating candidate with the largest score
+        ce_i = int(results.loc[viol, "score"].idxmax())
+        if settings.explain:
+            cause, text = _explain(campaign, space, settings, results.loc[[ce_i]])
+            results.loc[ce_i, "cause"] = cause
+            results.loc[ce_i, "explanation"] = text
+        ce = results.loc[ce_i]
+    _write_parquet(results, out / "results.parquet", fsync=True)
+    fig = convergence_figure({settings.searcher: results}, out / "convergence", title=campaign.spec.name)
+    outcome = FalsifyOutcome(out, results, results.loc[best_i], int(len(results)), first, ce, computed, reused, wall)
+    _write_text(report_text(campaign, space, settings, outcome, fig), out / "report.md")
+    _write_text(json.dumps({"wall_s": wall, "generations_computed": computed, "generations_reused": reused,
+                            "sims_used": int(len(results))}, indent=2), out / "timings.json")
+    return outcome
+
+
+def _explain(campaign, space, settings, rows: pd.DataFrame) -> tuple[str, str]:
+    """Verify's cause (:func:`~timebound.verify.explain.explain_violations`) for one violating
+    candidate, plus the assumed hypotheses that fail there."""
+    from .explain import explain_violations
+
+    r = rows.iloc[0]
+    u = r[[f"u_{j}" for j in range(space.dim)]].to_numpy(float)
+    s = space.sample(u, int(r["candidate"]), int(r["seed"]))
+    cand = _Candidates(campaign, [s], settings.assume)
+    df = rows.rename(columns={"candidate": "run", "generation": "chunk"})
+    cause, text = explain_violations(cand, df)
+    c, t = str(cause.iloc[0]), str(text.iloc[0])
+    if settings.assume:
+        g = campaign.guarantee(campaign.system_for(s), s.x0[None, :])
+        failing = [h for h in g.hypotheses if any(n in h.name for n in settings.assume) and not h.holds[0]]
+        if failing:
+            t += "; assumed but failing here: " + "; ".join(f"{h.name} ({h.detail[0]})" for h in failing)
+    return c, t
+
+
+def replay_candidate(campaign: Campaign, out_dir, candidate: int, *, plot: bool = True):
+    """Re-simulate candidate ``candidate`` of the search stored in ``out_dir`` from its cube
+    coordinates (and seed), with every tick saved, as verify's ``--replay`` does
+    (:func:`~timebound.verify.replay_run`: ``replay_<candidate>.nc`` and a plot)."""
+    from .replay import replay_run
+
+    out = Path(out_dir)
+    manifest = json.loads((out / "manifest.json").read_text())
+    settings = FalsifySettings.model_validate(manifest["settings"])
+    space = SearchSpace(campaign)
+    if list(space.names) != manifest["space"]:
+        raise ValueError(f"{out}: the stored search space {manifest['space']} is not this campaign's {list(space.names)}")
+    df = pd.read_parquet(out / "results.parquet")
+    rows = df[df["candidate"] == int(candidate)]
+    if rows.empty:
+        raise ValueError(f"candidate {candidate!r}: not in {out / 'results.parquet'} (0..{len(df) - 1})")
+    r = rows.iloc[0]
+    s = space.sample(r[[f"u_{j}" for j in range(space.dim)]].to_numpy(float), int(candidate), int(r["seed"]))
+    return replay_run(_Candidates(campaign, [s], settings.assume), int(candidate), out, plot=plot)
+
+
+# ------------------------------------------------------------------ figure and report
+
+
+def convergence_figure(runs: dict[str, pd.DataFrame], path, *, title: str = ""):
+    """Best score so far against simulations used, one line per searcher (PNG + PDF)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    from ..report.paper_report import save_figure
+
+    fig, ax = plt.subplots(figsize=(5.5, 3.6))
+    for name, df in runs.items():
+        best = np.maximum.accumulate(df["score"].to_numpy(float))
+        ax.step(np.arange(1, len(best) + 1), best, where="post", label=name)
+    ax.axhline(1.0, color="r", lw=0.8, ls="--", label="score 1 (bound)")
+    ax.set_xscale("log")
+    ax.set_xlabel("simulations")
+    ax.set_ylabel("best settling / bound so far")
+    ax.set_title(title, fontsize=9)
+    ax.grid(True, which="both", alpha=0.25)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return save_figure(fig, Path(path))
+
+
+def report_text(campaign: Campaign, space: SearchSpace, settings: FalsifySettings, o: FalsifyOutcome, fig=None) -> str:
+    spec = campaign.spec
+    df = o.results
+    b = o.best
+    lines = [
+        f"# falsify {spec.name}",
+        "",
+        f"Searcher `{settings.searcher}`, budget {settings.budget} simulations, generations of {settings.batch}, seed {settings.seed}"
+        + (f", assuming {list(settings.assume)}" if settings.assume else "") + ".",
+        f"Search space ({space.dim} coordinates of the unit cube): {', '.join(space.names)}; the same space verify samples "
+        f"(initial {spec.initial.kind}, disturbance {spec.disturbance.kind}, gains {[g.path for g in spec.gains] or 'none'}).",
+        f"Property: settling in band {spec.band:g} of signal `{spec.signal}` by the bound ({b['bound_reason']}); "
+        f"score = settling / bound (> 1: violation).",
+        "",
+        f"Simulations used: {o.sims_used} ({o.generations_computed} generations computed, {o.generations_reused} reused from disk).",
+        f"Best score: {b['score']:.6g} (candidate {int(b['candidate'])}, seed {int(b['seed'])}: settling {b['settling']:.6g} s, "
+        f"bound {b['bound']:.6g} s, verdict {b['verdict']}).",
+    ]
+    if o.counterexample is not None:
+        ce = o.counterexample
+        x0 = [ce[c] for c in df.columns if c.startswith("x0_") and c[3:].isdigit()]
+        lines += [
+            "",
+            f"**Counterexample** after {o.sims_to_counterexample} simulations: candidate {int(ce['candidate'])} "
+            f"(seed {int(ce['seed'])}), x0 = {np.array2string(np.asarray(x0), precision=6)}, "
+            f"settling {ce['settling']:.6g} s > bound {ce['bound']:.6g} s (score {ce['score']:.6g}).",
+            f"Cause: **{ce['cause'] or 'not analysed'}** -- {ce['explanation']}",
+            f"Replay: `timebound falsify {spec.name} --replay {int(ce['candidate'])}` (same --out).",
+        ]
+    else:
+        lines += ["", "No counterexample found within the budget."]
+    uni = df[df["searcher"] == "uniform"]
+    if len(uni):
+        k = int((uni["verdict"] == "violation").sum())
+        dist = f"the uniform distribution on the search cube ({', '.join(space.names)})"
+        lines += ["", violation_statement(len(uni), k, dist).text()]
+    else:
+        lines += ["", f"No statistical statement: the {settings.searcher} candidates are chosen by an optimiser, not drawn i.i.d. "
+                      f"from a distribution (run `--searcher uniform` for one)."]
+    if fig:
+        lines += ["", f"Convergence: ![best score so far]({Path(fig[0]).name})"]
+    lines += ["", f"Wall time this session: {o.wall_s:.1f} s.", ""]
+    return "\n".join(lines)
