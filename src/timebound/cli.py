@@ -213,6 +213,13 @@ def _cmd_tune(args) -> int:
     return cmd_tune(args)
 
 
+def _cmd_falsify(args) -> int:
+    """``timebound falsify``: search a campaign's space for its worst case (timebound.verify.falsify)."""
+    from .verify.falsify import cli_falsify
+
+    return cli_falsify(args)
+
+
 _EXIT_HELP = {"epilog": EXIT_CODES_HELP, "formatter_class": argparse.RawDescriptionHelpFormatter}
 
 
@@ -313,6 +320,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--as-sampled", action="store_true", help="export the sampled (zero-order-hold) version of a continuous-mode scenario")
     _add_plugin_option(p)
     p.set_defaults(func=_cmd_export)
+
+    p = sub.add_parser("falsify", help="search a verify campaign's space for the worst case (CMA-ES, gradient, uniform)", **_EXIT_HELP)
+    p.add_argument("campaign", nargs="?", help="known-answer problem (see --list), packaged campaign, campaign TOML, or scenario")
+    p.add_argument("--searcher", choices=["cmaes", "gradient", "uniform"], default="cmaes", help="search method (default: cmaes)")
+    p.add_argument("--budget", type=int, default=1000, help="maximum number of simulations (default: 1000)")
+    p.add_argument("--batch", type=int, default=16, help="candidates per generation, one compiled batch (default: 16)")
+    p.add_argument("--seed", type=int, default=0, help="searcher seed (default: 0)")
+    p.add_argument("--band", type=float, help="settling band (overrides the campaign)")
+    p.add_argument("--assume", action="append", metavar="HYPOTHESIS",
+                   help="treat the theorem's hypothesis whose name contains this as holding (the claim under test skips it); repeatable")
+    p.add_argument("--no-stop", action="store_true", help="use the whole budget instead of stopping at the first violation")
+    p.add_argument("--out", default="out/falsify", help="output folder; OUT/CAMPAIGN/SEARCHER (default: out/falsify)")
+    p.add_argument("--replay", type=int, metavar="K", help="re-run candidate K alone with full trajectories (NetCDF + plot)")
+    p.add_argument("--executor", choices=["inprocess", "ray"], default="inprocess", help="where batches run (default: this process)")
+    p.add_argument("--ray-address", help="address of a running Ray cluster (default: start a local one)")
+    p.add_argument("--fresh", action="store_true", help="discard earlier results in the output folder")
+    p.add_argument("--no-progress", action="store_true", help="no per-generation lines")
+    p.add_argument("--list", action="store_true", help="list the known-answer problems and packaged campaigns")
+    _add_plugin_option(p)
+    p.set_defaults(func=_cmd_falsify)
     return parser
 
 

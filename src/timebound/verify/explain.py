@@ -61,6 +61,8 @@ def explain_violations(campaign, df: pd.DataFrame) -> tuple[pd.Series, pd.Series
     for i in viol[spec.explain_max :]:
         cause[i] = "unexplained"
         text[i] = f"unexplained: only the first {spec.explain_max} violations are analysed (explain_max)"
+    if len(todo) == 0:  # explain_max = 0: nothing is re-simulated
+        return cause, text
     r = spec.refine
     runs = df.loc[todo, "run"].to_numpy()
     fine, settle_f, status_f = _refined(campaign, runs, r)

@@ -735,3 +735,107 @@ def report_text(campaign: Campaign, space: SearchSpace, settings: FalsifySetting
         lines += ["", f"Convergence: ![best score so far]({Path(fig[0]).name})"]
     lines += ["", f"Wall time this session: {o.wall_s:.1f} s.", ""]
     return "\n".join(lines)
+
+
+# ------------------------------------------------------------------ command line
+
+
+def resolve_problem(arg: str, **changes):
+    """``(campaign, assume)`` for a ``timebound falsify`` argument: a known-answer problem
+    (:mod:`timebound.verify.known_answer`, with the hypotheses its claim skips), else what
+    ``timebound verify`` accepts (a packaged campaign, a campaign TOML or a scenario)."""
+    from .campaigns import resolve_campaign
+    from .known_answer import get_known_answer, known_answer_names
+
+    if arg in known_answer_names():
+        ka = get_known_answer(arg)
+        camp = ka.build()
+        changes = {k: v for k, v in changes.items() if v is not None}
+        if changes:
+            camp = Campaign(camp.spec.with_(**changes), camp.base_system, camp.nominal_x0, camp.config) if not camp.from_scenario \
+                else Campaign.from_spec(camp.spec.with_(**changes))
+        return camp, ka.assume
+    return resolve_campaign(arg, **changes), ()
+
+
+def list_problems() -> list[str]:
+    """One line per problem ``timebound falsify`` knows by name."""
+    from .campaigns import campaign_names
+    from .known_answer import get_known_answer, known_answer_names
+
+    lines = []
+    for name in known_answer_names():
+        ka = get_known_answer(name)
+        worst = f"true worst score {ka.worst_score:.4g}" if ka.worst_score is not None else "worst case documented"
+        lines.append(f"{name} (known answer: {'planted violation' if ka.planted else 'bound holds'}, {worst}): {ka.description}")
+    for name in campaign_names():
+        lines.append(f"{name} (packaged verify campaign)")
+    return lines
+
+
+def cli_falsify(args) -> int:
+    """The ``timebound falsify`` subcommand (parser in :mod:`timebound.cli`)."""
+    from rich.console import Console
+
+    from ..scenarios import ScenarioError
+    from .._io import check_output_dir
+    from .spec import VerifySpecError
+
+    console = Console()
+    if args.list:
+        for line in list_problems():
+            print(line)
+        return 0
+    if not args.campaign:
+        console.print("[red]error:[/red] give a problem or campaign name, a campaign TOML or a scenario (or --list)")
+        return 2
+    try:
+        camp, assume = resolve_problem(args.campaign, band=args.band)
+        settings = FalsifySettings(
+            searcher=args.searcher, budget=args.budget, batch=args.batch, seed=args.seed,
+            assume=tuple(args.assume) if args.assume else tuple(assume), stop_on_violation=not args.no_stop,
+        )
+        SearchSpace(camp)
+    except (ScenarioError, VerifySpecError, VerifyError, ValueError) as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        return 2
+    out = Path(args.out) / camp.spec.name / settings.searcher
+    check_output_dir(out)
+    if args.replay is not None:
+        try:
+            rep = replay_candidate(camp, out, args.replay)
+        except (ValueError, FileNotFoundError) as exc:
+            console.print(f"[red]error:[/red] --replay {args.replay}: {exc}")
+            return 2
+        console.print(rep.describe())
+        console.print(f"wrote {out / f'replay_{args.replay}.nc'}")
+        return 0
+    executor = None
+    if args.executor == "ray":
+        from .executors import RayExecutor
+
+        executor = RayExecutor(args.ray_address)
+
+    def progress(gen, sims, best):
+        if not args.no_progress:
+            console.print(f"  generation {gen}: {sims} simulations, best score {best:.5g}")
+
+    try:
+        o = run_falsify(camp, out, settings, executor=executor, fresh=args.fresh, progress=progress)
+    except VerifyError as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        return 2
+    finally:
+        if executor is not None:
+            executor.close()
+    console.print(f"[bold]{camp.spec.name}[/bold] ({settings.searcher}): {o.sims_used} simulations, best score {o.best['score']:.6g}")
+    bad = 0
+    if o.counterexample is not None:
+        ce = o.counterexample
+        console.print(f"  counterexample after {o.sims_to_counterexample} simulations: candidate {int(ce['candidate'])}; "
+                      f"cause {ce['cause'] or 'not analysed'}: {ce['explanation']}")
+        bad = int(ce["cause"] in ("counterexample", "unexplained", ""))
+    else:
+        console.print("  no counterexample within the budget")
+    console.print(f"  wrote {out / 'results.parquet'} and {out / 'report.md'}")
+    return 1 if bad else 0

@@ -22,7 +22,7 @@
   ``x0``. It holds; the true worst case over the range is ``T(1e3) = 2 (atan(sqrt 1e3) -
   atan(sqrt 1e-3)) = 3.0152`` s (ratio 0.7538; the supremum over all ``x0`` is ``pi``).
 * ``fixed-time-planted``: the same system with the claim ``0.95 T(1e3) = 2.8645`` s, violated
-  for ``|x0| > 85.4`` (``tan(atan(sqrt 1e3) - 0.05 atan(...))^2``; 21 % of the log range).
+  for ``|x0| > 86.69`` (``tan(claim / 2 + atan(sqrt 1e-3))^2``; 21 % of the log range).
 
 The documented violations of the seed papers are the ``seed-*`` problems (built from the
 packaged scenarios; :func:`seed_problems`).
