@@ -6,18 +6,21 @@ disturbances with bounded amplitude and rate, and optionally gains; runs them in
 summary row per run with the measured settling time, the theorem's bound, a verdict and,
 for violations, a cause (:mod:`timebound.verify.explain`). Interrupted campaigns resume
 (:func:`run_verify`), and any run can be replayed alone with full trajectories
-(:func:`replay_run`).
+(:func:`replay_run`). :func:`run_falsify` searches the same space for the worst case
+(:mod:`timebound.verify.falsify`); :mod:`timebound.verify.stats` states what N runs prove.
 """
 
 from ..guarantee import Guarantee, GuaranteeContext, Hypothesis
 from .campaign import Campaign, position_components, reference_state
 from .campaigns import campaign_names, get_campaign, group_names, resolve_campaign, resolve_campaigns
 from .executors import AbstractExecutor, InProcessExecutor, RayExecutor
+from .falsify import FalsifyOutcome, FalsifySettings, SearchSpace, replay_candidate, run_falsify
 from .figure import settling_vs_norm_figure
 from .providers import context_for, loop_guarantee
 from .replay import Replay, replay_run
 from .runner import VerifyError, VerifyOutcome, load_summary, run_verify
 from .sampling import BoundedMultiSine, run_seed
+from .stats import clopper_pearson, violation_statement, zero_violation_bound
 from .spec import BoundSpec, DisturbanceSpec, GainSpec, InitialSpec, VerifySpec, VerifySpecError, load_verify_spec
 
 __all__ = [
@@ -25,6 +28,9 @@ __all__ = [
     "BoundSpec",
     "BoundedMultiSine",
     "Campaign",
+    "FalsifyOutcome",
+    "FalsifySettings",
+    "SearchSpace",
     "DisturbanceSpec",
     "GainSpec",
     "Guarantee",
@@ -39,6 +45,7 @@ __all__ = [
     "VerifySpec",
     "VerifySpecError",
     "campaign_names",
+    "clopper_pearson",
     "context_for",
     "get_campaign",
     "group_names",
@@ -47,10 +54,14 @@ __all__ = [
     "loop_guarantee",
     "position_components",
     "reference_state",
+    "replay_candidate",
     "replay_run",
     "resolve_campaign",
     "resolve_campaigns",
+    "run_falsify",
     "run_seed",
     "run_verify",
     "settling_vs_norm_figure",
+    "violation_statement",
+    "zero_violation_bound",
 ]
