@@ -31,9 +31,6 @@ packaged scenarios; :func:`seed_problems`).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Callable
-
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
@@ -42,6 +39,7 @@ from ..controllers.base import AbstractController
 from ..guarantee import Guarantee, GuaranteeContext, Hypothesis
 from ..plants.base import AbstractPlant
 from .campaign import Campaign
+from .problem import KnownAnswer
 from .spec import VerifySpec
 
 __all__ = ["SingleIntegrators", "NormPowerLaw", "KnownAnswer", "KNOWN_ANSWER", "known_answer_names", "get_known_answer", "power_law_settling"]
@@ -123,27 +121,6 @@ def power_law_settling(x0, band: float, k1: float, a: float, k2: float = 0.0, b:
             raise ValueError(f"a = {a}, b = {b}: the fixed-time closed form needs a = 1/2, b = 3/2")
         F = lambda r: 2 * np.arctan(np.sqrt(k2 / k1) * np.sqrt(r)) / np.sqrt(k1 * k2)  # noqa: E731
     return np.where(rho0 > rho1, F(rho0) - F(rho1), 0.0)
-
-
-@dataclass(frozen=True)
-class KnownAnswer:
-    """A falsification problem with its known answer: ``build()`` gives the campaign;
-    ``worst_score`` is the true supremum of settling/bound over the space (closed form),
-    ``planted`` says whether the claim is violated somewhere (then ``violating_fraction`` is
-    the volume of the violating set under verify's sampling distribution), ``assume`` the
-    hypotheses the claim under test skips, ``cause`` the violation cause the report should
-    give."""
-
-    name: str
-    description: str
-    build: Callable[[], Campaign]
-    worst_score: float | None
-    planted: bool
-    violating_fraction: float | None = None
-    assume: tuple[str, ...] = ()
-    cause: str = "counterexample"
-    notes: str = ""
-    tags: tuple[str, ...] = field(default=())
 
 
 BAND = 1e-3

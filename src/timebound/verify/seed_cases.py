@@ -143,7 +143,7 @@ def _seed004():
 
 
 def seed_problems() -> list:
-    from .known_answer import KnownAnswer
+    from .problem import KnownAnswer
 
     return [
         KnownAnswer("seed-002-eta", "auv2019 (12) at L = 0 used with sup|D'| up to 2 eta: violated where sup|D'| > eta = 6",
