@@ -20,6 +20,9 @@ that is furthest from satisfying the campaign's property, with an optimiser:
   the soft time outside the band ``tick * sum_k sigmoid((log10 |e_k| - log10 band) / tau)``
   over the bound, the bound's derivative by central differences of the guarantee), and
   ``"uniform"`` (i.i.d. uniform draws on the cube, the baseline);
+* with ``edge`` (default, not for ``uniform``), a candidate the bound does not cover is moved
+  to the edge of the covered set by bisection on the guarantee alone (:func:`edge_project`; a
+  barrier's admissible set, a gain condition): theorems are most fragile there;
 * every evaluation batch is a table of verify's columns (:meth:`Campaign.table`: settling,
   bound, verdict, floor, peak ``|u|`` ...) computed by one of verify's executors (in-process or
   Ray; the gradient searcher runs in-process since it needs the gradients), plus the
@@ -90,6 +93,7 @@ class FalsifySettings(BaseModel):
     sigma0: float = Field(default=0.3, gt=0, le=1.0, description="CMA-ES initial step in cube units")
     lr: float = Field(default=0.08, gt=0, le=1.0, description="gradient ascent step (max-norm, cube units)")
     tau: float = Field(default=0.1, gt=0, description="surrogate temperature in decades of |e|")
+    edge: bool = True
     explain: bool = True
 
     def fingerprint(self) -> str:
@@ -347,6 +351,10 @@ class CMAESSearcher(_Searcher):
         self._z = np.stack([self.opt.ask() for _ in range(self.s.batch)])
         return np.clip(self._z, 0.0, 1.0)
 
+    def moved(self, i: int, u: np.ndarray) -> None:
+        """Candidate ``i`` was moved to ``u`` (the edge projection): tell it as evaluated there."""
+        self._z[i] = u
+
     def tell(self, u, scores, grads=None):
         z = self._z
         pen = 0.01 * np.sum((z - np.clip(z, 0.0, 1.0)) ** 2, axis=1)
@@ -372,6 +380,9 @@ class GradientSearcher(_Searcher):
     def ask(self):
         return self.u.copy()
 
+    def moved(self, i: int, u: np.ndarray) -> None:
+        self.u[i] = u
+
     def tell(self, u, scores, grads=None):
         g = np.asarray(grads, dtype=float)
         nxt = u.copy()
@@ -387,6 +398,39 @@ class GradientSearcher(_Searcher):
             else:
                 nxt[i] = np.clip(u[i] + self.lr[i] * gi / big, 0.0, 1.0)
         self.u = nxt
+
+
+def edge_project(space: SearchSpace, assume, U: np.ndarray, anchor: np.ndarray | None, steps: int = 48):
+    """Move every cube point of ``U`` that the bound does not cover onto the edge of the set it
+    covers: bisection on the segment from ``anchor`` (a covered point) by the guarantee alone
+    (NumPy, no simulation), returning the last covered point (within ``2^-steps`` of the
+    segment). Theorems are most fragile at the edge of their hypotheses (a barrier's admissible
+    set, a gain condition), and a point the bound does not cover can never be a counterexample.
+    Returns ``(U', moved indices)``; points that are covered, or all of ``U`` when there is no
+    anchor, are unchanged."""
+    c = space.campaign
+
+    def covered(P):
+        samples = [space.sample(p, 0, 0) for p in P]
+        g = c.bounds_for(samples, np.stack([x.x0 for x in samples])).assuming(assume)
+        return np.asarray(g.applicable, bool)
+
+    U = np.array(U, dtype=float)
+    out = ~covered(U)
+    if anchor is None or not out.any():
+        return U, np.zeros(0, int)
+    idx = np.nonzero(out)[0]
+    lo = np.zeros(idx.size)  # fraction along anchor -> U[i]: lo covered, hi not
+    hi = np.ones(idx.size)
+    A = np.asarray(anchor, dtype=float)[None, :]
+    D = U[idx] - A
+    for _ in range(steps):
+        mid = 0.5 * (lo + hi)
+        ok = covered(A + mid[:, None] * D)
+        lo = np.where(ok, mid, lo)
+        hi = np.where(ok, hi, mid)
+    U[idx] = A + lo[:, None] * D
+    return U, idx
 
 
 def make_searcher(dim: int, settings: FalsifySettings) -> _Searcher:
@@ -552,10 +596,15 @@ def _falsify_locked(campaign, out: Path, settings, executor, fresh, max_generati
     tables, computed, reused = [], 0, 0
     used, gen, found = 0, 0, False
     stale = False  # once a stored generation does not match, every later one is recomputed
+    anchor, best_score = None, -np.inf  # the best covered candidate so far (edge projection)
     while used < settings.budget and not (found and settings.stop_on_violation):
         if max_generations is not None and computed >= max_generations:
             return None
         U = searcher.ask()
+        if settings.edge and settings.searcher != "uniform":
+            U, moved = edge_project(space, settings.assume, np.clip(U, 0, 1), anchor)
+            for i in moved:
+                searcher.moved(int(i), U[i])
         n = min(settings.batch, settings.budget - used)
         cids = list(range(used, used + settings.batch))
         samples = [space.sample(U[i], cids[i], _candidate_seed(settings, cids[i])) for i in range(settings.batch)]
@@ -589,6 +638,8 @@ def _falsify_locked(campaign, out: Path, settings, executor, fresh, max_generati
             _write_chunk(table, path, expected)
             computed += 1
         scores = table["score"].to_numpy(float)
+        if scores.max() > best_score and np.isfinite(scores.max()) and table["bound_applicable"].to_numpy(bool)[int(np.argmax(scores))]:
+            best_score, anchor = float(scores.max()), np.clip(U[int(np.argmax(scores))], 0, 1)
         grads = table[[f"grad_{j}" for j in range(space.dim)]].to_numpy() if grad_eval is not None else None
         searcher.tell(np.clip(U, 0, 1), scores, grads)
         tables.append(table.iloc[:n])
