@@ -267,3 +267,44 @@ def test_cli_list_and_run(tmp_path, capsys):
     assert rc == 1  # a counterexample
     assert (tmp_path / "corner-1d" / "cmaes" / "report.md").exists()
     assert main(["falsify", "no-such-problem-or-scenario", "--out", str(tmp_path)]) == 2
+
+
+# ------------------------------------------------------------------ the seeds' documented violations (slow: real loops)
+
+
+@pytest.mark.slow
+def test_seed002_bound_12_fails_only_where_eta_is_below_sup_dprime(tmp_path):
+    ka = get_known_answer("seed-002-eta")
+    camp = ka.build()
+    o = run_falsify(camp, tmp_path / "a", FalsifySettings(searcher="cmaes", budget=64, batch=16, seed=0, assume=ka.assume))
+    assert o.found
+    ce = o.counterexample
+    assert ce["dist_amplitude"] > 6.0  # the documented cause: sup |D'| > eta = 6 (Lemma 3 needs eta > L)
+    assert ce["bound"] == pytest.approx(1.1756464, abs=1e-6)  # (12) at L = 0, catalogue entry 12
+    assert "eta > sup |D'|" in ce["explanation"] and ce["cause"] == "counterexample"
+    # with sup |D'| <= 0.9 eta (the hypothesis holds) the same search finds no violation
+    held = type(camp)(camp.spec.with_(disturbance=dict(camp.spec.disturbance.model_dump(), amplitude=5.4)), camp.base_system,
+                      camp.nominal_x0, camp.config)
+    h = run_falsify(held, tmp_path / "b", FalsifySettings(searcher="cmaes", budget=32, batch=16, seed=0))
+    assert not h.found and h.best["score"] < 1.0
+
+
+@pytest.mark.slow
+def test_seed003_barrier_edge_leaves_the_admissible_set(tmp_path):
+    ka = get_known_answer("seed-003-barrier")
+    o = run_falsify(ka.build(), tmp_path, FalsifySettings(searcher="cmaes", budget=96, batch=16, seed=0))
+    assert o.found
+    ce = o.counterexample
+    assert ce["status"] == "left_domain" and "left_domain" in ce["explanation"]
+    assert ce["bound_applicable"]  # it started inside |s(0)| < k_b (the bound applied) and left it
+
+
+@pytest.mark.slow
+def test_seed004_a3_at_the_set_point_is_named(tmp_path):
+    ka = get_known_answer("seed-004-a3")
+    o = run_falsify(ka.build(), tmp_path, FalsifySettings(searcher="cmaes", budget=8, batch=8, seed=0, assume=ka.assume))
+    assert o.found
+    ce = o.counterexample
+    assert ce["cause"] == "counterexample" and "(A3) covers the model error" in ce["explanation"] and "1.502" in ce["explanation"]
+    # the error stops at a floor instead of reaching zero: about 3e-5 rad (docs/papers/zhao2010.md finding 4)
+    assert 1e-5 < ce["final_err"] < 1e-4
