@@ -224,6 +224,8 @@ def test_double_integrator_pd_is_the_closed_form_recursion(tmp_path):
         expect.append(Phi @ expect[-1])
     np.testing.assert_allclose(X, np.array(expect), rtol=0, atol=1e-13)
     np.testing.assert_allclose(U[:, 0], -(np.array(expect)[:-1] @ np.array([kp, kd])), rtol=0, atol=1e-12)
+    # four solver substeps per tick, as the simulator's sampled mode takes them
+    _check_closed_loop(lib, system, np.array([1.0, 0.0]), cfg, n, "xla")
 
 
 # ------------------------------------------------------------------ bad input

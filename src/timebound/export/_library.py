@@ -284,6 +284,7 @@ def _state_layout(tr: Traced) -> list[dict]:
 def _header(name, tr: Traced, cfg, describe, act_note, fields, layout, params) -> str:
     N = name.upper()
     struct = params == "struct"
+    ref_text = "[r]" if tr.order == 0 else "[r, r']" if tr.order == 1 else f"[r, r', ..., r^({tr.order})]"
     lay = "; ".join(f"s[{e['offset']}..{e['offset'] + int(np.prod(e['shape'])) - 1}] {e['block']} {tuple(e['shape'])}" for e in layout if int(np.prod(e["shape"]))) or "none (a static law)"
     pfields = "".join(f"    {lf.ctype} {lf.field}{'' if lf.value.ndim == 0 else f'[{lf.value.size}]'}; /* {lf.path} {tuple(lf.value.shape)} */\n" for lf in fields)
     ptype = f"typedef struct {{\n{pfields}}} {name}_params;\n\n" if struct else ""
@@ -296,7 +297,7 @@ def _header(name, tr: Traced, cfg, describe, act_note, fields, layout, params) -
 {_comment(act_note)}
  *
  * Usage, at every tick k (t = t0 + k Ts, Ts = {N}_TS s):
- *   measure y; ref = [r, r', ..., r^({tr.order})] (row-major {tr.ref_shape}, e.g. {name}_reference(t, ref));
+ *   measure y; ref = {ref_text} (row-major {tr.ref_shape}, e.g. {name}_reference(t, ref));
  *   code = {name}_step(&state, t, y, ref, u);   then send u (held until the next tick).
  * Start with {name}_init(&state{', &params' if struct else ''}, y0, ref0) from the first measurement and reference.
  * Plain ISO C99, only <math.h>: no heap, no global or static mutable data, reentrant (all
