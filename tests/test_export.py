@@ -139,7 +139,7 @@ def test_describe_names_scenario_law_gains_version_and_hash(zhao):
     assert "RFTSC" in text and "(17)" in text  # the law and its equation (class docstring and scenario)
     assert "controller.nominal.k1 = [1.8, 1.8]" in text and "controller.b = [0.9, 0.1, 0.1]" in text
     assert f"timebound {tb.__version__}" in text
-    assert re.search(r"sha256: ([0-9a-f]{20})", text).group(1) == man["program_sha256"]
+    assert re.search(r"program sha256 \([^)]*\): ([0-9a-f]{20})$", text, flags=re.M).group(1) == man["program_sha256"]
     header = (zhao / "zhao2010_case4_rftsc.h").read_text()
     assert " *   controller.nominal.k1 = [1.8, 1.8]\n" in header and man["program_sha256"] in header
     assert man["describe"] == text

@@ -85,7 +85,7 @@ def _describe(system, cfg, meta, leaves, key, params) -> str:
     if meta.get("as_sampled"):
         lines.append("NOTE: the scenario runs in continuous mode; this is its sampled (zero-order-hold) version, simulate(..., mode='sampled')")
     lines.append(f"parameters: {'run-time struct NAME_params (controller and observer leaves)' if params == 'struct' else 'compiled in'}")
-    lines.append(f"traced program sha256: {key}")
+    lines.append(f"program sha256 (traced jaxprs, parameter values, solver, translator source): {key}")
     lines.append("gains:")
     budget = MAX_DESCRIBE - sum(len(s) + 1 for s in lines) - 200
     law = [lf for lf in leaves if lf.path.startswith(("controller", "observer"))]
