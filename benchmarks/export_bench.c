@@ -5,7 +5,11 @@
    "uninterrupted ...": every call timed with CLOCK_MONOTONIC; the second line keeps only the
    calls during which the process was not switched out (getrusage context-switch counts read
    just before and just after the timed window, outside it), i.e. what the call costs on a core
-   the loop owns. A third line "timer median_ns" is the cost of an empty timed window (included). */
+   the loop owns. A third line "control ..." times, in a second closed loop, a register-only spin
+   calibrated to the step's median instead of the step: its tail is the machine's noise for a
+   window of that length (no code or data of the law involved; calls switched out left out, as
+   in the second line). A last line "timer median_ns" is
+   the cost of an empty timed window (included in every figure). */
 #define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
 #include <stdlib.h>
@@ -30,6 +34,14 @@ static long switches(void)
     struct rusage r;
     getrusage(RUSAGE_SELF, &r);
     return r.ru_nvcsw + r.ru_nivcsw;
+}
+
+static double spin(long iters)
+{
+    volatile double acc = 1.0;
+    long i;
+    for (i = 0; i < iters; i++) acc = acc * 0.999999 + 1e-9;
+    return acc;
 }
 
 static int cmp(const void *a, const void *b)
@@ -77,6 +89,44 @@ int main(int argc, char **argv)
     }
     report("all", all, n, codes);
     report("uninterrupted", quiet, n_quiet, codes);
+    {
+        /* the control: spin iterations for the step's median, then the same closed loop with the spin timed */
+        const double median = quiet[n_quiet / 2];
+        long iters = 1000, j;
+        double a = now_ns(), b;
+        spin(iters);
+        b = now_ns();
+        for (j = 0; j < 5; j++) {
+            iters = (long)((double)iters * median / (b - a > 1.0 ? b - a : 1.0)) + 1;
+            a = now_ns();
+            spin(iters);
+            b = now_ns();
+        }
+        FN(plant_initial_state)(x);
+        FN(plant_output)(0.0, x, y);
+        FN(reference)(0.0, ref);
+#ifdef TB_PARAMS_STRUCT
+        { FN(params) p; FN(default_params)(&p); FN(init)(&st, &p, y, ref); }
+#else
+        FN(init)(&st, y, ref);
+#endif
+        n_quiet = 0;
+        for (k = 0; k < n; k++) {
+            const double t = k * SIZE(TS);
+            long s0, s1;
+            FN(plant_output)(t, x, y);
+            FN(reference)(t, ref);
+            s0 = switches();
+            a = now_ns();
+            spin(iters);
+            b = now_ns();
+            s1 = switches();
+            if (s1 == s0) quiet[n_quiet++] = b - a;
+            FN(step)(&st, t, y, ref, u);
+            FN(plant_step)(t, x, u);
+        }
+        report("control", quiet, n_quiet, 0);
+    }
     for (k = 0; k < n; k++) {
         const double a = now_ns();
         all[k] = now_ns() - a;

@@ -9,7 +9,9 @@ Each law is exported (compiled-in gains), compiled with ``cc -std=c99 -O2`` and 
 is printed and included). Two rows per law: all calls, and the calls during which the process
 was not switched out (getrusage counts read outside the timed window): on a shared machine
 the first row's tail is other people's processes, the second is what the call costs on a
-core the loop owns (as in a real-time thread). Targets: 2-link RFTSC <= 1 us median, gao2021 FxTIDTC + FxTESDO
+core the loop owns (as in a real-time thread). A third row, "control", times a register-only
+spin calibrated to the step's median in the same closed loop (switched-out calls left out):
+its tail is the machine's own noise for a window of that length. Targets: 2-link RFTSC <= 1 us median, gao2021 FxTIDTC + FxTESDO
 <= 2 us median, Panda RFTSC <= 20 us at the 99.9th percentile.
 """
 
@@ -70,7 +72,7 @@ def main() -> None:
             if args.only and sid not in args.only:
                 continue
             r = run_case(sid, case, args.calls, Path(tmp))
-            for which in ("all", "uninterrupted"):
+            for which in ("all", "uninterrupted", "control"):
                 c = r[which]
                 print(
                     f"| {label} | `{sid}` {case} | {which} ({c['n']}) | {c['median_us']:.3f} us | {c['p999_us']:.3f} us | {c['max_us']:.1f} us | {target} | "
