@@ -313,3 +313,25 @@ def test_dead_zone_is_exported_beside_the_law_and_the_header_says_so(tmp_path):
     for u in (-20.0, -5.0, -4.999, 0.0, 5.999, 6.0, 17.5):
         expect = 1.0 * (u - 6.0) if u >= 6.0 else 1.0 * (u + 5.0) if u <= -5.0 else 0.0
         assert lib.actuator(0.3, [u])[0] == expect
+
+
+@pytest.mark.parametrize("which, rate", [("commanded", 1.5), ("applied", 2.0)])
+def test_observer_input_applied_goes_through_the_exported_actuator(which, rate, tmp_path):
+    """An observer with input = "applied" integrates DZ(u) inside <name>_step (u = 1.5 through
+    the dead-zone of slope 2 and b_r = 0.5: 2.0), one with "commanded" integrates u = 1.5: its
+    state after n ticks is rate * n * Ts (closed form, exact in RK4 for a constant input)."""
+    from test_observer_input import DZ, ConstantInput, InputIntegral
+
+    from timebound.plants import IntegratorChain
+    from timebound.signals import Constant
+
+    system = tb.ClosedLoop(plant=IntegratorChain(1), controller=ConstantInput(), reference=Constant([0.0]), observer=InputIntegral(input=which), actuator=DZ)
+    Ts, n = 0.01, 50
+    out = export(system, tb.SimConfig(t1=1.0, dt=Ts / 2, Ts=Ts), tmp_path / which, name="dz", x0=[0.0])
+    lib = load(out)
+    state = lib.init([0.0], [[0.0]])
+    for k in range(n):
+        u, code = lib.step(state, k * Ts, [0.0], [[0.0]])
+        assert code == 0 and u[0] == 1.5
+    np.testing.assert_allclose(lib.law_state(state), [rate * n * Ts], rtol=1e-14)
+    assert (f"input = 'applied': dz_step computes dz_actuator(t, u)" in " ".join((out / "dz.h").read_text().replace(" * ", " ").split())) == (which == "applied")
