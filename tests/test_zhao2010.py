@@ -90,7 +90,7 @@ def test_fast_subset_of_the_printed_numbers():
     ts = z._settle(ft, c12["band_rad"])
     np.testing.assert_allclose(ts, c12["value"], atol=c12["tol"])
     np.testing.assert_allclose(runs["case4.robust_asc_k4"].result.u_peak, c9["value"], atol=c9["tol"])
-    pre = z._window_max(runs["case4.rftsc"].result, "u", -np.inf, 3.5 - 1e-12)
+    pre = z._window_max(runs["case4.rftsc"].result, "u", 0.0, 3.5)  # every tick of t < 3.5 s
     np.testing.assert_allclose(pre, c10["value"], atol=c10["tol"])
     # Theorem 1 (C13): the joint-1 convergence time is below the bound 1.854 s
     assert z._settle(ft, 1e-6)[0] <= float(ft.system.controller.settling_time_bound(np.array([-1.0, 0.0])))
@@ -105,8 +105,7 @@ def test_batched_runs_equal_single_runs():
     np.testing.assert_allclose(a.u_peak, b.u_peak, rtol=1e-12)
     # the delta-floor removes the in-window torque spikes of the literal rule (docs/papers/zhao2010.md §7.2)
     lit = both["case4.rftsc"].result
-    win = (lit.time >= 3.5) & (lit.time <= 5.0)
-    assert np.max(np.abs(a["u"][win])) < np.max(np.abs(lit["u"][win]))
+    assert np.max(a.in_window(3.5, 5.0)["u_peak"]) < np.max(lit.in_window(3.5, 5.0)["u_peak"])
 
 
 def test_paper_is_registered():

@@ -14,8 +14,10 @@ The scenario files use the built-in controller blocks ``ftsc`` (7), ``rftsc`` (1
 
 Numerics: sampled RK4, torque computed at the start of each step and held (``Ts = dt``),
 ``dt = 1e-4`` s, 10 s horizon; ``fast=True`` uses ``dt = 5e-4`` s. Settling times are the
-simulator's online last exits, at tick resolution; peak torques are over every tick,
-except the pre-window peaks of C10, which are taken on the saved 1 ms grid.
+simulator's online last exits, at tick resolution; peak torques and window error maxima
+are over every tick too (the ``[simulation] windows`` of the files: t < 3.5 s, 3.5 <= t < 5 s,
+t >= 5 s), not over the saved 1 ms grid, which misses one-tick spikes of rule (8)
+(Fig. 9, K = 0.8: 28.5 N m on joint 2 at t = 3.4859 s, 20.7 N m on the saved grid).
 """
 
 from __future__ import annotations
@@ -178,8 +180,9 @@ def lumped_uncertainty(run: CaseRun) -> tuple[np.ndarray, np.ndarray, np.ndarray
 
 
 def _window_max(res: Result, name: str, t0: float, t1: float) -> np.ndarray:
-    m = (res.time >= t0) & (res.time <= t1)
-    return np.max(np.abs(res[name][m]), axis=0)
+    """``max |u_j|`` (``name = "u"``) or ``max |e_i|`` (``"e"``) over every tick of the window
+    ``t0 <= t < t1`` of the scenario's ``[simulation] windows`` (the simulator's online metric)."""
+    return np.asarray(res.in_window(t0, t1)[f"{name}_peak"], dtype=float)
 
 
 def metrics_row(run: CaseRun) -> dict:
@@ -192,7 +195,7 @@ def metrics_row(run: CaseRun) -> dict:
     for b, band in enumerate(cfg.bands):
         for j in range(e.shape[1]):
             row[f"settle_{band:g}_j{j + 1}"] = float(res.settling_online[b, j])
-    pre = _window_max(res, "u", -np.inf, 3.5 - 1e-12)
+    pre = _window_max(res, "u", 0.0, 3.5)
     win = _window_max(res, "e", 3.5, 5.0)
     late = _window_max(res, "e", 5.0, np.inf)
     energy = metrics.control_energy(t, u)
@@ -233,7 +236,7 @@ def _run_values(table: MetricTable, run: CaseRun) -> None:
             table.add(key, f"settle_{band:g}_j{j + 1}", s[j])
     table.add(key, "final_abs_err", np.abs(res["e"][-1]))
     table.add(key, "peak_u", res.u_peak)
-    table.add(key, "peak_u_pre3.5", _window_max(res, "u", -np.inf, 3.5 - 1e-12))
+    table.add(key, "peak_u_pre3.5", _window_max(res, "u", 0.0, 3.5))
     table.add(key, "max_err_3.5-5", _window_max(res, "e", 3.5, 5.0))
     table.add(key, "max_err_after5", _window_max(res, "e", 5.0, np.inf))
 
@@ -247,7 +250,7 @@ def claim_values(runs: dict[str, CaseRun]) -> tuple[MetricTable, dict]:
 
     # C7: robust ASC, Case 3, error after the payload relative to just before it
     ra3 = runs["case3.robust_asc"].result
-    before, after = np.abs(ra3["e"][_at(ra3, 4.99)]), _window_max(ra3, "e", 5.0, 10.0)
+    before, after = np.abs(ra3["e"][_at(ra3, 4.99)]), _window_max(ra3, "e", 5.0, np.inf)
     table.add("case3.robust_asc", "abs_err_4.99", before)
     table.add("case3.robust_asc", "max_err_5-10", after)
     table.add("case3.robust_asc", "max_err_5-10_max", after.max())
@@ -381,7 +384,7 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
         f"{len(PHYSICAL_RUNS)} claim-carrying runs ({', '.join(f'{f}.{c}' for f, c in PHYSICAL_RUNS)}) also ran with the physical "
         "form (cos q1); C1, C2, C4, C6, C9 and C10 must hold for both.",
         f"Numerics: sampled RK4, torque held over each step, dt = {dt:g} s{' (fast mode)' if fast else ''}; settling = last exit "
-        "from the band, tick resolution; peak torques over every tick except C10's pre-window peaks (saved 1 ms grid).",
+        "from the band, tick resolution; peak torques and window error maxima over every tick (not the saved 1 ms grid).",
         f"Theorem 1 bound (C13): {info['C13']['bound_t0']:.4f} s from t = 0, {info['C13']['bound_step2']:.4f} s after the joint-2 step.",
         "C14 is a finding about the paper, not a defect of the reproduction: the example violates (A3) at the set-point, so "
         "Theorem 2 does not strictly apply in Cases 2-4 (docs/papers/zhao2010.md finding 4).",

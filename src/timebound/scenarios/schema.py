@@ -57,16 +57,20 @@ class Simulation(_Strict):
     divergence_threshold: float = Field(default=1e8, gt=0)
     divergence_factor: float = Field(default=SimConfig.divergence_factor, gt=0)
     bands: list[float] = Field(default_factory=list)
+    #: ``[t_start, t_end]`` pairs (``t_start <= t < t_end``; ``inf`` allowed): peaks and settling
+    #: times tracked at every tick in each (SimConfig.windows)
+    windows: list[list[float]] = Field(default_factory=list)
 
     def to_config(self) -> SimConfig:
         kw = self.model_dump()
         kw["bands"] = tuple(kw["bands"])
+        kw["windows"] = tuple(tuple(w) for w in kw["windows"])
         try:
             return SimConfig(**kw)
         except ValueError as exc:
             msg = str(exc)
             field = msg.split("=", 1)[0].replace("SimConfig.", "simulation.")
-            raise ScenarioError(field, kw.get(field.split(".")[-1]), msg.split(": ", 1)[-1]) from None
+            raise ScenarioError(field, kw.get(field.split(".")[-1].split("[")[0]), msg.split(": ", 1)[-1]) from None
 
 
 class Case(_Strict):

@@ -22,14 +22,15 @@ from typing import NamedTuple
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float, Int
 
 from ._status import Status
 from .closed_loop import ClosedLoop, LoopState, tree_all_finite
-from .config import SimConfig
+from .config import SimConfig, window_ticks
 from .integrators import STEPPERS
 
-__all__ = ["TickState", "Ticks", "ticks", "settling", "raw_result"]
+__all__ = ["TickState", "Ticks", "ticks", "settling", "window_bounds", "windowed", "raw_result"]
 
 
 class TickState(eqx.Module):
@@ -41,7 +42,13 @@ class TickState(eqx.Module):
     * ``u_peak``: the running peak of ``|u|`` per input, over every tick while ``OK``;
     * ``last_out``: per settling band ``(n_bands, n_pos)``, the last tick time at which
       ``|e_i| > band`` (``-inf`` if never);
-    * ``x_scale``: ``max|x0|``, the initial scale of the divergence rule.
+    * ``x_scale``: ``max|x0|``, the initial scale of the divergence rule;
+    * ``w_u_peak``, ``w_e_peak``: per window of ``SimConfig.windows`` ``(n_windows, nu)`` and
+      ``(n_windows, n_pos)``, the running peaks of ``|u|`` and ``|e|`` over the window's ticks;
+    * ``w_last_out``: ``(n_windows, n_bands, n_pos)``, the last tick time in the window at
+      which ``|e_i| > band`` (``-inf`` if never);
+    * ``w_count``: ``(n_windows,)``, how many of the window's ticks were counted (a tick is
+      counted while the run is ``OK``; a window is complete when all of them were).
     """
 
     loop: LoopState
@@ -50,6 +57,10 @@ class TickState(eqx.Module):
     u_peak: Float[Array, " nu"]
     last_out: Float[Array, "nb npos"]
     x_scale: Float[Array, ""]
+    w_u_peak: Float[Array, "nw nu"]
+    w_e_peak: Float[Array, "nw npos"]
+    w_last_out: Float[Array, "nw nb npos"]
+    w_count: Float[Array, " nw"]
 
 
 class Ticks(NamedTuple):
@@ -76,12 +87,23 @@ def ticks(system: ClosedLoop, cfg: SimConfig) -> Ticks:
     bands = jnp.asarray(cfg.bands, dtype=float).reshape(-1, 1)
     nu = system.plant.n_inputs
     OK = jnp.int32(Status.OK)
+    w_lo, w_hi = window_bounds(cfg)
+    nw = len(cfg.windows)
 
-    def online(t, st: TickState, out, good):
+    def online(t, k, st: TickState, out, good):
+        """The online metrics after the outputs ``out`` of tick ``k`` (time ``t``); only a tick
+        of a run still ``OK`` (``good``) counts."""
         e = jnp.abs(system.plant.position(st.loop.x) - out.ref[0])
-        last_out = jnp.where(good & (e[None, :] > bands), t, st.last_out)
-        u_peak = jnp.where(good, jnp.maximum(st.u_peak, jnp.abs(out.u)), st.u_peak)
-        return u_peak, last_out
+        au = jnp.abs(out.u)
+        outside = e[None, :] > bands
+        last_out = jnp.where(good & outside, t, st.last_out)
+        u_peak = jnp.where(good, jnp.maximum(st.u_peak, au), st.u_peak)
+        inw = good & (k >= w_lo) & (k < w_hi)  # (nw,): tick k counts in window w
+        w_u_peak = jnp.where(inw[:, None], jnp.maximum(st.w_u_peak, au[None, :]), st.w_u_peak)
+        w_e_peak = jnp.where(inw[:, None], jnp.maximum(st.w_e_peak, e[None, :]), st.w_e_peak)
+        w_last_out = jnp.where(inw[:, None, None] & outside[None], t, st.w_last_out)
+        w_count = st.w_count + inw.astype(st.w_count.dtype)
+        return dict(u_peak=u_peak, last_out=last_out, w_u_peak=w_u_peak, w_e_peak=w_e_peak, w_last_out=w_last_out, w_count=w_count)
 
     def domain_check(t, st: TickState, out):
         """Status and failure time after the domain check at time ``t``."""
@@ -100,6 +122,10 @@ def ticks(system: ClosedLoop, cfg: SimConfig) -> Ticks:
             u_peak=jnp.zeros(nu),
             last_out=jnp.full((bands.shape[0], ny), -jnp.inf),
             x_scale=_max_abs(X0.x),
+            w_u_peak=jnp.zeros((nw, nu)),
+            w_e_peak=jnp.zeros((nw, ny)),
+            w_last_out=jnp.full((nw, bands.shape[0], ny), -jnp.inf),
+            w_count=jnp.zeros(nw),
         )
 
     def tick(st: TickState, k) -> TickState:
@@ -107,7 +133,7 @@ def ticks(system: ClosedLoop, cfg: SimConfig) -> Ticks:
         t = cfg.t0 + k * Ts
         out = system.outputs(t, X)
         status, t_fail = domain_check(t, st, out)
-        u_peak, last_out = online(t, st, out, status == OK)
+        metrics = online(t, k, st, out, status == OK)
         if cfg.mode == "sampled":
             field = lambda tau, Z: system.derivatives(tau, Z, out)  # noqa: E731
         else:
@@ -123,7 +149,7 @@ def ticks(system: ClosedLoop, cfg: SimConfig) -> Ticks:
         new_status = jnp.where(ok, code, status)
         t_fail = jnp.where(ok & (new_status != OK), t + Ts, t_fail)
         Xn = _where_tree(new_status == OK, Xn, X)
-        return TickState(Xn, new_status, t_fail, u_peak, last_out, st.x_scale)
+        return TickState(loop=Xn, status=new_status, t_fail=t_fail, x_scale=st.x_scale, **metrics)
 
     def record(st: TickState, k):
         t = cfg.t0 + k * Ts
@@ -135,8 +161,8 @@ def ticks(system: ClosedLoop, cfg: SimConfig) -> Ticks:
         t_end = cfg.t0 + cfg.n_ticks * Ts
         out = system.outputs(t_end, st.loop)
         status, t_fail = domain_check(t_end, st, out)
-        u_peak, last_out = online(t_end, st, out, status == OK)
-        return TickState(st.loop, status, t_fail, u_peak, last_out, st.x_scale)
+        metrics = online(t_end, cfg.n_ticks, st, out, status == OK)
+        return TickState(loop=st.loop, status=status, t_fail=t_fail, x_scale=st.x_scale, **metrics)
 
     return Ticks(init, tick, record, close)
 
@@ -153,6 +179,40 @@ def settling(last_out, status, cfg: SimConfig, xp=jnp):
     return xp.where(failed, xp.nan, out)
 
 
+def window_bounds(cfg: SimConfig) -> tuple[np.ndarray, np.ndarray]:
+    """``(lo, hi)``, each ``(n_windows,)``: window ``w`` holds the ticks ``lo[w] <= k < hi[w]``
+    (:func:`~timebound.sim.config.window_ticks`)."""
+    pairs = [window_ticks(w, cfg.t0, cfg.tick, cfg.n_ticks) for w in cfg.windows]
+    lo = np.asarray([p[0] for p in pairs], dtype=np.int64).reshape(-1)
+    hi = np.asarray([p[1] for p in pairs], dtype=np.int64).reshape(-1)
+    return lo, hi
+
+
+def windowed(final: TickState, cfg: SimConfig, xp=jnp) -> dict:
+    """The windowed metrics of a run (or a batch, with leading axes) from its final state:
+    ``u_peak`` ``(..., n_windows, nu)``, ``e_peak`` ``(..., n_windows, n_pos)`` and
+    ``settling`` ``(..., n_windows, n_bands, n_pos)``. The settling time in a window is the
+    tick after the last one in the window with ``|e_i| > band``, the window's first tick if
+    there is none, and ``inf`` if ``|e_i| > band`` at its last tick. Every value of a
+    window whose ticks were not all counted (the run failed before its end) or that holds no
+    tick is NaN, and so is every windowed settling time of a failed run, as for
+    ``settling_online``."""
+    lo, hi = window_bounds(cfg)
+    Ts = cfg.tick
+    complete = (xp.asarray(final.w_count) == (hi - lo).astype(float)) & (hi > lo)  # (..., nw)
+    t_first = cfg.t0 + lo * Ts
+    t_last = cfg.t0 + (hi - 1) * Ts
+    lw = xp.asarray(final.w_last_out)
+    s = xp.where(lw > (t_last - 0.5 * Ts)[:, None, None], xp.inf, xp.where(lw == -xp.inf, t_first[:, None, None], lw + Ts))
+    failed = xp.asarray(final.status) != int(Status.OK)
+    bad_s = failed[..., None, None, None] | ~complete[..., :, None, None]
+    return {
+        "u_peak": xp.where(complete[..., None], final.w_u_peak, xp.nan),
+        "e_peak": xp.where(complete[..., None], final.w_e_peak, xp.nan),
+        "settling": xp.where(bad_s, xp.nan, s),
+    }
+
+
 def raw_result(final: TickState, time, records, cfg: SimConfig, xp=jnp) -> dict:
     """The raw dict of a run (or, with leading batch axes, of a batch) from its final
     :class:`TickState`, the saved tick times and the saved records."""
@@ -163,5 +223,6 @@ def raw_result(final: TickState, time, records, cfg: SimConfig, xp=jnp) -> dict:
         "t_fail": final.t_fail,
         "u_peak": final.u_peak,
         "settling_online": settling(final.last_out, final.status, cfg, xp),
+        "windowed": windowed(final, cfg, xp),
         "final_state": final.loop,
     }

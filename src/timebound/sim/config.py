@@ -43,6 +43,23 @@ def _int(field, value) -> int:
     return int(value)
 
 
+def window_ticks(window: tuple[float, float], t0: float, tick: float, n_ticks: int) -> tuple[int, int]:
+    """The ticks ``k`` (time ``t0 + k*tick``, ``0 <= k <= n_ticks``) of the half-open window
+    ``t_start <= t < t_end``, as ``range(lo, hi)``; a tick within ``1e-9`` ticks of a
+    boundary counts as on it, and ``t_end = inf`` includes the final tick ``n_ticks``."""
+    a, b = window
+    eps = 1e-9
+
+    def first_at_or_after(t: float) -> int:
+        if t == -math.inf:
+            return 0
+        if t == math.inf:
+            return n_ticks + 1
+        return min(max(math.ceil((t - t0) / tick - eps), 0), n_ticks + 1)
+
+    return first_at_or_after(a), first_at_or_after(b)
+
+
 @dataclasses.dataclass(frozen=True)
 class SimConfig:
     """Fixed-step simulation settings.
@@ -63,6 +80,13 @@ class SimConfig:
       times larger than anything the run started from or was asked to follow). The
       relative rule reads the output, not the velocities, so the large but finite
       velocity transients of fast finite/fixed/predefined-time laws are not divergence.
+    * ``windows``: time windows ``(t_start, t_end)``, half-open ``t_start <= t < t_end``
+      (``t_end = inf`` includes the final time; ``t_start = -inf`` starts at ``t0``), over
+      which the peaks ``max |u_j|`` and ``max |e_i|`` and the settling time in each band are
+      tracked at every tick, like the whole-run online metrics, whatever ``save_every`` is
+      (:attr:`~timebound.sim.Result.windowed`). A tick within ``1e-9`` ticks of a boundary
+      counts as on it; the metrics of a window that holds no tick of the run (one past
+      ``t1``, say, when a shorter ``t1`` is asked for) are NaN.
     * ``max_ticks`` / ``max_saved``: caps on the number of ticks and of saved points; a
       configuration beyond them is refused with the memory it would take.
 
@@ -79,6 +103,7 @@ class SimConfig:
     divergence_threshold: float = 1e8
     divergence_factor: float | None = 100.0
     bands: tuple[float, ...] = ()
+    windows: tuple[tuple[float, float], ...] = ()
     max_ticks: int = MAX_TICKS
     max_saved: int = MAX_SAVED
 
@@ -145,6 +170,26 @@ class SimConfig:
         if any(not b > 0 for b in bands):
             _bad("bands", self.bands, "every band must be > 0")
         put("bands", bands)
+        put("windows", self._check_windows())
+
+    def _check_windows(self) -> tuple[tuple[float, float], ...]:
+        try:
+            windows = tuple(tuple(w) for w in self.windows)
+        except TypeError:
+            _bad("windows", self.windows, "must be a sequence of (t_start, t_end) pairs")
+        out = []
+        for i, w in enumerate(windows):
+            if len(w) != 2:
+                _bad(f"windows[{i}]", w, "must be a pair (t_start, t_end)")
+            a, b = w
+            for name, v in (("t_start", a), ("t_end", b)):
+                if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real) or math.isnan(float(v)):
+                    _bad(f"windows[{i}]", w, f"{name} must be a real number (not NaN; -inf/inf allowed)")
+            a, b = float(a), float(b)
+            if not a < b or a == math.inf or b == -math.inf:
+                _bad(f"windows[{i}]", w, "must have t_start < t_end")
+            out.append((a, b))
+        return tuple(out)
 
     @property
     def tick(self) -> float:

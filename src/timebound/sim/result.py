@@ -64,6 +64,9 @@ class Result:
     ``u_peak`` is the exact peak ``|u|`` over every tick (up to the failure), and
     ``settling_online[b]`` the settling time in ``config.bands[b]`` at tick resolution,
     whatever the saving decimation; NaN for a failed run (it never counts as settled).
+    ``windowed`` holds the same metrics over each window of ``config.windows``, also at
+    every tick (``u_peak`` ``(n_windows, nu)``, ``e_peak`` ``(n_windows, n_pos)``,
+    ``settling`` ``(n_windows, n_bands, n_pos)``); :meth:`in_window` reads one window.
     """
 
     def __init__(
@@ -78,6 +81,7 @@ class Result:
         settling_online: np.ndarray | None = None,
         attrs: dict[str, Any] | None = None,
         name: str = "run",
+        windowed: dict[str, np.ndarray] | None = None,
     ):
         self.time = np.asarray(time)
         self.signals = {k: np.asarray(v) for k, v in signals.items()}
@@ -88,6 +92,13 @@ class Result:
         self.settling_online = None if settling_online is None else np.asarray(settling_online)
         self.attrs = dict(attrs or {})
         self.name = name
+        self.windowed = None if windowed is None else {k: np.asarray(v) for k, v in windowed.items()}
+
+    def in_window(self, t_start: float, t_end: float) -> dict[str, np.ndarray]:
+        """The every-tick metrics of the window ``(t_start, t_end)`` of ``config.windows``
+        (``t_start <= t < t_end``): ``{"u_peak": (nu,), "e_peak": (n_pos,), "settling":
+        (n_bands, n_pos)}``. Raises ``KeyError`` naming the configured windows otherwise."""
+        return _in_window(self.windowed, self.attrs, t_start, t_end)
 
     @classmethod
     def from_raw(cls, raw: dict, system, config, *, seed=None, name="run") -> Result:
@@ -108,6 +119,7 @@ class Result:
             settling_online=raw["settling_online"],
             attrs=attrs,
             name=name,
+            windowed=raw.get("windowed"),
         )
 
     def __getitem__(self, name: str) -> np.ndarray:
@@ -152,6 +164,8 @@ class Result:
         if self.settling_online is not None:
             # inf (never settled) as -1, NaN (a failed run) as NaN
             attrs["settling_online"] = json.dumps(np.where(np.isinf(self.settling_online), -1.0, self.settling_online).tolist())
+        if self.windowed is not None:
+            attrs["windowed"] = json.dumps({k: v.tolist() for k, v in self.windowed.items()})  # NaN/inf as JSON's NaN/Infinity
         attrs = {k: (json.dumps(v) if isinstance(v, (list, dict)) else v) for k, v in attrs.items()}
         coords = {"time": ("time", self.time, {"units": "s"})}
         if n_pos is not None:
@@ -170,9 +184,11 @@ class Result:
         if so is not None:
             so = np.asarray(json.loads(so), dtype=float)
             so = np.where(so < 0, np.inf, so)
+        wd = attrs.pop("windowed", None)
+        wd = None if wd is None else {k: np.asarray(v, dtype=float) for k, v in json.loads(wd).items()}
         signals = {k: ds[k].values for k in ds.data_vars}
         units = {k: ds[k].attrs.get("units", "") for k in ds.data_vars}
-        return cls(ds["time"].values, signals, units, status, t_fail=t_fail, u_peak=u_peak, settling_online=so, attrs=attrs, name=name)
+        return cls(ds["time"].values, signals, units, status, t_fail=t_fail, u_peak=u_peak, settling_online=so, attrs=attrs, name=name, windowed=wd)
 
     def save(self, path) -> Path:
         """Write NetCDF (h5netcdf) atomically: a reader never sees a partial file."""
@@ -263,10 +279,20 @@ def _finish_figure(fig, axes, title):
     return fig
 
 
+def _in_window(windowed, attrs, t_start, t_end):
+    """Window ``(t_start, t_end)`` of ``windowed`` (leading run axes kept)."""
+    windows = [tuple(w) for w in json.loads(attrs["config"]).get("windows", ())] if "config" in attrs else []
+    for w, (a, b) in enumerate(windows):
+        if windowed is not None and np.isclose(a, t_start, rtol=1e-12, atol=0) and np.isclose(b, t_end, rtol=1e-12, atol=0):
+            trailing = {"u_peak": 1, "e_peak": 1, "settling": 2}
+            return {k: np.take(v, w, axis=v.ndim - 1 - trailing[k]) for k, v in windowed.items()}
+    raise KeyError(f"no window ({t_start!r}, {t_end!r}) in config.windows={windows}; add it to SimConfig.windows")
+
+
 class BatchResult:
     """``B`` runs: signals of shape ``(B, T, ...)``, one status and one seed per run."""
 
-    def __init__(self, time, signals, units, status, *, t_fail, u_peak, settling_online, attrs, seeds=None, name="batch"):
+    def __init__(self, time, signals, units, status, *, t_fail, u_peak, settling_online, attrs, seeds=None, name="batch", windowed=None):
         self.time = np.asarray(time)
         self.signals = {k: np.asarray(v) for k, v in signals.items()}
         self.units = units
@@ -277,6 +303,8 @@ class BatchResult:
         self.attrs = attrs
         self.seeds = None if seeds is None else np.asarray(seeds)
         self.name = name
+        #: per-window every-tick metrics, as :attr:`Result.windowed` with a leading run axis
+        self.windowed = None if windowed is None else {k: np.asarray(v) for k, v in windowed.items()}
 
     @classmethod
     def from_raw(cls, raw, system, config, *, seeds=None, name="batch") -> BatchResult:
@@ -297,10 +325,15 @@ class BatchResult:
             attrs=attrs,
             seeds=seeds,
             name=name,
+            windowed=raw.get("windowed"),
         )
 
     def __len__(self) -> int:
         return int(self.status.shape[0])
+
+    def in_window(self, t_start: float, t_end: float) -> dict[str, np.ndarray]:
+        """:meth:`Result.in_window` for every run (a leading run axis)."""
+        return _in_window(self.windowed, self.attrs, t_start, t_end)
 
     @property
     def status_names(self) -> list[str]:
@@ -320,6 +353,7 @@ class BatchResult:
             settling_online=self.settling_online[i],
             attrs=attrs,
             name=f"{self.name}[{i}]",
+            windowed=None if self.windowed is None else {k: v[i] for k, v in self.windowed.items()},
         )
 
     def summary(self):
