@@ -19,7 +19,8 @@ EXIT_CODES_HELP = """exit codes:
   0  done; every run ok, every claim and bound as expected
   1  done, but a run failed (diverged, non-finite, left its domain), a claim expected to
      hold failed, or a bound was violated by a counterexample
-  2  bad command line or bad input (scenario file, campaign, paper id); nothing computed
+  2  bad command line or bad input (scenario file, campaign, paper id), or saved signals
+     larger than the memory limit ($TIMEBOUND_MAX_OUTPUT_BYTES); nothing computed
   3  the output location cannot be written (checked before any computing: read-only
      folder, a parent that is a file, a folder given as a file path), or a write failed
 """
@@ -101,7 +102,7 @@ def _cmd_blocks(args) -> int:
 
 def _cmd_simulate(args) -> int:
     from .scenarios import ScenarioError, load_scenario
-    from .sim import simulate
+    from .sim import OutputTooLarge, simulate
 
     try:
         scen = load_scenario(args.scenario)
@@ -114,7 +115,11 @@ def _cmd_simulate(args) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     check_output_file(args.out)
-    res = simulate(system, x0, cfg, name=scen.id)
+    try:
+        res = simulate(system, x0, cfg, name=scen.id)
+    except OutputTooLarge as exc:  # refused before any computing
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     path = res.save(Path(args.out))
     print(f"{scen.id}: status={res.status}, peak |u|={res.u_peak.tolist()}; wrote {path}")
     return 0 if res.ok else 1

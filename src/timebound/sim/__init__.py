@@ -1,6 +1,7 @@
 """Closed-loop simulation: assembly, fixed-step integrators, sampled-data scan, results."""
 
 from ._leaves import TracedFloatError
+from ._memory import OutputTooLarge
 from ._status import STATUS_NAMES, Status
 from .closed_loop import ClosedLoop, LoopOutputs, LoopShapeError, LoopState
 from .config import SimConfig
@@ -14,6 +15,7 @@ __all__ = [
     "LoopShapeError",
     "LoopState",
     "TracedFloatError",
+    "OutputTooLarge",
     "SimConfig",
     "STEPPERS",
     "euler_step",

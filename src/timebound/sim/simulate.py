@@ -24,6 +24,7 @@ from .. import _config  # noqa: F401
 from .. import _progress
 from . import native
 from ._leaves import TRACER_ERRORS, dynamic_floats, traced_float_error
+from ._memory import SignalStore, check_output
 from ._status import STATUS_NAMES
 from ._tick import raw_result, ticks
 from .closed_loop import ClosedLoop
@@ -125,6 +126,7 @@ def simulate(
     seed: int | None = None,
     name: str = "run",
     backend: str = "auto",
+    max_output_bytes: int | None = None,
 ) -> Result:
     """Simulate one closed loop from ``x0``. Never raises on divergence: the result's
     ``status`` says ``ok``, ``non_finite``, ``diverged`` or ``left_domain`` (see
@@ -142,11 +144,17 @@ def simulate(
     second call with only a gain value changed neither retraces nor recompiles. A float the
     block's code needs as a concrete number raises
     :class:`~timebound.sim.TracedFloatError` naming the field (declare it
-    ``eqx.field(static=True)``)."""
+    ``eqx.field(static=True)``).
+
+    ``max_output_bytes``: the limit on the saved signals (see
+    :func:`timebound.sim._memory.output_limit`; default ``$TIMEBOUND_MAX_OUTPUT_BYTES`` or
+    half of this machine's memory): a run whose signals would exceed it is refused with
+    :class:`~timebound.sim.OutputTooLarge` before anything is computed."""
     x0 = _check_x0(system, x0, batched=False)
     user_system, system = system, dynamic_floats(system)
     with _float_fields_named(user_system, x0, config):
         _check_loop(system, config)
+        check_output(system, config, 1, max_output_bytes=max_output_bytes, what="simulate")
         prog, reason = _native_program(system, config, backend, batch=False)
         if prog is None:
             raw = jax.device_get(_run_jit(system, x0, config))
@@ -175,6 +183,8 @@ def simulate_batch(
     name: str = "batch",
     backend: str = "auto",
     progress: bool | None = None,
+    out=None,
+    max_output_bytes: int | None = None,
 ) -> BatchResult:
     """Simulate ``B`` runs as one compiled, vmapped computation.
 
@@ -194,6 +204,15 @@ def simulate_batch(
     per chunk (``chunk_size``) or, on the native backend, per slice of runs; an unchunked
     XLA batch is one computation (a spinner with the elapsed time). Results do not depend
     on it.
+
+    Memory: the saved signals' size is known before anything runs. Held in memory, they
+    must fit under ``max_output_bytes`` (:func:`simulate`), or the batch is refused with
+    :class:`~timebound.sim.OutputTooLarge`. With ``out`` (a folder) the batch runs in
+    chunks (``chunk_size``, default the largest that fits under the limit; on the native
+    backend too) and streams each chunk's signals into ``out/<signal>.npy`` (``time.npy``,
+    an index ``signals.json``), so only one chunk is held at a time; the result's signals
+    are read-only memory maps of those files. The folder must be writable and the disk
+    must hold the whole output, both checked before any computing.
     """
     x0s = _check_x0(system, x0s, batched=True)
     B = x0s.shape[0]
@@ -202,7 +221,7 @@ def simulate_batch(
         progress = None if B * config.n_ticks * config.substeps >= LONG_BATCH_STEPS else False
     with _progress.job(f"{name}: {B} runs", total=B, enabled=progress) as line:
         with _float_fields_named(_take(user_system, 0) if vary_system else user_system, x0s[0], config):
-            raw, prog, reason = _batch_raw(system, x0s, config, vary_system, chunk_size, backend, line)
+            raw, prog, reason = _batch_raw(system, x0s, config, vary_system, chunk_size, backend, line, out, max_output_bytes)
     res = BatchResult.from_raw(raw, user_system, config, seeds=seeds, name=name)
     res.attrs["backend"] = "xla" if prog is None else "native"
     res.attrs["backend_reason"] = reason
@@ -224,15 +243,19 @@ def _concat_raw(parts):
     return jax.tree.map(lambda *a: np.concatenate(a, axis=0), *parts)
 
 
-def _batch_raw(system, x0s, config: SimConfig, vary_system: bool, chunk_size, backend: str, line: _progress.Job):
+def _batch_raw(system, x0s, config: SimConfig, vary_system: bool, chunk_size, backend: str, line: _progress.Job, out=None,
+               max_output_bytes=None):
     B = x0s.shape[0]
     if vary_system:
         sizes = {leaf.shape[0] for leaf in jax.tree.leaves(eqx.filter(system, eqx.is_array)) if leaf.ndim > 0}
         if sizes != {B}:
             raise ValueError(f"vary_system=True: every array leaf needs leading axis {B}, found sizes {sorted(sizes)}")
     _check_loop(_take(system, 0) if vary_system else system, config)
+    chunk = check_output(_take(system, 0) if vary_system else system, config, B, max_output_bytes=max_output_bytes, out=out, chunk_size=chunk_size)
     prog, reason = _native_program(system, config, backend, batch=True, vary_system=vary_system)
-    if prog is not None:
+    if out is not None:
+        raw = _run_streamed(system, x0s, config, vary_system, prog, chunk, SignalStore(out, B), line)
+    elif prog is not None:
         slices = _native_slices(B) if line.shown else [np.arange(B)]
         parts = []
         for idx in slices:
@@ -254,6 +277,31 @@ def _batch_raw(system, x0s, config: SimConfig, vary_system: bool, chunk_size, ba
             line.advance(n_keep)
         raw = _concat_raw(parts)
     return raw, prog, reason
+
+
+def _run_streamed(system, x0s, config: SimConfig, vary_system: bool, prog, chunk: int, store: SignalStore, line: _progress.Job) -> dict:
+    """A batch in chunks of ``chunk`` runs, each chunk's signals written to ``store`` as it
+    comes (the XLA chunks are padded by wrapping to one compiled shape)."""
+    B = x0s.shape[0]
+    parts, time = [], None
+    for start in range(0, B, chunk):
+        n_keep = min(chunk, B - start)
+        if prog is not None:
+            idx = np.arange(start, start + n_keep)
+            sub = _take(system, idx) if vary_system else system
+            part = prog.run_batch(sub, np.asarray(x0s)[idx], vary_system=vary_system)
+        else:
+            idx = np.arange(start, start + chunk) % B
+            sub = _take(system, idx) if vary_system else system
+            part = jax.device_get(_run_batch(sub, x0s[idx], config, vary_system))
+        part = jax.tree.map(lambda a: np.asarray(a)[:n_keep], part)
+        store.write(start, part.pop("signals"))
+        time = part["time"][0]
+        parts.append(part)
+        line.advance(n_keep)
+    raw = _concat_raw(parts)
+    raw["signals"] = store.close(time)
+    return raw
 
 
 def _take(system, idx):
