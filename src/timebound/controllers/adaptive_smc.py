@@ -67,8 +67,8 @@ def fixed_time_smc_exponents(n: int, gamma_n: float, eta_n: float, gamma_order: 
     """
     if not (0 < gamma_n < 1):
         raise ValueError(f"gamma_n={gamma_n!r}: must satisfy 0 < gamma_n < 1")
-    if not eta_n > 1:
-        raise ValueError(f"eta_n={eta_n!r}: must be > 1")
+    if not (eta_n > 1 and np.isfinite(eta_n)):
+        raise ValueError(f"eta_n={eta_n!r}: must be a finite number > 1")
     gamma = homogeneous_exponents(n, gamma_n)
     eta = homogeneous_exponents(n, eta_n)
     if gamma_order == "printed_reverse":
@@ -133,6 +133,8 @@ class AdaptiveFixedTimeSMC(AbstractController):
         for name, gains, may_vanish in (("k", k, False), ("K", K, True)):
             if gains.shape != (n,):
                 raise ValueError(f"{name}={gains.tolist()!r}: need {n} gains for a chain of order {n}")
+            if not np.all(np.isfinite(gains)):
+                raise ValueError(f"{name}={gains.tolist()!r}: every gain must be finite")
             if may_vanish and np.all(gains == 0):
                 continue
             if not is_hurwitz_polynomial([1.0, *gains[::-1]]):
@@ -149,8 +151,8 @@ class AdaptiveFixedTimeSMC(AbstractController):
         self.gamma, self.eta_exp = jnp.asarray(gamma), jnp.asarray(eta)
         self.eta_s = _scalar("eta_s", eta_s)
         self.beta = _scalar("beta", beta)
-        if not float(phi_hat0) >= 0:
-            raise ValueError(f"phi_hat0={phi_hat0!r}: must be >= 0")
+        if not (float(phi_hat0) >= 0 and np.isfinite(float(phi_hat0))):
+            raise ValueError(f"phi_hat0={phi_hat0!r}: must be a finite number >= 0")
         self.phi_hat0 = jnp.asarray(float(phi_hat0))
         self.s_source = s_source
         self.oracle = oracle

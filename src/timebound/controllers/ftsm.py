@@ -118,8 +118,8 @@ class IntegralFTSM(AbstractController):
         self.p_low = _exponent(name, "p_low", p_low, 0.0, 1.0)
         self.k3 = _gain(name, "k3", k3, n, allow_zero=True)
         self.k4 = _gain(name, "k4", k4, n, allow_zero=True)
-        if not float(lambda3) > 0:
-            raise ValueError(f"{name}.lambda3={lambda3!r}: the tanh slope must be > 0")
+        if not (float(lambda3) > 0 and np.isfinite(float(lambda3))):
+            raise ValueError(f"{name}.lambda3={lambda3!r}: the tanh slope must be a finite number > 0")
         self.lambda3 = jnp.asarray(float(lambda3))
         if initial_surface is None:
             self.initial_surface = None
@@ -280,10 +280,10 @@ class ReferenceFTSM30(AbstractController):
         self.k4 = _gain(name, "k4", k4, n, allow_zero=True)
         if switching not in ("sign", "tanh"):
             raise ValueError(f"{name}.switching={switching!r}: must be 'sign' or 'tanh'")
-        if not float(lambda3) > 0:
-            raise ValueError(f"{name}.lambda3={lambda3!r}: the tanh slope must be > 0")
-        if not float(e1_floor) > 0:
-            raise ValueError(f"{name}.e1_floor={e1_floor!r}: must be > 0")
+        if not (float(lambda3) > 0 and np.isfinite(float(lambda3))):
+            raise ValueError(f"{name}.lambda3={lambda3!r}: the tanh slope must be a finite number > 0")
+        if not (float(e1_floor) > 0 and np.isfinite(float(e1_floor))):
+            raise ValueError(f"{name}.e1_floor={e1_floor!r}: must be a finite number > 0")
         self.lambda3 = jnp.asarray(float(lambda3))
         self.e1_floor = jnp.asarray(float(e1_floor))
         self.switching = switching

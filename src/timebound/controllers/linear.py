@@ -6,11 +6,17 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from .._validate import check_value
 from ..plants.manipulator import AbstractManipulator
 from .base import AbstractController
 
 
-def _vec(v) -> Array:
+def _vec(v, owner: str = "", field: str = "") -> Array:
+    """``v`` as a 1-d float array; with ``field``, every entry must be finite (a traced value
+    passes unchecked). The sign is free: a wrong-sign gain is a run that diverges, not a
+    construction error."""
+    if field:
+        check_value(owner, field, v, "finite")
     return jnp.atleast_1d(jnp.asarray(v, dtype=float))
 
 
@@ -23,7 +29,7 @@ class PD(AbstractController):
     feedforward: bool = eqx.field(static=True, default=True)
 
     def __init__(self, kp, kd, feedforward: bool = True):
-        self.kp, self.kd, self.feedforward = _vec(kp), _vec(kd), feedforward
+        self.kp, self.kd, self.feedforward = _vec(kp, "PD", "kp"), _vec(kd, "PD", "kd"), feedforward
 
     def control(self, t, s, y, ref, d_hat):
         n = ref.shape[1]
@@ -41,7 +47,7 @@ class ComputedTorquePD(AbstractController):
     kd: Float[Array, " n"]
 
     def __init__(self, model: AbstractManipulator, kp, kd):
-        self.model, self.kp, self.kd = model, _vec(kp), _vec(kd)
+        self.model, self.kp, self.kd = model, _vec(kp, "ComputedTorquePD", "kp"), _vec(kd, "ComputedTorquePD", "kd")
 
     def control(self, t, s, y, ref, d_hat):
         n = self.model.n_joints

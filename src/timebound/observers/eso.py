@@ -99,7 +99,8 @@ def inverse_inertia_bounds(
     return float(1.0 / lam_max_M), float(1.0 / lam_min_M)
 
 
-def check_eso_gains(name: str, k1: float, k2: float, k3: float, lambda_M: float, *, strict: bool) -> None:
+def check_eso_gains(name: str, k1: float, k2: float, k3: float, lambda_M: float, *, strict: bool,
+                    fields: tuple[str, str, str] = ("k1", "k2", "k3")) -> None:
     """docs/papers/gao2021.md (C2), eq. (7): ``k1 k2 > k3 lambda_M`` with ``k_i > 0``.
 
     Non-positive gains always raise ``ValueError``. A violated product condition warns
@@ -108,9 +109,9 @@ def check_eso_gains(name: str, k1: float, k2: float, k3: float, lambda_M: float,
     every frozen ``q`` (Routh–Hurwitz); it does not by itself cover a time-varying
     ``q(t)`` (docs/papers/gao2021.md review note R3).
     """
-    for i, k in enumerate((k1, k2, k3), start=1):
+    for field, k in zip(fields, (k1, k2, k3)):
         if not (np.isfinite(k) and k > 0):
-            raise ValueError(f"{name}.k{i}={k!r}: every observer gain must be a finite number > 0")
+            raise ValueError(f"{name}.{field}={k!r}: every observer gain must be a finite number > 0")
     if not k1 * k2 > k3 * lambda_M:
         msg = (
             f"{name}: gain condition C2 violated: k1*k2 = {k1 * k2:.6g} must exceed "
@@ -204,7 +205,7 @@ class LinearESO(AbstractManipulatorESO):
         n = model.n_joints
         self.model = model
         lam = inverse_inertia_bounds(model)[1] if lambda_M is None else float(lambda_M)
-        check_eso_gains("LinearESO", float(l1), float(l2), float(l3), lam, strict=strict)
+        check_eso_gains("LinearESO", float(l1), float(l2), float(l3), lam, strict=strict, fields=("l1", "l2", "l3"))
         self.lambda_M = lam
         self.l1, self.l2, self.l3 = (jnp.asarray(v, dtype=float) for v in (l1, l2, l3))
         self.init_offset = initial_offset(init_offset, n)

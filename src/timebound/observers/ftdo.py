@@ -99,18 +99,20 @@ class FTDO(AbstractObserver):
         for name, a in (("mu1", self.mu1), ("mu2", self.mu2), ("mu3", self.mu3), ("mu4", self.mu4)):
             if a.shape[0] not in (1, n):
                 raise ValueError(f"FTDO.{name} has {a.shape[0]} entries: must be 1 or n_joints={n}")
-        if not float(lambda1) > 1:
-            raise ValueError(f"FTDO.lambda1={lambda1!r}: must be > 1 (the high-power exponent)")
+        if not (float(lambda1) > 1 and np.isfinite(float(lambda1))):
+            raise ValueError(f"FTDO.lambda1={lambda1!r}: must be a finite number > 1 (the high-power exponent)")
         if not 0 < float(lambda2) < 1:
             raise ValueError(f"FTDO.lambda2={lambda2!r}: must satisfy 0 < lambda2 < 1 (the low-power exponent)")
         if switching not in ("tanh", "sign"):
             raise ValueError(f"FTDO.switching={switching!r}: must be 'tanh' or 'sign'")
-        if switching == "tanh" and not float(lambda3) > 0:
-            raise ValueError(f"FTDO.lambda3={lambda3!r}: the tanh slope must be > 0")
+        if switching == "tanh" and not (float(lambda3) > 0 and np.isfinite(float(lambda3))):
+            raise ValueError(f"FTDO.lambda3={lambda3!r}: the tanh slope must be a finite number > 0")
         self.lambda1 = jnp.asarray(float(lambda1))
         self.lambda2 = jnp.asarray(float(lambda2))
         self.lambda3 = jnp.asarray(float(lambda3))
         xi0 = np.zeros(n) if initial_error is None else np.broadcast_to(np.asarray(initial_error, dtype=float), (n,))
+        if not np.all(np.isfinite(xi0)):
+            raise ValueError(f"FTDO.initial_error={xi0.tolist()!r}: must be finite")
         self.initial_error = jnp.asarray(xi0)
         self.switching = switching
 

@@ -106,6 +106,8 @@ class SlidingAuxiliary(eqx.Module):
         c = np.atleast_1d(np.asarray(c, dtype=float))
         if c.shape != (n - 1,):
             raise ValueError(f"c={c.tolist()!r}: need {n - 1} coefficients c_1..c_(n-1) for a chain of order {n}")
+        if not np.all(np.isfinite(c)):
+            raise ValueError(f"c={c.tolist()!r}: every coefficient must be finite")
         if n > 1:
             from ..math import is_hurwitz_polynomial
 

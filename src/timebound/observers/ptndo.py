@@ -40,6 +40,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from .._validate import check_value
 from ..guarantee import Guarantee, GuaranteeContext, Hypothesis
 from ..math import sig
 from ..plants.manipulator import AbstractManipulator
@@ -81,6 +82,9 @@ class PTNDO(AbstractObserver):
             raise ValueError(f"PTNDO.b_min={b_min!r}: must satisfy 0 < b_min <= 1 (lower bound of the input-gain ratio)")
         if variant not in ("layer", "sign"):
             raise ValueError(f"PTNDO.variant={variant!r}: must be 'layer' or 'sign'")
+        check_value("PTNDO", "K_o", K_o, "nonnegative")
+        check_value("PTNDO", "eps_o", eps_o, "finite")
+        check_value("PTNDO", "sigma0", sigma0, "finite")
         K = _vec(K_o, n, "K_o")
         if not bool(jnp.all(K >= 0)):
             raise ValueError(f"PTNDO.K_o={K_o!r}: must be >= 0")
