@@ -81,3 +81,45 @@ def test_every_observer_takes_the_choice_in_its_constructor():
     for name in ("LinearESO", "FTDO", "FTSMDO", "FxTESDO", "PTNDO", "URED"):
         params = inspect.signature(getattr(observers, name).__init__).parameters
         assert params["input"].default == "commanded" and params["input"].kind is inspect.Parameter.KEYWORD_ONLY, name
+
+
+# the same choice from a scenario file: `[observer] params.input`, for every packaged observer type
+_FILES = {  # observer type -> a packaged file that uses it (linear_eso and ured: a gao2021 / auv2019 case)
+    "ftdo": ("wang2024/tracking", None),
+    "fxtesdo": ("gao2021/s4_fxtesdo", None),
+    "fxtesdo_manipulator": ("panda/fxtidtc_fxtesdo", None),
+    "ftsmdo": ("auv2019/deadzone", None),
+    "ured": ("auv2019/deadzone", "compared_x001"),
+    "ptndo": ("ptsmc2025/example_a", None),
+}
+
+
+def test_every_observer_block_type_is_covered():
+    from timebound.scenarios.registry import block_types
+
+    assert set(block_types("observer")) - {"linear_eso"} <= set(_FILES)
+
+
+@pytest.mark.parametrize("block", sorted(_FILES))
+def test_scenario_files_choose_the_observer_input(block):
+    from timebound.scenarios import ScenarioError, load_scenario
+
+    file, case = _FILES[block]
+    scen = load_scenario(file)
+    scen = scen.case(case) if case else scen
+    assert scen.observer.type == block and "input" not in scen.observer.params  # the files keep the default, commanded
+    built = scen.with_overrides({"observer.params.input": "applied"}).build()[0]
+    assert built.observer.input == "applied"
+    with pytest.raises(ScenarioError, match=r"observer\.params\.input.*after"):
+        scen.with_overrides({"observer.params.input": "after"}).build()
+
+
+def test_linear_eso_block_takes_the_input_too():
+    from timebound.scenarios import load_scenario
+
+    data = load_scenario("gao2021/s4_fxtesdo").model_dump()
+    params = dict(data["observer"]["params"])
+    data["observer"] = {"type": "linear_eso", "params": {"model": params["model"], "l1": 30.0, "l2": 300.0, "l3": 1000.0, "input": "applied"}}
+    from timebound.scenarios import parse_scenario
+
+    assert parse_scenario(data).build()[0].observer.input == "applied"

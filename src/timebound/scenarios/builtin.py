@@ -253,6 +253,10 @@ def _noisy(noise: signals.AbstractDisturbance) -> sensors.NoisySensor:
     return sensors.NoisySensor(noise)
 
 
+#: the torque an observer integrates: the controller's ("commanded") or the actuator's output ("applied")
+ObsInput = Literal["commanded", "applied"]
+
+
 # ----------------------------------------------------------------------------- observers
 def _ftdo(
     model: AbstractManipulator,
@@ -265,50 +269,58 @@ def _ftdo(
     lambda3: Num = 5.0,
     switching: Literal["tanh", "sign"] = "tanh",
     initial_error: Vec | None = None,
+    input: ObsInput = "commanded",
 ) -> FTDO:
-    """Finite-time disturbance observer (21) of Wang et al. (2024)."""
+    """Finite-time disturbance observer (21) of Wang et al. (2024). ``input``: the torque the
+    observer integrates, the controller's ``"commanded"`` one or the actuator's ``"applied"``
+    one (after saturation, dead-zone and faults)."""
     return FTDO(model, mu1, mu2, mu3, mu4, ratio(lambda1), ratio(lambda2), ratio(lambda3),
-                switching=switching, initial_error=initial_error)
+                switching=switching, initial_error=initial_error, input=input)
 
 
 def _fxtesdo(model: AbstractManipulator, k1: float, k2: float, k3: float, alpha: float, beta: float,
-             init_offset: list[list[float]] | None = None, lambda_M: float | None = None, strict: bool = False) -> FxTESDO:
-    """Fixed-time extended state disturbance observer (6) of Gao et al. (2021)."""
-    return FxTESDO(model, k1, k2, k3, alpha, beta, init_offset=init_offset, lambda_M=lambda_M, strict=strict)
+             init_offset: list[list[float]] | None = None, lambda_M: float | None = None, strict: bool = False,
+             input: ObsInput = "commanded") -> FxTESDO:
+    """Fixed-time extended state disturbance observer (6) of Gao et al. (2021); ``input`` as for ``ftdo``."""
+    return FxTESDO(model, k1, k2, k3, alpha, beta, init_offset=init_offset, lambda_M=lambda_M, strict=strict, input=input)
 
 
 def _fxtesdo_manipulator(model: AbstractManipulator, k1: float, k2: float, k3: float, alpha: float, beta: float,
-                         lambda_M: float | None = None, strict: bool = True) -> FxTESDO:
-    """FxTESDO (6) for an n-joint arm, with the gain condition checked (``strict``)."""
-    return FxTESDO(model, k1, k2, k3, alpha, beta, lambda_M=lambda_M, strict=strict)
+                         lambda_M: float | None = None, strict: bool = True, input: ObsInput = "commanded") -> FxTESDO:
+    """FxTESDO (6) for an n-joint arm, with the gain condition checked (``strict``); ``input`` as for ``ftdo``."""
+    return FxTESDO(model, k1, k2, k3, alpha, beta, lambda_M=lambda_M, strict=strict, input=input)
 
 
 def _linear_eso(model: AbstractManipulator, l1: float, l2: float, l3: float, init_offset: list[list[float]] | None = None,
-                lambda_M: float | None = None, strict: bool = False) -> LinearESO:
-    """Linear extended state observer (Han), the baseline of Gao et al. (2021)."""
-    return LinearESO(model, l1, l2, l3, init_offset=init_offset, lambda_M=lambda_M, strict=strict)
+                lambda_M: float | None = None, strict: bool = False, input: ObsInput = "commanded") -> LinearESO:
+    """Linear extended state observer (Han), the baseline of Gao et al. (2021); ``input`` as for ``ftdo``."""
+    return LinearESO(model, l1, l2, l3, init_offset=init_offset, lambda_M=lambda_M, strict=strict, input=input)
 
 
 def _ftsmdo(
     model: AbstractPlant, c: list[float], phi1: float, phi2: float, eta: float, p: float, m: float = 1.0,
     initial: Literal["sigma_zero", "Z_zero"] = "sigma_zero", reference: AbstractReference | None = None,
+    input: ObsInput = "commanded",
 ) -> FTSMDO:
-    """Finite-time sliding-mode disturbance observer of auv2019 (Lemma 3)."""
-    return FTSMDO(SlidingAuxiliary(c, LumpedChainModel(model, m), reference, initial), phi1, phi2, eta, p)
+    """Finite-time sliding-mode disturbance observer of auv2019 (Lemma 3); ``input`` as for ``ftdo``."""
+    return FTSMDO(SlidingAuxiliary(c, LumpedChainModel(model, m), reference, initial), phi1, phi2, eta, p, input=input)
 
 
 def _ured(
     model: AbstractPlant, c: list[float], k1: float, k2: float, mu1: float = 1.0, mu2: float = 1.0, m: float = 1.0,
     initial: Literal["sigma_zero", "Z_zero"] = "sigma_zero", reference: AbstractReference | None = None,
+    input: ObsInput = "commanded",
 ) -> URED:
-    """Uniform robust exact differentiator as a disturbance observer (docs/papers/auv2019.md §10)."""
-    return URED(SlidingAuxiliary(c, LumpedChainModel(model, m), reference, initial), k1, k2, mu1, mu2)
+    """Uniform robust exact differentiator as a disturbance observer (docs/papers/auv2019.md §10);
+    ``input`` as for ``ftdo``."""
+    return URED(SlidingAuxiliary(c, LumpedChainModel(model, m), reference, initial), k1, k2, mu1, mu2, input=input)
 
 
 def _ptndo(model: AbstractManipulator, T_o: Seconds, p_o: float = 0.5, K_o: Vec = 30.0, eps_o: Vec = 2e-3,
-           variant: Literal["layer", "sign"] = "layer", b_min: float = 1.0, sigma0: Vec = 0.0) -> PTNDO:
-    """Predefined-time nonlinear disturbance observer, ptsmc2025."""
-    return PTNDO(model, T_o, p_o, K_o, eps_o, variant=variant, b_min=b_min, sigma0=sigma0)
+           variant: Literal["layer", "sign"] = "layer", b_min: float = 1.0, sigma0: Vec = 0.0,
+           input: ObsInput = "commanded") -> PTNDO:
+    """Predefined-time nonlinear disturbance observer, ptsmc2025; ``input`` as for ``ftdo``."""
+    return PTNDO(model, T_o, p_o, K_o, eps_o, variant=variant, b_min=b_min, sigma0=sigma0, input=input)
 
 
 # ----------------------------------------------------------------------------- controllers
