@@ -191,9 +191,9 @@ class Result:
         return cls(ds["time"].values, signals, units, status, t_fail=t_fail, u_peak=u_peak, settling_online=so, attrs=attrs, name=name, windowed=wd)
 
     def save(self, path) -> Path:
-        """Write NetCDF (h5netcdf) atomically: a reader never sees a partial file."""
-        ds = self.to_xarray()
-        return atomic_write(Path(path), lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
+        """Write NetCDF (h5netcdf) atomically: a reader never sees a partial file; a write
+        error (a full disk) is an ``OSError`` (:func:`save_netcdf`)."""
+        return save_netcdf(self.to_xarray(), path)
 
     @classmethod
     def load(cls, path) -> Result:
@@ -225,6 +225,34 @@ class Result:
                     ax.plot(self.time, self.signals["ref"][:, i], "--", color=line.get_color(), lw=1.0, label=f"reference, {names[i]}")
             _finish_panel(ax, key, self.units.get(key, ""))
         return _finish_figure(fig, axes, title)
+
+
+def save_netcdf(ds, path) -> Path:
+    """Write the dataset ``ds`` as NetCDF-4 at ``path``, atomically.
+
+    HDF5 builds the file in memory and Python writes the bytes, so a write that fails (a
+    full disk, a quota) raises a plain ``OSError`` and leaves no file behind. (HDF5 writing
+    a file it could not finish left a broken handle that crashed the process at exit:
+    ``timebound simulate`` onto a full 300 kB tmpfs printed the I/O error, then died with
+    SIGSEGV, 3 of 3 tries.) The in-memory copy costs the file's size in memory once."""
+    import io
+
+    buf = io.BytesIO()
+    ds.to_netcdf(buf, engine="h5netcdf")
+    data = buf.getbuffer()
+
+    def write(tmp: str) -> None:
+        with open(tmp, "wb") as f:
+            f.write(data)
+
+    try:
+        return atomic_write(Path(path), write)
+    except OSError as exc:
+        if exc.filename is not None:
+            raise
+        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
+    finally:
+        data.release()
 
 
 def _panels(signals, axes):
@@ -406,9 +434,10 @@ class BatchResult:
         data_vars["settling_online"] = xr.Variable(("run", "band", "joint"), self.settling_online, attrs={"units": "s"})
         if self.seeds is not None:
             data_vars["seed"] = xr.Variable(("run",), self.seeds)
-        for key, value in (getattr(self, "windowed", None) or {}).items():  # per-run metrics of each window
-            value = np.asarray(value)
-            data_vars[f"windowed_{key}"] = xr.Variable(("run",) + tuple(f"windowed_{key}_dim{i}" for i in range(value.ndim - 1)), value)
+        if self.windowed is not None:  # every-tick metrics per window of config.windows
+            data_vars["window_u_peak"] = xr.Variable(("run", "window", u_dim), self.windowed["u_peak"], attrs={"units": self.units.get("u", "")})
+            data_vars["window_e_peak"] = xr.Variable(("run", "window", "joint"), self.windowed["e_peak"])
+            data_vars["window_settling"] = xr.Variable(("run", "window", "band", "joint"), self.windowed["settling"], attrs={"units": "s"})
         bands = json.loads(self.attrs["config"])["bands"] if "config" in self.attrs else list(range(self.settling_online.shape[1]))
         coords = {"run": ("run", np.arange(len(self))), "time": ("time", self.time, {"units": "s"}), "band": ("band", np.asarray(bands, dtype=float))}
         if n_pos is not None or self.settling_online.shape[2]:
@@ -424,9 +453,8 @@ class BatchResult:
         attrs = dict(ds.attrs)
         name = attrs.pop("name", "batch")
         units = json.loads(attrs.pop("units", "{}"))
-        fixed = {"status", "t_fail", "u_peak", "settling_online", "seed"}
-        windowed = {k.removeprefix("windowed_"): ds[k].values for k in ds.data_vars if k.startswith("windowed_")}
-        signals = {k: ds[k].values for k in ds.data_vars if k not in fixed and not k.startswith("windowed_")}
+        fixed = {"status", "t_fail", "u_peak", "settling_online", "seed", "window_u_peak", "window_e_peak", "window_settling"}
+        signals = {k: ds[k].values for k in ds.data_vars if k not in fixed}
         for k in signals:
             units.setdefault(k, ds[k].attrs.get("units", ""))
         return cls(
@@ -440,13 +468,13 @@ class BatchResult:
             attrs=attrs,
             seeds=ds["seed"].values if "seed" in ds.data_vars else None,
             name=name,
-            **({"windowed": windowed} if windowed else {}),
+            windowed={k: ds[f"window_{k}"].values for k in ("u_peak", "e_peak", "settling")} if "window_settling" in ds.data_vars else None,
         )
 
     def save(self, path) -> Path:
-        """Write NetCDF (h5netcdf) atomically (see :meth:`to_xarray`); :meth:`load` reads it back."""
-        ds = self.to_xarray()
-        return atomic_write(Path(path), lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
+        """Write NetCDF (h5netcdf) atomically (see :meth:`to_xarray`, :func:`save_netcdf`);
+        :meth:`load` reads it back."""
+        return save_netcdf(self.to_xarray(), path)
 
     @classmethod
     def load(cls, path) -> BatchResult:
