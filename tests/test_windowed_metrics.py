@@ -188,3 +188,12 @@ def test_windowed_metrics_survive_netcdf(tmp_path, xla_run):
         np.testing.assert_array_equal(back.windowed[k], res.windowed[k])
     assert back.in_window(0.02, np.inf)["settling"].shape == (2, 1)
 
+
+
+def test_batch_netcdf_keeps_the_windowed_metrics(tmp_path):
+    cfg = tb.SimConfig(t1=0.05, dt=H, save_every=10, bands=BANDS, windows=WINDOWS[:2])
+    batch = tb.simulate_batch(_pulse_loop(), np.array([[0.0, 0.0], [0.01, 0.0]]), cfg, backend="xla")
+    back = tb.BatchResult.load(batch.save(tmp_path / "b.nc"))
+    for k in ("u_peak", "e_peak", "settling"):
+        np.testing.assert_array_equal(back.windowed[k], batch.windowed[k])
+    assert back.in_window(0.0, 0.02)["u_peak"][0, 0] == KP

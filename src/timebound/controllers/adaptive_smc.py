@@ -65,12 +65,20 @@ def fixed_time_smc_exponents(n: int, gamma_n: float, eta_n: float, gamma_order: 
     ``gamma_order = "printed_reverse"`` returns the gammas reversed, as the paper prints them
     (``19/20, 19/21, 19/22`` for ``gamma_n = 19/20``; docs/papers/auv2019.md §0.4).
     """
+    for name, v in (("gamma_n", gamma_n), ("eta_n", eta_n)):
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
+            raise ValueError(f"{name}={v!r}: must be a real number (got {type(v).__name__})")
     if not (0 < gamma_n < 1):
         raise ValueError(f"gamma_n={gamma_n!r}: must satisfy 0 < gamma_n < 1")
     if not (eta_n > 1 and np.isfinite(eta_n)):
         raise ValueError(f"eta_n={eta_n!r}: must be a finite number > 1")
-    gamma = homogeneous_exponents(n, gamma_n)
-    eta = homogeneous_exponents(n, eta_n)
+    exps = []
+    for name, kappa in (("gamma_n", gamma_n), ("eta_n", eta_n)):
+        try:
+            exps.append(homogeneous_exponents(n, kappa))
+        except ValueError as exc:  # the recurrence of Lemma 4 leaves the positive exponents
+            raise ValueError(f"{name}={kappa!r}: too far from 1 for a chain of order {n} ({exc})") from None
+    gamma, eta = exps
     if gamma_order == "printed_reverse":
         gamma = gamma[::-1].copy()
     elif gamma_order != "recurrence":

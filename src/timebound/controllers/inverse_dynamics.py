@@ -85,6 +85,9 @@ class FxTIDTC(AbstractController):
         if not isinstance(model, AbstractManipulator):
             raise TypeError(f"model={type(model).__name__}: FxTIDTC needs an AbstractManipulator nominal model")
         n = model.n_joints
+        for name, v in (("alpha_c", alpha_c), ("beta_c", beta_c)):
+            if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
+                raise ValueError(f"{name}={v!r}: must be a real number (got {type(v).__name__})")
         if not (0 < alpha_c < 1):
             raise ValueError(f"alpha_c={alpha_c!r}: C4 needs 0 < alpha_c < 1")
         if not (1 < beta_c < 2):
@@ -98,11 +101,12 @@ class FxTIDTC(AbstractController):
         self.c1, self.c2 = _gain("c1", c1, n), _gain("c2", c2, n)
         self.c3 = self.c1 if not separate_gains else _gain("c3", c3, n)
         self.c4 = self.c2 if not separate_gains else _gain("c4", c4, n)
-        for lo, hi, tag in ((self.c1, self.c2, "low"), (self.c3, self.c4, "high")):
+        for lo, hi, names in ((self.c1, self.c2, "c1, c2"), (self.c3, self.c4, "c3, c4")):
             for j in range(n):
                 A_c = np.array([[0.0, 1.0], [-float(lo[j]), -float(hi[j])]])
-                if not is_hurwitz(A_c):  # pragma: no cover - positive gains always pass
-                    raise ValueError(f"C3: A_c of the {tag} powers, joint {j}, is not Hurwitz")
+                if not is_hurwitz(A_c):  # positive gains pass, unless their ratio is beyond double precision
+                    raise ValueError(f"{names.split(', ')[0]}={float(lo[j])!r}, {names.split(', ')[1]}={float(hi[j])!r}: C3 needs "
+                                     f"A_c = [[0, 1], [-c_low, -c_high]] Hurwitz (joint {j}); it is not in double precision")
         a, b = bi_limit_exponents(2, float(alpha_c), float(beta_c))
         self.a, self.b = jnp.asarray(a), jnp.asarray(b)
         self.alpha_c, self.beta_c = float(alpha_c), float(beta_c)

@@ -434,7 +434,7 @@ class BatchResult:
         data_vars["settling_online"] = xr.Variable(("run", "band", "joint"), self.settling_online, attrs={"units": "s"})
         if self.seeds is not None:
             data_vars["seed"] = xr.Variable(("run",), self.seeds)
-        if self.windowed is not None:  # every-tick metrics per window of config.windows
+        if self.windowed is not None and self.windowed["settling"].shape[1]:  # every-tick metrics per window of config.windows
             data_vars["window_u_peak"] = xr.Variable(("run", "window", u_dim), self.windowed["u_peak"], attrs={"units": self.units.get("u", "")})
             data_vars["window_e_peak"] = xr.Variable(("run", "window", "joint"), self.windowed["e_peak"])
             data_vars["window_settling"] = xr.Variable(("run", "window", "band", "joint"), self.windowed["settling"], attrs={"units": "s"})
