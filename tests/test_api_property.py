@@ -105,7 +105,8 @@ def _check_config(kw) -> None:
     except ValueError as exc:
         m = re.match(r"SimConfig\.([A-Za-z_0-9]+)", str(exc))
         assert m, f"{kw}: message does not start with the field: {exc}"
-        assert m.group(1) in kw or m.group(1) in ("t1", "Ts"), f"{kw}: names {m.group(1)!r}, which was not given: {exc}"
+        cross = m.group(1) == "save_every" and "max_saved" in str(exc)  # too many saved points: the default save_every is the fix
+        assert m.group(1) in kw or cross, f"{kw}: names {m.group(1)!r}, which was not given: {exc}"
         return
     # accepted: every documented rule holds, and no bool/string was read as a number
     for f in NUM_FIELDS:
