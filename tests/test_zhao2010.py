@@ -150,8 +150,9 @@ def test_full_reproduction_printed_numbers(full_report):
         assert m.loc[key, "status"] == "ok"
     # the same numbers are in the written report and CSV files
     md = (out / "report.md").read_text()
-    assert f"{ra['peak_u_j1']:.2f}/{ra['peak_u_j2']:.2f} N m" in md
-    assert f"{ft['settle_0.0001_j1']:.4f} s (printed gravity)" in md
+    assert f"printed gravity = {ra['peak_u_j1']:.2f}, {ra['peak_u_j2']:.2f} N m" in md  # C9 (report format of the claims as data)
+    assert f"printed gravity = {ft['settle_0.0001_j1']:.4f} s" in md  # C1
+    assert f"printed gravity = {r4['peak_u_pre3.5_j1']:.3f}, {r4['peak_u_pre3.5_j2']:.3f} N m" in md  # C10, every tick
     assert "physical" in md and "printed" in md
     csv = pd.read_csv(out / "metrics.csv")
     assert math.isclose(csv.query("file == 'case4' and case == 'robust_asc_k4' and gravity == 'printed'")["peak_u_j1"].item(), ra["peak_u_j1"])
