@@ -100,7 +100,10 @@ def test_every_observer_block_type_is_covered():
     assert set(block_types("observer")) - {"linear_eso"} <= set(_FILES)
 
 
-@pytest.mark.parametrize("block", sorted(_FILES))
+_HEAVY = {"fxtesdo_manipulator"}  # the 7-joint Panda from its URDF: slow to build
+
+
+@pytest.mark.parametrize("block", [pytest.param(b, marks=pytest.mark.slow) if b in _HEAVY else b for b in sorted(_FILES)])
 def test_scenario_files_choose_the_observer_input(block):
     from timebound.scenarios import ScenarioError, load_scenario
 

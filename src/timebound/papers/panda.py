@@ -100,7 +100,8 @@ def _window(res: Result, name: str, t0: float, t1: float) -> np.ndarray:
 
 
 def max_error_after_settling(run: PandaRun) -> np.ndarray:
-    """``max_{t >= settle_after} |q_i - q_i^d|`` per joint, on the saved grid."""
+    """``max_{t >= settle_after} |q_i - q_i^d|`` per joint, grid-sampled: on the saved grid
+    (one tick in ``save_every``), not at every tick (the report's notes say so)."""
     return _window(run.result, "e", run.timeline[0], np.inf)
 
 
@@ -205,6 +206,10 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
         "armature kept; the plant has 0.1 kg m^2 armature per joint (flagged GUESS).",
         f"verify campaign {verify_spec(fast=fast).name}: {len(summary)} runs, settling time (1e-3 rad) "
         f"from {np.nanmin(ts):.3f} to {np.nanmax(ts):.3f} s over ||e(0)|| from 1e-2 to 10 times the nominal error.",
+        "Window maxima of |e| (the claims' max |e| from the settle time on, and the hold / payload / window / after columns) are "
+        "grid-sampled: read on the saved grid ("
+        + ", ".join(f"{r.file}: every {r.config.save_every} ticks of {r.config.tick:g} s" for r in runs.values())
+        + "), not at every tick; settling times and peak torques are every tick.",
     ]
     for f in FILES:
         notes += [f"{f}: flag [{fl.tag}] {fl.item}: {fl.note}" for fl in scenarios[f].flags]

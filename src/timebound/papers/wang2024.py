@@ -421,6 +421,8 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
         f"FTDO gain condition mu4 >= varpi_bar: {gain.reason}",
         f"FTDO practical bound (tanh): kappa_min = {float(np.min(obs.min_injection_slope())):.4g} 1/s",
         "C3 and C5 compare against a RECONSTRUCTED placeholder of ref. [30]; they are reported, not claimed",
+        "max|e1| and rms e1 over [t_ss, end] are grid-sampled (the saved grid of each run, not every tick); settling times and "
+        "max|tau| are every tick",
     ]
     if fast:
         notes.append("fast mode: every tracking run at dt = 1e-3 over 10 s; steady-state windows are [5, 10] s")
