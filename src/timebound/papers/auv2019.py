@@ -342,6 +342,8 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     table = pd.concat([tab_a, tab_b], ignore_index=True)
     notes = [f"flag ({s.id}): {f.item} [{f.tag}] {f.value}: {f.note}" for s in (scen_a, scen_b) for f in s.flags]
     notes.append(f"fast mode: dt = {FAST_DT} and a subset of cases" if fast else "full mode: every case at the scenario's dt")
+    notes.append("settling times of the observer error, sigma, s and u_n, and the chattering index, are grid-sampled: read on the "
+                 "saved grid (one tick in save_every of the scenario file, linear interpolation between saved points), not at every tick")
     not_run = {c for s in (scen_a, scen_b) for c in s.case_names()} - set(table["case"])
     return PaperOutput(values=values, metrics=table, figures=figs, results=files_a + files_b, notes=notes, not_run=not_run)
 
