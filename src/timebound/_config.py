@@ -47,3 +47,11 @@ def _from_environment() -> None:
 
 
 _from_environment()
+
+
+#: XLA options of the simulator's compiled loops (``jax.jit(..., compiler_options=...)``).
+#: ``xla_cpu_use_fusion_emitters=False``: XLA:CPU's older (LLVM IR) fusion emitters instead of
+#: the MLIR ones. A closed loop is hundreds of small fusions; measured on the 7-joint Panda's
+#: forward dynamics, the older emitters compile about 3x faster and run about 2x faster (the
+#: arithmetic is the same HLO; see benchmarks/RESULTS.md). Other backends ignore the option.
+SIM_COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}

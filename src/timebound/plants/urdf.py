@@ -191,37 +191,64 @@ class _Spatial(NamedTuple):
 
 
 class _BodyInertia(NamedTuple):
-    """Spatial inertia about the base origin (RBDA eq. 2.63) as ``(m, h = m c, I_o)``,
-    ``I_o = I_c + m [c]x [c]x^T``; composite inertias are sums of these parts."""
+    """Spatial inertias about the base origin (RBDA eq. 2.63) as ``(m, h = m c, I_o)``,
+    ``I_o = I_c + m [c]x [c]x^T``, batched over a leading body axis: ``mass`` ``(n, 1)``,
+    ``h`` ``(n, 3)``, ``rot`` ``(n, 3, 3)``; composite inertias are sums of these parts."""
 
     mass: Array
     h: Array
     rot: Array
 
-    def __add__(self, other):  # type: ignore[override]
-        return _BodyInertia(self.mass + other.mass, self.h + other.h, self.rot + other.rot)
-
     def apply(self, v: _Spatial) -> _Spatial:
-        """``I v = (I_o w + h x v_o, m v_o - h x w)``."""
+        """``I v = (I_o w + h x v_o, m v_o - h x w)``, body by body."""
         ang = _sum(None if v.ang is None else _mv(self.rot, v.ang), _cross(self.h, v.lin))
         lin = _sum(_scale(v.lin, self.mass), _cross(v.ang, self.h))
         return _Spatial(ang, lin)
 
+    def tree_sum(self, mask: np.ndarray, reverse: bool = False) -> _BodyInertia:
+        return _BodyInertia(*(_tree_sum(mask, x, reverse) for x in self))
+
     def matrix(self) -> Array:
-        """The 6x6 matrix ``[[I_o, [h]x], [[h]x^T, m 1]]``."""
+        """The ``(n, 6, 6)`` matrices ``[[I_o, [h]x], [[h]x^T, m 1]]``."""
         hx = _skew(self.h)
         return jnp.concatenate(
-            [jnp.concatenate([self.rot, hx], -1), jnp.concatenate([hx.T, self.mass * jnp.eye(3)], -1)], -2
+            [
+                jnp.concatenate([self.rot, hx], -1),
+                jnp.concatenate([jnp.swapaxes(hx, -1, -2), self.mass[..., None] * jnp.eye(3)], -1),
+            ],
+            -2,
         )
 
 
-class _TreeModel(NamedTuple):
-    """Per body, base coordinates: rotation, joint-frame origin, motion subspace, spatial inertia."""
+def _tree_sum(mask: np.ndarray, x: Array | None, reverse: bool = False) -> Array | None:
+    """``out[i] = sum of x[j] over the j with mask[i, j]`` for a static 0/1 ``(n, n)`` mask
+    (ancestors or subtree of each body), over the leading body axis of ``x``.
 
-    rotations: list
-    positions: list
-    subspaces: list
-    inertias: list
+    A select of the static mask, then one sum over ``j`` (in decreasing ``j`` when ``reverse``):
+    no gather, no product with a structural zero or one. The unselected terms are the literal
+    ``-0.0``, the exact identity of IEEE addition, which the C translation drops; with the
+    left-to-right order of the C sums, body ``i``'s sum then starts with its parent's (chain
+    prefixes are shared), so the C is the recursion ``v_i = v_p + ...`` of the unrolled tree.
+    """
+    if x is None:
+        return None
+    m = np.asarray(mask, dtype=bool).reshape(mask.shape + (1,) * (x.ndim - 1))
+    terms = jnp.where(m, x[None], -0.0)
+    return jnp.sum(terms[:, ::-1] if reverse else terms, axis=1)
+
+
+def _spatial_tree_sum(mask: np.ndarray, v: _Spatial, reverse: bool = False) -> _Spatial:
+    return _Spatial(_tree_sum(mask, v.ang, reverse), _tree_sum(mask, v.lin, reverse))
+
+
+class _TreeModel(NamedTuple):
+    """Base coordinates, batched over bodies: rotations ``(n, 3, 3)``, joint-frame origins
+    ``(n, 3)``, motion subspaces (a :class:`_Spatial` of ``(n, 3)`` parts) and spatial inertias."""
+
+    rotations: Array
+    positions: Array
+    subspaces: _Spatial
+    inertias: _BodyInertia
 
 
 def _np_spatial_inertia(mass, com, inertia_com) -> np.ndarray:
@@ -388,26 +415,23 @@ class UrdfManipulator(AbstractManipulator):
                 j = self.parents[j]
         return a
 
-    def _local_poses(self, q: Array) -> tuple[list, list]:
-        """Pose of every body in its parent body (lists over bodies): joint origin, then the joint motion.
+    def _local_poses(self, q: Array) -> tuple[Array, Array]:
+        """Pose of every body in its parent body ``(n, 3, 3)``, ``(n, 3)``: joint origin, then the joint motion.
 
-        Revolute: Rodrigues ``R = cos(q) 1 + sin(q) [a]x + (1 - cos(q)) a a^T`` (unit ``a``),
-        evaluated for all joints at once; prismatic: a shift ``q a`` along the axis (joint frame).
+        Revolute: Rodrigues ``R = cos(q) 1 + sin(q) [a]x + (1 - cos(q)) a a^T`` (unit ``a``);
+        prismatic: a shift ``q a`` along the axis (joint frame). All joints at once, the joint
+        type picked by a static select.
         """
+        revolute = np.array([t == "revolute" for t in self.joint_types])
         motion = _rodrigues(self.axis, jnp.cos(q), jnp.sin(q))
-        rot_all = _mm(self.tree_rotation, motion)
-        rots, trans = [], []
-        for i, kind in enumerate(self.joint_types):
-            if kind == "revolute":
-                rots.append(rot_all[i])
-                trans.append(self.tree_translation[i])
-            else:
-                rots.append(self.tree_rotation[i])
-                trans.append(self.tree_translation[i] + _mv(self.tree_rotation[i], self.axis[i] * q[i]))
-        return rots, trans
+        rot = jnp.where(revolute[:, None, None], _mm(self.tree_rotation, motion), self.tree_rotation)
+        shift = _mv(self.tree_rotation, self.axis * q[:, None])
+        trans = jnp.where(revolute[:, None], self.tree_translation, self.tree_translation + shift)
+        return rot, trans
 
-    def _world_poses(self, q: Array) -> tuple[list, list]:
-        """Base-frame rotation and origin of every body, composed down the tree (unrolled)."""
+    def body_poses(self, q: Float[Array, " n"]) -> tuple[Array, Array]:
+        """Base-frame rotations ``(n, 3, 3)`` and positions ``(n, 3)`` of the body frames, composed
+        down the tree (the one sequential step: ``n`` 3x3 products, unrolled)."""
         loc_r, loc_p = self._local_poses(q)
         rots, poss = [], []
         for i, par in enumerate(self.parents):
@@ -417,38 +441,25 @@ class UrdfManipulator(AbstractManipulator):
             else:
                 rots.append(_mm(rots[par], loc_r[i]))
                 poss.append(poss[par] + _mv(rots[par], loc_p[i]))
-        return rots, poss
-
-    def body_poses(self, q: Float[Array, " n"]) -> tuple[Array, Array]:
-        """Base-frame rotations ``(n, 3, 3)`` and positions ``(n, 3)`` of the body frames."""
-        rots, poss = self._world_poses(q)
         return jnp.stack(rots), jnp.stack(poss)
 
     @_outlined
     def _tree_model(self, q: Array) -> _TreeModel:
-        """Joint motion subspaces and body spatial inertias in base coordinates, per body.
+        """Joint motion subspaces and body spatial inertias in base coordinates, batched over bodies.
 
         Revolute: ``s = [a; p x a]`` (axis ``a`` through the joint origin ``p``); prismatic
         ``s = [0; a]`` (RBDA §4.4 in base coordinates). Inertia about the base origin,
         RBDA eq. 2.63 with the base-frame centre of mass ``c`` and rotated inertia
-        ``R I_c R^T``: ``(m, m c, R I_c R^T + m [c]x [c]x^T)``. The per-body products are
-        evaluated for all bodies at once (one array op each), then split per body.
+        ``R I_c R^T``: ``(m, m c, R I_c R^T + m [c]x [c]x^T)``.
         """
-        rots, poss = self._world_poses(q)
-        r, p = jnp.stack(rots), jnp.stack(poss)
+        r, p = self.body_poses(q)
+        revolute = np.array([t == "revolute" for t in self.joint_types])[:, None]
         axes = _mv(r, self.axis)
-        moments = _cross3(p, axes)
+        subspace = _Spatial(jnp.where(revolute, axes, 0.0), jnp.where(revolute, _cross3(p, axes), axes))
         centres = p + _mv(r, self.com)
         rot_inertia = _mm(_mm(r, self.inertia_com), jnp.swapaxes(r, 1, 2)) + self.mass[:, None, None] * _gram_skew(centres)
-        h = self.mass[:, None] * centres
-        subspaces, inertias = [], []
-        for i, kind in enumerate(self.joint_types):
-            if kind == "revolute":
-                subspaces.append(_Spatial(axes[i], moments[i]))
-            else:
-                subspaces.append(_Spatial(None, axes[i]))
-            inertias.append(_BodyInertia(self.mass[i], h[i], rot_inertia[i]))
-        return _TreeModel(rots, poss, subspaces, inertias)
+        inertia = _BodyInertia(self.mass[:, None], self.mass[:, None] * centres, rot_inertia)
+        return _TreeModel(r, p, subspace, inertia)
 
     def frame_pose(self, q: Float[Array, " n"], frame: str) -> tuple[Array, Array]:
         """Base-frame rotation and position of the URDF link ``frame``."""
@@ -468,8 +479,7 @@ class UrdfManipulator(AbstractManipulator):
     def _base_frame_model(self, q: Array) -> tuple[Array, Array]:
         """Stacked motion subspaces ``(n, 6)`` and 6x6 spatial inertias ``(n, 6, 6)`` of :meth:`_tree_model`."""
         model = self._tree_model(q)
-        s = jnp.stack([jnp.concatenate([jnp.zeros(3) if sp.ang is None else sp.ang, sp.lin]) for sp in model.subspaces])
-        return s, jnp.stack([inertia.matrix() for inertia in model.inertias])
+        return jnp.concatenate([model.subspaces.ang, model.subspaces.lin], -1), model.inertias.matrix()
 
     # ------------------------------------------------------------------ dynamics
     def mass_matrix(self, q: Float[Array, " n"]) -> Float[Array, "n n"]:
@@ -479,50 +489,46 @@ class UrdfManipulator(AbstractManipulator):
     def _mass_matrix(self, q: Array) -> Array:
         """Composite-rigid-body algorithm (RBDA §6.2) in base coordinates, plus ``diag(armature)``.
 
-        ``I^c_j = I_j + sum of I^c over the children of j`` (leaves to root);
-        ``H_ij = s_j^T I^c_i s_i`` for ``j`` an ancestor of ``i`` (and symmetric), ``H_ij = 0``
-        when neither supports the other (RBDA eq. 6.13). Unrolled over the static tree.
+        ``I^c_i = sum of I_k over the subtree of i``; with ``F_i = I^c_i s_i``,
+        ``H_ij = s_j^T F_i`` for ``j`` an ancestor of ``i`` or ``i`` itself (and symmetric),
+        ``H_ij = 0`` when neither supports the other (RBDA eq. 6.13). Subtree sums and the
+        ancestor pattern are static selects (:func:`_tree_sum`), vectorised over bodies.
         """
-        n = self.n_joints
+        anc = self._ancestors().astype(bool)
         model = self._tree_model(q)
-        composite = list(model.inertias)
-        for i in range(n - 1, -1, -1):
-            if self.parents[i] >= 0:
-                composite[self.parents[i]] = composite[self.parents[i]] + composite[i]
-        h = [[None] * n for _ in range(n)]
-        for i in range(n):
-            force = composite[i].apply(model.subspaces[i])
-            h[i][i] = model.subspaces[i].dot(force) + self.armature[i]
-            j = self.parents[i]
-            while j >= 0:
-                h[i][j] = h[j][i] = model.subspaces[j].dot(force)
-                j = self.parents[j]
-        zero = jnp.zeros((), dtype=jnp.result_type(q))
-        return jnp.stack([jnp.stack([zero if x is None else x for x in row]) for row in h])
+        s = model.subspaces
+        force = model.inertias.tree_sum(anc.T, reverse=True).apply(s)
+        # p[i, j] = s_j . F_i
+        p = _Spatial(s.ang[None], s.lin[None]).dot(_Spatial(force.ang[:, None], force.lin[:, None]))
+        eye = np.eye(len(anc), dtype=bool)
+        h = jnp.where(anc, p, jnp.where(anc.T, p.T, 0.0))
+        return h + jnp.where(eye, self.armature[None, :], -0.0)
 
     def _rnea(self, q: Array, qd: Array | None, qdd: Array | None, with_gravity: bool) -> Array:
-        """RNEA (RBDA Table 5.1) in base coordinates, unrolled; ``None`` for ``qd``/``qdd`` is a
-        structural zero (its terms are not formed)."""
-        n = self.n_joints
+        """RNEA (RBDA Table 5.1) in base coordinates, vectorised over bodies; ``None`` for
+        ``qd``/``qdd`` is a structural zero (its terms are not formed). The recursions over
+        ancestors (velocities, accelerations) and subtrees (forces) are static selects
+        (:func:`_tree_sum`)."""
+        anc = self._ancestors().astype(bool)
+        strict = anc & ~np.eye(len(anc), dtype=bool)
         model = self._tree_model(q)
+        s = model.subspaces
         none = _Spatial(None, None)
-        a0 = _Spatial(None, -self.gravity_vector) if with_gravity else none
-        vel, acc, force = [none] * n, [none] * n, [none] * n
-        for i, par in enumerate(self.parents):
-            s_i = model.subspaces[i]
-            v_joint = none if qd is None else s_i.scale(qd[i])
-            v_par, a_par = (vel[par], acc[par]) if par >= 0 else (none, a0)
-            vel[i] = v_par + v_joint
-            # a_i = a_p + s qdd + v_i x (s qd) = a_p + s qdd + v_p x (s qd)  (since s x s = 0)
-            acc[i] = a_par + (none if qdd is None else s_i.scale(qdd[i])) + v_par.cross_motion(v_joint)
-            inertia = model.inertias[i]
-            force[i] = inertia.apply(acc[i]) + vel[i].cross_force(inertia.apply(vel[i]))
-        tau = [None] * n
-        for i in range(n - 1, -1, -1):
-            tau[i] = model.subspaces[i].dot(force[i])
-            if self.parents[i] >= 0:
-                force[self.parents[i]] = force[self.parents[i]] + force[i]
-        return jnp.stack(tau)
+        v_joint = none if qd is None else s.scale(qd[:, None])
+        v_parent = _spatial_tree_sum(strict, v_joint)
+        vel = v_parent + v_joint
+        # a_i = a_p + s qdd + v_i x (s qd) = a_p + s qdd + v_p x (s qd)  (since s x s = 0)
+        a_joint = (none if qdd is None else s.scale(qdd[:, None])) + v_parent.cross_motion(v_joint)
+        if with_gravity:  # a_0 = -g (gravity as a base acceleration), entering at the root bodies
+            roots = np.array([par < 0 for par in self.parents])[:, None]
+            a_joint = a_joint + _Spatial(None, jnp.where(roots, -self.gravity_vector, -0.0))
+        acc = _spatial_tree_sum(anc, a_joint)
+        inertia = model.inertias
+        force = inertia.apply(acc) + vel.cross_force(inertia.apply(vel))
+        subtree = _spatial_tree_sum(anc.T, force, reverse=True)
+        if subtree.ang is None and subtree.lin is None:
+            return jnp.zeros_like(q)
+        return s.dot(subtree)
 
     def rnea(
         self, q: Float[Array, " n"], qd: Float[Array, " n"], qdd: Float[Array, " n"], *, with_gravity: bool = True

@@ -353,6 +353,27 @@ class CFunctionWriter:
             out[idx] = self.tmp(out_dtype, fmt.format(*atoms))
         return _Value(out, out_dtype)
 
+    def is_negative_zero(self, atom) -> bool:
+        """Whether ``atom`` is the literal ``-0.0``, the exact identity of IEEE addition
+        (``x + (-0.0)`` is ``x`` for every ``x``, signed zeros and NaN included)."""
+        v = self.const_value(atom)
+        return v is not None and np.asarray(v).dtype.kind == "f" and v == 0 and bool(np.signbit(v))
+
+    def _add(self, ins: list[_Value], dtype, fold) -> _Value:
+        """Float ``add``; a literal ``-0.0`` operand is dropped (exact), e.g. the unselected
+        terms of a static-mask sum (:func:`timebound.plants.urdf._tree_sum`)."""
+        a, b = np.broadcast_arrays(ins[0].atoms, ins[1].atoms)
+        out = np.empty(a.shape, dtype=object)
+        for idx in np.ndindex(a.shape):
+            if self.is_negative_zero(b[idx]):
+                out[idx] = a[idx]
+            elif self.is_negative_zero(a[idx]):
+                out[idx] = b[idx]
+            else:
+                one = self._ew(_BINARY["add"], dtype, [_Value(np.array(a[idx], dtype=object), dtype), _Value(np.array(b[idx], dtype=object), dtype)], fold)
+                out[idx] = one.atoms[()]
+        return _Value(out, dtype)
+
     def _eqn(self, eqn, ins: list[_Value]) -> list[_Value]:
         name = eqn.primitive.name
         p = eqn.params
@@ -361,6 +382,8 @@ class CFunctionWriter:
         is_float = dt0 is not None and dt0.kind == "f"
         fold = _FOLD.get(name)  # every entry of _FOLD is exact (IEEE basic ops, integers, booleans)
 
+        if name == "add" and is_float:
+            return [self._add(ins, dt0, fold)]
         if name in _BINARY:
             return [self._ew(_BINARY[name], dt0, ins, fold)]
         if name == "div":
@@ -661,6 +684,12 @@ class CFunctionWriter:
         out = np.empty(kshape, dtype=object)
         for ki in np.ndindex(kshape):
             elems = [X[ki + ri] for ri in np.ndindex(rshape)]
+            if name == "reduce_sum" and is_float:  # -0.0 terms are exact no-ops (see _add)
+                kept = [e for e in elems if not self.is_negative_zero(e)]
+                if not kept and elems:
+                    out[ki] = self.lit(-0.0, dtype)
+                    continue
+                elems = kept
             if not elems:
                 out[ki] = self.lit(identity, dtype)
                 continue

@@ -13,6 +13,7 @@ Ints, bools, strings and ``eqx.field(static=True)`` fields are compile-time cons
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 
 import equinox as eqx
@@ -20,8 +21,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import _config  # noqa: F401
 from .. import _progress
+from .._config import SIM_COMPILER_OPTIONS
 from . import native
 from ._leaves import TRACER_ERRORS, dynamic_floats, traced_float_error
 from ._memory import SignalStore, check_output
@@ -51,10 +52,10 @@ def _run(system: ClosedLoop, x0, cfg: SimConfig) -> dict:
     return raw_result(state, ts, recs, cfg)
 
 
-_run_jit = eqx.filter_jit(_run)
+_run_jit = eqx.filter_jit(_run, compiler_options=SIM_COMPILER_OPTIONS)
 
 
-@eqx.filter_jit
+@functools.partial(eqx.filter_jit, compiler_options=SIM_COMPILER_OPTIONS)
 def _run_batch(system, x0s, cfg: SimConfig, vary_system: bool):
     if vary_system:
         return eqx.filter_vmap(_run, in_axes=(eqx.if_array(0), 0, None))(system, x0s, cfg)
