@@ -268,7 +268,8 @@ def _np_inertia_parameters(spatial: np.ndarray) -> tuple[float, np.ndarray, np.n
 def _outlined(method):
     """Trace ``method`` as one ``jit`` sub-program: XLA inlines it; :mod:`timebound.sim.jaxpr_to_c`
     writes it once as a C function and calls it (the four RK4 stages share one forward
-    dynamics; a controller's ``M(q)`` and ``C q' + G`` share one kinematics call)."""
+    dynamics; a controller's ``M(q)`` and ``C q' + G`` share one kinematics call, and the
+    tick, record and close programs of a run share the controller's ``M(q)`` and bias)."""
     jitted = jax.jit(method)
 
     @functools.wraps(method)
@@ -482,6 +483,7 @@ class UrdfManipulator(AbstractManipulator):
         return jnp.concatenate([model.subspaces.ang, model.subspaces.lin], -1), model.inertias.matrix()
 
     # ------------------------------------------------------------------ dynamics
+    @_outlined
     def mass_matrix(self, q: Float[Array, " n"]) -> Float[Array, "n n"]:
         """``M(q)``: see :meth:`_mass_matrix`."""
         return self._mass_matrix(q)
@@ -562,10 +564,12 @@ class UrdfManipulator(AbstractManipulator):
         proj = jnp.sum(s[None, :, None, :] * p[:, None, :, :], axis=-1)  # [k, j, l] = s_j . p[k, l]
         return jnp.sum(anc[:, :, None] * anc[:, None, :] * proj, axis=0)
 
+    @_outlined
     def coriolis_vector(self, q: Float[Array, " n"], qd: Float[Array, " n"]) -> Float[Array, " n"]:
         """``C(q, q') q'`` by RNEA with ``q'' = 0`` and no gravity."""
         return self._rnea(q, qd, None, False)
 
+    @_outlined
     def gravity(self, q: Float[Array, " n"]) -> Float[Array, " n"]:
         """``G(q)`` by RNEA with ``q' = q'' = 0``."""
         return self._rnea(q, None, None, True)
@@ -577,10 +581,12 @@ class UrdfManipulator(AbstractManipulator):
         tau = self._rnea(q, qd, None, True)
         return tau if self.joint_friction is None else tau + self.joint_friction(qd)
 
+    @_outlined
     def bias(self, q, qd):
         """``C(q, q') q' + G(q) + F(q')`` in one RNEA pass."""
         return self._bias(q, qd)
 
+    @_outlined
     def inverse_dynamics(self, q, qd, qdd):
         """``M(q) q'' + C q' + G + F`` by one RNEA pass plus the armature term."""
         tau = self._rnea(q, qd, qdd, True) + self.armature * qdd

@@ -787,7 +787,11 @@ class CFunctionWriter:
         n_consts, n_carry, length = p["num_consts"], p["num_carry"], int(p["length"])
         consts, carry, xs = ins[:n_consts], ins[n_consts : n_consts + n_carry], ins[n_consts + n_carry :]
         reverse = p["reverse"]
-        if length <= self.unroll_limit or xs:
+        # a body that calls an outlined function (an n-joint arm's forward dynamics in the
+        # stages of an RK4 step) stays a loop: unrolling would copy only the glue around the
+        # call, and that glue (parameter selects, state updates) is what slows cc down
+        keep_loop = length > 1 and not xs and self._calls_outlined(body)
+        if (length <= self.unroll_limit and not keep_loop) or xs:
             if length > 4 * self.unroll_limit:
                 raise UnsupportedPrimitive(f"scan over {length} slices of inputs")
             ys_all = []
@@ -814,6 +818,21 @@ class CFunctionWriter:
         self._assign_all(state, outs)
         self._close_scope()
         return state
+
+    def _calls_outlined(self, closed) -> bool:
+        """Whether ``closed`` (or a sub-program of it) has a ``jit`` call that becomes a C function."""
+        if self.functions is None or self.functions.inline:
+            return False
+        j = closed.jaxpr if isinstance(closed, jcore.ClosedJaxpr) else closed
+        for e in j.eqns:
+            for v in e.params.values():
+                for sub in v if isinstance(v, (tuple, list)) else (v,):
+                    if isinstance(sub, (jcore.ClosedJaxpr, jcore.Jaxpr)):
+                        if e.primitive.name in ("pjit", "jit") and isinstance(sub, jcore.ClosedJaxpr) and self.functions.wants(sub):
+                            return True
+                        if self._calls_outlined(sub):
+                            return True
+        return False
 
     def _while(self, ins, p) -> list[_Value]:
         cj, bj = p["cond_jaxpr"], p["body_jaxpr"]

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import ctypes
 import dataclasses
+import functools
 import hashlib
 import json
 import os
@@ -57,6 +58,11 @@ LANES = 64
 
 SINGLE_FLAGS = ("-O2", "-march=native", "-ffp-contract=off", "-fno-math-errno")
 BATCH_FLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fno-math-errno", "-fopenmp", "-mprefer-vector-width=512")
+# Added for GCC when the program has outlined functions (an n-joint arm): GCC's RTL dead-store
+# elimination and post-reload CSE track every stack slot of the calls' argument buffers, and
+# their time grows faster than linearly with them (two thirds of a 7-joint tick's cc time at
+# -O2, from -ftime-report). Optimisation limits only: the arithmetic is unchanged.
+LARGE_PROGRAM_GCC_FLAGS = ("-fno-dse", "--param=max-cselib-memory-locations=50")
 
 # libm functions that get a vector (libmvec) variant in the batch build. They are declared
 # under new names bound to the libm symbols, so that GCC neither merges sin/cos pairs into
@@ -73,6 +79,19 @@ def cache_dir() -> Path:
 def compiler() -> str | None:
     """The C compiler (``$CC`` or ``cc``), or ``None`` if there is none."""
     return shutil.which(os.environ.get("CC", "cc"))
+
+
+@functools.cache
+def _is_gcc() -> bool:
+    """Whether the C compiler is GCC (for GCC-only tuning flags)."""
+    cc = compiler()
+    if cc is None:
+        return False
+    try:
+        out = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30).stdout
+    except (OSError, subprocess.SubprocessError):
+        return False
+    return "Free Software Foundation" in out and "clang" not in out.lower()
 
 
 def build_shared_library(source: Path, flags: tuple[str, ...], libs: tuple[str, ...], out: Path) -> bool:
@@ -350,6 +369,8 @@ class NativeProgram:
         self._jaxprs = (j_tick, j_rec, j_close, j_init)
         self._groups = (Pg, Cg, Rg)
         self.flags = BATCH_FLAGS if batch else SINGLE_FLAGS
+        if _is_gcc() and CFunctionWriter(functions=FunctionTable())._calls_outlined(j_tick):
+            self.flags = self.flags + LARGE_PROGRAM_GCC_FLAGS
         self.libs = ("-lmvec", "-lm") if batch else ("-lm",)
         self.key = program_key(self._jaxprs, (*self.flags, *self.libs, f"lanes={LANES}", f"batch={batch}", f"vary={vary_system}", f"nx={nx}"))
         self.timings = {"trace_s": time.perf_counter() - t0}
