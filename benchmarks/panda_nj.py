@@ -25,15 +25,21 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import importlib.metadata
 import json
 import os
+import resource
 import shutil
+import subprocess
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-import timebound  # noqa: F401  (float64)
+os.environ.setdefault("TIMEBOUND_JAX_CACHE", "0")  # cold XLA compile in the first call
+os.environ.setdefault("TIMEBOUND_CACHE", tempfile.mkdtemp(prefix="tb_native_"))  # cold C build
+import timebound  # noqa: F401,E402  (float64)
 from timebound.papers.panda import panda_scenario
 from timebound.plants.urdf import PANDA_FINGERS, example_robot_data_path
 from timebound.sim import simulate
@@ -51,9 +57,9 @@ def _best(fn, repeat=3):
 def timebound_rows(scen, cfg, x0, system):
     rows, results = [], {}
     for backend in ("native", "xla"):
-        c0, t0 = time.process_time(), time.perf_counter()
+        c0, t0 = time.process_time() + _children_cpu(), time.perf_counter()
         simulate(system, x0, cfg, backend=backend)
-        first, first_cpu = time.perf_counter() - t0, time.process_time() - c0
+        first, first_cpu = time.perf_counter() - t0, time.process_time() + _children_cpu() - c0  # cc included
         res, wall, cpu = _best(lambda: simulate(system, x0, cfg, backend=backend))
         results[backend] = res
         rows.append({"row": f"timebound, backend='{backend}'", "first_call_s": first, "first_call_cpu_s": first_cpu,
@@ -135,53 +141,163 @@ def pin_python_loop(pin, scen_data: dict, cfg, x0, n_ticks: int):
     return x
 
 
-def cpp_row():
-    """The C++ Pinocchio loop needs Eigen's headers (Debian: libeigen3-dev) besides the wheel's."""
+PIN_DEFINES = ("-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
+               "-DBOOST_FUSION_INVOKE_MAX_ARITY=12", "-DBOOST_FUSION_INVOKE_FUNCTION_OBJECT_MAX_ARITY=12")
+
+
+def build_cpp_loop(out_dir: Path):
+    """Build benchmarks/panda_pin_loop.cpp against the ``pin`` wheel's headers and libraries
+    (cmeel prefix) and Debian's Eigen; ``(path, None)`` or ``(None, why it was skipped)``.
+    No -march=native: the wheel is built without it (Eigen alignment must match)."""
     eigen = [p for p in ("/usr/include/eigen3", os.environ.get("EIGEN3_INCLUDE_DIR", "")) if p and Path(p, "Eigen").is_dir()]
     if not eigen:
-        return {"row": "C++ loop over Pinocchio", "skipped": "Eigen headers not found (/usr/include/eigen3 or $EIGEN3_INCLUDE_DIR): install libeigen3-dev to build it"}
-    if shutil.which("c++") is None:
-        return {"row": "C++ loop over Pinocchio", "skipped": "no C++ compiler (c++) on PATH"}
-    return {"row": "C++ loop over Pinocchio", "skipped": "not implemented in this benchmark yet: Eigen found but the loop is not written"}
+        return None, "Eigen headers not found (/usr/include/eigen3 or $EIGEN3_INCLUDE_DIR): install libeigen3-dev to build it"
+    cxx = shutil.which(os.environ.get("CXX", "c++"))
+    if cxx is None:
+        return None, "no C++ compiler (c++) on PATH"
+    try:
+        prefix = Path(importlib.metadata.distribution("pin").locate_file("cmeel.prefix"))
+    except Exception as exc:  # noqa: BLE001
+        return None, f"the pin wheel's cmeel prefix was not found ({exc})"
+    if not Path(prefix, "include", "pinocchio").is_dir():
+        return None, f"no Pinocchio headers under {prefix}/include"
+    src = Path(__file__).with_name("panda_pin_loop.cpp")
+    exe = out_dir / "panda_pin_loop"
+    if exe.exists() and exe.stat().st_mtime > src.stat().st_mtime:
+        return exe, None
+    cmd = [cxx, "-O3", "-std=c++17", "-fopenmp", *PIN_DEFINES, f"-I{prefix}/include", f"-I{eigen[0]}", str(src), "-o", str(exe),
+           f"-L{prefix}/lib", "-lpinocchio_default", "-lpinocchio_parsers", f"-Wl,-rpath,{prefix}/lib"]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode != 0:
+        return None, "C++ build failed: " + " ".join(cmd) + "\n" + res.stderr[-2000:]
+    return exe, None
+
+
+def cpp_params(scen_data: dict, cfg, x0, n_ticks: int, n_runs: int) -> str:
+    plant = scen_data["plant"]["params"]
+    ctrl = scen_data["controller"]["params"]
+    ref = scen_data["reference"]["params"]
+    dist = scen_data["disturbance"]["params"]
+    after = plant["after"]["params"]
+    vals = [str(example_robot_data_path("panda_description/urdf/panda.urdf")), plant["before"]["params"]["armature"],
+            ctrl["model"]["params"]["mass_scale"], after["payload_mass"], *after["payload_com"], ctrl["k1"], ctrl["k2"],
+            ctrl["alpha"], ctrl["delta"], *ctrl["b"], *ref["start"], *ref["goal"], ref["duration"],
+            *dist["inner"]["params"]["amplitude"], dist["inner"]["params"]["omega"], dist["t_on"], dist["t_off"],
+            plant["t_switch"], cfg.dt, n_ticks, *np.asarray(x0, float).tolist(), n_runs]
+    return " ".join(repr(float(v)) if not isinstance(v, str) and not isinstance(v, int) else str(v) for v in vals) + "\n"
+
+
+def run_cpp(exe: Path, params: str, out_dir: Path, threads: int | None = None) -> dict:
+    f = out_dir / "panda_pin_loop_params.txt"
+    f.write_text(params)
+    env = dict(os.environ)
+    if threads is not None:
+        env["OMP_NUM_THREADS"] = str(threads)
+    t0, c0 = time.perf_counter(), _children_cpu()
+    res = subprocess.run([str(exe), str(f)], capture_output=True, text=True, env=env, check=True)
+    wall, cpu = time.perf_counter() - t0, _children_cpu() - c0
+    out = {}
+    for line in res.stdout.splitlines():
+        key, *vals = line.split()
+        out[key] = [float(v) for v in vals] if len(vals) > 1 else float(vals[0])
+    out["process_wall_s"], out["process_cpu_s"] = wall, cpu
+    return out
+
+
+def _children_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def batch_rows(scen, x0, exe, out_dir: Path, n_runs: int, seconds: float) -> list[dict]:
+    """Batch throughput: ``n_runs`` runs of ``seconds`` at dt = 1e-3, native (OpenMP over every
+    core) against the C++ loop (OpenMP over every core)."""
+    from timebound.sim import simulate_batch
+
+    data = scen.model_dump()
+    data["simulation"].update(dt=1e-3, t1=seconds, save_every=100)
+    from timebound.scenarios import parse_scenario
+
+    system, _, cfg = parse_scenario(data, source="panda/rftsc (batch, dt = 1e-3)").build()
+    x0s = np.tile(np.asarray(x0, float), (n_runs, 1))
+    x0s[:, 0] += 1e-4 * np.arange(n_runs)
+    rows = []
+    simulate_batch(system, x0s[:64], cfg, backend="native")  # build (cached) and warm up
+    t0, c0 = time.perf_counter(), time.process_time()
+    res = simulate_batch(system, x0s, cfg, backend="native")
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    rows.append({"row": f"batch native, {n_runs} runs x {seconds:g} s, dt=1e-3", "run_s": wall, "run_cpu_s": cpu,
+                 "runs_per_s": n_runs / wall, "ok": int(np.sum(np.asarray(res.status) == "ok")) if hasattr(res, "status") else None})
+    if exe is not None:
+        out = run_cpp(exe, cpp_params(data, cfg, x0, cfg.n_ticks, n_runs), out_dir)
+        rows.append({"row": f"batch C++ Pinocchio loop, {n_runs} runs x {seconds:g} s, dt=1e-3", "run_s": out["seconds"],
+                     "threads": out["threads"], "runs_per_s": n_runs / out["seconds"]})
+        rows[0]["throughput_ratio_vs_cpp"] = rows[0]["runs_per_s"] / rows[1]["runs_per_s"]
+    return rows
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ticks", type=int, default=2000)
+    ap.add_argument("--batch-runs", type=int, default=10_000)
+    ap.add_argument("--batch-seconds", type=float, default=2.0)
     ap.add_argument("--out", default="out/bench")
     args = ap.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
     scen = panda_scenario("rftsc")
     system, x0, cfg = scen.build()
     cfg = dataclasses.replace(cfg, t1=cfg.t0 + args.ticks * cfg.dt)  # the scenario's save_every (20) divides 2000
     rows, results = timebound_rows(scen, cfg, x0, system)
+    data = scen.model_dump()
     try:
         import pinocchio as pin
     except ImportError:
         rows.append({"row": "Python loop over pin", "skipped": "pinocchio (pin) not importable"})
     else:
-        data = scen.model_dump()
         xf, wall, cpu = _best(lambda: pin_python_loop(pin, data, cfg, x0, cfg.n_ticks), repeat=2)
         q_tb = np.concatenate([results["native"]["q"][-1], results["native"]["qd"][-1]])
         rows.append({"row": "Python loop over pin", "run_s": wall, "run_cpu_s": cpu, "us_per_tick": 1e6 * wall / cfg.n_ticks,
                      "cpu_us_per_tick": 1e6 * cpu / cfg.n_ticks, "max_abs_dx_vs_native": float(np.max(np.abs(xf - q_tb)))})
-    rows.append(cpp_row())
+    t0 = time.perf_counter()
+    exe, why = build_cpp_loop(out)
+    if exe is None:
+        rows.append({"row": "C++ loop over Pinocchio", "skipped": why})
+        print("C++ loop over Pinocchio skipped:", why)
+    else:
+        build_s = time.perf_counter() - t0
+        best = None
+        for _ in range(3):
+            r = run_cpp(exe, cpp_params(data, cfg, x0, cfg.n_ticks, 1), out)
+            best = r if best is None or r["seconds"] < best["seconds"] else best
+        q_tb = np.concatenate([results["native"]["q"][-1], results["native"]["qd"][-1]])
+        rows.append({"row": "C++ loop over Pinocchio", "build_s": build_s, "run_s": best["seconds"], "run_cpu_s": best["seconds"],
+                     "us_per_tick": 1e6 * best["seconds"] / cfg.n_ticks, "cpu_us_per_tick": 1e6 * best["seconds"] / cfg.n_ticks,
+                     "max_abs_dx_vs_native": float(np.max(np.abs(np.asarray(best["state"]) - q_tb)))})
     base = next((r for r in rows if r["row"] == "Python loop over pin" and "run_s" in r), None)
+    cpp = next((r for r in rows if r["row"] == "C++ loop over Pinocchio" and "run_s" in r), None)
     for r in rows:
         if base and "run_s" in r:
             r["time_ratio_vs_python_pin"] = r["run_s"] / base["run_s"]
-            r["cpu_ratio_vs_python_pin"] = r["run_cpu_s"] / base["run_cpu_s"]
+        if cpp and "run_s" in r:
+            r["time_ratio_vs_cpp"] = r["run_s"] / cpp["run_s"]
+    if args.batch_runs > 0:
+        rows += batch_rows(scen, x0, exe, out, args.batch_runs, args.batch_seconds)
     report = {"workload": f"panda/rftsc, dt={cfg.dt}, {cfg.n_ticks} ticks", "load_avg": os.getloadavg(), "rows": rows}
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     (out / "panda_nj.json").write_text(json.dumps(report, indent=2, default=float))
     print(report["workload"], "load", report["load_avg"])
     for r in rows:
         if "skipped" in r:
-            print(f"{r['row']:32s} skipped: {r['skipped']}")
+            print(f"{r['row']:40s} skipped: {r['skipped']}")
+        elif "runs_per_s" in r:
+            extra = f"  ratio vs C++ {r['throughput_ratio_vs_cpp']:.2f}" if "throughput_ratio_vs_cpp" in r else ""
+            print(f"{r['row']:40s} {r['runs_per_s']:10.1f} runs/s  ({r['run_s']:.2f} s){extra}")
         else:
-            extra = f"  first call {r['first_call_s']:.2f} s" if "first_call_s" in r else ""
+            extra = f"  first call {r['first_call_s']:.2f} s (cpu incl. cc {r['first_call_cpu_s']:.2f} s)" if "first_call_s" in r else ""
             extra += f"  |dx| vs native {r['max_abs_dx_vs_native']:.1e}" if "max_abs_dx_vs_native" in r else ""
-            print(f"{r['row']:32s} {r['us_per_tick']:8.2f} us/tick wall {r['cpu_us_per_tick']:8.2f} us/tick cpu{extra}")
+            extra += f"  x C++ {r['time_ratio_vs_cpp']:.2f}" if "time_ratio_vs_cpp" in r else ""
+            extra += f"  x py-pin {r['time_ratio_vs_python_pin']:.2f}" if "time_ratio_vs_python_pin" in r else ""
+            print(f"{r['row']:40s} {r['us_per_tick']:8.2f} us/tick wall {r['cpu_us_per_tick']:8.2f} us/tick cpu{extra}")
 
 
 if __name__ == "__main__":
