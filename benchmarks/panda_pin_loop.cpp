@@ -43,7 +43,9 @@ static Model panda_model(const Params &p, double scale, bool payload) {
   model.armature = Vec::Constant(model.nv, p.arm);
   for (JointIndex i = 1; i < (JointIndex)model.njoints; ++i) {
     const Inertia &I = model.inertias[i];
-    model.inertias[i] = Inertia(scale * I.mass(), I.lever(), Symmetric3(scale * I.inertia().matrix()));
+    Symmetric3 rot = I.inertia();
+    rot.data() *= scale;
+    model.inertias[i] = Inertia(scale * I.mass(), I.lever(), rot);
   }
   if (payload) {
     const Frame &fr = model.frames[model.getFrameId("panda_link8")];

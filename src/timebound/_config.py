@@ -51,7 +51,8 @@ _from_environment()
 
 #: XLA options of the simulator's compiled loops (``jax.jit(..., compiler_options=...)``).
 #: ``xla_cpu_use_fusion_emitters=False``: XLA:CPU's older (LLVM IR) fusion emitters instead of
-#: the MLIR ones. A closed loop is hundreds of small fusions; measured on the 7-joint Panda's
-#: forward dynamics, the older emitters compile about 3x faster and run about 2x faster (the
-#: arithmetic is the same HLO; see benchmarks/RESULTS.md). Other backends ignore the option.
+#: the MLIR ones. A closed loop is hundreds of small fusions; on a loop over the 7-joint Panda's
+#: forward dynamics (one process, load 9 on 2 cores) the older emitters compiled in 2.4 s CPU
+#: instead of 3.8 s and ran 13.8 instead of 18.5 us per call (the same HLO is emitted; see
+#: benchmarks/RESULTS.md). Other backends ignore the option.
 SIM_COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
