@@ -96,14 +96,21 @@ def all_papers() -> list[Paper]:
 
 def run_paper(paper_id: str, out_dir: Path, *, fast: bool = False) -> PaperReport:
     """Reproduce ``paper_id`` into ``out_dir``: its metrics and figures, the verdict of every claim
-    of its scenario files, ``report.md``, ``claims.csv``, ``metrics.csv``."""
+    of its scenario files, ``report.md``, ``claims.csv``, ``metrics.csv``. The report records the
+    wall time, where it went (compile, run, NetCDF, figures; :mod:`timebound._timing`) and the
+    backend of every simulation."""
     import time
+
+    from .. import _timing
 
     paper = get_paper(paper_id)
     start = time.perf_counter()
-    out = paper.reproduce(Path(out_dir), fast=fast)
-    rep = out if isinstance(out, PaperReport) else report(paper_id, paper.scenarios, out, fast=fast)
+    with _timing.recording() as rec:
+        out = paper.reproduce(Path(out_dir), fast=fast)
+        rep = out if isinstance(out, PaperReport) else report(paper_id, paper.scenarios, out, fast=fast)
     rep.title, rep.citation, rep.fast = paper.title, paper.citation, fast
     rep.wall_time_s = time.perf_counter() - start
+    rep.timing = rec.summary(rep.wall_time_s) | {"xla_cache_requests": rec.xla_cache_requests, "xla_cache_hits": rec.xla_cache_hits}
+    rep.simulations = [s.as_dict() for s in rec.simulations]
     rep.write(Path(out_dir))
     return rep

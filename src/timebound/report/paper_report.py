@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from .. import _timing
 from .._io import atomic_write, write_text_atomic
 from ..scenarios.schema import Scenario
 from .claims import ClaimResult, MetricTable, evaluate_claim
@@ -29,8 +30,9 @@ def save_figure(fig, path: Path) -> list[Path]:
     out = []
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    for ext in (".png", ".pdf"):
-        out.append(atomic_write(path.with_suffix(ext), lambda tmp: fig.savefig(tmp, dpi=120), suffix=ext))
+    with _timing.timed("figures"):
+        for ext in (".png", ".pdf"):
+            out.append(atomic_write(path.with_suffix(ext), lambda tmp: fig.savefig(tmp, dpi=120), suffix=ext))
     plt.close(fig)
     return out
 
@@ -116,6 +118,8 @@ class PaperReport:
     wall_time_s: float = float("nan")
     fast: bool = False
     values: pd.DataFrame | None = None  # the claim metrics (long form), when the claims are data
+    timing: dict | None = None  # seconds per category (timebound._timing.Recorder.summary)
+    simulations: list[dict] = dataclasses.field(default_factory=list)  # one per simulation: name, backend, times
 
     @property
     def regressions(self) -> list[ClaimResult]:
@@ -159,6 +163,9 @@ class PaperReport:
         if self.notes:
             md.append("## Notes\n")
             md += [f"- {plain(n)}\n" for n in self.notes]
+        if self.timing or self.simulations:
+            md.append("## Timing and backends\n")
+            md += _timing_lines(self.timing, self.simulations)
         pngs = [Path(f) for f in self.figures if Path(f).suffix == ".png"]
         if pngs:
             md.append("## Figures\n")
@@ -169,6 +176,7 @@ class PaperReport:
             "claims": [{"id": c.id, "paper_value": plain(c.paper_value), "measured": plain(c.measured), "verdict": c.shown_verdict}
                        for c in self.claims],
             "figures": [f.relative_to(out_dir).as_posix() if f.is_relative_to(out_dir) else str(f) for f in pngs],
+            "timing": self.timing or {}, "simulations": self.simulations,
         }
         write_text_atomic(out_dir / SUMMARY, json.dumps(summary, indent=1))
         return write_text_atomic(out_dir / "report.md", "\n".join(md))
@@ -217,6 +225,34 @@ def report(paper_id: str, scenarios: Sequence[Scenario], output: PaperOutput, *,
                        values=output.values.frame())
 
 
+_TIMING_COLUMNS = (("compile", "compile"), ("run", "run"), ("netcdf", "NetCDF"), ("figures", "figures"), ("other", "other"))
+
+
+def _timing_lines(timing: dict | None, simulations: Sequence[dict]) -> list[str]:
+    """The wall time by category (one line) and a table of the simulations: backend, why,
+    program source (built / disk cache / reused), compile and run seconds."""
+    out = []
+    if timing:
+        parts = ", ".join(f"{label} {timing[k]:.1f} s" for k, label in _TIMING_COLUMNS if k in timing)
+        cpu = f" (CPU {timing['cpu']:.1f} s)" if "cpu" in timing else ""
+        out.append(f"Wall time {timing.get('wall', float('nan')):.1f} s{cpu}: {parts}. Compile: XLA tracing, lowering and "
+                   "compiling, and the native backend's tracing, C translation and cc; run: simulating, net of compiling; "
+                   "figures: writing PNG/PDF; other: metrics, claims, figure drawing, reference computations.\n")
+    if simulations:
+        rows = pd.DataFrame([{"simulation": s["name"], "runs": s["runs"], "backend": s["backend"], "program": s["program"],
+                              "compile [s]": s["compile_s"], "run [s]": s["run_s"], "backend reason": s["backend_reason"]}
+                             for s in simulations])
+        out.append(_md_table(rows))
+    return out
+
+
+def _backend_counts(simulations: Sequence[dict]) -> str:
+    counts: dict = {}
+    for s in simulations:
+        counts[s["backend"]] = counts.get(s["backend"], 0) + 1
+    return " · ".join(f"{b} {n}" for b, n in sorted(counts.items())) or "-"
+
+
 def update_index(out_root: Path) -> Path:
     """Write ``out_root/index.md`` from the ``summary.json`` of every paper reproduced under
     ``out_root`` so far: reproducing one paper adds or replaces its lines, the others stay."""
@@ -234,9 +270,13 @@ def update_index(out_root: Path) -> Path:
     if fast:
         lines.append(f"**Fast mode** (coarser steps, for smoke tests) for: {', '.join(fast)}. The reference numbers come from a "
                      "full run.\n")
-    lines += ["| paper | mode | claims | regressions | wall time [s] |", "|---|---|---|---|---|"]
-    lines += [f"| [{d}]({d}/report.md) | {s.get('mode', '')} | {s.get('headline', '')} | {s.get('regressions', '')} | "
-              f"{s.get('wall_time_s', float('nan')):.1f} |" for d, s in summaries]
+    lines += ["| paper | mode | claims | regressions | wall time [s] | compile [s] | run [s] | NetCDF + figures [s] | "
+              "simulations by backend |", "|---|---|---|---|---|---|---|---|---|"]
+    for d, s in summaries:
+        t = s.get("timing") or {}
+        lines.append(f"| [{d}]({d}/report.md) | {s.get('mode', '')} | {s.get('headline', '')} | {s.get('regressions', '')} | "
+                     f"{s.get('wall_time_s', float('nan')):.1f} | {t.get('compile', float('nan')):.1f} | {t.get('run', float('nan')):.1f} | "
+                     f"{t.get('netcdf', float('nan')) + t.get('figures', float('nan')):.1f} | {_backend_counts(s.get('simulations', []))} |")
     lines += ["\n| paper | claim | paper value | measured | verdict |", "|---|---|---|---|---|"]
     for d, s in summaries:
         lines += [f"| [{d}]({d}/report.md) | {c['id']} | {_cell(c['paper_value'])} | {_cell(c['measured'])} | {c['verdict']} |"
@@ -247,5 +287,6 @@ def update_index(out_root: Path) -> Path:
     for d, s in summaries:
         lines.append(f"\n## {d}: {s.get('title', '')}\n\n{s.get('citation', '')}\n\n"
                      f"{s.get('mode', '')} settings, wall time {s.get('wall_time_s', float('nan')):.1f} s; [report]({d}/report.md).\n")
+        lines += _timing_lines(s.get("timing"), s.get("simulations", []))
         lines += [f"![{Path(f).stem}]({d}/{f})" for f in s.get("figures", [])]
     return write_text_atomic(out_root / "index.md", "\n".join(lines))

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import _timing
 from .._io import atomic_write
 from ._status import STATUS_NAMES, Status  # noqa: F401 - STATUS_NAMES re-exported
 
@@ -237,7 +238,11 @@ def save_netcdf(ds, path) -> Path:
     SIGSEGV, 3 of 3 tries.) The in-memory copy costs the file's size in memory once."""
     import io
 
-    buf = io.BytesIO()
+    with _timing.timed("netcdf"):
+        return _save_netcdf(ds, path, io.BytesIO())
+
+
+def _save_netcdf(ds, path, buf) -> Path:
     ds.to_netcdf(buf, engine="h5netcdf")
     data = buf.getbuffer()
 

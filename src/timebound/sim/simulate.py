@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import _progress
+from .. import _progress, _timing
 from .._config import SIM_COMPILER_OPTIONS
 from . import native
 from ._leaves import TRACER_ERRORS, dynamic_floats, traced_float_error
@@ -153,17 +153,20 @@ def simulate(
     :class:`~timebound.sim.OutputTooLarge` before anything is computed."""
     x0 = _check_x0(system, x0, batched=False)
     user_system, system = system, dynamic_floats(system)
-    with _float_fields_named(user_system, x0, config):
+    with _timing.simulation(name, 1) as timing, _float_fields_named(user_system, x0, config):
         _check_loop(system, config)
         check_output(system, config, 1, max_output_bytes=max_output_bytes, what="simulate")
-        prog, reason = _native_program(system, config, backend, batch=False)
+        with timing.building():
+            prog, reason = _native_program(system, config, backend, batch=False)
+        timing.built(prog)
         if prog is None:
             raw = jax.device_get(_run_jit(system, x0, config))
         else:
             raw = prog.run(system, np.asarray(x0))
-    res = Result.from_raw(raw, user_system, config, seed=seed, name=name)
-    res.attrs["backend"] = "xla" if prog is None else "native"
-    res.attrs["backend_reason"] = reason
+        res = Result.from_raw(raw, user_system, config, seed=seed, name=name)
+        res.attrs["backend"] = "xla" if prog is None else "native"
+        res.attrs["backend_reason"] = reason
+        timing.ran(res.attrs["backend"], reason)
     _progress.note(name)
     return res
 
@@ -220,12 +223,13 @@ def simulate_batch(
     user_system, system = system, dynamic_floats(system, batch=B if vary_system else None)
     if progress is None:
         progress = None if B * config.n_ticks * config.substeps >= LONG_BATCH_STEPS else False
-    with _progress.job(f"{name}: {B} runs", total=B, enabled=progress) as line:
+    with _timing.simulation(name, B) as timing, _progress.job(f"{name}: {B} runs", total=B, enabled=progress) as line:
         with _float_fields_named(_take(user_system, 0) if vary_system else user_system, x0s[0], config):
-            raw, prog, reason = _batch_raw(system, x0s, config, vary_system, chunk_size, backend, line, out, max_output_bytes)
-    res = BatchResult.from_raw(raw, user_system, config, seeds=seeds, name=name)
-    res.attrs["backend"] = "xla" if prog is None else "native"
-    res.attrs["backend_reason"] = reason
+            raw, prog, reason = _batch_raw(system, x0s, config, vary_system, chunk_size, backend, line, timing, out, max_output_bytes)
+        res = BatchResult.from_raw(raw, user_system, config, seeds=seeds, name=name)
+        res.attrs["backend"] = "xla" if prog is None else "native"
+        res.attrs["backend_reason"] = reason
+        timing.ran(res.attrs["backend"], reason)
     _progress.note(f"{name} ({B} runs)")
     return res
 
@@ -244,8 +248,8 @@ def _concat_raw(parts):
     return jax.tree.map(lambda *a: np.concatenate(a, axis=0), *parts)
 
 
-def _batch_raw(system, x0s, config: SimConfig, vary_system: bool, chunk_size, backend: str, line: _progress.Job, out=None,
-               max_output_bytes=None):
+def _batch_raw(system, x0s, config: SimConfig, vary_system: bool, chunk_size, backend: str, line: _progress.Job, timing,
+               out=None, max_output_bytes=None):
     B = x0s.shape[0]
     if vary_system:
         sizes = {leaf.shape[0] for leaf in jax.tree.leaves(eqx.filter(system, eqx.is_array)) if leaf.ndim > 0}
@@ -253,7 +257,9 @@ def _batch_raw(system, x0s, config: SimConfig, vary_system: bool, chunk_size, ba
             raise ValueError(f"vary_system=True: every array leaf needs leading axis {B}, found sizes {sorted(sizes)}")
     _check_loop(_take(system, 0) if vary_system else system, config)
     chunk = check_output(_take(system, 0) if vary_system else system, config, B, max_output_bytes=max_output_bytes, out=out, chunk_size=chunk_size)
-    prog, reason = _native_program(system, config, backend, batch=True, vary_system=vary_system)
+    with timing.building():
+        prog, reason = _native_program(system, config, backend, batch=True, vary_system=vary_system)
+    timing.built(prog)
     if out is not None:
         raw = _run_streamed(system, x0s, config, vary_system, prog, chunk, SignalStore(out, B), line)
     elif prog is not None:

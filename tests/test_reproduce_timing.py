@@ -1,0 +1,95 @@
+"""Where reproduce's wall time goes (timebound._timing): per simulation the backend that ran
+it, why, where its program came from and its compile and run seconds; per paper the split
+into compile / run / NetCDF / figures / other, in summary.json, report.md and index.md."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import timebound as tb
+from timebound import _timing
+from timebound.papers import Paper, registry
+from timebound.plants import IntegratorChain
+from timebound.report import update_index
+from timebound.report.paper_report import PaperReport, save_figure
+from timebound.signals import Constant
+
+CFG = tb.SimConfig(t1=0.5, dt=1e-3, save_every=50)
+
+
+def _loop(kp=4.0, kd=4.0):
+    return tb.ClosedLoop(plant=IntegratorChain(2), controller=tb.PD(kp, kd), reference=Constant([0.0]))
+
+
+def test_nothing_is_kept_outside_a_recording():
+    assert _timing.active() is None
+    with _timing.timed("netcdf"), _timing.simulation("x", 1) as sim:
+        sim.ran("xla", "requested")
+    assert _timing.active() is None
+
+
+def test_timed_adds_the_block_to_its_category():
+    with _timing.recording() as rec:
+        with _timing.timed("figures"):
+            time.sleep(0.05)
+    assert 0.05 <= rec.totals["figures"] < 1.0
+    s = rec.summary()
+    assert s["wall"] >= s["figures"] and s["other"] >= 0.0
+    assert s["wall"] == pytest.approx(sum(s[k] for k in ("compile", "run", "netcdf", "figures", "other")), abs=2e-3)
+
+
+def test_xla_simulations_compile_once_per_structure():
+    x0 = np.array([1.0, 0.0])
+    cfg = tb.SimConfig(t1=0.5, dt=1e-3, save_every=25)  # a config no other test jits: the first call compiles
+    with _timing.recording() as rec:
+        tb.simulate(_loop(), x0, cfg, name="first", backend="xla")
+        tb.simulate(_loop(kp=9.0), x0, cfg, name="new gain", backend="xla")  # a float gain: same program
+    first, second = rec.simulations
+    assert (first.name, first.backend, first.backend_reason, first.runs) == ("first", "xla", "requested", 1)
+    assert first.program in ("compiled", "disk cache") and first.compile_s > 0.0
+    assert second.program == "reused" and second.compile_s == 0.0
+    assert rec.totals["compile"] >= first.compile_s
+    assert rec.totals["run"] == pytest.approx(first.run_s + second.run_s, abs=2e-3)
+
+
+@pytest.mark.requires_cc
+def test_native_programs_are_built_then_reused(tmp_path, monkeypatch):
+    monkeypatch.setenv("TIMEBOUND_CACHE", str(tmp_path / "native"))
+    x0s = np.array([[1.0, 0.0], [0.5, 0.0]])
+    cfg = tb.SimConfig(t1=0.25, dt=1e-3, save_every=50, bands=(1e-2, 3e-3))  # a config no other test builds
+    with _timing.recording() as rec:
+        b = tb.simulate_batch(tb.stack_systems([_loop(), _loop(kp=9.0)]), x0s, cfg, vary_system=True, name="pair", backend="native")
+        tb.simulate_batch(tb.stack_systems([_loop(kp=2.0), _loop(kp=3.0)]), x0s, cfg, vary_system=True, name="again", backend="native")
+    assert b.attrs["backend"] == "native"
+    built, reused = rec.simulations
+    assert (built.name, built.backend, built.runs, built.program) == ("pair", "native", 2, "built")
+    assert built.compile_s > 0.0 and built.run_s >= 0.0
+    assert reused.program == "reused" and reused.compile_s < built.compile_s
+
+
+def test_reproduce_records_time_and_backend_per_simulation(tmp_path, monkeypatch):
+    def reproduce(out_dir, *, fast=False):
+        res = tb.simulate(_loop(), np.array([1.0, 0.0]), CFG, name="case_a", backend="xla")
+        res.save(out_dir / "case_a.nc")
+        import matplotlib.pyplot as plt
+
+        save_figure(plt.figure(), out_dir / "fig")
+        return PaperReport("demo", "", "", [], pd.DataFrame())
+
+    monkeypatch.setattr(registry, "_packaged", lambda: {"demo": Paper("demo", reproduce)})
+    rep = registry.run_paper("demo", tmp_path / "demo")
+    summary = json.loads((tmp_path / "demo" / "summary.json").read_text())
+    t = summary["timing"]
+    assert t["wall"] == pytest.approx(rep.wall_time_s, abs=1e-3) and t["netcdf"] > 0 and t["figures"] > 0
+    assert t["cpu"] > 0
+    assert [(s["name"], s["backend"], s["backend_reason"]) for s in summary["simulations"]] == [("case_a", "xla", "requested")]
+    md = (tmp_path / "demo" / "report.md").read_text()
+    assert "## Timing and backends" in md and "| case_a | 1 | xla |" in md
+    index = update_index(tmp_path).read_text()
+    assert "simulations by backend" in index and "| xla 1 |" in index
+    assert "| case_a | 1 | xla |" in index
