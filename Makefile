@@ -1,5 +1,5 @@
 # Fresh machine with Python 3.11 and pip:
-#   make reproduce   -> venv, install, run `timebound reproduce` (all papers) into out/
+#   make reproduce   -> venv, install, run `timebound reproduce` (all papers, two at a time) into out/
 #   make test        -> venv, install with test extras, run the default (fast) test suite
 #   make docs        -> venv, install the docs extra, build the documentation site into site/
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
@@ -17,7 +17,7 @@ $(BIN)/timebound: pyproject.toml
 venv: $(BIN)/timebound
 
 reproduce: venv
-	$(BIN)/timebound reproduce --out out
+	$(BIN)/timebound reproduce --jobs 2 --out out
 
 test: venv
 	$(BIN)/python -m pytest -q

@@ -80,7 +80,7 @@ def test_reproduce_full(tmp_path):
 
 @pytest.mark.slow
 def test_step_size_independence():
-    """Depth and observer settling agree within 1 % between dt = 5e-4 (scenario) and 1e-4."""
+    """Depth and observer settling agree within 1 % between dt = 5e-4 and the scenario's 1e-4."""
     scen = load_scenario("auv2019/no_deadzone").case("B_x001")
     system, x0, cfg = scen.build()
     system = prepare_loop(system)

@@ -39,7 +39,7 @@ LAYERS: dict[str, int] = {
     "report": 3, "verify": 3, "export": 3,
     "tune": 4,
     "papers": 5,
-    "cli": 6,
+    "cli": 6, "_reproduce_jobs": 6,
 }
 #: the flat namespace re-exports the core, sim and scenarios (it is imported by nothing inside)
 FACADE_RANK = 2

@@ -93,3 +93,37 @@ def test_reproduce_records_time_and_backend_per_simulation(tmp_path, monkeypatch
     index = update_index(tmp_path).read_text()
     assert "simulations by backend" in index and "| xla 1 |" in index
     assert "| case_a | 1 | xla |" in index
+
+
+# --- reproduce --jobs N: papers side by side in worker processes ---------------------------------
+def test_jobs_order_longest_first_and_bad_values(tmp_path):
+    from timebound import _reproduce_jobs as jobs
+    from timebound.cli import build_parser
+
+    (tmp_path / "demo").mkdir()
+    (tmp_path / "demo" / "summary.json").write_text(json.dumps({"wall_time_s": 500.0}))
+    assert jobs._expected_s("demo", tmp_path) == 500.0  # the previous run's wall time wins
+    assert jobs._expected_s("zhao2010", tmp_path) == jobs.EXPECTED_S["zhao2010"]
+    assert jobs._expected_s("not_packaged", tmp_path) == max(jobs.EXPECTED_S.values())
+    assert build_parser().parse_args(["reproduce", "--jobs", "2"]).jobs == 2
+    assert build_parser().parse_args(["reproduce"]).jobs == 1
+    for bad in ("0", "-1", "two"):
+        with pytest.raises(SystemExit):
+            build_parser().parse_args(["reproduce", "--jobs", bad])
+    with pytest.raises(ValueError, match="jobs = 0"):
+        next(jobs.run_papers_parallel([], tmp_path, jobs=0))
+
+
+@pytest.mark.slow
+def test_a_paper_in_a_worker_process_gives_the_sequential_outputs(tmp_path):
+    """The demo paper run by a worker process (spawned, own JAX) has the claims and metrics of
+    the same paper run here."""
+    from timebound import _reproduce_jobs as jobs
+
+    (done,) = list(jobs.run_papers_parallel([registry.get_paper("demo")], tmp_path / "par", jobs=2))
+    here = registry.run_paper("demo", tmp_path / "seq" / "demo")
+    paper, rep = done
+    assert paper.id == "demo" and (tmp_path / "par" / "demo" / "summary.json").is_file()
+    assert [(c.id, c.verdict, c.measured) for c in rep.claims] == [(c.id, c.verdict, c.measured) for c in here.claims]
+    pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "par" / "demo" / "metrics.csv"), pd.read_csv(tmp_path / "seq" / "demo" / "metrics.csv"))
+    assert [s["backend"] for s in rep.simulations] == [s["backend"] for s in here.simulations]

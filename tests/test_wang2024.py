@@ -245,6 +245,7 @@ def test_full_reproduction_matches_recon_sim(tmp_path):
     # C10 sliding phase, 24 directions per radius: docs/papers/wang2024.md §6.1 gives 1.5, 2.8, 4.2, 4.9, 5.25, 5.31 s
     slide = [_metric(report, f"sliding phase |e(0)|={r}", "proposed", "t_slide(1e-2)") for r in ("0.14", "1", "10", "100", "10000", "1e+06")]
     assert slide == pytest.approx([1.5, 2.8, 4.2, 4.9, 5.25, 5.31], abs=0.06)
-    # dt-independence of the smooth law: the dt = 1e-3 sweep gives the dt = 1e-4 settling times
-    for col in ("t_c(0.01)", "t_c(0.001)", "t_c(0.0002)"):
-        assert _metric(report, "ic1 (dt=0.001)", "proposed", col) == pytest.approx(_metric(report, *main, col), abs=1.5e-3)
+    # Fig. 7 at the spec's dt = 1e-4 (C9, RECON-SIM 0.72, 1.04, 1.22 s); IC 1 is the main run
+    tcs = [_metric(report, f"{c} (dt=0.0001)", "proposed", "t_c(0.01)") for c in ("ic1", "ic2", "ic3")]
+    assert tcs == pytest.approx([0.72, 1.04, 1.22], abs=0.01)
+    assert _metric(report, "ic2 (dt=0.0001)", "ref30 placeholder", "dt") == 1e-4

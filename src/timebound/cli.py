@@ -78,6 +78,14 @@ def _run_papers_with_progress(papers, out: Path, args, console):
 
     with _progress.display(False if args.no_progress else None):
         with _progress.job("papers", total=len(papers)) as overall:
+            if getattr(args, "jobs", 1) > 1 and len(papers) > 1:
+                from ._reproduce_jobs import run_papers_parallel
+
+                console.print(f"[bold]reproducing[/bold] {', '.join(p.id for p in papers)} in {args.jobs} processes")
+                for paper, report in run_papers_parallel(papers, out, jobs=args.jobs, fast=args.fast, plugins=args.plugin):
+                    overall.advance(1)
+                    yield paper, report
+                return
             for paper in papers:
                 console.print(f"[bold]reproducing[/bold] {paper.id}: {paper.title}")
                 with _progress.job(paper.id, total=None, counts=True):
@@ -234,6 +242,16 @@ def _cmd_export(args) -> int:
     return run(args)
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be an integer >= 1")
+    return value
+
+
 def _add_plugin_option(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--plugin",
@@ -259,6 +277,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fast", action="store_true", help="coarser steps where a paper allows it (for smoke tests)")
     p.add_argument("--include-demo", action="store_true", help="also run the demo scenario")
     p.add_argument("--no-progress", action="store_true", help="no progress bars (they show only on a terminal anyway)")
+    p.add_argument("--jobs", type=_positive_int, default=1, metavar="N",
+                   help="reproduce up to N papers side by side in worker processes (default 1; make reproduce uses 2)")
     _add_plugin_option(p)
     p.set_defaults(func=_cmd_reproduce)
 

@@ -12,10 +12,9 @@ the comparison FTSM of ref. [30] (:class:`~timebound.controllers.ftsm.ReferenceF
 Scenarios: ``wang2024/tracking`` (Figs. 2–7, claims C1–C10), ``wang2024/ref30_placeholder``
 and ``wang2024/reaching`` (Theorem 1, ``varpi = 0``). Runs:
 
-* full: the 40 s run from IC 1 with both controllers at the spec's ``dt = 1e-4`` (Figs.
-  2–6, C1, C4–C8), the three ICs of Fig. 7 with both controllers at ``dt = 1e-3`` (C2, C3,
-  C9; the smooth law's settling times agree with ``dt = 1e-4`` to the tick, see the
-  metrics row ``ic1 (dt=1e-3)``), and the reaching sweep (C10);
+* full: the three ICs of Fig. 7 with both controllers, 40 s at the spec's ``dt = 1e-4``
+  (C2, C3, C9; one compiled program per controller, the initial state being a run-time
+  input), IC 1 being the main run (Figs. 2–6, C1, C4–C8), and the reaching sweep (C10);
 * ``fast=True``: every tracking run at ``dt = 1e-3`` over 10 s (windows [5, 10] s).
 """
 
@@ -339,27 +338,18 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     t_ss = T_SS
     rows, files = [], []
 
-    # Fig. 7 initial states, both controllers, dt = 1e-3 (one compiled batch each)
-    sweep_dt, sweep_every = 1e-3, (1 if fast else 10)
+    # the three initial states of Fig. 7, both controllers, at the spec's dt = 1e-4 over 40 s
+    # (docs/papers/wang2024.md §9; fast: dt = 1e-3 over 10 s). The initial state is a run-time
+    # input, so each controller's three runs share one compiled program; IC 1 is the main run.
+    sweep_dt, sweep_every = (1e-3, 1) if fast else (scen.simulation.dt, scen.simulation.save_every)
     ics, ics30 = {}, {}
     for store, sc, tag in ((ics, scen, "proposed"), (ics30, scen30, "ref30")):
-        built = [sc.case(c).build() for c in IC_CASES]
-        system, _, cfg = built[0]
-        cfg = dataclasses.replace(cfg, dt=sweep_dt, t1=t_end, save_every=sweep_every)
-        batch = simulate_batch(system, np.stack([b[1] for b in built]), cfg, name=f"{tag}_fig7")
-        for i, c in enumerate(IC_CASES):
-            store[c] = batch[i]
+        for c in IC_CASES:
+            system, x0, cfg = sc.case(c).build()
+            cfg = dataclasses.replace(cfg, dt=sweep_dt, t1=t_end, save_every=sweep_every)
+            store[c] = simulate(system, x0, cfg, name=f"{tag}_{c}")
     sys_prop = scen.case("ic1").build()[0]
-
-    # main 40 s runs (IC 1): dt = 1e-4 (docs/papers/wang2024.md §9) unless fast
-    if fast:
-        prop, ref30, main_dt = ics["ic1"], ics30["ic1"], sweep_dt
-    else:
-        main_dt = scen.simulation.dt
-        sp, x0, cfg = scen.case("ic1").build()
-        prop = simulate(sp, x0, dataclasses.replace(cfg, t1=t_end), name="proposed_ic1")
-        s30, x0, cfg = scen30.case("ic1").build()
-        ref30 = simulate(s30, x0, dataclasses.replace(cfg, t1=t_end), name="ref30_ic1")
+    prop, ref30, main_dt = ics["ic1"], ics30["ic1"], sweep_dt
     varpi = lumped_disturbance(sys_prop, prop)
     varpi30 = lumped_disturbance(sys_prop, ref30)
     prop.signals["varpi"], prop.units["varpi"] = varpi, "rad/s^2"
@@ -373,7 +363,8 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
         for store, name in ((ics, "proposed"), (ics30, "ref30 placeholder")):
             r = store[c]
             rows.append(_run_metrics(f"{c} (dt={sweep_dt:g})", name, sweep_dt, r, None, t_ss))
-            files.append(r.save(out_dir / f"{'proposed' if name == 'proposed' else 'ref30_placeholder'}_{c}_fig7.nc"))
+            if c != "ic1":  # IC 1 is the main run, saved above
+                files.append(r.save(out_dir / f"{'proposed' if name == 'proposed' else 'ref30_placeholder'}_{c}_fig7.nc"))
 
     # Theorem 1: reaching from prescribed S(0), varpi = 0 (one batch over all cases)
     built_r = [scen_r.case(c).build() for c in scen_r.case_names()]
@@ -415,8 +406,8 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     notes = [f"flag: {f.item} [{f.tag}] {'' if f.value is None else f'= {f.value} '}{f.note}" for f in scen.flags]
     notes += [f"flag (ref30_placeholder): {f.item} [{f.tag}] {f.note}" for f in scen30.flags[:2]]
     notes += [
-        f"main runs: RK4, continuous mode, dt = {main_dt:g} s, {t_end:g} s; Fig. 7 runs: dt = {sweep_dt:g} s (DEVIATION from the spec's 1e-4, "
-        "to keep reproduce under a minute; the smooth law's settling times agree with dt = 1e-4 to the tick, compare the ic1 rows)",
+        f"main runs and the Fig. 7 runs: RK4, continuous mode, dt = {main_dt:g} s, {t_end:g} s; the main run is IC 1 of Fig. 7 "
+        "(proposed_ic1.nc, ref30_placeholder_ic1.nc)",
         f"lumped disturbance along the run: max|varpi| = {varpi_bar[0]:.3g} / {varpi_bar[1]:.3g} rad/s^2 (joint 1 / 2); "
         f"FTDO gain condition mu4 >= varpi_bar: {gain.reason}",
         f"FTDO practical bound (tanh): kappa_min = {float(np.min(obs.min_injection_slope())):.4g} 1/s",
