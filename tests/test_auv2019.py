@@ -73,6 +73,11 @@ def test_reproduce_full(tmp_path):
     # the residual of eta = 6 < sup|D'| and its disappearance with eta = 10 (1e-3 of max|D|)
     assert m.loc["B_x001", "resid_15_20"] > 1e-2
     assert m.loc["B_eta10_x001", "resid_15_20"] < 1e-3 * m.loc["B_x001", "max_D"]
+    # at the spec's dt = 1e-4 the residuals are the independent check's (docs/papers/auv2019.md §11: eta = 6: 0.033;
+    # eta = 10: 0.0006, printed to one digit, so +-1e-4; phi1 = 21.01: 0.011, step-size limited, +-1e-3)
+    assert m.loc["B_x001", "resid_15_20"] == pytest.approx(0.033, abs=1e-3)
+    assert m.loc["B_eta10_x001", "resid_15_20"] == pytest.approx(6e-4, abs=1e-4)
+    assert m.loc["B_bound12_valid_x001", "resid_15_20"] == pytest.approx(0.011, abs=1e-3)
     # the printed gamma order reproduces the spec's independent check (docs/papers/auv2019.md §11: 6.18/10.9 s, 6.01/10.5 s)
     assert m.loc["B_printed_gamma_x001", "T_e1_1e-2"] == pytest.approx(6.18, abs=0.05)
     assert m.loc["B_printed_gamma_x111", "T_e1_1e-3"] == pytest.approx(10.5, abs=0.1)

@@ -26,9 +26,9 @@ from .papers.registry import PACKAGED_PAPERS, Paper, run_paper
 
 __all__ = ["run_papers_parallel", "EXPECTED_S"]
 
-#: rough CPU seconds of a cold full run per packaged paper (this repository, a 2-core machine),
+#: wall seconds of a cold full run per packaged paper (README, clean clone of a 2-core machine),
 #: only used to order the work when the output folder has no earlier run
-EXPECTED_S = {"ptsmc2025": 120.0, "wang2024": 75.0, "zhao2010": 70.0, "panda": 60.0, "gao2021": 50.0, "auv2019": 50.0, "demo": 5.0}
+EXPECTED_S = {"panda": 138.0, "ptsmc2025": 110.0, "wang2024": 68.0, "zhao2010": 67.0, "auv2019": 31.0, "gao2021": 29.0, "demo": 5.0}
 
 
 def _expected_s(paper_id: str, out_root: Path) -> float:
