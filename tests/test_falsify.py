@@ -220,7 +220,7 @@ def test_uniform_report_states_probability_over_the_cube(tmp_path, corner4):
     k = int((o.results["verdict"] == "violation").sum())
     text = (tmp_path / "report.md").read_text()
     assert "uniform distribution on the search cube" in text
-    if k == 0:  # the planted corner is 1.4e-4 of the box: 64 draws almost surely miss it
+    if k == 0:  # the planted corner is 9.6e-6 of the box: 64 draws almost surely miss it
         assert f"{math.log(100) / 64:.3g}" in text
 
 

@@ -13,9 +13,9 @@
   box ``[-1, 1]^n``, band ``1e-3``. The true worst case is a corner of the box,
   ``T_max = T((1, ..., 1))``. The planted, deliberately wrong claim is the constant
   ``T(0.97 (1, ..., 1))`` (about 0.985 ``T_max``): it fails exactly where
-  ``||x0|| > 0.97 sqrt(n)`` (up to the band term and one tick), a fraction ``0.03``
-  (1-D), ``7.1e-3`` (2-D) and ``1.4e-4`` (4-D) of the box (the last two by Monte Carlo of
-  the closed form, 4e6 points).
+  ``||x0|| > 0.97 sqrt(n)`` (up to the band term and one tick), a fraction ``0.029``
+  (1-D), ``1.8e-3`` (2-D) and ``9.6e-6`` (4-D) of the box (Monte Carlo of the closed form,
+  1e7 points, with verify's one-tick tolerance: violated where ``T(x0) > claim + 1 ms``).
 * ``fixed-time``: ``n = 1``, ``k1 = k2 = 1``, ``a = 1/2``, ``b = 3/2``, ``|x0|`` log-uniform in
   ``[1e-2, 1e3]`` (random sign), with its own bound: Polyakov (IEEE TAC 57(8) 2012, Lemma 1;
   :func:`timebound.bounds.polyakov_bound`) ``T <= 1/(k1 (1-a)) + 1/(k2 (b-1)) = 4`` s for every
@@ -131,7 +131,7 @@ def _corner(n: int) -> KnownAnswer:
     corner = np.ones((1, n))
     t_max = float(power_law_settling(corner, BAND, 1.0, 0.5)[0])
     claim = float(power_law_settling(RHO * corner, BAND, 1.0, 0.5)[0])
-    frac = {1: 0.03, 2: 7.1e-3, 4: 1.4e-4}[n]
+    frac = {1: 0.029, 2: 1.8e-3, 4: 9.6e-6}[n]
 
     def build() -> Campaign:
         from ..signals import Constant
