@@ -33,8 +33,8 @@ SUITE = {  # problem -> (searchers, budget per searcher, batch per searcher)
 }
 SEEDS = {
     "seed-002-eta": {"cmaes": (200, 16), "uniform": (400, 16)},
-    "seed-003-barrier": {"cmaes": (400, 16), "uniform": (800, 32)},
-    "seed-004-a3": {"cmaes": (64, 8), "uniform": (64, 8)},
+    "seed-003-barrier": {"cmaes": (400, 16), "uniform": (160, 32)},
+    "seed-004-a3": {"cmaes": (8, 8), "uniform": (8, 8)},
 }
 HOLDING = ("zhao2010-ftsc", "zhao2010-rftsc", "ptsmc2025-blf")
 
