@@ -33,7 +33,7 @@ SUITE = {  # problem -> (searchers, budget per searcher, batch per searcher)
 }
 SEEDS = {
     "seed-002-eta": {"cmaes": (200, 16), "uniform": (400, 16)},
-    "seed-003-barrier": {"cmaes": (400, 16), "uniform": (160, 32)},
+    "seed-003-barrier": {"cmaes": (400, 16), "uniform": (64, 32)},
     "seed-004-a3": {"cmaes": (8, 8), "uniform": (8, 8)},
 }
 HOLDING = ("zhao2010-ftsc", "zhao2010-rftsc", "ptsmc2025-blf")
@@ -72,12 +72,12 @@ def run_suite(problems: dict, seeds: int, out: Path, log) -> list[dict]:
     return rows
 
 
-def run_holding(budget: int, out: Path, log, batch: int = 100) -> list[dict]:
+def run_holding(budget: int, out: Path, log, batch: int = 100, names=HOLDING) -> list[dict]:
     from timebound.verify import get_campaign, run_verify
     from timebound.verify.falsify import FalsifySettings, run_falsify
 
     rows = []
-    for name in HOLDING:
+    for name in names:
         camp = get_campaign(name, runs=budget, chunk_size=min(budget, 500))
         t0 = time.perf_counter()
         v = run_verify(camp, out / f"verify-{name}", progress=False)
@@ -168,7 +168,7 @@ def main(argv=None):
     if a.part in ("seeds", "all"):
         suite += run_suite({k: v for k, v in SEEDS.items() if not only or k in only}, a.seeds, out, log)
     if a.part in ("holding", "all"):
-        holding = run_holding(a.holding_budget, out, log)
+        holding = run_holding(a.holding_budget, out, log, batch=min(100, a.holding_budget), names=[n for n in HOLDING if not only or n in only])
     meta = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "wall_s": time.perf_counter() - start, "load": load, "seeds": a.seeds}
     md = markdown(suite, holding, meta)
     print(md)
