@@ -130,11 +130,11 @@ def markdown(suite: list[dict], holding: list[dict], meta: dict) -> str:
             ratio = f"{um / cands[best]['median']:.3g}x" if um else (f">{u['budget'] / cands[best]['median']:.3g}x" if u else "—")
             L.append(f"| {p} | {best} | {cands[best]['median']:g} | {um if um is not None else ('>' + str(u['budget']) if u else '—')} | {ratio} |")
     if holding:
-        L += ["", f"Packaged campaigns that hold, budget {holding[0]['budget']} simulations each (CMA-ES batches of 100 vs verify's own sampling):", "",
-              "| campaign | verify: max settling/bound | verify violations | falsify (CMA-ES): max settling/bound | falsify violations (cause) | wall verify / falsify |",
-              "|---|---|---|---|---|---|"]
+        L += ["", "Packaged campaigns that hold (CMA-ES, stop_on_violation off, vs verify's own sampling with the same budget):", "",
+              "| campaign | budget | verify: max settling/bound | verify violations | falsify (CMA-ES): max settling/bound | falsify violations (cause) | wall verify / falsify |",
+              "|---|---|---|---|---|---|---|"]
         for r in holding:
-            L.append(f"| {r['campaign']} | {r['verify_max_ratio']:.4g} | {r['verify_violations']} | {r['falsify_max_ratio']:.4g} | "
+            L.append(f"| {r['campaign']} | {r['budget']} | {r['verify_max_ratio']:.4g} | {r['verify_violations']} | {r['falsify_max_ratio']:.4g} | "
                      f"{r['falsify_violations']}{' (' + r['falsify_cause'] + ')' if r['falsify_cause'] else ''} | "
                      f"{r['verify_wall_s']:.0f} s / {r['falsify_wall_s']:.0f} s |")
     return "\n".join(L) + "\n"
@@ -145,6 +145,7 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--part", choices=["suite", "seeds", "holding", "all"], default="all")
     ap.add_argument("--holding-budget", type=int, default=10000)
+    ap.add_argument("--holding-batch", type=int, default=100, help="CMA-ES population on the holding campaigns")
     ap.add_argument("--only", help="comma-separated problems (suite/seeds parts)")
     ap.add_argument("--out", default="out/falsify_bench")
     ap.add_argument("--json", default=None, help="append rows to this JSON-lines file")
@@ -168,7 +169,7 @@ def main(argv=None):
     if a.part in ("seeds", "all"):
         suite += run_suite({k: v for k, v in SEEDS.items() if not only or k in only}, a.seeds, out, log)
     if a.part in ("holding", "all"):
-        holding = run_holding(a.holding_budget, out, log, batch=min(100, a.holding_budget), names=[n for n in HOLDING if not only or n in only])
+        holding = run_holding(a.holding_budget, out, log, batch=a.holding_batch, names=[n for n in HOLDING if not only or n in only])
     meta = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "wall_s": time.perf_counter() - start, "load": load, "seeds": a.seeds}
     md = markdown(suite, holding, meta)
     print(md)
