@@ -15,8 +15,11 @@ Rows (one process, every ratio between rows of this run):
    ||M0^-1 z||``) with ``pin.crba``/``pin.nonLinearEffects`` on the nominal model, and
    ``pin.aba`` four times per RK4 step on the plant (with and without payload), in NumPy.
    Its final state is checked against timebound's (same law, same RK4, same dt).
-3. ``C++ loop over Pinocchio``: built against the ``pin`` wheel's headers when Eigen's headers
-   are present; otherwise the row says why it was skipped.
+3. ``C++ loop over Pinocchio`` (``panda_pin_loop.cpp``): the same calls as the Python loop in
+   C++, built against the ``pin`` wheel's headers and libraries with Pinocchio's Boost limits
+   (no ``-march=native``); when it cannot be built the row says why it was skipped.
+4. batch: ``--batch-runs`` runs of ``--batch-seconds`` at dt = 1e-3, ``simulate_batch`` native
+   against the C++ loop with OpenMP over the runs (both on every core): runs per second.
 
 Prints a table and writes ``panda_nj.json`` into ``--out``.
 """

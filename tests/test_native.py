@@ -160,3 +160,30 @@ def test_library_cache_is_keyed_by_the_traced_program(case4, tmp_path, monkeypat
         np.testing.assert_array_equal(a, b)
     p3 = native.NativeProgram(system, dataclasses.replace(cfg, dt=cfg.dt / 2))
     assert p3.key != p1.key
+
+
+def test_negative_zero_addends_are_dropped_exactly():
+    """The translator drops a literal -0.0 addend (the masked-out terms of the URDF tree sums)
+    and keeps a +0.0 one. The rule is IEEE's: x + (-0.0) is x bit for bit for every x (signed
+    zeros, infinities, NaN), which NumPy's own float64 addition confirms, while 0.0 + (-0.0)
+    is +0.0, so x + 0.0 is not x for x = -0.0."""
+    from timebound.sim.jaxpr_to_c import CFunctionWriter, _Value
+
+    xs = np.array([-0.0, 0.0, 1.5, -2.0, np.inf, -np.inf, np.nan])
+    np.testing.assert_array_equal(np.signbit(xs + -0.0), np.signbit(xs))
+    assert np.all((xs + -0.0 == xs) | np.isnan(xs)) and np.isnan(xs[-1] + -0.0)
+    assert not np.signbit(np.float64(-0.0) + 0.0)  # so +0.0 must stay an addition
+
+    def masked_sum(x):
+        mask = np.array([[True, False, True], [False, False, False]])
+        return jnp.sum(jnp.where(mask, x[None, :], -0.0), axis=1)
+
+    atoms = _Value(np.array(["x0", "x1", "x2"], dtype=object), np.float64)
+    w = CFunctionWriter()
+    (total,) = w.run(jax.make_jaxpr(masked_sum)(jnp.zeros(3)), [atoms])
+    assert w.lines == [f"    const double {total.atoms[0]} = (x0 + x2);"]  # one addition; x1 is never read
+    empty = w.const_value(total.atoms[1])
+    assert empty == 0.0 and np.signbit(empty)  # an empty sum is the literal -0.0
+    w = CFunctionWriter()
+    (plus_zero,) = w.run(jax.make_jaxpr(lambda x: x + 0.0)(jnp.zeros(3)), [atoms])
+    assert len(w.lines) == 3 and all(a not in ("x0", "x1", "x2") for a in plus_zero.atoms)  # x + 0.0 is computed

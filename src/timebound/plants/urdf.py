@@ -10,12 +10,16 @@ R. Featherstone, *Rigid Body Dynamics Algorithms* (RBDA), Springer 2008:
   ``q'' = 0``, gravity as a fictitious base acceleration ``a_0 = -g`` (RBDA §5.3);
 
 both in base coordinates (RBDA §5.3, "RNEA in absolute coordinates"). The tree topology and
-the joint types are static Python data, so the recursions over bodies are **unrolled at
-trace time**: the traced program is straight-line arithmetic on 3-vectors and 3x3 matrices
-(no gather, no scatter, no loop), with a spatial inertia held as its three parts
-``(m, h = m c, I_o)`` and a spatial vector as ``(angular, linear)`` 3-vectors, so no
-product with a structural zero or one is ever formed. The same program is what XLA
-compiles and what :mod:`timebound.sim.jaxpr_to_c` writes as C;
+the joint types are static Python data, and the dynamics are **vectorised over the bodies**:
+the poses are composed body by body down the tree (the one sequential step), and every
+recursion over the tree (velocities and accelerations over a body's ancestors, forces and
+composite inertias over its subtree) is a sum under a static 0/1 mask, written as a select
+of the mask and one sum (:func:`_tree_sum`): no gather, no scatter, no product with a
+structural zero. A spatial inertia is held as its three parts ``(m, h = m c, I_o)`` and a
+spatial vector as ``(angular, linear)`` 3-vectors, each with a leading body axis. XLA
+compiles this as a few array kernels per algorithm; :mod:`timebound.sim.jaxpr_to_c` drops
+the masked-out ``-0.0`` terms and shares the sums' common prefixes, so its C is the
+body-by-body recursion. The same program is what both compilers see;
 - ``C(q, q')``: the Christoffel-consistent matrix of Echeandia & Wensing (2021), so
   ``dM/dt - 2C`` is skew-symmetric; its product with ``q'`` equals the RNEA velocity term
   (tested);
