@@ -302,3 +302,35 @@ def test_payload_switch_and_mass_scale_are_leaf_changes():
     np.testing.assert_allclose(_g(after, q) - _g(before, q), expected, rtol=1e-12, atol=1e-12)
     with pytest.raises(ValueError, match="frame='panda_link0'"):
         before.with_payload(1.0, frame="panda_link0")
+
+
+def test_panda_dynamics_trace_to_array_code_without_gathers():
+    """The tree recursions are static-mask sums (issue 18): the Panda's forward dynamics traces
+    to no gather, scatter or dynamic slice (which the C translation cannot take and which made
+    XLA slow), and its lowered program keeps few reductions (a regression bound between the
+    vectorised form's 34 and the body-by-body unrolled form's 107)."""
+    from timebound.plants.urdf import panda
+
+    model = panda()
+
+    def fd(q, qd, tau):
+        return model.forward_dynamics(q, qd, tau)
+
+    closed = jax.make_jaxpr(fd)(jnp.zeros(7), jnp.zeros(7), jnp.zeros(7))
+    seen = set()
+
+    def walk(j):
+        for e in j.eqns:
+            seen.add(e.primitive.name)
+            for v in e.params.values():
+                for sub in v if isinstance(v, (tuple, list)) else (v,):
+                    if hasattr(sub, "eqns"):
+                        walk(sub)
+                    elif hasattr(sub, "jaxpr") and hasattr(sub.jaxpr, "eqns"):
+                        walk(sub.jaxpr)
+
+    walk(closed.jaxpr)
+    assert not seen & {"gather", "scatter", "scatter-add", "scatter_add", "dynamic_slice", "dynamic_update_slice"}, seen
+    hlo = jax.jit(fd).lower(jnp.zeros(7), jnp.zeros(7), jnp.zeros(7)).as_text()
+    # 34 reductions now; the body-by-body unrolled form (e595ca9) lowered to 107
+    assert hlo.count("stablehlo.reduce") < 60, hlo.count("stablehlo.reduce")
