@@ -37,7 +37,7 @@ LAMBDA_M = 5.0  # the ESOs' max eigenvalue of M^-1, given (computing it samples 
 
 
 def aux(c=(2.0,), m=1.0):
-    return SlidingAuxiliary(np.asarray(c), LumpedChainModel(CHAIN, m))
+    return SlidingAuxiliary(c, LumpedChainModel(CHAIN, m))
 
 
 G = [nan, inf, -inf]  # refused for every numeric parameter

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numbers
 
+import equinox as eqx
 import jax
 import numpy as np
 
@@ -61,3 +62,206 @@ def check_int(owner: str, field: str, value, minimum: int = 1) -> None:
         raise ValueError(f"{owner}.{field}={value!r}: must be an integer >= {minimum}")
     if value < minimum:
         raise ValueError(f"{owner}.{field}={value!r}: must be an integer >= {minimum}")
+
+
+# ----------------------------------------------------------------------------- types
+# Annotation-driven type checks (issue 15: a string, None, a dict, junk lists or a bool given
+# for a number must be refused naming the field, not accepted or failed on inside JAX).
+# ``TypedFields`` is mixed into every block family's abstract base: it checks each
+# constructor argument against the annotation of its ``__init__`` parameter, or of the field
+# of the same name, *before* the constructor converts it, and (for dataclass ``__init__``s)
+# each field in ``__check_init__``. Kinds: ``float`` and jaxtyping ``Float``/``Real``/``Num``
+# arrays take a real number or a (nested, rectangular, non-empty) array of them, NumPy
+# scalars and arrays, JAX arrays and tracers, never a bool (``MaybeEmpty[...]`` also takes
+# an empty array); ``int`` an integer (not a bool, not 2.0);
+# ``bool`` a bool; ``Literal[...]`` one of its values; ``X | None`` also ``None``.
+
+REAL_RULE = "a real number or an array of real numbers"
+_TEXT = {"real": REAL_RULE, "real_or_empty": REAL_RULE, "int": "an integer", "bool": "a bool"}
+_MAY_BE_EMPTY = "timebound: may be empty"
+
+
+class MaybeEmpty:
+    """``MaybeEmpty[Float[Array, " n1"]]``: a real array that may have no entries (e.g. the
+    ``n - 1`` coefficients of a chain of order 1)."""
+
+    def __class_getitem__(cls, ann):
+        import typing
+
+        return typing.Annotated[ann, _MAY_BE_EMPTY]
+
+
+def _short(value, limit: int = 60) -> str:
+    r = repr(value)
+    return r if len(r) <= limit else r[: limit - 3] + "..."
+
+
+def _kind(ann):
+    """``(kind, allows_none)`` of a resolved annotation; kind ``None`` means unchecked."""
+    import types
+    import typing
+
+    import jaxtyping
+
+    if ann is None or ann is type(None):
+        return None, True
+    origin = typing.get_origin(ann)
+    if origin is typing.Annotated:
+        kind, none = _kind(typing.get_args(ann)[0])
+        return ("real_or_empty" if kind == "real" and _MAY_BE_EMPTY in ann.__metadata__ else kind), none
+    if origin is typing.Literal:
+        return ("literal", typing.get_args(ann)), False
+    if origin is typing.Union or origin is types.UnionType:
+        args = typing.get_args(ann)
+        none = type(None) in args
+        kinds = {_kind(a)[0] for a in args if a is not type(None)}
+        if "real" in kinds:
+            return "real", none
+        return (kinds.pop() if len(kinds) == 1 else None), none
+    if ann is bool:
+        return "bool", False
+    if ann is int:
+        return "int", False
+    if ann is float:
+        return "real", False
+    if isinstance(ann, type) and issubclass(ann, jaxtyping.AbstractArray):
+        if getattr(ann, "dtype", None) in (jaxtyping.Float, jaxtyping.Real, jaxtyping.Num):
+            return "real", False
+    return None, False
+
+
+def _resolve(ann, module: str):
+    if not isinstance(ann, str):
+        return ann
+    import sys
+
+    try:
+        return eval(ann, dict(vars(sys.modules[module])))  # noqa: S307 - the module's own annotation
+    except Exception:  # noqa: BLE001 - a TYPE_CHECKING-only name: not checked
+        return None
+
+
+def _real_ok(value) -> str | None:
+    """``None`` if ``value`` is a real number/array (or traced), else the reason suffix."""
+    if isinstance(value, jax.core.Tracer):
+        return None
+    if isinstance(value, (bool, np.bool_)):
+        return " (not a bool)"
+    if isinstance(value, numbers.Real) or isinstance(value, (np.integer, np.floating)):
+        return None
+    if isinstance(value, (np.ndarray, jax.Array)):
+        kind = np.dtype(value.dtype).kind
+        return None if kind in "iuf" else (" (not a bool)" if kind == "b" else "")
+    if isinstance(value, (list, tuple)):
+        for v in value:
+            reason = _real_ok(v)
+            if reason is not None:
+                return reason
+        if is_concrete(value):
+            try:
+                np.asarray(value, dtype=float)
+            except (TypeError, ValueError):
+                return " (not a ragged list)"
+        return None
+    return ""
+
+
+def check_type(owner: str, field: str, value, kind, allows_none: bool = False) -> None:
+    """Raise ``ValueError`` naming ``owner.field``, the value and the rule unless ``value``
+    is of ``kind`` (see :func:`_kind`); ``None`` passes where ``allows_none``."""
+    if kind is None or (value is None and allows_none):
+        return
+    if isinstance(kind, tuple):  # ("literal", values)
+        values = kind[1]
+        if not any(type(value) is type(v) and value == v for v in values):
+            raise ValueError(f"{owner}.{field}={_short(value)}: must be one of {', '.join(map(repr, values))}")
+        return
+    if isinstance(value, jax.core.Tracer):
+        return
+    if kind in ("real", "real_or_empty"):
+        reason = _real_ok(value)
+        if reason is None and kind == "real" and is_concrete(value) and np.size(value) == 0:
+            reason = " (not empty)"
+    elif kind == "int":
+        ok = not isinstance(value, (bool, np.bool_)) and (
+            isinstance(value, (numbers.Integral, np.integer))
+            or (isinstance(value, (np.ndarray, jax.Array)) and value.ndim == 0 and np.dtype(value.dtype).kind in "iu")
+        )
+        reason = None if ok else ""
+    else:  # bool
+        ok = isinstance(value, (bool, np.bool_)) or (isinstance(value, (np.ndarray, jax.Array)) and value.ndim == 0 and value.dtype == bool)
+        reason = None if ok else ""
+    if reason is not None:
+        raise ValueError(f"{owner}.{field}={_short(value)}: must be {_TEXT[kind]}{reason}")
+
+
+def _field_kinds(cls) -> dict:
+    import dataclasses
+
+    out = {}
+    for f in dataclasses.fields(cls):
+        owner = next((c for c in cls.__mro__ if f.name in getattr(c, "__annotations__", {})), cls)
+        out[f.name] = _kind(_resolve(owner.__annotations__.get(f.name), owner.__module__))
+    return out
+
+
+def _init_kinds(cls, init) -> dict:
+    import inspect
+
+    fields = _field_kinds(cls)
+    kinds = {}
+    for name, p in list(inspect.signature(init).parameters.items())[1:]:
+        if p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
+            continue
+        kind, none = _kind(_resolve(p.annotation, init.__module__)) if p.annotation is not p.empty else (None, False)
+        if kind is None:
+            kind, none = fields.get(name, (None, False))
+        if kind is not None:
+            kinds[name] = (kind, none or p.default is None)
+    return kinds
+
+
+def _checked_init(init):
+    import functools
+    import inspect
+
+    sig = inspect.signature(init)
+    cache: dict = {}
+
+    @functools.wraps(init)
+    def __init__(self, *args, **kwargs):
+        cls = type(self)
+        if cls not in cache:
+            cache[cls] = _init_kinds(cls, init)
+        try:
+            bound = sig.bind(self, *args, **kwargs)
+        except TypeError:
+            return init(self, *args, **kwargs)  # Python's own message for a wrong call
+        for name, value in list(bound.arguments.items())[1:]:
+            if name in cache[cls]:
+                check_type(cls.__name__, name, value, *cache[cls][name])
+        init(self, *args, **kwargs)
+
+    __init__._typed_fields = True
+    return __init__
+
+
+_DATACLASS_KINDS: dict = {}
+
+
+class TypedFields(eqx.Module):
+    """Mixin of the block families' abstract bases: annotation-driven type checks of the
+    constructor arguments (see the section comment above)."""
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        init = cls.__dict__.get("__init__")
+        if init is not None and callable(init) and not getattr(init, "_typed_fields", False):
+            cls.__init__ = _checked_init(init)
+
+    def __check_init__(self):
+        cls = type(self)
+        if cls not in _DATACLASS_KINDS:
+            _DATACLASS_KINDS[cls] = _field_kinds(cls)
+        for name, (kind, none) in _DATACLASS_KINDS[cls].items():
+            check_type(cls.__name__, name, getattr(self, name, None), kind, none)

@@ -10,6 +10,7 @@ from jaxtyping import Array, Float
 
 from . import _config  # noqa: F401
 from ._validate import check_fields, is_concrete
+from ._validate import TypedFields
 
 __all__ = ["AbstractActuator", "IdealActuator", "Saturation", "DeadZone", "ActuatorFault", "Chain"]
 
@@ -18,7 +19,7 @@ def _vec(v) -> Array:
     return jnp.atleast_1d(jnp.asarray(v, dtype=float))
 
 
-class AbstractActuator(eqx.Module):
+class AbstractActuator(TypedFields, eqx.Module):
     @abc.abstractmethod
     def __call__(self, t: Float[Array, ""], u: Float[Array, " nu"]) -> Float[Array, " nu"]: ...
 

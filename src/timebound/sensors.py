@@ -8,11 +8,12 @@ import equinox as eqx
 from jaxtyping import Array, Float
 
 from .signals import AbstractDisturbance
+from ._validate import TypedFields
 
 __all__ = ["AbstractSensor", "FullState", "NoisySensor"]
 
 
-class AbstractSensor(eqx.Module):
+class AbstractSensor(TypedFields, eqx.Module):
     @abc.abstractmethod
     def __call__(self, t: Float[Array, ""], x: Float[Array, " nx"]) -> Float[Array, " ny"]: ...
 

@@ -18,6 +18,7 @@ from jaxtyping import Array, Float, PRNGKeyArray
 
 from . import _config  # noqa: F401
 from ._validate import check_fields, check_int, check_value, is_concrete
+from ._validate import TypedFields
 
 __all__ = [
     "AbstractReference",
@@ -42,7 +43,7 @@ def _vec(v) -> Array:
     return jnp.atleast_1d(jnp.asarray(v, dtype=float))
 
 
-class AbstractReference(eqx.Module):
+class AbstractReference(TypedFields, eqx.Module):
     """A reference trajectory ``r(t)`` in R^n."""
 
     @abc.abstractmethod
@@ -149,7 +150,7 @@ class FunctionReference(AbstractReference):
         return jnp.atleast_1d(self.fn(t))
 
 
-class AbstractDisturbance(eqx.Module):
+class AbstractDisturbance(TypedFields, eqx.Module):
     """An exogenous input ``w(t, x)`` added in the plant's input channel."""
 
     @abc.abstractmethod
@@ -234,7 +235,7 @@ class BandLimitedNoise(AbstractDisturbance):
     omegas: Float[Array, "n k"]
     phases: Float[Array, "n k"]
 
-    def __init__(self, key: PRNGKeyArray, std, bandwidth: float, n: int = 1, n_tones: int = 64):
+    def __init__(self, key: PRNGKeyArray, std: Float[Array, " n"], bandwidth: float, n: int = 1, n_tones: int = 64):
         check_int("BandLimitedNoise", "n", n)
         check_int("BandLimitedNoise", "n_tones", n_tones)
         check_value("BandLimitedNoise", "bandwidth", bandwidth, "positive")
@@ -259,7 +260,7 @@ class HeldGaussianNoise(AbstractDisturbance):
     table: Float[Array, "k n"]
     hold: float = eqx.field(static=True)
 
-    def __init__(self, key: PRNGKeyArray, std, hold: float, t_max: float, n: int = 1):
+    def __init__(self, key: PRNGKeyArray, std: Float[Array, " n"], hold: float, t_max: float, n: int = 1):
         if not (hold > 0 and math.isfinite(hold)):
             raise ValueError(f"HeldGaussianNoise.hold={hold!r}: must be a finite number > 0")
         if not (t_max > 0 and math.isfinite(t_max)):

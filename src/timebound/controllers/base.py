@@ -10,9 +10,10 @@ import numpy as np
 from jaxtyping import Array, Bool, Float, PyTree
 
 from ..guarantee import Guarantee, GuaranteeContext
+from .._validate import TypedFields
 
 
-class AbstractController(eqx.Module):
+class AbstractController(TypedFields, eqx.Module):
     """``u = k(t, s, y, ref, d_hat)`` with internal state ``s' = f(t, s, y, ref, d_hat)``.
 
     Every method of the protocol that sees the loop takes the same arguments, in the same

@@ -93,8 +93,9 @@ class FxTIDTC(AbstractController):
         if not (1 < beta_c < 2):
             raise ValueError(f"beta_c={beta_c!r}: C4 needs 1 < beta_c < 2 (b1 = beta_c / (2 - beta_c) > 0)")
         if separate_gains:
-            if c3 is None or c4 is None:
-                raise ValueError("separate_gains=True: give c3 and c4 (gains of the high powers)")
+            for name, c in (("c3", c3), ("c4", c4)):
+                if c is None:
+                    raise ValueError(f"FxTIDTC.{name}=None: must be given (a gain of the high powers) when separate_gains=True")
         elif c3 is not None or c4 is not None:
             raise ValueError(f"c3={c3!r}, c4={c4!r}: separate high-power gains need separate_gains=True")
         self.model = model

@@ -42,6 +42,7 @@ import numpy as np
 import scipy.optimize
 from jaxtyping import Array, ArrayLike, Float
 
+from .._validate import TypedFields
 from ..guarantee import Guarantee, GuaranteeContext, Hypothesis
 from ..math import safe_pow, sig
 from ..plants.manipulator import AbstractManipulator
@@ -156,7 +157,7 @@ class SlidingNeighbourhood:
     reach_time: float
 
 
-class PredefinedTimeSurface(eqx.Module):
+class PredefinedTimeSurface(TypedFields, eqx.Module):
     """Sliding surface (24)–(25) with user time ``T_s``, precision ``eps`` and error
     compensation ``gamma e`` (docs/papers/ptsmc2025.md §4)."""
 

@@ -12,12 +12,13 @@ import numpy as np
 from jaxtyping import Array, Bool, Float, PyTree
 
 from ..guarantee import Guarantee, GuaranteeContext
+from .._validate import TypedFields
 
 
 ObserverInput = Literal["commanded", "applied"]
 
 
-class AbstractObserver(eqx.Module):
+class AbstractObserver(TypedFields, eqx.Module):
     """A continuous-time observer ``s' = f(t, s, y, u)`` with output ``d_hat = h(s, y)``.
 
     The methods that see the loop take ``(t, s, y, u)`` (:meth:`deriv`, :meth:`signals`,

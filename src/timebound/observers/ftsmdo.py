@@ -43,6 +43,7 @@ from ..math import sig
 from ..plants.base import AbstractPlant
 from ..signals import AbstractReference
 from .base import AbstractObserver, ObserverInput
+from .._validate import MaybeEmpty, TypedFields
 
 __all__ = ["LumpedChainModel", "SlidingAuxiliary", "FTSMDO", "Initial"]
 
@@ -59,7 +60,7 @@ def _scalar(name: str, value, *, positive: bool = True) -> Float[Array, ""]:
     return jnp.asarray(v, dtype=float)
 
 
-class LumpedChainModel(eqx.Module):
+class LumpedChainModel(TypedFields, eqx.Module):
     """The known part of (9): ``x_n' = g(x) m v + f(x) + D`` for a single-input chain plant.
 
     ``plant`` is a nominal model whose state is in chain coordinates (``x_i' = x_{i+1}``,
@@ -89,7 +90,7 @@ class LumpedChainModel(eqx.Module):
         return f, g
 
 
-class SlidingAuxiliary(eqx.Module):
+class SlidingAuxiliary(TypedFields, eqx.Module):
     """``sigma = S0 + Z`` of (20)–(23) in state form (module doc): ``sigma' = u_in + D``.
 
     Shared by :class:`FTSMDO` and the uniform robust exact differentiator observer
@@ -101,7 +102,7 @@ class SlidingAuxiliary(eqx.Module):
     reference: AbstractReference | None
     z_zero: Float[Array, ""]  # 1.0 for initial = "Z_zero", 0.0 for "sigma_zero" (an array: one compilation for both)
 
-    def __init__(self, c, model: LumpedChainModel, reference: AbstractReference | None = None, initial: Initial = "sigma_zero"):
+    def __init__(self, c: MaybeEmpty[Float[Array, " n1"]], model: LumpedChainModel, reference: AbstractReference | None = None, initial: Initial = "sigma_zero"):
         n = model.order
         c = np.atleast_1d(np.asarray(c, dtype=float))
         if c.shape != (n - 1,):

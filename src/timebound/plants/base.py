@@ -8,9 +8,10 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
+from .._validate import TypedFields
 
 
-class AbstractPlant(eqx.Module):
+class AbstractPlant(TypedFields, eqx.Module):
     """A continuous-time plant ``x' = f(t, x, u, w)``.
 
     ``u`` is the actuator output (after any actuator block) and ``w`` the exogenous

@@ -13,6 +13,7 @@ from jaxtyping import Array, Float
 from .._validate import check_fields
 from ..math import spd_solve
 from .base import AbstractPlant
+from .._validate import TypedFields
 
 
 def christoffel_coriolis(mass_matrix: Callable[[Array], Array], q: Array, qd: Array) -> Array:
@@ -26,7 +27,7 @@ def christoffel_coriolis(mass_matrix: Callable[[Array], Array], q: Array, qd: Ar
     return jnp.einsum("ijk,k->ij", c, qd)
 
 
-class JointFriction(eqx.Module):
+class JointFriction(TypedFields, eqx.Module):
     """Viscous plus Coulomb joint friction ``F(q') = F_v q' + F_c s(q')``.
 
     ``coulomb_smoothing = 0`` uses ``sign``; a positive value uses ``tanh(q'/eps)``.
