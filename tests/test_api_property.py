@@ -4,10 +4,12 @@ Two generators:
 
 * **block constructors**: every row of the controller/observer table of
   ``test_gain_validation`` with one numeric parameter replaced by a drawn value (the row's
-  documented bad values, any float including NaN/inf/huge/tiny, NumPy scalars). Invariant:
-  it builds, or raises ``ValueError``/``TypeError`` whose message names the parameter; never
-  another exception, and never a silent accept of a value the row documents as bad or of a
-  non-finite number;
+  documented bad values, any float including NaN/inf/huge/tiny, NumPy scalars, and
+  non-numeric values: strings, None, dicts, junk/ragged lists, bools, complex numbers).
+  Invariant: it builds, or raises ``ValueError``/``TypeError`` (``ValueError`` for a
+  non-numeric value) whose message names the parameter; never another exception, and never
+  a silent accept of a value the row documents as bad, of a non-finite number or of a
+  non-numeric value (``None`` only where the parameter's default is ``None``);
 * **SimConfig**: keyword sets drawn per field from valid, degenerate and wrongly typed
   values. Invariant: it is accepted and then satisfies every documented rule (finite
   ``t0 < t1``, ``dt > 0``, ``Ts`` a multiple of ``dt``, ``1 <= n_ticks <= max_ticks``,
@@ -20,6 +22,7 @@ Default run: 100 + 100 examples; ``-m slow``: 2000 + 1000 (the 3000-case bar).
 
 from __future__ import annotations
 
+import inspect
 import math
 import re
 import warnings
@@ -50,12 +53,39 @@ def _numbers():
     )
 
 
+class NonNumeric:
+    """A drawn value that is not a number (so that :func:`_check_block` knows)."""
+
+    def __init__(self, value):
+        self.value = value
+
+    def __repr__(self):
+        return f"NonNumeric({self.value!r})"
+
+
+def _non_numeric():
+    scalar = st.one_of(st.text(max_size=4), st.none(), st.booleans(), st.just({}), st.just({"a": 1.0}), st.complex_numbers(max_magnitude=10).filter(lambda z: z.imag != 0))
+    junk = st.lists(st.one_of(scalar, st.floats(-10, 10), st.lists(st.floats(-10, 10), max_size=2)), min_size=1, max_size=3).filter(_not_numeric)
+    return st.one_of(scalar, junk, st.sampled_from(["1.0", np.bool_(True), b"1", [[1.0, 2.0], [3.0]], np.array(["a"])])).map(NonNumeric)
+
+
+def _not_numeric(x) -> bool:
+    try:
+        arr = np.asarray(x)
+    except ValueError:  # ragged
+        return True
+    return arr.dtype.kind not in "iuf" or arr.size == 0
+
+
 def _block_case():
-    return st.sampled_from(ROWS).flatmap(lambda row: st.tuples(st.just(row), st.one_of(st.sampled_from(row[3]), _numbers())))
+    return st.sampled_from(ROWS).flatmap(lambda row: st.tuples(st.just(row), st.one_of(st.sampled_from(row[3]), _numbers(), _non_numeric())))
 
 
 def _check_block(row, value) -> None:
     name, build, param, bad = row
+    if isinstance(value, NonNumeric):
+        _check_non_numeric(row, value.value)
+        return
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the ESOs' gain-condition warnings
@@ -68,6 +98,20 @@ def _check_block(row, value) -> None:
     assert not any(_same(value, b) for b in bad), f"{name}.{param}={value!r}: a documented bad value was accepted"
     arr = np.asarray(value, dtype=float)
     assert np.all(np.isfinite(arr)), f"{name}.{param}={value!r}: a non-finite value was accepted"
+
+
+def _check_non_numeric(row, value) -> None:
+    name, build, param, _ = row
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            build(**{param: value})
+    except ValueError as exc:
+        msg = str(exc)
+        assert re.search(rf"\b[A-Z]\w*\.{re.escape(param)}=", msg) and "must be" in msg, f"{name}.{param}={value!r}: message does not name it: {msg}"
+        return
+    default = inspect.signature(build).parameters[param].default
+    assert value is None and default is None, f"{name}.{param}={value!r}: a non-numeric value was accepted"
 
 
 NUM_FIELDS = ("t1", "dt", "Ts", "t0", "divergence_threshold", "divergence_factor")
@@ -171,3 +215,7 @@ def test_the_checks_catch_a_silent_accept_and_an_unnamed_error():
 
     with pytest.raises(AssertionError, match="does not name it"):
         _check_block(("Fake", unnamed, "k", []), 2.0)
+    with pytest.raises(AssertionError, match="non-numeric value was accepted"):
+        _check_block(row, NonNumeric("x"))
+    with pytest.raises(AssertionError, match="does not name it"):
+        _check_block(("Fake", unnamed, "k", []), NonNumeric(None))

@@ -102,7 +102,7 @@ def test_initial_sigma_options_and_validation():
     assert float(z.Z0(x0)) == pytest.approx(0.0, abs=1e-15) and z.initial == "Z_zero"
     with pytest.raises(ValueError, match="Hurwitz"):
         SlidingAuxiliary([1.0, -2.0], model)
-    with pytest.raises(ValueError, match="need 2 coefficients"):
+    with pytest.raises(ValueError, match="must be 2 coefficients"):
         SlidingAuxiliary([1.0], model)
     with pytest.raises(ValueError, match="initial"):
         SlidingAuxiliary([1.0, 2.0], model, None, "zero")

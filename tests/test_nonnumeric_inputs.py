@@ -7,7 +7,8 @@ string, ``None``, a dict, junk or ragged lists, a bool where a number is expecte
 number, an object. Invariant: the block is built only where the value is documented as
 valid (``None`` for a parameter whose default is ``None``); otherwise construction raises
 ``ValueError`` whose message names ``Class.param=<value>`` and says what the parameter must
-be. The mechanism is the annotation-driven check of :mod:`timebound._validate`
+be (a composite names the inner class that holds the parameter: ``RFTSC(k1="x")`` says
+``FTSC.k1='x': ...``). The mechanism is the annotation-driven check of :mod:`timebound._validate`
 (``TypedFields``), not per-class code.
 """
 
@@ -79,6 +80,8 @@ NON_NUMERIC = [
     True, False, np.bool_(True), [True, False], 1j, [1j], b"1", _Junk(), np.array(["a", "b"]), np.array([1.0, None], dtype=object),
 ]
 CASES = [(name, build, p, v) for name, build, params in ROWS for p in params for v in NON_NUMERIC]
+# the default run: every row and parameter with one value of each sort; -m slow: all of them
+FAST_VALUES = ["x", None, {"a": 1.0}, [1.0, "a"], [[1.0, 2.0], [3.0]], True, 1j, _Junk()]
 
 
 def _defaults(build):
@@ -104,29 +107,51 @@ def outcome(name, build, param, value) -> str:
     return "silent"
 
 
-def _ids():
-    return [f"{n}.{p}={v!r}" for n, _, p, v in CASES]
-
-
 def test_the_valid_values_of_every_row_build():
     for _, build, _ in OTHERS:
         build()
 
 
-@pytest.mark.parametrize("name,build,param,value", CASES, ids=_ids())
-def test_a_non_numeric_value_is_refused_naming_class_field_and_rule(name, build, param, value):
+def _check(name, build, param, value) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         if value is None and _defaults(build).get(param, 0) is None:
-            build(**{param: value})
+            build(**{param: value})  # documented as valid
             return
         with pytest.raises(ValueError) as err:
             build(**{param: value})
     msg = str(err.value)
-    cls = name.split("_")[0]
-    assert re.search(rf"(^|[.\s]){re.escape(param)}\s*=", msg), msg
-    assert re.search(rf"\b{re.escape(cls)}\.{re.escape(param)}=", msg) or "must be" in msg, msg
-    assert "must be" in msg, msg
+    # Class.param= (the class that holds it: RFTSC's k1 is its nominal FTSC's), then the rule
+    assert re.search(rf"\b[A-Z]\w*\.{re.escape(param)}=", msg) and "must be" in msg, msg
+
+
+@pytest.mark.parametrize("name,build,params", ROWS, ids=[r[0] for r in ROWS])
+def test_a_non_numeric_value_is_refused_naming_class_field_and_rule(name, build, params):
+    for param in params:
+        for value in FAST_VALUES:
+            _check(name, build, param, value)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name,build,params", ROWS, ids=[r[0] for r in ROWS])
+def test_full_non_numeric_corpus(name, build, params):
+    for param in params:
+        for value in NON_NUMERIC:
+            _check(name, build, param, value)
+
+
+def test_the_check_catches_a_silent_accept_and_an_unnamed_error():
+    """The invariant can fail: a constructor that takes a string, and one whose error does
+    not name the field, are both reported."""
+    with pytest.raises(pytest.fail.Exception):
+        _check("Fake", lambda k=1.0: k, "k", "x")
+
+    def unnamed(k=1.0):
+        raise ValueError("something went wrong")
+
+    with pytest.raises(AssertionError):
+        _check("Fake", unnamed, "k", "x")
+    assert outcome("Fake", lambda k=1.0: k, "k", "x") == "silent" and outcome("Fake", unnamed, "k", "x") == "unnamed"
 
 
 def test_the_rule_text_of_a_string_gain():

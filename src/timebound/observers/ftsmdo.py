@@ -97,7 +97,7 @@ class SlidingAuxiliary(TypedFields, eqx.Module):
     (:mod:`timebound.observers.ured`), which differ only in ``u_in``.
     """
 
-    c: Float[Array, " n1"]
+    c: MaybeEmpty[Float[Array, " n1"]]
     model: LumpedChainModel
     reference: AbstractReference | None
     z_zero: Float[Array, ""]  # 1.0 for initial = "Z_zero", 0.0 for "sigma_zero" (an array: one compilation for both)
@@ -106,7 +106,7 @@ class SlidingAuxiliary(TypedFields, eqx.Module):
         n = model.order
         c = np.atleast_1d(np.asarray(c, dtype=float))
         if c.shape != (n - 1,):
-            raise ValueError(f"c={c.tolist()!r}: need {n - 1} coefficients c_1..c_(n-1) for a chain of order {n}")
+            raise ValueError(f"SlidingAuxiliary.c={c.tolist()!r}: must be {n - 1} coefficients c_1..c_(n-1) for a chain of order {n}")
         if not np.all(np.isfinite(c)):
             raise ValueError(f"c={c.tolist()!r}: every coefficient must be finite")
         if n > 1:
