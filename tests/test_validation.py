@@ -11,6 +11,8 @@
 
 from __future__ import annotations
 
+import re
+
 import math
 from pathlib import Path
 
@@ -64,7 +66,7 @@ BAD_BLOCKS = [
 def test_invalid_block_parameters_are_rejected_naming_the_field(field, make, rule):
     with pytest.raises(ValueError) as info:
         make()
-    assert str(info.value).startswith(f"{field}="), str(info.value)
+    assert re.match(rf"^([A-Z]\w*\.)?{re.escape(field)}=", str(info.value)), str(info.value)  # [Class.]field=value
     assert rule in str(info.value)
 
 

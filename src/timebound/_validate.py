@@ -74,7 +74,9 @@ def check_int(owner: str, field: str, value, minimum: int = 1) -> None:
 # arrays take a real number or a (nested, rectangular, non-empty) array of them, NumPy
 # scalars and arrays, JAX arrays and tracers, never a bool (``MaybeEmpty[...]`` also takes
 # an empty array); ``int`` an integer (not a bool, not 2.0);
-# ``bool`` a bool; ``Literal[...]`` one of its values; ``X | None`` also ``None``.
+# ``bool`` a bool; ``Literal[...]`` one of its values (checked after the constructor, so that
+# a block's own, more detailed message about a wrong choice comes first); ``X | None`` also
+# ``None``.
 
 REAL_RULE = "a real number or an array of real numbers"
 _TEXT = {"real": REAL_RULE, "real_or_empty": REAL_RULE, "int": "an integer", "bool": "a bool"}
@@ -174,7 +176,8 @@ def check_type(owner: str, field: str, value, kind, allows_none: bool = False) -
     if isinstance(kind, tuple):  # ("literal", values)
         values = kind[1]
         if not any(type(value) is type(v) and value == v for v in values):
-            raise ValueError(f"{owner}.{field}={_short(value)}: must be one of {', '.join(map(repr, values))}")
+            shown = " or ".join(map(repr, values)) if len(values) <= 2 else ", ".join(map(repr, values[:-1])) + f" or {values[-1]!r}"
+            raise ValueError(f"{owner}.{field}={_short(value)}: must be {shown}")
         return
     if isinstance(value, jax.core.Tracer):
         return
@@ -237,10 +240,32 @@ def _checked_init(init):
             bound = sig.bind(self, *args, **kwargs)
         except TypeError:
             return init(self, *args, **kwargs)  # Python's own message for a wrong call
+        literal_error = None
         for name, value in list(bound.arguments.items())[1:]:
             if name in cache[cls]:
-                check_type(cls.__name__, name, value, *cache[cls][name])
-        init(self, *args, **kwargs)
+                kind, none = cache[cls][name]
+                if isinstance(kind, tuple):  # a Literal: the block's own message (often richer) goes first
+                    try:
+                        check_type(cls.__name__, name, value, kind, none)
+                    except ValueError as exc:
+                        literal_error = literal_error or exc
+                else:
+                    check_type(cls.__name__, name, value, kind, none)
+        try:
+            init(self, *args, **kwargs)
+        except ValueError as exc:
+            # a block's own "field=value: rule" message: name the class too ("Cls.field=...")
+            msg = str(exc)
+            head = msg.split("=", 1)[0]
+            if "=" in msg and head in bound.arguments and len(exc.args) == 1:
+                raise ValueError(f"{cls.__name__}.{msg}") from None
+            raise
+        except Exception:
+            if literal_error is not None:
+                raise literal_error from None
+            raise
+        if literal_error is not None:
+            raise literal_error
 
     __init__._typed_fields = True
     return __init__
