@@ -11,9 +11,8 @@
 
 from __future__ import annotations
 
-import re
-
 import math
+import re
 from pathlib import Path
 
 import jax

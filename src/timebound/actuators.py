@@ -9,8 +9,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from . import _config  # noqa: F401
-from ._validate import check_fields, is_concrete
-from ._validate import TypedFields
+from ._validate import TypedFields, check_fields, is_concrete
 
 __all__ = ["AbstractActuator", "IdealActuator", "Saturation", "DeadZone", "ActuatorFault", "Chain"]
 

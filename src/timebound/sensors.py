@@ -7,8 +7,8 @@ import abc
 import equinox as eqx
 from jaxtyping import Array, Float
 
-from .signals import AbstractDisturbance
 from ._validate import TypedFields
+from .signals import AbstractDisturbance
 
 __all__ = ["AbstractSensor", "FullState", "NoisySensor"]
 

@@ -17,8 +17,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float, PRNGKeyArray
 
 from . import _config  # noqa: F401
-from ._validate import check_fields, check_int, check_value, is_concrete
-from ._validate import TypedFields
+from ._validate import TypedFields, check_fields, check_int, check_value, is_concrete
 
 __all__ = [
     "AbstractReference",

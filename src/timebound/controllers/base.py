@@ -9,8 +9,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float, PyTree
 
-from ..guarantee import Guarantee, GuaranteeContext
 from .._validate import TypedFields
+from ..guarantee import Guarantee, GuaranteeContext
 
 
 class AbstractController(TypedFields, eqx.Module):

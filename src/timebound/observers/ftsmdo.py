@@ -38,12 +38,12 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from .._validate import MaybeEmpty, TypedFields
 from ..guarantee import Guarantee, GuaranteeContext, Hypothesis
 from ..math import sig
 from ..plants.base import AbstractPlant
 from ..signals import AbstractReference
 from .base import AbstractObserver, ObserverInput
-from .._validate import MaybeEmpty, TypedFields
 
 __all__ = ["LumpedChainModel", "SlidingAuxiliary", "FTSMDO", "Initial"]
 

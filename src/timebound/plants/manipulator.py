@@ -10,10 +10,9 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from .._validate import check_fields
+from .._validate import TypedFields, check_fields
 from ..math import spd_solve
 from .base import AbstractPlant
-from .._validate import TypedFields
 
 
 def christoffel_coriolis(mass_matrix: Callable[[Array], Array], q: Array, qd: Array) -> Array:
