@@ -244,7 +244,9 @@ def _checked_init(init):
         for name, value in list(bound.arguments.items())[1:]:
             if name in cache[cls]:
                 kind, none = cache[cls][name]
-                if isinstance(kind, tuple):  # a Literal: the block's own message (often richer) goes first
+                if isinstance(kind, tuple) and any(type(value) is type(v) for v in kind[1]):
+                    # a wrong choice of the right type (an unknown string): the block's own
+                    # message, often richer, goes first
                     try:
                         check_type(cls.__name__, name, value, kind, none)
                     except ValueError as exc:
