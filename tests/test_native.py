@@ -187,3 +187,42 @@ def test_negative_zero_addends_are_dropped_exactly():
     w = CFunctionWriter()
     (plus_zero,) = w.run(jax.make_jaxpr(lambda x: x + 0.0)(jnp.zeros(3)), [atoms])
     assert len(w.lines) == 3 and all(a not in ("x0", "x1", "x2") for a in plus_zero.atoms)  # x + 0.0 is computed
+
+
+@needs_cc
+def test_run_time_table_lookups_equal_xla_and_clamp_as_xla():
+    """``lax.dynamic_slice`` with a run-time index: a table among the program's inputs (the
+    held noise of seed 003, read where it lies in the parameter buffer, in a single run and
+    in a ``vary_system`` batch) and a table computed in the tick (copied to a local array),
+    with start indices below 0 and past the end, which XLA clamps to ``[0, n - size]``."""
+    from timebound.signals import AbstractDisturbance, HeldGaussianNoise
+
+    def computed_table(t, x):
+        table = jnp.arange(6.0) * x[0] + jnp.cos(jnp.arange(6.0))
+        i = jnp.floor(10.0 * t).astype(jnp.int32) - 3  # -3 .. 16 over the run: clamped both ways
+        return jax.lax.dynamic_slice(table, (i,), (2,))[1:] * 0.1
+
+    class NoisePlusTable(AbstractDisturbance):
+        noise: HeldGaussianNoise
+
+        def __call__(self, t, x):
+            return self.noise(t, x) + computed_table(t, x)
+
+    def loop(seed):
+        noise = HeldGaussianNoise(jax.random.PRNGKey(seed), 0.5, hold=0.05, t_max=1.0)  # held past t_max
+        return tb.ClosedLoop(plant=IntegratorChain(2), controller=tb.PD(4.0, 2.0), reference=Constant([0.0]),
+                             disturbance=NoisePlusTable(noise))
+
+    cfg = tb.SimConfig(t1=1.6, dt=1e-3, save_every=5)
+    rx = tb.simulate(loop(0), [1.0, 0.0], cfg, backend="xla")
+    rn = tb.simulate(loop(0), [1.0, 0.0], cfg, backend="native")
+    np.testing.assert_allclose(rn["x"], rx["x"], rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(rn["u"], rx["u"], rtol=1e-12, atol=1e-14)
+    stacked = tb.stack_systems([loop(s) for s in (1, 2, 3)])
+    x0s = np.array([[1.0, 0.0], [-0.5, 0.2], [0.0, 1.0]])
+    bx = tb.simulate_batch(stacked, x0s, cfg, vary_system=True, backend="xla")
+    bn = tb.simulate_batch(stacked, x0s, cfg, vary_system=True, backend="native")
+    for k in range(3):
+        np.testing.assert_allclose(bn[k]["x"], bx[k]["x"], rtol=1e-12, atol=1e-14)
+    # the three runs saw different noise tables: their trajectories differ
+    assert np.abs(bn[1]["x"][-1] - bn[2]["x"][-1]).max() > 1e-6

@@ -272,7 +272,10 @@ class HeldGaussianNoise(AbstractDisturbance):
         self.hold = float(hold)
 
     def __call__(self, t, x):
-        idx = jnp.clip(jnp.floor(t / self.hold).astype(jnp.int32), 0, self.table.shape[0] - 1)
+        # times the reciprocal, not divided by the hold: XLA rewrites a division by a constant
+        # into that product, so written this way the C backend picks the same interval at the
+        # ticks that fall on an interval's edge (t = k hold up to rounding)
+        idx = jnp.clip(jnp.floor(t * (1.0 / self.hold)).astype(jnp.int32), 0, self.table.shape[0] - 1)
         return self.table[idx]
 
 

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import re
 from collections.abc import Sequence
 
 import jax
@@ -247,6 +248,10 @@ _BINARY = {"add": "({0} + {1})", "sub": "({0} - {1})", "mul": "({0} * {1})"}
 _COMPARE = {"eq": "==", "ne": "!=", "lt": "<", "le": "<=", "gt": ">", "ge": ">="}
 
 
+# a double read from a flat buffer: ``buf[k]``, or ``buf[k * stride]`` for a lane of a batch
+_BUFFER_READ = re.compile(r"(?P<buf>[A-Za-z_]\w*)\[(?P<k>\d+)(?: \* (?P<stride>[A-Za-z_]\w*|\d+))?\]")
+
+
 class CFunctionWriter:
     """Accumulates the body of one C function translated from jaxprs.
 
@@ -264,6 +269,7 @@ class CFunctionWriter:
         self._indent = 1
         # common-subexpression memo (every emitted expression is pure); one dict per C scope
         self._memo: list[dict[tuple[str, str], str]] = [{}]
+        self._source: dict[str, str] = {}  # temporary -> the expression it was defined by
 
     # ------------------------------------------------------------------ atoms
     def _emit(self, line: str):
@@ -279,6 +285,7 @@ class CFunctionWriter:
         self._n += 1
         self._emit(f"const {ct} {name} = {expr};")
         self._memo[-1][key] = name
+        self._source[name] = expr
         return name
 
     def _open_scope(self, header: str):
@@ -487,6 +494,8 @@ class CFunctionWriter:
         if name == "pad":
             return [self._pad(ins[0], ins[1], p["padding_config"])]
         if name == "dynamic_slice":
+            if any(self.const_value(v.atoms[()]) is None for v in ins[1:]):
+                return [self._dynamic_slice(ins[0], ins[1:], tuple(p["slice_sizes"]))]
             starts = self._static_indices(ins[1:], ins[0].shape, p["slice_sizes"], name)
             sl = tuple(slice(s, s + n) for s, n in zip(starts, p["slice_sizes"]))
             return [_Value(ins[0].atoms[sl].copy(), ins[0].dtype)]
@@ -606,6 +615,60 @@ class CFunctionWriter:
                     expr = sel.format(f"({pa[idx]} == {i})", cs[i][idx], expr)
                 out[idx] = self.tmp(dtype, expr)
         return _Value(out, dtype)
+
+    def _dynamic_slice(self, x: _Value, idx_values, sizes) -> _Value:
+        """``lax.dynamic_slice`` with run-time start indices, clamped as XLA clamps them
+        (``0 <= start <= shape - size``): each output element reads ``x`` at a computed
+        offset. ``x`` is addressed where it lies when its elements are consecutive reads
+        of one buffer (a table among the program's inputs); otherwise it is first copied
+        into a local C array."""
+        shape = x.shape
+        strides = [int(np.prod(shape[d + 1:])) for d in range(len(shape))]
+        terms = []  # C int expressions of the start offset, plus a literal part
+        fixed = 0
+        for d, v in enumerate(idx_values):
+            hi = shape[d] - sizes[d]
+            c = self.const_value(v.atoms[()])
+            if c is not None:
+                fixed += int(min(max(int(c), 0), hi)) * strides[d]
+                continue
+            i = f"((long long){v.atoms[()]})"
+            start = self.tmp(np.int64, f"({i} < 0 ? 0 : ({i} > {hi} ? {hi} : {i}))")
+            terms.append(start if strides[d] == 1 else f"{start} * {strides[d]}")
+        base = self.tmp(np.int64, " + ".join(terms + [str(fixed)]))
+        where = self._addressable(x)
+        if where is None:
+            tag = f"{self._prefix}{self._n}"
+            self._n += 1
+            flat = [str(a) for a in x.atoms.reshape(-1)]
+            self._emit(f"const {_ctype(x.dtype)} {tag}[{len(flat)}] = {{{', '.join(flat)}}};")
+            buf, k0, stride = tag, 0, None
+        else:
+            buf, k0, stride = where
+        out = np.empty(tuple(sizes), dtype=object)
+        for o in np.ndindex(tuple(sizes)):
+            off = k0 + sum(int(oi) * strides[d] for d, oi in enumerate(o))
+            pos = f"({base} + {off})" if stride is None else f"(({base} + {off}) * {stride})"
+            out[o] = self.tmp(x.dtype, f"{buf}[{pos}]")
+        return _Value(out, x.dtype)
+
+    def _addressable(self, x: _Value):
+        """``(buffer, first offset, stride)`` when the elements of ``x`` (row-major) are the
+        temporaries read from ``buffer[(k0 + i) * stride]`` for i = 0, 1, ... (``stride``
+        ``None`` for ``buffer[k0 + i]``), else ``None``."""
+        if x.dtype != np.float64:  # the buffers hold doubles; other dtypes are converted reads
+            return None
+        found = None
+        for i, atom in enumerate(x.atoms.reshape(-1)):
+            m = _BUFFER_READ.fullmatch(self._source.get(atom, ""))
+            if m is None:
+                return None
+            read = (m.group("buf"), int(m.group("k")) - i, m.group("stride"))
+            if found is None:
+                found = read
+            elif read != found:
+                return None
+        return found
 
     def _static_indices(self, idx_values, shape, sizes, name):
         starts = []
