@@ -15,6 +15,8 @@ from __future__ import annotations
 import abc
 from collections.abc import Sequence
 
+from ..verify.executors import start_ray
+
 __all__ = ["AbstractTuneExecutor", "LocalExecutor", "RayExecutor"]
 
 
@@ -64,21 +66,8 @@ class RayExecutor(AbstractTuneExecutor):
     """
 
     def __init__(self, address: str | None = None, *, num_cpus: int | None = None):
-        try:
-            import ray
-        except ImportError as exc:  # pragma: no cover - depends on the environment
-            raise ImportError("--executor ray needs the optional dependency 'ray' (pip install 'timebound[ray]')") from exc
-        self._ray = ray
-        self._started = False
-        if not ray.is_initialized():
-            kwargs = {"include_dashboard": False, "log_to_driver": False}
-            if address is not None:
-                kwargs["address"] = address
-            elif num_cpus is not None:
-                kwargs["num_cpus"] = num_cpus
-            ray.init(**kwargs)
-            self._started = True
-        self._task = ray.remote(_ray_evaluate)
+        self._ray, self._started = start_ray(address, num_cpus, "--executor ray")
+        self._task = self._ray.remote(_ray_evaluate)
         self.tasks_submitted = 0
 
     def evaluate(self, problem, candidates):

@@ -51,6 +51,26 @@ def _ray_chunk(payload, chunk: int):
     return chunk, campaign.run_chunk(chunk)
 
 
+def start_ray(address: str | None, num_cpus: int | None, user: str):
+    """``(ray, started)``: the imported ``ray`` module, connected to the cluster at ``address``
+    (or to a running one ``ray.init`` finds), else to a local instance with ``num_cpus``
+    workers that this call started (``started`` is then true, and the caller shuts it down).
+    ``user`` names the caller in the error raised when Ray is not installed."""
+    try:
+        import ray
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise ImportError(f"{user} needs the optional dependency 'ray' (pip install 'timebound[ray]')") from exc
+    if ray.is_initialized():
+        return ray, False
+    kwargs = {"include_dashboard": False, "log_to_driver": False}
+    if address is not None:
+        kwargs["address"] = address
+    elif num_cpus is not None:
+        kwargs["num_cpus"] = num_cpus
+    ray.init(**kwargs)
+    return ray, True
+
+
 class RayExecutor(AbstractExecutor):
     """One Ray task per chunk.
 
@@ -60,20 +80,8 @@ class RayExecutor(AbstractExecutor):
     """
 
     def __init__(self, address: str | None = None, *, num_cpus: int | None = None, max_in_flight: int | None = None):
-        try:
-            import ray
-        except ImportError as exc:  # pragma: no cover - depends on the environment
-            raise ImportError("RayExecutor needs the optional dependency 'ray' (pip install 'timebound[ray]')") from exc
-        self._ray = ray
-        self._started = False
-        if not ray.is_initialized():
-            kwargs = {"include_dashboard": False, "log_to_driver": False}
-            if address is not None:
-                kwargs["address"] = address
-            elif num_cpus is not None:
-                kwargs["num_cpus"] = num_cpus
-            ray.init(**kwargs)
-            self._started = True
+        self._ray, self._started = start_ray(address, num_cpus, "RayExecutor")
+        ray = self._ray
         self.max_in_flight = max_in_flight or max(1, int(ray.available_resources().get("CPU", 1)))
         self._task = ray.remote(_ray_chunk)
 
