@@ -48,7 +48,7 @@ def test_c4_exponents_closed_form_and_recurrence():
         (dict(c1=-1.0), "c1"),
         (dict(c2=[1.0, 0.0]), "c2"),
         (dict(c2=[1.0, 2.0, 3.0]), "c2"),
-        (dict(separate_gains=True), "c3 and c4"),
+        (dict(separate_gains=True), r"c3=None: must be given .* when separate_gains=True"),
         (dict(c3=1.0), "separate_gains"),
     ],
 )

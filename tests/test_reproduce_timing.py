@@ -53,7 +53,7 @@ def test_xla_simulations_compile_once_per_structure():
     assert (first.name, first.backend, first.backend_reason, first.runs) == ("first", "xla", "requested", 1)
     assert first.program in ("compiled", "disk cache") and first.compile_s > 0.0
     assert second.program == "reused" and second.compile_s == 0.0
-    assert rec.totals["compile"] >= first.compile_s
+    assert rec.totals["compile"] >= first.compile_s - 5e-4  # compile_s is rounded to the millisecond
     assert rec.totals["run"] == pytest.approx(first.run_s + second.run_s, abs=2e-3)
 
 
