@@ -11,6 +11,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import tempfile
 import time
@@ -85,6 +86,24 @@ def write_text_atomic(path: str | Path, text: str, *, fsync: bool = False) -> Pa
             fh.write(text)
 
     return atomic_write(path, write, fsync=fsync)
+
+
+def claim_manifest(path: str | Path, manifest: dict, error: type[Exception], mismatch: Callable[[dict], str], *, fsync: bool = False) -> None:
+    """Bind an output folder to one job through its manifest file ``path``: written (atomically)
+    when absent; when present it must carry ``manifest["fingerprint"]``. An unreadable file, or
+    another job's fingerprint, raises ``error``; ``mismatch(old)`` words the latter (``old``: the
+    stored manifest, ``{}`` when it is not a table). Used by verify, falsify and tune to resume."""
+    path = Path(path)
+    if not path.exists():
+        write_text_atomic(path, json.dumps(manifest, indent=2, sort_keys=True), fsync=fsync)
+        return
+    try:
+        old = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise error(f"{path} is unreadable ({type(exc).__name__}: {exc}); use --fresh to discard the folder") from None
+    old = old if isinstance(old, dict) else {}
+    if old.get("fingerprint") != manifest["fingerprint"]:
+        raise error(mismatch(old))
 
 
 def remove_stale_tmp(folder: str | Path, older_than_s: float = 0.0) -> list[Path]:

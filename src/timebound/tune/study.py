@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import write_text_atomic
+from .._io import claim_manifest, write_text_atomic
 from .executors import AbstractTuneExecutor, LocalExecutor
 from .problem import Evaluation, Problem
 from .report import close_the_loop, infeasible_message
@@ -262,15 +262,8 @@ def run_tune(
     problem = problem or Problem(spec)
     manifest = _manifest(spec, problem)
     mpath = out / "manifest.json"
-    if mpath.exists():
-        try:
-            old = json.loads(mpath.read_text())
-        except (OSError, ValueError) as exc:
-            raise TuneError(f"{mpath} is unreadable ({type(exc).__name__}: {exc}); use --fresh to discard the folder") from None
-        if not isinstance(old, dict) or old.get("fingerprint") != manifest["fingerprint"]:
-            raise TuneError(f"{out} holds a different study ({(old or {}).get('name')!r}); use another --out, or --fresh to discard it")
-    if not mpath.exists():
-        write_text_atomic(mpath, json.dumps(manifest, indent=2, sort_keys=True))
+    claim_manifest(mpath, manifest, TuneError,
+                   mismatch=lambda old: f"{out} holds a different study ({old.get('name')!r}); use another --out, or --fresh to discard it")
     executor = executor or LocalExecutor()
     dists = _distributions(spec)
     directions = [o.direction for o in spec.objectives]

@@ -55,7 +55,7 @@ import numpy as np
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field
 
-from .._io import remove_stale_tmp
+from .._io import claim_manifest, remove_stale_tmp
 from ..guarantee import Guarantee
 from .campaign import Campaign, _get_path
 from .executors import AbstractExecutor, InProcessExecutor
@@ -578,17 +578,9 @@ def _falsify_locked(campaign, out: Path, settings, executor, fresh, max_generati
     remove_stale_tmp(out / "chunks")
     manifest = _manifest(campaign, settings, space)
     fp = manifest["fingerprint"]
-    mpath = out / "manifest.json"
-    if mpath.exists():
-        try:
-            old = json.loads(mpath.read_text())
-        except (OSError, ValueError) as exc:
-            raise VerifyError(f"{mpath} is unreadable ({type(exc).__name__}: {exc}); use --fresh to discard the folder") from None
-        if not isinstance(old, dict) or old.get("fingerprint") != fp:
-            raise VerifyError(f"{out} holds a different campaign or search ({old.get('name') if isinstance(old, dict) else None!r}); "
-                              f"use another --out, or --fresh to discard it")
-    else:
-        _write_text(json.dumps(manifest, indent=2, sort_keys=True), mpath, fsync=True)
+    claim_manifest(out / "manifest.json", manifest, VerifyError, fsync=True,
+                   mismatch=lambda old: f"{out} holds a different campaign or search ({old.get('name')!r}); "
+                                        f"use another --out, or --fresh to discard it")
     searcher = make_searcher(space.dim, settings)
     grad_eval = _GradientEvaluator(space, settings.assume, settings.tau) if searcher.needs_gradient else None
     executor = executor or InProcessExecutor()

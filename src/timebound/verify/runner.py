@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .._io import atomic_write, remove_stale_tmp
+from .._io import atomic_write, claim_manifest, remove_stale_tmp
 from .campaign import Campaign
 from .executors import AbstractExecutor, InProcessExecutor
 from .explain import explain_violations
@@ -244,20 +244,11 @@ def _run_locked(campaign, out: Path, *, executor, progress, console, fresh, max_
     remove_stale_tmp(out / "chunks")
     manifest = _manifest(campaign)
     fingerprint = manifest["fingerprint"]
-    mpath = out / "manifest.json"
-    if mpath.exists():
-        try:
-            old = json.loads(mpath.read_text())
-        except (OSError, ValueError) as exc:
-            raise VerifyError(f"{mpath} is unreadable ({type(exc).__name__}: {exc}); use --fresh to discard the folder") from None
-        if not isinstance(old, dict) or old.get("fingerprint") != fingerprint:
-            old = old if isinstance(old, dict) else {}
-            raise VerifyError(
-                f"{out} holds a different campaign ({old.get('name')!r}, fingerprint {str(old.get('fingerprint', ''))[:12]}); "
-                f"use another --out, or --fresh to discard it"
-            )
-    else:
-        _write_text(json.dumps(manifest, indent=2, sort_keys=True), mpath, fsync=True)
+    claim_manifest(
+        out / "manifest.json", manifest, VerifyError, fsync=True,
+        mismatch=lambda old: (f"{out} holds a different campaign ({old.get('name')!r}, fingerprint "
+                              f"{str(old.get('fingerprint', ''))[:12]}); use another --out, or --fresh to discard it"),
+    )
     n_chunks = campaign.spec.n_chunks
     expected = {c: _expected_chunk(campaign, c, fingerprint) for c in range(n_chunks)}
     done, rejected, tables = [], [], {}
