@@ -43,10 +43,7 @@ def cmd_tune(args) -> int:
 
     try:
         outcome = run_tune(spec, out, executor=executor, fresh=args.fresh, verify=not args.no_verify, progress=progress)
-    except (TuneSpecError, VerifySpecError) as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        return 2
-    except (TuneError, VerifyError) as exc:
+    except (TuneSpecError, VerifySpecError, TuneError, VerifyError) as exc:
         console.print(f"[red]error:[/red] {exc}")
         return 2
     finally:
