@@ -169,7 +169,8 @@ def test_bad_settings_name_field_and_rule():
 # ------------------------------------------------------------------ the known-answer suite
 
 
-@pytest.mark.parametrize("name", ["corner-1d", "corner-2d", "corner-4d"])
+# corner-4d (about 7 s) is in the slow run; 1-d and 2-d check the same search in the default one
+@pytest.mark.parametrize("name", ["corner-1d", "corner-2d", pytest.param("corner-4d", marks=pytest.mark.slow)])
 def test_cmaes_finds_the_planted_corner(name, tmp_path):
     ka = get_known_answer(name)
     camp = ka.build()

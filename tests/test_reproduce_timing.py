@@ -5,6 +5,7 @@ into compile / run / NetCDF / figures / other, in summary.json, report.md and in
 from __future__ import annotations
 
 import json
+import os
 import time
 
 import numpy as np
@@ -112,6 +113,20 @@ def test_jobs_order_longest_first_and_bad_values(tmp_path):
             build_parser().parse_args(["reproduce", "--jobs", bad])
     with pytest.raises(ValueError, match="jobs = 0"):
         next(jobs.run_papers_parallel([], tmp_path, jobs=0))
+
+
+def test_a_worker_takes_its_share_of_the_openmp_threads(monkeypatch):
+    """Two workers on the cores: each worker's OpenMP batches get OMP_NUM_THREADS = its share
+    (set before any batch library loads); a user's own setting is kept."""
+    from timebound import _reproduce_jobs as jobs
+
+    monkeypatch.setattr(jobs, "run_paper", lambda paper_id, out_dir, fast: os.environ.get("OMP_NUM_THREADS"))
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    monkeypatch.setenv("TIMEBOUND_NO_PROGRESS", "0")
+    assert jobs._worker("demo", "unused", False, (), 3) == "3"
+    monkeypatch.setenv("OMP_NUM_THREADS", "7")
+    assert jobs._worker("demo", "unused", False, (), 3) == "7"
+    assert jobs._usable_cores() == len(os.sched_getaffinity(0))
 
 
 @pytest.mark.slow

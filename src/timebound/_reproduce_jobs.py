@@ -38,8 +38,19 @@ def _expected_s(paper_id: str, out_root: Path) -> float:
         return EXPECTED_S.get(paper_id, max(EXPECTED_S.values()))
 
 
-def _worker(paper_id: str, out_dir: str, fast: bool, plugins: tuple[str, ...]) -> PaperReport:
+def _usable_cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def _worker(paper_id: str, out_dir: str, fast: bool, plugins: tuple[str, ...], omp_threads: int) -> PaperReport:
     os.environ["TIMEBOUND_NO_PROGRESS"] = "1"  # the parent draws the only progress display
+    # Each worker's OpenMP batches get their share of the cores, not all of them (read when the
+    # first batch library loads); a user's own OMP_NUM_THREADS is kept. Lanes are independent,
+    # so the thread count never changes a result.
+    os.environ.setdefault("OMP_NUM_THREADS", str(omp_threads))
     if plugins:
         from .scenarios import load_plugins
 
@@ -70,8 +81,10 @@ def run_papers_parallel(papers: Sequence[Paper], out_root: Path, *, jobs: int, f
     remote.sort(key=lambda p: -_expected_s(p.id, out_root))
     if remote:
         ctx = multiprocessing.get_context("spawn")
-        with concurrent.futures.ProcessPoolExecutor(max_workers=min(int(jobs), len(remote)), mp_context=ctx) as pool:
-            futures = {pool.submit(_worker, p.id, str(out_root / p.id), fast, tuple(plugins)): p for p in remote}
+        workers = min(int(jobs), len(remote))
+        omp_threads = max(1, _usable_cores() // workers)
+        with concurrent.futures.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            futures = {pool.submit(_worker, p.id, str(out_root / p.id), fast, tuple(plugins), omp_threads): p for p in remote}
             for fut in concurrent.futures.as_completed(futures):
                 yield futures[fut], fut.result()
     for p in local:
