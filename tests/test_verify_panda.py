@@ -50,6 +50,21 @@ def test_rftsc_guarantee_on_a_switching_plant_reports_the_gravity_mismatch_of_th
     assert not bool(a3.holds[0])  # the model is not the plant: (A3) is not guaranteed
 
 
+def test_panda_rftsc_campaign_regulates_the_ready_pose():
+    # the campaign sets the move's goal to its start (a set-point, A4): the Franka ready pose
+    # (0, -pi/4, 0, -3 pi/4, 0, pi/2, pi/4) to 3 decimals, as panda/rftsc.toml states it
+    import tomllib
+    from pathlib import Path
+
+    from timebound.verify.packaged import panda_rftsc
+
+    toml = Path(__file__).resolve().parents[1] / "src/timebound/scenarios/data/panda/rftsc.toml"
+    start = tomllib.loads(toml.read_text())["reference"]["params"]["start"]
+    for fast in (False, True):
+        assert panda_rftsc(fast=fast).overrides == {"reference.params.goal": start}
+    np.testing.assert_allclose(start, np.pi * np.array([0.0, -0.25, 0.0, -0.75, 0.0, 0.5, 0.25]), atol=5e-4)
+
+
 @pytest.mark.slow
 @pytest.mark.requires_robots
 def test_packaged_panda_rftsc_campaign_at_1khz_settles_every_run(tmp_path):

@@ -4,6 +4,9 @@ registers itself by being imported."""
 
 from __future__ import annotations
 
+import tomllib
+from importlib import resources
+
 from .spec import InitialSpec, VerifySpec
 
 __all__ = ["CAMPAIGNS", "GROUPS", "panda_fxtidtc_fxtesdo", "panda_rftsc"]
@@ -70,39 +73,39 @@ ZHAO_RFTSC = VerifySpec(
 # (q, q') sampled on radii up to 1e4 times the nominal error (|S(0)| up to ~950, the largest
 # the RK4 step dt = 1e-4 integrates stably for the k1 sig^(5/3) term); verified signal S,
 # band 1e-6 (docs/papers/wang2024.md C10), bound T1 = 0.3188 s of Lemma 1 for every S(0).
-WANG_REACHING = VerifySpec(
+
+
+def _wang2024_reaching(**fields) -> VerifySpec:
+    """A campaign on ``wang2024/reaching`` at the RK4 step dt = 1e-4, without disturbance,
+    bound from the verified block (``fields`` give the rest)."""
+    return VerifySpec(scenario="wang2024/reaching", dt=1e-4, disturbance={"kind": "none"}, bound={"kind": "auto"}, **fields)
+
+
+WANG_REACHING = _wang2024_reaching(
     name="wang2024-ftsm-reaching",
     description="fixed time: integral FTSM reaching (S), wang2024, Theorem 1 T1",
-    scenario="wang2024/reaching",
     overrides={"controller.params.initial_surface": None},
     runs=200,
     chunk_size=100,
     band=1e-6,
     signal="S",
     t1=0.5,
-    dt=1e-4,
-    disturbance={"kind": "none"},
     initial=InitialSpec(kind="log_radii", components="full", radius_min=1e-2, radius_max=1e4, n_radii=13),
-    bound={"kind": "auto"},
 )
 
 # Sliding phase (S(0) = 0 by eta(0) = -e2(0)): tracking-error settling in |e| <= 1e-2 from
 # position errors up to 1e6 times the nominal 0.064 rad. Fixed time by bi-limit homogeneity
 # (docs/papers/wang2024.md §6.1), but without a closed-form T2: the bound is "not applicable" and the
 # campaign measures that the settling time saturates.
-WANG_TRACKING = VerifySpec(
+WANG_TRACKING = _wang2024_reaching(
     name="wang2024-ftsm-sliding",
     description="fixed time: integral FTSM sliding phase (e), wang2024 (T2 has no closed form)",
-    scenario="wang2024/reaching",
     overrides={"controller.params.initial_surface": [0.0, 0.0]},
     runs=39,
     chunk_size=13,
     band=1e-2,
     t1=8.0,
-    dt=1e-4,
-    disturbance={"kind": "none"},
     initial=InitialSpec(kind="log_radii", components="position", radius_min=1e-2, radius_max=1e6, n_radii=13),
-    bound={"kind": "auto"},
 )
 
 # ------------------------------------------------------------------ ptsmc2025: predefined time
@@ -129,8 +132,23 @@ PTSMC_BLF = VerifySpec(
     bound={"kind": "auto"},
 )
 
-# Beyond the papers: FxTIDTC + FxTESDO (gao2021) on the 7-joint Panda; no
-# closed-form bound (settling time against ||e(0)|| only). Needs `timebound[robots]`.
+
+# ------------------------------------------------------------------ Panda (beyond the papers)
+def _panda_initial(n_radii: int) -> InitialSpec:
+    """Initial position errors of a Panda campaign: ``n_radii`` log-spaced radii 1e-2..10 times
+    the scenario's nominal 0.05 rad per joint (0.0013 to 1.3 rad)."""
+    return InitialSpec(kind="log_radii", components="position", radius_min=1e-2, radius_max=10.0, n_radii=n_radii)
+
+
+def _panda_ready_pose() -> list[float]:
+    """The Panda's ready pose: the start of ``panda/rftsc``'s quintic move (its
+    ``reference.params.start``), read from the scenario file (TOML only: no block, no JAX)."""
+    text = (resources.files("timebound.scenarios") / "data" / "panda" / "rftsc.toml").read_text(encoding="utf-8")
+    return list(tomllib.loads(text)["reference"]["params"]["start"])
+
+
+# FxTIDTC + FxTESDO (gao2021) on the 7-joint Panda; no closed-form bound (settling time
+# against ||e(0)|| only). Needs `timebound[robots]`.
 def panda_fxtidtc_fxtesdo(*, fast: bool = False) -> VerifySpec:
     """The Panda campaign: FxTIDTC + FxTESDO, initial position errors on log-spaced radii
     1e-2..10 times the nominal 0.05 rad per joint (0.0013 to 1.3 rad), no payload or window
@@ -147,15 +165,12 @@ def panda_fxtidtc_fxtesdo(*, fast: bool = False) -> VerifySpec:
         chunk_size=runs,
         band=1e-3,
         t1=3.0,
-        initial=InitialSpec(kind="log_radii", components="position", radius_min=1e-2, radius_max=10.0, n_radii=runs // 2),
+        initial=_panda_initial(runs // 2),
         bound={"kind": "none"},
     )
 
 
 PANDA_FXT = panda_fxtidtc_fxtesdo()
-
-# The Panda's ready pose, the start of panda/rftsc's quintic move (its reference.params.start).
-_PANDA_START = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
 
 
 def panda_rftsc(*, fast: bool = False) -> VerifySpec:
@@ -179,13 +194,13 @@ def panda_rftsc(*, fast: bool = False) -> VerifySpec:
         description="Panda, RFTSC (17) (zhao2010) at 1 kHz within the joint torque limits, 20 % mass error, set-point: settling vs initial position error",
         scenario="panda/rftsc",
         case="torque_limits",
-        overrides={"reference.params.goal": list(_PANDA_START)},
+        overrides={"reference.params.goal": _panda_ready_pose()},
         runs=runs,
         chunk_size=24 if fast else 500,
         band=1e-3,
         t1=3.0,
         dt=1e-3,
-        initial=InitialSpec(kind="log_radii", components="position", radius_min=1e-2, radius_max=10.0, n_radii=12 if fast else 20),
+        initial=_panda_initial(12 if fast else 20),
         bound={"kind": "auto"},
     )
 
