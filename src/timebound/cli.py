@@ -140,6 +140,7 @@ def _cmd_verify(args) -> int:
 
     from .scenarios import ScenarioError
     from .verify import campaign_names, group_names, replay_run, resolve_campaigns, run_verify, settling_vs_norm_figure
+    from .verify._cli import executor_from_options, print_replay
     from .verify.runner import VerifyError
     from .verify.spec import VerifySpecError
 
@@ -170,21 +171,9 @@ def _cmd_verify(args) -> int:
             console.print("[red]error:[/red] --replay needs exactly one campaign")
             return 2
         camp = campaigns[0]
-        try:
-            rep = replay_run(camp, args.replay, out / camp.spec.name)
-        except ValueError as exc:
-            console.print(f"[red]error:[/red] --replay {args.replay}: {exc}")
-            return 2
-        console.print(rep.describe())
-        console.print(f"wrote {out / camp.spec.name / f'replay_{args.replay}.nc'}")
-        return 0
-    executor = None
-    if args.executor == "ray":
-        from .verify import RayExecutor
-
-        executor = RayExecutor(args.ray_address)
+        return print_replay(console, lambda: replay_run(camp, args.replay, out / camp.spec.name), args.replay, out / camp.spec.name)
     panels, bad = [], 0
-    try:
+    with executor_from_options(args) as executor:
         for camp in campaigns:
             try:
                 res = run_verify(camp, out / camp.spec.name, executor=executor, progress=not args.no_progress, console=console, fresh=args.fresh)
@@ -210,9 +199,6 @@ def _cmd_verify(args) -> int:
             bad += int(causes.get("counterexample", 0) + causes.get("unexplained", 0))
             console.print(f"  wrote {res.summary_path}")
             panels.append((camp.spec.description or camp.spec.name, df))
-    finally:
-        if executor is not None:
-            executor.close()
     fig_path = Path(args.figure) if args.figure else out / "settling_vs_x0"
     paths = settling_vs_norm_figure(panels, fig_path)
     console.print(f"wrote {paths[0]}")

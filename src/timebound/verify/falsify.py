@@ -822,6 +822,7 @@ def cli_falsify(args) -> int:
 
     from ..scenarios import ScenarioError
     from .._io import check_output_dir
+    from ._cli import executor_from_options, print_replay
     from .spec import VerifySpecError
 
     console = Console()
@@ -845,32 +846,18 @@ def cli_falsify(args) -> int:
     out = Path(args.out) / camp.spec.name / settings.searcher
     check_output_dir(out)
     if args.replay is not None:
-        try:
-            rep = replay_candidate(camp, out, args.replay)
-        except (ValueError, FileNotFoundError) as exc:
-            console.print(f"[red]error:[/red] --replay {args.replay}: {exc}")
-            return 2
-        console.print(rep.describe())
-        console.print(f"wrote {out / f'replay_{args.replay}.nc'}")
-        return 0
-    executor = None
-    if args.executor == "ray":
-        from .executors import RayExecutor
-
-        executor = RayExecutor(args.ray_address)
+        return print_replay(console, lambda: replay_candidate(camp, out, args.replay), args.replay, out, errors=(ValueError, FileNotFoundError))
 
     def progress(gen, sims, best):
         if not args.no_progress:
             console.print(f"  generation {gen}: {sims} simulations, best score {best:.5g}")
 
-    try:
-        o = run_falsify(camp, out, settings, executor=executor, fresh=args.fresh, progress=progress)
-    except VerifyError as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        return 2
-    finally:
-        if executor is not None:
-            executor.close()
+    with executor_from_options(args) as executor:
+        try:
+            o = run_falsify(camp, out, settings, executor=executor, fresh=args.fresh, progress=progress)
+        except VerifyError as exc:
+            console.print(f"[red]error:[/red] {exc}")
+            return 2
     console.print(f"[bold]{camp.spec.name}[/bold] ({settings.searcher}): {o.sims_used} simulations, best score {o.best['score']:.6g}")
     bad = 0
     if o.counterexample is not None:
