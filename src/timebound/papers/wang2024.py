@@ -236,29 +236,23 @@ def _figures(out_dir: Path, prop: Result, ref30: Result, varpi: np.ndarray, ics:
     fig.tight_layout()
     figs += save_figure(fig, out_dir / "fig4_errors")
 
-    fig, ax = plt.subplots(2, 1, sharex=True, figsize=(7, 4.6))
-    for j in range(2):
-        ax[j].plot(*_envelope(ref30.time, ref30["u"][:, j]), lw=0.5, alpha=0.7, label=lab[1])
-        ax[j].plot(*_envelope(t, prop["u"][:, j]), lw=1.0, label=lab[0])
-        ax[j].set_ylabel(rf"$\tau_{j + 1}$ [N m]")
-        ax[j].grid(alpha=0.3)
-    ax[0].legend(fontsize="small")
-    ax[0].set_title("Fig. 5: control torques")
-    ax[1].set_xlabel("time [s]")
-    fig.tight_layout()
-    figs += save_figure(fig, out_dir / "fig5_torques")
+    def proposed_over_reference(signal: str, ylabel: str, title: str, name: str) -> list[Path]:
+        """Figs. 5 and 6: ``signal`` of [30] with the proposed law's drawn over it, one panel
+        per joint (``ylabel`` with ``{j}`` for the joint number)."""
+        fig, ax = plt.subplots(2, 1, sharex=True, figsize=(7, 4.6))
+        for j in range(2):
+            ax[j].plot(*_envelope(ref30.time, ref30[signal][:, j]), lw=0.5, alpha=0.7, label=lab[1])
+            ax[j].plot(*_envelope(t, prop[signal][:, j]), lw=1.0, label=lab[0])
+            ax[j].set_ylabel(ylabel.format(j=j + 1))
+            ax[j].grid(alpha=0.3)
+        ax[0].legend(fontsize="small")
+        ax[0].set_title(title)
+        ax[1].set_xlabel("time [s]")
+        fig.tight_layout()
+        return save_figure(fig, out_dir / name)
 
-    fig, ax = plt.subplots(2, 1, sharex=True, figsize=(7, 4.6))
-    for j in range(2):
-        ax[j].plot(*_envelope(ref30.time, ref30["S"][:, j]), lw=0.5, alpha=0.7, label=lab[1])
-        ax[j].plot(*_envelope(t, prop["S"][:, j]), lw=1.0, label=lab[0])
-        ax[j].set_ylabel(f"$S_{j + 1}$")
-        ax[j].grid(alpha=0.3)
-    ax[0].legend(fontsize="small")
-    ax[0].set_title("Fig. 6: sliding variables")
-    ax[1].set_xlabel("time [s]")
-    fig.tight_layout()
-    figs += save_figure(fig, out_dir / "fig6_surface")
+    figs += proposed_over_reference("u", r"$\tau_{j}$ [N m]", "Fig. 5: control torques", "fig5_torques")
+    figs += proposed_over_reference("S", "$S_{j}$", "Fig. 6: sliding variables", "fig6_surface")
 
     fig, ax = plt.subplots(2, 1, sharex=True, figsize=(7, 4.6))
     for name, r in ics.items():
