@@ -67,6 +67,32 @@ def _exponent(cls: str, name: str, v, lo: float, hi: float) -> Array:
     return jnp.asarray(x)
 
 
+def _manipulator(cls: str, model) -> AbstractManipulator:
+    if not isinstance(model, AbstractManipulator):
+        raise ValueError(f"{cls}.model={type(model).__name__}: must be an AbstractManipulator")
+    return model
+
+
+def _surface_and_reaching(cls: str, n: int, r_low, r_high, k1, k2, p_high, p_low) -> tuple[Array, ...]:
+    """``(r_low, r_high, k1, k2, p_high, p_low)`` as both laws take them: the surface exponents
+    ``r_low`` in (0, 1) and ``r_high > 1``, the reaching gains ``k1, k2 > 0`` (scalars or one
+    per joint) and exponents ``p_high > 1``, ``p_low`` in (0, 1)."""
+    return (
+        _exponent(cls, "r_low", r_low, 0.0, 1.0),
+        _exponent(cls, "r_high", r_high, 1.0, np.inf),
+        _gain(cls, "k1", k1, n),
+        _gain(cls, "k2", k2, n),
+        _exponent(cls, "p_high", p_high, 1.0, np.inf),
+        _exponent(cls, "p_low", p_low, 0.0, 1.0),
+    )
+
+
+def _tanh_slope(cls: str, lambda3) -> Array:
+    if not (float(lambda3) > 0 and np.isfinite(float(lambda3))):
+        raise ValueError(f"{cls}.lambda3={lambda3!r}: the tanh slope must be a finite number > 0")
+    return jnp.asarray(float(lambda3))
+
+
 def reaching_lyapunov_constants(k1, p_hi, k2, p_lo, n: int) -> dict[str, float]:
     """Constants of ``V1' <= -A V1^p - B V1^q`` for ``S' = -k1 sig^p_hi(S) - k2 sig^p_lo(S)``
     (docs/papers/wang2024.md §6.3), smallest gains over joints."""
@@ -105,22 +131,15 @@ class IntegralFTSM(AbstractController):
     def __init__(self, model, alpha1, alpha2, beta1, beta2, r_low, r_high, k1, p_high, k2, p_low,
                  k3=0.0, k4=0.0, lambda3=5.0, initial_surface=None):
         name = "IntegralFTSM"
-        if not isinstance(model, AbstractManipulator):
-            raise ValueError(f"{name}.model={type(model).__name__}: must be an AbstractManipulator")
+        self.model = _manipulator(name, model)
         n = model.n_joints
-        self.model = model
         self.alpha1, self.alpha2 = _gain(name, "alpha1", alpha1, n), _gain(name, "alpha2", alpha2, n)
         self.beta1, self.beta2 = _gain(name, "beta1", beta1, n), _gain(name, "beta2", beta2, n)
-        self.r_low = _exponent(name, "r_low", r_low, 0.0, 1.0)
-        self.r_high = _exponent(name, "r_high", r_high, 1.0, np.inf)
-        self.k1, self.k2 = _gain(name, "k1", k1, n), _gain(name, "k2", k2, n)
-        self.p_high = _exponent(name, "p_high", p_high, 1.0, np.inf)
-        self.p_low = _exponent(name, "p_low", p_low, 0.0, 1.0)
+        self.r_low, self.r_high, self.k1, self.k2, self.p_high, self.p_low = _surface_and_reaching(
+            name, n, r_low, r_high, k1, k2, p_high, p_low)
         self.k3 = _gain(name, "k3", k3, n, allow_zero=True)
         self.k4 = _gain(name, "k4", k4, n, allow_zero=True)
-        if not (float(lambda3) > 0 and np.isfinite(float(lambda3))):
-            raise ValueError(f"{name}.lambda3={lambda3!r}: the tanh slope must be a finite number > 0")
-        self.lambda3 = jnp.asarray(float(lambda3))
+        self.lambda3 = _tanh_slope(name, lambda3)
         if initial_surface is None:
             self.initial_surface = None
         else:
@@ -267,24 +286,17 @@ class ReferenceFTSM30(AbstractController):
     def __init__(self, model, alpha1, beta1, r_low, r_high, k1, p_high, k2, p_low, k4,
                  lambda3=5.0, e1_floor=1e-9, switching: Literal["sign", "tanh"] = "sign"):
         name = "ReferenceFTSM30"
-        if not isinstance(model, AbstractManipulator):
-            raise ValueError(f"{name}.model={type(model).__name__}: must be an AbstractManipulator")
+        self.model = _manipulator(name, model)
         n = model.n_joints
-        self.model = model
         self.alpha1, self.beta1 = _gain(name, "alpha1", alpha1, n), _gain(name, "beta1", beta1, n)
-        self.r_low = _exponent(name, "r_low", r_low, 0.0, 1.0)
-        self.r_high = _exponent(name, "r_high", r_high, 1.0, np.inf)
-        self.k1, self.k2 = _gain(name, "k1", k1, n), _gain(name, "k2", k2, n)
-        self.p_high = _exponent(name, "p_high", p_high, 1.0, np.inf)
-        self.p_low = _exponent(name, "p_low", p_low, 0.0, 1.0)
+        self.r_low, self.r_high, self.k1, self.k2, self.p_high, self.p_low = _surface_and_reaching(
+            name, n, r_low, r_high, k1, k2, p_high, p_low)
         self.k4 = _gain(name, "k4", k4, n, allow_zero=True)
         if switching not in ("sign", "tanh"):
             raise ValueError(f"{name}.switching={switching!r}: must be 'sign' or 'tanh'")
-        if not (float(lambda3) > 0 and np.isfinite(float(lambda3))):
-            raise ValueError(f"{name}.lambda3={lambda3!r}: the tanh slope must be a finite number > 0")
+        self.lambda3 = _tanh_slope(name, lambda3)
         if not (float(e1_floor) > 0 and np.isfinite(float(e1_floor))):
             raise ValueError(f"{name}.e1_floor={e1_floor!r}: must be a finite number > 0")
-        self.lambda3 = jnp.asarray(float(lambda3))
         self.e1_floor = jnp.asarray(float(e1_floor))
         self.switching = switching
 
