@@ -56,6 +56,20 @@ static void report(const char *what, double *v, long n, int codes)
     printf("%s %.1f %.1f %.1f %ld %d\n", what, v[n / 2], v[(long)(0.999 * (double)n)], v[n - 1], n, codes);
 }
 
+/* the plant at its initial state, its output and the reference at t = 0, and the law
+   initialised from them (with its default parameters when they are a struct) */
+static void start_loop(double *x, double *y, double *ref, FN(state) *st)
+{
+    FN(plant_initial_state)(x);
+    FN(plant_output)(0.0, x, y);
+    FN(reference)(0.0, ref);
+#ifdef TB_PARAMS_STRUCT
+    { FN(params) p; FN(default_params)(&p); FN(init)(st, &p, y, ref); }
+#else
+    FN(init)(st, y, ref);
+#endif
+}
+
 int main(int argc, char **argv)
 {
     const long n = argc > 1 ? atol(argv[1]) : 1000000;
@@ -64,14 +78,7 @@ int main(int argc, char **argv)
     FN(state) st;
     int codes = 0;
     long k, n_quiet = 0;
-    FN(plant_initial_state)(x);
-    FN(plant_output)(0.0, x, y);
-    FN(reference)(0.0, ref);
-#ifdef TB_PARAMS_STRUCT
-    { FN(params) p; FN(default_params)(&p); FN(init)(&st, &p, y, ref); }
-#else
-    FN(init)(&st, y, ref);
-#endif
+    start_loop(x, y, ref, &st);
     for (k = 0; k < n; k++) {
         const double t = k * SIZE(TS);
         double a, b;
@@ -102,14 +109,7 @@ int main(int argc, char **argv)
             spin(iters);
             b = now_ns();
         }
-        FN(plant_initial_state)(x);
-        FN(plant_output)(0.0, x, y);
-        FN(reference)(0.0, ref);
-#ifdef TB_PARAMS_STRUCT
-        { FN(params) p; FN(default_params)(&p); FN(init)(&st, &p, y, ref); }
-#else
-        FN(init)(&st, y, ref);
-#endif
+        start_loop(x, y, ref, &st);
         n_quiet = 0;
         for (k = 0; k < n; k++) {
             const double t = k * SIZE(TS);
