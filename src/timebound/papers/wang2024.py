@@ -190,6 +190,14 @@ def _figures(out_dir: Path, prop: Result, ref30: Result, varpi: np.ndarray, ics:
     t = prop.time
     lab = ("proposed (integral FTSM + FTDO)", "[30] placeholder (RECONSTRUCTED)")
 
+    def save_two_panels(fig, ax, title: str, name: str) -> list[Path]:
+        """A figure of one panel per joint over time: legend and title on the top one, saved."""
+        ax[0].legend(fontsize="small")
+        ax[0].set_title(title)
+        ax[1].set_xlabel("time [s]")
+        fig.tight_layout()
+        return save_figure(fig, out_dir / name)
+
     fig, ax = plt.subplots(2, 1, sharex=True, figsize=(7, 4.6))
     for j in range(2):
         ax[j].plot(*_envelope(t, prop["ref"][:, j]), "k--", lw=1.2, label="desired $x_{d%d}$" % (j + 1))
@@ -197,11 +205,7 @@ def _figures(out_dir: Path, prop: Result, ref30: Result, varpi: np.ndarray, ics:
         ax[j].plot(*_envelope(ref30.time, ref30["q"][:, j]), lw=0.8, alpha=0.8, label=lab[1])
         ax[j].set_ylabel(f"$q_{j + 1}$ [rad]")
         ax[j].grid(alpha=0.3)
-    ax[0].legend(fontsize="small")
-    ax[0].set_title("Fig. 2: trajectory tracking")
-    ax[1].set_xlabel("time [s]")
-    fig.tight_layout()
-    figs += save_figure(fig, out_dir / "fig2_tracking")
+    figs += save_two_panels(fig, ax, "Fig. 2: trajectory tracking", "fig2_tracking")
 
     fig, ax = plt.subplots(2, 1, sharex=True, figsize=(7, 4.6))
     for j in range(2):
@@ -245,11 +249,7 @@ def _figures(out_dir: Path, prop: Result, ref30: Result, varpi: np.ndarray, ics:
             ax[j].plot(*_envelope(t, prop[signal][:, j]), lw=1.0, label=lab[0])
             ax[j].set_ylabel(ylabel.format(j=j + 1))
             ax[j].grid(alpha=0.3)
-        ax[0].legend(fontsize="small")
-        ax[0].set_title(title)
-        ax[1].set_xlabel("time [s]")
-        fig.tight_layout()
-        return save_figure(fig, out_dir / name)
+        return save_two_panels(fig, ax, title, name)
 
     figs += proposed_over_reference("u", r"$\tau_{j}$ [N m]", "Fig. 5: control torques", "fig5_torques")
     figs += proposed_over_reference("S", "$S_{j}$", "Fig. 6: sliding variables", "fig6_surface")
@@ -262,11 +262,7 @@ def _figures(out_dir: Path, prop: Result, ref30: Result, varpi: np.ndarray, ics:
     for j in range(2):
         ax[j].set_ylabel(f"$e_{{1,{j + 1}}}$ [rad]")
         ax[j].grid(alpha=0.3)
-    ax[0].legend(fontsize="small")
-    ax[0].set_title("Fig. 7: proposed law from the three initial states")
-    ax[1].set_xlabel("time [s]")
-    fig.tight_layout()
-    figs += save_figure(fig, out_dir / "fig7_initial_states")
+    figs += save_two_panels(fig, ax, "Fig. 7: proposed law from the three initial states", "fig7_initial_states")
 
     fig, ax = plt.subplots(1, 1, figsize=(7, 3.4))
     for name, r in reach.items():
