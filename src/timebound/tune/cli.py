@@ -13,8 +13,10 @@ def cmd_tune(args) -> int:
     from rich.console import Console
 
     from .._io import check_output_dir
+    from ..verify._cli import executor_from_options
     from ..verify.runner import VerifyError
     from ..verify.spec import VerifySpecError
+    from .executors import RayExecutor
     from .spec import TuneSpecError, load_tune_spec
     from .study import TuneError, infeasible_message, run_tune
 
@@ -31,24 +33,17 @@ def cmd_tune(args) -> int:
         return 2
     out = Path(args.out) if args.out else Path("out/tune") / spec.name
     check_output_dir(out)
-    executor = None
-    if args.executor == "ray":
-        from .executors import RayExecutor
-
-        executor = RayExecutor(args.ray_address)
 
     def progress(done, total):
         if not args.no_progress:
             console.print(f"  trial {done}/{total}", highlight=False)
 
-    try:
-        outcome = run_tune(spec, out, executor=executor, fresh=args.fresh, verify=not args.no_verify, progress=progress)
-    except (TuneSpecError, VerifySpecError, TuneError, VerifyError) as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        return 2
-    finally:
-        if executor is not None:
-            executor.close()
+    with executor_from_options(args, RayExecutor) as executor:
+        try:
+            outcome = run_tune(spec, out, executor=executor, fresh=args.fresh, verify=not args.no_verify, progress=progress)
+        except (TuneSpecError, VerifySpecError, TuneError, VerifyError) as exc:
+            console.print(f"[red]error:[/red] {exc}")
+            return 2
     console.print(f"[bold]{spec.name}[/bold]: {len(outcome.trials)} trials ({outcome.evaluated} evaluated now), {outcome.wall_s:.1f} s")
     if outcome.chosen is None:
         console.print(f"[red]infeasible:[/red] {infeasible_message(outcome)}")

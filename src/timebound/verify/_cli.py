@@ -1,30 +1,30 @@
-"""What the ``timebound verify`` and ``timebound falsify`` handlers share: the executor of
-their ``--executor`` / ``--ray-address`` options and their ``--replay K`` output (the parsers
-are in :mod:`timebound.cli`)."""
+"""What the ``timebound verify``, ``falsify`` and ``tune`` handlers share: the executor of
+their ``--executor`` / ``--ray-address`` options, and verify's and falsify's ``--replay K``
+output (the parsers are in :mod:`timebound.cli`)."""
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from .executors import AbstractExecutor
     from .replay import Replay
 
 __all__ = ["executor_from_options", "print_replay"]
 
 
 @contextmanager
-def executor_from_options(args) -> Iterator[AbstractExecutor | None]:
-    """A :class:`~timebound.verify.RayExecutor` at ``args.ray_address`` for ``--executor ray``,
-    closed on leaving the block; None (run in this process) otherwise."""
+def executor_from_options(args, ray_executor: Callable[[str | None], Any] | None = None) -> Iterator[Any]:
+    """``ray_executor(args.ray_address)`` for ``--executor ray`` (default: a
+    :class:`~timebound.verify.RayExecutor`, one task per chunk), closed on leaving the block;
+    None (run in this process) otherwise."""
     executor = None
     if args.executor == "ray":
-        from .executors import RayExecutor
-
-        executor = RayExecutor(args.ray_address)
+        if ray_executor is None:
+            from .executors import RayExecutor as ray_executor
+        executor = ray_executor(args.ray_address)
     try:
         yield executor
     finally:
