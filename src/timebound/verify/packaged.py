@@ -69,18 +69,16 @@ ZHAO_RFTSC = VerifySpec(
 )
 
 # ------------------------------------------------------------------ wang2024: fixed time (integral FTSM)
-# Reaching phase of Theorem 1 (varpi = 0): S = e2 + eta with eta(0) = 0, so S(0) = e2(0);
-# (q, q') sampled on radii up to 1e4 times the nominal error (|S(0)| up to ~950, the largest
-# the RK4 step dt = 1e-4 integrates stably for the k1 sig^(5/3) term); verified signal S,
-# band 1e-6 (docs/papers/wang2024.md C10), bound T1 = 0.3188 s of Lemma 1 for every S(0).
-
-
 def _wang2024_reaching(**fields) -> VerifySpec:
     """A campaign on ``wang2024/reaching`` at the RK4 step dt = 1e-4, without disturbance,
     bound from the verified block (``fields`` give the rest)."""
     return VerifySpec(scenario="wang2024/reaching", dt=1e-4, disturbance={"kind": "none"}, bound={"kind": "auto"}, **fields)
 
 
+# Reaching phase of Theorem 1 (varpi = 0): S = e2 + eta with eta(0) = 0, so S(0) = e2(0);
+# (q, q') sampled on radii up to 1e4 times the nominal error (|S(0)| up to ~950, the largest
+# the RK4 step dt = 1e-4 integrates stably for the k1 sig^(5/3) term); verified signal S,
+# band 1e-6 (docs/papers/wang2024.md C10), bound T1 = 0.3188 s of Lemma 1 for every S(0).
 WANG_REACHING = _wang2024_reaching(
     name="wang2024-ftsm-reaching",
     description="fixed time: integral FTSM reaching (S), wang2024, Theorem 1 T1",
