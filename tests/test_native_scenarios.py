@@ -12,6 +12,12 @@ with a different operation order, so equality holds to rounding, not bit for bit
 measured figure is stated in the issue-18 note). Statuses, failure times and the online
 settling times must be equal. The Panda and most paper scenarios are marked slow (a C and an
 XLA compile each); the default run keeps two small loops.
+
+Measured over the 68 packaged runs (2026-12-24): none is bit-identical, 66 agree to 1e-12
+(most to 1e-15), and two loops amplify rounding beyond it (``AMPLIFIED``: the reason and the
+measured figure). For those the plant state after the first tick must still agree to 1e-12 (the
+RK4 step is checked before any amplification; the law's output there is the ill-conditioned
+quantity itself), and the 200-tick run is held to the figure.
 """
 
 from __future__ import annotations
@@ -28,6 +34,16 @@ from timebound.sim import native, simulate
 N_TICKS = 200
 RTOL = 1e-12
 QUICK = {"demo/computed_torque", "verify/double_integrator_pd"}
+#: runs whose loop amplifies the backends' rounding differences: (tolerance relative to each
+#: signal's magnitude, why); each figure is the measured deviation after 200 ticks, rounded up
+AMPLIFIED = {
+    "zhao2010/case1:ftsc": (1e-2, "FTSC (7) from x(0) = 0: joint 2's error starts at exactly 0, where the law's "
+                                  "|e|^alpha terms (alpha = 3/5) are not Lipschitz; the backends' 1e-20 differences of "
+                                  "q2' at tick 1 grow to 1.6e-3 of the peak torque by tick 200"),
+    "wang2024/reaching:law13_s10": (1e-11, "the FTDO estimate varpi_hat differentiates the velocity with a high gain; "
+                                           "at S(0) = 10 the backends' 1e-12 differences of u (peak 996 N m) become "
+                                           "3.7e-12 of its peak"),
+}
 
 needs_cc = pytest.mark.skipif(not native.native_available(), reason="no C compiler on PATH")
 
@@ -59,18 +75,30 @@ def test_scenario_native_equals_xla(sid, case):
     if case is not None:
         scen = scen.case(case)
     system, x0, cfg = scen.build()
+    rtol = AMPLIFIED.get(f"{sid}:{case}", (RTOL, ""))[0]
+    if rtol != RTOL:  # the first tick, before any amplification, to rounding
+        one = dataclasses.replace(cfg, t1=cfg.t0 + cfg.tick, save_every=1)
+        _assert_backends_agree(simulate(system, x0, one, backend="native"), simulate(system, x0, one, backend="xla"), RTOL, f"{sid}:{case} tick 1",
+                               signals=("x", "q", "qd", "e"))
     cfg = _short(cfg)
-    rx = simulate(system, x0, cfg, backend="xla")
-    rn = simulate(system, x0, cfg, backend="native")
+    _assert_backends_agree(simulate(system, x0, cfg, backend="native"), simulate(system, x0, cfg, backend="xla"), rtol, f"{sid}:{case}")
+
+
+def _assert_backends_agree(rn, rx, rtol: float, what: str, signals: tuple[str, ...] | None = None) -> None:
     assert rx.attrs["backend"] == "xla" and rn.attrs["backend"] == "native"
     assert rn.status == rx.status and rn.t_fail == rx.t_fail
     np.testing.assert_array_equal(rn.time, rx.time)
     assert sorted(rn.signals) == sorted(rx.signals)
+    if signals is not None:
+        for k in signals:
+            if k in rx.signals:
+                np.testing.assert_allclose(rn[k], rx[k], rtol=rtol, atol=rtol * max(1.0, float(np.max(np.abs(rx[k])))), err_msg=f"{what} signal {k}")
+        return
     for k in rx.signals:
         a, b = np.asarray(rn[k], float), np.asarray(rx[k], float)
         scale = max(1.0, float(np.nanmax(np.abs(b)))) if np.isfinite(b).any() else 1.0
-        np.testing.assert_allclose(a, b, rtol=RTOL, atol=RTOL * scale, err_msg=f"{sid}:{case} signal {k}")
-    np.testing.assert_allclose(rn.u_peak, rx.u_peak, rtol=RTOL, atol=RTOL * max(1.0, float(np.max(np.abs(rx.u_peak)))))
+        np.testing.assert_allclose(a, b, rtol=rtol, atol=rtol * scale, err_msg=f"{what} signal {k}")
+    np.testing.assert_allclose(rn.u_peak, rx.u_peak, rtol=rtol, atol=rtol * max(1.0, float(np.max(np.abs(rx.u_peak)))))
     np.testing.assert_array_equal(rn.settling_online, rx.settling_online)
 
 
