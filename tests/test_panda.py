@@ -107,5 +107,5 @@ def test_reproduce_panda_fast(tmp_path):
     from timebound.papers import run_paper
 
     report = run_paper("panda", tmp_path, fast=True)
-    assert {c.id for c in report.claims} == {"P1", "P2", "P3"}
+    assert {c.id for c in report.claims} == {"P1", "P2", "P3", "L1", "L2", "L3"}  # ideal actuator, then within the torque limits
     assert (tmp_path / "report.md").exists()

@@ -137,8 +137,10 @@ def test_fast_subset_of_the_reproduction():
 # --------------------------------------------------------------------------- slow
 @pytest.fixture(scope="module")
 def full_report(tmp_path_factory):
+    from timebound.papers import run_paper
+
     out = tmp_path_factory.mktemp("ptsmc2025")
-    return P.reproduce(out), out
+    return run_paper("ptsmc2025", out), out  # the report (claims with verdicts), as `timebound reproduce` writes it
 
 
 @pytest.mark.slow

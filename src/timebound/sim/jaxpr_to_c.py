@@ -1029,6 +1029,7 @@ class CFunctionWriter:
         outs = self.run(body, list(consts) + state)
         self._assign_all(state, outs)
         self._close_scope()
+        self._mark_used(state)
         return state
 
     def _calls_outlined(self, closed) -> bool:
@@ -1057,7 +1058,15 @@ class CFunctionWriter:
         outs = self.run(bj, list(bconsts) + state)
         self._assign_all(state, outs)
         self._close_scope()
+        self._mark_used(state)
         return state
+
+    def _mark_used(self, state: list[_Value]) -> None:
+        """A loop-carried variable that nothing reads after the loop (a carry the body only
+        overwrites) is "set but not used" for ``-Wall -Wextra -Werror`` builds of exported C."""
+        for v in state:
+            for idx in np.ndindex(v.shape):
+                self._emit(f"(void){v.atoms[idx]};")
 
     def _cond(self, ins, p) -> list[_Value]:
         index, ops = ins[0], ins[1:]
