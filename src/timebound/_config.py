@@ -31,9 +31,9 @@ def compilation_cache(enabled: bool = True, directory: str | os.PathLike | None 
         return None
     path = str(directory) if directory is not None else os.environ.get("TIMEBOUND_JAX_CACHE") or str(default_cache_root() / "jax")
     jax.config.update("jax_compilation_cache_dir", path)
-    # everything: on a fast machine most of a job's many small programs (metrics, references)
-    # compile in under 0.2 s each, yet they add up to seconds per paper; a hit is a file read
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    # only what took noticeable time: writing an entry for every compile (threshold 0) cost a cold
+    # `timebound reproduce` 77 s of CPU (131 -> 208 s, measured 2026-12-24) to save 9 s warm
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
     return path
 
