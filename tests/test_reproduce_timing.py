@@ -126,7 +126,8 @@ def test_a_worker_takes_its_share_of_the_openmp_threads(monkeypatch):
     assert jobs._worker("demo", "unused", False, (), 3) == "3"
     monkeypatch.setenv("OMP_NUM_THREADS", "7")
     assert jobs._worker("demo", "unused", False, (), 3) == "7"
-    assert jobs._usable_cores() == len(os.sched_getaffinity(0))
+    if hasattr(os, "sched_getaffinity"):  # Linux: the cores this process may run on
+        assert jobs._usable_cores() == len(os.sched_getaffinity(0))
 
 
 @pytest.mark.slow
