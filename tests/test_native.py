@@ -151,6 +151,7 @@ def test_library_cache_is_keyed_by_the_traced_program(case4, tmp_path, monkeypat
     p1 = native.NativeProgram(system, cfg)
     p1.compile()
     assert p1.timings["cached"] is False and p1.timings["translate_s"] > 0
+    assert list(tmp_path.glob("*.so")) and not list(tmp_path.glob("*.lock"))  # the build lock is gone after the build
     p2 = native.NativeProgram(system, cfg)
     assert p2.key == p1.key and p2.timings["translate_s"] == 0.0
     p2.compile()
@@ -289,7 +290,7 @@ def test_concurrent_builds_of_one_program_are_safe(tmp_path):
     assert not errors
     assert sorted(p.timings["cached"] for p in progs) == [False, True]  # one cc, one reuse
     key = progs[0].key
-    assert sorted(f.name for f in tmp_path.iterdir()) == sorted(f"tb_{key}.{e}" for e in ("c", "so", "json", "lock"))
+    assert sorted(f.name for f in tmp_path.iterdir()) == sorted(f"tb_{key}.{e}" for e in ("c", "so", "json"))
     assert (tmp_path / f"tb_{key}.c").read_text() == progs[0].source
     x0 = np.array([1.0, 0.0])
     a, b = (p.run(system, x0) for p in progs)

@@ -57,9 +57,9 @@ import numpy as np
 __all__ = ["enabled", "pretrace_key", "restore", "remember", "retrace", "cached_value", "Uncacheable", "ENV"]
 
 ENV = "TIMEBOUND_TRACE_CACHE"
-_FORMAT = 1
+_FORMAT = 2
 #: the attributes of a NativeProgram that a hit restores (all but the jaxprs and the groups)
-FIELDS = ("key", "flags", "libs", "n_p", "n_c", "n_r", "n_x", "_p_shapes", "_c_def", "_c_shapes", "_c_dtypes", "_r_def", "_r_shapes")
+FIELDS = ("key", "flags", "libs", "lanes", "n_p", "n_c", "n_r", "n_x", "_p_shapes", "_c_def", "_c_shapes", "_c_dtypes", "_r_def", "_r_shapes")
 _PACKAGE = Path(__file__).resolve().parents[1]
 
 

@@ -163,7 +163,10 @@ def _build_lock(path: Path):
     """An exclusive advisory lock on ``path`` (``fcntl.flock``) while one process builds a
     library, so that a second process building the same program (``reproduce --jobs 2``)
     waits and then finds it built instead of compiling it again. Where ``fcntl`` is missing
-    there is no lock; the build stays safe (every file is written atomically), only repeated."""
+    there is no lock; the build stays safe (every file is written atomically), only repeated.
+    After a build the lock file is removed, still under the lock: a process that waited on it,
+    or one that opens a new one, finds the library before it builds, so no empty ``.lock``
+    files pile up in the cache."""
     try:
         import fcntl
     except ImportError:  # pragma: no cover - not POSIX
@@ -173,6 +176,7 @@ def _build_lock(path: Path):
         fcntl.flock(fh, fcntl.LOCK_EX)
         try:
             yield
+            path.unlink(missing_ok=True)
         finally:
             fcntl.flock(fh, fcntl.LOCK_UN)
 
