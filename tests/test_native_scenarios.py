@@ -89,15 +89,12 @@ def _assert_backends_agree(rn, rx, rtol: float, what: str, signals: tuple[str, .
     assert rn.status == rx.status and rn.t_fail == rx.t_fail
     np.testing.assert_array_equal(rn.time, rx.time)
     assert sorted(rn.signals) == sorted(rx.signals)
-    if signals is not None:
-        for k in signals:
-            if k in rx.signals:
-                np.testing.assert_allclose(rn[k], rx[k], rtol=rtol, atol=rtol * max(1.0, float(np.max(np.abs(rx[k])))), err_msg=f"{what} signal {k}")
-        return
-    for k in rx.signals:
+    for k in rx.signals if signals is None else [k for k in signals if k in rx.signals]:
         a, b = np.asarray(rn[k], float), np.asarray(rx[k], float)
         scale = max(1.0, float(np.nanmax(np.abs(b)))) if np.isfinite(b).any() else 1.0
         np.testing.assert_allclose(a, b, rtol=rtol, atol=rtol * scale, err_msg=f"{what} signal {k}")
+    if signals is not None:  # only those signals (the first tick of an AMPLIFIED run)
+        return
     np.testing.assert_allclose(rn.u_peak, rx.u_peak, rtol=rtol, atol=rtol * max(1.0, float(np.max(np.abs(rx.u_peak)))))
     np.testing.assert_array_equal(rn.settling_online, rx.settling_online)
 
