@@ -136,6 +136,29 @@ def test_expectations_map_outcomes_to_verdicts():
     assert nr.verdict == "not_reproducible" and "a (r) = 1" in nr.measured
 
 
+def test_a_long_measurement_is_summarised_with_its_worst_entry():
+    # 1000 entries 0, 0.001, ..., 0.999 with entry 617 set to 5: the interval x <= 1 fails at #617 only
+    x = np.arange(1000) / 1000.0
+    x[617] = 5.0
+    chk = {"metric": "m", "run": "r", "label": "T", "tolerance": {"type": "interval", "hi": 1.0}}
+    res = evaluate_claim(_claim(chk), _table(m=x))
+    assert res.verdict == "fail"
+    assert res.measured.startswith("T = (1000 values: min 0, median 0.4995, max 5; worst #617 = 5;")  # median of 0.499, 0.5
+    assert "claim_metrics.csv" in res.measured
+    assert len(res.measured) < 200
+    # x >= 0.1 (compare): the worst entry is the smallest, #0; a NaN entry counts as worst and is counted
+    x[3] = np.nan
+    chk = {"metric": "m", "run": "r", "tolerance": {"type": "compare", "op": ">=", "value": 0.1}}
+    res = evaluate_claim(_claim(chk), _table(m=x))
+    assert "worst #3 = nan" in res.measured and "1 not finite" in res.measured
+
+
+def test_a_short_measurement_lists_every_entry():
+    chk = {"metric": "m", "run": "r", "label": "T", "tolerance": {"type": "interval", "hi": 1.0}}
+    res = evaluate_claim(_claim(chk), _table(m=[0.25, 0.5, 0.75]))
+    assert res.measured == "T = 0.25, 0.5, 0.75 [x <= 1: yes]"
+
+
 def test_missing_metric_names_it_and_the_known_ones():
     chk = {"metric": "nope", "run": "r", "tolerance": {"type": "interval", "hi": 1.0}}
     with pytest.raises(KeyError, match=r"'nope'.*\['a'\]"):

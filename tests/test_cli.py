@@ -17,8 +17,12 @@ def test_help_for_every_subcommand(capsys):
         assert "usage" in capsys.readouterr().out
 
 
-def test_reproduce_demo_writes_reports(tmp_path):
-    assert main(["reproduce", "demo", "--out", str(tmp_path)]) == 0
+def test_reproduce_demo_writes_reports(tmp_path, capsys):
+    assert main(["reproduce", "demo", "--out", str(tmp_path / "a")]) == 0
+    out = capsys.readouterr().out
+    assert "demo (" in out and "2 hold" in out and "D1" not in out  # one headline; no table without a regression
+    assert main(["reproduce", "demo", "--claims", "--out", str(tmp_path)]) == 0
+    assert "D1" in capsys.readouterr().out  # --claims prints every claim
     index = (tmp_path / "index.md").read_text()
     assert "| [demo](demo/report.md) | D1 |" in index
     assert "![exact_model](demo/exact_model.png)" in index

@@ -56,13 +56,17 @@ def _cmd_reproduce(args) -> int:
     start = time.perf_counter()
     for paper, report in _run_papers_with_progress(papers, out, args, console):
         regressions += len(report.regressions)
-        table = Table(title=f"{paper.id} ({report.wall_time_s:.1f} s{', fast mode' if args.fast else ''}): {report.headline}")
-        for col in ("claim", "paper", "measured", "verdict"):
-            table.add_column(col)
-        for c in report.claims:
-            colour = {"pass": "green", "fail": "red"}.get(c.verdict, "yellow")
-            table.add_row(escape(c.id), escape(c.paper_value), escape(c.measured), f"[{colour}]{escape(c.shown_verdict)}[/{colour}]")
-        console.print(table)
+        console.print(f"[bold]{escape(paper.id)}[/bold] ({report.wall_time_s:.1f} s{', fast mode' if args.fast else ''}): "
+                      f"{escape(report.headline)}; report: {escape(str(out / paper.id / 'report.md'))}")
+        shown = report.claims if args.claims else report.regressions
+        if shown:
+            table = Table(title=f"{paper.id}: {'every claim' if args.claims else 'regressions (claims expected to hold that failed)'}")
+            for col in ("claim", "paper", "measured", "verdict"):
+                table.add_column(col)
+            for c in shown:
+                colour = {"pass": "green", "fail": "red"}.get(c.verdict, "yellow")
+                table.add_row(escape(c.id), escape(c.paper_value), escape(c.measured), f"[{colour}]{escape(c.shown_verdict)}[/{colour}]")
+            console.print(table)
     wall = time.perf_counter() - start
     index = update_index(out)
     console.print(f"wrote {index} ({wall:.1f} s); regressions: {regressions}")
@@ -262,6 +266,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out", help="output folder (default: out/)")
     p.add_argument("--fast", action="store_true", help="coarser steps where a paper allows it (for smoke tests)")
     p.add_argument("--include-demo", action="store_true", help="also run the demo scenario")
+    p.add_argument("--claims", action="store_true",
+                   help="print every claim's table (default: one headline per paper and the regressions; every claim "
+                        "is in out/<paper>/report.md and claims.csv)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars (they show only on a terminal anyway)")
     p.add_argument("--jobs", type=_positive_int, default=1, metavar="N",
                    help="reproduce up to N papers side by side in worker processes (default 1; make reproduce uses 2)")

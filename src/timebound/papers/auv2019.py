@@ -248,11 +248,14 @@ def claim_values(tab_a: pd.DataFrame, tab_b: pd.DataFrame, plants_a: dict, *, fa
 
     # bounds (12) (Lemma 3) and (18) (Lemma 4) for the paper's gains
     L_B = float(np.max(np.abs(np.asarray(plants_a["B_x001"].chain_disturbance(1000.0)))))  # sup|d'| for d = a sin t
-    b12_0 = bounds.fixed_time_super_twisting_bound(4.0, 8.0, 6.0, 1.5, 0.0)
-    b12_L = bounds.fixed_time_super_twisting_bound(4.0, 8.0, 6.0, 1.5, L_B)
+    phi1, phi2, eta, p = 4.0, 8.0, 6.0, 1.5  # the paper's observer gains (F1)
+    b12_0 = bounds.fixed_time_super_twisting_bound(phi1, phi2, eta, p, 0.0)
+    b12_L = bounds.fixed_time_super_twisting_bound(phi1, phi2, eta, p, L_B)
     v.add("bounds", "sup_abs_dD", L_B)
     v.add("bounds", "bound12_applicable_L0", float(b12_0.applicable))
     v.add("bounds", "bound12_applicable_L", float(b12_L.applicable))
+    v.add("bounds", "bound12_phi1_over_h_L0", phi1 / b12_0.details["h"])  # (12) needs phi1 > M h(phi1)
+    v.add("bounds", "bound12_M_L0", eta + 0.0)  # M = eta + L for L = 0
     v.add("bounds", "bound18", bounds.bi_limit_chain_bound((6, 11, 6), (6, 11, 6), 19 / 20, 21 / 20).value)
     v.add("bounds", "bound18_printed_gamma", bounds.bi_limit_chain_bound((6, 11, 6), (6, 11, 6), 19 / 22, 21 / 20).value)
     if "B_bound12_valid_x001" in cases:

@@ -237,6 +237,14 @@ def observer_settling(sigma0s=(2.0, 20.0), *, k_b: float = 50.0, dt: float = 5e-
     return out
 
 
+def _row_nanmax(a: np.ndarray) -> np.ndarray:
+    """Per row, the largest non-NaN entry; NaN for a row with none (a run that went
+    non-finite from its first saved sample), without numpy's all-NaN warning."""
+    a = np.asarray(a, dtype=float)
+    nan = np.isnan(a)
+    return np.where(nan.all(axis=1), np.nan, np.max(np.where(nan, -np.inf, a), axis=1))
+
+
 def sweep_initial_positions(x0_values, *, case: str = "case2", k_b: float = 20.0, v0_values=None, dt: float = 5e-5,
                             t1: float = 3.0, save_dt: float = 1e-3, chunk_size: int | None = None) -> pd.DataFrame:
     """P7 (docs/papers/ptsmc2025.md §9): Example A from ``x(0)`` (and ``x'(0)``, default 0) with barrier ``k_b``.
@@ -265,8 +273,8 @@ def sweep_initial_positions(x0_values, *, case: str = "case2", k_b: float = 20.0
             "s0": s0,
             "admissible": np.abs(s0) < k_b,
             "settle_eps": batch.settling_online[:, 0, 0],
-            "max_e_after_2s": np.nanmax(np.abs(e[:, t > 2.0]), axis=1) if t1 > 2.0 else np.nan,
-            "max_s_over_kb": np.nanmax(batch.signals["s_over_kb"][..., 0], axis=1),
+            "max_e_after_2s": _row_nanmax(np.abs(e[:, t > 2.0])) if t1 > 2.0 else np.nan,
+            "max_s_over_kb": _row_nanmax(batch.signals["s_over_kb"][..., 0]),
             "barrier_guard_hits": np.nansum(batch.signals["barrier_guard"][..., 0], axis=1),
             "u_peak": batch.u_peak[:, 0],
             "status": batch.status_names,

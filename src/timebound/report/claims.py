@@ -105,8 +105,58 @@ class MetricTable:
         return pd.DataFrame(rows, columns=["run", "metric", "index", "value"])
 
 
-def _fmt(v: np.ndarray) -> str:
-    return ", ".join(f"{x:.5g}" for x in v)
+#: A measurement with more entries than this is shown as a summary (n, min, median, max and
+#: the worst entry); the full values are in ``claim_metrics.csv``.
+LIST_LIMIT = 8
+
+
+def _fmt(v: np.ndarray, worst: int | None = None) -> str:
+    """The entries of ``v``, or for more than :data:`LIST_LIMIT` entries a summary:
+    ``(1000 values: min 0.1, median 0.2, max 0.9; worst #17 = 0.9; all in claim_metrics.csv)`` (``worst``: the entry with the
+    least margin to the check's rule, when there is a rule)."""
+    if v.size <= LIST_LIMIT:
+        return ", ".join(f"{x:.5g}" for x in v)
+    finite = v[np.isfinite(v)]
+    n_bad = v.size - finite.size
+    stats = (f"min {finite.min():.5g}, median {float(np.median(finite)):.5g}, max {finite.max():.5g}" if finite.size
+             else "no finite entry")
+    text = f"({v.size} values: {stats}" + (f", {n_bad} not finite" if n_bad else "")
+    if worst is not None:
+        text += f"; worst #{worst} = {v[worst]:.5g}"
+    return text + "; all in claim_metrics.csv)"
+
+
+def _margins(check: Check, x: np.ndarray, metrics: "MetricTable") -> np.ndarray | None:
+    """Per entry of ``x``, how far it is inside the check's rule (negative: outside; NaN
+    counts as the worst); ``None`` for a check without a tolerance."""
+    tol = check.tolerance
+    pv = None if check.paper_value is None else np.asarray(check.paper_value, dtype=float)
+    with np.errstate(invalid="ignore"):
+        match tol:
+            case Absolute():
+                m = tol.tol - np.abs(x - pv)
+            case Relative():
+                m = tol.rtol * np.abs(pv) - np.abs(x - pv)
+            case Interval():
+                lo = x - tol.lo if tol.lo is not None else np.full_like(x, np.inf)
+                hi = tol.hi - x if tol.hi is not None else np.full_like(x, np.inf)
+                m = np.minimum(lo, hi)
+            case Compare():
+                other = (metrics.get(tol.run if tol.run is not None else check.run, tol.metric) if tol.metric is not None
+                         else np.asarray(tol.value))
+                d = tol.factor * other - x
+                m = d if tol.op in ("<", "<=") else -d
+            case _:
+                return None
+    m = np.broadcast_to(np.asarray(m, dtype=float), x.shape)
+    return np.where(np.isnan(m), -np.inf, m)
+
+
+def _worst(check: Check, x: np.ndarray, metrics: "MetricTable") -> int | None:
+    if x.size <= LIST_LIMIT or check.tolerance is None:
+        return None
+    m = _margins(check, x, metrics)
+    return None if m is None else int(np.argmin(m))
 
 
 def _rule(check: Check) -> str:
@@ -135,15 +185,15 @@ def evaluate_check(check: Check, metrics: MetricTable) -> tuple[bool | None, str
     x = metrics.get(check.run, check.metric)
     label = check.label or (f"{check.metric} ({check.run})" if check.run else check.metric)
     unit = f" {check.unit}" if check.unit else ""
-    text = f"{label} = {_fmt(x)}{unit}"
     tol = check.tolerance
     if tol is None:
-        return None, text
+        return None, f"{label} = {_fmt(x)}{unit}"
     if x.size == 0:
         return False, f"{label} = (nothing measured) [{_rule(check)}: no]"
     pv = None if check.paper_value is None else np.asarray(check.paper_value, dtype=float)
     if pv is not None and pv.ndim == 1 and pv.size not in (1, x.size):
         raise ValueError(f"claim check {check.metric} ({check.run}): paper_value has {pv.size} entries, the metric {x.size}")
+    text = f"{label} = {_fmt(x, _worst(check, x, metrics))}{unit}"
     match tol:
         case Absolute():
             ok = bool(np.all(np.abs(x - pv) <= tol.tol))
