@@ -33,16 +33,18 @@ supported raises :class:`UnsupportedPrimitive` naming it; the caller then keeps 
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
+from types import MappingProxyType
 
 import jax
 import numpy as np
 from jax.extend import core as jcore
 
-__all__ = ["UnsupportedPrimitive", "CFunctionWriter", "FunctionTable", "c_literal", "C_PRELUDE"]
+__all__ = ["UnsupportedPrimitive", "CFunctionWriter", "FunctionTable", "c_literal", "C_PRELUDE", "C_RULES", "Equation", "Rule"]
 
 
 class UnsupportedPrimitive(NotImplementedError):
@@ -470,158 +472,11 @@ class CFunctionWriter:
         return _Value(out, dtype)
 
     def _eqn(self, eqn, ins: list[_Value]) -> list[_Value]:
-        name = eqn.primitive.name
-        p = eqn.params
-        out_avals = [v.aval for v in eqn.outvars]
-        dt0 = np.dtype(out_avals[0].dtype) if out_avals and hasattr(out_avals[0], "dtype") else None
-        is_float = dt0 is not None and dt0.kind == "f"
-        fold = _FOLD.get(name)  # every entry of _FOLD is exact (IEEE basic ops, integers, booleans)
-
-        if name == "add" and is_float:
-            return [self._add(ins, dt0, fold)]
-        if name in _BINARY:
-            return [self._ew(_BINARY[name], dt0, ins, fold)]
-        if name == "div":
-            return [self._ew("({0} / {1})", dt0, ins)]
-        if name == "rem":
-            return [self._ew("fmod({0}, {1})" if is_float else "({0} % {1})", dt0, ins)]
-        if name in ("max", "min"):
-            if is_float:
-                return [self._ew(f"tb_f{name}({{0}}, {{1}})", dt0, ins, fold)]
-            op = ">" if name == "max" else "<"
-            return [self._ew(f"({{0}} {op} {{1}} ? {{0}} : {{1}})", dt0, ins, fold)]
-        if name == "pow":
-            return [self._ew("pow({0}, {1})", dt0, ins)]
-        if name == "atan2":
-            return [self._ew("atan2({0}, {1})", dt0, ins)]
-        if name == "nextafter":
-            return [self._ew("nextafter({0}, {1})", dt0, ins)]
-        if name in _COMPARE:
-            return [self._ew(f"({{0}} {_COMPARE[name]} {{1}})", np.bool_, ins, fold)]
-        if name in ("and", "or", "xor"):
-            if dt0.kind == "b":
-                op = {"and": "&&", "or": "||", "xor": "!="}[name]
-            else:
-                op = {"and": "&", "or": "|", "xor": "^"}[name]
-            return [self._ew(f"({{0}} {op} {{1}})", dt0, ins, _FOLD.get(name))]
-        if name == "not":
-            return [self._ew("(!{0})" if dt0.kind == "b" else "(~{0})", dt0, ins, _FOLD["not"])]
-        if name == "abs" and not is_float:
-            return [self._ew("({0} < 0 ? -{0} : {0})", dt0, ins, fold)]
-        if name == "neg" and not is_float:
-            return [self._ew("(-{0})", dt0, ins, fold)]
-        if name == "sign" and not is_float:
-            return [self._ew("(({0} > 0) - ({0} < 0))", dt0, ins)]
-        if name in _UNARY_F:
-            if not is_float:
-                raise UnsupportedPrimitive(f"{name} on {dt0}")
-            return [self._ew(_UNARY_F[name], dt0, ins, fold)]
-        if name == "is_finite":
-            return [self._ew("isfinite({0})", np.bool_, ins)]
-        if name == "round":
-            method = int(p.get("rounding_method", 0))
-            return [self._ew("round({0})" if method == 0 else "nearbyint({0})", dt0, ins)]
-        if name == "integer_pow":
-            return [self._integer_pow(ins[0], int(p["y"]))]
-        if name == "convert_element_type":
-            return [self._convert(ins[0], np.dtype(p["new_dtype"]))]
-        if name in ("copy", "copy_p", "optimization_barrier"):
-            return list(ins)
-        if name == "reduce_precision":
-            if (p["exponent_bits"], p["mantissa_bits"]) == (11, 52) or dt0 == np.float32:
-                return list(ins)
-            raise UnsupportedPrimitive("reduce_precision below float64")
-        if name == "select_n":
-            return [self._select_n(ins[0], ins[1:], dt0)]
-        if name == "clamp":
-            lo, x, hi = ins
-            if is_float:
-                inner = self._ew("tb_fmax({0}, {1})", dt0, [x, lo])
-                return [self._ew("tb_fmin({0}, {1})", dt0, [inner, hi])]
-            inner = self._ew("({0} > {1} ? {0} : {1})", dt0, [x, lo])
-            return [self._ew("({0} < {1} ? {0} : {1})", dt0, [inner, hi])]
-
-        # ---------------------------------------------------------------- structure
-        if name == "broadcast_in_dim":
-            shape, dims = tuple(p["shape"]), tuple(p["broadcast_dimensions"])
-            src = ins[0].atoms
-            expanded = [1] * len(shape)
-            for i, d in enumerate(dims):
-                expanded[d] = src.shape[i]
-            atoms = np.broadcast_to(src.reshape(expanded), shape).copy()
-            return [_Value(atoms, ins[0].dtype)]
-        if name == "reshape":
-            if p.get("dimensions") not in (None, ()):
-                raise UnsupportedPrimitive("reshape with dimensions")
-            return [ins[0].reshaped(tuple(p["new_sizes"]))]
-        if name == "squeeze":
-            dims = tuple(p["dimensions"])
-            return [ins[0].reshaped(tuple(n for d, n in enumerate(ins[0].shape) if d not in dims))]
-        if name == "expand_dims":
-            return [ins[0].reshaped(np.expand_dims(np.empty(ins[0].shape, dtype=np.int8), tuple(p["dimensions"])).shape)]
-        if name == "slice":
-            strides = p["strides"] or (1,) * len(p["start_indices"])
-            sl = tuple(slice(s, e, st) for s, e, st in zip(p["start_indices"], p["limit_indices"], strides))
-            return [ins[0].part(sl)]
-        if name == "concatenate":
-            return [_Value(np.concatenate([a.atoms for a in ins], axis=p["dimension"]), dt0)]
-        if name == "stack":
-            return [_Value(np.stack([a.atoms for a in ins], axis=p["axis"]), dt0)]
-        if name == "split":
-            cuts = np.cumsum(p["sizes"])[:-1]
-            return [_Value(a.copy(), ins[0].dtype) for a in np.split(ins[0].atoms, cuts, axis=p["axis"])]
-        if name == "transpose":
-            return [_Value(ins[0].atoms.transpose(p["permutation"]).copy(), ins[0].dtype)]
-        if name == "rev":
-            return [_Value(np.flip(ins[0].atoms, axis=tuple(p["dimensions"])).copy(), ins[0].dtype)]
-        if name == "iota":
-            shape, dim = tuple(p["shape"]), p["dimension"]
-            vals = np.broadcast_to(
-                np.arange(shape[dim]).reshape([-1 if i == dim else 1 for i in range(len(shape))]), shape
-            )
-            return [self.literal_value(vals, p["dtype"])]
-        if name == "pad":
-            return [self._pad(ins[0], ins[1], p["padding_config"])]
-        if name == "dynamic_slice":
-            if any(self.const_value(v.atoms[()]) is None for v in ins[1:]):
-                return [self._dynamic_slice(ins[0], ins[1:], tuple(p["slice_sizes"]))]
-            starts = self._static_indices(ins[1:], ins[0].shape, p["slice_sizes"], name)
-            sl = tuple(slice(s, s + n) for s, n in zip(starts, p["slice_sizes"]))
-            return [ins[0].part(sl)]
-        if name == "dynamic_update_slice":
-            upd = ins[1]
-            starts = self._static_indices(ins[2:], ins[0].shape, upd.shape, name)
-            atoms = ins[0].atoms.copy()
-            atoms[tuple(slice(s, s + n) for s, n in zip(starts, upd.shape))] = upd.atoms
-            return [_Value(atoms, ins[0].dtype)]
-
-        # ---------------------------------------------------------------- contractions
-        if name == "dot_general":
-            return [self._dot_general(ins[0], ins[1], p["dimension_numbers"], dt0)]
-        if name in ("reduce_sum", "reduce_max", "reduce_min", "reduce_prod", "reduce_and", "reduce_or"):
-            return [self._reduce(name, ins[0], tuple(p["axes"]), dt0)]
-
-        # ---------------------------------------------------------------- linear algebra
-        if name == "cholesky":
-            return [self._cholesky(ins[0])]
-        if name == "triangular_solve":
-            return [self._triangular_solve(ins[0], ins[1], p)]
-
-        # ---------------------------------------------------------------- calls and control flow
-        if name in ("jit", "pjit", "closed_call", "core_call", "remat", "checkpoint", "custom_jvp_call", "custom_vjp_call", "custom_vjp_call_jaxpr"):
-            sub = p.get("jaxpr") or p.get("call_jaxpr") or p.get("fun_jaxpr")
-            if sub is None:
-                raise UnsupportedPrimitive(f"{name} without a jaxpr")
-            if name in ("jit", "pjit") and self.functions is not None and isinstance(sub, jcore.ClosedJaxpr) and self.functions.wants(sub):
-                return self._call(sub, ins)
-            return self.run(sub, ins)
-        if name == "scan":
-            return self._scan(ins, p)
-        if name == "while":
-            return self._while(ins, p)
-        if name == "cond":
-            return self._cond(ins, p)
-        raise UnsupportedPrimitive(f"primitive {name!r} has no C translation")
+        """The C of one equation: the rule of its primitive in :data:`C_RULES`."""
+        rule = C_RULES.get(eqn.primitive.name)
+        if rule is None:
+            raise UnsupportedPrimitive(f"primitive {eqn.primitive.name!r} has no C translation")
+        return rule(self, Equation.of(eqn), ins)
 
     # ------------------------------------------------------------------ helpers
     def _call(self, sub: jcore.ClosedJaxpr, ins: list[_Value]) -> list[_Value]:
@@ -1080,6 +935,225 @@ class CFunctionWriter:
             outs.append(self._select_n(index, [r[j] for r in results], results[0][j].dtype))
         return outs
 
+
+
+# ---------------------------------------------------------------------------- the rule table
+@dataclasses.dataclass(frozen=True)
+class Equation:
+    """What a primitive rule reads of one jaxpr equation: the primitive's name, its
+    parameters, the dtype of the first output (``None`` for none) and the exact fold of
+    :data:`_FOLD` for literal operands (``None`` where the primitive has none)."""
+
+    name: str
+    params: dict
+    dtype: np.dtype | None
+    fold: object
+
+    @property
+    def is_float(self) -> bool:
+        return self.dtype is not None and self.dtype.kind == "f"
+
+    @classmethod
+    def of(cls, eqn) -> "Equation":
+        avals = [v.aval for v in eqn.outvars]
+        dt = np.dtype(avals[0].dtype) if avals and hasattr(avals[0], "dtype") else None
+        return cls(eqn.primitive.name, eqn.params, dt, _FOLD.get(eqn.primitive.name))
+
+
+#: A primitive rule: ``rule(writer, equation, inputs) -> outputs`` (one :class:`_Value` per
+#: output of the equation), emitting C through the writer.
+Rule = Callable[["CFunctionWriter", Equation, list[_Value]], list[_Value]]
+
+
+def _fmt_rule(fmt: str, *, fold: bool = True, dtype=None) -> Rule:
+    """The rule of an elementwise primitive written as one C expression ``fmt`` of its
+    operands (``{0}``, ``{1}``), folded on literals when ``fold`` and the primitive has an
+    exact fold; ``dtype`` overrides the output dtype (``bool`` for comparisons)."""
+
+    def rule(w, e, ins):
+        return [w._ew(fmt, e.dtype if dtype is None else dtype, ins, e.fold if fold else None)]
+
+    return rule
+
+
+def _rule_add(w, e, ins):
+    return [w._add(ins, e.dtype, e.fold)] if e.is_float else [w._ew(_BINARY["add"], e.dtype, ins, e.fold)]
+
+
+def _rule_rem(w, e, ins):
+    return [w._ew("fmod({0}, {1})" if e.is_float else "({0} % {1})", e.dtype, ins)]
+
+
+def _rule_min_max(w, e, ins):
+    if e.is_float:
+        return [w._ew(f"tb_f{e.name}({{0}}, {{1}})", e.dtype, ins, e.fold)]
+    op = ">" if e.name == "max" else "<"
+    return [w._ew(f"({{0}} {op} {{1}} ? {{0}} : {{1}})", e.dtype, ins, e.fold)]
+
+
+def _rule_logical(w, e, ins):
+    ops = {"and": "&&", "or": "||", "xor": "!="} if e.dtype.kind == "b" else {"and": "&", "or": "|", "xor": "^"}
+    return [w._ew(f"({{0}} {ops[e.name]} {{1}})", e.dtype, ins, e.fold)]
+
+
+def _rule_not(w, e, ins):
+    return [w._ew("(!{0})" if e.dtype.kind == "b" else "(~{0})", e.dtype, ins, e.fold)]
+
+
+_INTEGER_UNARY = {"abs": ("({0} < 0 ? -{0} : {0})", True), "neg": ("(-{0})", True), "sign": ("(({0} > 0) - ({0} < 0))", False)}
+
+
+def _rule_unary(w, e, ins):
+    if not e.is_float:
+        if e.name not in _INTEGER_UNARY:
+            raise UnsupportedPrimitive(f"{e.name} on {e.dtype}")
+        fmt, folds = _INTEGER_UNARY[e.name]
+        return [w._ew(fmt, e.dtype, ins, e.fold if folds else None)]
+    return [w._ew(_UNARY_F[e.name], e.dtype, ins, e.fold)]
+
+
+def _rule_round(w, e, ins):
+    method = int(e.params.get("rounding_method", 0))
+    return [w._ew("round({0})" if method == 0 else "nearbyint({0})", e.dtype, ins)]
+
+
+def _rule_reduce_precision(w, e, ins):
+    if (e.params["exponent_bits"], e.params["mantissa_bits"]) == (11, 52) or e.dtype == np.float32:
+        return list(ins)
+    raise UnsupportedPrimitive("reduce_precision below float64")
+
+
+def _rule_clamp(w, e, ins):
+    lo, x, hi = ins
+    if e.is_float:
+        inner = w._ew("tb_fmax({0}, {1})", e.dtype, [x, lo])
+        return [w._ew("tb_fmin({0}, {1})", e.dtype, [inner, hi])]
+    inner = w._ew("({0} > {1} ? {0} : {1})", e.dtype, [x, lo])
+    return [w._ew("({0} < {1} ? {0} : {1})", e.dtype, [inner, hi])]
+
+
+def _rule_broadcast_in_dim(w, e, ins):
+    shape, dims = tuple(e.params["shape"]), tuple(e.params["broadcast_dimensions"])
+    src = ins[0].atoms
+    expanded = [1] * len(shape)
+    for i, d in enumerate(dims):
+        expanded[d] = src.shape[i]
+    return [_Value(np.broadcast_to(src.reshape(expanded), shape).copy(), ins[0].dtype)]
+
+
+def _rule_reshape(w, e, ins):
+    if e.params.get("dimensions") not in (None, ()):
+        raise UnsupportedPrimitive("reshape with dimensions")
+    return [ins[0].reshaped(tuple(e.params["new_sizes"]))]
+
+
+def _rule_squeeze(w, e, ins):
+    dims = tuple(e.params["dimensions"])
+    return [ins[0].reshaped(tuple(n for d, n in enumerate(ins[0].shape) if d not in dims))]
+
+
+def _rule_expand_dims(w, e, ins):
+    return [ins[0].reshaped(np.expand_dims(np.empty(ins[0].shape, dtype=np.int8), tuple(e.params["dimensions"])).shape)]
+
+
+def _rule_slice(w, e, ins):
+    p = e.params
+    strides = p["strides"] or (1,) * len(p["start_indices"])
+    return [ins[0].part(tuple(slice(s, t, st) for s, t, st in zip(p["start_indices"], p["limit_indices"], strides)))]
+
+
+def _rule_split(w, e, ins):
+    cuts = np.cumsum(e.params["sizes"])[:-1]
+    return [_Value(a.copy(), ins[0].dtype) for a in np.split(ins[0].atoms, cuts, axis=e.params["axis"])]
+
+
+def _rule_iota(w, e, ins):
+    shape, dim = tuple(e.params["shape"]), e.params["dimension"]
+    vals = np.broadcast_to(np.arange(shape[dim]).reshape([-1 if i == dim else 1 for i in range(len(shape))]), shape)
+    return [w.literal_value(vals, e.params["dtype"])]
+
+
+def _rule_dynamic_slice(w, e, ins):
+    sizes = tuple(e.params["slice_sizes"])
+    if any(w.const_value(v.atoms[()]) is None for v in ins[1:]):
+        return [w._dynamic_slice(ins[0], ins[1:], sizes)]
+    starts = w._static_indices(ins[1:], ins[0].shape, e.params["slice_sizes"], e.name)
+    return [ins[0].part(tuple(slice(s, s + n) for s, n in zip(starts, sizes)))]
+
+
+def _rule_dynamic_update_slice(w, e, ins):
+    upd = ins[1]
+    starts = w._static_indices(ins[2:], ins[0].shape, upd.shape, e.name)
+    atoms = ins[0].atoms.copy()
+    atoms[tuple(slice(s, s + n) for s, n in zip(starts, upd.shape))] = upd.atoms
+    return [_Value(atoms, ins[0].dtype)]
+
+
+def _rule_call(w, e, ins):
+    sub = e.params.get("jaxpr") or e.params.get("call_jaxpr") or e.params.get("fun_jaxpr")
+    if sub is None:
+        raise UnsupportedPrimitive(f"{e.name} without a jaxpr")
+    if e.name in ("jit", "pjit") and w.functions is not None and isinstance(sub, jcore.ClosedJaxpr) and w.functions.wants(sub):
+        return w._call(sub, ins)
+    return w.run(sub, ins)
+
+
+def _identity(w, e, ins):
+    return list(ins)
+
+
+_CALLS = ("jit", "pjit", "closed_call", "core_call", "remat", "checkpoint", "custom_jvp_call", "custom_vjp_call", "custom_vjp_call_jaxpr")
+
+#: The C translation of every supported primitive, by name (as JAX registers lowerings).
+#: A primitive missing here raises :class:`UnsupportedPrimitive` and keeps the XLA path.
+C_RULES: Mapping[str, Rule] = MappingProxyType({
+    "add": _rule_add,
+    **{name: _fmt_rule(fmt) for name, fmt in _BINARY.items() if name != "add"},
+    "div": _fmt_rule("({0} / {1})", fold=False),
+    "rem": _rule_rem,
+    "max": _rule_min_max, "min": _rule_min_max,
+    "pow": _fmt_rule("pow({0}, {1})", fold=False),
+    "atan2": _fmt_rule("atan2({0}, {1})", fold=False),
+    "nextafter": _fmt_rule("nextafter({0}, {1})", fold=False),
+    **{name: _fmt_rule(f"({{0}} {op} {{1}})", dtype=np.bool_) for name, op in _COMPARE.items()},
+    "and": _rule_logical, "or": _rule_logical, "xor": _rule_logical,
+    "not": _rule_not,
+    **{name: _rule_unary for name in _UNARY_F},
+    "is_finite": _fmt_rule("isfinite({0})", fold=False, dtype=np.bool_),
+    "round": _rule_round,
+    "integer_pow": lambda w, e, ins: [w._integer_pow(ins[0], int(e.params["y"]))],
+    "convert_element_type": lambda w, e, ins: [w._convert(ins[0], np.dtype(e.params["new_dtype"]))],
+    "copy": _identity, "copy_p": _identity, "optimization_barrier": _identity,
+    "reduce_precision": _rule_reduce_precision,
+    "select_n": lambda w, e, ins: [w._select_n(ins[0], ins[1:], e.dtype)],
+    "clamp": _rule_clamp,
+    # structure: atoms rearranged, no code emitted
+    "broadcast_in_dim": _rule_broadcast_in_dim,
+    "reshape": _rule_reshape,
+    "squeeze": _rule_squeeze,
+    "expand_dims": _rule_expand_dims,
+    "slice": _rule_slice,
+    "concatenate": lambda w, e, ins: [_Value(np.concatenate([a.atoms for a in ins], axis=e.params["dimension"]), e.dtype)],
+    "stack": lambda w, e, ins: [_Value(np.stack([a.atoms for a in ins], axis=e.params["axis"]), e.dtype)],
+    "split": _rule_split,
+    "transpose": lambda w, e, ins: [_Value(ins[0].atoms.transpose(e.params["permutation"]).copy(), ins[0].dtype)],
+    "rev": lambda w, e, ins: [_Value(np.flip(ins[0].atoms, axis=tuple(e.params["dimensions"])).copy(), ins[0].dtype)],
+    "iota": _rule_iota,
+    "pad": lambda w, e, ins: [w._pad(ins[0], ins[1], e.params["padding_config"])],
+    "dynamic_slice": _rule_dynamic_slice,
+    "dynamic_update_slice": _rule_dynamic_update_slice,
+    # contractions and linear algebra
+    "dot_general": lambda w, e, ins: [w._dot_general(ins[0], ins[1], e.params["dimension_numbers"], e.dtype)],
+    **{name: (lambda w, e, ins: [w._reduce(e.name, ins[0], tuple(e.params["axes"]), e.dtype)])
+       for name in ("reduce_sum", "reduce_max", "reduce_min", "reduce_prod", "reduce_and", "reduce_or")},
+    "cholesky": lambda w, e, ins: [w._cholesky(ins[0])],
+    "triangular_solve": lambda w, e, ins: [w._triangular_solve(ins[0], ins[1], e.params)],
+    # calls and control flow
+    **{name: _rule_call for name in _CALLS},
+    "scan": lambda w, e, ins: w._scan(ins, e.params),
+    "while": lambda w, e, ins: w._while(ins, e.params),
+    "cond": lambda w, e, ins: w._cond(ins, e.params),
+})  # fmt: skip
 
 def trace(fn, *example_args) -> jcore.ClosedJaxpr:
     """``jax.make_jaxpr`` of ``fn`` at the example arguments (flat array arguments)."""
