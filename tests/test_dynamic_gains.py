@@ -16,7 +16,7 @@ import pytest
 
 import timebound as tb
 from timebound.plants import IntegratorChain
-from timebound.sim import native
+from timebound.sim import ProgramCache, native, use_program_cache
 from timebound.sim import TracedFloatError
 from timebound.signals import Constant
 
@@ -80,8 +80,11 @@ def _gains(w):
 def test_a_second_gain_value_reuses_the_compiled_program(backend, tmp_path, monkeypatch):
     if backend == "native" and not native.native_available():
         pytest.skip("no C compiler")
-    monkeypatch.setenv("TIMEBOUND_CACHE", str(tmp_path))
-    monkeypatch.setattr(native, "_PROGRAMS", {})
+    with use_program_cache(ProgramCache(tmp_path)):
+        _reuses_the_compiled_program(backend, tmp_path)
+
+
+def _reuses_the_compiled_program(backend, tmp_path):
     first = tb.simulate(_loop(FloatPD(*_gains(2.0))), X0, CFG, backend=backend)
     n_traced = TRACES["n"]
     libs = sorted(tmp_path.glob("*.so"))

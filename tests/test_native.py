@@ -23,15 +23,14 @@ import timebound as tb
 from timebound.plants import IntegratorChain
 from timebound.scenarios import load_scenario
 from timebound.signals import Constant
-from timebound.sim import native
+from timebound.sim import ProgramCache, native, use_program_cache
 
 needs_cc = pytest.mark.requires_cc  # conftest.py: skipped without a C compiler
 
 
 @pytest.fixture(scope="module", autouse=True)
 def _cache(tmp_path_factory):
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("TIMEBOUND_CACHE", str(tmp_path_factory.mktemp("native_cache")))
+    with use_program_cache(ProgramCache(tmp_path_factory.mktemp("native_cache"))):
         yield
 
 
@@ -142,10 +141,14 @@ def eqx_is_float(a):
 
 
 @needs_cc
-def test_library_cache_is_keyed_by_the_traced_program(case4, tmp_path, monkeypatch):
+def test_library_cache_is_keyed_by_the_traced_program(case4, tmp_path):
     """A second program of the same loop finds the library by the hash of its traced programs
     and is not translated again; a changed config is a different program and key."""
-    monkeypatch.setenv("TIMEBOUND_CACHE", str(tmp_path))
+    with use_program_cache(ProgramCache(tmp_path)):
+        _library_cache_is_keyed_by_the_traced_program(case4, tmp_path)
+
+
+def _library_cache_is_keyed_by_the_traced_program(case4, tmp_path):
     system, x0, cfg = case4
     cfg = dataclasses.replace(cfg, t1=0.2)
     p1 = native.NativeProgram(system, cfg)

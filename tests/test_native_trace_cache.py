@@ -24,7 +24,7 @@ import pytest
 import timebound as tb
 from timebound.plants import IntegratorChain
 from timebound.signals import Constant
-from timebound.sim import _memory, closed_loop, native
+from timebound.sim import ProgramCache, native, program_cache, use_program_cache
 from timebound.sim import _program_cache as pc
 
 needs_cc = pytest.mark.requires_cc  # conftest.py: skipped without a C compiler
@@ -35,20 +35,13 @@ X0 = np.array([1.0, -0.5])
 
 @pytest.fixture(autouse=True)
 def _cache(tmp_path, monkeypatch):
-    monkeypatch.setenv("TIMEBOUND_CACHE", str(tmp_path / "cache"))
-    monkeypatch.delenv(pc.ENV, raising=False)
-    monkeypatch.setattr(native, "_PROGRAMS", {})
-    monkeypatch.setattr(_memory, "_SCALARS", {})
-    monkeypatch.setattr(closed_loop, "_CHECKED", set())
-    _simulate = importlib.import_module("timebound.sim.simulate")
-    from timebound.sim._leaves import IdentityMemo
-
-    for mod, name in ((native, "_PROGRAMS_BY_ID"), (_memory, "_SCALARS_BY_ID"), (_simulate, "_CHECKED"), (_simulate, "_DYNAMIC")):
-        monkeypatch.setattr(mod, name, IdentityMemo())
+    """A program cache of this test's own (its memos empty, its disk cache in ``tmp_path``)."""
     # As in a fresh process: a module another test wrote (and imported) during this pytest run
     # would make every program uncacheable here (pc._digest's rule, tested on its own below).
     real = pc._user_module_files
-    monkeypatch.setattr(pc, "_user_module_files", lambda: {f for f in real() if os.stat(f).st_mtime < pc._START - 1.0})
+    monkeypatch.setattr(pc, "_user_module_files", lambda: {f for f in real() if os.stat(f).st_mtime < pc._IMPORTED - 1.0})
+    with use_program_cache(ProgramCache(tmp_path / "cache", pretrace=True)) as cache:
+        yield cache
 
 
 def _loop(kp=4.0, kd=2.0, *, feedforward=True, ref=(0.0,)):
@@ -100,19 +93,19 @@ def test_hit_traces_nothing_and_runs_the_same_program(traces, monkeypatch):
     assert p2.timings["pretrace_hit"] and p2.timings["cached"] and p2.key == p1.key and p2._source is None
     _assert_same(p1.run(other, X0), p2.run(other, X0))
     tb.simulate(other, X0, CFG, backend="native")  # loop check, recorded-scalar count: traced once
-    _simulate = importlib.import_module("timebound.sim.simulate")
-
-    for memo in (native._PROGRAMS, _memory._SCALARS, closed_loop._CHECKED, native._PROGRAMS_BY_ID, _memory._SCALARS_BY_ID, _simulate._CHECKED, _simulate._DYNAMIC):  # as in a new process
-        memo.clear()
-    traces["make_jaxpr"] = traces["eval_shape"] = 0
-    r = tb.simulate(other, X0, CFG, backend="native")
-    assert traces == {"make_jaxpr": 0, "eval_shape": 0}
-    rx = tb.simulate(other, X0, CFG, backend="xla")
+    with use_program_cache(program_cache().fresh()):  # as in a new process: no memo, the same disk cache
+        traces["make_jaxpr"] = traces["eval_shape"] = 0
+        r = tb.simulate(other, X0, CFG, backend="native")
+        assert traces == {"make_jaxpr": 0, "eval_shape": 0}
+        rx = tb.simulate(other, X0, CFG, backend="xla")
     np.testing.assert_allclose(r["x"], rx["x"], rtol=1e-12, atol=1e-14)
     # turned off: traced again, and the same library is found by the traced key
-    monkeypatch.setenv(pc.ENV, "0")
-    p3 = native.NativeProgram(other, CFG)
+    with use_program_cache(ProgramCache(program_cache().directory, pretrace=False)):
+        p3 = native.NativeProgram(other, CFG)
     assert traces["make_jaxpr"] == 3 and p3.key == p1.key and "pretrace_hit" not in p3.timings
+    # the environment switch is read when a cache is made
+    monkeypatch.setenv(pc.ENV, "0")
+    assert not ProgramCache(program_cache().directory).pretrace and program_cache().pretrace
 
 
 def test_key_changes_with_what_the_program_is_made_of():
@@ -162,7 +155,7 @@ def test_key_changes_with_the_source_of_a_user_block(tmp_path, monkeypatch):
     f = mod_dir / "tb_user_block_mod.py"
     _write_block(f, 0.0, 1.0e9)  # long before any process started
     monkeypatch.syspath_prepend(str(mod_dir))
-    monkeypatch.setattr(pc, "_DIGESTS", {})
+    monkeypatch.setattr(program_cache(), "digests", {})
     mod = importlib.import_module("tb_user_block_mod")
     try:
         def loop():
@@ -173,12 +166,12 @@ def test_key_changes_with_the_source_of_a_user_block(tmp_path, monkeypatch):
         _write_block(f, 0.5, 1.0e9 + 100.0)
         with pytest.raises(pc.Uncacheable, match="changed while this process ran"):
             _key(loop())
-        monkeypatch.setattr(pc, "_DIGESTS", {})  # a new process
+        program_cache().digests.clear()  # a new process
         mod = importlib.reload(mod)
         k2 = _key(loop())
         assert k2 != k1
         _write_block(f, 0.5, time.time() + 5)  # modified after the process started
-        monkeypatch.setattr(pc, "_DIGESTS", {})
+        program_cache().digests.clear()
         with pytest.raises(pc.Uncacheable, match="modified after this process started"):
             _key(loop())
     finally:
@@ -207,10 +200,10 @@ def test_stale_or_missing_entries_fall_back_to_tracing(traces):
     p2.compile()
     # library gone after the lookup: traced and built at compile
     p3 = native.NativeProgram(system, CFG)
-    assert p3.timings["pretrace_hit"] and p3._jaxprs is None
+    assert p3.timings["pretrace_hit"] and not p3.traced
     lib.unlink()
     p3.compile()
-    assert p3._jaxprs is not None and lib.exists() and p3.timings["cached"] is False
+    assert p3.traced and lib.exists() and p3.timings["cached"] is False
     np.testing.assert_allclose(p3.run(system, X0)["signals"]["x"], rx["x"], rtol=1e-12, atol=1e-14)
     # truncated entry: ignored
     entry.write_bytes(entry.read_bytes()[:20])

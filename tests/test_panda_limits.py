@@ -110,7 +110,7 @@ def test_panda_ideal_block_is_bit_identical_and_the_limited_case_reuses_the_prog
 
     import equinox as eqx
 
-    from timebound.sim import native, simulate
+    from timebound.sim import program_cache, simulate
 
     def short(file, case):
         system, x0, cfg = P.panda_scenario(file, case=case).build()
@@ -124,12 +124,12 @@ def test_panda_ideal_block_is_bit_identical_and_the_limited_case_reuses_the_prog
         assert np.asarray(r_block[k]).tobytes() == np.asarray(r_bare[k]).tobytes(), k
     np.testing.assert_array_equal(r_block.u_peak, r_bare.u_peak)
     # the limited case: the same compiled program (no new build), every tick within the limits
-    n_programs = len(native._PROGRAMS)
+    n_programs = len(program_cache().programs)
     lim_system, _, _ = short("rftsc", "torque_limits")
     r_lim = simulate(lim_system, x0, cfg, name="limited")
     assert r_lim.attrs["backend"] == r_block.attrs["backend"]
     if r_lim.attrs["backend"] == "native":
-        assert len(native._PROGRAMS) == n_programs
+        assert len(program_cache().programs) == n_programs
     ua, u = np.asarray(r_lim["u_applied"]), np.asarray(r_lim["u"])
     assert np.all(np.abs(ua) <= np.asarray(FRANKA_TAU_MAX))
     np.testing.assert_array_equal(ua, np.clip(u, -np.asarray(FRANKA_TAU_MAX), FRANKA_TAU_MAX))

@@ -14,6 +14,7 @@ import pytest
 
 import timebound as tb
 from timebound import _timing
+from timebound.sim import ProgramCache, use_program_cache
 from timebound.papers import Paper, registry
 from timebound.plants import IntegratorChain
 from timebound.report import update_index
@@ -59,8 +60,12 @@ def test_xla_simulations_compile_once_per_structure():
 
 
 @pytest.mark.requires_cc
-def test_native_programs_are_built_then_reused(tmp_path, monkeypatch):
-    monkeypatch.setenv("TIMEBOUND_CACHE", str(tmp_path / "native"))
+def test_native_programs_are_built_then_reused(tmp_path):
+    with use_program_cache(ProgramCache(tmp_path / "native")):
+        _built_then_reused()
+
+
+def _built_then_reused():
     x0s = np.array([[1.0, 0.0], [0.5, 0.0]])
     cfg = tb.SimConfig(t1=0.25, dt=1e-3, save_every=50, bands=(1e-2, 3e-3))  # a config no other test builds
     with _timing.recording() as rec:

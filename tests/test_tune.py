@@ -15,7 +15,7 @@ import math
 import numpy as np
 import pytest
 
-from timebound.sim import native
+from timebound.sim import program_cache
 from timebound.tune import Problem, TuneSpecError, parse_tune_spec, pareto_front, run_tune
 from timebound.tune.study import STUDY_FILE, TuneError
 
@@ -110,10 +110,10 @@ def test_bound_constraint_is_theorem_1_and_the_choice_is_the_best_feasible(study
 def test_trials_reuse_one_compiled_program(problem):
     """New gain values are array leaves: no new native program per trial."""
     problem.evaluate({"K1": 1.5, "K2": 2.5})
-    n = len(native._PROGRAMS)
+    n = len(program_cache().programs)
     problem.evaluate({"K1": 3.3, "K2": 1.1})
     problem.evaluate({"K1": 2.2, "K2": 3.7})
-    assert len(native._PROGRAMS) == n
+    assert len(program_cache().programs) == n
     assert problem.converted == ()
 
 

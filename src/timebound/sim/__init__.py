@@ -1,5 +1,6 @@
 """Closed-loop simulation: assembly, fixed-step integrators, sampled-data scan, results."""
 
+from ._cache import ProgramCache, program_cache, use_program_cache
 from ._leaves import TracedFloatError
 from ._memory import OutputTooLarge
 from ._status import STATUS_NAMES, Status
@@ -11,6 +12,9 @@ from .simulate import simulate, simulate_batch, stack_systems
 
 __all__ = [
     "ClosedLoop",
+    "ProgramCache",
+    "program_cache",
+    "use_program_cache",
     "LoopOutputs",
     "LoopShapeError",
     "LoopState",

@@ -28,7 +28,7 @@ from numpy.lib.format import open_memmap
 
 from .._io import OutputPathError, check_output_dir
 from . import _program_cache
-from ._leaves import IdentityMemo
+from ._cache import program_cache
 from ._tick import ticks
 from .config import SimConfig
 
@@ -46,24 +46,21 @@ def _gb(n: float) -> str:
     return f"{n / 1e9:.3g} GB"
 
 
-_SCALARS: dict = {}
-_SCALARS_BY_ID = IdentityMemo()
-
-
 def recorded_scalars(system, cfg: SimConfig) -> int:
     """float64 scalars per saved point and run: the time plus every recorded signal (traced
-    abstractly once per loop structure)."""
-    hit = _SCALARS_BY_ID.get(system)
+    abstractly once per loop structure; memoised in the :class:`ProgramCache` in use)."""
+    cache = program_cache()
+    hit = cache.scalars_by_loop.get(system)
     if hit is not None:
         return hit
     arrays, static = eqx.partition(system, eqx.is_array)
     key = (jax.tree.structure(arrays), static, tuple(tuple(np.shape(a)) for a in jax.tree.leaves(arrays)))
     try:
-        hit = _SCALARS.get(key)
+        hit = cache.scalars.get(key)
     except TypeError:  # an unhashable static part
         key, hit = None, None
     if hit is not None:
-        return _SCALARS_BY_ID.put(system, (), hit)
+        return cache.scalars_by_loop.put(system, (), hit)
 
     def count() -> int:
         pieces = ticks(system, cfg)
@@ -72,25 +69,14 @@ def recorded_scalars(system, cfg: SimConfig) -> int:
 
     n = _program_cache.cached_value(system, cfg, "recorded_scalars", count)  # a rerun does not trace
     if key is not None:
-        _SCALARS[key] = n
-    return _SCALARS_BY_ID.put(system, (), n)
+        cache.scalars[key] = n
+    return cache.scalars_by_loop.put(system, (), n)
 
 
 def _memory_available() -> int | None:
-    """The memory this process may use: physical memory, or its cgroup's limit if lower."""
-    sizes = []
-    try:
-        sizes.append(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
-    except (ValueError, OSError, AttributeError):  # pragma: no cover - platforms without sysconf
-        pass
-    for path in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
-        try:
-            text = Path(path).read_text().strip()
-        except OSError:
-            continue
-        if text.isdigit() and int(text) < 1 << 60:
-            sizes.append(int(text))
-    return min(sizes) if sizes else None
+    """The memory this process may use: physical memory, or its cgroup's limit if lower
+    (read once per :class:`ProgramCache`)."""
+    return program_cache().memory_available()
 
 
 def output_limit(max_output_bytes: int | None = None) -> tuple[int, str]:

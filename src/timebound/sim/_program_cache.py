@@ -30,7 +30,9 @@ shapes). If the program must be translated after all (its library is gone), it i
 and an entry whose traced key differs is replaced, so a stale entry cannot give a wrong result.
 
 Set ``TIMEBOUND_TRACE_CACHE=0`` to turn it off (every program is traced; the library cache
-keyed by the traced program still applies).
+keyed by the traced program still applies), or pass ``pretrace=False`` to a
+:class:`~timebound.sim.ProgramCache`. Every memo of this module (file digests, which modules
+are the user's) belongs to the :class:`~timebound.sim.ProgramCache` in use.
 """
 
 from __future__ import annotations
@@ -44,7 +46,6 @@ import os
 import pickle
 import platform
 import sys
-import sysconfig
 import tempfile
 import time
 import types
@@ -54,25 +55,24 @@ import equinox as eqx
 import jax
 import numpy as np
 
-__all__ = ["enabled", "pretrace_key", "restore", "remember", "retrace", "cached_value", "Uncacheable", "ENV"]
+from ._cache import ENV_PRETRACE, program_cache
 
-ENV = "TIMEBOUND_TRACE_CACHE"
-_FORMAT = 2
-#: the attributes of a NativeProgram that a hit restores (all but the jaxprs and the groups)
-FIELDS = ("key", "flags", "libs", "lanes", "n_p", "n_c", "n_r", "n_x", "_p_shapes", "_c_def", "_c_shapes", "_c_dtypes", "_r_def", "_r_shapes")
+__all__ = ["enabled", "pretrace_key", "restore", "remember", "library_c_init", "cached_value", "Uncacheable", "ENV"]
+
+ENV = ENV_PRETRACE
+_FORMAT = 3  # 3: an entry is one ProgramLayout
 _PACKAGE = Path(__file__).resolve().parents[1]
 
 
 def cache_dir() -> Path:
-    """Where compiled programs (and their pre-trace entries) are kept: ``$TIMEBOUND_CACHE`` or
-    ``~/.cache/timebound/native``."""
-    env = os.environ.get("TIMEBOUND_CACHE")
-    return Path(env) if env else Path.home() / ".cache" / "timebound" / "native"
+    """Where compiled programs (and their pre-trace entries) are kept: the directory of the
+    :class:`~timebound.sim.ProgramCache` in use."""
+    return program_cache().directory
 
 
 def enabled() -> bool:
-    """Whether the pre-trace cache is on (``$TIMEBOUND_TRACE_CACHE`` not ``0``/``false``/``off``/``no``)."""
-    return os.environ.get(ENV, "1").strip().lower() not in ("0", "false", "off", "no")
+    """Whether the pre-trace cache of the :class:`~timebound.sim.ProgramCache` in use is on."""
+    return program_cache().pretrace
 
 
 class Uncacheable(Exception):
@@ -80,48 +80,36 @@ class Uncacheable(Exception):
 
 
 # ---------------------------------------------------------------- source files
-_START = time.time()  # about when the package was imported
-_DIGESTS: dict[str, tuple[tuple, str]] = {}  # path -> (stat stamp when hashed, SHA-256)
-
-
 def _digest(path: str) -> str:
-    """The file's SHA-256, hashed once per process. The code traced is the code loaded, so a
-    file modified after this process started (or while it runs) makes the program
-    uncacheable: its loaded code may not be the code on disk."""
+    """The file's SHA-256, hashed once per cache (process). The code traced is the code
+    loaded, so a file modified after the cache started (or while it is used) makes the
+    program uncacheable: its loaded code may not be the code on disk."""
+    cache = program_cache()
     st = os.stat(path)
     stamp = (st.st_mtime_ns, st.st_size, st.st_ino)
-    hit = _DIGESTS.get(path)
+    hit = cache.digests.get(path)
     if hit is not None:
         if hit[0] != stamp:
             raise Uncacheable(f"{path} changed while this process ran")
         return hit[1]
-    if st.st_mtime >= _START - 1.0:
+    if st.st_mtime >= _IMPORTED - 1.0:
         raise Uncacheable(f"{path} was modified after this process started")
     digest = hashlib.sha256(Path(path).read_bytes()).hexdigest()
-    _DIGESTS[path] = (stamp, digest)
+    cache.digests[path] = (stamp, digest)
     return digest
 
 
-@functools.cache
-def _installation_roots() -> tuple[str, ...]:
-    paths = sysconfig.get_paths()
-    roots = {paths[k] for k in ("stdlib", "platstdlib", "purelib", "platlib") if k in paths}
-    roots |= {sys.prefix, sys.base_prefix, sys.exec_prefix}
-    roots = {r for r in roots if r}
-    roots |= {os.path.realpath(r) for r in roots}
-    return tuple(sorted(r.rstrip(os.sep) + os.sep for r in roots))
-
-
-_USER_FILE: dict[str, str | None] = {}  # a module's __file__ -> its real path if it is the user's
+_IMPORTED = time.time()  # when this package was imported: older than any code it loaded since
 
 
 def _user_file(f: str) -> str | None:
-    if f not in _USER_FILE:
-        roots, pkg = _installation_roots(), str(_PACKAGE) + os.sep
+    cache = program_cache()
+    if f not in cache.user_files:
+        roots, pkg = cache.installation_roots(), str(_PACKAGE) + os.sep
         p = os.path.realpath(f)
         user = f.endswith(".py") and not (os.path.abspath(f).startswith(roots) or p.startswith(roots) or p.startswith(pkg))
-        _USER_FILE[f] = p if user else None
-    return _USER_FILE[f]
+        cache.user_files[f] = p if user else None
+    return cache.user_files[f]
 
 
 def _user_module_files() -> set[str]:
@@ -317,7 +305,7 @@ def _entry_path(prekey: str) -> Path:
     return cache_dir() / f"tb_pre_{prekey}.pkl"
 
 
-def _library_c_init(key: str) -> bool | None:
+def library_c_init(key: str) -> bool | None:
     """Whether the cached library ``key`` has its initial carry in C (from its own metadata),
     or ``None`` when the library is not on disk."""
     d = cache_dir()
@@ -329,53 +317,43 @@ def _library_c_init(key: str) -> bool | None:
         return None
 
 
-def restore(prog, system, cfg, *, batch: bool, vary_system: bool, toolchain: tuple = ()) -> bool:
-    """Fill ``prog`` (a NativeProgram being built) from its pre-trace entry. Returns ``True``
-    on a hit (nothing traced); otherwise sets ``prog._prekey`` (``None`` if uncacheable or
-    off) for :func:`remember` and returns ``False``."""
-    prog._prekey = None
-    prog._jaxprs = None
+def restore(system, cfg, *, batch: bool, vary_system: bool, toolchain: tuple = ()) -> tuple[str | None, tuple | None]:
+    """``(prekey, hit)``: the pre-trace key of the program of ``system`` (``None`` if
+    uncacheable or off) and, on a hit, ``(layout, c_init)`` from its entry (nothing traced);
+    ``hit`` is ``None`` when there is no usable entry or its library is gone."""
     if not enabled():
-        return False
+        return None, None
     try:
         prekey = pretrace_key(system, cfg, batch=batch, vary_system=vary_system, toolchain=toolchain)
     except Uncacheable:
-        return False
-    prog._prekey = prekey
-    path = _entry_path(prekey)
+        return None, None
     try:
-        with open(path, "rb") as fh:
+        with open(_entry_path(prekey), "rb") as fh:
             entry = _Unpickler(fh).load()
     except FileNotFoundError:
-        return False
+        return prekey, None
     except Exception:  # unreadable (truncated, from an older format, a class that moved): trace
-        return False
+        return prekey, None
     if not isinstance(entry, dict) or entry.get("format") != _FORMAT or entry.get("prekey") != prekey:
-        return False
-    fields = entry["fields"]
-    c_init = _library_c_init(fields["key"])
+        return prekey, None
+    layout = entry.get("layout")
+    c_init = library_c_init(getattr(layout, "key", ""))
     if c_init is None:
-        return False
-    arrays, static = eqx.partition(system, eqx.is_array)
-    p_leaves, p_def = jax.tree.flatten(arrays)
-    shapes = [tuple(np.shape(x))[1:] if vary_system else tuple(np.shape(x)) for x in p_leaves]
-    if shapes != list(fields["_p_shapes"]) or sum(int(np.prod(s)) for s in shapes) != fields["n_p"]:
-        return False  # cannot happen for a true key; refuse rather than trust
-    for name in FIELDS:
-        setattr(prog, name, fields[name])
-    prog.c_init, prog._p_def, prog._static = c_init, p_def, static
-    prog._groups = None
-    prog._retrace = (system, cfg, toolchain)
-    return True
+        return prekey, None
+    leaves = jax.tree.leaves(eqx.filter(system, eqx.is_array))
+    shapes = tuple(tuple(np.shape(x))[1:] if vary_system else tuple(np.shape(x)) for x in leaves)
+    if shapes != tuple(layout.p_shapes) or sum(int(np.prod(s)) for s in shapes) != layout.n_p:
+        return prekey, None  # cannot happen for a true key; refuse rather than trust
+    return prekey, (layout, c_init)
 
 
-def remember(prog) -> None:
-    """Write the pre-trace entry of a freshly traced ``prog`` (atomically; nothing if it is
-    uncacheable, off, or its tree definitions cannot be pickled)."""
-    prekey = getattr(prog, "_prekey", None)
+def remember(prekey: str | None, layout) -> None:
+    """Write the pre-trace entry ``layout`` (a :class:`~timebound.sim.native.ProgramLayout`)
+    of a freshly traced program under ``prekey`` (atomically; nothing if ``prekey`` is
+    ``None`` or the layout's tree definitions cannot be pickled)."""
     if prekey is None:
         return
-    entry = {"format": _FORMAT, "prekey": prekey, "fields": {name: getattr(prog, name) for name in FIELDS}}
+    entry = {"format": _FORMAT, "prekey": prekey, "layout": layout}
     path = _entry_path(prekey)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -389,30 +367,6 @@ def remember(prog) -> None:
             raise
     except (pickle.PicklingError, TypeError, AttributeError, OSError):
         return
-
-
-def retrace(prog) -> None:
-    """Trace a program that was restored without its jaxprs (its library must be translated
-    after all). If the traced key differs from the restored one the entry was stale: the
-    traced program replaces every restored field and the entry is rewritten."""
-    system, cfg, _ = prog._retrace
-    prekey, timings = prog._prekey, prog.timings
-    old = os.environ.get(ENV)
-    os.environ[ENV] = "0"
-    try:
-        fresh = type(prog)(system, cfg, batch=prog.batch, vary_system=prog.vary_system)
-    finally:
-        if old is None:
-            os.environ.pop(ENV, None)
-        else:
-            os.environ[ENV] = old
-    stale = fresh.key != prog.key
-    prog.__dict__.update({k: v for k, v in fresh.__dict__.items() if k not in ("timings", "_lib")})
-    prog.timings = {**timings, "trace_s": timings.get("trace_s", 0.0) + fresh.timings["trace_s"]}
-    prog._prekey = prekey
-    if stale:
-        prog._lib = None
-        remember(prog)
 
 
 def cached_value(system, cfg, what: str, compute) -> int:

@@ -27,6 +27,7 @@ from ..observers.base import AbstractObserver, NoObserver
 from ..plants.base import AbstractPlant
 from ..sensors import AbstractSensor, FullState
 from ..signals import AbstractDisturbance, AbstractReference, Zero
+from ._cache import program_cache
 from ._leaves import TRACER_ERRORS
 
 
@@ -50,9 +51,6 @@ class LoopShapeError(ValueError):
     def __init__(self, field: str, value: Any, rule: str):
         self.field, self.value, self.rule = field, value, rule
         super().__init__(f"ClosedLoop.{field} = {value}: {rule}")
-
-
-_CHECKED: set = set()  # loop structures that passed ClosedLoop.check
 
 
 class ClosedLoop(eqx.Module):
@@ -171,14 +169,15 @@ class ClosedLoop(eqx.Module):
         not traced again."""
         arrays, static = eqx.partition(self, eqx.is_array)
         key = (jax.tree.structure(arrays), static, tuple(tuple(np.shape(a)) for a in jax.tree.leaves(arrays)), np.shape(x0), float(t0))
+        checked = program_cache().checked_structures
         try:
-            if key in _CHECKED:
+            if key in checked:
                 return
         except TypeError:  # an unhashable static part: check every time
             key = None
         self._check(x0, t0)
         if key is not None:
-            _CHECKED.add(key)
+            checked.add(key)
 
     def _check(self, x0, t0: float) -> None:
         x0 = jax.ShapeDtypeStruct(np.shape(x0), jnp.float64)

@@ -37,11 +37,9 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import dataclasses
-import functools
 import hashlib
 import json
 import os
-import shutil
 import subprocess
 import tempfile
 import time
@@ -53,14 +51,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _program_cache
+from ._cache import program_cache
 from ._leaves import IdentityMemo
-from ._program_cache import cache_dir
 from ._tick import raw_result, ticks
 from .closed_loop import ClosedLoop
 from .config import SimConfig
 from .jaxpr_to_c import C_PRELUDE, CFunctionWriter, FunctionTable, UnsupportedPrimitive, _ctype, _Value, _values_from_buffer
 
-__all__ = ["NativeProgram", "build", "native_available", "UnsupportedPrimitive", "cache_dir"]
+__all__ = ["NativeProgram", "ProgramLayout", "build", "native_available", "UnsupportedPrimitive", "cache_dir"]
 
 LANES = 64
 
@@ -80,25 +78,12 @@ _VECTOR_LIBM = {"sin": 1, "cos": 1, "tan": 1, "exp": 1, "log": 1, "pow": 2, "ata
 
 def compiler() -> str | None:
     """The C compiler (``$CC`` or ``cc``), or ``None`` if there is none."""
-    return _which(os.environ.get("CC", "cc"), os.environ.get("PATH"))
+    return program_cache().compiler()
 
 
-@functools.lru_cache(maxsize=16)
-def _which(name: str, path: str | None) -> str | None:  # a PATH search per run cost ms
-    return shutil.which(name, path=path)
-
-
-@functools.cache
 def _is_gcc() -> bool:
     """Whether the C compiler is GCC (for GCC-only tuning flags)."""
-    cc = compiler()
-    if cc is None:
-        return False
-    try:
-        out = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30).stdout
-    except (OSError, subprocess.SubprocessError):
-        return False
-    return "Free Software Foundation" in out and "clang" not in out.lower()
+    return program_cache().is_gcc()
 
 
 def build_shared_library(source: Path, flags: tuple[str, ...], libs: tuple[str, ...], out: Path) -> bool:
@@ -179,6 +164,13 @@ def _build_lock(path: Path):
             path.unlink(missing_ok=True)
         finally:
             fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def cache_dir() -> Path:
+    """Where compiled programs (and their pre-trace entries) are kept: the directory of the
+    :class:`~timebound.sim.ProgramCache` in use (``$TIMEBOUND_CACHE`` or
+    ``~/.cache/timebound/native`` by default)."""
+    return program_cache().directory
 
 
 def native_available() -> bool:
@@ -342,35 +334,84 @@ def _leaf_specs(tree):
     return [tuple(np.shape(x)) for x in leaves], [np.dtype(jnp.asarray(x).dtype) for x in leaves]
 
 
+@dataclasses.dataclass(frozen=True)
+class ProgramLayout:
+    """What a compiled program needs to run without its jaxprs: the library's key and build
+    (flags, libraries, lanes per chunk), the sizes of its parameter, carry, record and state
+    buffers, and the layouts (shapes, dtypes, tree definitions) to pack and unpack them. A
+    pre-trace cache entry is one layout (``sim/_program_cache.py``)."""
+
+    key: str
+    flags: tuple[str, ...]
+    libs: tuple[str, ...]
+    lanes: int
+    n_p: int
+    n_c: int
+    n_r: int
+    n_x: int
+    p_shapes: tuple[tuple[int, ...], ...]
+    c_def: object
+    c_shapes: tuple[tuple[int, ...], ...]
+    c_dtypes: tuple[np.dtype, ...]
+    r_def: object
+    r_shapes: tuple[tuple[int, ...], ...]
+
+
+@dataclasses.dataclass(frozen=True)
+class _Traced:
+    """The traced programs of a loop (tick + record, close + final record, init), the buffer
+    groups they read and write, and whether the tick calls outlined C functions."""
+
+    jaxprs: tuple
+    groups: tuple
+    outlined: bool
+
+
 class NativeProgram:
     """A closed loop and a config, compiled to C (see the module docstring).
 
-    ``NativeProgram(system, cfg)`` traces and translates; :meth:`compile` runs ``cc``
+    ``NativeProgram(system, cfg)`` traces and translates (or, with ``pretrace``, finds the
+    program's layout in the pre-trace cache and traces nothing); :meth:`compile` runs ``cc``
     (timed in :attr:`timings`); :meth:`run` and :meth:`run_batch` return the raw dict of
-    :func:`timebound.sim.simulate._run` (with a leading batch axis for a batch).
+    :func:`timebound.sim.simulate._run` (with a leading batch axis for a batch). Its state is
+    the :class:`ProgramLayout` (:attr:`layout`), the traced programs (``None`` when restored
+    untraced) and the loaded library.
     """
 
-    def __init__(self, system: ClosedLoop, cfg: SimConfig, *, batch: bool = False, vary_system: bool = False):
+    def __init__(self, system: ClosedLoop, cfg: SimConfig, *, batch: bool = False, vary_system: bool = False, pretrace: bool = True):
         t0 = time.perf_counter()
         self.cfg = cfg
         self.batch = batch
         self.vary_system = vary_system
         self._source, self._lib, self._init_fns = None, None, {}
-        toolchain = (compiler(), os.environ.get("CC"), _is_gcc())  # they pick the build flags
-        if _program_cache.restore(self, system, cfg, batch=batch, vary_system=vary_system, toolchain=toolchain):  # nothing traced
+        self._system = system  # to trace it later if it was restored untraced
+        self._toolchain = (compiler(), os.environ.get("CC"), _is_gcc())  # they pick the build flags
+        arrays, self._static = eqx.partition(system, eqx.is_array)
+        p_leaves, self._p_def = jax.tree.flatten(arrays)
+        self._prekey, restored = _program_cache.restore(system, cfg, batch=batch, vary_system=vary_system, toolchain=self._toolchain) if pretrace else (None, None)
+        if restored is not None:  # nothing traced
+            self.layout, self.c_init = restored
+            self._traced = None
             dt = time.perf_counter() - t0
             self.timings = {"trace_s": dt, "pretrace_hit": True, "translate_s": 0.0, "trace_and_translate_s": dt}
             return
-        arrays, static = eqx.partition(system, eqx.is_array)
-        p_leaves, self._p_def = jax.tree.flatten(arrays)
+        self._traced, self.layout = self._trace(system, cfg, p_leaves)
+        self.timings = {"trace_s": time.perf_counter() - t0}
+        self.c_init = _program_cache.library_c_init(self.key)  # translated before: not again
+        if self.c_init is not None:
+            self.timings["translate_s"] = 0.0
+        self.timings["trace_and_translate_s"] = self.timings["trace_s"] + self.timings.get("translate_s", 0.0)
+        _program_cache.remember(self._prekey, self.layout)
+
+    def _trace(self, system: ClosedLoop, cfg: SimConfig, p_leaves) -> tuple[_Traced, ProgramLayout]:
+        batch, vary_system, static = self.batch, self.vary_system, self._static
         if vary_system:  # one lane's parameters
             p_leaves = [x[0] for x in p_leaves]
-        self._static = static
         p_shapes, p_dtypes = _leaf_specs(p_leaves)
-        self._p_shapes = p_shapes
+        p_def = self._p_def
 
         def pieces_of(p_flat):
-            s = eqx.combine(jax.tree.unflatten(self._p_def, list(p_flat)), static)
+            s = eqx.combine(jax.tree.unflatten(p_def, list(p_flat)), static)
             return ticks(s, cfg)
 
         nx = system.plant.n_states
@@ -383,66 +424,87 @@ class NativeProgram:
             return pieces_of(p_flat).init(x0)
 
         j_init, carry_example = jax.make_jaxpr(init_tree, return_shape=True)(p_ex, jax.ShapeDtypeStruct((nx,), np.dtype(np.float64)))
-        c_leaves, self._c_def = jax.tree.flatten(carry_example)
+        c_leaves, c_def = jax.tree.flatten(carry_example)
         c_shapes = [tuple(x.shape) for x in c_leaves]
         c_dtypes = [np.dtype(x.dtype) for x in c_leaves]
 
         def record_tree(p_flat, k, c_flat):
-            carry = jax.tree.unflatten(self._c_def, list(c_flat))
+            carry = jax.tree.unflatten(c_def, list(c_flat))
             return pieces_of(p_flat).record(carry, k)
 
         def step_flat(p_flat, k, c_flat):  # tick k and the record at tick k, one program
-            carry = jax.tree.unflatten(self._c_def, list(c_flat))
+            carry = jax.tree.unflatten(c_def, list(c_flat))
             pieces = pieces_of(p_flat)
             return jax.tree.leaves(pieces.tick(carry, k)) + jax.tree.leaves(pieces.record(carry, k))
 
         def last_flat(p_flat, c_flat):  # the close, then the record at the final tick
-            carry = pieces_of(p_flat).close(jax.tree.unflatten(self._c_def, list(c_flat)))
+            carry = pieces_of(p_flat).close(jax.tree.unflatten(c_def, list(c_flat)))
             return jax.tree.leaves(carry) + jax.tree.leaves(pieces_of(p_flat).record(carry, jnp.asarray(cfg.n_ticks, dtype=jnp.int64)))
 
         c_ex = [jax.ShapeDtypeStruct(s, d) for s, d in zip(c_shapes, c_dtypes)]
         j_step = jax.make_jaxpr(step_flat)(p_ex, k_ex, c_ex)
         j_last = jax.make_jaxpr(last_flat)(p_ex, c_ex)
-        rec_example, self._r_def = jax.tree.flatten(jax.eval_shape(record_tree, p_ex, k_ex, c_ex))
+        rec_example, r_def = jax.tree.flatten(jax.eval_shape(record_tree, p_ex, k_ex, c_ex))
         r_shapes = [tuple(x.shape) for x in rec_example]
         r_dtypes = [np.dtype(x.dtype) for x in rec_example]
 
         Pg = _Group("P", "ps", p_shapes, p_dtypes)
         Cg = _Group("C", "cs", c_shapes, c_dtypes)
         Rg = _Group("R", "rs", r_shapes, r_dtypes)
-        self.n_p, self.n_c, self.n_r = Pg.size, Cg.size, Rg.size
-        self._c_shapes, self._c_dtypes = c_shapes, c_dtypes
-        self._r_shapes = r_shapes
-        self.n_x = nx
-        self._jaxprs = (j_step, j_last, j_init)
-        self._groups = (Pg, Cg, Rg)
-        self.flags = BATCH_FLAGS if batch else SINGLE_FLAGS
-        self._outlined = CFunctionWriter(functions=FunctionTable())._calls_outlined(j_step)
-        if _is_gcc() and self._outlined:
-            self.flags = self.flags + LARGE_PROGRAM_GCC_FLAGS
-        self.libs = ("-lmvec", "-lm") if batch else ("-lm",)
+        jaxprs = (j_step, j_last, j_init)
+        flags = BATCH_FLAGS if batch else SINGLE_FLAGS
+        outlined = CFunctionWriter(functions=FunctionTable())._calls_outlined(j_step)
+        if self._toolchain[2] and outlined:
+            flags = flags + LARGE_PROGRAM_GCC_FLAGS
+        libs = ("-lmvec", "-lm") if batch else ("-lm",)
         # A lane loop whose tick calls an outlined function is not vectorised (it runs lane by
         # lane), so 64-lane chunks only cost: a batch below 64 runs computed 64 lanes (padding)
         # on one OpenMP thread. Such programs take chunks of one lane: no padding, and the
         # runs spread over every thread. Each lane is computed alone either way (same results).
-        self.lanes = 1 if batch and self._outlined else LANES
-        self.key = program_key(self._jaxprs, (*self.flags, *self.libs, f"lanes={self.lanes}", f"batch={batch}", f"vary={vary_system}", f"nx={nx}"))
-        self.timings = {"trace_s": time.perf_counter() - t0}
-        self._source: str | None = None
-        self.c_init: bool | None = None
-        meta = cache_dir() / f"tb_{self.key}.json"
-        if meta.exists() and (cache_dir() / f"tb_{self.key}.so").exists():
-            self.c_init = bool(json.loads(meta.read_text())["c_init"])  # translated before: not again
-            self.timings["translate_s"] = 0.0
-        self.timings["trace_and_translate_s"] = self.timings["trace_s"] + self.timings.get("translate_s", 0.0)
-        _program_cache.remember(self)
+        lanes = 1 if batch and outlined else LANES
+        key = program_key(jaxprs, (*flags, *libs, f"lanes={lanes}", f"batch={batch}", f"vary={vary_system}", f"nx={nx}"))
+        layout = ProgramLayout(key=key, flags=flags, libs=libs, lanes=lanes, n_p=Pg.size, n_c=Cg.size, n_r=Rg.size, n_x=nx,
+                               p_shapes=tuple(p_shapes), c_def=c_def, c_shapes=tuple(c_shapes), c_dtypes=tuple(c_dtypes),
+                               r_def=r_def, r_shapes=tuple(r_shapes))
+        return _Traced(jaxprs, (Pg, Cg, Rg), outlined), layout
+
+    @property
+    def traced(self) -> bool:
+        """Whether the program holds its traced jaxprs (``False`` after a pre-trace cache hit,
+        until a translation needs them)."""
+        return self._traced is not None
+
+    # the layout's fields, read through the program
+    key = property(lambda self: self.layout.key)
+    flags = property(lambda self: self.layout.flags)
+    libs = property(lambda self: self.layout.libs)
+    lanes = property(lambda self: self.layout.lanes)
+    n_p = property(lambda self: self.layout.n_p)
+    n_c = property(lambda self: self.layout.n_c)
+    n_r = property(lambda self: self.layout.n_r)
+    n_x = property(lambda self: self.layout.n_x)
+
+    def _retrace(self) -> None:
+        """Trace a program that was restored without its jaxprs (its library must be translated
+        after all). If the traced key differs from the restored one the entry was stale: the
+        traced layout replaces it, the library is reloaded and the entry is rewritten."""
+        t0 = time.perf_counter()
+        arrays, _ = eqx.partition(self._system, eqx.is_array)
+        traced, layout = self._trace(self._system, self.cfg, jax.tree.leaves(arrays))
+        stale = layout.key != self.layout.key
+        self._traced, self.layout = traced, layout
+        self.timings["trace_s"] = self.timings.get("trace_s", 0.0) + time.perf_counter() - t0
+        if stale:
+            self._lib = None
+            self.c_init = _program_cache.library_c_init(layout.key)
+            _program_cache.remember(self._prekey, layout)
 
     @property
     def source(self) -> str:
         """The generated C file (translated on first use; a cached library needs none)."""
         if self._source is None:
-            if self._jaxprs is None:  # restored untraced (sim/_program_cache.py)
-                _program_cache.retrace(self)
+            if self._traced is None:  # restored untraced (sim/_program_cache.py)
+                self._retrace()
             t0 = time.perf_counter()
             self._source = self._translate()
             self.timings["translate_s"] = time.perf_counter() - t0
@@ -450,15 +512,15 @@ class NativeProgram:
         return self._source
 
     def _translate(self) -> str:
-        j_step, j_last, j_init = self._jaxprs
-        Pg, Cg, Rg = self._groups
+        j_step, j_last, j_init = self._traced.jaxprs
+        Pg, Cg, Rg = self._traced.groups
         batch, vary_system, nx = self.batch, self.vary_system, self.n_x
         k = ("k", np.dtype(np.int64))
         # large jit sub-programs (an n-joint plant's kinematics and forward dynamics) become
         # shared noinline C functions, so cc compiles each once (its time grows faster than the
         # size of a function). In a batch build a lane loop that calls one is not vectorised:
         # it runs lane by lane on the OpenMP threads; loops without such calls vectorise as before.
-        table = FunctionTable(inline=False, pointer_args=self._outlined)
+        table = FunctionTable(inline=False, pointer_args=self._traced.outlined)
         fns = [
             _function("tb_step", j_step, [Pg, k, Cg], [], Cg, "t", table, guarded=Rg),
             _function("tb_last", j_last, [Pg, Cg], [], Cg, "c", table, guarded=Rg),
@@ -486,8 +548,8 @@ class NativeProgram:
     def compile(self, directory: Path | None = None) -> Path:
         flags, libs, key = self.flags, self.libs, self.key
         directory = Path(directory) if directory else cache_dir()
-        if self._jaxprs is None and not ((directory / f"tb_{key}.so").exists() and (directory / f"tb_{key}.json").exists()):
-            _program_cache.retrace(self)  # restored untraced, and the library must be built after all
+        if self._traced is None and not ((directory / f"tb_{key}.so").exists() and (directory / f"tb_{key}.json").exists()):
+            self._retrace()  # restored untraced, and the library must be built after all
             flags, libs, key = self.flags, self.libs, self.key
         out = directory / f"tb_{key}.so"
         meta = directory / f"tb_{key}.json"
@@ -543,19 +605,19 @@ class NativeProgram:
 
     def _unpack_carry(self, flat: np.ndarray):
         out, off = [], 0
-        for shape, dt in zip(self._c_shapes, self._c_dtypes):
+        for shape, dt in zip(self.layout.c_shapes, self.layout.c_dtypes):
             n = int(np.prod(shape))
             out.append(flat[..., off : off + n].reshape(flat.shape[:-1] + shape).astype(dt))
             off += n
-        return jax.tree.unflatten(self._c_def, out)
+        return jax.tree.unflatten(self.layout.c_def, out)
 
     def _unpack_records(self, flat: np.ndarray):
         out, off = [], 0
-        for shape in self._r_shapes:
+        for shape in self.layout.r_shapes:
             n = int(np.prod(shape))
             out.append(flat[..., off : off + n].reshape(flat.shape[:-1] + shape))
             off += n
-        return jax.tree.unflatten(self._r_def, out)
+        return jax.tree.unflatten(self.layout.r_def, out)
 
     def _raw(self, carry, t_rec):
         t, recs = t_rec
@@ -618,14 +680,12 @@ class NativeProgram:
         return self._raw(self._unpack_carry(C), self._unpack_records(R[..., : self.n_r]))
 
 
-_PROGRAMS: dict = {}
-_PROGRAMS_BY_ID = IdentityMemo()
-
-
 def build(system: ClosedLoop, cfg: SimConfig, *, batch: bool = False, vary_system: bool = False) -> NativeProgram:
     """A compiled :class:`NativeProgram` for the structure of ``system`` (array values are
-    run-time inputs), memoised per (structure, config, batch)."""
-    hit = _PROGRAMS_BY_ID.get(system, (cfg, batch, vary_system))
+    run-time inputs), memoised per (structure, config, batch) in the
+    :class:`~timebound.sim.ProgramCache` in use."""
+    cache = program_cache()
+    hit = cache.programs_by_loop.get(system, (cfg, batch, vary_system))
     if hit is not None:
         return hit
     arrays, static = eqx.partition(system, eqx.is_array)
@@ -634,12 +694,12 @@ def build(system: ClosedLoop, cfg: SimConfig, *, batch: bool = False, vary_syste
         shapes = tuple((s[1:], d) for s, d in shapes)
     key = (jax.tree.structure(arrays), static, shapes, cfg, batch, vary_system)
     try:
-        prog = _PROGRAMS.get(key)
+        prog = cache.programs.get(key)
     except TypeError:  # unhashable static part: no memo
         prog, key = None, None
     if prog is None:
         prog = NativeProgram(system, cfg, batch=batch, vary_system=vary_system)
         prog.compile()
         if key is not None:
-            _PROGRAMS[key] = prog
-    return _PROGRAMS_BY_ID.put(system, (cfg, batch, vary_system), prog)
+            cache.programs[key] = prog
+    return cache.programs_by_loop.put(system, (cfg, batch, vary_system), prog)

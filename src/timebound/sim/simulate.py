@@ -24,7 +24,8 @@ import numpy as np
 from .. import _progress, _timing
 from .._config import SIM_COMPILER_OPTIONS
 from . import _program_cache, native
-from ._leaves import TRACER_ERRORS, IdentityMemo, dynamic_floats, traced_float_error
+from ._cache import program_cache
+from ._leaves import TRACER_ERRORS, dynamic_floats, traced_float_error
 from ._memory import SignalStore, check_output
 from ._status import STATUS_NAMES
 from ._tick import raw_result, ticks
@@ -93,20 +94,19 @@ def _float_fields_named(user_system: ClosedLoop, x0, cfg: SimConfig):
         raise err from None
 
 
-_DYNAMIC = IdentityMemo()  # user's loop -> dynamic_floats of it (a rerun of one loop object)
-_CHECKED = IdentityMemo()
-
-
 def _dynamic(system: ClosedLoop, batch: int | None = None) -> ClosedLoop:
-    """:func:`dynamic_floats` of ``system``, the same object again for the same loop object."""
-    hit = _DYNAMIC.get(system, batch)
-    return hit if hit is not None else _DYNAMIC.put(system, batch, dynamic_floats(system, batch=batch))
+    """:func:`dynamic_floats` of ``system``, the same object again for the same loop object
+    (memoised in the :class:`ProgramCache` in use)."""
+    memo = program_cache().dynamic_loops
+    hit = memo.get(system, batch)
+    return hit if hit is not None else memo.put(system, batch, dynamic_floats(system, batch=batch))
 
 
 def _check_loop(system: ClosedLoop, cfg: SimConfig) -> None:
     """:meth:`ClosedLoop.check` (memoised per loop object, per loop structure, and on disk by
     the pre-trace key: a rerun does not trace the blocks again) before anything is traced."""
-    if _CHECKED.get(system, cfg.t0) is not None:
+    memo = program_cache().checked_loops
+    if memo.get(system, cfg.t0) is not None:
         return
 
     def check() -> int:
@@ -114,7 +114,7 @@ def _check_loop(system: ClosedLoop, cfg: SimConfig) -> None:
         return 1
 
     _program_cache.cached_value(system, cfg, "loop_check", check)
-    _CHECKED.put(system, cfg.t0, True)
+    memo.put(system, cfg.t0, True)
 
 
 BACKENDS = ("xla", "native", "auto")

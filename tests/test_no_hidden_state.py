@@ -1,0 +1,66 @@
+"""No hidden process state: the simulator's memos belong to one :class:`ProgramCache`.
+
+Static check (``ast``) of every module of the package: a module-level empty container (a memo
+to be filled: ``{}``, ``[]``, ``set()``, ``dict()``, ``OrderedDict()``, ``IdentityMemo()``) or
+a ``functools.cache``/``lru_cache`` decorator is hidden state. None may be in ``sim/`` except
+the one holder of the process's cache; elsewhere the remaining ones are listed below with what
+they hold, so a new one fails this test."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import timebound
+
+PACKAGE = Path(timebound.__file__).parent
+EMPTY_CALLS = {"dict", "set", "list", "OrderedDict", "IdentityMemo", "defaultdict"}
+# module -> names: registries and memos outside the simulator, each a known item of work
+KNOWN = {
+    "sim/_cache.py": {"_PROCESS"},  # the holder of the process's ProgramCache, made on first use
+    "scenarios/registry.py": {"_USER", "_MODELS"},  # user block types registered by plugins; their pydantic models
+    "papers/registry.py": {"_USER_PAPERS", "_scenarios", "_packaged"},  # user papers; packaged papers and their scenarios, read once
+    "verify/campaigns.py": {"_CAMPAIGNS", "_SPECS", "_GROUPS"},  # the packaged campaigns, read on first use
+    "verify/known_answer.py": {"_CACHE"},
+    "_validate.py": {"_DATACLASS_KINDS"},
+    "tune/executors.py": {"_WORKER_PROBLEMS"},  # a worker process's problem, set by its initializer
+}
+
+
+def _hidden_state(tree: ast.Module) -> set[str]:
+    names = set()
+    for node in tree.body:
+        targets, value = [], None
+        if isinstance(node, ast.Assign):
+            targets, value = node.targets, node.value
+        elif isinstance(node, ast.AnnAssign) and node.value is not None:
+            targets, value = [node.target], node.value
+        empty = (isinstance(value, ast.Dict) and not value.keys) or (isinstance(value, (ast.List, ast.Set)) and not value.elts)
+        if isinstance(value, ast.Call):
+            f = value.func
+            name = f.id if isinstance(f, ast.Name) else f.attr if isinstance(f, ast.Attribute) else ""
+            empty = name in EMPTY_CALLS and not value.args
+        if empty:
+            names |= {t.id for t in targets if isinstance(t, ast.Name)}
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            for d in node.decorator_list:
+                d = d.func if isinstance(d, ast.Call) else d
+                if isinstance(d, ast.Attribute) and d.attr in ("cache", "lru_cache"):
+                    names.add(node.name)
+    return names
+
+
+def test_module_level_memos_are_only_the_known_ones():
+    found = {}
+    for path in sorted(PACKAGE.rglob("*.py")):
+        names = _hidden_state(ast.parse(path.read_text()))
+        if names:
+            found[path.relative_to(PACKAGE).as_posix()] = names
+    assert not {m: n for m, n in found.items() if m.startswith("sim/") and m != "sim/_cache.py"}, "a memo in sim/ outside ProgramCache"
+    new = {m: n - KNOWN.get(m, set()) for m, n in found.items() if n - KNOWN.get(m, set())}
+    assert not new, f"new module-level state (put it in an object a caller can replace): {new}"
+
+
+def test_the_checker_sees_each_kind_of_memo():
+    src = "import functools\n_A = {}\n_B: set = set()\n_C = IdentityMemo()\nD = {'k': 1}\n@functools.cache\ndef f(): pass\n"
+    assert _hidden_state(ast.parse(src)) == {"_A", "_B", "_C", "f"}
