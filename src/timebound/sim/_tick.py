@@ -227,6 +227,9 @@ def windowed(final: TickState, cfg: SimConfig, xp=jnp) -> dict:
     window whose ticks were not all counted (the run failed before its end) or that holds no
     tick is NaN, and so is every windowed settling time of a failed run, as for
     ``settling_online``."""
+    if xp is np and not cfg.windows:  # nothing to mask: the (zero-size) arrays as they are
+        return {"u_peak": np.asarray(final.w_u_peak, dtype=float), "e_peak": np.asarray(final.w_e_peak, dtype=float),
+                "settling": np.asarray(final.w_last_out, dtype=float)}
     lo, hi = window_bounds(cfg)
     Ts = cfg.tick
     complete = (xp.asarray(final.w_count) == (hi - lo).astype(float)) & (hi > lo)  # (..., nw)

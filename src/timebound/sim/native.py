@@ -37,8 +37,10 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import dataclasses
+import functools
 import hashlib
 import json
+import math
 import os
 import subprocess
 import tempfile
@@ -356,6 +358,25 @@ class ProgramLayout:
     r_def: object
     r_shapes: tuple[tuple[int, ...], ...]
 
+    @functools.cached_property
+    def c_slices(self) -> tuple[tuple[int, int], ...]:
+        """Where each carry leaf lies in the flat carry buffer: ``(start, stop)``."""
+        return _slices(self.c_shapes)
+
+    @functools.cached_property
+    def r_slices(self) -> tuple[tuple[int, int], ...]:
+        """Where each record leaf lies in a flat record row: ``(start, stop)``."""
+        return _slices(self.r_shapes)
+
+
+def _slices(shapes) -> tuple[tuple[int, int], ...]:
+    out, off = [], 0
+    for shape in shapes:
+        n = math.prod(shape)
+        out.append((off, off + n))
+        off += n
+    return tuple(out)
+
 
 @dataclasses.dataclass(frozen=True)
 class _Traced:
@@ -604,19 +625,14 @@ class NativeProgram:
         return np.ascontiguousarray(np.concatenate([np.asarray(x, dtype=np.float64).reshape(-1) for x in leaves])) if leaves else np.zeros(1)
 
     def _unpack_carry(self, flat: np.ndarray):
-        out, off = [], 0
-        for shape, dt in zip(self.layout.c_shapes, self.layout.c_dtypes):
-            n = int(np.prod(shape))
-            out.append(flat[..., off : off + n].reshape(flat.shape[:-1] + shape).astype(dt))
-            off += n
+        lead = flat.shape[:-1]
+        out = [flat[..., a:b].reshape(lead + shape).astype(dt, copy=dt != np.float64)
+               for (a, b), shape, dt in zip(self.layout.c_slices, self.layout.c_shapes, self.layout.c_dtypes)]
         return jax.tree.unflatten(self.layout.c_def, out)
 
     def _unpack_records(self, flat: np.ndarray):
-        out, off = [], 0
-        for shape in self.layout.r_shapes:
-            n = int(np.prod(shape))
-            out.append(flat[..., off : off + n].reshape(flat.shape[:-1] + shape))
-            off += n
+        lead = flat.shape[:-1]
+        out = [flat[..., a:b].reshape(lead + shape) for (a, b), shape in zip(self.layout.r_slices, self.layout.r_shapes)]
         return jax.tree.unflatten(self.layout.r_def, out)
 
     def _raw(self, carry, t_rec):

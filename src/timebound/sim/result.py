@@ -10,6 +10,7 @@ import numpy as np
 
 from .. import _timing
 from .._io import atomic_write
+from ._cache import program_cache
 from ._status import STATUS_NAMES, Status  # noqa: F401 - STATUS_NAMES re-exported
 
 _DEFAULT_UNITS = {"time": "s", "e": "", "ref": "", "u": "", "u_applied": "", "d": "", "d_hat": ""}
@@ -103,8 +104,15 @@ class Result:
 
     @classmethod
     def from_raw(cls, raw: dict, system, config, *, seed=None, name="run") -> Result:
+        cache = program_cache()
+        config_json = cache.config_json.get(config)
+        if config_json is None:
+            config_json = cache.config_json[config] = json.dumps(config.to_dict())
+        units = cache.units_by_loop.get(system)
+        if units is None:
+            units = cache.units_by_loop.put(system, (), _units_for(system))
         attrs = {
-            "config": json.dumps(config.to_dict()),
+            "config": config_json,
             "mode": config.mode,
             "solver": config.solver,
             "timebound_version": _version(),
@@ -113,7 +121,7 @@ class Result:
         return cls(
             raw["time"],
             raw["signals"],
-            _units_for(system),
+            units,
             Status(int(raw["status"])).label,
             t_fail=float(raw["t_fail"]),
             u_peak=raw["u_peak"],

@@ -77,7 +77,7 @@ def _check_x0(system: ClosedLoop, x0, batched: bool):
     want = "(B, %d)" % nx if batched else "(%d,)" % nx
     if (batched and (x0.ndim != 2 or x0.shape[1] != nx)) or (not batched and x0.shape != (nx,)):
         raise ValueError(f"x0 has shape {x0.shape}: must be {want} for a plant with {nx} states")
-    return jnp.asarray(x0)
+    return x0
 
 
 @contextlib.contextmanager
