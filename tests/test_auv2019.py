@@ -94,3 +94,32 @@ def test_step_size_independence():
         r = simulate(system, x0, dataclasses.replace(cfg, dt=dt, save_every=every))
         T.append(r.settling_online[:, 0])
     np.testing.assert_allclose(T[0], T[1], rtol=1e-2)
+
+
+def test_the_bounds_follow_the_gains_of_the_scenario_file():
+    """The bounds (12) and (18) of the claims read the observer's and controller's gains from
+    the scenario file: with phi1 = 30 in the file, (12)'s condition phi1 > M h(phi1) holds for
+    L = 0 (closed form: h = 1/phi1 + (2e/(m phi1))^(1/3), M = m = eta = 6), and (18) follows k."""
+    import math
+
+    import pandas as pd
+
+    from timebound import bounds
+    from timebound.papers.auv2019 import claim_values
+    from timebound.scenarios import parse_scenario
+
+    data = load_scenario("auv2019/no_deadzone").model_dump()
+    data["observer"]["params"]["phi1"] = 30.0
+    data["controller"]["params"]["k"] = [7.0, 12.0, 7.0]
+    scen = parse_scenario(data)
+    plants = {"B_x001": scen.case("B_x001").build()[0].plant}
+    tab_a = pd.DataFrame({"case": ["B_x001", "B_x111"], "T_e1_1e-2": [6.0, 6.5]})
+    tab_b = pd.DataFrame({"case": ["proposed_x001"], "T_e1_1e-2": [6.0]})
+    v = claim_values(tab_a, tab_b, plants, fast=True, scen_a=scen)
+    h = 1 / 30.0 + (2 * math.e / (6.0 * 30.0)) ** (1 / 3)
+    assert v.get("bounds", "bound12_applicable_L0")[0] == 1.0
+    assert v.get("bounds", "bound12_phi1_over_h_L0")[0] == pytest.approx(30.0 / h, rel=1e-14)
+    assert 30.0 / h > 6.0
+    want18 = bounds.bi_limit_chain_bound((7.0, 12.0, 7.0), (6.0, 11.0, 6.0), 0.95, 1.05).value
+    assert v.get("bounds", "bound18")[0] == want18
+    assert want18 != bounds.bi_limit_chain_bound((6.0, 11.0, 6.0), (6.0, 11.0, 6.0), 0.95, 1.05).value

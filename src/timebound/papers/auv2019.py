@@ -232,10 +232,32 @@ def _recurrence_residual(g) -> float:
     return max(abs(ge[i - 1] * (2 * ge[i + 1] - ge[i]) - ge[i] * ge[i + 1]) for i in range(1, 3))
 
 
-def claim_values(tab_a: pd.DataFrame, tab_b: pd.DataFrame, plants_a: dict, *, fast: bool = False) -> MetricTable:
+#: Lemma 3's gains for the isolated runs of F2 and the split level of F9: phi1 = 9.456 > M h(phi1)
+#: with phi2, eta and p of the paper, so that (12)'s conditions hold for L = 0 (an analysis
+#: choice of this reproduction, not a scenario of the paper)
+LEMMA3_GAINS = {"phi1": 9.456, "phi2": 8.0, "eta": 6.0, "p": 1.5}
+#: gamma_n of the exponent list as printed, (19/20, 19/21, 19/22) (docs/papers/auv2019.md §0.4)
+PRINTED_GAMMA_N = 19 / 22
+
+
+def _gains(scen, case: str) -> tuple[dict, dict]:
+    """The observer's and the controller's parameters of ``case`` as its scenario file gives them."""
+    c = scen.case(case)
+    return c.observer.params, c.controller.params
+
+
+def _bound12(obs: dict, L: float, **kw):
+    return bounds.fixed_time_super_twisting_bound(float(obs["phi1"]), float(obs["phi2"]), float(obs["eta"]), float(obs["p"]), L, **kw)
+
+
+def claim_values(tab_a: pd.DataFrame, tab_b: pd.DataFrame, plants_a: dict, *, fast: bool = False, scen_a=None) -> MetricTable:
     """The metrics that claims C1-C10 and findings F1-F12 read: every column of the case table
-    (run = case name), the bounds (12) and (18), the Lemma 3 runs of F2, the split level of F9
-    and the exponent recurrence of F10."""
+    (run = case name), the bounds (12) and (18) for the gains of the scenario file ``scen_a``
+    (default: the packaged ``auv2019/no_deadzone``), the Lemma 3 runs of F2, the split level
+    of F9 and the exponent recurrence of F10."""
+    scen_a = scen_a if scen_a is not None else load_scenario(f"{PAPER_ID}/no_deadzone")
+    obs, ctl = _gains(scen_a, "B_x001")
+    k, K, gamma_n, eta_n = ctl["k"], ctl["K"], float(ctl["gamma_n"]), float(ctl["eta_n"])
     v = MetricTable()
     for tab in (tab_a, tab_b):
         for _, row in tab.iterrows():
@@ -248,52 +270,53 @@ def claim_values(tab_a: pd.DataFrame, tab_b: pd.DataFrame, plants_a: dict, *, fa
 
     # bounds (12) (Lemma 3) and (18) (Lemma 4) for the paper's gains
     L_B = float(np.max(np.abs(np.asarray(plants_a["B_x001"].chain_disturbance(1000.0)))))  # sup|d'| for d = a sin t
-    phi1, phi2, eta, p = 4.0, 8.0, 6.0, 1.5  # the paper's observer gains (F1)
-    b12_0 = bounds.fixed_time_super_twisting_bound(phi1, phi2, eta, p, 0.0)
-    b12_L = bounds.fixed_time_super_twisting_bound(phi1, phi2, eta, p, L_B)
+    b12_0, b12_L = _bound12(obs, 0.0), _bound12(obs, L_B)  # the paper's observer gains (F1)
     v.add("bounds", "sup_abs_dD", L_B)
     v.add("bounds", "bound12_applicable_L0", float(b12_0.applicable))
     v.add("bounds", "bound12_applicable_L", float(b12_L.applicable))
-    v.add("bounds", "bound12_phi1_over_h_L0", phi1 / b12_0.details["h"])  # (12) needs phi1 > M h(phi1)
-    v.add("bounds", "bound12_M_L0", eta + 0.0)  # M = eta + L for L = 0
-    v.add("bounds", "bound18", bounds.bi_limit_chain_bound((6, 11, 6), (6, 11, 6), 19 / 20, 21 / 20).value)
-    v.add("bounds", "bound18_printed_gamma", bounds.bi_limit_chain_bound((6, 11, 6), (6, 11, 6), 19 / 22, 21 / 20).value)
+    v.add("bounds", "bound12_phi1_over_h_L0", float(obs["phi1"]) / b12_0.details["h"])  # (12) needs phi1 > M h(phi1)
+    v.add("bounds", "bound12_M_L0", float(obs["eta"]) + 0.0)  # M = eta + L for L = 0
+    v.add("bounds", "bound18", bounds.bi_limit_chain_bound(tuple(k), tuple(K), gamma_n, eta_n).value)
+    v.add("bounds", "bound18_printed_gamma", bounds.bi_limit_chain_bound(tuple(k), tuple(K), PRINTED_GAMMA_N, eta_n).value)
     if "B_bound12_valid_x001" in cases:
-        b12v = bounds.fixed_time_super_twisting_bound(21.01, 8.0, 10.0, 1.5, L_B)
+        obs_v, ctl_v = _gains(scen_a, "B_bound12_valid_x001")
+        b12v = _bound12(obs_v, L_B)
         v.add("bounds", "bound12_valid_gains", b12v.value)
         v.add("bounds", "bound12_valid_gains_applicable", float(b12v.applicable))
         un0 = float(A.loc["B_bound12_valid_x001", "u_n_at_T_sigma"])
         v.add("B_bound12_valid_x001", "abs_u_n_at_T_sigma", abs(un0))
-        v.add("B_bound12_valid_x001", "reaching_time_bound_u_n", abs(un0) / 6.0)  # |u_n| / eta_s
+        v.add("B_bound12_valid_x001", "reaching_time_bound_u_n", abs(un0) / float(ctl_v["eta_s"]))  # |u_n| / eta_s
 
     # F2: Lemma 3 in isolation, gains that satisfy (12)'s conditions
-    b12_ok = bounds.fixed_time_super_twisting_bound(9.456, 8.0, 6.0, 1.5, 0.0)
+    g3 = LEMMA3_GAINS
+    b12_ok = _bound12(g3, 0.0)
     runs = {"x0=1, zeta0=0": (1.0, 0.0), "x0=100, zeta0=0": (100.0, 0.0), "x0=0, zeta0=10": (0.0, 10.0), "x0=100, zeta0=-10": (100.0, -10.0)}
     t_sig, t_zeta = {}, {}
     for lab, (x0, D0) in runs.items():
-        r = lemma3_run(9.456, 8.0, 6.0, 1.5, x0, D0, t1=4.0 if fast else 6.0, dt=1e-3 if fast else 1e-4)
+        r = lemma3_run(g3["phi1"], g3["phi2"], g3["eta"], g3["p"], x0, D0, t1=4.0 if fast else 6.0, dt=1e-3 if fast else 1e-4)
         t_sig[lab] = metrics.settling_time(r.time, r["sigma"], 1e-3)
         t_zeta[lab] = metrics.settling_time(r.time, r["observer_y"] + D0, 1e-3)  # zeta = y + D, D = D0
     v.add("lemma3", "bound12", b12_ok.value)
     v.add("lemma3", "sigma_settling_zeta0_zero", [t for k, t in t_sig.items() if k.endswith("zeta0=0")])
     v.add("lemma3", "sigma_settling_zeta0_nonzero", [t for k, t in t_sig.items() if not k.endswith("zeta0=0")])
     v.add("lemma3", "zeta_settling", list(t_zeta.values()))
-    v.add("lemma3", "zeta_lower_bound", 10 / 6)  # |zeta0| / (eta + L), L = 0
+    v.add("lemma3", "zeta_lower_bound", max(abs(D0) for _, D0 in runs.values()) / g3["eta"])  # |zeta0| / (eta + L), L = 0
 
     # F9: the paper's "optimal" eps of (12) is not the minimiser of its first factor (docs/papers/auv2019.md §0.3)
-    eps_star = (4.0 / 8.0) ** (1 / (1.5 - 0.5))
-    eps_seed = (4.0 / 8.0) ** (1 / (1.5 + 0.5))
-    opt = scipy.optimize.minimize_scalar(lambda le: _first_factor_12(4.0, 8.0, 1.5, math.exp(le)), bounds=(-10, 10), method="bounded",
+    phi1, phi2, p = float(obs["phi1"]), float(obs["phi2"]), float(obs["p"])
+    eps_star = (phi1 / phi2) ** (1 / (p - 0.5))
+    eps_seed = (phi1 / phi2) ** (1 / (p + 0.5))
+    opt = scipy.optimize.minimize_scalar(lambda le: _first_factor_12(phi1, phi2, p, math.exp(le)), bounds=(-10, 10), method="bounded",
                                          options={"xatol": 1e-10})
     v.add("split_level", "minimiser_minus_eps_star", abs(math.exp(opt.x) - eps_star))
-    v.add("split_level", "first_factor_seed_eps", _first_factor_12(4.0, 8.0, 1.5, eps_seed))
-    v.add("split_level", "first_factor_eps_star", _first_factor_12(4.0, 8.0, 1.5, eps_star))
-    v.add("split_level", "bound12_eps_star", bounds.fixed_time_super_twisting_bound(9.456, 8.0, 6.0, 1.5, 0.0).value)
-    v.add("split_level", "bound12_seed_eps", bounds.fixed_time_super_twisting_bound(9.456, 8.0, 6.0, 1.5, 0.0, eps="seed").value)
+    v.add("split_level", "first_factor_seed_eps", _first_factor_12(phi1, phi2, p, eps_seed))
+    v.add("split_level", "first_factor_eps_star", _first_factor_12(phi1, phi2, p, eps_star))
+    v.add("split_level", "bound12_eps_star", _bound12(g3, 0.0).value)
+    v.add("split_level", "bound12_seed_eps", _bound12(g3, 0.0, eps="seed").value)
 
     # F10: the printed gamma list breaks Lemma 4's recurrence (docs/papers/auv2019.md §0.4)
-    g_rec, _ = fixed_time_smc_exponents(3, 19 / 20, 21 / 20)
-    g_pr, _ = fixed_time_smc_exponents(3, 19 / 20, 21 / 20, "printed_reverse")
+    g_rec, _ = fixed_time_smc_exponents(len(k), gamma_n, eta_n)
+    g_pr, _ = fixed_time_smc_exponents(len(k), gamma_n, eta_n, "printed_reverse")
     v.add("exponents", "recurrence_residual_printed", _recurrence_residual(g_pr))
     v.add("exponents", "recurrence_residual_generated", _recurrence_residual(g_rec))
     return v
@@ -303,7 +326,7 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     out_dir = Path(out_dir)
     scen_a, res_a, tab_a, files_a, plants_a = _run_scenario("no_deadzone", out_dir, fast)
     scen_b, res_b, tab_b, files_b, plants_b = _run_scenario("deadzone", out_dir, fast)
-    values = claim_values(tab_a, tab_b, plants_a, fast=fast)
+    values = claim_values(tab_a, tab_b, plants_a, fast=fast, scen_a=scen_a)
 
     # figures
     figs = []
