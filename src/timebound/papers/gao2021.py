@@ -43,7 +43,7 @@ from ..plants import AbstractManipulator
 from ..report import MetricTable, PaperOutput, save_figure
 from ..scenarios import Scenario, load_scenario, parse_scenario
 from ..signals import SinusoidalDisturbance
-from ..sim import ClosedLoop, Result, SimConfig, simulate, simulate_batch, stack_systems
+from ..sim import ClosedLoop, Result, RunItem, SimConfig, simulate_many
 from .registry import Paper
 
 __all__ = [
@@ -112,11 +112,6 @@ class Run:
     config: SimConfig
 
 
-def _structure_key(system: ClosedLoop):
-    leaves, treedef = jax.tree.flatten(system)
-    return treedef, tuple(np.shape(leaf) for leaf in leaves)
-
-
 def _with_monitor(system: ClosedLoop, monitor: FxTESDO) -> ClosedLoop:
     """``system`` with the S4 observer as a passive monitor (no compensation) and a zero
     disturbance where it has none, so that it shares S4's structure."""
@@ -131,22 +126,12 @@ def _with_monitor(system: ClosedLoop, monitor: FxTESDO) -> ClosedLoop:
     return system
 
 
-def _simulate_groups(items: list[tuple[str, ClosedLoop, np.ndarray, SimConfig]]) -> dict[str, Run]:
-    groups: dict = {}
-    for item in items:
-        groups.setdefault((_structure_key(item[1]), item[3]), []).append(item)
+def _simulate_groups(items: list[RunItem]) -> dict[str, Run]:
+    by_key = {it.key: it for it in items}
     out: dict[str, Run] = {}
-    for (_, cfg), group in groups.items():
-        if len(group) == 1:
-            key, system, x0, _ = group[0]
-            results = [simulate(system, x0, cfg, name=key)]
-        else:
-            batch = simulate_batch(stack_systems([g[1] for g in group]), np.stack([g[2] for g in group]), cfg, vary_system=True)
-            results = [batch[i] for i in range(len(group))]
-        for (key, system, _, _), res in zip(group, results):
-            res.name = key
-            res.attrs.update({"paper": PAPER_ID, "run": key})
-            out[key] = Run(key, res, system, cfg)
+    for key, res in simulate_many(items).items():  # batch by batch, as computed
+        res.attrs.update({"paper": PAPER_ID, "run": key})
+        out[key] = Run(key, res, by_key[key].system, by_key[key].config)
     return out
 
 
@@ -165,7 +150,7 @@ def simulate_runs(*, fast: bool = False, keys=None, a1b=None, a2=None) -> dict[s
         system, x0, cfg = run_scenario(key, fast=fast).build()
         if cfg.mode == "continuous" and isinstance(system.observer, (FxTESDO, type(None))):
             system = _with_monitor(system, monitor)
-        items.append((key, system, x0, cfg))
+        items.append(RunItem(key, system, x0, cfg))
     n = s4_system.plant.n_inputs
     direction = np.array([1.0, -0.5])[:n] if n == 2 else np.ones(n)
     d0 = s4_system.disturbance
@@ -175,12 +160,12 @@ def simulate_runs(*, fast: bool = False, keys=None, a1b=None, a2=None) -> dict[s
         off = np.zeros((3, n))
         off[2] = d_const + s * direction
         obs = eqx.tree_at(lambda o: o.init_offset, monitor, jnp.asarray(off))
-        items.append((f"A1b@{s:g}", dataclasses.replace(s4_system, observer=obs, disturbance=const), x0_s4, cfg_s4))
+        items.append(RunItem(f"A1b@{s:g}", dataclasses.replace(s4_system, observer=obs, disturbance=const), x0_s4, cfg_s4))
     for k in a2:
         if k == 1.0 and "S4" in keys:
             continue
         dist = eqx.tree_at(lambda w: (w.amplitude, w.offset), d0, (d0.amplitude * k, d0.offset * k))
-        items.append((f"A2@{k:g}", dataclasses.replace(s4_system, disturbance=dist), x0_s4, cfg_s4))
+        items.append(RunItem(f"A2@{k:g}", dataclasses.replace(s4_system, disturbance=dist), x0_s4, cfg_s4))
     return _simulate_groups(items)
 
 

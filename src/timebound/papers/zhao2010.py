@@ -36,7 +36,7 @@ from ..controllers.backstepping import ASC, FTSC, RFTSC
 from ..plants import ParameterSwitch
 from ..report import MetricTable, PaperOutput, save_figure
 from ..scenarios import Scenario, load_scenario, parse_scenario
-from ..sim import ClosedLoop, Result, SimConfig, simulate, simulate_batch, stack_systems
+from ..sim import ClosedLoop, Result, RunItem, SimConfig, simulate_many
 from .registry import Paper
 
 __all__ = [
@@ -125,37 +125,24 @@ class CaseRun:
         return f"{self.file}.{self.case}" + ("" if self.gravity == "printed" else "@physical")
 
 
-def _structure_key(system: ClosedLoop):
-    leaves, treedef = jax.tree.flatten(system)
-    return treedef, tuple(np.shape(leaf) for leaf in leaves)
-
-
 def run_cases(specs, *, fast: bool = False) -> dict[str, CaseRun]:
     """Simulate ``[(file, case, gravity), ...]``. Runs whose closed loops share a structure
     (same blocks, different numbers) are simulated as one compiled, vmapped batch."""
-    built = []
+    items, specs_of = [], {}
     for file, case, gravity in specs:
-        scen = case_scenario(file, case, gravity=gravity, fast=fast)
-        system, x0, cfg = scen.build()
-        built.append((file, case, gravity, system, x0, cfg))
-    groups: dict = {}
-    for item in built:
-        groups.setdefault((_structure_key(item[3]), item[5]), []).append(item)
+        system, x0, cfg = case_scenario(file, case, gravity=gravity, fast=fast).build()
+        key = f"{file}.{case}.{gravity}"
+        items.append(RunItem(key, system, x0, cfg))
+        specs_of[key] = (file, case, gravity)
+    results = simulate_many(items)
     runs: dict[str, CaseRun] = {}
-    for (_, cfg), items in groups.items():
-        if len(items) == 1:
-            file, case, gravity, system, x0, _ = items[0]
-            results = [simulate(system, x0, cfg, name=f"{file}.{case}")]
-        else:
-            stacked = stack_systems([it[3] for it in items])
-            batch = simulate_batch(stacked, np.stack([it[4] for it in items]), cfg, vary_system=True)
-            results = [batch[i] for i in range(len(items))]
-        for (file, case, gravity, system, _, _), res in zip(items, results):
-            res.name = f"{file}.{case}.{gravity}"
-            res.attrs.update({"paper": PAPER_ID, "scenario": f"{PAPER_ID}/{file}", "case": case, "gravity_form": gravity,
-                              "law": str(system.controller.describe())})
-            run = CaseRun(file, case, gravity, res, system, cfg)
-            runs[run.key] = run
+    by_key = {it.key: it for it in items}
+    for key, res in results.items():  # batch by batch, as computed
+        it, (file, case, gravity) = by_key[key], specs_of[key]
+        res.attrs.update({"paper": PAPER_ID, "scenario": f"{PAPER_ID}/{file}", "case": case, "gravity_form": gravity,
+                          "law": str(it.system.controller.describe())})
+        run = CaseRun(file, case, gravity, res, it.system, it.config)
+        runs[run.key] = run
     return runs
 
 

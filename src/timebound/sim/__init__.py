@@ -9,6 +9,7 @@ from .config import SimConfig
 from .integrators import STEPPERS, euler_step, heun_step, rk4_step
 from .result import BatchResult, Result
 from .simulate import simulate, simulate_batch, stack_systems
+from ._many import RunItem, simulate_many, structure_key
 
 __all__ = [
     "ClosedLoop",
@@ -32,4 +33,7 @@ __all__ = [
     "simulate",
     "simulate_batch",
     "stack_systems",
+    "RunItem",
+    "simulate_many",
+    "structure_key",
 ]
