@@ -21,7 +21,7 @@ Two builds (``cc``, cached by the hash of the source and flags):
 
 * ``single``: ``-O2 -march=native -ffp-contract=off -fno-math-errno`` — IEEE double
   arithmetic in the order of the jaxpr, scalar libm; agrees with the XLA path to rounding.
-* ``batch``: adds ``-O3 -fopenmp -mprefer-vector-width=512``; runs are processed in chunks
+* ``batch``: adds ``-O3 -fno-trapping-math -fopenmp -mprefer-vector-width=512``; runs are processed in chunks
   of ``LANES`` lanes whose tick loop the compiler vectorises, chunks spread over OpenMP
   threads. Transcendentals then come from glibc's vector math library (libmvec, at most
   4 ulp instead of < 1 ulp); everything else stays IEEE (no ``-ffast-math``: NaN and
@@ -65,7 +65,10 @@ __all__ = ["NativeProgram", "ProgramLayout", "build", "native_available", "Unsup
 LANES = 64
 
 SINGLE_FLAGS = ("-O2", "-march=native", "-ffp-contract=off", "-fno-math-errno")
-BATCH_FLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fno-math-errno", "-fopenmp", "-mprefer-vector-width=512")
+# -fno-trapping-math: the loop never reads floating-point exception flags (a run's status comes
+# from isfinite), so the compiler may evaluate both sides of a select; values stay IEEE (same
+# bits, measured on the two-link batch benchmark), and the 4096-run batch ran 1.12x faster.
+BATCH_FLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fno-math-errno", "-fno-trapping-math", "-fopenmp", "-mprefer-vector-width=512")
 # Added for GCC when the program has outlined functions (an n-joint arm): GCC's RTL dead-store
 # elimination and post-reload CSE track every stack slot of the calls' argument buffers, and
 # their time grows faster than linearly with them (two thirds of a 7-joint tick's cc time at
