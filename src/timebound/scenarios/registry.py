@@ -377,13 +377,13 @@ def validation_error(exc: pydantic.ValidationError, model: type[pydantic.BaseMod
     choice, and a long value is cut (:func:`shown_value`)."""
     err = exc.errors()[0]
     loc = tuple(err["loc"])
-    field = ".".join(str(p) for p in loc) or "<root>"
+    field = shown_field(loc)
     kind, msg, value = err["type"], err["msg"], err.get("input")
     if kind == "missing":
         return field, NOT_GIVEN, msg
     if kind == "extra_forbidden":
         names = _model_fields_at(model, loc[:-1]) if model is not None else []
-        allowed = f"; allowed: {', '.join(names)}" if names and len(names) <= 12 else ""
+        allowed = f"; allowed: {', '.join(names)}" if names else ""
         return field, shown_value(value), f"unknown key{suggest(loc[-1], names)}{allowed}"
     if kind == "literal_error" and isinstance(value, str):
         import re
@@ -391,6 +391,16 @@ def validation_error(exc: pydantic.ValidationError, model: type[pydantic.BaseMod
         choices = re.findall(r"'([^']*)'", str((err.get("ctx") or {}).get("expected", "")))
         return field, value, f"{msg}{suggest(value, choices)}"
     return field, shown_value(value), msg
+
+
+_UNION_MEMBER = __import__("re").compile(r"^(float|int|str|bool|none|[a-z-]+\[.*\])$")
+
+
+def shown_field(loc: tuple) -> str:
+    """The dotted field name of a pydantic error location, without the union members pydantic
+    names in it (``disturbance.amplitude.float`` -> ``disturbance.amplitude``)."""
+    parts = [str(p) for p in loc if not (isinstance(p, str) and _UNION_MEMBER.match(p))]
+    return ".".join(parts) or "<root>"
 
 
 def _model_fields_at(model: Any, loc: tuple) -> list[str]:

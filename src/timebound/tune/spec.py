@@ -71,7 +71,9 @@ class TuneSpecError(ValueError):
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # no NaN or +-inf in any float field; a study file is also validated without coercion
+    # (:func:`load_tune_spec`)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 _PATH = r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)+$"
@@ -303,14 +305,17 @@ def _first_error(exc: pydantic.ValidationError) -> TuneSpecError:
         field = ".".join(loc[:2]) + ".kind"
         return TuneSpecError(field, err.get("input", {}).get("kind") if isinstance(err.get("input"), dict) else err.get("input"),
                              f"unknown constraint kind; known: {list(CONSTRAINT_KINDS)}")
+    from ..scenarios.registry import shown_field, validation_error
+
+    if err["type"] != "value_error":
+        field, value, rule = validation_error(exc, TuneSpec)
+        if len(loc) > 2 and loc[0] == "constraints" and loc[2] in CONSTRAINT_KINDS:  # the union's tag, not a field
+            field = ".".join([*loc[:2], *loc[3:]])
+        return TuneSpecError(field, value, rule)
     msg = err["msg"].removeprefix("Value error, ")
-    if err["type"] == "extra_forbidden":
-        msg = "unknown key"
-    field = ".".join(loc) if loc else "<spec>"
+    field = shown_field(tuple(err["loc"])) if loc else "<spec>"
     value = err.get("input")
-    if err["type"] == "value_error":
-        return TuneSpecError(field, value if not isinstance(value, dict) else "...", msg) if loc else _ValueOnly(msg)
-    return TuneSpecError(field, value, msg)
+    return TuneSpecError(field, value if not isinstance(value, dict) else "...", msg) if loc else _ValueOnly(msg)
 
 
 class _ValueOnly(TuneSpecError):
@@ -321,9 +326,11 @@ class _ValueOnly(TuneSpecError):
         self.field, self.value, self.rule = "<spec>", None, msg
 
 
-def parse_tune_spec(data: Any, source: str = "<data>", *, base_dir: Path | None = None) -> TuneSpec:
+def parse_tune_spec(data: Any, source: str = "<data>", *, base_dir: Path | None = None, strict: bool = False) -> TuneSpec:
     """Validate a mapping as a :class:`TuneSpec`; raises :class:`TuneSpecError` only. A
-    relative scenario path ending in ``.toml`` is taken relative to ``base_dir``."""
+    relative scenario path ending in ``.toml`` is taken relative to ``base_dir``.
+    ``strict=True`` (a file's content) accepts no coercion (``"2"`` is not an integer,
+    ``"yes"`` not a boolean; an integer is accepted where a float is expected)."""
     if not isinstance(data, dict):
         raise TuneSpecError(source, type(data).__name__, "a tuning study must be a table")
     data = dict(data)
@@ -331,7 +338,7 @@ def parse_tune_spec(data: Any, source: str = "<data>", *, base_dir: Path | None 
     if base_dir is not None and isinstance(scen, str) and scen.endswith(".toml") and not Path(scen).is_absolute():
         data["scenario"] = str((base_dir / scen).resolve())
     try:
-        return TuneSpec.model_validate(data)
+        return TuneSpec.model_validate(data, strict=strict)
     except pydantic.ValidationError as exc:
         raise _first_error(exc) from None
 
@@ -347,4 +354,4 @@ def load_tune_spec(path) -> TuneSpec:
         data = tomllib.loads(raw.decode("utf-8-sig"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise TuneSpecError("spec", str(p), f"invalid TOML: {exc}") from None
-    return parse_tune_spec(data, str(p), base_dir=p.resolve().parent)
+    return parse_tune_spec(data, str(p), base_dir=p.resolve().parent, strict=True)

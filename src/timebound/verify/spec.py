@@ -30,7 +30,9 @@ class VerifySpecError(ValueError):
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # a campaign file is validated strictly (no "16" for 16, no true for 1) and every float
+    # field refuses NaN and +-inf; see :func:`load_verify_spec`
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class InitialSpec(_Strict):
@@ -211,11 +213,14 @@ class VerifySpec(_Strict):
         return parse_verify_spec(data)
 
 
-def parse_verify_spec(data: Any, source: str = "<data>") -> VerifySpec:
+def parse_verify_spec(data: Any, source: str = "<data>", *, strict: bool = False) -> VerifySpec:
+    """Validate a mapping as a :class:`VerifySpec`; raises :class:`VerifySpecError` only.
+    ``strict=True`` (a file's content) accepts no coercion: a string is not a number, a
+    boolean not an integer; an integer is accepted where a float is expected."""
     if not isinstance(data, dict):
         raise VerifySpecError("<root>", type(data).__name__, f"{source}: a campaign must be a table")
     try:
-        return VerifySpec.model_validate(data)
+        return VerifySpec.model_validate(data, strict=strict)
     except pydantic.ValidationError as exc:
         from ..scenarios.registry import validation_error
 
@@ -231,4 +236,4 @@ def load_verify_spec(path: str | Path) -> VerifySpec:
         raise VerifySpecError("campaign", str(p), "no such file") from None
     except tomllib.TOMLDecodeError as exc:
         raise VerifySpecError("<file>", str(p), f"invalid TOML: {exc}") from None
-    return parse_verify_spec(data, str(p))
+    return parse_verify_spec(data, str(p), strict=True)
