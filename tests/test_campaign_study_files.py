@@ -90,7 +90,8 @@ def _study_file(tmp_path, data: dict) -> Path:
             lines.append(f"{k} = {_toml_value(v) if not isinstance(v, list) else '[' + ', '.join(map(_toml_value, v)) + ']'}")
     for head, table in tables:
         lines.append(head)
-        for k, v in table.items():
+        for key, v in table.items():
+            k = f'"{key}"' if "." in key else key
             if isinstance(v, dict):
                 inner = ", ".join(f'"{kk}" = [{", ".join(map(_toml_value, vv))}]' for kk, vv in v.items())
                 lines.append(f"{k} = {{ {inner} }}")
@@ -106,6 +107,7 @@ def _study_file(tmp_path, data: dict) -> Path:
 def test_study_file_round_trip_is_the_parsed_study(tmp_path):
     spec = load_tune_spec(_study_file(tmp_path, spec_data()))
     assert spec.budget.trials == 6 and spec.gains[1].high == 4.0 and spec.constraints[0].max == 2.0
+    assert spec.overrides == {"reference.params.delay": [0.0, 0.0]}
 
 
 @pytest.mark.parametrize(

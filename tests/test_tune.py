@@ -259,3 +259,53 @@ def test_ray_executor_gives_the_local_study(problem, study, tmp_path):
     assert [r.evaluation.violations for r in out.trials] == [r.evaluation.violations for r in local.trials]
     assert out.chosen == local.chosen
     assert math.isfinite(out.trial(out.chosen).evaluation.objectives[0])
+
+
+def test_a_second_tune_on_a_locked_folder_is_refused_and_fresh_deletes_nothing(problem, tmp_path):
+    """While one process holds ``--out`` (verify's folder lock), a second study on it, even
+    with ``fresh=True``, is refused before anything is deleted."""
+    from timebound.verify.runner import VerifyError, folder_lock
+
+    run_tune(problem.spec, tmp_path, problem=problem, max_new_trials=1)
+    before = (tmp_path / STUDY_FILE).read_bytes()
+    with folder_lock(tmp_path):
+        with pytest.raises(VerifyError, match="being written by another process"):
+            run_tune(problem.spec, tmp_path, problem=problem, fresh=True)
+    assert (tmp_path / STUDY_FILE).read_bytes() == before
+    assert (tmp_path / "manifest.json").exists()
+
+
+def test_a_study_database_of_another_seed_is_refused_even_without_its_manifest(problem, study, tmp_path):
+    """A ``study.sqlite3`` copied from the seed-3 study into an empty folder is refused under
+    seed 4 (the database carries the study's identity), and resumed under seed 3 with the
+    uninterrupted study's trials."""
+    import shutil
+
+    for name in (STUDY_FILE,):
+        shutil.copy(study.out_dir / name, tmp_path / name)
+    with pytest.raises(TuneError, match=r"differs in seed \(3 -> 4\)"):
+        run_tune(problem.spec.with_(seed=4), tmp_path, problem=problem, verify=False)
+    assert not (tmp_path / "manifest.json").exists()  # the refused study did not claim the folder
+    again = run_tune(problem.spec, tmp_path, problem=problem, verify=False)
+    assert again.evaluated == 0 and [r.params for r in again.trials] == [r.params for r in study.trials]
+
+
+def test_a_study_database_with_trials_and_no_identity_is_refused(problem, tmp_path):
+    import optuna
+
+    db = tmp_path / STUDY_FILE
+    other = optuna.create_study(storage=f"sqlite:///{db}", study_name=problem.spec.name)
+    other.enqueue_trial({"K1": 2.0, "K2": 2.0})
+    other.optimize(lambda t: t.suggest_float("K1", 1.0, 4.0) + t.suggest_float("K2", 1.0, 4.0), n_trials=1)
+    with pytest.raises(TuneError, match="no recorded identity"):
+        run_tune(problem.spec, tmp_path, problem=problem)
+
+
+@pytest.mark.parametrize("keep", [0, 4096])
+def test_a_damaged_study_database_is_a_clear_error(problem, study, tmp_path, keep):
+    """A truncated ``study.sqlite3`` (the first ``keep`` bytes of a real one; or garbage) is a
+    :class:`TuneError` naming the file, not a SQLAlchemy traceback."""
+    data = (study.out_dir / STUDY_FILE).read_bytes()[:keep] if keep else b"not a database" * 100
+    (tmp_path / STUDY_FILE).write_bytes(data)
+    with pytest.raises(TuneError, match=r"study.sqlite3 cannot be read as a study database .*--fresh"):
+        run_tune(problem.spec, tmp_path, problem=problem)

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import write_text_atomic
+from .._io import atomic_write, write_text_atomic
 from .toml_out import dumps
 
 __all__ = ["close_the_loop", "write_tuned_scenario", "pareto_figure", "infeasible_message"]
@@ -113,7 +113,7 @@ def pareto_figure(outcome, path: Path) -> list[Path]:
     paths = []
     for ext in ("png",):
         p = path.with_suffix(f".{ext}")
-        fig.savefig(p, dpi=130)
+        atomic_write(p, lambda tmp, ext=ext: fig.savefig(tmp, dpi=130, format=ext), suffix=f".{ext}")
         paths.append(p)
     plt.close(fig)
     return paths

@@ -223,14 +223,82 @@ def _storage(path: Path):
     return storage
 
 
+@contextlib.contextmanager
+def _open_storage(path: Path):
+    """:func:`_storage`, closed on exit: the last connection's close checkpoints the WAL into
+    ``study.sqlite3``, so the file alone holds every trial once a session ends."""
+    storage = _storage(path)
+    try:
+        yield storage
+    finally:
+        storage.engine.dispose()
+
+
 def _manifest(spec: TuneSpec, problem: Problem) -> dict:
-    """The study's identity: the spec (less the trial count and the verify step) and the
-    scenario it resolved to (an edited scenario file is a different study)."""
+    """The study's identity: the spec (less the trial count and the verify step, so a study
+    can be extended), the scenario it resolved to (an edited scenario file is a different
+    study) and the code version (another version may evaluate a trial differently)."""
     import hashlib
+
+    from .._version import __version__
 
     h = hashlib.sha256(spec.fingerprint().encode())
     h.update(json.dumps(problem.scenario.model_dump(mode="json"), sort_keys=True, default=str).encode())
-    return {"name": spec.name, "fingerprint": h.hexdigest(), "spec": spec.model_dump(mode="json")}
+    h.update(__version__.encode())
+    return {"name": spec.name, "fingerprint": h.hexdigest(), "spec": spec.model_dump(mode="json"), "timebound_version": __version__}
+
+
+#: the study attribute (in ``study.sqlite3``) holding the identity of the study that wrote it
+IDENTITY_ATTR = "timebound.identity"
+
+
+def _identity(manifest: dict) -> dict:
+    """Name, fingerprint, seed and code version of a manifest (``None`` where it has none)."""
+    spec = manifest.get("spec")
+    return {"name": manifest.get("name"), "fingerprint": manifest.get("fingerprint"),
+            "seed": spec.get("seed") if isinstance(spec, dict) else None, "timebound_version": manifest.get("timebound_version")}
+
+
+def _differences(old: dict, new: dict) -> str:
+    """The identity fields in which two studies differ, as ``field (old -> new)``."""
+    diff = [f"{k} ({old.get(k)!r} -> {new[k]!r})" for k in ("name", "seed", "timebound_version") if old.get(k) != new[k]]
+    return ", ".join(diff) if diff else "the spec or the scenario (same name, seed and version)"
+
+
+def _check_identity(study, manifest: dict, db: Path) -> None:
+    """Bind ``study.sqlite3`` to this study: a database holding another study's trials (another
+    seed, spec, scenario or code version; or trials with no identity) is refused; a new one is
+    stamped with this study's identity."""
+    mine = _identity(manifest)
+    stored = study.user_attrs.get(IDENTITY_ATTR)
+    if stored is None:
+        if study.get_trials(deepcopy=False):
+            raise TuneError(f"{db} holds trials of a study with no recorded identity; use another --out, or --fresh to discard it")
+        study.set_user_attr(IDENTITY_ATTR, mine)
+        return
+    if not isinstance(stored, dict) or stored.get("fingerprint") != mine["fingerprint"]:
+        old = stored if isinstance(stored, dict) else {}
+        raise TuneError(f"{db} holds the trials of a different study: it differs in {_differences(old, mine)}; "
+                        "use another --out, or --fresh to discard it")
+
+
+@contextlib.contextmanager
+def _database_errors(db: Path):
+    """SQLite failures as the errors a user can act on: a full disk (or a file-size limit) is
+    an :class:`OSError` naming the database (exit 3); a damaged or truncated file a
+    :class:`TuneError` naming it."""
+    import errno
+
+    import sqlalchemy.exc
+
+    try:
+        yield
+    except sqlalchemy.exc.SQLAlchemyError as exc:
+        text = str(getattr(exc, "orig", None) or exc)
+        if "disk is full" in text or "disk I/O error" in text:
+            raise OSError(errno.ENOSPC, f"cannot write the study database ({text})", str(db)) from None
+        raise TuneError(f"{db} cannot be read as a study database ({text}); "
+                        "it is damaged or not an Optuna study: use --fresh to discard it") from None
 
 
 def run_tune(
@@ -250,28 +318,41 @@ def run_tune(
     outcome is then ``complete=False`` and nothing is chosen or verified). ``progress`` is
     called with ``(done, total)`` after each batch. ``verify=False`` skips the verify step.
     """
+    from ..verify.runner import folder_lock
+
+    out = Path(out_dir)
+    with folder_lock(out):  # held before --fresh deletes anything: a running study keeps its database
+        return _run_locked(spec, out, executor=executor, fresh=fresh, max_new_trials=max_new_trials, verify=verify,
+                           progress=progress, problem=problem)
+
+
+def _run_locked(spec: TuneSpec, out: Path, *, executor, fresh, max_new_trials, verify, progress, problem) -> TuneOutcome:
     import optuna
 
+    from .._io import remove_stale_tmp
+
     start = time.perf_counter()
-    out = Path(out_dir)
     if fresh and out.exists():
         for name in (STUDY_FILE, STUDY_FILE + "-wal", STUDY_FILE + "-shm", "manifest.json", "trials.csv", "report.md", "result.json", "tuned_scenario.toml"):
             (out / name).unlink(missing_ok=True)
         shutil.rmtree(out / "verify", ignore_errors=True)
-    out.mkdir(parents=True, exist_ok=True)
+    remove_stale_tmp(out)
     problem = problem or Problem(spec)
     manifest = _manifest(spec, problem)
     mpath = out / "manifest.json"
-    claim_manifest(mpath, manifest, TuneError,
-                   mismatch=lambda old: f"{out} holds a different study ({old.get('name')!r}); use another --out, or --fresh to discard it")
+    db = out / STUDY_FILE
     executor = executor or LocalExecutor()
     dists = _distributions(spec)
     directions = [o.direction for o in spec.objectives]
     evaluated = 0
-    with _quiet_optuna():
-        storage = _storage(out / STUDY_FILE)
+    with _quiet_optuna(), _database_errors(db), _open_storage(db) as storage:
         study = optuna.create_study(storage=storage, study_name=spec.name, directions=directions, load_if_exists=True,
                                     sampler=_sampler(spec, 0))
+        _check_identity(study, manifest, db)
+        claim_manifest(mpath, manifest, TuneError,
+                       mismatch=lambda old: (f"{out} holds a different study: it differs in "
+                                             f"{_differences(_identity(old), _identity(manifest))}; "
+                                             "use another --out, or --fresh to discard it"))
         # trials an interrupted session left running: evaluate them again with their parameters
         stale = [t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.RUNNING]
         for t in stale:
