@@ -110,3 +110,57 @@ def test_initial_sigma_options_and_validation():
         FTSMDO(zero, 4.0, 8.0, 6.0, 1.0)
     with pytest.raises(ValueError, match="eta="):
         FTSMDO(zero, 4.0, 8.0, 0.0, 1.5)
+
+
+def _lemma3_loop(initial: str, actuator=None, disturbance=None, model_plant=None, m: float = 1.0):
+    """The FTSMDO (catalogue gains phi1 = 9.456, eta = 6: (12) applies at L = 0) on a triple
+    integrator with a zero controller."""
+    from timebound.controllers import ZeroControl
+    from timebound.signals import Constant
+    from timebound.sim import ClosedLoop
+
+    plant = IntegratorChain(3)
+    aux = SlidingAuxiliary([1.0, 2.0], LumpedChainModel(model_plant or plant, m), reference=Constant([0.0]), initial=initial)
+    obs = FTSMDO(aux, 9.456, 8.0, 6.0, 1.5)
+    kw = {} if actuator is None else {"actuator": actuator}
+    return ClosedLoop(plant=plant, controller=ZeroControl(1), reference=Constant([0.0]), observer=obs, disturbance=disturbance, **kw)
+
+
+def test_lemma3_initial_conditions_are_hypotheses_of_the_guarantee():
+    """auv2019 states (12) for sigma(0) = 0 and y(0) + D(0) = 0 only (catalogue entry 12): with
+    initial = "sigma_zero" and a disturbance-free, ideal, exact loop both hold and (12) = T12
+    applies; with "Z_zero" sigma(0) = S0(0) = c1 e1 + c2 e2 + e3 per run and the bound does not."""
+    from timebound.verify.providers import context_for
+
+    x0s = np.array([[1.0, 0.0, 0.0], [0.5, -1.0, 2.0]])
+    T12 = bounds.fixed_time_super_twisting_bound(9.456, 8, 6, 1.5, 0).value
+    loop = _lemma3_loop("sigma_zero")
+    g = loop.observer.settling_guarantee(x0s, context_for(loop, 0.0, 5.0, 1e-3, "d_hat error"))
+    names = [h.name for h in g.hypotheses]
+    assert names[-2:] == ["sigma(0) = 0", "y(0) + D(0) = 0"]
+    assert g.applicable.all() and np.allclose(g.bound, T12, rtol=0, atol=0)
+    loop = _lemma3_loop("Z_zero")
+    g = loop.observer.settling_guarantee(x0s, context_for(loop, 0.0, 5.0, 1e-3, "d_hat error"))
+    assert not g.applicable.any() and np.isinf(g.bound).all()
+    S0 = x0s @ np.array([1.0, 2.0, 1.0])  # 1, 0.5 - 2 + 2 = 0.5
+    for i, s0 in enumerate(S0):
+        assert g.failed(i).name == "sigma(0) = 0" and f"sigma(0) = {s0:.6g} (initial = 'Z_zero'" in g.reasons[i]
+    assert g.value is not None and np.allclose(g.value, T12)  # what a study that waives them sees
+
+
+@pytest.mark.parametrize(
+    "change, words",
+    [
+        ({"actuator": DeadZone(1.0, 0.1, -0.1)}, "the actuator (DeadZone) is not ideal"),
+        ({"m": 0.8}, "dead-zone slope m = 0.8 != 1"),
+        ({"disturbance": SinusoidalDisturbance(0.5, 1.0)}, "the loop's disturbance is not known to be zero"),
+        ({"model_plant": IntegratorChain(3, f=lambda t, x: -x[0])}, "the observer's model differs from the plant"),
+    ],
+)
+def test_y0_plus_D0_is_established_only_for_a_known_zero_lumped_disturbance(change, words):
+    from timebound.verify.providers import context_for
+
+    loop = _lemma3_loop("sigma_zero", **change)
+    g = loop.observer.settling_guarantee(np.array([[1.0, 0.0, 0.0]]), context_for(loop, 0.0, 5.0, 1e-3, "d_hat error"))
+    h = next(h for h in g.hypotheses if h.name == "y(0) + D(0) = 0")
+    assert not h.holds[0] and words in h.detail[0] and not g.applicable[0]

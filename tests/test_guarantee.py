@@ -165,3 +165,51 @@ def test_context_for_reads_setpoint_and_disturbance_bounds():
     ctx = context_for(system, 0.0, 1.0, 1e-3, "e")
     assert ctx.setpoint.tolist() == [0.3] and ctx.disturbance_bound == 0.0 and ctx.disturbance_rate_bound == 0.0
     assert ctx.reference0.shape == (3, 1) and ctx.reference0[0, 0] == 0.3 and np.all(ctx.reference0[1:] == 0)
+
+
+def test_a_scenario_sinusoid_gives_its_amplitude_as_the_disturbance_bound():
+    """zhao2010 Theorem 2 with a scenario disturbance ``0.1 sin(2 t)`` per joint (issue 25: it
+    was "not applicable, because no bound on ||w|| is known"): sup ||w||_2 = 0.1 sqrt(2) and
+    sup ||w'||_2 = 0.2 sqrt(2) from the blocks, and (A3)'s ``sup ||w|| <= b0 = 0.9`` holds."""
+    sin = {"type": "sinusoid", "params": {"amplitude": [0.1, 0.1], "omega": 2.0}}
+    system, x0, cfg = _build("zhao2010/case3", "rftsc", {"disturbance": sin, "reference.params.delay": [0.0, 0.0]})
+    ctx = context_for(system, 0.0, 4.0, 1e-3, "e")
+    assert ctx.disturbance_bound == pytest.approx(0.1 * math.sqrt(2), rel=1e-15)
+    assert ctx.disturbance_rate_bound == pytest.approx(0.2 * math.sqrt(2), rel=1e-15)
+    g = loop_guarantee(system, x0[None], 0.0, 4.0, 1e-3)
+    a3 = next(h for h in g.hypotheses if h.name == "(A3) sup ||w|| <= b0")
+    assert a3.holds[0] and "sup ||w|| <= 0.141 <= b0 = 0.9" in a3.detail[0]
+
+
+def test_declared_context_fills_only_what_the_blocks_do_not_give():
+    """A study's ``[context]``: a declared ``disturbance_bound`` is used for a disturbance with
+    no closed form (a velocity load), not for one the blocks bound (the sinusoid's own value
+    wins); the lumped bounds pass through per channel."""
+    from timebound.verify.spec import ContextSpec
+
+    declared = ContextSpec(disturbance_bound=0.3, disturbance_rate_bound=2.0, lumped_bound=[1.0, 2.0], lumped_rate_bound=5.0)
+    load = {"type": "viscous_load", "params": {"coefficient": [0.5, 0.5]}}
+    system, _, _ = _build("zhao2010/case3", "rftsc", {"disturbance": load})
+    assert context_for(system, 0.0, 4.0, 1e-3).disturbance_bound is None
+    ctx = context_for(system, 0.0, 4.0, 1e-3, declared=declared)
+    assert ctx.disturbance_bound == 0.3 and ctx.disturbance_rate_bound == 2.0
+    assert ctx.lumped_bound.tolist() == [1.0, 2.0] and ctx.lumped_rate_bound.tolist() == 5.0
+    sin = {"type": "sinusoid", "params": {"amplitude": [0.1, 0.0]}}
+    system, _, _ = _build("zhao2010/case3", "rftsc", {"disturbance": sin})
+    ctx = context_for(system, 0.0, 4.0, 1e-3, declared=declared)
+    assert ctx.disturbance_bound == pytest.approx(0.1, rel=1e-15) and ctx.disturbance_rate_bound == pytest.approx(0.1, rel=1e-15)
+
+
+def test_study_context_accepts_the_disturbance_bounds_and_lists_its_keys():
+    from timebound.tune import TuneSpecError, parse_tune_spec
+    from timebound.verify.spec import ContextSpec
+
+    base = {"scenario": "zhao2010/case1", "gains": [{"path": "controller.params.k1", "low": 1.0, "high": 2.0}],
+            "objectives": [{"metric": "u_peak"}], "budget": {"trials": 2}}
+    spec = parse_tune_spec(base | {"context": {"disturbance_bound": 0.1}}, strict=True)
+    assert spec.context.disturbance_bound == 0.1
+    with pytest.raises(TuneSpecError) as exc:
+        parse_tune_spec(base | {"context": {"sup_d": 0.1}}, strict=True)
+    assert exc.value.field == "context.sup_d" and exc.value.rule.endswith("allowed: " + ", ".join(sorted(ContextSpec.model_fields)))
+    with pytest.raises(TuneSpecError, match=r"context.lumped_bound.1 = -1.0: Input should be greater than or equal to 0"):
+        parse_tune_spec(base | {"context": {"lumped_bound": [1.0, -1.0]}}, strict=True)

@@ -14,6 +14,7 @@ from collections.abc import Callable
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float, PRNGKeyArray
 
 from . import _config  # noqa: F401
@@ -150,10 +151,32 @@ class FunctionReference(AbstractReference):
 
 
 class AbstractDisturbance(TypedFields, eqx.Module):
-    """An exogenous input ``w(t, x)`` added in the plant's input channel."""
+    """An exogenous input ``w(t, x)`` added in the plant's input channel.
+
+    A block whose size is known in closed form says so through :meth:`amplitude_bound` and
+    :meth:`rate_bound` (the settling guarantees read them, :mod:`timebound.guarantee`); the
+    default is "unknown" (``None``)."""
 
     @abc.abstractmethod
     def __call__(self, t: Float[Array, ""], x: Float[Array, " nx"]) -> Float[Array, " nw"]: ...
+
+    def amplitude_bound(self) -> np.ndarray | None:
+        """A per-channel bound on ``sup |w_i(t, x)|`` over every time and state.
+
+        Returns:
+            a float64 array of one bound per channel (``>= 0``), or ``None`` when no bound is
+            known in closed form (the default; e.g. a state-dependent load).
+        """
+        return None
+
+    def rate_bound(self) -> np.ndarray | None:
+        """A per-channel bound on ``sup |dw_i/dt|`` of a disturbance of time alone.
+
+        Returns:
+            a float64 array of one bound per channel (``>= 0``), or ``None`` when unknown or
+            unbounded (the default; a jump, a state-dependent disturbance).
+        """
+        return None
 
 
 class Zero(AbstractDisturbance):
@@ -161,6 +184,12 @@ class Zero(AbstractDisturbance):
 
     def __call__(self, t, x):
         return jnp.zeros(self.n) + 0.0 * t
+
+    def amplitude_bound(self) -> np.ndarray:
+        return np.zeros(self.n)
+
+    def rate_bound(self) -> np.ndarray:
+        return np.zeros(self.n)
 
 
 class SinusoidalDisturbance(AbstractDisturbance):
@@ -178,6 +207,16 @@ class SinusoidalDisturbance(AbstractDisturbance):
 
     def __call__(self, t, x):
         return self.offset + self.amplitude * jnp.sin(self.omega * t + self.phase)
+
+    def amplitude_bound(self) -> np.ndarray:
+        """``|offset| + |amplitude|`` (reached where ``sin = +-1``; a constant bias for ``omega = 0``)."""
+        amp, off = np.asarray(self.amplitude, dtype=float), np.asarray(self.offset, dtype=float)
+        still = np.asarray(self.omega) == 0  # w = offset + amplitude sin(phase) for every t
+        return np.where(still, np.abs(off + amp * np.sin(np.asarray(self.phase, dtype=float))), np.abs(off) + np.abs(amp))
+
+    def rate_bound(self) -> np.ndarray:
+        """``|amplitude omega|``."""
+        return np.abs(np.asarray(self.amplitude, dtype=float) * np.asarray(self.omega, dtype=float))
 
 
 class Windowed(AbstractDisturbance):
@@ -198,6 +237,18 @@ class Windowed(AbstractDisturbance):
         w = self.inner(t, x)
         return jnp.where((t >= self.t_on) & (t <= self.t_off), w, 0.0)
 
+    def amplitude_bound(self) -> np.ndarray | None:
+        """The inner disturbance's bound (the window only removes values)."""
+        return self.inner.amplitude_bound()
+
+    def rate_bound(self) -> np.ndarray | None:
+        """The inner disturbance's rate bound when the inner is identically zero; ``None``
+        otherwise: the window switches the disturbance on and off with a jump."""
+        amp = self.inner.amplitude_bound()
+        if amp is not None and np.all(amp == 0):
+            return np.zeros_like(amp)
+        return None
+
 
 class SumDisturbance(AbstractDisturbance):
     terms: tuple[AbstractDisturbance, ...]
@@ -212,6 +263,22 @@ class SumDisturbance(AbstractDisturbance):
             out = out + term(t, x)
         return out
 
+    def _summed(self, bounds) -> np.ndarray | None:
+        if any(b is None for b in bounds):
+            return None
+        out = bounds[0]
+        for b in bounds[1:]:
+            out = out + b
+        return np.asarray(out, dtype=float)
+
+    def amplitude_bound(self) -> np.ndarray | None:
+        """The sum of the terms' bounds (triangle inequality); ``None`` if one is unknown."""
+        return self._summed([t.amplitude_bound() for t in self.terms])
+
+    def rate_bound(self) -> np.ndarray | None:
+        """The sum of the terms' rate bounds; ``None`` if one is unknown."""
+        return self._summed([t.rate_bound() for t in self.terms])
+
 
 class ScaledDisturbance(AbstractDisturbance):
     inner: AbstractDisturbance
@@ -219,6 +286,16 @@ class ScaledDisturbance(AbstractDisturbance):
 
     def __call__(self, t, x):
         return self.gain * self.inner(t, x)
+
+    def amplitude_bound(self) -> np.ndarray | None:
+        """``|gain|`` times the inner bound."""
+        b = self.inner.amplitude_bound()
+        return None if b is None else np.abs(np.asarray(self.gain, dtype=float)) * b
+
+    def rate_bound(self) -> np.ndarray | None:
+        """``|gain|`` times the inner rate bound."""
+        b = self.inner.rate_bound()
+        return None if b is None else np.abs(np.asarray(self.gain, dtype=float)) * b
 
 
 class BandLimitedNoise(AbstractDisturbance):
@@ -249,6 +326,18 @@ class BandLimitedNoise(AbstractDisturbance):
     def __call__(self, t, x):
         return jnp.sum(self.amplitudes * jnp.sin(self.omegas * t + self.phases), axis=-1)
 
+    def amplitude_bound(self) -> np.ndarray:
+        """``sum_k |a_ik|`` per channel (the drawn tones' amplitudes)."""
+        return np.sum(np.abs(np.asarray(self.amplitudes, dtype=float)), axis=-1)
+
+    def rate_bound(self) -> np.ndarray:
+        """``sum_k |a_ik| omega_ik`` per channel."""
+        return np.sum(np.abs(np.asarray(self.amplitudes, dtype=float)) * np.abs(np.asarray(self.omegas, dtype=float)), axis=-1)
+
+
+#: the most values a :class:`HeldGaussianNoise` table may hold (80 MB of float64)
+HELD_NOISE_MAX_VALUES = 10_000_000
+
 
 class HeldGaussianNoise(AbstractDisturbance):
     """Gaussian noise ``N(0, std^2)`` per channel, held constant over each interval of
@@ -267,7 +356,12 @@ class HeldGaussianNoise(AbstractDisturbance):
         std = jnp.broadcast_to(_vec(std), (n,))
         if not bool(jnp.all(std >= 0)):
             raise ValueError(f"HeldGaussianNoise.std={std!r}: must be >= 0")
-        k = int(math.ceil(t_max / hold)) + 1
+        k = math.ceil(t_max / hold) + 1
+        if k * n > HELD_NOISE_MAX_VALUES:
+            raise ValueError(
+                f"HeldGaussianNoise.hold={hold!r}: t_max / hold = {t_max / hold:.3g} intervals of {n} channel(s) "
+                f"is a table of {k * n:.3g} values; at most {HELD_NOISE_MAX_VALUES:.0e} (raise hold or lower t_max)"
+            )
         self.table = std * jax.random.normal(key, (k, n), dtype=float)
         self.hold = float(hold)
 
@@ -277,6 +371,15 @@ class HeldGaussianNoise(AbstractDisturbance):
         # ticks that fall on an interval's edge (t = k hold up to rounding)
         idx = jnp.clip(jnp.floor(t * (1.0 / self.hold)).astype(jnp.int32), 0, self.table.shape[0] - 1)
         return self.table[idx]
+
+    def amplitude_bound(self) -> np.ndarray:
+        """The largest ``|value|`` of the drawn table per channel (every value the signal takes)."""
+        return np.max(np.abs(np.asarray(self.table, dtype=float)), axis=0)
+
+    def rate_bound(self) -> np.ndarray | None:
+        """0 for an all-zero table; ``None`` otherwise (the held values jump)."""
+        amp = self.amplitude_bound()
+        return np.zeros_like(amp) if np.all(amp == 0) else None
 
 
 class FunctionDisturbance(AbstractDisturbance):

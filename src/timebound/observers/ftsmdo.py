@@ -34,6 +34,7 @@ from __future__ import annotations
 from typing import Literal
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
@@ -212,11 +213,49 @@ class FTSMDO(AbstractObserver):
 
         return bounds.fixed_time_super_twisting_bound(float(self.phi1), float(self.phi2), float(self.eta), float(self.p), float(rate_bound), eps)
 
+    def _initial_hypotheses(self, x0s: np.ndarray, context: GuaranteeContext) -> list[Hypothesis]:
+        """The initial conditions under which auv2019 states (12) (catalogue entry 12):
+        ``sigma(0) = 0`` per run (``sigma = S0 + Z`` at the observer's initial state, from the
+        plant's initial state as measurement), and ``y(0) + D(0) = 0``: ``y(0) = 0`` from
+        :meth:`init`, and ``D(0) = g h_dz(v(0)) + d(0)`` of (8) is known to be 0 only for a
+        disturbance-free loop with an ideal actuator, no dead-zone slope (``m = 1``) and the
+        observer's model equal to the plant."""
+        from ..guarantee import actuator_is_ideal, model_is_exact
+
+        B = x0s.shape[0]
+        x = jnp.asarray(x0s)
+        states = jax.vmap(self.init)(x)
+        sigma0 = np.asarray(jax.vmap(self.aux.sigma)(states[:, 0], x))
+        S0 = np.asarray(jax.vmap(self.aux.S0_states)(x))
+        zero = np.abs(sigma0) <= 1e-12 * (1.0 + np.abs(S0))
+        sigma = Hypothesis.check(
+            "sigma(0) = 0", zero,
+            [f"sigma(0) = {v:.6g}" + ("" if ok else f" (initial = {self.aux.initial!r}; rule: sigma(0) = 0)") for v, ok in zip(sigma0, zero)], B,
+        )
+        y0 = np.asarray(states[:, 1])
+        reasons = []
+        if not context.disturbance_free:
+            reasons.append("the loop's disturbance is not known to be zero")
+        if not actuator_is_ideal(context.actuator):
+            reasons.append(f"the actuator ({type(context.actuator).__name__}) is not ideal, so g h_dz(v(0)) is not known")
+        if float(self.aux.model.m) != 1.0:
+            reasons.append(f"the dead-zone slope m = {float(self.aux.model.m):g} != 1 makes D depend on v(0)")
+        if not model_is_exact(self.aux.model.plant, context.plant):
+            reasons.append("the observer's model differs from the plant")
+        d_zero = not reasons
+        holds = d_zero & (y0 == 0)
+        detail = [
+            f"y(0) = {v:g}, " + ("D(0) = 0 (disturbance-free, ideal actuator, m = 1, exact model)" if d_zero else "D(0) = 0 not established: " + "; ".join(reasons))
+            for v in y0
+        ]
+        return [sigma, Hypothesis.check("y(0) + D(0) = 0", holds, detail, B)]
+
     def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
         """Seed 002 Lemma 3, eq. (12) (catalogue entry 12) for ``signal = "d_hat error"``: the
         estimate of the lumped disturbance ``D`` is exact after ``T1`` (:meth:`lemma3_bound`)
         with ``L = context.lumped_rate_bound`` (``L = 0`` for a disturbance-free loop). As
-        printed, valid only for ``sigma(0) = 0`` and ``y(0) + D(0) = 0`` (entry 12)."""
+        printed, valid only for ``sigma(0) = 0`` and ``y(0) + D(0) = 0`` (entry 12): both are
+        hypotheses, checked per run (:meth:`_initial_hypotheses`)."""
         name = "auv2019 Lemma 3, eq. (12) (entry 12)"
         B = int(np.shape(x0s)[0])
         if context.signal not in ("d_hat error", "sigma"):
@@ -234,14 +273,15 @@ class FTSMDO(AbstractObserver):
             "L >= sup |D'| known", L is not None,
             f"L = {L:g} bounds |D'|" if L is not None else "a bound L on |D'| of the lumped disturbance is not known for this loop", B,
         )
+        initial = self._initial_hypotheses(np.asarray(x0s, dtype=float), context)
         if L is None:
-            return Guarantee.evaluate(np.inf, [known], signal=context.signal, theorem=name, B=B)
+            return Guarantee.evaluate(np.inf, [known, *initial], signal=context.signal, theorem=name, B=B)
         res = self.lemma3_bound(L)
         gains = Hypothesis.check(
             "eta > L and phi1 > M h(phi1)", res.applicable, res.reason.removeprefix("not applicable, because "), B
         )
         return Guarantee.evaluate(
-            res.value, [known, gains], signal=context.signal, theorem=name,
+            res.value, [known, gains, *initial], signal=context.signal, theorem=name,
             statement=f"{name}: T1 = {res.value:.6g} s" if res.applicable else "", B=B,
         )
 

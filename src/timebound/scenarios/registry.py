@@ -375,7 +375,12 @@ def validation_error(exc: pydantic.ValidationError, model: type[pydantic.BaseMod
     shows :data:`NOT_GIVEN` (not the table it is missing from), an unknown key is named with
     the closest accepted key of ``model`` at that place, a wrong choice with the closest
     choice, and a long value is cut (:func:`shown_value`)."""
-    err = exc.errors()[0]
+    errors = exc.errors()
+    err = errors[0]
+    member = next((i for i, p in enumerate(err["loc"]) if isinstance(p, str) and _UNION_MEMBER.match(p)), None)
+    if member is not None:  # a union: the member that got furthest into the value says most
+        prefix = tuple(err["loc"][:member])
+        err = max((e for e in errors if tuple(e["loc"][:member]) == prefix), key=lambda e: len(e["loc"]))
     loc = tuple(err["loc"])
     field = shown_field(loc)
     kind, msg, value = err["type"], err["msg"], err.get("input")
@@ -393,7 +398,7 @@ def validation_error(exc: pydantic.ValidationError, model: type[pydantic.BaseMod
     return field, shown_value(value), msg
 
 
-_UNION_MEMBER = __import__("re").compile(r"^(float|int|str|bool|none|[a-z-]+\[.*\])$")
+_UNION_MEMBER = __import__("re").compile(r"^(float|int|str|bool|none|constrained-[a-z]+|[a-z-]+\[.*\])$")
 
 
 def shown_field(loc: tuple) -> str:

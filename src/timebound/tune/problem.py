@@ -317,14 +317,7 @@ class Problem:
 
     def _context(self, system, signal: str):
         cfg = self.config
-        ctx = context_for(system, cfg.t0, cfg.t1, self.spec.band, signal)
-        c = self.spec.context
-        changes = {}
-        if c.lumped_bound is not None:
-            changes["lumped_bound"] = np.asarray(c.lumped_bound, dtype=float)
-        if c.lumped_rate_bound is not None:
-            changes["lumped_rate_bound"] = np.asarray(c.lumped_rate_bound, dtype=float)
-        return dataclasses.replace(ctx, **changes) if changes else ctx
+        return context_for(system, cfg.t0, cfg.t1, self.spec.band, signal, declared=self.spec.context)
 
     def guarantee(self, system, block: str, signal: str, x0s) -> Guarantee:
         obj = guarantee_block(system, block)

@@ -34,7 +34,7 @@ from typing import Annotated, Any, Literal
 import pydantic
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from ..verify.spec import BoundSpec, DisturbanceSpec, InitialSpec
+from ..verify.spec import BoundSpec, ContextSpec, DisturbanceSpec, InitialSpec
 
 __all__ = [
     "TuneSpecError",
@@ -204,15 +204,6 @@ class Budget(_Strict):
     batch: int = Field(default=1, ge=1, le=1024)
     sampler: Literal["tpe", "nsga2", "random"] = "tpe"
     startup_trials: int = Field(default=10, ge=0)
-
-
-class ContextSpec(_Strict):
-    """What the blocks' guarantees may need that the loop does not carry: a bound on the
-    lumped disturbance an observer estimates (per channel) and on its rate (see
-    :class:`~timebound.guarantee.GuaranteeContext`)."""
-
-    lumped_bound: float | list[float] | None = None
-    lumped_rate_bound: float | list[float] | None = None
 
 
 class VerifyStep(_Strict):

@@ -43,44 +43,37 @@ def reference_is_constant(system, t0: float, t1: float, n: int = 65) -> bool:
 
 
 def disturbance_is_zero(system) -> bool:
-    """True for no disturbance, :class:`~timebound.signals.Zero`, or a sampled
-    :class:`BoundedMultiSine` whose amplitudes and offset are all zero."""
-    from ..signals import Zero
-    from .sampling import BoundedMultiSine
+    """True for no disturbance, or one whose closed-form amplitude bound
+    (:meth:`~timebound.signals.AbstractDisturbance.amplitude_bound`) is zero in every channel
+    (:class:`~timebound.signals.Zero`, a sampled :class:`BoundedMultiSine` of zero amplitudes)."""
+    bound = _channel_bound(system, "amplitude_bound")
+    return bound is not None and bool(np.all(bound == 0))
 
+
+def _channel_bound(system, which: str) -> np.ndarray | None:
     d = system.disturbance
-    if d is None or isinstance(d, Zero):
-        return True
-    if isinstance(d, BoundedMultiSine):
-        return bool(np.all(np.asarray(d.amplitudes) == 0) and np.all(np.asarray(d.offset) == 0))
-    return False
+    if d is None:
+        return np.zeros(1)
+    method = getattr(d, which, None)  # a disturbance that is not an AbstractDisturbance: unknown
+    b = method() if callable(method) else None
+    return None if b is None else np.asarray(b, dtype=float)
 
 
 def disturbance_norm_bound(system) -> float | None:
-    """A bound on ``sup_t ||w(t)||_2`` of the loop's exogenous disturbance: 0 for none, the
-    Euclidean norm of the per-channel amplitude bounds for a sampled
-    :class:`BoundedMultiSine`; ``None`` when unknown."""
-    from .sampling import BoundedMultiSine
-
-    if disturbance_is_zero(system):
-        return 0.0
-    d = system.disturbance
-    if isinstance(d, BoundedMultiSine):
-        return float(np.linalg.norm(d.amplitude_bound()))
-    return None
+    """A bound on ``sup_t ||w(t)||_2`` of the loop's exogenous disturbance: the Euclidean norm
+    of its blocks' per-channel bounds known in closed form (sinusoid, multisine, bias, sums,
+    windows, held noise: :meth:`~timebound.signals.AbstractDisturbance.amplitude_bound`);
+    0 for none; ``None`` when unknown."""
+    b = _channel_bound(system, "amplitude_bound")
+    return None if b is None else float(np.linalg.norm(b))
 
 
 def disturbance_rate_bound(system) -> float | None:
-    """A bound on ``sup_t ||w'(t)||_2``: 0 for none, the norm of the per-channel rate bounds of
-    a sampled :class:`BoundedMultiSine`; ``None`` when unknown."""
-    from .sampling import BoundedMultiSine
-
-    if disturbance_is_zero(system):
-        return 0.0
-    d = system.disturbance
-    if isinstance(d, BoundedMultiSine):
-        return float(np.linalg.norm(d.rate_bound()))
-    return None
+    """A bound on ``sup_t ||w'(t)||_2``: the norm of the blocks' per-channel rate bounds
+    (:meth:`~timebound.signals.AbstractDisturbance.rate_bound`); 0 for none; ``None`` when
+    unknown or unbounded (a window's or a held value's jump)."""
+    b = _channel_bound(system, "rate_bound")
+    return None if b is None else float(np.linalg.norm(b))
 
 
 def plant_over(plant, t0: float, t1: float):
@@ -99,10 +92,25 @@ def plant_over(plant, t0: float, t1: float):
     return plant
 
 
-def context_for(system, t0: float, t1: float, band: float, signal: str = "e") -> GuaranteeContext:
+def context_for(system, t0: float, t1: float, band: float, signal: str = "e", declared=None) -> GuaranteeContext:
     """The :class:`GuaranteeContext` of closed loop ``system`` over ``[t0, t1]`` for ``signal``
-    (its plant is the one acting over the horizon, :func:`plant_over`)."""
+    (its plant is the one acting over the horizon, :func:`plant_over`).
+
+    ``declared`` (a :class:`~timebound.verify.spec.ContextSpec`, the ``[context]`` table of a
+    study) supplies the bounds the loop does not give: its ``disturbance_bound`` and
+    ``disturbance_rate_bound`` are used where the disturbance blocks know none in closed
+    form (:func:`disturbance_norm_bound`, :func:`disturbance_rate_bound`), its lumped bounds
+    as they are."""
     setpoint = np.asarray(system.reference(jnp.asarray(float(t0)))) if reference_is_constant(system, t0, t1) else None
+    wbar, wrate = disturbance_norm_bound(system), disturbance_rate_bound(system)
+    lumped = lumped_rate = None
+    if declared is not None:
+        wbar = declared.disturbance_bound if wbar is None else wbar
+        wrate = declared.disturbance_rate_bound if wrate is None else wrate
+        if declared.lumped_bound is not None:
+            lumped = np.asarray(declared.lumped_bound, dtype=float)
+        if declared.lumped_rate_bound is not None:
+            lumped_rate = np.asarray(declared.lumped_rate_bound, dtype=float)
     return GuaranteeContext(
         signal=signal,
         t0=float(t0),
@@ -113,8 +121,10 @@ def context_for(system, t0: float, t1: float, band: float, signal: str = "e") ->
         observer=system.observer,
         setpoint=setpoint,
         reference0=np.asarray(system.reference.derivatives(jnp.asarray(float(t0)), 2)),
-        disturbance_bound=disturbance_norm_bound(system),
-        disturbance_rate_bound=disturbance_rate_bound(system),
+        disturbance_bound=wbar,
+        disturbance_rate_bound=wrate,
+        lumped_bound=lumped,
+        lumped_rate_bound=lumped_rate,
     )
 
 

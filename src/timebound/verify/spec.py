@@ -13,12 +13,12 @@ import hashlib
 import json
 import tomllib
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import pydantic
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-__all__ = ["InitialSpec", "DisturbanceSpec", "GainSpec", "BoundSpec", "VerifySpec", "load_verify_spec", "VerifySpecError"]
+__all__ = ["InitialSpec", "DisturbanceSpec", "GainSpec", "BoundSpec", "ContextSpec", "VerifySpec", "load_verify_spec", "VerifySpecError"]
 
 
 class VerifySpecError(ValueError):
@@ -153,6 +153,25 @@ class BoundSpec(_Strict):
         if self.kind == "constant" and self.value is None:
             raise ValueError("bound.value is required for kind = 'constant'")
         return self
+
+
+_Nonnegative = Annotated[float, Field(ge=0)]
+
+
+class ContextSpec(_Strict):
+    """What the blocks' guarantees may need that the loop does not say in closed form
+    (:class:`~timebound.guarantee.GuaranteeContext`): ``disturbance_bound`` and
+    ``disturbance_rate_bound`` bound ``sup_t ||w(t)||_2`` and ``sup_t ||w'(t)||_2`` of the
+    exogenous disturbance; ``lumped_bound`` and ``lumped_rate_bound`` (one value, or one per
+    channel) bound the lumped disturbance an observer estimates and its rate (``sup|varpi|``
+    of wang2024's FTDO, ``L >= sup|D'|`` of auv2019's Lemma 3). A bound the disturbance blocks
+    give in closed form (:meth:`~timebound.signals.AbstractDisturbance.amplitude_bound`) is
+    used instead of the declared one (:func:`~timebound.verify.providers.context_for`)."""
+
+    disturbance_bound: _Nonnegative | None = None
+    disturbance_rate_bound: _Nonnegative | None = None
+    lumped_bound: _Nonnegative | list[_Nonnegative] | None = None
+    lumped_rate_bound: _Nonnegative | list[_Nonnegative] | None = None
 
 
 class VerifySpec(_Strict):
