@@ -64,3 +64,25 @@ def test_tune_onto_a_full_disk_exits_3_naming_the_study_database(tmp_path):
     assert r.returncode == 3, (r.returncode, r.stderr[-3000:])
     assert f"error: I/O error on '{out / 'study.sqlite3'}': cannot write the study database" in r.stderr, r.stderr[-3000:]
     assert "Traceback" not in r.stderr
+
+
+EXPORT_SCRIPT = """
+import resource, signal, sys
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+resource.setrlimit(resource.RLIMIT_FSIZE, (int(sys.argv[2]), int(sys.argv[2])))
+from timebound.cli import main
+sys.exit(main(["export", "demo/computed_torque", "--out", sys.argv[1]]))
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="RLIMIT_FSIZE semantics checked on Linux")
+def test_export_onto_a_full_disk_leaves_no_half_written_file_and_names_it(tmp_path):
+    """The .h fits under the limit, the .c does not: exit 3 naming the .c, and none of the
+    three files (nor a temporary one) is left (issue 25)."""
+    out = tmp_path / "out"
+    src = str(Path(timebound.__file__).resolve().parents[1])
+    env = dict(os.environ, TIMEBOUND_JAX_CACHE="0", PYTHONPATH=os.pathsep.join([src, os.environ.get("PYTHONPATH", "")]))
+    r = subprocess.run([sys.executable, "-c", EXPORT_SCRIPT, str(out), "8000"], env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 3, (r.returncode, r.stderr[-3000:])
+    assert f"error: I/O error on '{out / 'demo_computed_torque.c'}': File too large" in r.stderr, r.stderr[-3000:]
+    assert list(out.iterdir()) == []

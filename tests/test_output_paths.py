@@ -139,3 +139,14 @@ def test_exit_codes_are_documented(capsys):
         assert "exit codes:" in out and "3  the output location cannot be written" in out
     readme = (Path(__file__).parents[1] / "README.md").read_text()
     assert "### Exit codes" in readme and "| 3 | the output location cannot be written" in readme
+
+
+def test_a_trailing_slash_names_a_folder_not_a_file(tmp_path, capsys):
+    """``--out newdir/`` wrote a NetCDF file named ``newdir`` (issue 25): refused, exit 3."""
+    from timebound.cli import main
+
+    target = str(tmp_path / "newdir") + "/"
+    assert main(["simulate", "demo/computed_torque", "--t1", "0.1", "--out", target]) == 3
+    err = capsys.readouterr().err
+    assert f"output {target!r}: names a folder (trailing '/')" in err
+    assert not (tmp_path / "newdir").exists()

@@ -247,3 +247,35 @@ def test_closed_form_reference_is_right():
     xd = -W * W * t * math.exp(-W * t)
     xdd = W**3 * t * math.exp(-W * t) - W * W * math.exp(-W * t)
     assert xdd == pytest.approx(-W * W * x - 2 * W * xd, rel=1e-12)
+
+
+def test_a_plugin_that_calls_sys_exit_is_a_plugin_error(user_dir, capsys):
+    """``sys.exit(3)`` at a plugin's import ended the process with exit 3 and no message
+    (issue 25); it is a :class:`PluginError`, exit 2 from the command line."""
+    tmp, name, type_name = user_dir
+    (tmp / "exiting_plugin.py").write_text("import sys\nsys.exit(3)\n")
+    with pytest.raises(PluginError, match=r"importing the plugin raised SystemExit: 3"):
+        load_plugin("exiting_plugin")
+    with pytest.raises(PluginError, match=r"importing the plugin file raised SystemExit: 3"):
+        load_plugin(str(tmp / "exiting_plugin.py"))
+    assert cli.main(["scenarios", "--plugin", "exiting_plugin"]) == 2
+    assert "SystemExit: 3" in capsys.readouterr().err
+
+
+def test_a_factory_returning_a_non_block_is_named(user_dir):
+    tmp, name, type_name = user_dir
+    (tmp / "nonblock_plugin.py").write_text(textwrap.dedent(f'''
+        import timebound
+
+        @timebound.scenarios.register_block("controller", "{type_name}_nonblock")
+        def not_a_block(kp: float) -> float:
+            return kp
+        '''))
+    load_plugin("nonblock_plugin")
+    text = _scenario_text(f"{type_name}_nonblock").replace(f"kp = {W * W}, kd = {2 * W}", "kp = 1.0")
+    (tmp / "nb.toml").write_text(text)
+    with pytest.raises(ScenarioError) as exc:
+        load_scenario(tmp / "nb.toml").build()
+    assert exc.value.field == "controller.type"
+    assert f"the factory of controller type '{type_name}_nonblock' returned a float, not an instance of AbstractController" in exc.value.rule
+    sys.modules.pop("nonblock_plugin", None)

@@ -105,3 +105,43 @@ def test_suggest_only_close_names():
     assert suggest("kpp", ["kp", "kd", "model"]) == " (did you mean 'kp'?)"
     assert suggest("zzz", ["kp", "kd", "model"]) == ""
     assert suggest(3, ["kp"]) == ""
+
+
+# ------------------------------------------------------------------ the mutated-file corpus (issue 25)
+NAN = float("nan")
+
+
+@pytest.mark.parametrize(
+    "change, field, words",
+    [
+        (lambda d: d["claims"][0]["checks"][0].update(paper_value=NAN), "claims.0.checks.0.paper_value", "finite number"),
+        (lambda d: d["claims"][0]["checks"][0]["tolerance"].update(hi=NAN), "claims.0.checks.0.tolerance.interval.hi", "not NaN"),
+        (lambda d: d["claims"][1]["checks"][0]["tolerance"].update(value=NAN), "claims.1.checks.0.tolerance.compare.value", "not NaN"),
+        (lambda d: d["claims"][1]["checks"][0]["tolerance"].update(factor=NAN), "claims.1.checks.0.tolerance.compare.factor", "finite number"),
+        (lambda d: d["cases"][0]["overrides"].update(id="other"), "cases.0", "a case's id is '<scenario id>.exact_model' and cannot be overridden"),
+        (lambda d: d["simulation"].update(dt=1e-300, Ts=1e10), "simulation.Ts", "Ts / dt = 1e+10 / 1e-300 overflows"),
+        (lambda d: d.update(disturbance={"type": "held_gaussian_noise", "params": {"seed": 0, "std": 0.1, "hold": 1e-9, "t_max": 1e9, "n": 2}}),
+         "disturbance.params.hold", "a table of 2e+18 values; at most 1e+07"),
+        (lambda d: d.update(plant={"type": "parameter_switch", "params": {"before": d["plant"], "after": d["plant"], "t_switch": NAN}}),
+         "plant.params.t_switch", "not NaN"),
+    ],
+)
+def test_corpus_defects_are_clear_errors(change, field, words):
+    err = _error(change)
+    assert err.field == field and words in err.rule, str(err)
+
+
+def test_compare_with_inf_stays_accepted():
+    """``value = inf`` is a claim that a metric is finite (gao2021, auv2019 use it): not refused with NaN."""
+    data = copy.deepcopy(BASE)
+    data["claims"][1]["checks"][0]["tolerance"].update(value=float("inf"))
+    parse_scenario(data)
+
+
+def test_held_noise_beyond_the_size_limit_exits_2_without_aborting(tmp_path, capsys):
+    text = DEMO.read_text() + '\n[disturbance]\ntype = "held_gaussian_noise"\nparams = { seed = 0, std = 0.1, hold = 1e-9, t_max = 1e9, n = 2 }\n'
+    path = tmp_path / "held.toml"
+    path.write_text(text)
+    assert main(["simulate", str(path), "--out", str(tmp_path / "run.nc")]) == 2
+    err = capsys.readouterr().err
+    assert "disturbance.params.hold = 1e-09" in err and "Traceback" not in err

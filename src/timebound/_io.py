@@ -173,9 +173,10 @@ def check_output_dir(path: str | Path) -> Path:
 def check_output_file(path: str | Path) -> Path:
     """Check that a file can be written at ``path`` (its folder exists or can be created and
     is writable, and ``path`` is not a folder); raise :class:`OutputPathError` otherwise."""
+    raw = os.fspath(path)  # before Path() drops a trailing separator ("newdir/" names a folder)
     path = Path(path).expanduser()
     if path.is_dir():
         raise OutputPathError(path, "is an existing folder; give a file path (e.g. run.nc)")
-    if str(path).endswith(os.sep) or path.name in ("", ".", ".."):
-        raise OutputPathError(path, "names a folder; give a file path (e.g. run.nc)")
+    if raw.endswith(os.sep) or (os.altsep and raw.endswith(os.altsep)) or path.name in ("", ".", ".."):
+        raise OutputPathError(raw, f"names a folder (trailing {os.sep!r}); give a file path (e.g. {str(path / 'run.nc')!r})")
     return _writable_below(path, path.absolute().parent)

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import re
 from pathlib import Path
 
@@ -116,11 +117,34 @@ def export(
     system = dynamic_floats(system)  # float gains are parameters, as in simulate (compiled in, or struct fields)
     system.check(x0 if x0 is not None else [0.0] * system.plant.n_states, cfg.t0)
     lib = generate(system, cfg, name=name, params=params, x0=x0, meta=dict(meta or {}, as_sampled=as_sampled))
-    out.mkdir(parents=True, exist_ok=True)
-    (out / f"{name}.h").write_text(lib.header)
-    (out / f"{name}.c").write_text(lib.source)
-    (out / f"{name}.json").write_text(json.dumps(lib.manifest, indent=1))
+    _write_all(out, {f"{name}.h": lib.header, f"{name}.c": lib.source, f"{name}.json": json.dumps(lib.manifest, indent=1)})
     return out
+
+
+def _write_all(out: Path, files: dict[str, str]) -> None:
+    """Write every file of ``files`` into ``out``, all or none: each goes to a temporary file
+    first and the set is renamed into place only once every one is written, so a full disk
+    leaves neither a half-written ``.c`` nor a ``.h`` of another export. A failed write is an
+    :class:`OSError` naming the file it was writing."""
+    from .._io import atomic_write
+
+    out.mkdir(parents=True, exist_ok=True)
+    staged: list[tuple[Path, Path]] = []
+    try:
+        for fname, text in files.items():
+            final = out / fname
+            tmp = out / f".{fname}.staged.tmp"
+            try:
+                atomic_write(tmp, lambda t, text=text: Path(t).write_text(text))
+            except OSError as exc:
+                raise OSError(exc.errno, exc.strerror or str(exc), str(final)) from None
+            staged.append((tmp, final))
+    except BaseException:
+        for tmp, _ in staged:
+            tmp.unlink(missing_ok=True)
+        raise
+    for tmp, final in staged:
+        os.replace(tmp, final)
 
 
 def export_scenario(

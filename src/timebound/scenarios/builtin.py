@@ -16,6 +16,8 @@ motor, PTNDO and predefined-time BLF law of the servo study (2025), and the Fran
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Callable
 from typing import Annotated, Literal
 
@@ -94,6 +96,8 @@ def _chain(order: int) -> IntegratorChain:
 
 def _switch(before: AbstractPlant, after: AbstractPlant, t_switch: Seconds) -> ParameterSwitch:
     """Plant ``before`` up to ``t_switch``, then ``after`` (e.g. a payload picked up)."""
+    if math.isnan(float(t_switch)):
+        raise ValueError(f"t_switch={t_switch!r}: must be a time in s (inf: never switches), not NaN")
     return ParameterSwitch(before, after, t_switch)
 
 

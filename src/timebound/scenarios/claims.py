@@ -26,7 +26,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
 
 Expect = Literal["hold", "violated", "not_reproducible", "finding"]
 Op = Literal["<", "<=", ">", ">="]
@@ -36,26 +36,38 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
+def _not_nan(v: float) -> float:
+    if v != v:
+        raise ValueError("must be a number, not NaN (a comparison with NaN never holds nor fails)")
+    return v
+
+
+#: a printed number, a tolerance or a factor: finite
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+#: an end of an interval or a constant compared with: a number or +-inf, never NaN
+NotNaN = Annotated[float, AfterValidator(_not_nan)]
+
+
 class Absolute(_Strict):
     """``|measured - paper_value| <= tol``."""
 
     type: Literal["absolute"]
-    tol: float = Field(ge=0)
+    tol: Finite = Field(ge=0)
 
 
 class Relative(_Strict):
     """``|measured - paper_value| <= rtol * |paper_value|``."""
 
     type: Literal["relative"]
-    rtol: float = Field(gt=0)
+    rtol: Finite = Field(gt=0)
 
 
 class Interval(_Strict):
     """``lo <= measured <= hi``; a missing end is unbounded."""
 
     type: Literal["interval"]
-    lo: float | None = None
-    hi: float | None = None
+    lo: NotNaN | None = None
+    hi: NotNaN | None = None
 
     @model_validator(mode="after")
     def _ends(self):
@@ -74,8 +86,8 @@ class Compare(_Strict):
     op: Op
     metric: str | None = Field(default=None, min_length=1)
     run: str | None = None
-    value: float | None = None
-    factor: float = 1.0
+    value: NotNaN | None = None
+    factor: Finite = 1.0
 
     @model_validator(mode="after")
     def _other(self):
@@ -96,7 +108,7 @@ class Check(_Strict):
     run: str = ""
     label: str = ""
     unit: str = ""
-    paper_value: float | list[float] | None = None
+    paper_value: Finite | list[Finite] | None = None
     tolerance: Tolerance | None = None
 
     @model_validator(mode="after")

@@ -206,7 +206,7 @@ def load_plugin(module: str, *, search: str | Path | None = None, where: str = "
         sys.modules[name] = mod
         try:
             spec.loader.exec_module(mod)
-        except Exception as exc:
+        except (Exception, SystemExit) as exc:  # a plugin that calls sys.exit() must not end the process silently
             del sys.modules[name]
             raise PluginError(where, module, f"importing the plugin file raised {type(exc).__name__}: {exc}") from exc
         return mod
@@ -218,7 +218,7 @@ def load_plugin(module: str, *, search: str | Path | None = None, where: str = "
         if exc.name is not None and (module == exc.name or module.startswith(exc.name + ".")):
             raise PluginError(where, module, f"no module named {exc.name!r} (searched {first}, then sys.path)") from None
         raise PluginError(where, module, f"importing the plugin raised ModuleNotFoundError: {exc}") from exc
-    except Exception as exc:
+    except (Exception, SystemExit) as exc:  # sys.exit() in a plugin: an error, not a silent exit
         raise PluginError(where, module, f"importing the plugin raised {type(exc).__name__}: {exc}") from exc
     finally:
         sys.path.remove(first)
@@ -257,7 +257,7 @@ def load_entry_points(*, force: bool = False) -> list[str]:
                 if not callable(obj):
                     raise TypeError(f"{obj!r} is neither a module nor a callable")
                 obj()
-        except Exception as exc:
+        except (Exception, SystemExit) as exc:
             raise PluginError(ENTRY_POINT_GROUP, ep.value, f"{what} failed: {type(exc).__name__}: {exc}") from exc
         names.append(ep.name)
     _entry_points_loaded = True
@@ -360,7 +360,7 @@ def build_block(kind: str, spec: dict, where: str) -> Any:
         raise ScenarioError(f"{where}.params.{field}", value, rule) from None
     kwargs = {k: getattr(validated, k) for k in model.model_fields}
     try:
-        return factory(**kwargs)
+        block = factory(**kwargs)
     except ScenarioError:
         raise
     except Exception as exc:  # a factory's own validation: report it as a config error
@@ -368,6 +368,24 @@ def build_block(kind: str, spec: dict, where: str) -> Any:
         if field is not None:
             raise ScenarioError(f"{where}.params.{field}", value, rule) from None
         raise ScenarioError(f"{where}.params", params, f"{type(exc).__name__}: {exc}") from None
+    base = _kind_base(kind)
+    if not isinstance(block, base):
+        raise ScenarioError(f"{where}.type", name, f"the factory of {kind} type {name!r} returned a {type(block).__name__}, "
+                                                   f"not an instance of {base.__name__} (a registered factory must return the block)")
+    return block
+
+
+def _kind_base(kind: str) -> type:
+    """The abstract class every block of ``kind`` derives from."""
+    from ..actuators import AbstractActuator
+    from ..controllers.base import AbstractController
+    from ..observers.base import AbstractObserver
+    from ..plants.base import AbstractPlant
+    from ..sensors import AbstractSensor
+    from ..signals import AbstractDisturbance, AbstractReference
+
+    return {"plant": AbstractPlant, "controller": AbstractController, "observer": AbstractObserver, "actuator": AbstractActuator,
+            "reference": AbstractReference, "disturbance": AbstractDisturbance, "sensor": AbstractSensor}[kind]
 
 
 def validation_error(exc: pydantic.ValidationError, model: type[pydantic.BaseModel] | None = None) -> tuple[str, Any, str]:
@@ -383,7 +401,7 @@ def validation_error(exc: pydantic.ValidationError, model: type[pydantic.BaseMod
         err = max((e for e in errors if tuple(e["loc"][:member]) == prefix), key=lambda e: len(e["loc"]))
     loc = tuple(err["loc"])
     field = shown_field(loc)
-    kind, msg, value = err["type"], err["msg"], err.get("input")
+    kind, msg, value = err["type"], err["msg"].removeprefix("Value error, "), err.get("input")
     if kind == "missing":
         return field, NOT_GIVEN, msg
     if kind == "extra_forbidden":

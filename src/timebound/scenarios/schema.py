@@ -17,7 +17,7 @@ from typing import Any, Literal
 
 import numpy as np
 import pydantic
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from ..sim.closed_loop import ClosedLoop, LoopShapeError
 from ..sim.config import SimConfig
@@ -77,6 +77,13 @@ class Case(_Strict):
     name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")
     description: str = ""
     overrides: dict[str, Any] = Field(default_factory=dict)
+
+    @model_validator(mode="after")
+    def _id_is_derived(self):
+        if "id" in self.overrides:
+            raise ValueError(f"overrides.id = {self.overrides['id']!r}: a case's id is '<scenario id>.{self.name}' and cannot be "
+                             "overridden (name the case instead)")
+        return self
 
 
 class Scenario(_Strict):

@@ -131,6 +131,8 @@ class SimConfig:
         if not tick > 0:
             _bad("Ts", self.Ts, "must be > 0")
         ratio = tick / dt
+        if not math.isfinite(ratio):
+            _bad("Ts", self.Ts, f"Ts / dt = {tick:g} / {dt:g} overflows: the tick would need infinitely many integration steps")
         if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
             _bad("Ts", self.Ts, f"must be an integer multiple of dt={dt}")
         if self.mode == "continuous" and round(ratio) != 1:
