@@ -53,6 +53,9 @@ nav:
   - Scenario files:
       - Schema: scenario-schema.md
       - Block types: blocks.md
+  - Campaigns and studies:
+      - Campaign schema: campaign-schema.md
+      - Study schema: study-schema.md
   - Papers:
       - Documents and citations: documents.md
       - gao2021: papers/gao2021.md

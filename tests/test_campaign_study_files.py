@@ -140,3 +140,26 @@ def test_tune_cli_exits_2_on_a_coerced_study_field(tmp_path, capsys):
     out = capsys.readouterr()
     assert rc == 2 and "budget.trials = '2': Input should be a valid integer" in out.out + out.err
     assert "Traceback" not in out.out + out.err
+
+
+def test_committed_campaign_and_study_pages_are_up_to_date(capsys):
+    """docs/campaign-schema.md and docs/study-schema.md are what tools/gen_schema_docs.py gives
+    from the specs now, and list every field of every table."""
+    import importlib.util
+
+    from timebound.tune.spec import Budget, GainRange, Objective, VerifyStep
+    from timebound.verify.spec import BoundSpec, ContextSpec, DisturbanceSpec, GainSpec, InitialSpec
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("gen_schema_docs", root / "tools" / "gen_schema_docs.py")
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    assert tool.main(["--check"]) == 0, capsys.readouterr().err
+    pages = {"campaign-schema.md": (VerifySpec, InitialSpec, DisturbanceSpec, GainSpec, BoundSpec),
+             "study-schema.md": (TuneSpec, GainRange, Objective, Budget, ContextSpec, VerifyStep, InitialSpec)}
+    for page, models in pages.items():
+        text = (root / "docs" / page).read_text()
+        for model in models:
+            section = text.split(f"## {model.__name__}\n", 1)[1].split("\n## ", 1)[0]
+            for field in model.model_fields:
+                assert f"| `{field}` |" in section, (page, model.__name__, field)

@@ -21,7 +21,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-NAV_PAGES = ["index.html", "scenario-schema/index.html", "blocks/index.html", "documents/index.html",
+NAV_PAGES = ["index.html", "scenario-schema/index.html", "blocks/index.html", "campaign-schema/index.html", "study-schema/index.html",
+             "documents/index.html",
              "settling-time-bounds/index.html", "api/index.html", "contributing/index.html"] + [f"papers/{p.stem}/index.html" for p in sorted((ROOT / "docs/papers").glob("*.md"))]
 
 
@@ -59,8 +60,12 @@ def test_strict_build_has_every_page_of_the_nav(site):
     # the API reference is rendered from the docstrings: the protocol methods and their sections
     api = (site / "api/index.html").read_text()
     for anchor in ("timebound.sim.simulate.simulate_batch", "timebound.controllers.base.AbstractController.control",
-                   "timebound.observers.base.AbstractObserver.estimate", "timebound.scenarios.registry.register_block"):
+                   "timebound.observers.base.AbstractObserver.estimate", "timebound.scenarios.registry.register_block",
+                   "timebound.guarantee.Guarantee", "timebound.verify.runner.run_verify", "timebound.verify.falsify.run_falsify",
+                   "timebound.tune.study.run_tune", "timebound.export.export_scenario", "timebound.verify.spec.VerifySpec"):
         assert f'id="{anchor}"' in api, anchor
+    assert "disturbance_rate_bound" in (site / "study-schema/index.html").read_text()
+    assert "explain_max" in (site / "campaign-schema/index.html").read_text()
     assert ":func:<code>" not in api and ":class:<code>" not in api
 
 

@@ -1,14 +1,16 @@
 #!/usr/bin/env python3
-"""Write the scenario reference pages from the code: ``docs/scenario-schema.md`` (the file's
-tables, from the pydantic models of ``timebound.scenarios.schema``) and ``docs/blocks.md``
-(every built-in block type, from the factories of ``timebound.scenarios.builtin``).
+"""Write the file-format reference pages from the code: ``docs/scenario-schema.md`` (the file's
+tables, from the pydantic models of ``timebound.scenarios.schema``), ``docs/blocks.md``
+(every built-in block type, from the factories of ``timebound.scenarios.builtin``),
+``docs/campaign-schema.md`` (verify campaigns, ``timebound.verify.spec``) and
+``docs/study-schema.md`` (tuning studies, ``timebound.tune.spec``).
 
 Usage::
 
     python tools/gen_schema_docs.py [--check]
 
 ``--check`` writes nothing and exits with status 1 when a committed page differs from what
-the code gives (tests/test_blocks_catalogue.py runs it); without it, the pages are rewritten.
+the code gives (tests/test_blocks_catalogue.py and tests/test_campaign_study_files.py run it); without it, the pages are rewritten.
 """
 
 from __future__ import annotations
@@ -23,8 +25,12 @@ ROOT = Path(__file__).resolve().parents[1]
 def pages() -> dict[Path, str]:
     """Each generated page's path and its text, as the code gives them now."""
     from timebound.scenarios.catalogue import blocks_markdown, schema_markdown
+    from timebound.tune.spec import schema_markdown as study_markdown
+    from timebound.verify.spec import schema_markdown as campaign_markdown
 
-    return {ROOT / "docs" / "scenario-schema.md": schema_markdown(), ROOT / "docs" / "blocks.md": blocks_markdown()}
+    docs = ROOT / "docs"
+    return {docs / "scenario-schema.md": schema_markdown(), docs / "blocks.md": blocks_markdown(),
+            docs / "campaign-schema.md": campaign_markdown(), docs / "study-schema.md": study_markdown()}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -48,6 +48,7 @@ __all__ = [
     "METRICS",
     "load_tune_spec",
     "parse_tune_spec",
+    "schema_markdown",
 ]
 
 #: measured metrics (worst run of a trial's batch; per run the sum or max over channels)
@@ -192,6 +193,7 @@ Constraint = Annotated[
     Field(discriminator="kind"),
 ]
 CONSTRAINT_KINDS = ("hypothesis", "hypotheses", "bound", "settling_within_bound", "metric", "actuator")
+_CONSTRAINT_MODELS = (HypothesisConstraint, HypothesesConstraint, BoundConstraint, SettlingWithinBound, MetricConstraint, ActuatorConstraint)
 
 
 class Budget(_Strict):
@@ -346,3 +348,32 @@ def load_tune_spec(path) -> TuneSpec:
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise TuneSpecError("spec", str(p), f"invalid TOML: {exc}") from None
     return parse_tune_spec(data, str(p), base_dir=p.resolve().parent, strict=True)
+
+
+def schema_markdown() -> str:
+    """The study-file reference page (``docs/study-schema.md``), from the models above."""
+    from ..scenarios.catalogue import model_tables_markdown
+
+    intro = (
+        "A tuning study is one TOML file, run by `timebound tune STUDY.toml` (resumable: its `--out` folder holds "
+        "the Optuna study, bound to this study's spec, seed, scenario and code version). Its top-level keys are "
+        "the fields of `TuneSpec`, with `[[gains]]`, `[[objectives]]`, `[[constraints]]` entries and the "
+        "`[initial]`, `[context]`, `[budget]`, `[verify]` tables below. A constraint's `kind` selects its table; "
+        "the metrics are `settling`, `u_peak`, `iae`, `energy`, `chattering`, `final_error` and `bound`.\n\n"
+        "The file is read strictly, as scenario files are: unknown keys are errors that list the accepted ones; "
+        "no value is coerced (`trials = \"2\"`, `log = \"yes\"` are errors; an integer is accepted where a "
+        "number is expected); every number must be finite. An error names the field, the value and the rule, "
+        "and the command exits 2 with nothing computed."
+    )
+    tables = [
+        ("TuneSpec", TuneSpec, "the top level of the file"),
+        ("GainRange", GainRange, "each `[[gains]]`"),
+        ("Objective", Objective, "each `[[objectives]]`"),
+        *[(m.__name__, m, f"a `[[constraints]]` entry with `kind = \"{k}\"`") for k, m in zip(CONSTRAINT_KINDS, _CONSTRAINT_MODELS)],
+        ("Budget", Budget, "`[budget]`"),
+        ("ContextSpec", ContextSpec, "`[context]`: bounds the blocks' guarantees may need"),
+        ("VerifyStep", VerifyStep, "`[verify]`: the campaign run on the chosen gains"),
+        ("InitialSpec", InitialSpec, "`[initial]` (and `[verify.initial]`): the initial states of a trial's batch"),
+        ("DisturbanceSpec", DisturbanceSpec, "`[verify.disturbance]`"),
+    ]
+    return model_tables_markdown("Study file schema", "timebound.tune.spec", intro, tables)

@@ -18,7 +18,8 @@ from typing import Annotated, Any, Literal
 import pydantic
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-__all__ = ["InitialSpec", "DisturbanceSpec", "GainSpec", "BoundSpec", "ContextSpec", "VerifySpec", "load_verify_spec", "VerifySpecError"]
+__all__ = ["InitialSpec", "DisturbanceSpec", "GainSpec", "BoundSpec", "ContextSpec", "VerifySpec", "load_verify_spec", "VerifySpecError",
+           "schema_markdown"]
 
 
 class VerifySpecError(ValueError):
@@ -256,3 +257,28 @@ def load_verify_spec(path: str | Path) -> VerifySpec:
     except tomllib.TOMLDecodeError as exc:
         raise VerifySpecError("<file>", str(p), f"invalid TOML: {exc}") from None
     return parse_verify_spec(data, str(p), strict=True)
+
+
+def schema_markdown() -> str:
+    """The campaign-file reference page (``docs/campaign-schema.md``), from the models above."""
+    from ..scenarios.catalogue import model_tables_markdown
+
+    intro = (
+        "A verify campaign is one TOML file: `timebound verify CAMPAIGN.toml` runs it, `timebound falsify "
+        "CAMPAIGN.toml` searches it for a counterexample (a `.toml` file with both `runs` and `scenario` at the top "
+        "level is read as a campaign, any other as a scenario). Its top-level keys are the fields of `VerifySpec`, "
+        "with the `[initial]`, `[disturbance]` and `[bound]` tables and `[[gains]]` entries below; the campaign "
+        "and its seed fix every run bit for bit.\n\n"
+        "The file is read strictly, as scenario files are: unknown keys are errors that list the accepted ones; "
+        "no value is coerced (`runs = \"16\"`, `runs = true` and `log = \"yes\"` are errors; an integer is "
+        "accepted where a number is expected); every number must be finite (`nan`, `inf` are refused). An error "
+        "names the field, the value and the rule, and the command exits 2 with nothing computed."
+    )
+    tables = [
+        ("VerifySpec", VerifySpec, "the top level of the file"),
+        ("InitialSpec", InitialSpec, "`[initial]`: the initial conditions sampled per run"),
+        ("DisturbanceSpec", DisturbanceSpec, "`[disturbance]`: the disturbance sampled per run"),
+        ("GainSpec", GainSpec, "each `[[gains]]`: a gain multiplied by a sampled factor"),
+        ("BoundSpec", BoundSpec, "`[bound]`: the bound each run is checked against"),
+    ]
+    return model_tables_markdown("Campaign file schema", "timebound.verify.spec", intro, tables)
