@@ -309,3 +309,61 @@ def test_a_damaged_study_database_is_a_clear_error(problem, study, tmp_path, kee
     (tmp_path / STUDY_FILE).write_bytes(data)
     with pytest.raises(TuneError, match=r"study.sqlite3 cannot be read as a study database .*--fresh"):
         run_tune(problem.spec, tmp_path, problem=problem)
+
+
+def test_tuned_scenario_names_its_plugins_by_absolute_path(tmp_path, monkeypatch):
+    """A study on a scenario file whose ``plugins = ["my_blocks"]`` sits beside it: the tuned
+    file, written into another folder, names the plugin file's absolute path and loads from
+    anywhere (issue 25: it kept ``"my_blocks"``, which cannot be found from there)."""
+    import sys
+    import textwrap
+
+    from timebound.scenarios import load_scenario
+
+    src = tmp_path / "src"
+    src.mkdir()
+    mod = f"tb_tune_plugin_{tmp_path.name.replace('-', '_')}"
+    (src / f"{mod}.py").write_text(textwrap.dedent(f'''
+        import timebound
+
+        class GainPD(timebound.AbstractController):
+            kp: float
+            kd: float
+
+            def control(self, t, s, y, ref, d_hat):
+                return -self.kp * (y[:1] - ref[0]) - self.kd * y[1:2]
+
+        @timebound.scenarios.register_block("controller", "{mod}_pd")
+        def gain_pd(kp: float, kd: float) -> GainPD:
+            """A user's PD."""
+            return GainPD(kp, kd)
+        '''))
+    (src / "plant.toml").write_text(textwrap.dedent(f'''
+        plugins = ["{mod}"]
+        id = "user_pd"
+        title = "A user's PD on a double integrator"
+        initial_state = [1.0, 0.0]
+        [plant]
+        type = "integrator_chain"
+        params = {{ order = 2 }}
+        [controller]
+        type = "{mod}_pd"
+        params = {{ kp = 9.0, kd = 6.0 }}
+        [reference]
+        type = "constant"
+        params = {{ value = 0.0 }}
+        [simulation]
+        t1 = 0.5
+        dt = 1e-2
+        '''))
+    spec = parse_tune_spec({"name": "plugin-study", "scenario": str(src / "plant.toml"), "runs": 1, "backend": "xla",
+                            "gains": [{"path": "controller.params.kp", "low": 4.0, "high": 16.0}],
+                            "objectives": [{"metric": "u_peak"}], "budget": {"trials": 1, "startup_trials": 1}})
+    out = tmp_path / "elsewhere" / "study"
+    res = run_tune(spec, out, verify=False)
+    tuned = res.files["scenario"]
+    assert load_scenario(tuned).plugins == [str((src / f"{mod}.py").resolve())]
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    system, _, _ = load_scenario(tuned).build()
+    assert float(system.controller.kp) == pytest.approx(res.chosen_gains["controller.params.kp"])
+    sys.modules.pop(mod, None)

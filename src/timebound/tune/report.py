@@ -16,6 +16,20 @@ from .toml_out import dumps
 __all__ = ["close_the_loop", "write_tuned_scenario", "pareto_figure", "infeasible_message"]
 
 
+def _plugins_from(scenario: str, plugins: list[str]) -> list[str]:
+    """The ``plugins`` of a scenario file as the tuned file (written elsewhere) must name them:
+    a plugin file or module found beside the original scenario file becomes its absolute
+    path; an installed module's name stays."""
+    if not scenario.endswith(".toml"):
+        return list(plugins)
+    where = Path(scenario).resolve().parent
+    out = []
+    for p in plugins:
+        cand = where / (p if p.endswith(".py") else f"{p.replace('.', '/')}.py")
+        out.append(str(cand.resolve()) if not Path(p).is_absolute() and cand.is_file() else p)
+    return out
+
+
 def write_tuned_scenario(problem, params: dict[str, float], path: Path, *, study: str, trial: int) -> Path:
     """The problem's scenario (case and overrides applied) with ``params`` as a TOML file
     that ``load_scenario`` reads back to the same loop (checked)."""
@@ -32,6 +46,8 @@ def write_tuned_scenario(problem, params: dict[str, float], path: Path, *, study
         {"item": path_, "tag": "DEVIATION", "value": value, "note": f"chosen by timebound tune, study {study!r}, trial {trial}"}
         for path_, value in problem.overrides_for(params).items()
     ]
+    if data.get("plugins"):
+        data["plugins"] = _plugins_from(problem.spec.scenario, data["plugins"])
     data = {k: v for k, v in data.items() if v is not None and v != "" and v != [] and k not in ("cases", "claims", "paper_title")}
     text = dumps(data)
     write_text_atomic(path, text)
