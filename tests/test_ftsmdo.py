@@ -164,3 +164,24 @@ def test_y0_plus_D0_is_established_only_for_a_known_zero_lumped_disturbance(chan
     g = loop.observer.settling_guarantee(np.array([[1.0, 0.0, 0.0]]), context_for(loop, 0.0, 5.0, 1e-3, "d_hat error"))
     h = next(h for h in g.hypotheses if h.name == "y(0) + D(0) = 0")
     assert not h.holds[0] and words in h.detail[0] and not g.applicable[0]
+
+
+def test_verify_derives_L_from_a_scenario_sinusoid_on_an_integrator_chain():
+    """On the integrator chain with the exact model, an ideal actuator and m = 1 the lumped
+    disturbance is w itself, so L = sup|w'| = a omega of the loop's sinusoid (0.5 x 2 = 1):
+    (12) is evaluated at L = 1, and fails once a omega >= eta = 6."""
+    from timebound.verify.providers import context_for
+
+    x0 = np.array([[1.0, 0.0, 0.0]])
+    loop = _lemma3_loop("sigma_zero", disturbance=SinusoidalDisturbance(0.5, 2.0))
+    g = loop.observer.settling_guarantee(x0, context_for(loop, 0.0, 5.0, 1e-3, "d_hat error"))
+    known = next(h for h in g.hypotheses if h.name == "L >= sup |D'| known")
+    assert known.holds[0] and "L = 1 bounds |D'| (D = w" in known.detail[0]
+    assert g.value[0] == pytest.approx(bounds.fixed_time_super_twisting_bound(9.456, 8, 6, 1.5, 1.0).value, rel=1e-15)
+    fast = _lemma3_loop("sigma_zero", disturbance=SinusoidalDisturbance(0.5, 13.0))  # L = 6.5 > eta = 6
+    g = fast.observer.settling_guarantee(x0, context_for(fast, 0.0, 5.0, 1e-3, "d_hat error"))
+    gains = next(h for h in g.hypotheses if h.name == "eta > L and phi1 > M h(phi1)")
+    assert not gains.holds[0] and np.isinf(g.bound[0])
+    dz = _lemma3_loop("sigma_zero", disturbance=SinusoidalDisturbance(0.5, 2.0), actuator=DeadZone(1.0, 0.1, -0.1))
+    g = dz.observer.settling_guarantee(x0, context_for(dz, 0.0, 5.0, 1e-3, "d_hat error"))
+    assert g.failed(0).name == "L >= sup |D'| known"  # behind a dead-zone D is not w: no L

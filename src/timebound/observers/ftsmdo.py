@@ -213,6 +213,16 @@ class FTSMDO(AbstractObserver):
 
         return bounds.fixed_time_super_twisting_bound(float(self.phi1), float(self.phi2), float(self.eta), float(self.p), float(rate_bound), eps)
 
+    def _lumped_is_w(self, context: GuaranteeContext) -> bool:
+        """True when the lumped disturbance ``D`` of (8) is the exogenous ``w`` itself: the plant
+        is an :class:`~timebound.plants.IntegratorChain` (``x_n' = g u + f + w``), the
+        observer's model is that plant, the actuator is ideal and ``m = 1`` (no dead-zone term)."""
+        from ..guarantee import actuator_is_ideal, model_is_exact
+        from ..plants import IntegratorChain
+
+        return (isinstance(context.plant, IntegratorChain) and model_is_exact(self.aux.model.plant, context.plant)
+                and actuator_is_ideal(context.actuator) and float(self.aux.model.m) == 1.0)
+
     def _initial_hypotheses(self, x0s: np.ndarray, context: GuaranteeContext) -> list[Hypothesis]:
         """The initial conditions under which auv2019 states (12) (catalogue entry 12):
         ``sigma(0) = 0`` per run (``sigma = S0 + Z`` at the observer's initial state, from the
@@ -263,15 +273,18 @@ class FTSMDO(AbstractObserver):
                 B, f"{name} bounds the estimation error ('d_hat error', or its recorded 'sigma'), not {context.signal!r}", signal=context.signal, theorem=name,
                 name="signal d_hat error",
             )
+        source = ""
         if context.lumped_rate_bound is not None:
             L = float(np.max(np.asarray(context.lumped_rate_bound, dtype=float)))
         elif context.disturbance_free:
             L = 0.0
+        elif context.disturbance_rate_bound is not None and self._lumped_is_w(context):
+            L, source = float(context.disturbance_rate_bound), " (D = w: an integrator chain with the exact model, an ideal actuator and m = 1; L = sup|w'|)"
         else:
             L = None
         known = Hypothesis.check(
             "L >= sup |D'| known", L is not None,
-            f"L = {L:g} bounds |D'|" if L is not None else "a bound L on |D'| of the lumped disturbance is not known for this loop", B,
+            f"L = {L:g} bounds |D'|{source}" if L is not None else "a bound L on |D'| of the lumped disturbance is not known for this loop", B,
         )
         initial = self._initial_hypotheses(np.asarray(x0s, dtype=float), context)
         if L is None:
