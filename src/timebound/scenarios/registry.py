@@ -206,7 +206,7 @@ def load_plugin(module: str, *, search: str | Path | None = None, where: str = "
         sys.modules[name] = mod
         try:
             spec.loader.exec_module(mod)
-        except Exception as exc:
+        except (Exception, SystemExit) as exc:  # a plugin that calls sys.exit() must not end the process silently
             del sys.modules[name]
             raise PluginError(where, module, f"importing the plugin file raised {type(exc).__name__}: {exc}") from exc
         return mod
@@ -218,7 +218,7 @@ def load_plugin(module: str, *, search: str | Path | None = None, where: str = "
         if exc.name is not None and (module == exc.name or module.startswith(exc.name + ".")):
             raise PluginError(where, module, f"no module named {exc.name!r} (searched {first}, then sys.path)") from None
         raise PluginError(where, module, f"importing the plugin raised ModuleNotFoundError: {exc}") from exc
-    except Exception as exc:
+    except (Exception, SystemExit) as exc:  # sys.exit() in a plugin: an error, not a silent exit
         raise PluginError(where, module, f"importing the plugin raised {type(exc).__name__}: {exc}") from exc
     finally:
         sys.path.remove(first)
@@ -257,7 +257,7 @@ def load_entry_points(*, force: bool = False) -> list[str]:
                 if not callable(obj):
                     raise TypeError(f"{obj!r} is neither a module nor a callable")
                 obj()
-        except Exception as exc:
+        except (Exception, SystemExit) as exc:
             raise PluginError(ENTRY_POINT_GROUP, ep.value, f"{what} failed: {type(exc).__name__}: {exc}") from exc
         names.append(ep.name)
     _entry_points_loaded = True
@@ -360,7 +360,7 @@ def build_block(kind: str, spec: dict, where: str) -> Any:
         raise ScenarioError(f"{where}.params.{field}", value, rule) from None
     kwargs = {k: getattr(validated, k) for k in model.model_fields}
     try:
-        return factory(**kwargs)
+        block = factory(**kwargs)
     except ScenarioError:
         raise
     except Exception as exc:  # a factory's own validation: report it as a config error
@@ -368,6 +368,24 @@ def build_block(kind: str, spec: dict, where: str) -> Any:
         if field is not None:
             raise ScenarioError(f"{where}.params.{field}", value, rule) from None
         raise ScenarioError(f"{where}.params", params, f"{type(exc).__name__}: {exc}") from None
+    base = _kind_base(kind)
+    if not isinstance(block, base):
+        raise ScenarioError(f"{where}.type", name, f"the factory of {kind} type {name!r} returned a {type(block).__name__}, "
+                                                   f"not an instance of {base.__name__} (a registered factory must return the block)")
+    return block
+
+
+def _kind_base(kind: str) -> type:
+    """The abstract class every block of ``kind`` derives from."""
+    from ..actuators import AbstractActuator
+    from ..controllers.base import AbstractController
+    from ..observers.base import AbstractObserver
+    from ..plants.base import AbstractPlant
+    from ..sensors import AbstractSensor
+    from ..signals import AbstractDisturbance, AbstractReference
+
+    return {"plant": AbstractPlant, "controller": AbstractController, "observer": AbstractObserver, "actuator": AbstractActuator,
+            "reference": AbstractReference, "disturbance": AbstractDisturbance, "sensor": AbstractSensor}[kind]
 
 
 def validation_error(exc: pydantic.ValidationError, model: type[pydantic.BaseModel] | None = None) -> tuple[str, Any, str]:
@@ -375,15 +393,20 @@ def validation_error(exc: pydantic.ValidationError, model: type[pydantic.BaseMod
     shows :data:`NOT_GIVEN` (not the table it is missing from), an unknown key is named with
     the closest accepted key of ``model`` at that place, a wrong choice with the closest
     choice, and a long value is cut (:func:`shown_value`)."""
-    err = exc.errors()[0]
+    errors = exc.errors()
+    err = errors[0]
+    member = next((i for i, p in enumerate(err["loc"]) if isinstance(p, str) and _UNION_MEMBER.match(p)), None)
+    if member is not None:  # a union: the member that got furthest into the value says most
+        prefix = tuple(err["loc"][:member])
+        err = max((e for e in errors if tuple(e["loc"][:member]) == prefix), key=lambda e: len(e["loc"]))
     loc = tuple(err["loc"])
-    field = ".".join(str(p) for p in loc) or "<root>"
-    kind, msg, value = err["type"], err["msg"], err.get("input")
+    field = shown_field(loc)
+    kind, msg, value = err["type"], err["msg"].removeprefix("Value error, "), err.get("input")
     if kind == "missing":
         return field, NOT_GIVEN, msg
     if kind == "extra_forbidden":
         names = _model_fields_at(model, loc[:-1]) if model is not None else []
-        allowed = f"; allowed: {', '.join(names)}" if names and len(names) <= 12 else ""
+        allowed = f"; allowed: {', '.join(names)}" if names else ""
         return field, shown_value(value), f"unknown key{suggest(loc[-1], names)}{allowed}"
     if kind == "literal_error" and isinstance(value, str):
         import re
@@ -391,6 +414,16 @@ def validation_error(exc: pydantic.ValidationError, model: type[pydantic.BaseMod
         choices = re.findall(r"'([^']*)'", str((err.get("ctx") or {}).get("expected", "")))
         return field, value, f"{msg}{suggest(value, choices)}"
     return field, shown_value(value), msg
+
+
+_UNION_MEMBER = __import__("re").compile(r"^(float|int|str|bool|none|constrained-[a-z]+|[a-z-]+\[.*\])$")
+
+
+def shown_field(loc: tuple) -> str:
+    """The dotted field name of a pydantic error location, without the union members pydantic
+    names in it (``disturbance.amplitude.float`` -> ``disturbance.amplitude``)."""
+    parts = [str(p) for p in loc if not (isinstance(p, str) and _UNION_MEMBER.match(p))]
+    return ".".join(parts) or "<root>"
 
 
 def _model_fields_at(model: Any, loc: tuple) -> list[str]:

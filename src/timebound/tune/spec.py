@@ -34,7 +34,7 @@ from typing import Annotated, Any, Literal
 import pydantic
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from ..verify.spec import BoundSpec, DisturbanceSpec, InitialSpec
+from ..verify.spec import BoundSpec, ContextSpec, DisturbanceSpec, InitialSpec
 
 __all__ = [
     "TuneSpecError",
@@ -48,6 +48,7 @@ __all__ = [
     "METRICS",
     "load_tune_spec",
     "parse_tune_spec",
+    "schema_markdown",
 ]
 
 #: measured metrics (worst run of a trial's batch; per run the sum or max over channels)
@@ -71,7 +72,9 @@ class TuneSpecError(ValueError):
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # no NaN or +-inf in any float field; a study file is also validated without coercion
+    # (:func:`load_tune_spec`)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 _PATH = r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)+$"
@@ -190,6 +193,7 @@ Constraint = Annotated[
     Field(discriminator="kind"),
 ]
 CONSTRAINT_KINDS = ("hypothesis", "hypotheses", "bound", "settling_within_bound", "metric", "actuator")
+_CONSTRAINT_MODELS = (HypothesisConstraint, HypothesesConstraint, BoundConstraint, SettlingWithinBound, MetricConstraint, ActuatorConstraint)
 
 
 class Budget(_Strict):
@@ -202,15 +206,6 @@ class Budget(_Strict):
     batch: int = Field(default=1, ge=1, le=1024)
     sampler: Literal["tpe", "nsga2", "random"] = "tpe"
     startup_trials: int = Field(default=10, ge=0)
-
-
-class ContextSpec(_Strict):
-    """What the blocks' guarantees may need that the loop does not carry: a bound on the
-    lumped disturbance an observer estimates (per channel) and on its rate (see
-    :class:`~timebound.guarantee.GuaranteeContext`)."""
-
-    lumped_bound: float | list[float] | None = None
-    lumped_rate_bound: float | list[float] | None = None
 
 
 class VerifyStep(_Strict):
@@ -303,14 +298,17 @@ def _first_error(exc: pydantic.ValidationError) -> TuneSpecError:
         field = ".".join(loc[:2]) + ".kind"
         return TuneSpecError(field, err.get("input", {}).get("kind") if isinstance(err.get("input"), dict) else err.get("input"),
                              f"unknown constraint kind; known: {list(CONSTRAINT_KINDS)}")
+    from ..scenarios.registry import shown_field, validation_error
+
+    if err["type"] != "value_error":
+        field, value, rule = validation_error(exc, TuneSpec)
+        if len(loc) > 2 and loc[0] == "constraints" and loc[2] in CONSTRAINT_KINDS:  # the union's tag, not a field
+            field = ".".join([*loc[:2], *loc[3:]])
+        return TuneSpecError(field, value, rule)
     msg = err["msg"].removeprefix("Value error, ")
-    if err["type"] == "extra_forbidden":
-        msg = "unknown key"
-    field = ".".join(loc) if loc else "<spec>"
+    field = shown_field(tuple(err["loc"])) if loc else "<spec>"
     value = err.get("input")
-    if err["type"] == "value_error":
-        return TuneSpecError(field, value if not isinstance(value, dict) else "...", msg) if loc else _ValueOnly(msg)
-    return TuneSpecError(field, value, msg)
+    return TuneSpecError(field, value if not isinstance(value, dict) else "...", msg) if loc else _ValueOnly(msg)
 
 
 class _ValueOnly(TuneSpecError):
@@ -321,9 +319,11 @@ class _ValueOnly(TuneSpecError):
         self.field, self.value, self.rule = "<spec>", None, msg
 
 
-def parse_tune_spec(data: Any, source: str = "<data>", *, base_dir: Path | None = None) -> TuneSpec:
+def parse_tune_spec(data: Any, source: str = "<data>", *, base_dir: Path | None = None, strict: bool = False) -> TuneSpec:
     """Validate a mapping as a :class:`TuneSpec`; raises :class:`TuneSpecError` only. A
-    relative scenario path ending in ``.toml`` is taken relative to ``base_dir``."""
+    relative scenario path ending in ``.toml`` is taken relative to ``base_dir``.
+    ``strict=True`` (a file's content) accepts no coercion (``"2"`` is not an integer,
+    ``"yes"`` not a boolean; an integer is accepted where a float is expected)."""
     if not isinstance(data, dict):
         raise TuneSpecError(source, type(data).__name__, "a tuning study must be a table")
     data = dict(data)
@@ -331,7 +331,7 @@ def parse_tune_spec(data: Any, source: str = "<data>", *, base_dir: Path | None 
     if base_dir is not None and isinstance(scen, str) and scen.endswith(".toml") and not Path(scen).is_absolute():
         data["scenario"] = str((base_dir / scen).resolve())
     try:
-        return TuneSpec.model_validate(data)
+        return TuneSpec.model_validate(data, strict=strict)
     except pydantic.ValidationError as exc:
         raise _first_error(exc) from None
 
@@ -347,4 +347,33 @@ def load_tune_spec(path) -> TuneSpec:
         data = tomllib.loads(raw.decode("utf-8-sig"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise TuneSpecError("spec", str(p), f"invalid TOML: {exc}") from None
-    return parse_tune_spec(data, str(p), base_dir=p.resolve().parent)
+    return parse_tune_spec(data, str(p), base_dir=p.resolve().parent, strict=True)
+
+
+def schema_markdown() -> str:
+    """The study-file reference page (``docs/study-schema.md``), from the models above."""
+    from ..scenarios.catalogue import model_tables_markdown
+
+    intro = (
+        "A tuning study is one TOML file, run by `timebound tune STUDY.toml` (resumable: its `--out` folder holds "
+        "the Optuna study, bound to this study's spec, seed, scenario and code version). Its top-level keys are "
+        "the fields of `TuneSpec`, with `[[gains]]`, `[[objectives]]`, `[[constraints]]` entries and the "
+        "`[initial]`, `[context]`, `[budget]`, `[verify]` tables below. A constraint's `kind` selects its table; "
+        "the metrics are `settling`, `u_peak`, `iae`, `energy`, `chattering`, `final_error` and `bound`.\n\n"
+        "The file is read strictly, as scenario files are: unknown keys are errors that list the accepted ones; "
+        "no value is coerced (`trials = \"2\"`, `log = \"yes\"` are errors; an integer is accepted where a "
+        "number is expected); every number must be finite. An error names the field, the value and the rule, "
+        "and the command exits 2 with nothing computed."
+    )
+    tables = [
+        ("TuneSpec", TuneSpec, "the top level of the file"),
+        ("GainRange", GainRange, "each `[[gains]]`"),
+        ("Objective", Objective, "each `[[objectives]]`"),
+        *[(m.__name__, m, f"a `[[constraints]]` entry with `kind = \"{k}\"`") for k, m in zip(CONSTRAINT_KINDS, _CONSTRAINT_MODELS)],
+        ("Budget", Budget, "`[budget]`"),
+        ("ContextSpec", ContextSpec, "`[context]`: bounds the blocks' guarantees may need"),
+        ("VerifyStep", VerifyStep, "`[verify]`: the campaign run on the chosen gains"),
+        ("InitialSpec", InitialSpec, "`[initial]` (and `[verify.initial]`): the initial states of a trial's batch"),
+        ("DisturbanceSpec", DisturbanceSpec, "`[verify.disturbance]`"),
+    ]
+    return model_tables_markdown("Study file schema", "timebound.tune.spec", intro, tables)

@@ -13,12 +13,13 @@ import hashlib
 import json
 import tomllib
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import pydantic
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-__all__ = ["InitialSpec", "DisturbanceSpec", "GainSpec", "BoundSpec", "VerifySpec", "load_verify_spec", "VerifySpecError"]
+__all__ = ["InitialSpec", "DisturbanceSpec", "GainSpec", "BoundSpec", "ContextSpec", "VerifySpec", "load_verify_spec", "VerifySpecError",
+           "schema_markdown"]
 
 
 class VerifySpecError(ValueError):
@@ -30,7 +31,9 @@ class VerifySpecError(ValueError):
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # a campaign file is validated strictly (no "16" for 16, no true for 1) and every float
+    # field refuses NaN and +-inf; see :func:`load_verify_spec`
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class InitialSpec(_Strict):
@@ -153,6 +156,25 @@ class BoundSpec(_Strict):
         return self
 
 
+_Nonnegative = Annotated[float, Field(ge=0)]
+
+
+class ContextSpec(_Strict):
+    """What the blocks' guarantees may need that the loop does not say in closed form
+    (:class:`~timebound.guarantee.GuaranteeContext`): ``disturbance_bound`` and
+    ``disturbance_rate_bound`` bound ``sup_t ||w(t)||_2`` and ``sup_t ||w'(t)||_2`` of the
+    exogenous disturbance; ``lumped_bound`` and ``lumped_rate_bound`` (one value, or one per
+    channel) bound the lumped disturbance an observer estimates and its rate (``sup|varpi|``
+    of wang2024's FTDO, ``L >= sup|D'|`` of auv2019's Lemma 3). A bound the disturbance blocks
+    give in closed form (:meth:`~timebound.signals.AbstractDisturbance.amplitude_bound`) is
+    used instead of the declared one (:func:`~timebound.verify.providers.context_for`)."""
+
+    disturbance_bound: _Nonnegative | None = None
+    disturbance_rate_bound: _Nonnegative | None = None
+    lumped_bound: _Nonnegative | list[_Nonnegative] | None = None
+    lumped_rate_bound: _Nonnegative | list[_Nonnegative] | None = None
+
+
 class VerifySpec(_Strict):
     """One verify campaign (see the module docstring).
 
@@ -211,11 +233,14 @@ class VerifySpec(_Strict):
         return parse_verify_spec(data)
 
 
-def parse_verify_spec(data: Any, source: str = "<data>") -> VerifySpec:
+def parse_verify_spec(data: Any, source: str = "<data>", *, strict: bool = False) -> VerifySpec:
+    """Validate a mapping as a :class:`VerifySpec`; raises :class:`VerifySpecError` only.
+    ``strict=True`` (a file's content) accepts no coercion: a string is not a number, a
+    boolean not an integer; an integer is accepted where a float is expected."""
     if not isinstance(data, dict):
         raise VerifySpecError("<root>", type(data).__name__, f"{source}: a campaign must be a table")
     try:
-        return VerifySpec.model_validate(data)
+        return VerifySpec.model_validate(data, strict=strict)
     except pydantic.ValidationError as exc:
         from ..scenarios.registry import validation_error
 
@@ -231,4 +256,29 @@ def load_verify_spec(path: str | Path) -> VerifySpec:
         raise VerifySpecError("campaign", str(p), "no such file") from None
     except tomllib.TOMLDecodeError as exc:
         raise VerifySpecError("<file>", str(p), f"invalid TOML: {exc}") from None
-    return parse_verify_spec(data, str(p))
+    return parse_verify_spec(data, str(p), strict=True)
+
+
+def schema_markdown() -> str:
+    """The campaign-file reference page (``docs/campaign-schema.md``), from the models above."""
+    from ..scenarios.catalogue import model_tables_markdown
+
+    intro = (
+        "A verify campaign is one TOML file: `timebound verify CAMPAIGN.toml` runs it, `timebound falsify "
+        "CAMPAIGN.toml` searches it for a counterexample (a `.toml` file with both `runs` and `scenario` at the top "
+        "level is read as a campaign, any other as a scenario). Its top-level keys are the fields of `VerifySpec`, "
+        "with the `[initial]`, `[disturbance]` and `[bound]` tables and `[[gains]]` entries below; the campaign "
+        "and its seed fix every run bit for bit.\n\n"
+        "The file is read strictly, as scenario files are: unknown keys are errors that list the accepted ones; "
+        "no value is coerced (`runs = \"16\"`, `runs = true` and `log = \"yes\"` are errors; an integer is "
+        "accepted where a number is expected); every number must be finite (`nan`, `inf` are refused). An error "
+        "names the field, the value and the rule, and the command exits 2 with nothing computed."
+    )
+    tables = [
+        ("VerifySpec", VerifySpec, "the top level of the file"),
+        ("InitialSpec", InitialSpec, "`[initial]`: the initial conditions sampled per run"),
+        ("DisturbanceSpec", DisturbanceSpec, "`[disturbance]`: the disturbance sampled per run"),
+        ("GainSpec", GainSpec, "each `[[gains]]`: a gain multiplied by a sampled factor"),
+        ("BoundSpec", BoundSpec, "`[bound]`: the bound each run is checked against"),
+    ]
+    return model_tables_markdown("Campaign file schema", "timebound.verify.spec", intro, tables)
