@@ -4,12 +4,13 @@ Marks (apply with ``@pytest.mark.requires_robots`` or a module's ``pytestmark``)
 
 - ``requires_pinocchio``: Pinocchio (``pin``), the independent reference of the URDF dynamics;
 - ``requires_robots``: the Panda/UR5 URDFs of ``example-robot-data``;
+- ``requires_mujoco``: the ``mujoco`` module (wheel ``mujoco-core``), for the MuJoCo plant;
 - ``requires_ray``: Ray, for ``timebound verify --executor ray``;
 - ``requires_cc``: a C compiler on ``PATH``, for the native backend.
 
 A test whose dependency is missing is skipped with the reason and the install command. Under CI
 (the ``CI`` environment variable set, as ``.ci/run`` does), a missing dependency of the ``test``
-extra (``pin``, ``example-robot-data``; see pyproject.toml) is an error instead: the session stops
+extra (``pin``, ``example-robot-data``, ``mujoco-core``; see pyproject.toml) is an error instead: the session stops
 before collecting, so a CI run can never pass with the robot tests silently skipped.
 """
 
@@ -40,6 +41,10 @@ def _have_robots() -> bool:
     return True
 
 
+def _have_mujoco() -> bool:
+    return importlib.util.find_spec("mujoco") is not None
+
+
 def _have_ray() -> bool:
     return importlib.util.find_spec("ray") is not None
 
@@ -54,6 +59,7 @@ def _have_cc() -> bool:
 OPTIONAL = {
     "requires_pinocchio": (_have_pinocchio, "pinocchio (pin)", "pip install -e '.[test]'", True),
     "requires_robots": (_have_robots, "example-robot-data (Panda/UR5 URDFs)", "pip install -e '.[robots]'", True),
+    "requires_mujoco": (_have_mujoco, "mujoco (wheel mujoco-core)", "pip install -e '.[mujoco]'", True),
     "requires_ray": (_have_ray, "ray", "pip install -e '.[ray]'", False),
     "requires_cc": (_have_cc, "a C compiler (cc/gcc/clang) on PATH", "install a C toolchain", False),
 }

@@ -42,6 +42,7 @@ from ..plants import AbstractManipulator, AbstractPlant, IntegratorChain, Parame
 from ..plants import feng_yu_man_arm, point_mass_arm, vertical_arm
 from ..plants.auv import AUVDepthPlane
 from ..plants.linear_motor import LinearMotor
+from ..plants.mujoco import MujocoPlant, mujoco_plant
 from ..plants.urdf import PANDA_FLANGE, UrdfManipulator, panda
 from ..signals import AbstractReference, HeldGaussianNoise, SinusoidalDisturbance
 from .units import Unit
@@ -137,6 +138,26 @@ def _panda(
         armature=arm,
     )
     return robot if mass_scale == 1.0 else robot.with_mass_scale(mass_scale)
+
+
+def _mujoco(
+    model: str = "panda",
+    armature: Annotated[Vec | None, Unit("kg m^2")] = None,
+    damping: Annotated[Vec | None, Unit("N m s/rad")] = None,
+    frictionloss: Annotated[Vec | None, Unit("N m")] = None,
+    torque_limit: Annotated[Vec, Unit("N m")] = float("inf"),
+    payload_mass: Kg = 0.0,
+    payload_com: Annotated[list[float], Unit("m")] = (0.0, 0.0, 0.0),
+    table: bool = False,
+    table_height: Metre = 0.0,
+    contact_timeconst: Seconds = 0.02,
+) -> MujocoPlant:
+    """A robot stepped by MuJoCo's forward dynamics (plants/mujoco.py): a packaged id ("panda", "feng_yu_man_arm"), an .xml or .urdf file; armature, damping, frictionloss left out keep the model's."""
+    return mujoco_plant(
+        model, armature=armature, damping=damping, frictionloss=frictionloss, torque_limit=torque_limit,
+        payload_mass=payload_mass, payload_com=payload_com, table=table, table_height=table_height,
+        contact_timeconst=contact_timeconst,
+    )
 
 
 # ----------------------------------------------------------------------------- references
@@ -458,6 +479,7 @@ BUILTIN_BLOCKS: dict[str, dict[str, Callable]] = {
         "auv_depth_plane": _auv,
         "linear_motor": _linear_motor,
         "panda": _panda,
+        "mujoco": _mujoco,
     },
     "controller": {
         "pd": _pd,

@@ -23,7 +23,7 @@ import numpy as np
 
 from .. import _progress, _timing
 from .._config import SIM_COMPILER_OPTIONS
-from . import _program_cache, native
+from . import _mujoco_native, _program_cache, native
 from ._leaves import TRACER_ERRORS, IdentityMemo, dynamic_floats, traced_float_error
 from ._memory import SignalStore, check_output
 from ._status import STATUS_NAMES
@@ -129,6 +129,11 @@ def _native_program(system: ClosedLoop, config: SimConfig, backend: str, *, batc
         raise ValueError(f"backend={backend!r}: must be one of {BACKENDS}")
     if backend == "xla":
         return None, "requested"
+    mujoco_plants = _mujoco_native.mujoco_plants(system)
+    if mujoco_plants:
+        if backend == "native":
+            raise RuntimeError(f"backend='native': {_mujoco_native.xla_reason(mujoco_plants)}; use backend='auto' or 'xla'")
+        return None, f"auto: {_mujoco_native.xla_reason(mujoco_plants)}"
     if not native.native_available():
         if backend == "native":
             raise RuntimeError("backend='native' needs a C compiler: none found on PATH (set $CC or install cc)")

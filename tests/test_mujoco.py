@@ -1,0 +1,201 @@
+"""MuJoCo plant (plants/mujoco.py): MuJoCo's dynamics against the project's URDF dynamics,
+Pinocchio and the two-link closed form; the closed loop against the project's ``panda`` plant."""
+
+from __future__ import annotations
+
+import jax
+import numpy as np
+import pytest
+
+from timebound.plants import feng_yu_man_arm, panda
+from timebound.plants.manipulator import JointFriction
+from timebound.plants.urdf import PANDA_FINGERS, example_robot_data_path, feng_yu_man_urdf_arm
+
+pytestmark = [pytest.mark.requires_mujoco, pytest.mark.requires_robots]
+
+N_STATES = 10
+
+
+def _states(n, seed, n_states=N_STATES):
+    rng = np.random.default_rng(seed)
+    return rng.uniform(-2.0, 2.0, (n_states, n)), rng.uniform(-2.0, 2.0, (n_states, n)), rng.uniform(-20.0, 20.0, (n_states, n))
+
+
+def _plant(model, **kw):
+    from timebound.plants.mujoco import mujoco_plant
+
+    return mujoco_plant(model, **kw)
+
+
+def _rel(a, b):
+    return float(np.max(np.abs(np.asarray(a) - np.asarray(b))) / max(1.0, float(np.max(np.abs(b)))))
+
+
+# ------------------------------------------------------------------ cross-checks (exact by construction)
+def test_panda_mass_matrix_and_bias_equal_urdf_dynamics():
+    """Contacts, armature, damping and friction off, same inertias: M(q) (mj_fullM) and qfrc_bias
+    equal the project's CRBA and RNEA at 10 random states to 1e-10."""
+    plant, robot = _plant("panda", armature=0.0), panda()
+    for q, qd, _ in zip(*_states(7, seed=3)):
+        assert _rel(plant.mass_matrix(q), robot.mass_matrix(q)) < 1e-10
+        assert _rel(plant.bias_force(q, qd), robot.bias(q, qd)) < 1e-10
+
+
+@pytest.mark.requires_pinocchio
+def test_panda_mass_matrix_and_bias_equal_pinocchio():
+    import pinocchio as pin
+
+    model = pin.buildModelFromUrdf(str(example_robot_data_path("panda_description/urdf/panda.urdf")))
+    model = pin.buildReducedModel(model, [model.getJointId(n) for n in PANDA_FINGERS], pin.neutral(model))
+    data = model.createData()
+    plant = _plant("panda", armature=0.0)
+    for q, qd, _ in zip(*_states(7, seed=11)):
+        m = pin.crba(model, data, q).copy()
+        m = np.triu(m) + np.triu(m, 1).T
+        assert _rel(plant.mass_matrix(q), m) < 1e-10
+        assert _rel(plant.bias_force(q, qd), pin.nonLinearEffects(model, data, q, qd)) < 1e-10
+
+
+def test_two_link_arm_equals_closed_form_and_urdf():
+    """The seeds' two-link arm (zhao2010) as MJCF: M(q) and C q' + G against the closed form
+    (physical gravity, rotor inertias J = 5 as MuJoCo armature) and the URDF model."""
+    plant = _plant("feng_yu_man_arm")
+    np.testing.assert_array_equal(np.asarray(plant.armature), [5.0, 5.0])  # from <timebound:armature>
+    closed, urdf = feng_yu_man_arm(gravity_form="physical"), feng_yu_man_urdf_arm()
+    for q, qd, _ in zip(*_states(2, seed=5)):
+        for ref in (closed, urdf):
+            assert _rel(plant.mass_matrix(q), ref.mass_matrix(q)) < 1e-10
+            assert _rel(plant.bias_force(q, qd), ref.bias(q, qd)) < 1e-10
+
+
+def test_dynamics_with_armature_damping_payload_equals_urdf_model():
+    """qacc of mj_forward (through the FFI call) with armature, viscous damping and a 2 kg payload
+    equals the URDF plant's forward dynamics with the same armature, viscous friction and payload."""
+    arm, damp = np.linspace(0.05, 0.2, 7), np.linspace(0.5, 2.0, 7)
+    plant = _plant("panda", armature=arm, damping=damp, payload_mass=2.0, payload_com=[0.01, -0.02, 0.05])
+    robot = panda(armature=arm, payload_mass=2.0, payload_com=(0.01, -0.02, 0.05), payload_inertia=np.zeros((3, 3)))
+    robot = robot.__class__(**{**{f: getattr(robot, f) for f in robot.__dataclass_fields__},
+                               "joint_friction": JointFriction(np.asarray(damp), np.zeros(7))})
+    f_mj = jax.jit(lambda x, u, w: plant.dynamics(0.0, x, u, w))
+    for q, qd, tau in zip(*_states(7, seed=9)):
+        x, w = np.concatenate([q, qd]), 0.1 * tau[::-1]
+        assert _rel(f_mj(x, tau, w), robot.dynamics(0.0, x, tau, w)) < 1e-10
+
+
+def test_ffi_call_equals_python_bindings_bit_for_bit():
+    """The XLA FFI handler and jax.pure_callback over the bindings run the same mj_forward."""
+    fast = _plant("panda", armature=0.1, frictionloss=0.3, damping=1.0)
+    slow = _plant("panda", armature=0.1, frictionloss=0.3, damping=1.0, use_ffi=False)
+    assert fast.model.ffi is not None and slow.model.ffi is None
+    q, qd, tau = _states(7, seed=1, n_states=3)
+    x = np.concatenate([q, qd], axis=1)
+    a = jax.jit(jax.vmap(lambda x, u: fast.dynamics(0.0, x, u, 0.0 * u)))(x, tau)
+    b = jax.jit(jax.vmap(lambda x, u: slow.dynamics(0.0, x, u, 0.0 * u)))(x, tau)
+    np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_torque_limit_clamps_the_command():
+    """ctrlrange = the torque limit: a command beyond it moves the robot as the limit does."""
+    plant = _plant("panda", armature=0.1, torque_limit=[87.0] * 4 + [12.0] * 3)
+    free = _plant("panda", armature=0.1)
+    x = np.concatenate([np.full(7, 0.2), np.zeros(7)])
+    u = np.array([200.0, -150.0, 10.0, 87.5, 30.0, -12.5, 3.0])
+    clipped = np.clip(u, -np.array([87.0] * 4 + [12.0] * 3), np.array([87.0] * 4 + [12.0] * 3))
+    got = np.asarray(jax.jit(lambda x, u: plant.dynamics(0.0, x, u, 0 * u))(x, u))
+    want = np.asarray(jax.jit(lambda x, u: free.dynamics(0.0, x, u, 0 * u))(x, clipped))
+    np.testing.assert_array_equal(got, want)
+
+
+def test_frictionloss_holds_a_small_torque():
+    """Dry friction (MuJoCo's frictionloss constraint): at rest, a gravity torque below the friction
+    level is held. The constraint is soft: with MuJoCo's default impedance d = solimp[0] = 0.9 it
+    supplies about d of the holding torque, so |qacc| is about (1 - d) = 10 % of the frictionless one."""
+    plant = _plant("feng_yu_man_arm", frictionloss=50.0)
+    free = _plant("feng_yu_man_arm", frictionloss=0.0)
+    x = np.array([0.0, 0.0, 0.0, 0.0])  # at rest
+    g_torque = np.asarray(free.bias_force(x[:2], x[2:]))
+    assert np.all(np.abs(g_torque) < 50.0)
+    u = g_torque * 0.0
+    acc_free = np.asarray(jax.jit(lambda x: free.dynamics(0.0, x, u, u))(x))[2:]
+    acc = np.asarray(jax.jit(lambda x: plant.dynamics(0.0, x, u, u))(x))[2:]
+    tc = np.asarray(jax.jit(lambda x: plant.constraint_torque(x, u))(x))
+    assert np.max(np.abs(acc_free)) > 1.0
+    assert np.max(np.abs(acc)) < 0.15 * np.max(np.abs(acc_free))
+    np.testing.assert_allclose(tc, 0.9 * g_torque, rtol=0.1)
+
+
+def test_bad_parameters_are_refused_naming_the_field():
+    with pytest.raises(ValueError, match="armature"):
+        _plant("panda", armature=-1.0)
+    with pytest.raises(ValueError, match="payload_mass"):
+        _plant("panda", payload_mass=-0.5)
+    with pytest.raises(ValueError, match="torque_limit"):
+        _plant("panda", torque_limit=0.0)
+    with pytest.raises(ValueError, match="damping"):
+        _plant("panda", damping=[1.0, 2.0])
+    with pytest.raises(ValueError, match="model='nope'"):
+        _plant("nope")
+
+
+# ------------------------------------------------------------------ closed loop
+def _rftsc_pair(t1):
+    from timebound.scenarios import load_scenario
+
+    scen = load_scenario("panda/rftsc").with_overrides({"simulation.t1": t1})
+    mj = scen.with_overrides({"plant": {"type": "parameter_switch", "params": {
+        "t_switch": 4.0,
+        "before": {"type": "mujoco", "params": {"armature": 0.1}},
+        "after": {"type": "mujoco", "params": {"armature": 0.1, "payload_mass": 2.0, "payload_com": [0.0, 0.0, 0.05]}},
+    }}})
+    return scen.build(), mj.build()
+
+
+def _demo(t1=1.0, **plant):
+    from timebound.scenarios import load_scenario
+
+    scen = load_scenario("demo/computed_torque").with_overrides({"simulation.t1": t1})
+    mj = scen.with_overrides({"plant": {"type": "mujoco", "params": {"model": "feng_yu_man_arm", **plant}}})
+    return scen.build(), mj.build()
+
+
+def test_two_link_closed_loop_follows_the_closed_form_arm():
+    """Computed-torque PD (demo) on the MuJoCo two-link arm follows the closed-form arm (RK4, dt 1e-3)
+    to 1e-10 rad over 1 s; the result carries every metric of a run, and names the MuJoCo path."""
+    from timebound.sim import simulate
+
+    (ref_loop, x0, cfg), (mj_loop, _, _) = _demo()
+    ref, got = simulate(ref_loop, x0, cfg, backend="xla"), simulate(mj_loop, x0, cfg)
+    assert got.ok and ref.ok
+    assert np.max(np.abs(got["q"] - ref["q"])) <= 1e-10
+    assert np.max(np.abs(got["u"] - ref["u"])) <= 1e-8
+    np.testing.assert_allclose(got.settling_online, ref.settling_online, rtol=0, atol=cfg.tick)
+    assert got.attrs["backend"] == "xla"
+    assert "MuJoCo" in got.attrs["backend_reason"] and "FFI" in got.attrs["backend_reason"]
+    with pytest.raises(RuntimeError, match="no MuJoCo driver"):
+        simulate(mj_loop, x0, cfg, backend="native")
+
+
+def test_batch_lanes_equal_single_runs():
+    """One mj_forward per lane (vmap, sequential): each lane of a frictionloss batch equals its single run."""
+    from timebound.sim import simulate, simulate_batch, stack_systems
+
+    loops = [_demo(0.5, frictionloss=fl)[1][0] for fl in (0.0, 2.0)]
+    x0 = np.zeros(4)
+    _, _, cfg = _demo(0.5)[1]
+    batch = simulate_batch(stack_systems(loops), np.stack([x0, x0]), cfg, vary_system=True)
+    for i, loop in enumerate(loops):
+        np.testing.assert_array_equal(batch[i]["q"], simulate(loop, x0, cfg)["q"])
+    assert np.max(np.abs(batch[0]["q"] - batch[1]["q"])) > 1e-6  # friction changes the run
+
+
+@pytest.mark.slow
+def test_rftsc_closed_loop_follows_the_panda_plant():
+    """The packaged RFTSC (panda/rftsc: dt 1e-4, RK4, armature 0.1, payload switch at 4 s) on the
+    MuJoCo Panda follows the project's panda plant to <= 1e-8 rad over 2 s (both on the XLA path)."""
+    from timebound.sim import simulate
+
+    (ref_loop, x0, cfg), (mj_loop, _, _) = _rftsc_pair(2.0)
+    ref = simulate(ref_loop, x0, cfg, backend="xla")
+    got = simulate(mj_loop, x0, cfg)
+    assert got.ok and ref.ok
+    assert np.max(np.abs(np.asarray(got["q"]) - np.asarray(ref["q"]))) <= 1e-8
