@@ -1,0 +1,182 @@
+"""MuJoCo Panda in the loop: closed-loop tick against MuJoCo's own C step and a Python loop over the bindings.
+
+    PYTHONPATH=src .venv/bin/python benchmarks/mujoco_bench.py [--out out/bench] [--t1 2.0]
+
+One process, one model: the packaged MuJoCo Panda (``plants/mujoco.py``, generated from
+example-robot-data's URDF, 7 torque motors, armature 0.1, no geometry), RK4, dt = 1e-3.
+
+1. ``mujoco_c_step``: MuJoCo's own C loop (``mujoco.rollout``, one thread, zero control),
+   ``integrator="RK4"``, ``timestep = 1e-3``: seconds per step.
+2. ``closed_loop_tick``: ``simulate`` of ``panda/rftsc`` with the plant replaced by the MuJoCo
+   Panda (RFTSC (17) of zhao2010, dt = 1e-3, t1 ticks), warm (compile excluded): seconds per tick.
+   The plant's derivative is ``mj_forward`` as an XLA FFI call, four per tick (RK4 stages).
+3. ``python_loop_tick``: a Python loop over the ``mujoco`` bindings with a NumPy law
+   (PD plus MuJoCo's own ``qfrc_bias`` as compensation, the usual hand-written loop), ``mj_step``
+   RK4 per tick: seconds per tick.
+4. ``batch``: ``simulate_batch`` of B runs against B x the single run: throughput ratio.
+5. ``cold``: the first call in a fresh process with empty caches (FFI handler build, XLA compile,
+   run), seconds, measured in a subprocess.
+
+Medians of ``--repeats`` runs; the machine (2 shared cores) is written with the numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def _scenario(t1: float, dt: float = 1e-3):
+    from timebound.scenarios import load_scenario
+
+    scen = load_scenario("panda/rftsc").with_overrides({"simulation.t1": t1, "simulation.dt": dt, "simulation.save_every": 100})
+    return scen.with_overrides({"plant": {"type": "mujoco", "params": {"armature": 0.1}}})
+
+
+def mujoco_c_step(n_steps: int, repeats: int) -> float:
+    import mujoco
+    from mujoco import rollout
+
+    from timebound.plants.mujoco import packaged_mujoco_model
+
+    model = mujoco.MjModel.from_xml_string(packaged_mujoco_model("panda"))
+    model.dof_armature[:] = 0.1
+    model.opt.timestep = 1e-3
+    model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    data = mujoco.MjData(model)
+    x0 = np.array([0.05, -0.735, 0.05, -2.306, 0.05, 1.621, 0.835])
+    data.qpos[:] = x0
+    state = np.zeros(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS))
+    mujoco.mj_getState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    control = np.zeros((1, n_steps, model.nu))
+    rollout.rollout(model, data, state[None], control)  # warm-up
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        rollout.rollout(model, data, state[None], control)
+        times.append((time.perf_counter() - t) / n_steps)
+    return statistics.median(times)
+
+
+def python_loop_tick(n_steps: int, repeats: int) -> float:
+    import mujoco
+
+    from timebound.plants.mujoco import packaged_mujoco_model
+
+    model = mujoco.MjModel.from_xml_string(packaged_mujoco_model("panda"))
+    model.dof_armature[:] = 0.1
+    model.opt.timestep = 1e-3
+    model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    data = mujoco.MjData(model)
+    q_ref = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+    kp, kd = 100.0, 20.0
+    times = []
+    for _ in range(repeats + 1):
+        mujoco.mj_resetData(model, data)
+        data.qpos[:] = q_ref + 0.05
+        mujoco.mj_forward(model, data)
+        t = time.perf_counter()
+        for _ in range(n_steps):
+            e, ed = data.qpos - q_ref, data.qvel
+            data.ctrl[:] = -kp * e - kd * ed + data.qfrc_bias
+            mujoco.mj_step(model, data)
+        times.append((time.perf_counter() - t) / n_steps)
+    return statistics.median(times[1:])
+
+
+def closed_loop(t1: float, repeats: int, batch: int) -> dict:
+    from timebound.sim import simulate, simulate_batch
+
+    loop, x0, cfg = _scenario(t1).build()
+    t = time.perf_counter()
+    res = simulate(loop, x0, cfg)
+    first = time.perf_counter() - t
+    singles = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        res = simulate(loop, x0, cfg)
+        singles.append(time.perf_counter() - t)
+    single = statistics.median(singles)
+    x0s = np.repeat(x0[None], batch, axis=0) + np.linspace(0.0, 0.01, batch)[:, None] * (np.arange(14) < 7)
+    simulate_batch(loop, x0s, cfg, progress=False)
+    batches = []
+    for _ in range(max(1, repeats // 2)):
+        t = time.perf_counter()
+        out = simulate_batch(loop, x0s, cfg, progress=False)
+        batches.append(time.perf_counter() - t)
+    b = statistics.median(batches)
+    return {
+        "status": res.status, "backend": res.attrs["backend"], "backend_reason": res.attrs["backend_reason"],
+        "ticks": cfg.n_ticks, "first_call_s": first, "single_s": single, "tick_s": single / cfg.n_ticks,
+        "batch_runs": batch, "batch_s": b, "batch_ok": int(np.sum(np.asarray(out.status) == "ok")) if np.asarray(out.status).dtype.kind in "US" else None,
+        "batch_speedup": (batch * single) / b,
+    }
+
+
+COLD = r"""
+import time, numpy as np
+t = time.perf_counter()
+import sys; sys.path.insert(0, {bench!r})
+from mujoco_bench import _scenario
+from timebound.sim import simulate
+loop, x0, cfg = _scenario(1.0).build()
+res = simulate(loop, x0, cfg)
+print(time.perf_counter() - t, res.status)
+"""
+
+
+def cold_call() -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, TIMEBOUND_CACHE=str(Path(tmp) / "tb"), XDG_CACHE_HOME=str(Path(tmp) / "xdg"))
+        t = time.perf_counter()
+        out = subprocess.run([sys.executable, "-c", COLD.format(bench=str(Path(__file__).parent))], env=env,
+                             capture_output=True, text=True, check=True)
+        wall = time.perf_counter() - t
+    first, status = out.stdout.split()[-2:]
+    return {"first_call_s": float(first), "process_wall_s": wall, "status": status}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="out/bench")
+    ap.add_argument("--t1", type=float, default=2.0)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--batch", type=int, default=8)
+    args = ap.parse_args(argv)
+    import jax
+
+    n = int(round(args.t1 / 1e-3))
+    loop = closed_loop(args.t1, args.repeats, args.batch)
+    c_step = mujoco_c_step(n, args.repeats)
+    py_tick = python_loop_tick(n, args.repeats)
+    cold = cold_call()
+    result = {
+        "date_utc": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+        "machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(), "load_avg": os.getloadavg(),
+                    "python": platform.python_version(), "jax": jax.__version__, "mujoco": __import__("mujoco").__version__},
+        "mujoco_c_step_s": c_step, "python_loop_tick_s": py_tick, "closed_loop": loop, "cold": cold,
+        "ratio_tick_over_c_step": loop["tick_s"] / c_step, "python_loop_over_tick": py_tick / loop["tick_s"],
+    }
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "mujoco.json").write_text(json.dumps(result, indent=2, default=str))
+    print(f"closed-loop tick (RFTSC, RK4, dt 1e-3): {loop['tick_s'] * 1e6:.2f} us ({loop['backend']}: {loop['backend_reason']})")
+    print(f"MuJoCo's own C step (rollout, zero control): {c_step * 1e6:.2f} us -> ratio {result['ratio_tick_over_c_step']:.2f} (bar <= 1.3)")
+    print(f"Python loop over the bindings + NumPy law: {py_tick * 1e6:.2f} us -> {result['python_loop_over_tick']:.2f}x slower (bar >= 3)")
+    print(f"batch of {args.batch}: {loop['batch_speedup']:.2f}x the single-lane throughput (bar >= 1.7)")
+    print(f"cold first call: {cold['first_call_s']:.2f} s in the process ({cold['process_wall_s']:.2f} s with imports; bar <= 5 s)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
