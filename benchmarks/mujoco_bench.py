@@ -14,7 +14,9 @@ example-robot-data's URDF, 7 torque motors, armature 0.1, no geometry), RK4, dt 
    (PD plus MuJoCo's own ``qfrc_bias`` as compensation, the usual hand-written loop), ``mj_step``
    RK4 per tick: seconds per tick.
 4. ``batch``: ``simulate_batch`` of B runs against B x the single run: throughput ratio.
-5. ``cold``: the first call in a fresh process with empty caches (FFI handler build, XLA compile,
+5. ``rigid_panda_tick_s``: the same loop on the project's own ``panda`` plant, XLA and native
+   backends (where the time of the MuJoCo loop goes: the XLA controller, not MuJoCo).
+6. ``cold``: the first call in a fresh process with empty caches (FFI handler build, XLA compile,
    run), seconds, measured in a subprocess.
 
 Medians of ``--repeats`` runs; the machine (2 shared cores) is written with the numbers.
@@ -41,6 +43,22 @@ def _scenario(t1: float, dt: float = 1e-3):
 
     scen = load_scenario("panda/rftsc").with_overrides({"simulation.t1": t1, "simulation.dt": dt, "simulation.save_every": 100})
     return scen.with_overrides({"plant": {"type": "mujoco", "params": {"armature": 0.1}}})
+
+
+def rigid_tick(t1: float, repeats: int, backend: str) -> float:
+    """The same loop with the project's own ``panda`` plant (URDF rigid body, armature 0.1): seconds per tick."""
+    from timebound.scenarios import load_scenario
+    from timebound.sim import simulate
+
+    scen = load_scenario("panda/rftsc").with_overrides({"simulation.t1": t1, "simulation.dt": 1e-3, "simulation.save_every": 100})
+    loop, x0, cfg = scen.build()
+    simulate(loop, x0, cfg, backend=backend)
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        simulate(loop, x0, cfg, backend=backend)
+        times.append(time.perf_counter() - t)
+    return statistics.median(times) / cfg.n_ticks
 
 
 def mujoco_c_step(n_steps: int, repeats: int) -> float:
@@ -159,12 +177,13 @@ def main(argv=None) -> int:
     loop = closed_loop(args.t1, args.repeats, args.batch)
     c_step = mujoco_c_step(n, args.repeats)
     py_tick = python_loop_tick(n, args.repeats)
+    rigid = {backend: rigid_tick(args.t1, args.repeats, backend) for backend in ("xla", "native")}
     cold = cold_call()
     result = {
         "date_utc": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
         "machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(), "load_avg": os.getloadavg(),
                     "python": platform.python_version(), "jax": jax.__version__, "mujoco": __import__("mujoco").__version__},
-        "mujoco_c_step_s": c_step, "python_loop_tick_s": py_tick, "closed_loop": loop, "cold": cold,
+        "mujoco_c_step_s": c_step, "python_loop_tick_s": py_tick, "closed_loop": loop, "cold": cold, "rigid_panda_tick_s": rigid,
         "ratio_tick_over_c_step": loop["tick_s"] / c_step, "python_loop_over_tick": py_tick / loop["tick_s"],
     }
     out = Path(args.out)
@@ -173,6 +192,7 @@ def main(argv=None) -> int:
     print(f"closed-loop tick (RFTSC, RK4, dt 1e-3): {loop['tick_s'] * 1e6:.2f} us ({loop['backend']}: {loop['backend_reason']})")
     print(f"MuJoCo's own C step (rollout, zero control): {c_step * 1e6:.2f} us -> ratio {result['ratio_tick_over_c_step']:.2f} (bar <= 1.3)")
     print(f"Python loop over the bindings + NumPy law: {py_tick * 1e6:.2f} us -> {result['python_loop_over_tick']:.2f}x slower (bar >= 3)")
+    print(f"same loop, project's rigid-body panda plant: {rigid['xla'] * 1e6:.2f} us (xla), {rigid['native'] * 1e6:.2f} us (native)")
     print(f"batch of {args.batch}: {loop['batch_speedup']:.2f}x the single-lane throughput (bar >= 1.7)")
     print(f"cold first call: {cold['first_call_s']:.2f} s in the process ({cold['process_wall_s']:.2f} s with imports; bar <= 5 s)")
     return 0

@@ -199,3 +199,23 @@ def test_rftsc_closed_loop_follows_the_panda_plant():
     got = simulate(mj_loop, x0, cfg)
     assert got.ok and ref.ok
     assert np.max(np.abs(np.asarray(got["q"]) - np.asarray(ref["q"]))) <= 1e-8
+
+
+def test_table_contact_torque_is_a_vertical_force_at_the_flange():
+    """Contact (condim 1, frictionless): above the table no constraint torque; pressed into it,
+    qfrc_constraint = J_z(q)^T f_z with f_z > 0 (upwards) and J_z the vertical row of the flange's
+    translational Jacobian, from the project's URDF kinematics (jax.jacfwd of frame_pose)."""
+    from timebound.plants.urdf import PANDA_FLANGE
+
+    q = np.array([0.0, -0.485, 0.0, -2.356, 0.0, 1.571, 0.785])  # flange at z = 0.488 m
+    x, u = np.concatenate([q, np.zeros(7)]), np.zeros(7)
+    robot = panda()
+    z = float(np.asarray(robot.frame_pose(q, PANDA_FLANGE)[1])[2])
+    jz = np.asarray(jax.jacfwd(lambda q: robot.frame_pose(q, PANDA_FLANGE)[1][2])(q))
+    above = _plant("panda", armature=0.1, table=True, table_height=z - 0.05)
+    pressed = _plant("panda", armature=0.1, table=True, table_height=z - 0.01)
+    np.testing.assert_array_equal(np.asarray(jax.jit(lambda x, u: above.constraint_torque(x, u))(x, u)), np.zeros(7))
+    tc = np.asarray(jax.jit(lambda x, u: pressed.constraint_torque(x, u))(x, u))
+    f_z = float(tc @ jz / (jz @ jz))
+    assert f_z > 0
+    np.testing.assert_allclose(tc, f_z * jz, rtol=0, atol=1e-9 * np.abs(tc).max())

@@ -117,7 +117,8 @@ def mjcf_from_manipulator(
 
     ``flange``: a frame of the robot that carries a ``payload`` body (a point mass, mass 0
     in the file) and, with ``table=True``, an end-effector sphere of radius ``ee_radius``
-    that touches a ``table`` plane (a ``mocap`` body whose height is set at run time).
+    that touches a ``table`` plane (a ``mocap`` body whose height is set at run time) in a
+    frictionless contact (``condim="1"`` on both geoms: a normal force only).
     Without a table the model has no geometry at all (no contact can occur).
     """
     n = robot.n_joints
@@ -162,7 +163,7 @@ def mjcf_from_manipulator(
             lines.append(f'{pad}  <body name="payload" pos="{_f(fp)}" quat="{_f(_quat(fr))}">')
             lines.append(f'{pad}    <inertial pos="0 0 0" mass="0" diaginertia="0 0 0"/>')
             if table:
-                lines.append(f'{pad}    <geom name="ee" type="sphere" size="{_f(ee_radius)}" mass="0" contype="1" conaffinity="0"/>')
+                lines.append(f'{pad}    <geom name="ee" type="sphere" size="{_f(ee_radius)}" mass="0" contype="1" conaffinity="0" condim="1"/>')
             lines.append(f"{pad}  </body>")
         for j in children[i]:
             body(j, depth + 1)
