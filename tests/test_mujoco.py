@@ -9,7 +9,7 @@ import pytest
 
 from timebound.plants import feng_yu_man_arm, panda
 from timebound.plants.manipulator import JointFriction
-from timebound.plants.urdf import PANDA_FINGERS, example_robot_data_path, feng_yu_man_urdf_arm
+from timebound.plants.urdf import PANDA_FINGERS, UrdfManipulator, example_robot_data_path, feng_yu_man_urdf_arm
 
 pytestmark = [pytest.mark.requires_mujoco, pytest.mark.requires_robots]
 
@@ -219,3 +219,32 @@ def test_table_contact_torque_is_a_vertical_force_at_the_flange():
     f_z = float(tc @ jz / (jz @ jz))
     assert f_z > 0
     np.testing.assert_allclose(tc, f_z * jz, rtol=0, atol=1e-9 * np.abs(tc).max())
+
+
+def test_mjcf_and_urdf_files_load_as_the_packaged_model(tmp_path):
+    """model = an .xml (the packaged MJCF written out) or a .urdf file: the same dynamics as the packaged id."""
+    from timebound.plants.mujoco import packaged_mujoco_model
+    from timebound.plants.urdf import feng_yu_man_urdf_path
+
+    xml = tmp_path / "arm.xml"
+    xml.write_text(packaged_mujoco_model("feng_yu_man_arm"))
+    packaged, from_xml, from_urdf = _plant("feng_yu_man_arm"), _plant(str(xml)), _plant(str(feng_yu_man_urdf_path()))
+    q, qd, _ = _states(2, seed=2, n_states=1)
+    for other in (from_xml, from_urdf):
+        np.testing.assert_array_equal(other.mass_matrix(q[0]), packaged.mass_matrix(q[0]))
+    np.testing.assert_array_equal(from_xml.bias_force(q[0], qd[0]), packaged.bias_force(q[0], qd[0]))
+    # a URDF file gets the default gravity of UrdfManipulator.from_urdf (9.81), the packaged arm zhao2010's 9.8
+    urdf_model = UrdfManipulator.from_urdf(feng_yu_man_urdf_path())
+    assert _rel(from_urdf.bias_force(q[0], qd[0]), urdf_model.bias(q[0], qd[0])) < 1e-10
+    with pytest.raises(ValueError, match="no such MJCF file"):
+        _plant(str(tmp_path / "missing.xml"))
+
+
+def test_scenario_plant_mujoco_refuses_a_bad_parameter_naming_it():
+    from timebound.scenarios import ScenarioError, load_scenario
+
+    scen = load_scenario("demo/computed_torque")
+    with pytest.raises(ScenarioError, match="frictionloss"):
+        scen.with_overrides({"plant": {"type": "mujoco", "params": {"model": "feng_yu_man_arm", "frictionloss": -1.0}}}).build()
+    with pytest.raises(ScenarioError, match="table_heigth"):
+        scen.with_overrides({"plant": {"type": "mujoco", "params": {"model": "feng_yu_man_arm", "table_heigth": 0.5}}}).build()

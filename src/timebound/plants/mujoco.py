@@ -474,6 +474,7 @@ def mujoco_plant(
 ) -> MujocoPlant:
     """A :class:`MujocoPlant` from a packaged id, an MJCF (``.xml``) or a URDF file.
 
+    ``torque_limit`` replaces the file's ``ctrlrange`` (default ``inf``: unlimited motors).
     Scalars broadcast over the joints; ``None`` (``armature``, ``damping``, ``frictionloss``)
     keeps the model file's values (a generated model: the URDF's armature, no damping, no friction). ``torque_limit`` defaults to ``inf`` (an ideal motor,
     the project's rigid-body plants); pass the URDF effort limits for a limited robot.
