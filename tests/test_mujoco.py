@@ -160,18 +160,33 @@ def _demo(t1=1.0, **plant):
 
 def test_two_link_closed_loop_follows_the_closed_form_arm():
     """Computed-torque PD (demo) on the MuJoCo two-link arm follows the closed-form arm (RK4, dt 1e-3)
-    to 1e-10 rad over 1 s; the result carries every metric of a run, and names the MuJoCo path."""
+    to 1e-10 rad over 1 s, on the native backend (generated C calling libmujoco) and on the XLA
+    path (the FFI call); the two MuJoCo runs agree to 1e-12 and carry every metric of a run."""
     from timebound.sim import simulate
 
     (ref_loop, x0, cfg), (mj_loop, _, _) = _demo()
-    ref, got = simulate(ref_loop, x0, cfg, backend="xla"), simulate(mj_loop, x0, cfg)
-    assert got.ok and ref.ok
-    assert np.max(np.abs(got["q"] - ref["q"])) <= 1e-10
-    assert np.max(np.abs(got["u"] - ref["u"])) <= 1e-8
-    np.testing.assert_allclose(got.settling_online, ref.settling_online, rtol=0, atol=cfg.tick)
-    assert got.attrs["backend"] == "xla"
-    assert "MuJoCo" in got.attrs["backend_reason"] and "FFI" in got.attrs["backend_reason"]
-    with pytest.raises(RuntimeError, match="no MuJoCo driver"):
+    ref = simulate(ref_loop, x0, cfg, backend="xla")
+    native, xla = simulate(mj_loop, x0, cfg), simulate(mj_loop, x0, cfg, backend="xla")
+    assert native.attrs["backend"] == "native" and "mj_forward is called from the generated C" in native.attrs["backend_reason"]
+    for got in (native, xla):
+        assert got.ok and ref.ok
+        assert np.max(np.abs(got["q"] - ref["q"])) <= 1e-10
+        assert np.max(np.abs(got["u"] - ref["u"])) <= 1e-8
+        np.testing.assert_allclose(got.settling_online, ref.settling_online, rtol=0, atol=cfg.tick)
+    assert np.max(np.abs(native["q"] - xla["q"])) <= 1e-12
+
+
+def test_without_the_c_handler_the_loop_runs_on_xla_and_says_why():
+    from timebound.sim import simulate
+
+    import equinox as eqx
+
+    (_, x0, cfg), (mj_loop, _, _) = _demo(0.05)
+    mj_loop = eqx.tree_at(lambda loop: loop.plant, mj_loop, _plant("feng_yu_man_arm", use_ffi=False))
+    res = simulate(mj_loop, x0, cfg)
+    assert res.attrs["backend"] == "xla"
+    assert "pure_callback" in res.attrs["backend_reason"] and "without the C handler" in res.attrs["backend_reason"]
+    with pytest.raises(RuntimeError, match="without the C handler"):
         simulate(mj_loop, x0, cfg, backend="native")
 
 
@@ -191,14 +206,16 @@ def test_batch_lanes_equal_single_runs():
 @pytest.mark.slow
 def test_rftsc_closed_loop_follows_the_panda_plant():
     """The packaged RFTSC (panda/rftsc: dt 1e-4, RK4, armature 0.1, payload switch at 4 s) on the
-    MuJoCo Panda follows the project's panda plant to <= 1e-8 rad over 2 s (both on the XLA path)."""
+    MuJoCo Panda follows the project's panda plant to <= 1e-8 rad over 2 s, each pair on one backend
+    (the law's unit-vector term amplifies rounding: the two backends differ by 1e-6 rad over 2 s)."""
     from timebound.sim import simulate
 
     (ref_loop, x0, cfg), (mj_loop, _, _) = _rftsc_pair(2.0)
-    ref = simulate(ref_loop, x0, cfg, backend="xla")
-    got = simulate(mj_loop, x0, cfg)
-    assert got.ok and ref.ok
-    assert np.max(np.abs(np.asarray(got["q"]) - np.asarray(ref["q"]))) <= 1e-8
+    for backend in ("xla", "native"):
+        ref = simulate(ref_loop, x0, cfg, backend=backend)
+        got = simulate(mj_loop, x0, cfg, backend=backend)
+        assert got.ok and ref.ok
+        assert np.max(np.abs(got["q"] - ref["q"])) <= 1e-8, backend
 
 
 def test_table_contact_torque_is_a_vertical_force_at_the_flange():

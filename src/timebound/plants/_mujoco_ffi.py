@@ -26,9 +26,12 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-__all__ = ["MujocoFfi", "FFI_TARGET", "HANDLER_SOURCE", "ffi_cache_dir"]
+__all__ = ["MujocoFfi", "FFI_TARGET", "C_ENTRY", "C_ATTRIBUTES", "HANDLER_SOURCE", "ffi_cache_dir"]
 
 FFI_TARGET = "timebound_mj_forward"
+#: the plain C function of the same library, and the order of its leading integer arguments
+C_ENTRY = "tb_mj_forward_c"
+C_ATTRIBUTES = ("model", "data", "payload_body", "table_body", "table_geom", "ee_geom")
 
 HANDLER_SOURCE = r'''#include <cmath>
 #include <cstdint>
@@ -40,6 +43,56 @@ namespace ffi = xla::ffi;
 
 static std::mutex tb_lock;
 
+/* The plain C entry point: the same call for the generated C of the native backend
+   (sim/jaxpr_to_c.py translates the ffi_call of this target into a call of it). */
+extern "C" void tb_mj_forward_c(int64_t model_addr, int64_t data_addr, int64_t payload_body, int64_t table_body,
+                                int64_t table_geom, int64_t ee_geom, const double* x, const double* u,
+                                const double* w, const double* armature, const double* damping,
+                                const double* frictionloss, const double* torque_limit, const double* payload_mass,
+                                const double* payload_com, const double* table_height,
+                                const double* contact_timeconst, double* out, double* warnings) {
+  mjModel* m = reinterpret_cast<mjModel*>(model_addr);
+  mjData* d = reinterpret_cast<mjData*>(data_addr);
+  const int nv = m->nv, nu = m->nu;
+  std::lock_guard<std::mutex> guard(tb_lock);
+  for (int i = 0; i < nv; ++i) {
+    m->dof_armature[i] = armature[i];
+    m->dof_damping[i] = damping[i];
+    m->dof_frictionloss[i] = frictionloss[i];
+    d->qpos[i] = x[i];
+    d->qvel[i] = x[nv + i];
+    d->qfrc_applied[i] = w[i];
+  }
+  for (int i = 0; i < nu; ++i) {
+    double lim = torque_limit[i];
+    int finite = std::isfinite(lim);
+    m->actuator_ctrllimited[i] = finite;
+    m->actuator_ctrlrange[2 * i] = finite ? -lim : 0.0;
+    m->actuator_ctrlrange[2 * i + 1] = finite ? lim : 0.0;
+    d->ctrl[i] = u[i];
+  }
+  if (payload_body >= 0) {
+    m->body_mass[payload_body] = payload_mass[0];
+    for (int k = 0; k < 3; ++k) m->body_ipos[3 * payload_body + k] = payload_com[k];
+  }
+  if (table_body >= 0) {
+    m->body_pos[3 * table_body + 2] = table_height[0];
+    d->mocap_pos[2] = table_height[0];
+    m->geom_solref[mjNREF * table_geom] = contact_timeconst[0];
+    m->geom_solref[mjNREF * ee_geom] = contact_timeconst[0];
+  }
+  int before = 0, after = 0;
+  for (int i = 0; i < mjNWARNING; ++i) before += d->warning[i].number;
+  mj_forward(m, d);
+  for (int i = 0; i < mjNWARNING; ++i) after += d->warning[i].number;
+  for (int i = 0; i < nv; ++i) {
+    out[i] = d->qacc[i];
+    out[nv + i] = d->qfrc_constraint[i];
+  }
+  for (int i = 0; i < nu; ++i) out[2 * nv + i] = d->actuator_force[i];
+  warnings[0] = (double)(after - before);
+}
+
 static ffi::Error TbMjForward(int64_t model_addr, int64_t data_addr, int64_t payload_body, int64_t table_body,
                               int64_t table_geom, int64_t ee_geom,
                               ffi::Buffer<ffi::F64> x, ffi::Buffer<ffi::F64> u, ffi::Buffer<ffi::F64> w,
@@ -49,51 +102,14 @@ static ffi::Error TbMjForward(int64_t model_addr, int64_t data_addr, int64_t pay
                               ffi::Buffer<ffi::F64> table_height, ffi::Buffer<ffi::F64> contact_timeconst,
                               ffi::ResultBuffer<ffi::F64> out, ffi::ResultBuffer<ffi::F64> warnings) {
   mjModel* m = reinterpret_cast<mjModel*>(model_addr);
-  mjData* d = reinterpret_cast<mjData*>(data_addr);
-  const int nv = m->nv, nu = m->nu;
-  if ((int64_t)x.element_count() != 2 * nv || (int64_t)u.element_count() != nu) {
+  if ((int64_t)x.element_count() != 2 * m->nv || (int64_t)u.element_count() != m->nu) {
     return ffi::Error::InvalidArgument("tb_mj_forward: state or input size does not match the model");
   }
-  std::lock_guard<std::mutex> guard(tb_lock);
-  const double* xs = x.typed_data();
-  for (int i = 0; i < nv; ++i) {
-    m->dof_armature[i] = armature.typed_data()[i];
-    m->dof_damping[i] = damping.typed_data()[i];
-    m->dof_frictionloss[i] = frictionloss.typed_data()[i];
-    d->qpos[i] = xs[i];
-    d->qvel[i] = xs[nv + i];
-    d->qfrc_applied[i] = w.typed_data()[i];
-  }
-  for (int i = 0; i < nu; ++i) {
-    double lim = torque_limit.typed_data()[i];
-    int finite = std::isfinite(lim);
-    m->actuator_ctrllimited[i] = finite;
-    m->actuator_ctrlrange[2 * i] = finite ? -lim : 0.0;
-    m->actuator_ctrlrange[2 * i + 1] = finite ? lim : 0.0;
-    d->ctrl[i] = u.typed_data()[i];
-  }
-  if (payload_body >= 0) {
-    m->body_mass[payload_body] = payload_mass.typed_data()[0];
-    for (int k = 0; k < 3; ++k) m->body_ipos[3 * payload_body + k] = payload_com.typed_data()[k];
-  }
-  if (table_body >= 0) {
-    double h = table_height.typed_data()[0], tc = contact_timeconst.typed_data()[0];
-    m->body_pos[3 * table_body + 2] = h;
-    d->mocap_pos[2] = h;
-    m->geom_solref[mjNREF * table_geom] = tc;
-    m->geom_solref[mjNREF * ee_geom] = tc;
-  }
-  int before = 0, after = 0;
-  for (int i = 0; i < mjNWARNING; ++i) before += d->warning[i].number;
-  mj_forward(m, d);
-  for (int i = 0; i < mjNWARNING; ++i) after += d->warning[i].number;
-  double* o = out->typed_data();
-  for (int i = 0; i < nv; ++i) {
-    o[i] = d->qacc[i];
-    o[nv + i] = d->qfrc_constraint[i];
-  }
-  for (int i = 0; i < nu; ++i) o[2 * nv + i] = d->actuator_force[i];
-  warnings->typed_data()[0] = (double)(after - before);
+  tb_mj_forward_c(model_addr, data_addr, payload_body, table_body, table_geom, ee_geom, x.typed_data(),
+                  u.typed_data(), w.typed_data(), armature.typed_data(), damping.typed_data(),
+                  frictionloss.typed_data(), torque_limit.typed_data(), payload_mass.typed_data(),
+                  payload_com.typed_data(), table_height.typed_data(), contact_timeconst.typed_data(),
+                  out->typed_data(), warnings->typed_data());
   return ffi::Error::Success();
 }
 
@@ -164,5 +180,6 @@ class MujocoFfi:
                     raise RuntimeError(f"the MuJoCo FFI handler did not compile: {first}")
                 os.replace(built, path)
         self.path = path
+        self.mujoco_dir = mj_dir
         self.library = ctypes.cdll.LoadLibrary(str(path))
         jax.ffi.register_ffi_target(FFI_TARGET, jax.ffi.pycapsule(self.library.tb_mj_forward), platform="cpu")

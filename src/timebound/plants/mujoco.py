@@ -395,7 +395,8 @@ class MujocoPlant(AbstractPlant):
 
             shapes = (jax.ShapeDtypeStruct((3, n), jnp.float64), jax.ShapeDtypeStruct((1,), jnp.float64))
             out, warnings = jax.pure_callback(host, shapes, x, u, w, *params, vmap_method="sequential")
-        return out.at[0].set(jnp.where(warnings[0] > 0, jnp.nan, out[0]))
+        qacc = jnp.where(warnings[0] > 0, jnp.nan, out[0])
+        return jnp.concatenate([qacc[None], out[1:]], axis=0)
 
     def dynamics(self, t, x, u, w):
         """``(q', q'')`` with ``q''`` = MuJoCo's ``qacc`` (``mj_forward``) at ``x``, ``ctrl = u``, ``qfrc_applied = w``."""

@@ -42,6 +42,10 @@ import jax
 import numpy as np
 from jax.extend import core as jcore
 
+from ..plants._mujoco_ffi import C_ATTRIBUTES as MUJOCO_C_ATTRIBUTES
+from ..plants._mujoco_ffi import C_ENTRY as MUJOCO_C_ENTRY
+from ..plants._mujoco_ffi import FFI_TARGET as MUJOCO_FFI_TARGET
+
 __all__ = ["UnsupportedPrimitive", "CFunctionWriter", "FunctionTable", "c_literal", "C_PRELUDE"]
 
 
@@ -621,7 +625,39 @@ class CFunctionWriter:
             return self._while(ins, p)
         if name == "cond":
             return self._cond(ins, p)
+        if name == "ffi_call" and p.get("target_name") == MUJOCO_FFI_TARGET:
+            return self._mujoco_forward(ins, p)
         raise UnsupportedPrimitive(f"primitive {name!r} has no C translation")
+
+    def _mujoco_forward(self, ins: list[_Value], p) -> list[_Value]:
+        """The MuJoCo plant's ``mj_forward`` FFI call (plants/_mujoco_ffi.py) as a call of its
+        plain C entry point in the same library: inputs copied to a local array, outputs read
+        from another (the native program links that library)."""
+        attrs = dict(p["attributes"])
+        tag = f"{self._prefix}mj{self._n}"
+        self._n += 1
+        sizes = [int(np.prod(v.shape, dtype=int)) for v in ins]
+        offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+        self._emit(f"double {tag}_in[{max(int(offsets[-1]), 1)}];")
+        for v, off in zip(ins, offsets):
+            for i, atom in enumerate(np.ravel(v.atoms)):
+                self._emit(f"{tag}_in[{int(off) + i}] = (double)({atom});")
+        out_sizes = [int(np.prod(a.shape, dtype=int)) for a in p["result_avals"]]
+        self._emit(f"double {tag}_out[{sum(out_sizes)}];")
+        ints = ", ".join(f"{int(attrs[k])}LL" for k in MUJOCO_C_ATTRIBUTES)
+        args = ", ".join(f"{tag}_in + {int(off)}" for off in offsets[:-1])
+        outs = ", ".join(f"{tag}_out + {o}" for o in np.concatenate([[0], np.cumsum(out_sizes)[:-1]]).astype(int))
+        # a block-scope declaration: only programs that call it declare (and link) it
+        self._emit(f"extern void {MUJOCO_C_ENTRY}({', '.join(['long long'] * len(MUJOCO_C_ATTRIBUTES) + ['const double *'] * len(ins) + ['double *'] * len(out_sizes))});")
+        self._emit(f"{MUJOCO_C_ENTRY}({ints}, {args}, {outs});")
+        results, start = [], 0
+        for aval, n in zip(p["result_avals"], out_sizes):
+            atoms = np.empty(n, dtype=object)
+            for i in range(n):
+                atoms[i] = self.tmp(np.float64, f"{tag}_out[{start + i}]")
+            results.append(_Value(atoms.reshape(aval.shape), np.float64))
+            start += n
+        return results
 
     # ------------------------------------------------------------------ helpers
     def _call(self, sub: jcore.ClosedJaxpr, ins: list[_Value]) -> list[_Value]:

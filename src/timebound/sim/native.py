@@ -58,6 +58,7 @@ from ._program_cache import cache_dir
 from ._tick import raw_result, ticks
 from .closed_loop import ClosedLoop
 from .config import SimConfig
+from . import _mujoco_native
 from .jaxpr_to_c import C_PRELUDE, CFunctionWriter, FunctionTable, UnsupportedPrimitive, _ctype, _Value, _values_from_buffer
 
 __all__ = ["NativeProgram", "build", "native_available", "UnsupportedPrimitive", "cache_dir"]
@@ -421,6 +422,7 @@ class NativeProgram:
         if _is_gcc() and self._outlined:
             self.flags = self.flags + LARGE_PROGRAM_GCC_FLAGS
         self.libs = ("-lmvec", "-lm") if batch else ("-lm",)
+        self.libs = self.libs + _mujoco_native.link_arguments(system)
         # A lane loop whose tick calls an outlined function is not vectorised (it runs lane by
         # lane), so 64-lane chunks only cost: a batch below 64 runs computed 64 lanes (padding)
         # on one OpenMP thread. Such programs take chunks of one lane: no padding, and the

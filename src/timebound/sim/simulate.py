@@ -130,7 +130,7 @@ def _native_program(system: ClosedLoop, config: SimConfig, backend: str, *, batc
     if backend == "xla":
         return None, "requested"
     mujoco_plants = _mujoco_native.mujoco_plants(system)
-    if mujoco_plants:
+    if mujoco_plants and not _mujoco_native.translatable(mujoco_plants):
         if backend == "native":
             raise RuntimeError(f"backend='native': {_mujoco_native.xla_reason(mujoco_plants)}; use backend='auto' or 'xla'")
         return None, f"auto: {_mujoco_native.xla_reason(mujoco_plants)}"
@@ -148,7 +148,8 @@ def _native_program(system: ClosedLoop, config: SimConfig, backend: str, *, batc
         if backend == "native":
             raise
         return None, f"auto: the C build failed ({str(exc).splitlines()[0]})"
-    return prog, "requested" if backend == "native" else "auto: C compiler found and the tick translates"
+    reason = "requested" if backend == "native" else "auto: C compiler found and the tick translates"
+    return prog, reason + (f" ({_mujoco_native.NATIVE_NOTE})" if mujoco_plants else "")
 
 
 def simulate(
