@@ -7,7 +7,10 @@ directly on its own thread, a few microseconds per call. The handler writes the 
 parameters (armature, damping, frictionloss, torque limits, payload, table, contact softness)
 into the ``mjModel``, the state and inputs into the ``mjData``, calls ``mj_forward`` and returns
 ``(qacc, qfrc_constraint, actuator_force)`` and the number of new MuJoCo warnings. A C++
-mutex serialises the calls (one ``mjData`` per model).
+mutex serialises the calls (one ``mjData`` per model). The same work is exported as the plain C
+function ``tb_mj_forward_c`` (:data:`C_ENTRY`), which the generated C of the native backend
+calls (``sim/jaxpr_to_c.py`` translates the FFI call into it; ``sim/_mujoco_native.py`` links
+this library).
 
 The library is compiled once with the C++ compiler (``$CXX`` or ``c++``) against the XLA FFI
 headers of the installed jaxlib and MuJoCo's headers, and kept in ``$TIMEBOUND_CACHE/mujoco``

@@ -20,12 +20,15 @@ end-effector sphere against the table.
 
 How it runs: :meth:`MujocoPlant.dynamics` is ``x' = (q', q'')`` with ``q''`` = MuJoCo's
 ``qacc`` of ``mj_forward`` at ``(qpos, qvel) = x``, ``ctrl = u`` (clamped to ``ctrlrange``
-by MuJoCo) and ``qfrc_applied = w``, called from JAX through ``jax.pure_callback``; the
-simulator's fixed-step integrator (``SimConfig.solver``, ``dt``) integrates it, so every
-feature of :func:`timebound.sim.simulate` (statuses, records, settling metrics, batches)
-applies unchanged. The constraint solver's warm start is disabled, so ``q''`` is a function
-of the arguments alone (deterministic, and the same for every lane of a batch). This is the
-slow path through MuJoCo's Python bindings; ``backend_reason`` names it.
+by MuJoCo) and ``qfrc_applied = w``. From JAX it is an XLA FFI call of a small C++ library
+linked to ``libmujoco`` (:mod:`timebound.plants._mujoco_ffi`), whose plain C entry point the
+native backend's generated C calls directly; without a C++ compiler it is ``jax.pure_callback``
+into the Python bindings (slow, XLA path; ``backend_reason`` says so). The simulator's fixed-step
+integrator (``SimConfig.solver``, ``dt``) integrates it, so every feature of
+:func:`timebound.sim.simulate` (statuses, records, settling metrics, batches) applies unchanged.
+The constraint solver's warm start is disabled, so ``q''`` is a function of the arguments alone
+(deterministic, and the same for every lane of a batch). A MuJoCo warning during ``mj_forward``
+makes ``q''`` NaN: the run's status becomes ``non_finite`` at that tick.
 """
 
 from __future__ import annotations
