@@ -205,7 +205,7 @@ def mjcf_from_manipulator(
 
 
 class MujocoModel:
-    """A compiled MuJoCo model (``MjModel``) and one ``MjData`` per calling thread, built from MJCF text.
+    """A compiled MuJoCo model (``MjModel``) and its ``MjData`` (one for the C handler, one for Python), built from MJCF text.
 
     Equal (and hashed) by the MJCF text: two plants of the same model share a compiled JAX
     program. The compiled model is held by this object (pass another to start afresh); a lock
@@ -219,7 +219,8 @@ class MujocoModel:
             self.model = mujoco.MjModel.from_xml_string(mjcf)
         except ValueError as exc:
             raise ValueError(f"model: MuJoCo could not compile the MJCF ({str(exc).splitlines()[0]})") from None
-        self.data = mujoco.MjData(self.model)
+        self.data = mujoco.MjData(self.model)  # the C handler's (under its mutex)
+        self.py_data = mujoco.MjData(self.model)  # this object's Python methods' (under :attr:`lock`)
         self.lock = threading.Lock()
         m = self.model
         self.nq, self.nv, self.nu = int(m.nq), int(m.nv), int(m.nu)
@@ -274,6 +275,7 @@ class MujocoModel:
         if self.table_body >= 0:
             m.body_pos[self.table_body, 2] = table_height
             self.data.mocap_pos[0, 2] = table_height
+            self.py_data.mocap_pos[0, 2] = table_height
             m.geom_solref[self.ee_geom, 0] = contact_timeconst
             m.geom_solref[self.table_geom, 0] = contact_timeconst
 
@@ -282,7 +284,7 @@ class MujocoModel:
         mujoco = _mujoco()
         with self.lock:
             self.set_parameters(*params)
-            d = self.data
+            d = self.py_data
             d.qpos[:], d.qvel[:], d.ctrl[:], d.qfrc_applied[:] = q, qd, u, w
             before = sum(int(wn.number) for wn in d.warning)
             mujoco.mj_forward(self.model, d)
@@ -293,7 +295,7 @@ class MujocoModel:
         """MuJoCo's dense ``M(q)`` (``mj_fullM``) with the parameters as last set."""
         mujoco = _mujoco()
         with self.lock:
-            d = self.data
+            d = self.py_data
             d.qpos[:] = q
             d.qvel[:] = 0.0
             mujoco.mj_forward(self.model, d)
@@ -305,7 +307,7 @@ class MujocoModel:
         """MuJoCo's ``qfrc_bias`` (``C(q, q') q' + G(q)``; damping is in ``qfrc_passive``, not here)."""
         mujoco = _mujoco()
         with self.lock:
-            d = self.data
+            d = self.py_data
             d.qpos[:], d.qvel[:] = q, qd
             mujoco.mj_forward(self.model, d)
             return d.qfrc_bias.copy()
