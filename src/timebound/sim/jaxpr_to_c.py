@@ -44,6 +44,10 @@ import jax
 import numpy as np
 from jax.extend import core as jcore
 
+from ..plants._mujoco_ffi import C_ATTRIBUTES as MUJOCO_C_ATTRIBUTES
+from ..plants._mujoco_ffi import C_ENTRY as MUJOCO_C_ENTRY
+from ..plants._mujoco_ffi import FFI_TARGET as MUJOCO_FFI_TARGET
+
 __all__ = ["UnsupportedPrimitive", "CFunctionWriter", "FunctionTable", "c_literal", "C_PRELUDE", "C_RULES", "Equation", "Rule"]
 
 
@@ -477,6 +481,36 @@ class CFunctionWriter:
         if rule is None:
             raise UnsupportedPrimitive(f"primitive {eqn.primitive.name!r} has no C translation")
         return rule(self, Equation.of(eqn), ins)
+
+    def _mujoco_forward(self, ins: list[_Value], p) -> list[_Value]:
+        """The MuJoCo plant's ``mj_forward`` FFI call (plants/_mujoco_ffi.py) as a call of its
+        plain C entry point in the same library: inputs copied to a local array, outputs read
+        from another (the native program links that library)."""
+        attrs = dict(p["attributes"])
+        tag = f"{self._prefix}mj{self._n}"
+        self._n += 1
+        sizes = [int(np.prod(v.shape, dtype=int)) for v in ins]
+        offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+        self._emit(f"double {tag}_in[{max(int(offsets[-1]), 1)}];")
+        for v, off in zip(ins, offsets):
+            for i, atom in enumerate(np.ravel(v.atoms)):
+                self._emit(f"{tag}_in[{int(off) + i}] = (double)({atom});")
+        out_sizes = [int(np.prod(a.shape, dtype=int)) for a in p["result_avals"]]
+        self._emit(f"double {tag}_out[{sum(out_sizes)}];")
+        ints = ", ".join(f"{int(attrs[k])}LL" for k in MUJOCO_C_ATTRIBUTES)
+        args = ", ".join(f"{tag}_in + {int(off)}" for off in offsets[:-1])
+        outs = ", ".join(f"{tag}_out + {o}" for o in np.concatenate([[0], np.cumsum(out_sizes)[:-1]]).astype(int))
+        # a block-scope declaration: only programs that call it declare (and link) it
+        self._emit(f"extern void {MUJOCO_C_ENTRY}({', '.join(['long long'] * len(MUJOCO_C_ATTRIBUTES) + ['const double *'] * len(ins) + ['double *'] * len(out_sizes))});")
+        self._emit(f"{MUJOCO_C_ENTRY}({ints}, {args}, {outs});")
+        results, start = [], 0
+        for aval, n in zip(p["result_avals"], out_sizes):
+            atoms = np.empty(n, dtype=object)
+            for i in range(n):
+                atoms[i] = self.tmp(np.float64, f"{tag}_out[{start + i}]")
+            results.append(_Value(atoms.reshape(aval.shape), np.float64))
+            start += n
+        return results
 
     # ------------------------------------------------------------------ helpers
     def _call(self, sub: jcore.ClosedJaxpr, ins: list[_Value]) -> list[_Value]:
@@ -1102,6 +1136,12 @@ def _identity(w, e, ins):
     return list(ins)
 
 
+def _rule_ffi_call(w, e, ins):
+    if e.params.get("target_name") == MUJOCO_FFI_TARGET:  # the MuJoCo plant's mj_forward (plants/_mujoco_ffi.py)
+        return w._mujoco_forward(ins, e.params)
+    raise UnsupportedPrimitive(f"ffi_call {e.params.get('target_name')!r} has no C translation")
+
+
 _CALLS = ("jit", "pjit", "closed_call", "core_call", "remat", "checkpoint", "custom_jvp_call", "custom_vjp_call", "custom_vjp_call_jaxpr")
 
 #: The C translation of every supported primitive, by name (as JAX registers lowerings).
@@ -1153,6 +1193,7 @@ C_RULES: Mapping[str, Rule] = MappingProxyType({
     "scan": lambda w, e, ins: w._scan(ins, e.params),
     "while": lambda w, e, ins: w._while(ins, e.params),
     "cond": lambda w, e, ins: w._cond(ins, e.params),
+    "ffi_call": _rule_ffi_call,
 })  # fmt: skip
 
 def trace(fn, *example_args) -> jcore.ClosedJaxpr:

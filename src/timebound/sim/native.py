@@ -52,7 +52,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import _program_cache
+from . import _mujoco_native, _program_cache
 from ._cache import program_cache
 from ._leaves import IdentityMemo
 from ._tick import raw_result, ticks
@@ -480,7 +480,7 @@ class NativeProgram:
         outlined = CFunctionWriter(functions=FunctionTable())._calls_outlined(j_step)
         if self._toolchain[2] and outlined:
             flags = flags + LARGE_PROGRAM_GCC_FLAGS
-        libs = ("-lmvec", "-lm") if batch else ("-lm",)
+        libs = (("-lmvec", "-lm") if batch else ("-lm",)) + _mujoco_native.link_arguments(system)
         # A lane loop whose tick calls an outlined function is not vectorised (it runs lane by
         # lane), so 64-lane chunks only cost: a batch below 64 runs computed 64 lanes (padding)
         # on one OpenMP thread. Such programs take chunks of one lane: no padding, and the
