@@ -5,13 +5,15 @@ validation of claim tables in scenario files, the report headline and the index 
 from __future__ import annotations
 
 import json
+import re
 import tomllib
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from timebound.report import MetricTable, PaperOutput, PaperReport, evaluate_claim, headline, plain, report, update_index
+from timebound.report import MetricTable, PaperOutput, PaperReport, evaluate_claim, headline, report, update_index
 from timebound.report.claims import ClaimResult
 from timebound.scenarios import ScenarioError, load_scenario, packaged_scenarios, parse_scenario
 from timebound.scenarios.claims import Claim
@@ -251,18 +253,24 @@ def test_every_paper_has_one_title_and_a_full_citation():
         heads = [s for s in paper.scenarios if s.paper_title]
         assert len(heads) == 1, paper.id
         assert "DOI:" in paper.citation, (paper.id, paper.citation)
-        for text in (paper.title, paper.citation):
-            assert plain(text) == text, (paper.id, text)  # no internal references
-
 
 # ------------------------------------------------------------------ report text
-def test_plain_drops_internal_references():
-    assert plain("Section 4, Fig. 10; acceptance of issue 6") == "Section 4, Fig. 10"
-    assert plain("Section 4; spec-004 §11 C1") == "Section 4; docs/papers/zhao2010.md §11 C1"
-    assert plain("Reproduction of seed 002: x") == "Reproduction of auv2019: x"
-    assert plain("Predefined-time tracking (seed 003, reconstructed)") == "Predefined-time tracking (reconstructed)"
-    assert plain("Seed designs on the Franka Panda (issue 10)") == "Seed designs on the Franka Panda"
-    assert "seed" not in plain("seeds 000, 001, 004 on the Panda").lower()
+#: the project's internal references, which must not reach a user's report: the numbers of the
+#: seed texts and their reconstructions, and issue numbers
+_INTERNAL = re.compile(r"\bseeds? \d{3}\b|\bspec-\d{3}\b|\bissues? \d+\b", re.I)
+
+
+def test_no_text_that_reaches_a_report_has_internal_references():
+    """Titles, citations, claims, flags and notes come from the scenario files and the paper
+    modules as they are: the sources hold none of the project's internal references (the
+    report prints them unchanged), checked on every packaged scenario file and module."""
+    import timebound
+
+    assert _INTERNAL.search("as in seed 002") and _INTERNAL.search("issue 15") and not _INTERNAL.search("seed 0, 1 run")
+    root = Path(timebound.__file__).parent
+    bad = [f"{p.relative_to(root)}:{i}" for p in sorted(root.rglob("*")) if p.suffix in (".toml", ".py")
+           for i, line in enumerate(p.read_text().splitlines(), 1) if _INTERNAL.search(line)]
+    assert not bad, bad
 
 
 def _result(cid, verdict, expect="hold") -> ClaimResult:

@@ -65,7 +65,7 @@ def check_int(owner: str, field: str, value, minimum: int = 1) -> None:
 
 
 # ----------------------------------------------------------------------------- types
-# Annotation-driven type checks (issue 15: a string, None, a dict, junk lists or a bool given
+# Annotation-driven type checks (a string, None, a dict, junk lists or a bool given
 # for a number must be refused naming the field, not accepted or failed on inside JAX).
 # ``TypedFields`` is mixed into every block family's abstract base: it checks each
 # constructor argument against the annotation of its ``__init__`` parameter, or of the field

@@ -254,7 +254,7 @@ class AdaptiveFixedTimeSMC(AbstractController):
         return bounds.bi_limit_chain_bound(k, K, float(gamma[-1]), float(eta[-1]), Q, Q1, r)
 
     def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
-        """Seed 002 eq. (31) (catalogue entry 14) for the tracking error: ``T <= T1 + T2`` with
+        """auv2019 eq. (31) (catalogue entry 14) for the tracking error: ``T <= T1 + T2`` with
         ``T1`` the FTSMDO time of Lemma 3, eq. (12) (entry 12, the observer's own
         :meth:`~timebound.observers.FTSMDO.settling_guarantee` for ``"d_hat error"``) and
         ``T2`` the chain time of Lemma 4, eq. (18) (entry 13, :meth:`chain_time_bound`). As the

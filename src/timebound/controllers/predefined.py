@@ -314,7 +314,7 @@ class PredefinedTimeBLFController(AbstractController):
         return float(T_o) + self.T_c + self.surface.T_s
 
     def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
-        """Seed 003 (docs/papers/ptsmc2025.md §5, Theorem 2; claim P7) for the tracking error: every run with
+        """ptsmc2025 (docs/papers/ptsmc2025.md §5, Theorem 2; claim P7) for the tracking error: every run with
         ``|s(0)| < k_b`` settles in any band ``>= eps`` by the user-set time
         ``T_o b_min / b + T_c + T_s`` (:meth:`settling_time_bound`, ideal statement, with the
         PTNDO's own guarantee ``T_o b_min / b`` for ``"d_hat error"``, ``b`` the input-gain

@@ -261,7 +261,7 @@ class FTSMDO(AbstractObserver):
         return [sigma, Hypothesis.check("y(0) + D(0) = 0", holds, detail, B)]
 
     def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
-        """Seed 002 Lemma 3, eq. (12) (catalogue entry 12) for ``signal = "d_hat error"``: the
+        """auv2019 Lemma 3, eq. (12) (catalogue entry 12) for ``signal = "d_hat error"``: the
         estimate of the lumped disturbance ``D`` is exact after ``T1`` (:meth:`lemma3_bound`)
         with ``L = context.lumped_rate_bound`` (``L = 0`` for a disturbance-free loop). As
         printed, valid only for ``sigma(0) = 0`` and ``y(0) + D(0) = 0`` (entry 12): both are

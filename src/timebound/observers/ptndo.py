@@ -156,7 +156,7 @@ class PTNDO(AbstractObserver):
         return b
 
     def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
-        """Seed 003 (docs/papers/ptsmc2025.md §3, eq. (20) with Lemma 3) for ``signal = "d_hat error"``: the
+        """ptsmc2025 (docs/papers/ptsmc2025.md §3, eq. (20) with Lemma 3) for ``signal = "d_hat error"``: the
         error ``sigma' = D_a - b D_hat`` reaches ``sigma = 0`` (sign variant) or the layer
         ``|sigma| <= eps_o`` (layer variant) by ``T_o b_min / b``, with ``b`` the input-gain
         ratio at ``q(0)`` (:meth:`input_gain_ratio`). The gain condition

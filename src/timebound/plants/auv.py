@@ -60,7 +60,7 @@ class AUVDepthPlane(AbstractPlant):
     """AUV depth dynamics (41) with state ``(z, w, p)``, input ``delta_s`` (rudder, after
     any actuator block) and exogenous input ``w_ext`` (``d_tur`` or ``d0``, see module doc).
 
-    Seed 002, eqs. (38)–(42). All parameters are array leaves (batches over them and over
+    auv2019, eqs. (38)–(42). All parameters are array leaves (batches over them and over
     the disturbance reading share one compilation).
     """
 

@@ -1,7 +1,7 @@
 """Reports: claims evaluated from a metrics table, paper reports, the reproduction index, figures."""
 
 from .claims import ClaimResult, MetricTable, check, evaluate_check, evaluate_claim
-from .paper_report import PaperOutput, PaperReport, headline, plain, report, save_figure, update_index, write_text_atomic
+from .paper_report import PaperOutput, PaperReport, headline, report, save_figure, update_index, write_text_atomic
 
 __all__ = [
     "ClaimResult",
@@ -12,7 +12,6 @@ __all__ = [
     "evaluate_check",
     "evaluate_claim",
     "headline",
-    "plain",
     "report",
     "save_figure",
     "update_index",

@@ -46,32 +46,6 @@ def save_figure(fig, path: Path) -> list[Path]:
     return out
 
 
-#: reconstruction number -> paper id (its reconstruction is ``docs/papers/<id>.md``)
-_RECONSTRUCTIONS = {"000": "gao2021", "001": "wang2024", "002": "auv2019", "003": "ptsmc2025", "004": "zhao2010"}
-
-_JARGON = [
-    (re.compile(r"\s*\((?:the )?seed \d{3}(?:, )?\)", re.I), ""),
-    (re.compile(r"\(seed \d{3}, ", re.I), "("),
-    (re.compile(r"(?:,\s*|\b)seeds \d{3}(?:, \d{3})*(?: and \d{3})?", re.I), ""),
-    (re.compile(r"\bseed (\d{3})\b", re.I), lambda m: _RECONSTRUCTIONS.get(m.group(1), "the paper")),
-    (re.compile(r";?\s*(?:the )?acceptance of issue \d+", re.I), ""),
-    (re.compile(r"\bissue \d+ acceptance\b", re.I), "acceptance test"),
-    (re.compile(r"\s*\(issue \d+\)", re.I), ""),
-    (re.compile(r"\bspec-(\d{3})\b"), lambda m: f"docs/papers/{_RECONSTRUCTIONS[m.group(1)]}.md" if m.group(1) in _RECONSTRUCTIONS
-     else "the reconstruction"),
-]
-
-
-def plain(text: str) -> str:
-    """``text`` without the project's internal references (seed and issue numbers); a reference
-    to a paper's reconstruction ("docs/papers/zhao2010.md §9.2") becomes the in-repository document
-    ("docs/papers/zhao2010.md §9.2")."""
-    out = str(text)
-    for pat, rep in _JARGON:
-        out = pat.sub(rep, out)
-    return re.sub(r"\(\s*\)", "", out).strip().strip(";").strip()
-
-
 def _plural(n: int, one: str, many: str) -> str:
     return f"{n} {one if n == 1 else many}"
 
@@ -96,7 +70,7 @@ def headline(claims: Sequence[ClaimResult]) -> str:
 
 
 def _cell(v) -> str:
-    return f"{v:.6g}" if isinstance(v, float) else plain(str(v)).replace("|", "\\|").replace("\n", " ")
+    return f"{v:.6g}" if isinstance(v, float) else str(v).replace("|", "\\|").replace("\n", " ")
 
 
 def _md_table(df: pd.DataFrame) -> str:
@@ -139,11 +113,7 @@ class PaperReport:
         return headline(self.claims)
 
     def claims_frame(self) -> pd.DataFrame:
-        df = pd.DataFrame([c.as_row() for c in self.claims])
-        for col in ("text", "source", "paper_value", "measured", "tolerance", "note"):
-            if col in df:
-                df[col] = df[col].map(plain)
-        return df.assign(mode=_mode(self.fast))
+        return pd.DataFrame([c.as_row() for c in self.claims]).assign(mode=_mode(self.fast))
 
     def write(self, out_dir: Path) -> Path:
         """Write ``report.md``, ``claims.csv``, ``metrics.csv`` (and ``claim_metrics.csv``, the
@@ -154,7 +124,7 @@ class PaperReport:
         write_text_atomic(out_dir / "metrics.csv", self.metrics.to_csv(index=False))
         if self.values is not None:
             write_text_atomic(out_dir / "claim_metrics.csv", self.values.to_csv(index=False))
-        md = [f"# {plain(self.title)}\n", f"{plain(self.citation)}\n"]
+        md = [f"# {self.title}\n", f"{self.citation}\n"]
         mode = ("**Fast mode**: coarser steps than the paper's settings, for smoke tests; the reference numbers come from a "
                 "full run." if self.fast else "Full settings.")
         md.append(f"{mode} Wall time {self.wall_time_s:.1f} s.\n")
@@ -171,7 +141,7 @@ class PaperReport:
         md.append(_md_table(self.metrics))
         if self.notes:
             md.append("## Notes\n")
-            md += [f"- {plain(n)}\n" for n in self.notes]
+            md += [f"- {n}\n" for n in self.notes]
         if self.timing or self.simulations:
             md.append("## Timing and backends\n")
             md += _timing_lines(self.timing, self.simulations)
@@ -180,9 +150,9 @@ class PaperReport:
             md.append("## Figures\n")
             md += [f"![{f.stem}]({f.relative_to(out_dir) if f.is_relative_to(out_dir) else f})\n" for f in pngs]
         summary = {
-            "paper_id": self.paper_id, "title": plain(self.title), "citation": plain(self.citation), "mode": _mode(self.fast),
+            "paper_id": self.paper_id, "title": self.title, "citation": self.citation, "mode": _mode(self.fast),
             "wall_time_s": self.wall_time_s, "headline": self.headline, "regressions": len(self.regressions),
-            "claims": [{"id": c.id, "paper_value": plain(c.paper_value), "measured": plain(c.measured), "verdict": c.shown_verdict}
+            "claims": [{"id": c.id, "paper_value": c.paper_value, "measured": c.measured, "verdict": c.shown_verdict}
                        for c in self.claims],
             "figures": [f.relative_to(out_dir).as_posix() if f.is_relative_to(out_dir) else str(f) for f in pngs],
             "timing": self.timing or {}, "simulations": self.simulations,

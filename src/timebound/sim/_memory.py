@@ -1,5 +1,5 @@
-"""The memory guard of :func:`~timebound.sim.simulate` and :func:`~timebound.sim.simulate_batch`
-(issue 15 item 10): the size of the saved signals is known before anything is computed, so a
+"""The memory guard of :func:`~timebound.sim.simulate` and :func:`~timebound.sim.simulate_batch`:
+the size of the saved signals is known before anything is computed, so a
 run that would not fit is refused then, not after it has computed for an hour; and a batch
 can stream its chunks into ``.npy`` files on disk instead of holding them all.
 
