@@ -27,6 +27,7 @@ __all__ = [
     "loop_guarantee",
     "constant_guarantee",
     "reference_is_constant",
+    "reference_facts",
     "disturbance_is_zero",
     "disturbance_norm_bound",
     "disturbance_rate_bound",
@@ -92,7 +93,16 @@ def plant_over(plant, t0: float, t1: float):
     return plant
 
 
-def context_for(system, t0: float, t1: float, band: float, signal: str = "e", declared=None) -> GuaranteeContext:
+def reference_facts(system, t0: float, t1: float) -> tuple[np.ndarray | None, np.ndarray]:
+    """What a guarantee's context reads of the loop's reference: ``(setpoint, reference0)``,
+    the set-point (``None`` unless :func:`reference_is_constant`) and the reference with two
+    derivatives at ``t0``. They depend on the reference block alone: a campaign whose runs
+    share one reference computes them once (:func:`context_for`'s ``reference``)."""
+    setpoint = np.asarray(system.reference(jnp.asarray(float(t0)))) if reference_is_constant(system, t0, t1) else None
+    return setpoint, np.asarray(system.reference.derivatives(jnp.asarray(float(t0)), 2))
+
+
+def context_for(system, t0: float, t1: float, band: float, signal: str = "e", declared=None, reference=None) -> GuaranteeContext:
     """The :class:`GuaranteeContext` of closed loop ``system`` over ``[t0, t1]`` for ``signal``
     (its plant is the one acting over the horizon, :func:`plant_over`).
 
@@ -100,8 +110,8 @@ def context_for(system, t0: float, t1: float, band: float, signal: str = "e", de
     study) supplies the bounds the loop does not give: its ``disturbance_bound`` and
     ``disturbance_rate_bound`` are used where the disturbance blocks know none in closed
     form (:func:`disturbance_norm_bound`, :func:`disturbance_rate_bound`), its lumped bounds
-    as they are."""
-    setpoint = np.asarray(system.reference(jnp.asarray(float(t0)))) if reference_is_constant(system, t0, t1) else None
+    as they are. ``reference``: :func:`reference_facts` of the loop, if already known."""
+    setpoint, reference0 = reference_facts(system, t0, t1) if reference is None else reference
     wbar, wrate = disturbance_norm_bound(system), disturbance_rate_bound(system)
     lumped = lumped_rate = None
     if declared is not None:
@@ -120,7 +130,7 @@ def context_for(system, t0: float, t1: float, band: float, signal: str = "e", de
         actuator=system.actuator,
         observer=system.observer,
         setpoint=setpoint,
-        reference0=np.asarray(system.reference.derivatives(jnp.asarray(float(t0)), 2)),
+        reference0=reference0,
         disturbance_bound=wbar,
         disturbance_rate_bound=wrate,
         lumped_bound=lumped,
@@ -139,12 +149,13 @@ def guarantee_block(system, block: str = "controller"):
     raise ValueError(f"bound.block = {block!r}: must be 'controller' or 'observer'")
 
 
-def loop_guarantee(system, x0s, t0: float, t1: float, band: float, signal: str = "e", block: str = "controller") -> Guarantee:
-    """``block.settling_guarantee(x0s, context_for(system, ...))``, checked to be a
-    :class:`Guarantee` of ``B = len(x0s)`` runs about ``signal``."""
+def loop_guarantee(system, x0s, t0: float, t1: float, band: float, signal: str = "e", block: str = "controller", *,
+                   declared=None, reference=None) -> Guarantee:
+    """``block.settling_guarantee(x0s, context_for(system, ..., declared, reference))``,
+    checked to be a :class:`Guarantee` of ``B = len(x0s)`` runs about ``signal``."""
     x0s = np.asarray(x0s, dtype=float)
     obj = guarantee_block(system, block)
-    g = obj.settling_guarantee(x0s, context_for(system, t0, t1, band, signal))
+    g = obj.settling_guarantee(x0s, context_for(system, t0, t1, band, signal, declared=declared, reference=reference))
     if not isinstance(g, Guarantee):
         raise TypeError(f"{type(obj).__name__}.settling_guarantee returned {type(g).__name__}: must return a timebound.guarantee.Guarantee")
     if g.size != x0s.shape[0]:
