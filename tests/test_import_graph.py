@@ -39,7 +39,7 @@ LAYERS: dict[str, int] = {
     "report": 3, "verify": 3, "export": 3,
     "tune": 4,
     "papers": 5,
-    "cli": 6, "_reproduce_jobs": 6,
+    "cli": 6,
 }
 #: the flat namespace re-exports the core, sim and scenarios (it is imported by nothing inside)
 FACADE_RANK = 2
@@ -169,7 +169,8 @@ def test_graph_sees_relative_and_function_level_imports():
     assert "timebound.plants" in graph["timebound.disturbances"]  # package __init__ of from .plants.manipulator
     assert "timebound.scenarios.registry" in graph["timebound.scenarios"]  # package __init__ -> submodule
     # function-level imports (the command imports each layer when its subcommand runs)
-    assert {"timebound.papers", "timebound.verify", "timebound.scenarios"} <= set(graph["timebound.cli"])
+    cli = set().union(*(graph[m] for m in graph if m == "timebound.cli" or m.startswith("timebound.cli.")))
+    assert {"timebound.papers", "timebound.verify", "timebound.scenarios"} <= cli
 
 
 def test_find_cycle_reports_a_cycle():

@@ -16,7 +16,8 @@ from rich.console import Console
 
 import timebound as tb
 from timebound import _progress
-from timebound.cli import _run_papers_with_progress, build_parser
+from timebound.cli import build_parser
+from timebound.cli.reproduce import run_papers_with_progress
 from timebound.papers import Paper, registry
 from timebound.plants import IntegratorChain
 from timebound.report.paper_report import PaperReport
@@ -74,7 +75,7 @@ def test_reproduce_shows_the_paper_and_each_case(tmp_path, monkeypatch):
     monkeypatch.setattr(registry, "_packaged", lambda: {"demo": paper})
     args = build_parser().parse_args(["reproduce", "demo", "--out", str(tmp_path)])
     with _progress.display(True, console=_recording_console()):
-        reports = list(_run_papers_with_progress([paper], tmp_path, args, Console(file=io.StringIO())))
+        reports = list(run_papers_with_progress([paper], tmp_path, args, Console(file=io.StringIO())))
     assert [p.id for p, _ in reports] == ["demo"]
     assert seen[0] == {"papers": (0, 1), "demo: case_a": (1, None)}
     assert seen[1] == {"papers": (0, 1), "demo: case_b": (2, None)}

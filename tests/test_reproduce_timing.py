@@ -103,7 +103,7 @@ def test_reproduce_records_time_and_backend_per_simulation(tmp_path, monkeypatch
 
 # --- reproduce --jobs N: papers side by side in worker processes ---------------------------------
 def test_jobs_order_longest_first_and_bad_values(tmp_path):
-    from timebound import _reproduce_jobs as jobs
+    from timebound.cli import _reproduce_jobs as jobs
     from timebound.cli import build_parser
 
     (tmp_path / "demo").mkdir()
@@ -123,7 +123,7 @@ def test_jobs_order_longest_first_and_bad_values(tmp_path):
 def test_a_worker_takes_its_share_of_the_openmp_threads(monkeypatch):
     """Two workers on the cores: each worker's OpenMP batches get OMP_NUM_THREADS = its share
     (set before any batch library loads); a user's own setting is kept."""
-    from timebound import _reproduce_jobs as jobs
+    from timebound.cli import _reproduce_jobs as jobs
 
     monkeypatch.setattr(jobs, "run_paper", lambda paper_id, out_dir, fast: os.environ.get("OMP_NUM_THREADS"))
     monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
@@ -139,7 +139,7 @@ def test_a_worker_takes_its_share_of_the_openmp_threads(monkeypatch):
 def test_a_paper_in_a_worker_process_gives_the_sequential_outputs(tmp_path):
     """The demo paper run by a worker process (spawned, own JAX) has the claims and metrics of
     the same paper run here."""
-    from timebound import _reproduce_jobs as jobs
+    from timebound.cli import _reproduce_jobs as jobs
 
     (done,) = list(jobs.run_papers_parallel([registry.get_paper("demo")], tmp_path / "par", jobs=2))
     here = registry.run_paper("demo", tmp_path / "seq" / "demo")

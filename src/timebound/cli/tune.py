@@ -1,24 +1,37 @@
-"""The ``timebound tune SPEC`` handler (the parser entry is in :mod:`timebound.cli`)."""
+"""``timebound tune SPEC``: search gains inside a theorem's conditions, then verify them
+(:mod:`timebound.tune`)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["cmd_tune"]
+from .._io import check_output_dir
+from ._common import EXIT_HELP, add_job_options, add_plugin_option
 
 
-def cmd_tune(args) -> int:
+def add_parser(sub) -> None:
+    p = sub.add_parser("tune", help="search gains inside a theorem's conditions (Optuna; --executor ray), then verify them", **EXIT_HELP)
+    p.add_argument("spec", help="study TOML file (see README: timebound tune)")
+    p.add_argument("--out", help="output folder (default: out/tune/NAME); the SQLite study there resumes")
+    p.add_argument("--trials", type=int, help="total number of trials (overrides [budget] trials; a resumed study is extended)")
+    p.add_argument("--seed", type=int, help="study seed (overrides the spec)")
+    add_job_options(p, what="trials", progress="progress lines")
+    p.add_argument("--no-verify", action="store_true", help="skip the verify campaign on the chosen gains")
+    add_plugin_option(p)
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
     """Run a study file; exit 0 when a feasible candidate was found and its verify campaign
     holds, 1 when the study is infeasible or verify finds a violation, 2 for a bad spec."""
     from rich.console import Console
 
-    from .._io import check_output_dir
+    from ..tune.executors import RayExecutor
+    from ..tune.spec import TuneSpecError, load_tune_spec
+    from ..tune.study import TuneError, infeasible_message, run_tune
     from ..verify._cli import executor_from_options
     from ..verify.runner import VerifyError
     from ..verify.spec import VerifySpecError
-    from .executors import RayExecutor
-    from .spec import TuneSpecError, load_tune_spec
-    from .study import TuneError, infeasible_message, run_tune
 
     console = Console(stderr=False)
     try:

@@ -21,8 +21,8 @@ import os
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
-from .report.paper_report import SUMMARY, PaperReport
-from .papers.registry import PACKAGED_PAPERS, Paper, run_paper
+from ..report.paper_report import SUMMARY, PaperReport
+from ..papers.registry import PACKAGED_PAPERS, Paper, run_paper
 
 __all__ = ["run_papers_parallel", "EXPECTED_S"]
 
