@@ -135,7 +135,9 @@ def test_builtin_catalogue_is_one_literal_of_every_kind():
     assert not {c for c in calls if "register" in c}
     literal = [n for n in tree.body if isinstance(n, ast.AnnAssign) and ast.unparse(n.target) == "BUILTIN_BLOCKS"]
     assert len(literal) == 1 and isinstance(literal[0].value, ast.Dict)
-    assert sum(len(v) for v in BUILTIN_BLOCKS.values()) == 50
+    # every entry of the literal is one factory: the dict display's entries, counted in the source
+    entries = sum(len(v.keys) for v in literal[0].value.values if isinstance(v, ast.Dict))
+    assert sum(len(v) for v in BUILTIN_BLOCKS.values()) == entries >= 51  # 51: the MuJoCo plant joined on 2026-12-25
 
 
 def test_register_block_refuses_builtin_names_and_conflicts():
