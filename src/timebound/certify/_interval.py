@@ -821,6 +821,24 @@ def _literal(val, batch_first=True) -> Interval | Truth:
     return Interval(a[None], a[None])
 
 
+_ELEMENTWISE = {"add", "add_any", "sub", "mul", "div", "pow", "max", "min", "clamp", "lt", "le", "gt", "ge", "eq", "ne",
+                "and", "or", "select_n"}
+
+
+def _align(ins: list, ranks: list[int]) -> list:
+    """Operands of an elementwise equation with a rank-0 operand among higher-rank ones:
+    the batch axis stays first, the scalar's element axes are inserted after it."""
+    top = max(ranks)
+    out = []
+    for x, r in zip(ins, ranks):
+        if r == top:
+            out.append(x)
+            continue
+        expand = lambda a, r=r: np.asarray(a).reshape(np.shape(a)[:1] + (1,) * (top - r) + np.shape(a)[1:])  # noqa: E731
+        out.append(x.map(expand))
+    return out
+
+
 def _params_for(rule, params: dict) -> dict:
     """The equation's parameters that ``rule`` takes (all of them for a rule with ``**``)."""
     sig = inspect.signature(rule)
@@ -849,6 +867,8 @@ def _run(ev: Evaluation, closed, args: list) -> list:
         if rule is None:
             raise UnsupportedPrimitive(name)
         ins = [read(v) for v in eqn.invars]
+        if name in _ELEMENTWISE and len(ins) > 1:
+            ins = _align(ins, [getattr(v.aval, "ndim", 0) for v in eqn.invars])
         out = rule(ev, *ins, **_params_for(rule, eqn.params))
         outs = list(out) if (name in _MULTI_OUT or eqn.primitive.multiple_results) else [out]
         for v, o in zip(eqn.outvars, outs):

@@ -1,0 +1,125 @@
+"""The state-dependent hypotheses of the packaged guarantees, declared as functions over
+regions, each calling the block's own JAX methods (``mass_matrix``, ``bias``) so that the
+interval interpreter runs the code the simulator runs.
+
+:data:`HYPOTHESES` is plain data ``{name: builder}``; a builder takes no argument and returns
+the :class:`~timebound.certify.Hypothesis` (it loads its scenario). Read on use; nothing
+registers itself by being imported.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import jax.numpy as jnp
+import numpy as np
+
+from ..observers.eso import inverse_inertia_bounds
+from ..scenarios import load_scenario
+from ._prove import Hypothesis, ldl_pivots
+
+__all__ = ["HYPOTHESES", "mass_matrix_bounds", "inertia_floor", "a3_at_rest", "build_hypothesis"]
+
+# relative slack of the enclosures around a value found by search: a bound the search attains
+# exactly (margin 0 at the extremal q) cannot be proved by intervals, one 1e-6 beyond it can
+_SLACK = 1e-6
+
+
+def mass_matrix_bounds(arm, m_min: float, m_max: float, q_low, q_high, *, name: str, source: str) -> Hypothesis:
+    """``m_min I < M(q) < m_max I`` for every ``q`` in the box (``arm.mass_matrix``); the
+    margins are the LDL^T pivots of ``M(q) - m_min I`` and of ``m_max I - M(q)``."""
+    n = arm.n_joints
+
+    def margin(q):
+        M = arm.mass_matrix(q)
+        eye = jnp.eye(n)
+        return jnp.concatenate([ldl_pivots(M - m_min * eye), ldl_pivots(m_max * eye - M)])
+
+    return Hypothesis(name, f"{m_min:.10g} I < M(q) < {m_max:.10g} I over the joint box", source,
+                      tuple(f"q{i + 1}" for i in range(n)), np.broadcast_to(q_low, (n,)), np.broadcast_to(q_high, (n,)), margin)
+
+
+def inertia_floor(arm, m: float, q_low, q_high, *, name: str, statement: str, source: str) -> Hypothesis:
+    """``M(q) - m I`` positive definite for every ``q`` in the box, i.e.
+    ``lambda_max(M^{-1}(q)) < 1/m``."""
+    n = arm.n_joints
+
+    def margin(q):
+        return ldl_pivots(arm.mass_matrix(q) - m * jnp.eye(n))
+
+    return Hypothesis(name, statement, source, tuple(f"q{i + 1}" for i in range(n)),
+                      np.broadcast_to(q_low, (n,)), np.broadcast_to(q_high, (n,)), margin)
+
+
+def a3_at_rest(controller, plant, q_center, radius: float, *, name: str, source: str) -> Hypothesis:
+    """Zhao et al. (zhao2010) (A3) at rest (``q' = q'' = 0``) over ``|q_i - q_center_i| <=
+    radius``: ``||rho|| < b0 + b1 ||q||`` with ``rho = bias0(q, 0) - bias(q, 0)``, the
+    model's gravity mismatch (docs/papers/zhao2010.md finding 4)."""
+    b = np.asarray(controller.b, dtype=float)
+    n = plant.n_joints
+    zero = jnp.zeros(n)
+
+    def margin(q):
+        rho = controller.model.bias(q, zero) - plant.bias(q, zero)
+        return jnp.atleast_1d(b[0] + b[1] * jnp.sqrt(jnp.sum(q * q)) - jnp.sqrt(jnp.sum(rho * rho)))
+
+    c = np.asarray(q_center, dtype=float)
+    return Hypothesis(name, f"(A3) at rest: ||G0(q) - G(q)|| < b0 + b1 ||q|| for |q - q_d| <= {radius:g} rad", source,
+                      tuple(f"q{i + 1}" for i in range(n)), c - radius, c + radius, margin)
+
+
+def _gao2021_observer():
+    system, _, _ = load_scenario("gao2021/s4_fxtesdo").case("fxtesdo").build()
+    return system.observer
+
+
+_BOX = (-np.pi, np.pi)
+
+
+def _gao2021_c2() -> Hypothesis:
+    obs = _gao2021_observer()
+    k1, k2, k3 = float(obs.k1), float(obs.k2), float(obs.k3)
+    return inertia_floor(obs.model, k3 / (k1 * k2), *_BOX, name="gao2021-c2-hurwitz",
+                         statement=f"C2: k1 k2 = {k1 * k2:g} > k3 lambda_max(M^-1(q)) (k3 = {k3:g}), so A(q) of eq. (7) is Hurwitz, for every q in [-pi, pi]^2",
+                         source="gao2021 eq. (7), condition C2, Appendix A (Routh-Hurwitz); docs/papers/gao2021.md §1.2")
+
+
+def _gao2021_lambda(scale: float, label: str) -> Callable[[], Hypothesis]:
+    def build() -> Hypothesis:
+        obs = _gao2021_observer()
+        lam = float(obs.lambda_M) * scale
+        return inertia_floor(obs.model, 1.0 / lam, *_BOX, name=f"gao2021-lambda-M-{label}",
+                             statement=f"lambda_max(M^-1(q)) < {lam:.12g} = lambda_M x {scale:.7g} (lambda_M = {float(obs.lambda_M):.12g}, the observer's search) for every q in [-pi, pi]^2",
+                             source="gao2021 §5 (lambda_M bound), docs/papers/gao2021.md §1.2")
+    return build
+
+
+def _zhao2010_mass_bounds() -> Hypothesis:
+    system, _, _ = load_scenario("zhao2010/case1").case("ftsc").build()
+    arm = system.plant
+    lam_m, lam_M = inverse_inertia_bounds(arm)
+    return mass_matrix_bounds(arm, (1.0 / lam_M) * (1 - _SLACK), (1.0 / lam_m) * (1 + _SLACK), *_BOX,
+                              name="zhao2010-mass-bounds", source="zhao2010 Property 1 (bounded inertia), the arm of Cases 1-4")
+
+
+def _zhao2010_a3() -> Hypothesis:
+    system, _, _ = load_scenario("zhao2010/case2").case("rftsc").build()
+    q_d = np.asarray(system.reference.derivatives(1e3, 0)[0] if hasattr(system.reference, "derivatives") else system.reference(1e3))
+    return a3_at_rest(system.controller, system.plant, q_d.reshape(-1), 0.1, name="zhao2010-a3-rest",
+                      source="zhao2010 (A3), Theorem 2; docs/papers/zhao2010.md finding 4")
+
+
+HYPOTHESES: dict[str, Callable[[], Hypothesis]] = {
+    "gao2021-c2-hurwitz": _gao2021_c2,
+    "gao2021-lambda-M-upper": _gao2021_lambda(1 + _SLACK, "upper"),
+    "gao2021-lambda-M-sharp": _gao2021_lambda(1 - _SLACK, "sharp"),
+    "zhao2010-mass-bounds": _zhao2010_mass_bounds,
+    "zhao2010-a3-rest": _zhao2010_a3,
+}
+
+
+def build_hypothesis(name: str) -> Hypothesis:
+    """The packaged hypothesis ``name`` (a key of :data:`HYPOTHESES`)."""
+    if name not in HYPOTHESES:
+        raise KeyError(f"hypothesis = {name!r}: not a packaged hypothesis (known: {', '.join(HYPOTHESES)})")
+    return HYPOTHESES[name]()
