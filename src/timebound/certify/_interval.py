@@ -30,7 +30,7 @@ import jax
 import numpy as np
 from jax.extend import core as jcore
 
-__all__ = ["Interval", "Truth", "Evaluation", "UnsupportedPrimitive", "RULES", "evaluate", "LIBM_ULPS", "down", "up"]
+__all__ = ["Interval", "Truth", "Evaluation", "UnsupportedPrimitive", "RULES", "Program", "evaluate", "LIBM_ULPS", "down", "up"]
 
 LIBM_ULPS = 4
 _U = np.finfo(np.float64).eps / 2  # unit roundoff
@@ -839,58 +839,227 @@ def _align(ins: list, ranks: list[int]) -> list:
     return out
 
 
-def _params_for(rule, params: dict) -> dict:
-    """The equation's parameters that ``rule`` takes (all of them for a rule with ``**``)."""
+def _accepts(rule) -> frozenset | None:
+    """The keyword parameters ``rule`` takes (None: all, it has ``**``)."""
     sig = inspect.signature(rule)
     if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in sig.parameters.values()):
-        return params
-    return {k: v for k, v in params.items() if k in sig.parameters}
+        return None
+    return frozenset(sig.parameters)
+
+
+_ACCEPTS = {name: _accepts(rule) for name, rule in RULES.items()}  # constant table, built once from RULES
+
+
+def _params_for(name: str, params: dict) -> dict:
+    keys = _ACCEPTS[name]
+    return params if keys is None else {k: v for k, v in params.items() if k in keys}
+
+
+_CALLS = {"jit", "pjit", "closed_call", "core_call", "remat", "checkpoint", "custom_jvp_call", "custom_vjp_call", "custom_vjp_call_jaxpr"}
+_UNROLL_LIMIT = 4096
+
+
+class _Sym:
+    """A value of the program that depends on the arguments: slot ``k`` of the runtime environment."""
+
+    __slots__ = ("k",)
+
+    def __init__(self, k: int):
+        self.k = k
+
+
+class Program:
+    """A jaxpr flattened for interval evaluation: calls inlined, scans (and ``while``
+    loops whose condition is known) unrolled, and every equation that depends on constants
+    only evaluated once, on intervals (so that folding is as sound as the rest). ``ops`` is
+    the list of the remaining equations ``(name, rule, inputs, outputs, params)``."""
+
+    def __init__(self, closed):
+        self.ops: list = []
+        self.n_slots = 0
+        self.const_discontinuous = False
+        jaxpr = closed.jaxpr if isinstance(closed, jcore.ClosedJaxpr) else closed
+        self.n_args = len(jaxpr.invars)
+        args = [self._new() for _ in jaxpr.invars]
+        self.arg_slots = [a.k for a in args]
+        self.outs = self._flatten(closed, args)
+
+    def _new(self) -> _Sym:
+        self.n_slots += 1
+        return _Sym(self.n_slots - 1)
+
+    def _fold(self, name, ins, params):
+        ev = Evaluation(1)
+        out = RULES[name](ev, *ins, **_params_for(name, params))
+        if bool(np.any(ev.discontinuous)):
+            self.const_discontinuous = True
+        return out
+
+    def _flatten(self, closed, args: list) -> list:
+        jaxpr = closed.jaxpr if isinstance(closed, jcore.ClosedJaxpr) else closed
+        consts = closed.consts if isinstance(closed, jcore.ClosedJaxpr) else []
+        env: dict = {}
+
+        def read(v):
+            if isinstance(v, jcore.Literal):
+                return _literal(v.val)
+            return env[v]
+
+        for v, c in zip(jaxpr.constvars, consts):
+            env[v] = _literal(np.asarray(c))
+        for v, a in zip(jaxpr.invars, args):
+            env[v] = a
+        for eqn in jaxpr.eqns:
+            name = eqn.primitive.name
+            ins = [read(v) for v in eqn.invars]
+            p = eqn.params
+            if name in _CALLS:
+                sub = p.get("call_jaxpr") or p.get("fun_jaxpr") or p.get("jaxpr")
+                if sub is None:
+                    raise UnsupportedPrimitive(name, "without a jaxpr")
+                outs = self._flatten(sub, ins)
+            elif name == "scan" and int(p["length"]) <= _UNROLL_LIMIT:
+                outs = self._scan(ins, p)
+            elif name == "cond" and not isinstance(ins[0], _Sym) and np.all(ins[0].lo == ins[0].hi) and np.unique(np.asarray(ins[0].lo)).size == 1:
+                outs = self._flatten(p["branches"][int(np.asarray(ins[0].lo).reshape(-1)[0])], ins[1:])
+            elif name == "while":
+                outs = self._while(ins, p)
+            elif name == "select_n" and self._decided(ins[0], len(ins) - 1) is not None:
+                outs = [ins[1 + self._decided(ins[0], len(ins) - 1)]]
+            else:
+                if name not in RULES:
+                    raise UnsupportedPrimitive(name)
+                if name in _ELEMENTWISE and len(ins) > 1:
+                    ranks = [getattr(v.aval, "ndim", 0) for v in eqn.invars]
+                    if len(set(ranks)) > 1:
+                        params = dict(p)
+                        params["__ranks__"] = tuple(ranks)
+                        p = params
+                if any(isinstance(x, _Sym) for x in ins):
+                    multi = name in _MULTI_OUT or eqn.primitive.multiple_results
+                    outs = [self._new() for _ in eqn.outvars]
+                    self.ops.append((name, RULES[name], ins, [o.k for o in outs], multi, _params_for(name, {k: v for k, v in p.items() if k != "__ranks__"}), p.get("__ranks__")))
+                else:
+                    if p.get("__ranks__") is not None:
+                        ins = _align(ins, list(p["__ranks__"]))
+                    out = self._fold(name, ins, {k: v for k, v in p.items() if k != "__ranks__"})
+                    outs = list(out) if (name in _MULTI_OUT or eqn.primitive.multiple_results) else [out]
+            for v, o in zip(eqn.outvars, outs):
+                if not isinstance(v, jcore.DropVar):
+                    env[v] = o
+        return [read(v) for v in jaxpr.outvars]
+
+    @staticmethod
+    def _decided(pred, n_cases: int) -> int | None:
+        """The case a known predicate picks for every element, or None."""
+        if isinstance(pred, _Sym):
+            return None
+        if isinstance(pred, Truth) or np.asarray(pred.lo).dtype.kind == "b":
+            t = _as_truth(pred)
+            if np.all(t.can_true & ~t.can_false):
+                return 1
+            if np.all(t.can_false & ~t.can_true):
+                return 0
+            return None
+        lo, hi = np.asarray(pred.lo), np.asarray(pred.hi)
+        if lo.size and np.all(lo == hi) and np.unique(lo).size == 1 and 0 <= int(lo.reshape(-1)[0]) < n_cases:
+            return int(lo.reshape(-1)[0])
+        return None
+
+    def _take(self, x, i: int):
+        if isinstance(x, _Sym):
+            out = self._new()
+            self.ops.append(("take", _take_rule, [x], [out.k], False, {"index": i}, None))
+            return out
+        return x.map(lambda a: np.asarray(a)[:, i])
+
+    def _stack(self, parts: list):
+        if all(not isinstance(q, _Sym) for q in parts):
+            if isinstance(parts[0], Truth):
+                return Truth(np.stack([np.broadcast_to(q.can_true, parts[0].can_true.shape) for q in parts], 1), np.stack([q.can_false for q in parts], 1))
+            return Interval(np.stack([q.lo for q in parts], 1), np.stack([q.hi for q in parts], 1))
+        out = self._new()
+        self.ops.append(("stack_batch", _stack_rule, parts, [out.k], False, {}, None))
+        return out
+
+    def _scan(self, ins, p):
+        nc, nk, length = p["num_consts"], p["num_carry"], int(p["length"])
+        consts, carry, xs = list(ins[:nc]), list(ins[nc : nc + nk]), list(ins[nc + nk :])
+        ys_all = []
+        for it in range(length):
+            i = length - 1 - it if p["reverse"] else it
+            outs = self._flatten(p["jaxpr"], consts + carry + [self._take(x, i) for x in xs])
+            carry, ys = list(outs[:nk]), outs[nk:]
+            ys_all.append(ys)
+        if p["reverse"]:
+            ys_all = ys_all[::-1]
+        n_ys = len(p["jaxpr"].jaxpr.outvars) - nk
+        return carry + [self._stack([ys[j] for ys in ys_all]) for j in range(n_ys)]
+
+    def _while(self, ins, p):
+        nc, nb = p["cond_nconsts"], p["body_nconsts"]
+        cc, bc, state = list(ins[:nc]), list(ins[nc : nc + nb]), list(ins[nc + nb :])
+        for _ in range(_UNROLL_LIMIT):
+            (pred,) = self._flatten(p["cond_jaxpr"], cc + state)
+            if isinstance(pred, _Sym):
+                raise UnsupportedPrimitive("while", "a loop whose trip count depends on the arguments")
+            t = _as_truth(pred)
+            if np.all(~t.can_true):
+                return state
+            if np.any(t.can_true & t.can_false):
+                raise UnsupportedPrimitive("while", "a loop whose condition is undecided on intervals")
+            state = list(self._flatten(p["body_jaxpr"], bc + state))
+        raise UnsupportedPrimitive("while", f"more than {_UNROLL_LIMIT} iterations")
+
+    def __call__(self, *args, batch: int | None = None) -> tuple[list, Evaluation]:
+        if batch is None:
+            batch = max((int(np.shape(a.lo)[0]) for a in args if isinstance(a, Interval) and np.ndim(a.lo) > 0), default=1)
+        ev = Evaluation(batch)
+        if self.const_discontinuous:
+            ev.mark(np.ones(batch, dtype=bool))
+        slots: list = [None] * self.n_slots
+        for k, a in zip(self.arg_slots, args):
+            if isinstance(a, Interval) and np.asarray(a.lo).dtype.kind == "f":
+                a = Interval(np.asarray(a.lo, dtype=np.float64), np.asarray(a.hi, dtype=np.float64))
+            slots[k] = a
+        for name, rule, ins, outs, multi, params, ranks in self.ops:
+            vals = [slots[x.k] if isinstance(x, _Sym) else x for x in ins]
+            if ranks is not None:
+                vals = _align(vals, list(ranks))
+            out = rule(ev, *vals, **params)
+            if multi:
+                for k, o in zip(outs, out):
+                    slots[k] = o
+            else:
+                slots[outs[0]] = out
+        res = [slots[x.k] if isinstance(x, _Sym) else x for x in self.outs]
+        return [_full(ev, o) for o in res], ev
+
+
+def _take_rule(ev, x, *, index):
+    x = _full(ev, x)
+    return x.map(lambda a: np.asarray(a)[:, index])
+
+
+def _stack_rule(ev, *parts):
+    parts = [_full(ev, q) for q in parts]
+    if isinstance(parts[0], Truth):
+        return Truth(np.stack([q.can_true for q in parts], 1), np.stack([q.can_false for q in parts], 1))
+    return Interval(np.stack([q.lo for q in parts], 1), np.stack([q.hi for q in parts], 1))
 
 
 def _run(ev: Evaluation, closed, args: list) -> list:
-    jaxpr = closed.jaxpr if isinstance(closed, jcore.ClosedJaxpr) else closed
-    consts = closed.consts if isinstance(closed, jcore.ClosedJaxpr) else []
-    env: dict = {}
-
-    def read(v):
-        if isinstance(v, jcore.Literal):
-            return _literal(v.val)
-        return env[v]
-
-    for v, c in zip(jaxpr.constvars, consts):
-        env[v] = _literal(np.asarray(c))
-    for v, a in zip(jaxpr.invars, args):
-        env[v] = a
-    for eqn in jaxpr.eqns:
-        name = eqn.primitive.name
-        rule = RULES.get(name)
-        if rule is None:
-            raise UnsupportedPrimitive(name)
-        ins = [read(v) for v in eqn.invars]
-        if name in _ELEMENTWISE and len(ins) > 1:
-            ins = _align(ins, [getattr(v.aval, "ndim", 0) for v in eqn.invars])
-        out = rule(ev, *ins, **_params_for(rule, eqn.params))
-        outs = list(out) if (name in _MULTI_OUT or eqn.primitive.multiple_results) else [out]
-        for v, o in zip(eqn.outvars, outs):
-            if not isinstance(v, jcore.DropVar):
-                env[v] = o
-    return [read(v) for v in jaxpr.outvars]
+    """Evaluate a sub-jaxpr (the rules of ``while``/``cond``/calls that are not flattened)."""
+    outs, ev2 = Program(closed)(*args, batch=ev.batch)
+    ev.mark(ev2.discontinuous)
+    return outs
 
 
-def evaluate(closed: jcore.ClosedJaxpr, *args: Interval, batch: int | None = None) -> tuple[list, Evaluation]:
+def evaluate(closed, *args: Interval, batch: int | None = None) -> tuple[list, Evaluation]:
     """Evaluate ``closed`` on interval arguments, each with a leading batch axis of ``B``
     boxes (a point array ``x`` is ``Interval(x, x)``; batch 1 broadcasts).
 
     Returns ``(outputs, evaluation)``: the output intervals (batch axis first) and the
     :class:`Evaluation` record (which boxes met a discontinuity)."""
-    if batch is None:
-        batch = max((int(np.shape(a.lo)[0]) for a in args if np.ndim(a.lo) > 0), default=1)
-    ev = Evaluation(batch)
-    conv = []
-    for a in args:
-        if isinstance(a, Interval) and np.asarray(a.lo).dtype.kind == "f":
-            conv.append(Interval(np.asarray(a.lo, dtype=np.float64), np.asarray(a.hi, dtype=np.float64)))
-        else:
-            conv.append(a)
-    outs = _run(ev, closed, conv)
-    return [_full(ev, o) for o in outs], ev
+    program = closed if isinstance(closed, Program) else Program(closed)
+    return program(*args, batch=batch)

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import jax
 import numpy as np
 
-from ._interval import Interval, down, evaluate, up
+from ._interval import Interval, Program, down, evaluate, up
 
 __all__ = ["Hypothesis", "Proof", "prove", "ldl_pivots"]
 
@@ -127,8 +127,8 @@ def prove(hyp: Hypothesis, *, max_boxes: int = 200_000, seconds: float = 60.0, b
     Returns a :class:`Proof`."""
     t_start = time.perf_counter()
     z0 = np.asarray(0.5 * (hyp.lo + hyp.hi))
-    closed = jax.make_jaxpr(hyp.margin)(z0)
-    closed_jac = jax.make_jaxpr(jax.jacfwd(hyp.margin))(z0)
+    closed = Program(jax.make_jaxpr(hyp.margin)(z0))
+    closed_jac = Program(jax.make_jaxpr(jax.jacfwd(hyp.margin))(z0))
     rlo, rhi = hyp.lo, hyp.hi
     span = np.where(rhi > rlo, rhi - rlo, 1.0)
     todo_lo, todo_hi = [rlo[None]], [rhi[None]]
