@@ -222,6 +222,12 @@ def _cmd_falsify(args) -> int:
 _EXIT_HELP = {"epilog": EXIT_CODES_HELP, "formatter_class": argparse.RawDescriptionHelpFormatter}
 
 
+def _cmd_certify(args) -> int:
+    from .certify.cli import cmd_certify
+
+    return cmd_certify(args)
+
+
 def _cmd_export(args) -> int:
     from .export.cli import run
 
@@ -320,6 +326,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress lines")
     _add_plugin_option(p)
     p.set_defaults(func=_cmd_tune)
+
+    from .certify.cli import EPILOG, add_arguments
+
+    p = sub.add_parser("certify", help="prove hypotheses over regions; certify settling of the discrete loop over a box", epilog=EPILOG,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_arguments(p)
+    p.set_defaults(func=_cmd_certify)
 
     p = sub.add_parser("export", help="write a scenario's controller and observer as a dependency-free C99 library", **_EXIT_HELP)
     p.add_argument("scenario", help="path to a .toml file or a packaged id such as zhao2010/case4")

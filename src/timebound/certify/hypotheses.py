@@ -18,7 +18,7 @@ from ..observers.eso import inverse_inertia_bounds
 from ..scenarios import load_scenario
 from ._prove import Hypothesis, ldl_pivots
 
-__all__ = ["HYPOTHESES", "mass_matrix_bounds", "inertia_floor", "a3_at_rest", "build_hypothesis"]
+__all__ = ["HYPOTHESES", "mass_matrix_bounds", "inertia_floor", "a3_at_rest", "gao2021_lambda_M", "build_hypothesis"]
 
 # relative slack of the enclosures around a value found by search: a bound the search attains
 # exactly (margin 0 at the extremal q) cannot be proved by intervals, one 1e-6 beyond it can
@@ -84,6 +84,12 @@ def _gao2021_c2() -> Hypothesis:
                          source="gao2021 eq. (7), condition C2, Appendix A (Routh-Hurwitz); docs/papers/gao2021.md §1.2")
 
 
+def gao2021_lambda_M(scale: float, label: str) -> Callable[[], Hypothesis]:
+    """The builder of "lambda_max(M^-1(q)) < scale x lambda_M over [-pi, pi]^2" for the
+    gao2021 observer's ``lambda_M`` (``scale`` below 1: a false statement, refuted)."""
+    return _gao2021_lambda(scale, label)
+
+
 def _gao2021_lambda(scale: float, label: str) -> Callable[[], Hypothesis]:
     def build() -> Hypothesis:
         obs = _gao2021_observer()
@@ -111,8 +117,7 @@ def _zhao2010_a3() -> Hypothesis:
 
 HYPOTHESES: dict[str, Callable[[], Hypothesis]] = {
     "gao2021-c2-hurwitz": _gao2021_c2,
-    "gao2021-lambda-M-upper": _gao2021_lambda(1 + _SLACK, "upper"),
-    "gao2021-lambda-M-sharp": _gao2021_lambda(1 - _SLACK, "sharp"),
+    "gao2021-lambda-M": _gao2021_lambda(1 + _SLACK, "upper"),
     "zhao2010-mass-bounds": _zhao2010_mass_bounds,
     "zhao2010-a3-rest": _zhao2010_a3,
 }

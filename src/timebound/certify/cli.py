@@ -1,0 +1,62 @@
+"""The ``timebound certify TARGET...`` handler (the parser entry is in :mod:`timebound.cli`)."""
+
+from __future__ import annotations
+
+import sys
+
+__all__ = ["cmd_certify", "add_arguments", "EPILOG"]
+
+EPILOG = """exit codes:
+  0  every target proved (hypotheses) or certified over its whole box (settling)
+  1  a hypothesis refuted (a confirmed counterexample)
+  2  bad command line or bad input (unknown target, bad option); nothing computed
+  3  the output location cannot be written, or a write failed
+  4  undecided: part of a region is neither proved nor refuted, or part of a box is not
+     certified (an uncertified part is not a pass)
+"""
+
+
+def add_arguments(p) -> None:
+    p.add_argument("targets", nargs="*", help="packaged hypothesis name, 'hypotheses' (all of them), or packaged verify campaign")
+    p.add_argument("--out", default="out/certify", help="output folder; one subfolder per target (default: out/certify)")
+    p.add_argument("--seconds", type=float, default=60.0, help="time budget per target (default: 60)")
+    p.add_argument("--max-boxes", type=int, help="box budget per target (default: 200000 for hypotheses, 64 for settling)")
+    p.add_argument("--radius", type=float, help="certify the sub-box of half width RADIUS around the campaign's centre")
+    p.add_argument("--t-required", type=float, help="time from which the band must hold (default: the horizon's last tick)")
+    p.add_argument("--list", action="store_true", help="list the packaged hypotheses")
+
+
+def cmd_certify(args) -> int:
+    """Run every target; the exit code is the worst of them (1 refuted > 4 undecided > 0)."""
+    from .._io import check_output_dir
+    from ._run import CertifyError, certify
+    from .hypotheses import HYPOTHESES
+
+    if args.list or not args.targets:
+        for name in HYPOTHESES:
+            print(name)
+        return 0 if args.list else 2
+    check_output_dir(args.out)
+    codes = []
+    for target in args.targets:
+        try:
+            certs = certify(target, args.out, seconds=args.seconds, max_boxes=args.max_boxes, radius=args.radius, t_required=args.t_required)
+        except CertifyError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        for c in certs:
+            r = c.result
+            if c.kind == "hypothesis":
+                if c.verdict == "proved":
+                    extra = f"margin >= {r.margin:.4g}"
+                elif c.verdict == "refuted":
+                    extra = f"at {r.point.tolist()}"
+                else:
+                    extra = f"{r.boxes_left} boxes, {100 * r.volume_left:.3g} % left"
+                print(f"{c.target}: {c.verdict} ({r.boxes} boxes, {r.seconds:.2f} s; {extra})")
+            else:
+                print(f"{c.target}: {c.verdict}: {100 * r.volume_certified:.6g} % of the box certified ({r.lo.shape[0]} boxes, {c.seconds:.1f} s)")
+            for key, path in c.files.items():
+                print(f"  wrote {path}")
+            codes.append(c.exit_code)
+    return 1 if 1 in codes else 4 if 4 in codes else 0
