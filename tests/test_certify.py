@@ -1,0 +1,217 @@
+"""timebound.certify: hypotheses proved over regions (against closed forms and mpmath), planted
+false hypotheses refuted, the settling certificate of the pd-double-integrator campaign
+against the closed-form settling time, sampled simulator runs inside the certified
+enclosures, a planted violation never certified, and the command's exit codes."""
+
+from __future__ import annotations
+
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import scipy.optimize
+
+from timebound.certify import (
+    HYPOTHESES,
+    CertifyError,
+    build_hypothesis,
+    campaign_box,
+    certify,
+    certify_settling,
+    fixed_point,
+    invariant_box,
+    prove,
+    tick_map,
+)
+from timebound.certify.hypotheses import gao2021_lambda_M, inertia_floor, mass_matrix_bounds
+from timebound.cli import main
+from timebound.controllers.base import AbstractController
+from timebound.plants import IntegratorChain, point_mass_arm
+from timebound.signals import Constant
+from timebound.sim import ClosedLoop, SimConfig, simulate_batch
+from timebound.verify.campaigns import get_campaign
+
+mpmath = pytest.importorskip("mpmath")
+
+LAMBDA_M_UNIT_ARM = 3 + 2 * np.sqrt(2)  # max eigenvalue of M^-1(q) of the unit point-mass arm, at q2 = 0 (docs/papers/gao2021.md §6)
+
+
+def _mp_lambda_min_unit_arm(q2: float):
+    """lambda_min(M(q)) of the unit point-mass arm, M = [[3 + 2c, 1 + c], [1 + c, 1]], at 50 digits."""
+    mpmath.mp.dps = 50
+    c = mpmath.cos(mpmath.mpf(q2))
+    a, b, d = 3 + 2 * c, 1 + c, mpmath.mpf(1)
+    return (a + d) / 2 - mpmath.sqrt(((a - d) / 2) ** 2 + b * b)
+
+
+# ------------------------------------------------------------------ tier 1
+def test_packaged_hypotheses_all_decided_within_60_s():
+    t0 = time.perf_counter()
+    verdicts = {name: prove(build_hypothesis(name), seconds=60).verdict for name in HYPOTHESES}
+    assert time.perf_counter() - t0 < 60
+    assert set(verdicts.values()) <= {"proved", "refuted"}
+    # C2 holds with margin: k3 / (k1 k2) = 1000 / 9000 < 1 / lambda_M = 0.1716 (closed form)
+    assert verdicts["gao2021-c2-hurwitz"] == "proved"
+    assert verdicts["gao2021-lambda-M"] == "proved"
+    assert verdicts["zhao2010-mass-bounds"] == "proved"
+    assert verdicts["zhao2010-a3-rest"] == "refuted"  # docs/papers/zhao2010.md finding 4
+
+
+def test_a3_counterexample_checked_with_the_blocks():
+    p = prove(build_hypothesis("zhao2010-a3-rest"))
+    assert p.verdict == "refuted"
+    from timebound.scenarios import load_scenario
+
+    system, _, _ = load_scenario("zhao2010/case2").case("rftsc").build()
+    q = jnp.asarray(p.point)
+    rho = np.asarray(system.controller.model.bias(q, jnp.zeros(2)) - system.plant.bias(q, jnp.zeros(2)))
+    b = np.asarray(system.controller.b)
+    assert np.linalg.norm(rho) > b[0] + b[1] * np.linalg.norm(p.point)
+    assert p.point_margin[0] <= b[0] + b[1] * np.linalg.norm(p.point) - np.linalg.norm(rho) <= p.point_margin[1] + 1e-12
+
+
+def test_lambda_M_against_the_closed_form_both_ways():
+    arm = point_mass_arm(m1=1.0, m2=1.0, l1=1.0, l2=1.0)
+    above = inertia_floor(arm, 1.0 / (LAMBDA_M_UNIT_ARM * (1 + 1e-6)), -np.pi, np.pi, name="above", statement="", source="")
+    below = inertia_floor(arm, 1.0 / (LAMBDA_M_UNIT_ARM * (1 - 1e-6)), -np.pi, np.pi, name="below", statement="", source="")
+    assert prove(above).verdict == "proved"
+    p = prove(below)
+    assert p.verdict == "refuted"
+    # the counterexample in 50 digits: lambda_min(M) < 1 / (lambda_M (1 - 1e-6)) there
+    assert _mp_lambda_min_unit_arm(float(p.point[1])) < 1 / (mpmath.mpf(LAMBDA_M_UNIT_ARM) * (1 - mpmath.mpf(10) ** -6))
+
+
+@pytest.mark.parametrize("factor", [0.999, 0.9999, 0.5])
+def test_planted_false_mass_bound_is_refuted(factor):
+    """m_max below the true max eigenvalue of M over the box (for the unit arm, at q2 = 0:
+    lambda_max([[5, 2], [2, 1]]) = 3 + 2 sqrt 2): refuted, never proved."""
+    arm = point_mass_arm(m1=1.0, m2=1.0, l1=1.0, l2=1.0)
+    m_max_true = np.linalg.eigvalsh(np.array([[5.0, 2.0], [2.0, 1.0]]))[-1]  # M at q2 = 0 (cos q2 = 1)
+    h = mass_matrix_bounds(arm, 0.01, factor * m_max_true, -np.pi, np.pi, name="planted", source="test")
+    p = prove(h)
+    assert p.verdict == "refuted"
+    c = np.cos(p.point[1])
+    M = np.array([[3 + 2 * c, 1 + c], [1 + c, 1.0]])
+    assert np.linalg.eigvalsh(M)[-1] > factor * m_max_true
+
+
+def test_planted_false_lambda_M_of_the_packaged_observer_is_refuted():
+    p = prove(gao2021_lambda_M(1 - 1e-6, "sharp")())
+    assert p.verdict == "refuted" and abs(np.cos(p.point[1]) - 1) < 1e-3
+
+
+def test_undecided_when_the_budget_runs_out():
+    arm = point_mass_arm(m1=1.0, m2=1.0, l1=1.0, l2=1.0)
+    h = inertia_floor(arm, 1.0 / (LAMBDA_M_UNIT_ARM * (1 + 1e-9)), -np.pi, np.pi, name="tight", statement="", source="")
+    p = prove(h, max_boxes=8)
+    assert p.verdict == "undecided" and p.boxes_left > 0 and 0 < p.volume_left <= 1
+
+
+# ------------------------------------------------------------------ tier 2
+@pytest.fixture(scope="module")
+def pd_certificate():
+    campaign = get_campaign("pd-double-integrator")
+    t0 = time.perf_counter()
+    tm = tick_map(campaign.template, campaign.config)
+    inv = invariant_box(tm, campaign.spec.band, fixed_point(tm, campaign.center))
+    lo, hi = campaign_box(campaign)
+    s = certify_settling(tm, lo, hi, campaign.spec.band, inv=inv, keep_hulls=True)
+    return campaign, tm, s, time.perf_counter() - t0
+
+
+def _pd_settling_time(e0: float, band: float, w: float = 4.0) -> float:
+    """Root of (1 + w T) exp(-w T) = band / e0 (the scenario's closed form)."""
+    return scipy.optimize.brentq(lambda T: (1 + w * T) * np.exp(-w * T) - band / e0, 0.0, 50.0)
+
+
+def test_pd_double_integrator_certified_over_its_whole_box_in_60_s(pd_certificate):
+    campaign, tm, s, wall = pd_certificate
+    assert wall < 60
+    assert np.all(s.certified) and s.volume_certified == pytest.approx(1.0)
+    assert s.invariant.proved
+    # the certified settling time bounds the exact one of the worst initial error (1e3) and is close to it
+    T = _pd_settling_time(1e3, campaign.spec.band)
+    assert T - 2 * tm.Ts <= float(np.max(s.t_settle)) <= T + 0.01
+
+
+def _sampled_runs_inside(campaign, tm, s, n_runs, seed):
+    lo, hi = s.lo[0], s.hi[0]
+    rng = np.random.default_rng(seed)
+    x0s = lo + rng.uniform(0, 1, (n_runs, lo.size)) * (hi - lo)
+    x0s[:2] = np.stack([lo, hi])
+    cfg = SimConfig(t1=campaign.config.t1, dt=campaign.config.dt, mode=campaign.config.mode, bands=(campaign.spec.band,), save_every=1)
+    res = simulate_batch(campaign.template, x0s, cfg, progress=False)
+    x = np.asarray(res.signals["x"])  # (runs, ticks + 1, 2)
+    H_lo, H_hi = s.hulls[0]
+    K = H_lo.shape[0]
+    assert np.all(x[:, :K] >= H_lo[None]) and np.all(x[:, :K] <= H_hi[None])
+    # after the tick the box entered the invariant box, every run stays inside it (y = T^-1 (x - z*))
+    inv = s.invariant
+    y = (x[:, K - 1 :] - inv.z_star) @ inv.T_inv.T
+    assert np.all(np.abs(y) <= inv.r * (1 + 1e-9))
+    settle = np.max(np.asarray(res.settling_online)[:, 0, :], axis=1)
+    assert np.all(settle <= s.t_settle[0] + 1e-12)
+
+
+def test_sampled_runs_stay_in_the_enclosures(pd_certificate):
+    campaign, tm, s, _ = pd_certificate
+    _sampled_runs_inside(campaign, tm, s, 1000, 0)
+
+
+@pytest.mark.slow
+def test_sampled_runs_stay_in_the_enclosures_1e4(pd_certificate):
+    campaign, tm, s, _ = pd_certificate
+    for chunk in range(10):
+        _sampled_runs_inside(campaign, tm, s, 1000, 100 + chunk)
+
+
+class CornerPD(AbstractController):
+    """u = -kp(x) x - kd x' with kp = 0 for x > corner (a planted violation: from the
+    corner of the box the loop never moves)."""
+
+    kp: float
+    kd: float
+    corner: float
+
+    def control(self, t, s, y, ref, d_hat):
+        e, ed = y[:1] - ref[0], y[1:2] - ref[1]
+        kp = jnp.where(y[:1] > self.corner, 0.0, self.kp)
+        return -kp * e - self.kd * ed
+
+
+def test_planted_violation_in_a_corner_is_never_certified():
+    system = ClosedLoop(IntegratorChain(order=2), CornerPD(16.0, 8.0, 900.0), Constant(jnp.zeros(1)))
+    cfg = SimConfig(t1=5.0, dt=1e-3, mode="continuous", bands=(1e-3,))
+    tm = tick_map(system, cfg)
+    s = certify_settling(tm, np.array([-1e3, 0.0]), np.array([1e3, 0.0]), 1e-3, max_boxes=24, seconds=60)
+    touches = s.hi[:, 0] > 900.0
+    assert not np.any(s.certified[touches])
+    assert np.any(s.certified)  # the rest of the box is certified
+    assert s.volume_certified < 1.0
+    # the simulator agrees: from x0 in (900, 1000] nothing settles
+    res = simulate_batch(system, np.array([[950.0, 0.0], [1000.0, 0.0]]), cfg, progress=False)
+    assert np.all(np.isinf(np.asarray(res.settling_online)))
+
+
+# ------------------------------------------------------------------ API and command
+def test_certify_refuses_bad_targets_and_options():
+    with pytest.raises(CertifyError, match="target"):
+        certify("no-such-thing")
+    with pytest.raises(CertifyError, match="samples disturbances"):
+        certify("zhao2010-rftsc")
+    with pytest.raises(CertifyError, match="seconds"):
+        certify("hypotheses", seconds=0)
+
+
+def test_command_exit_codes(tmp_path):
+    assert main(["certify", "gao2021-c2-hurwitz", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "gao2021-c2-hurwitz" / "report.md").read_text().count("proved over R") == 1
+    assert main(["certify", "zhao2010-a3-rest", "--out", str(tmp_path)]) == 1
+    assert main(["certify", "no-such-thing", "--out", str(tmp_path)]) == 2
+    # the band from 1 s is impossible from 1e3 (closed form: 4.2 s): undecided, not a pass
+    assert main(["certify", "pd-double-integrator", "--t-required", "1.0", "--max-boxes", "3", "--out", str(tmp_path)]) == 4
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["certify", "gao2021-c2-hurwitz", "--out", str(blocker / "sub")]) == 3
