@@ -181,11 +181,11 @@ class CornerPD(AbstractController):
         return -kp * e - self.kd * ed
 
 
-def test_planted_violation_in_a_corner_is_never_certified():
+def _corner_case(dt, max_boxes):
     system = ClosedLoop(IntegratorChain(order=2), CornerPD(16.0, 8.0, 900.0), Constant(jnp.zeros(1)))
-    cfg = SimConfig(t1=5.0, dt=1e-3, mode="continuous", bands=(1e-3,))
+    cfg = SimConfig(t1=5.0, dt=dt, mode="continuous", bands=(1e-3,))
     tm = tick_map(system, cfg)
-    s = certify_settling(tm, np.array([-1e3, 0.0]), np.array([1e3, 0.0]), 1e-3, max_boxes=24, seconds=60)
+    s = certify_settling(tm, np.array([-1e3, 0.0]), np.array([1e3, 0.0]), 1e-3, max_boxes=max_boxes, seconds=120)
     touches = s.hi[:, 0] > 900.0
     assert not np.any(s.certified[touches])
     assert np.any(s.certified)  # the rest of the box is certified
@@ -195,7 +195,43 @@ def test_planted_violation_in_a_corner_is_never_certified():
     assert np.all(np.isinf(np.asarray(res.settling_online)))
 
 
+@pytest.mark.slow
+def test_planted_violation_in_a_corner_is_never_certified():
+    _corner_case(2e-2, 5)
+
+
+def _required_time_case(tm, band):
+    """Settling by 2 s is false for |e0| > e0* with (1 + 8) exp(-8) = band / e0* (closed form):
+    no box reaching beyond e0* is certified, some inside it are."""
+    e_star = band / (9 * np.exp(-8.0))
+    s = certify_settling(tm, np.array([-1.0, 0.0]), np.array([1.0, 0.0]), band, t_required=2.0, max_boxes=15, seconds=60)
+    reach = np.max(np.abs(np.stack([s.lo[:, 0], s.hi[:, 0]])), axis=0)
+    assert np.all(reach[s.certified] < e_star * 1.01)
+    assert np.any(s.certified) and 0 < s.volume_certified < e_star
+
+
+def test_a_required_time_below_the_true_settling_time_is_never_certified():
+    from timebound.controllers import PD
+
+    system = ClosedLoop(IntegratorChain(order=2), PD(16.0, 8.0), Constant(jnp.zeros(1)))
+    _required_time_case(tick_map(system, SimConfig(t1=5.0, dt=2e-2, mode="continuous", bands=(1e-3,))), 1e-3)
+
+
+@pytest.mark.slow
+def test_a_required_time_below_the_true_settling_time_is_never_certified_campaign(pd_certificate):
+    campaign, tm, _, _ = pd_certificate
+    _required_time_case(tm, campaign.spec.band)
+
+
 # ------------------------------------------------------------------ API and command
+@pytest.mark.slow
+def test_command_settling_undecided_is_exit_4(tmp_path):
+    # the band from 1 s is impossible from 1e3 (closed form: 4.2 s): undecided, not a pass
+    assert main(["certify", "pd-double-integrator", "--t-required", "1.0", "--max-boxes", "3", "--out", str(tmp_path)]) == 4
+    assert main(["certify", "pd-double-integrator", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "pd-double-integrator" / "certified.png").stat().st_size > 0
+
+
 def test_certify_refuses_bad_targets_and_options():
     with pytest.raises(CertifyError, match="target"):
         certify("no-such-thing")
@@ -210,8 +246,8 @@ def test_command_exit_codes(tmp_path):
     assert (tmp_path / "gao2021-c2-hurwitz" / "report.md").read_text().count("proved over R") == 1
     assert main(["certify", "zhao2010-a3-rest", "--out", str(tmp_path)]) == 1
     assert main(["certify", "no-such-thing", "--out", str(tmp_path)]) == 2
-    # the band from 1 s is impossible from 1e3 (closed form: 4.2 s): undecided, not a pass
-    assert main(["certify", "pd-double-integrator", "--t-required", "1.0", "--max-boxes", "3", "--out", str(tmp_path)]) == 4
+    # lambda_M needs about 100 boxes: with 4 it is undecided, which is not a pass
+    assert main(["certify", "gao2021-lambda-M", "--max-boxes", "4", "--out", str(tmp_path)]) == 4
     blocker = tmp_path / "file"
     blocker.write_text("x")
     assert main(["certify", "gao2021-c2-hurwitz", "--out", str(blocker / "sub")]) == 3

@@ -354,7 +354,9 @@ def _propagate(tm: TickMap, lo, hi, band, K_req, inv: InvariantBox, p_max):
         if redo.size:
             m = 0.5 * hlo[np.isin(idx, redo)] + 0.5 * hhi[np.isin(idx, redo)]
             hw = 0.5 * (hhi - hlo)[np.isin(idx, redo)]
-            clo, chi = down(m - 1.5 * hw - 1e-300), up(m + 1.5 * hw + 1e-300)
+            # room to move: half the hull's width again, and a quarter of its largest width in every coordinate
+            room = 0.5 * hw + 0.25 * np.max(hw, axis=1, keepdims=True)
+            clo, chi = down(m - hw - room - 1e-300), up(m + hw + room + 1e-300)
             # t over the rest of the horizon: the cover's Jacobian serves every later tick
             tk = Interval(np.full(redo.size, tt[k]), np.full(redo.size, tm.t0 + K * tm.Ts))
             (FX,), ev = evaluate(tm.step, tk, Interval(clo, chi))
