@@ -62,5 +62,6 @@ nav:
       - zhao2010: papers/zhao2010.md
       - panda (not a paper): papers/panda.md
   - Settling-time bounds: settling-time-bounds.md
+  - Certifying a guarantee: certify.md
   - API reference: api.md
   - Contributing (layers, block protocol): contributing.md

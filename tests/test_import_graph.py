@@ -13,7 +13,7 @@ An edge ``A -> B`` means that executing ``A`` may execute ``B``:
   are edges too, except the packages that contain ``A`` itself (they are already being
   executed when ``A`` runs, so they close no new cycle).
 
-Layers (CONTRIBUTING.md): core -> sim -> scenarios -> report / verify -> tune -> papers -> cli,
+Layers (CONTRIBUTING.md): core -> sim -> scenarios -> report / verify -> tune / certify -> papers -> cli,
 with the flat ``timebound`` namespace (``timebound/__init__.py``) on top of the core, sim
 and scenarios. A module may import its own layer and the layers below it only.
 """
@@ -37,7 +37,7 @@ LAYERS: dict[str, int] = {
     "sim": 1,
     "scenarios": 2,
     "report": 3, "verify": 3, "export": 3,
-    "tune": 4,
+    "tune": 4, "certify": 4,
     "papers": 5,
     "cli": 6, "_reproduce_jobs": 6,
 }

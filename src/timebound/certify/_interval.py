@@ -79,7 +79,8 @@ class Interval:
 
     @property
     def mid(self) -> np.ndarray:
-        m = 0.5 * self.lo + 0.5 * self.hi
+        with np.errstate(invalid="ignore", over="ignore"):
+            m = 0.5 * self.lo + 0.5 * self.hi
         return np.where(np.isfinite(m), m, np.where(np.isfinite(self.lo), self.lo, self.hi))
 
     @property

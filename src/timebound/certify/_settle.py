@@ -100,7 +100,8 @@ def tick_map(system, cfg) -> TickMap:
 def _rad(iv: Interval) -> tuple[np.ndarray, np.ndarray]:
     """(midpoint, radius) with ``[lo, hi] subset of mid +- rad``."""
     m = iv.mid
-    r = np.maximum(up(iv.hi - m), up(m - iv.lo))
+    with np.errstate(invalid="ignore", over="ignore"):
+        r = np.maximum(up(iv.hi - m), up(m - iv.lo))
     return m, np.where(np.isnan(r), np.inf, r)
 
 
@@ -319,8 +320,9 @@ def _propagate(tm: TickMap, lo, hi, band, K_req, inv: InvariantBox, p_max):
         if idx.size == 0:
             break
         ca, Ga = c[idx], G[idx]
-        s = up(np.sum(np.abs(Ga), axis=2) * (1 + (Ga.shape[2] + 2) * _EPS))
-        xlo, xhi = down(ca - s), up(ca + s)
+        with np.errstate(invalid="ignore", over="ignore"):
+            s = up(np.sum(np.abs(Ga), axis=2) * (1 + (Ga.shape[2] + 2) * _EPS))
+            xlo, xhi = down(ca - s), up(ca + s)
         H_lo[idx, k], H_hi[idx, k] = xlo, xhi
         width = np.max(xhi - xlo, axis=1)
         if w0 is None:
