@@ -444,7 +444,7 @@ def certify_settling(tm: TickMap, lo, hi, band: float, *, t_required: float | No
         xr = np.zeros(tm.n_plant) if x_ref is None else np.asarray(x_ref, dtype=float)
         inv = invariant_box(tm, band, fixed_point(tm, xr))
     p_max = p_max or 4 * tm.n_state
-    todo = [(lo[0], hi[0])]
+    todo = [(lo[0], hi[0], "")]
     out_lo, out_hi, out_c, out_t, out_r = [], [], [], [], []
     hull_store: dict = {}
     used = 0
@@ -453,8 +453,9 @@ def certify_settling(tm: TickMap, lo, hi, band: float, *, t_required: float | No
         budget_left = max_boxes - used
         over = budget_left <= 0 or time.perf_counter() - t_start > seconds
         if over:
-            for blo, bhi in todo:
-                out_lo.append(blo), out_hi.append(bhi), out_c.append(False), out_t.append(np.inf), out_r.append("budget exhausted (not propagated)")
+            for blo, bhi, why in todo:
+                note = f"; the parent box: {why}" if why else ""
+                out_lo.append(blo), out_hi.append(bhi), out_c.append(False), out_t.append(np.inf), out_r.append(f"budget exhausted (not propagated){note}")
             break
         take = min(budget_left, 32)
         batch, todo = todo[:take], todo[take:]
@@ -476,7 +477,7 @@ def certify_settling(tm: TickMap, lo, hi, band: float, *, t_required: float | No
             cut = 0.5 * blo[j][d] + 0.5 * bhi[j][d]
             a_hi, b_lo = bhi[j].copy(), blo[j].copy()
             a_hi[d], b_lo[d] = cut, cut
-            todo += [(blo[j], a_hi), (b_lo, bhi[j])]
+            todo += [(blo[j], a_hi, reason[j]), (b_lo, bhi[j], reason[j])]
     L, H = np.stack(out_lo), np.stack(out_hi)
     cert = np.asarray(out_c)
     live = rhi > rlo
