@@ -13,7 +13,7 @@ propagated by the mean-value form ``F(x) in F(c) + J(X) (x - c)`` (``J`` the int
 Jacobian of the traced tick over the zonotope's hull ``X``; Kühn, Computing 61 (1998)
 47-67; Girard, HSCC 2005, for the order reduction); on a tick whose evaluation meets a
 discontinuity (``sign``, an undecided ``select_n``) the natural interval enclosure
-``F(X)`` replaces it. A branch stops once its enclosure lies inside a box ``z* + T [-r, r]^n``
+``F(X)`` replaces it. A branch stops once its enclosure lies inside a set ``|T^-1 (z - z*)| <= r``
 proved positively invariant for the one-tick map over the whole horizon (``F`` maps it into
 itself, by the same mean-value form on the box) and on which ``|e| <= band``.
 """
@@ -129,8 +129,8 @@ def _reduce(G, p_max):
 
 @dataclass(frozen=True)
 class InvariantBox:
-    """``{z* + T y : |y_i| <= r}``, proved to map into itself under the tick for every tick
-    time of the horizon, with ``|e| <= band`` on it. ``proved`` False when no such box was
+    """``S = {z : |(T^-1 (z - z*))_i| <= r}`` (``T^-1`` the stored float matrix), proved to
+    map into itself under the tick for every tick time of the horizon, with ``|e| <= band`` on it. ``proved`` False when no such box was
     found (then no branch stops early)."""
 
     proved: bool
@@ -188,17 +188,23 @@ def invariant_box(tm: TickMap, band: float, z_star: np.ndarray) -> InvariantBox:
     (e0,), _ = evaluate(ce, t_all, Interval(np.zeros((1, n)), np.zeros((1, n))))
     slope = float(np.max(np.maximum(np.abs(e1.lo), np.abs(e1.hi)) - np.maximum(np.abs(e0.lo), np.abs(e0.hi))))
     r = 0.5 * (band - float(np.max(np.maximum(np.abs(e0.lo), np.abs(e0.hi))))) / max(slope, 1e-300)
+    # S = {z : |T^-1 (z - z*)| <= r} with the float matrix T^-1; z* + T [-r', r']^n covers S for
+    # r' = r / (1 - eta), eta >= ||T^-1 T - I||_inf (T^-1 T = I - E  =>  ||(T^-1 T)^-1|| <= 1 / (1 - eta))
+    eta = float(np.max(np.sum(np.abs(T_inv @ T - np.eye(n)), axis=1))) * 2 + 4 * n * n * _EPS * float(np.max(np.abs(T_inv) @ np.abs(T)))
+    if not eta < 0.5:
+        return InvariantBox(False, z_star, T, T_inv, 0.0, nrm, f"the Schur basis is too ill-conditioned (||T^-1 T - I|| ~ {eta:.3g})")
     for _ in range(30):
         if not r > 0:
             break
-        Y = Interval(np.full((1, n), -r), np.full((1, n), r))
+        r_cover = float(up(r / (1.0 - eta), 2))
+        Y = Interval(np.full((1, n), -r_cover), np.full((1, n), r_cover))
         (eY,), _ = evaluate(ce, t_all, Y)
         (gY,), ev = evaluate(cg, t_all, Y)
         (g0,), _ = evaluate(cg, t_all, Interval(np.zeros((1, n)), np.zeros((1, n))))
         (JY,), evj = evaluate(cj, t_all, Y)
         mag = np.maximum(np.abs(JY.lo), np.abs(JY.hi))[0]
         with np.errstate(invalid="ignore", over="ignore"):
-            s = up(mag @ np.full(n, r) * (1 + 4 * n * _EPS))
+            s = up(mag @ np.full(n, r_cover) * (1 + 4 * n * _EPS))
         lo, hi = gY.lo[0], gY.hi[0]
         if not (ev.discontinuous[0] or evj.discontinuous[0]):
             lo, hi = np.maximum(lo, down(g0.lo[0] - s)), np.minimum(hi, up(g0.hi[0] + s))

@@ -32,10 +32,13 @@ def cmd_certify(args) -> int:
     from ._run import CertifyError, certify
     from .hypotheses import HYPOTHESES
 
-    if args.list or not args.targets:
+    if args.list:
         for name in HYPOTHESES:
             print(name)
-        return 0 if args.list else 2
+        return 0
+    if not args.targets:
+        print(f"error: targets: give a hypothesis ({', '.join(HYPOTHESES)}), 'hypotheses', or a packaged campaign", file=sys.stderr)
+        return 2
     check_output_dir(args.out)
     codes = []
     for target in args.targets:
