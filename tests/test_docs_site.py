@@ -22,7 +22,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 NAV_PAGES = ["index.html", "scenario-schema/index.html", "blocks/index.html", "documents/index.html",
-             "settling-time-bounds/index.html", "api/index.html", "contributing/index.html"] + [f"papers/{p.stem}/index.html" for p in sorted((ROOT / "docs/papers").glob("*.md"))]
+             "settling-time-bounds/index.html", "certify/index.html", "api/index.html", "contributing/index.html"] + [f"papers/{p.stem}/index.html" for p in sorted((ROOT / "docs/papers").glob("*.md"))]
 
 
 def _mkdocs() -> list[str] | None:
