@@ -57,6 +57,7 @@ def test_packaged_hypotheses_all_decided_within_60_s():
     assert verdicts["gao2021-lambda-M"] == "proved"
     assert verdicts["zhao2010-mass-bounds"] == "proved"
     assert verdicts["zhao2010-a3-rest"] == "refuted"  # docs/papers/zhao2010.md finding 4
+    assert verdicts["panda-rftsc-a3-rest-before"] == verdicts["panda-rftsc-a3-rest-after"] == "proved"
 
 
 def test_a3_counterexample_checked_with_the_blocks():
@@ -69,7 +70,8 @@ def test_a3_counterexample_checked_with_the_blocks():
     rho = np.asarray(system.controller.model.bias(q, jnp.zeros(2)) - system.plant.bias(q, jnp.zeros(2)))
     b = np.asarray(system.controller.b)
     assert np.linalg.norm(rho) > b[0] + b[1] * np.linalg.norm(p.point)
-    assert p.point_margin[0] <= b[0] + b[1] * np.linalg.norm(p.point) - np.linalg.norm(rho) <= p.point_margin[1] + 1e-12
+    margin = (b[0] + b[1] * np.linalg.norm(p.point)) ** 2 - np.sum(rho**2)
+    assert p.point_margin[0] - 1e-12 <= margin <= p.point_margin[1] + 1e-12
 
 
 def test_lambda_M_against_the_closed_form_both_ways():

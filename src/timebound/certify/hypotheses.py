@@ -54,14 +54,16 @@ def inertia_floor(arm, m: float, q_low, q_high, *, name: str, statement: str, so
 def a3_at_rest(controller, plant, q_center, radius: float, *, name: str, source: str) -> Hypothesis:
     """Zhao et al. (zhao2010) (A3) at rest (``q' = q'' = 0``) over ``|q_i - q_center_i| <=
     radius``: ``||rho|| < b0 + b1 ||q||`` with ``rho = bias0(q, 0) - bias(q, 0)``, the
-    model's gravity mismatch (docs/papers/zhao2010.md finding 4)."""
+    model's gravity mismatch (docs/papers/zhao2010.md finding 4); the margin is
+    ``(b0 + b1 ||q||)^2 - ||rho||^2``."""
     b = np.asarray(controller.b, dtype=float)
     n = plant.n_joints
     zero = jnp.zeros(n)
 
     def margin(q):
         rho = controller.model.bias(q, zero) - plant.bias(q, zero)
-        return jnp.atleast_1d(b[0] + b[1] * jnp.sqrt(jnp.sum(q * q)) - jnp.sqrt(jnp.sum(rho * rho)))
+        # squared form (both sides >= 0): differentiable at rho = 0, so the mean-value form applies
+        return jnp.atleast_1d((b[0] + b[1] * jnp.sqrt(jnp.sum(q**2))) ** 2 - jnp.sum(rho**2))
 
     c = np.asarray(q_center, dtype=float)
     return Hypothesis(name, f"(A3) at rest: ||G0(q) - G(q)|| < b0 + b1 ||q|| for |q - q_d| <= {radius:g} rad", source,
@@ -115,11 +117,23 @@ def _zhao2010_a3() -> Hypothesis:
                       source="zhao2010 (A3), Theorem 2; docs/papers/zhao2010.md finding 4")
 
 
+def _panda_a3(phase: str) -> Callable[[], Hypothesis]:
+    def build() -> Hypothesis:
+        system, _, _ = load_scenario("panda/rftsc").build()
+        plant = getattr(system.plant, phase)  # ParameterSwitch: before / after the payload pick-up
+        q_d = np.asarray(system.reference(jnp.asarray(1e3))).reshape(-1)
+        return a3_at_rest(system.controller, plant, q_d, 0.05, name=f"panda-rftsc-a3-rest-{phase}",
+                          source=f"zhao2010 (A3), Theorem 2, on the Panda of panda/rftsc ({phase} the 2 kg payload); docs/papers/panda.md")
+    return build
+
+
 HYPOTHESES: dict[str, Callable[[], Hypothesis]] = {
     "gao2021-c2-hurwitz": _gao2021_c2,
     "gao2021-lambda-M": _gao2021_lambda(1 + _SLACK, "upper"),
     "zhao2010-mass-bounds": _zhao2010_mass_bounds,
     "zhao2010-a3-rest": _zhao2010_a3,
+    "panda-rftsc-a3-rest-before": _panda_a3("before"),
+    "panda-rftsc-a3-rest-after": _panda_a3("after"),
 }
 
 
