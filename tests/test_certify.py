@@ -183,23 +183,28 @@ class CornerPD(AbstractController):
         return -kp * e - self.kd * ed
 
 
-def _corner_case(dt, max_boxes):
-    system = ClosedLoop(IntegratorChain(order=2), CornerPD(16.0, 8.0, 900.0), Constant(jnp.zeros(1)))
-    cfg = SimConfig(t1=5.0, dt=dt, mode="continuous", bands=(1e-3,))
+def _corner_case(dt, max_boxes, half_width, corner, t1):
+    system = ClosedLoop(IntegratorChain(order=2), CornerPD(16.0, 8.0, corner), Constant(jnp.zeros(1)))
+    cfg = SimConfig(t1=t1, dt=dt, mode="continuous", bands=(1e-3,))
     tm = tick_map(system, cfg)
-    s = certify_settling(tm, np.array([-1e3, 0.0]), np.array([1e3, 0.0]), 1e-3, max_boxes=max_boxes, seconds=120)
-    touches = s.hi[:, 0] > 900.0
+    s = certify_settling(tm, np.array([-half_width, 0.0]), np.array([half_width, 0.0]), 1e-3, max_boxes=max_boxes, seconds=120)
+    touches = s.hi[:, 0] > corner
     assert not np.any(s.certified[touches])
     assert np.any(s.certified)  # the rest of the box is certified
     assert s.volume_certified < 1.0
-    # the simulator agrees: from x0 in (900, 1000] nothing settles
-    res = simulate_batch(system, np.array([[950.0, 0.0], [1000.0, 0.0]]), cfg, progress=False)
+    # the simulator agrees: from x0 in the corner nothing settles
+    res = simulate_batch(system, np.array([[0.5 * (corner + half_width), 0.0], [half_width, 0.0]]), cfg, progress=False)
     assert np.all(np.isinf(np.asarray(res.settling_online)))
 
 
-@pytest.mark.slow
 def test_planted_violation_in_a_corner_is_never_certified():
-    _corner_case(2e-2, 5)
+    """kp = 0 for x > 900 in the campaign's box [-1e3, 1e3] (at dt = 2e-2)."""
+    _corner_case(2e-2, 5, 1e3, 900.0, 5.0)
+
+
+@pytest.mark.slow
+def test_planted_violation_in_a_small_corner_is_never_certified():
+    _corner_case(2e-2, 5, 10.0, 9.0, 3.5)
 
 
 def _required_time_case(tm, band):
