@@ -103,7 +103,7 @@ def _proof_files(cert_proof: Proof, names, out: Path) -> dict:
     head = {"proved": "proved over R", "refuted": "refuted (a counterexample in R)", "undecided": "undecided over R"}[p.verdict]
     lines = [f"# certify: {p.hypothesis}", "", f"**{head}** in {p.seconds:.2f} s ({p.boxes} boxes evaluated)", "",
              f"- hypothesis: {p.statement}", f"- source: {p.source}",
-             f"- region R: " + ", ".join(f"{n} in [{a:.6g}, {b:.6g}]" for n, a, b in zip(names, *_region(p, names)))]
+             "- region R: " + ", ".join(f"{n} in [{a:.6g}, {b:.6g}]" for n, a, b in zip(names, *_region(p, names)))]
     if p.verdict == "proved":
         lines.append(f"- tightest certified margin: {p.margin:.6g} (every margin > 0 on every box; interval arithmetic with outward rounding)")
     elif p.verdict == "refuted":
@@ -169,7 +169,7 @@ def _settling_files(name: str, s: Settling, campaign, out: Path) -> dict:
         f"# certify: {name}", "",
         f"**{'certified' if np.all(s.certified) else 'undecided'}**: {100 * s.volume_certified:.6g} % of the box certified in {s.seconds:.2f} s "
         f"({s.lo.shape[0]} boxes, {int(np.sum(s.certified))} certified)", "",
-        f"- box of initial plant states: " + ", ".join(f"{v} in [{a:.6g}, {b:.6g}]" for v, a, b in zip(names, s.lo.min(axis=0), s.hi.max(axis=0))),
+        "- box of initial plant states: " + ", ".join(f"{v} in [{a:.6g}, {b:.6g}]" for v, a, b in zip(names, s.lo.min(axis=0), s.hi.max(axis=0))),
         f"- statement: for every initial state in a certified box, |e_i(t_k)| <= {s.band:g} at every tick t_k from the box's t_settle "
         f"to the horizon {s.horizon:g} s (required from {s.t_required:g} s); worst certified t_settle {worst:.6g} s",
         f"- the discrete loop the simulator runs, in exact real arithmetic: mode {cfg.mode}, {cfg.solver} with dt = {cfg.dt:g} s, tick Ts = {cfg.tick:g} s "
