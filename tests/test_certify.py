@@ -57,6 +57,21 @@ def test_packaged_hypotheses_all_decided_within_60_s():
     assert verdicts["zhao2010-mass-bounds"] == "proved"
     assert verdicts["zhao2010-a3-rest"] == "refuted"  # docs/papers/zhao2010.md finding 4
     assert verdicts["panda-rftsc-a3-rest-before"] == verdicts["panda-rftsc-a3-rest-after"] == "proved"
+    assert verdicts["wang2024-ftdo-mu4"] == "refuted"  # mu4 = 7 < max|varpi_2| = 31.9 (docs/papers/wang2024.md §2)
+
+
+@pytest.mark.parametrize("scale,verdict", [(0.98, "refuted"), (1.02, "proved")])
+def test_ftdo_gain_against_the_documented_sup_of_varpi(scale, verdict):
+    """docs/papers/wang2024.md §2 (an independent check): max|varpi| over q in [-0.3, 0.3]^2 and
+    all t is [7.03, 31.92] rad/s^2. mu4 = 0.98 x that is refuted, 1.02 x that is proved."""
+    import equinox as eqx
+    from timebound.certify.hypotheses import ftdo_gain
+    from timebound.scenarios import load_scenario
+
+    system, _, _ = load_scenario("wang2024/tracking").build()
+    obs = eqx.tree_at(lambda o: o.mu4, system.observer, jnp.asarray([7.03, 31.92]) * scale)
+    p = prove(ftdo_gain(obs, system.plant, system.disturbance, -0.3, 0.3, 0.0, 2 * np.pi, name="ftdo", source=""))
+    assert p.verdict == verdict
 
 
 def test_a3_counterexample_checked_with_the_blocks():

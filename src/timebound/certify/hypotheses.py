@@ -18,7 +18,7 @@ from ..observers.eso import inverse_inertia_bounds
 from ..scenarios import load_scenario
 from ._prove import Hypothesis, ldl_pivots
 
-__all__ = ["HYPOTHESES", "mass_matrix_bounds", "inertia_floor", "a3_at_rest", "gao2021_lambda_M", "build_hypothesis"]
+__all__ = ["HYPOTHESES", "mass_matrix_bounds", "inertia_floor", "a3_at_rest", "ftdo_gain", "gao2021_lambda_M", "build_hypothesis"]
 
 # relative slack of the enclosures around a value found by search: a bound the search attains
 # exactly (margin 0 at the extremal q) cannot be proved by intervals, one 1e-6 beyond it can
@@ -68,6 +68,33 @@ def a3_at_rest(controller, plant, q_center, radius: float, *, name: str, source:
     c = np.asarray(q_center, dtype=float)
     return Hypothesis(name, f"(A3) at rest: ||G0(q) - G(q)|| < b0 + b1 ||q|| for |q - q_d| <= {radius:g} rad", source,
                       tuple(f"q{i + 1}" for i in range(n)), c - radius, c + radius, margin)
+
+
+def ftdo_gain(observer, plant, disturbance, q_low, q_high, t_low: float, t_high: float, *, name: str, source: str) -> Hypothesis:
+    """Wang et al. (wang2024) FTDO gain condition ``mu4_i > |varpi_i(q, t)|`` for every ``q`` in
+    the box and ``t`` in ``[t_low, t_high]``, with the lumped acceleration disturbance
+    ``varpi = M^{-1}(q) w(t, (q, 0))`` of eq. (6) (``w`` the loop's disturbance torque, exact
+    model; the solve is the plant's own ``spd_solve``)."""
+    from ..math import spd_solve
+
+    n = plant.n_joints
+    mu4 = jnp.broadcast_to(jnp.asarray(observer.mu4, dtype=float), (n,))
+
+    def margin(z):
+        q, t = z[:n], z[n]
+        w = disturbance(t, jnp.concatenate([q, jnp.zeros(n)]))
+        return mu4 - jnp.abs(spd_solve(plant.mass_matrix(q), w))
+
+    lo = np.concatenate([np.broadcast_to(q_low, (n,)), [t_low]])
+    hi = np.concatenate([np.broadcast_to(q_high, (n,)), [t_high]])
+    return Hypothesis(name, f"mu4 = {np.asarray(mu4).tolist()} > sup |varpi_i| over q in the box, t in [{t_low:g}, {t_high:.4g}] s", source,
+                      tuple(f"q{i + 1}" for i in range(n)) + ("t",), lo, hi, margin)
+
+
+def _wang2024_ftdo() -> Hypothesis:
+    system, _, _ = load_scenario("wang2024/tracking").build()
+    return ftdo_gain(system.observer, system.plant, system.disturbance, -0.3, 0.3, 0.0, 2 * np.pi, name="wang2024-ftdo-mu4",
+                     source="wang2024 Assumption 1, eqs. (21)-(22), Lemma 1; docs/papers/wang2024.md §2 (max|varpi| over q in [-0.3, 0.3]^2: [7.03, 31.92])")
 
 
 def _gao2021_observer():
@@ -132,6 +159,7 @@ HYPOTHESES: dict[str, Callable[[], Hypothesis]] = {
     "gao2021-lambda-M": _gao2021_lambda(1 + _SLACK, "upper"),
     "zhao2010-mass-bounds": _zhao2010_mass_bounds,
     "zhao2010-a3-rest": _zhao2010_a3,
+    "wang2024-ftdo-mu4": _wang2024_ftdo,
     "panda-rftsc-a3-rest-before": _panda_a3("before"),
     "panda-rftsc-a3-rest-after": _panda_a3("after"),
 }
