@@ -7,13 +7,13 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import export, falsify, reproduce, scenarios, simulate, tune, verify
+from . import certify, export, falsify, reproduce, scenarios, simulate, tune, verify
 from ._common import EXIT_CODES_HELP, EXIT_FAILED, EXIT_HELP, EXIT_OK, EXIT_OUTPUT, EXIT_USAGE, output_error
 
 __all__ = ["main", "build_parser", "EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_OUTPUT", "EXIT_CODES_HELP"]
 
 #: the subcommands in the order ``--help`` lists them
-SUBCOMMANDS = (reproduce, scenarios, simulate, verify, tune, export, falsify)
+SUBCOMMANDS = (reproduce, scenarios, simulate, verify, tune, certify, export, falsify)
 
 
 def build_parser() -> argparse.ArgumentParser:
