@@ -6,14 +6,14 @@ certificates of the discrete loop the simulator runs (:func:`tick_map`,
 
 from ._interval import RULES, Evaluation, Interval, Program, Truth, UnsupportedPrimitive
 from ._interval import evaluate as interval_eval
-from ._prove import Hypothesis, Proof, ldl_pivots, prove
+from ._prove import RegionHypothesis, Proof, ldl_pivots, prove
 from ._run import Certificate, CertifyError, campaign_box, certify
 from ._settle import InvariantBox, Settling, TickMap, certify_settling, fixed_point, invariant_box, tick_map
 from .hypotheses import HYPOTHESES, build_hypothesis
 
 __all__ = [
     "Interval", "Truth", "Evaluation", "UnsupportedPrimitive", "RULES", "Program", "interval_eval",
-    "Hypothesis", "Proof", "prove", "ldl_pivots", "HYPOTHESES", "build_hypothesis",
+    "RegionHypothesis", "Proof", "prove", "ldl_pivots", "HYPOTHESES", "build_hypothesis",
     "TickMap", "tick_map", "InvariantBox", "invariant_box", "fixed_point", "Settling", "certify_settling",
     "Certificate", "CertifyError", "certify", "campaign_box",
 ]

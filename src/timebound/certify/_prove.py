@@ -1,6 +1,6 @@
 """Tier 1: a state-dependent hypothesis proved over a region by branch and bound.
 
-A :class:`Hypothesis` is a JAX function ``margin(z) -> (m,)`` over a box ``region`` of
+A :class:`RegionHypothesis` is a JAX function ``margin(z) -> (m,)`` over a box ``region`` of
 named coordinates; it holds at ``z`` when every margin is ``> 0``. :func:`prove` evaluates the
 margin on boxes with the interval interpreter (:mod:`._interval`) and bisects the widest
 (relative) dimension of every box it cannot decide:
@@ -25,11 +25,11 @@ import numpy as np
 
 from ._interval import Interval, Program, down, evaluate, up
 
-__all__ = ["Hypothesis", "Proof", "prove", "ldl_pivots"]
+__all__ = ["RegionHypothesis", "Proof", "prove", "ldl_pivots"]
 
 
 @dataclass(frozen=True)
-class Hypothesis:
+class RegionHypothesis:
     """A hypothesis over a box: ``margin(z) > 0`` (every entry) for all ``z`` with
     ``lo <= z <= hi``.
 
@@ -48,9 +48,9 @@ class Hypothesis:
     def __post_init__(self):
         lo, hi = np.asarray(self.lo, dtype=float).reshape(-1), np.asarray(self.hi, dtype=float).reshape(-1)
         if lo.shape != hi.shape or lo.size != len(self.names):
-            raise ValueError(f"Hypothesis {self.name!r}: lo, hi and names must have one entry per coordinate ({len(self.names)})")
+            raise ValueError(f"RegionHypothesis {self.name!r}: lo, hi and names must have one entry per coordinate ({len(self.names)})")
         if not np.all(np.isfinite(lo) & np.isfinite(hi) & (lo <= hi)):
-            raise ValueError(f"Hypothesis {self.name!r}: region lo={lo.tolist()}, hi={hi.tolist()}: need finite lo <= hi")
+            raise ValueError(f"RegionHypothesis {self.name!r}: region lo={lo.tolist()}, hi={hi.tolist()}: need finite lo <= hi")
         object.__setattr__(self, "lo", lo)
         object.__setattr__(self, "hi", hi)
 
@@ -120,7 +120,7 @@ def _volume(lo, hi, rlo, rhi) -> np.ndarray:
     return np.prod(w, axis=-1)
 
 
-def prove(hyp: Hypothesis, *, max_boxes: int = 200_000, seconds: float = 60.0, batch: int = 512) -> Proof:
+def prove(hyp: RegionHypothesis, *, max_boxes: int = 200_000, seconds: float = 60.0, batch: int = 512) -> Proof:
     """Branch and bound of ``hyp`` over its region (see the module docstring).
 
     Arguments: ``max_boxes``, ``seconds``: the budget; ``batch``: boxes evaluated at once.

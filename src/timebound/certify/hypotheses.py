@@ -3,7 +3,7 @@ regions, each calling the block's own JAX methods (``mass_matrix``, ``bias``) so
 interval interpreter runs the code the simulator runs.
 
 :data:`HYPOTHESES` is plain data ``{name: builder}``; a builder takes no argument and returns
-the :class:`~timebound.certify.Hypothesis` (it loads its scenario). Read on use; nothing
+the :class:`~timebound.certify.RegionHypothesis` (it loads its scenario). Read on use; nothing
 registers itself by being imported.
 """
 
@@ -16,7 +16,7 @@ import numpy as np
 
 from ..observers.eso import inverse_inertia_bounds
 from ..scenarios import load_scenario
-from ._prove import Hypothesis, ldl_pivots
+from ._prove import RegionHypothesis, ldl_pivots
 
 __all__ = ["HYPOTHESES", "mass_matrix_bounds", "inertia_floor", "a3_at_rest", "ftdo_gain", "gao2021_lambda_M", "build_hypothesis"]
 
@@ -25,7 +25,7 @@ __all__ = ["HYPOTHESES", "mass_matrix_bounds", "inertia_floor", "a3_at_rest", "f
 _SLACK = 1e-6
 
 
-def mass_matrix_bounds(arm, m_min: float, m_max: float, q_low, q_high, *, name: str, source: str) -> Hypothesis:
+def mass_matrix_bounds(arm, m_min: float, m_max: float, q_low, q_high, *, name: str, source: str) -> RegionHypothesis:
     """``m_min I < M(q) < m_max I`` for every ``q`` in the box (``arm.mass_matrix``); the
     margins are the LDL^T pivots of ``M(q) - m_min I`` and of ``m_max I - M(q)``."""
     n = arm.n_joints
@@ -35,11 +35,11 @@ def mass_matrix_bounds(arm, m_min: float, m_max: float, q_low, q_high, *, name: 
         eye = jnp.eye(n)
         return jnp.concatenate([ldl_pivots(M - m_min * eye), ldl_pivots(m_max * eye - M)])
 
-    return Hypothesis(name, f"{m_min:.10g} I < M(q) < {m_max:.10g} I over the joint box", source,
+    return RegionHypothesis(name, f"{m_min:.10g} I < M(q) < {m_max:.10g} I over the joint box", source,
                       tuple(f"q{i + 1}" for i in range(n)), np.broadcast_to(q_low, (n,)), np.broadcast_to(q_high, (n,)), margin)
 
 
-def inertia_floor(arm, m: float, q_low, q_high, *, name: str, statement: str, source: str) -> Hypothesis:
+def inertia_floor(arm, m: float, q_low, q_high, *, name: str, statement: str, source: str) -> RegionHypothesis:
     """``M(q) - m I`` positive definite for every ``q`` in the box, i.e.
     ``lambda_max(M^{-1}(q)) < 1/m``."""
     n = arm.n_joints
@@ -47,11 +47,11 @@ def inertia_floor(arm, m: float, q_low, q_high, *, name: str, statement: str, so
     def margin(q):
         return ldl_pivots(arm.mass_matrix(q) - m * jnp.eye(n))
 
-    return Hypothesis(name, statement, source, tuple(f"q{i + 1}" for i in range(n)),
+    return RegionHypothesis(name, statement, source, tuple(f"q{i + 1}" for i in range(n)),
                       np.broadcast_to(q_low, (n,)), np.broadcast_to(q_high, (n,)), margin)
 
 
-def a3_at_rest(controller, plant, q_center, radius: float, *, name: str, source: str) -> Hypothesis:
+def a3_at_rest(controller, plant, q_center, radius: float, *, name: str, source: str) -> RegionHypothesis:
     """Zhao et al. (zhao2010) (A3) at rest (``q' = q'' = 0``) over ``|q_i - q_center_i| <=
     radius``: ``||rho|| < b0 + b1 ||q||`` with ``rho = bias0(q, 0) - bias(q, 0)``, the
     model's gravity mismatch (docs/papers/zhao2010.md finding 4); the margin is
@@ -66,11 +66,11 @@ def a3_at_rest(controller, plant, q_center, radius: float, *, name: str, source:
         return jnp.atleast_1d((b[0] + b[1] * jnp.sqrt(jnp.sum(q**2))) ** 2 - jnp.sum(rho**2))
 
     c = np.asarray(q_center, dtype=float)
-    return Hypothesis(name, f"(A3) at rest: ||G0(q) - G(q)|| < b0 + b1 ||q|| for |q - q_d| <= {radius:g} rad", source,
+    return RegionHypothesis(name, f"(A3) at rest: ||G0(q) - G(q)|| < b0 + b1 ||q|| for |q - q_d| <= {radius:g} rad", source,
                       tuple(f"q{i + 1}" for i in range(n)), c - radius, c + radius, margin)
 
 
-def ftdo_gain(observer, plant, disturbance, q_low, q_high, t_low: float, t_high: float, *, name: str, source: str) -> Hypothesis:
+def ftdo_gain(observer, plant, disturbance, q_low, q_high, t_low: float, t_high: float, *, name: str, source: str) -> RegionHypothesis:
     """Wang et al. (wang2024) FTDO gain condition ``mu4_i > |varpi_i(q, t)|`` for every ``q`` in
     the box and ``t`` in ``[t_low, t_high]``, with the lumped acceleration disturbance
     ``varpi = M^{-1}(q) w(t, (q, 0))`` of eq. (6) (``w`` the loop's disturbance torque, exact
@@ -87,11 +87,11 @@ def ftdo_gain(observer, plant, disturbance, q_low, q_high, t_low: float, t_high:
 
     lo = np.concatenate([np.broadcast_to(q_low, (n,)), [t_low]])
     hi = np.concatenate([np.broadcast_to(q_high, (n,)), [t_high]])
-    return Hypothesis(name, f"mu4 = {np.asarray(mu4).tolist()} > sup |varpi_i| over q in the box, t in [{t_low:g}, {t_high:.4g}] s", source,
+    return RegionHypothesis(name, f"mu4 = {np.asarray(mu4).tolist()} > sup |varpi_i| over q in the box, t in [{t_low:g}, {t_high:.4g}] s", source,
                       tuple(f"q{i + 1}" for i in range(n)) + ("t",), lo, hi, margin)
 
 
-def _wang2024_ftdo() -> Hypothesis:
+def _wang2024_ftdo() -> RegionHypothesis:
     system, _, _ = load_scenario("wang2024/tracking").build()
     return ftdo_gain(system.observer, system.plant, system.disturbance, -0.3, 0.3, 0.0, 2 * np.pi, name="wang2024-ftdo-mu4",
                      source="wang2024 Assumption 1, eqs. (21)-(22), Lemma 1; docs/papers/wang2024.md §2 (max|varpi| over q in [-0.3, 0.3]^2: [7.03, 31.92])")
@@ -105,7 +105,7 @@ def _gao2021_observer():
 _BOX = (-np.pi, np.pi)
 
 
-def _gao2021_c2() -> Hypothesis:
+def _gao2021_c2() -> RegionHypothesis:
     obs = _gao2021_observer()
     k1, k2, k3 = float(obs.k1), float(obs.k2), float(obs.k3)
     return inertia_floor(obs.model, k3 / (k1 * k2), *_BOX, name="gao2021-c2-hurwitz",
@@ -113,14 +113,14 @@ def _gao2021_c2() -> Hypothesis:
                          source="gao2021 eq. (7), condition C2, Appendix A (Routh-Hurwitz); docs/papers/gao2021.md §1.2")
 
 
-def gao2021_lambda_M(scale: float, label: str) -> Callable[[], Hypothesis]:
+def gao2021_lambda_M(scale: float, label: str) -> Callable[[], RegionHypothesis]:
     """The builder of "lambda_max(M^-1(q)) < scale x lambda_M over [-pi, pi]^2" for the
     gao2021 observer's ``lambda_M`` (``scale`` below 1: a false statement, refuted)."""
     return _gao2021_lambda(scale, label)
 
 
-def _gao2021_lambda(scale: float, label: str) -> Callable[[], Hypothesis]:
-    def build() -> Hypothesis:
+def _gao2021_lambda(scale: float, label: str) -> Callable[[], RegionHypothesis]:
+    def build() -> RegionHypothesis:
         obs = _gao2021_observer()
         lam = float(obs.lambda_M) * scale
         return inertia_floor(obs.model, 1.0 / lam, *_BOX, name=f"gao2021-lambda-M-{label}",
@@ -129,7 +129,7 @@ def _gao2021_lambda(scale: float, label: str) -> Callable[[], Hypothesis]:
     return build
 
 
-def _zhao2010_mass_bounds() -> Hypothesis:
+def _zhao2010_mass_bounds() -> RegionHypothesis:
     system, _, _ = load_scenario("zhao2010/case1").case("ftsc").build()
     arm = system.plant
     lam_m, lam_M = inverse_inertia_bounds(arm)
@@ -137,15 +137,15 @@ def _zhao2010_mass_bounds() -> Hypothesis:
                               name="zhao2010-mass-bounds", source="zhao2010 Property 1 (bounded inertia), the arm of Cases 1-4")
 
 
-def _zhao2010_a3() -> Hypothesis:
+def _zhao2010_a3() -> RegionHypothesis:
     system, _, _ = load_scenario("zhao2010/case2").case("rftsc").build()
     q_d = np.asarray(system.reference.derivatives(1e3, 0)[0] if hasattr(system.reference, "derivatives") else system.reference(1e3))
     return a3_at_rest(system.controller, system.plant, q_d.reshape(-1), 0.1, name="zhao2010-a3-rest",
                       source="zhao2010 (A3), Theorem 2; docs/papers/zhao2010.md finding 4")
 
 
-def _panda_a3(phase: str) -> Callable[[], Hypothesis]:
-    def build() -> Hypothesis:
+def _panda_a3(phase: str) -> Callable[[], RegionHypothesis]:
+    def build() -> RegionHypothesis:
         system, _, _ = load_scenario("panda/rftsc").build()
         plant = getattr(system.plant, phase)  # ParameterSwitch: before / after the payload pick-up
         q_d = np.asarray(system.reference(jnp.asarray(1e3))).reshape(-1)
@@ -154,7 +154,7 @@ def _panda_a3(phase: str) -> Callable[[], Hypothesis]:
     return build
 
 
-HYPOTHESES: dict[str, Callable[[], Hypothesis]] = {
+HYPOTHESES: dict[str, Callable[[], RegionHypothesis]] = {
     "gao2021-c2-hurwitz": _gao2021_c2,
     "gao2021-lambda-M": _gao2021_lambda(1 + _SLACK, "upper"),
     "zhao2010-mass-bounds": _zhao2010_mass_bounds,
@@ -165,7 +165,7 @@ HYPOTHESES: dict[str, Callable[[], Hypothesis]] = {
 }
 
 
-def build_hypothesis(name: str) -> Hypothesis:
+def build_hypothesis(name: str) -> RegionHypothesis:
     """The packaged hypothesis ``name`` (a key of :data:`HYPOTHESES`)."""
     if name not in HYPOTHESES:
         raise KeyError(f"hypothesis = {name!r}: not a packaged hypothesis (known: {', '.join(HYPOTHESES)})")
