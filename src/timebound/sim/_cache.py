@@ -82,6 +82,7 @@ class ProgramCache:
         self.digests: dict[str, tuple[tuple, str]] = {}  # path -> (stat stamp when hashed, SHA-256)
         self.user_files: dict[str, str | None] = {}  # a module's __file__ -> its real path if it is the user's
         self.units_by_loop = IdentityMemo()  # loop object -> the units of its signals
+        self.mujoco_by_loop = IdentityMemo()  # loop object -> its MuJoCo plant blocks
         self.config_json: dict = {}  # SimConfig -> its JSON text (a result's "config" attribute)
         self._roots: tuple[str, ...] | None = None
         self._toolchain: dict[tuple, tuple[str | None, bool]] = {}

@@ -16,6 +16,7 @@ from __future__ import annotations
 import jax
 
 from ..plants.mujoco import MujocoPlant
+from ._cache import program_cache
 
 __all__ = ["mujoco_plants", "translatable", "xla_reason", "link_arguments", "NATIVE_NOTE"]
 
@@ -23,9 +24,14 @@ NATIVE_NOTE = "the MuJoCo plant's mj_forward is called from the generated C thro
 
 
 def mujoco_plants(system) -> list[MujocoPlant]:
-    """The :class:`MujocoPlant` blocks of ``system`` (e.g. both sides of a ``ParameterSwitch``)."""
-    nodes = jax.tree.leaves(system, is_leaf=lambda node: isinstance(node, MujocoPlant))
-    return [node for node in nodes if isinstance(node, MujocoPlant)]
+    """The :class:`MujocoPlant` blocks of ``system`` (e.g. both sides of a ``ParameterSwitch``;
+    found once per loop object, in the :class:`~timebound.sim.ProgramCache` in use)."""
+    memo = program_cache().mujoco_by_loop
+    hit = memo.get(system)
+    if hit is None:
+        nodes = jax.tree.leaves(system, is_leaf=lambda node: isinstance(node, MujocoPlant))
+        hit = memo.put(system, (), tuple(node for node in nodes if isinstance(node, MujocoPlant)))
+    return list(hit)
 
 
 def translatable(plants: list[MujocoPlant]) -> bool:
