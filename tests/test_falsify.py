@@ -186,7 +186,8 @@ def test_cmaes_finds_the_planted_corner(name, tmp_path):
     assert 1.0 < ce["score"] <= ka.worst_score + 2e-3 / claim
     assert ce["cause"] == "counterexample" and "exact law" in ce["explanation"]
     report = (tmp_path / "report.md").read_text()
-    assert "**Counterexample**" in report and "Cause: **counterexample**" in report
+    assert "**Counterexample**" in report and "(a diagnosis, not a pass): **counterexample**" in report
+    assert "**Verdict: violated** (exit 1)" in report and o.exit_code == 1
     assert (tmp_path / "convergence.png").exists()
     rep = replay_candidate(camp, tmp_path, int(ce["candidate"]), plot=False)  # from its stored parameters, alone
     assert rep.settling == pytest.approx(ce["settling"], abs=1e-12) and rep.bound.bound[0] == pytest.approx(ce["bound"], rel=1e-12)
@@ -266,7 +267,7 @@ def test_cli_list_and_run(tmp_path, capsys):
     assert "corner-4d (known answer: planted violation" in out and "zhao2010-ftsc (packaged verify campaign)" in out
     rc = main(["falsify", "corner-1d", "--budget", "64", "--batch", "8", "--out", str(tmp_path), "--no-progress"])
     assert rc == 1  # a counterexample
-    assert (tmp_path / "corner-1d" / "cmaes" / "report.md").exists()
+    assert (tmp_path / "corner-1d" / "portfolio" / "report.md").exists()  # the default searcher
     assert main(["falsify", "no-such-problem-or-scenario", "--out", str(tmp_path)]) == 2
 
 

@@ -15,14 +15,20 @@ EXIT_FAILED = 1  # done, but a run failed (diverged, non-finite, left its domain
 EXIT_USAGE = 2  # bad command line or bad input (scenario, campaign, paper id): nothing was computed
 EXIT_OUTPUT = 3  # the output location cannot be written (checked before computing), or writing failed
 
+EXIT_VACUOUS = 4  # verify / falsify: nothing was checked (the bound applies to no run)
+EXIT_INCONCLUSIVE = 5  # verify / falsify: no violation, but a checked run could not be decided
+
 EXIT_CODES_HELP = """exit codes:
-  0  done; every run ok, every claim and bound as expected
+  0  done; every run ok, every claim as expected; verify/falsify: at least one run was
+     checked and every checked run held its bound
   1  done, but a run failed (diverged, non-finite, left its domain), a claim expected to
-     hold failed, or a bound was violated by a counterexample
+     hold failed, or a bound was violated (whatever the violation's diagnosed cause)
   2  bad command line or bad input (scenario file, campaign, paper id), or saved signals
      larger than the memory limit ($TIMEBOUND_MAX_OUTPUT_BYTES); nothing computed
   3  the output location cannot be written (checked before any computing: read-only
      folder, a parent that is a file, a folder given as a file path), or a write failed
+  4  verify/falsify: vacuous -- nothing was checked (no run had an applicable bound)
+  5  verify/falsify: inconclusive -- no violation, but a checked run was not decided
 """
 
 
@@ -141,8 +147,10 @@ def _cmd_verify(args) -> int:
     from .scenarios import ScenarioError
     from .verify import campaign_names, group_names, replay_run, resolve_campaigns, run_verify, settling_vs_norm_figure
     from .verify._cli import executor_from_options, print_replay
+    from .verify.explain import CAUSE_LABELS
     from .verify.runner import VerifyError
     from .verify.spec import VerifySpecError
+    from .verify.verdict import judge, worst_exit_code
 
     console = Console(stderr=False)
     if args.list:
@@ -172,7 +180,7 @@ def _cmd_verify(args) -> int:
             return 2
         camp = campaigns[0]
         return print_replay(console, lambda: replay_run(camp, args.replay, out / camp.spec.name), args.replay, out / camp.spec.name)
-    panels, bad = [], 0
+    panels, codes = [], []
     with executor_from_options(args) as executor:
         for camp in campaigns:
             try:
@@ -195,14 +203,16 @@ def _cmd_verify(args) -> int:
             console.print(table)
             causes = df.loc[df["verdict"] == "violation", "cause"].value_counts()
             for k, v in causes.items():
-                console.print(f"  violations caused by {k}: {v}")
-            bad += int(causes.get("counterexample", 0) + causes.get("unexplained", 0))
+                console.print(f"  violations diagnosed as {CAUSE_LABELS.get(k, k)}: {v}")
+            verdict = judge(df)
+            console.print(f"  {verdict.line()}")
+            codes.append(verdict.exit_code)
             console.print(f"  wrote {res.summary_path}")
             panels.append((camp.spec.description or camp.spec.name, df))
     fig_path = Path(args.figure) if args.figure else out / "settling_vs_x0"
     paths = settling_vs_norm_figure(panels, fig_path)
     console.print(f"wrote {paths[0]}")
-    return 1 if bad else 0
+    return worst_exit_code(codes)
 
 
 def _cmd_tune(args) -> int:
@@ -334,7 +344,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("falsify", help="search a verify campaign's space for the worst case (CMA-ES, gradient, uniform)", **_EXIT_HELP)
     p.add_argument("campaign", nargs="?", help="known-answer problem (see --list), packaged campaign, campaign TOML, or scenario")
-    p.add_argument("--searcher", choices=["cmaes", "gradient", "uniform"], default="cmaes", help="search method (default: cmaes)")
+    p.add_argument("--searcher", choices=["portfolio", "cmaes", "sobol", "gradient", "uniform"], default="portfolio",
+                   help="search method (default: portfolio = Sobol design, IPOP-CMA-ES and a share of exploration)")
     p.add_argument("--budget", type=int, default=1000, help="maximum number of simulations (default: 1000)")
     p.add_argument("--batch", type=int, default=16, help="candidates per generation, one compiled batch (default: 16)")
     p.add_argument("--seed", type=int, default=0, help="searcher seed (default: 0)")

@@ -1,26 +1,28 @@
-"""Why a run violates its bound: discretisation, saturation, regularisation, numerical
-failure, or a real counterexample.
+"""Why a run violates its bound: saturation, discretisation, numerical failure,
+regularisation, a counterexample -- or a violation whose cause is not established.
 
-The classification is empirical and uses two facts recorded for every run: the settling
-times in the band *ladder* (``band * 10^j``) and the peak ``|u|``. Each violating run
-(up to ``spec.explain_max`` of them, in run order) is re-simulated with ``dt`` and ``Ts``
-divided by ``spec.refine``:
+A cause is a diagnosis shown beside a violation, never a pass: a violating run is a violation
+whatever its cause (:mod:`timebound.verify.verdict`). A cause is named only when the
+diagnostic run shows it. Each violating run (up to ``spec.explain_max`` of them, in run
+order) is re-simulated with ``dt`` and ``Ts`` divided by ``spec.refine`` (and, when that does
+not settle it, by ``spec.refine^2``):
 
 1. **saturation** -- the actuator is a saturation and the commanded peak ``|u|`` reaches
    its limit (the theorems assume the commanded input is applied);
-2. **discretisation** -- the refined run settles within the bound, or the error floor it
-   reaches by the bound (the smallest ladder band) shrinks under refinement: the band is
-   below what the step allows for this (sign- or fractional-power-based) law; a run that
-   looks like 4. or 5. after one refinement is refined once more (``dt / refine^2``), since
-   the ladder resolves the floor only to a decade;
+2. **discretisation** -- the refined run (``dt / refine`` or ``dt / refine^2``) settles in the
+   band within the bound: the band is below what the step allows for this law;
 3. **numerical failure** -- the run diverged or went non-finite and refinement does not
    rescue it (recorded with the failure time and peak ``|u|``);
-4. **regularisation** -- the floor does not shrink with the step and the verified block's
+4. **not_established** -- "violation (cause not established)": the refined runs do not
+   settle within the bound, but the error floor they reach by the bound shrinks with the
+   step, so neither discretisation nor a counterexample is shown;
+5. **regularisation** -- the floor does not shrink with the step and the verified block's
    guarantee reports a regularisation (``Guarantee.regularisation``: boundary layer
    ``eps``, delta floor, tanh ...): the law only guarantees practical convergence to a
    neighbourhood;
-5. **counterexample** -- none of the above: the floor does not move with the step and the
-   law is exact, so the run contradicts the claimed bound (replay it with ``--replay K``).
+6. **counterexample** -- none of the above: the floor does not move with the step and the
+   law is exact, so the run contradicts the claimed bound (replay it with ``--replay K``);
+7. **not_diagnosed** -- past ``explain_max``: not re-simulated.
 """
 
 from __future__ import annotations
@@ -32,9 +34,20 @@ import pandas as pd
 
 from ..sim import Status
 
-__all__ = ["explain_violations", "CAUSES"]
+__all__ = ["explain_violations", "CAUSES", "CAUSE_LABELS"]
 
-CAUSES = ("saturation", "discretisation", "numerical_failure", "regularisation", "counterexample", "unexplained")
+CAUSES = ("saturation", "discretisation", "numerical_failure", "not_established", "regularisation", "counterexample", "not_diagnosed")
+
+# what each cause is called in reports
+CAUSE_LABELS = {
+    "saturation": "saturation",
+    "discretisation": "discretisation",
+    "numerical_failure": "numerical failure",
+    "not_established": "violation (cause not established)",
+    "regularisation": "regularisation",
+    "counterexample": "counterexample",
+    "not_diagnosed": "not diagnosed (past explain_max)",
+}
 
 
 def _saturation_limit(actuator) -> np.ndarray | None:
@@ -59,8 +72,8 @@ def explain_violations(campaign, df: pd.DataFrame) -> tuple[pd.Series, pd.Series
         return cause, text
     todo = viol[: spec.explain_max]
     for i in viol[spec.explain_max :]:
-        cause[i] = "unexplained"
-        text[i] = f"unexplained: only the first {spec.explain_max} violations are analysed (explain_max)"
+        cause[i] = "not_diagnosed"
+        text[i] = f"not diagnosed (past explain_max): only the first {spec.explain_max} violations are re-simulated"
     if len(todo) == 0:  # explain_max = 0: nothing is re-simulated
         return cause, text
     r = spec.refine
@@ -91,10 +104,10 @@ def explain_violations(campaign, df: pd.DataFrame) -> tuple[pd.Series, pd.Series
                 f"with dt/{r}: {Status(int(status_f[j])).label}"
             )
         elif status_f[j] == 0 and floor_f < floor:
-            cause[i] = "discretisation"
+            cause[i] = "not_established"
             text[i] = (
-                f"discretisation: band {spec.band:g} is below what dt allows; the band reached by the bound shrinks "
-                f"from {floor:g} to {floor_f:g} when dt is divided by {r}"
+                f"violation (cause not established): with dt/{r} the band reached by the bound shrinks from {floor:g} to "
+                f"{floor_f:g}, but the run still does not settle in band {spec.band:g} within the bound {bound:.4g} s"
             )
         elif campaign.regularisation:
             cause[i] = "regularisation"
@@ -110,7 +123,7 @@ def explain_violations(campaign, df: pd.DataFrame) -> tuple[pd.Series, pd.Series
             )
     # a floor that does not shrink by a decade with dt/r may still shrink with dt/r^2 (the
     # ladder is in decades): refine once more before calling a run a counterexample
-    again = [i for i in todo if cause[i] in ("regularisation", "counterexample")]
+    again = [i for i in todo if cause[i] in ("not_established", "regularisation", "counterexample")]
     if again:
         r2 = r * r
         fine2, settle_2, status_2 = _refined(campaign, df.loc[again, "run"].to_numpy(), r2)
@@ -119,11 +132,14 @@ def explain_violations(campaign, df: pd.DataFrame) -> tuple[pd.Series, pd.Series
             bound, tick2 = row["bound"], fine2.tick
             floor2 = np.where(settle_2[j] <= bound + tick2, bands, np.inf).min()
             s2 = settle_2[j, 0]
-            if status_2[j] == 0 and (s2 <= bound + tick2 or floor2 < row["floor"]):
+            if status_2[j] == 0 and s2 <= bound + tick2:
                 cause[i] = "discretisation"
-                what = f"settles in band {spec.band:g} at {s2:.4g} s <= bound {bound:.4g} s" if s2 <= bound + tick2 else (
-                    f"the band reached by the bound shrinks from {row['floor']:g} to {floor2:g}")
-                text[i] = f"discretisation: with dt/{r} no change, but with dt/{r2} the run {what}"
+                text[i] = f"discretisation: with dt/{r2} the run settles in band {spec.band:g} at {s2:.4g} s <= bound {bound:.4g} s"
+            elif status_2[j] == 0 and floor2 < row["floor"] and cause[i] != "not_established":
+                cause[i] = "not_established"
+                text[i] = (f"violation (cause not established): with dt/{r2} the band reached by the bound shrinks from "
+                           f"{row['floor']:g} to {floor2:g}, but the run still does not settle in band {spec.band:g} within "
+                           f"the bound {bound:.4g} s")
             else:
                 text[i] += f"; nor with dt/{r2} (floor {floor2:g}, status {Status(int(status_2[j])).label})"
     return cause, text

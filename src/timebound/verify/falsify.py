@@ -47,13 +47,11 @@ import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pandas as pd
-from pydantic import BaseModel, ConfigDict, Field
 
 from .._io import claim_manifest, remove_stale_tmp
 from ..guarantee import Guarantee
@@ -61,7 +59,18 @@ from .campaign import Campaign, _get_path
 from .executors import AbstractExecutor, InProcessExecutor
 from .runner import VerifyError, _write_chunk, _write_parquet, _write_text, check_chunk, chunk_path, folder_lock
 from .sampling import RunSample, run_seed
+from .searchers import (
+    SEARCHERS,
+    CMAESSearcher,
+    FalsifySettings,
+    GradientSearcher,
+    PortfolioSearcher,
+    SobolSearcher,
+    UniformSearcher,
+    make_searcher,
+)
 from .stats import violation_statement
+from .verdict import VerdictReport, hypotheses_failing_everywhere, judge
 
 __all__ = [
     "FalsifySettings",
@@ -73,34 +82,10 @@ __all__ = [
     "SEARCHERS",
     "CMAESSearcher",
     "GradientSearcher",
+    "PortfolioSearcher",
+    "SobolSearcher",
     "UniformSearcher",
 ]
-
-SEARCHERS = ("cmaes", "gradient", "uniform")
-
-
-class FalsifySettings(BaseModel):
-    """How to search (everything that changes the result is here, fingerprinted)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    searcher: Literal["cmaes", "gradient", "uniform"] = "cmaes"
-    budget: int = Field(default=1000, ge=1, description="maximum number of simulations")
-    batch: int = Field(default=16, ge=2, description="candidates per generation (one compiled batch)")
-    seed: int = Field(default=0, ge=0)
-    assume: tuple[str, ...] = ()
-    stop_on_violation: bool = True
-    sigma0: float = Field(default=0.3, gt=0, le=1.0, description="CMA-ES initial step in cube units")
-    lr: float = Field(default=0.08, gt=0, le=1.0, description="gradient ascent step (max-norm, cube units)")
-    tau: float = Field(default=0.1, gt=0, description="surrogate temperature in decades of |e|")
-    edge: bool = True
-    explain: bool = True
-
-    def fingerprint(self) -> str:
-        import hashlib
-
-        return hashlib.sha256(json.dumps(self.model_dump(mode="json"), sort_keys=True).encode()).hexdigest()
-
 
 # ------------------------------------------------------------------ the search space
 
@@ -298,108 +283,6 @@ def score_table(campaign: Campaign, df: pd.DataFrame) -> np.ndarray:
     return np.where(app, score, -1.0)
 
 
-# ------------------------------------------------------------------ searchers
-
-
-class _Searcher:
-    """Ask/tell: :meth:`ask` gives the next generation's cube points ``(batch, d)``;
-    :meth:`tell` takes their scores (and, for the gradient searcher, gradients).
-    Deterministic given the seed, so a resumed search replays the stored generations."""
-
-    needs_gradient = False
-
-    def __init__(self, dim: int, settings: FalsifySettings):
-        self.dim, self.s = dim, settings
-        self.rng = np.random.default_rng(np.random.SeedSequence([settings.seed, 0x5EA7C4]))
-
-    def ask(self) -> np.ndarray:
-        raise NotImplementedError
-
-    def tell(self, u: np.ndarray, scores: np.ndarray, grads: np.ndarray | None = None) -> None:
-        raise NotImplementedError
-
-
-class UniformSearcher(_Searcher):
-    """i.i.d. uniform points on the cube (the baseline, and verify's box sampling in cube form)."""
-
-    def ask(self):
-        return self.rng.uniform(0.0, 1.0, (self.s.batch, self.dim))
-
-    def tell(self, u, scores, grads=None):
-        pass
-
-
-class CMAESSearcher(_Searcher):
-    """Batched CMA-ES (``cmaes.CMA``, population = ``batch``) maximising the score, on
-    ``z in R^d`` evaluated at the projection ``u = clip(z, 0, 1)`` with the penalty
-    ``0.01 ||z - u||^2`` (boundary handling by projection and a quadratic penalty, Hansen's
-    CMA-ES tutorial, arXiv:1604.00772, appendix B): worst cases on the boundary of the space (a
-    corner of the box, the largest amplitude) are then reached by a set of positive measure
-    instead of a boundary that the sampling distribution can only approach. The mean starts
-    at the cube's centre with step ``sigma0``; a stopped run restarts at the best point."""
-
-    def __init__(self, dim, settings):
-        super().__init__(dim, settings)
-        self._new(np.full(dim, 0.5), int(settings.seed) % (2**31))
-
-    def _new(self, mean, seed):
-        from cmaes import CMA
-
-        self.opt = CMA(mean=mean, sigma=self.s.sigma0, seed=seed, population_size=self.s.batch)
-
-    def ask(self):
-        self._z = np.stack([self.opt.ask() for _ in range(self.s.batch)])
-        return np.clip(self._z, 0.0, 1.0)
-
-    def moved(self, i: int, u: np.ndarray) -> None:
-        """Candidate ``i`` was moved to ``u`` (the edge projection): tell it as evaluated there."""
-        self._z[i] = u
-
-    def tell(self, u, scores, grads=None):
-        z = self._z
-        pen = 0.01 * np.sum((z - np.clip(z, 0.0, 1.0)) ** 2, axis=1)
-        self.opt.tell([(z[i], -float(scores[i]) + float(pen[i])) for i in range(z.shape[0])])
-        if self.opt.should_stop():
-            self._new(np.clip(z[int(np.argmax(scores))], 0.0, 1.0), int(self.rng.integers(2**31)))
-
-
-class GradientSearcher(_Searcher):
-    """Multi-start projected gradient ascent: ``batch`` uniform starts, then
-    ``u <- clip(u + lr * g / max|g|)`` per start (a normalised step: the score's scale varies by
-    decades across problems). A start whose gradient is not finite or zero is restarted at a
-    fresh uniform point; the step halves every time a start's score drops."""
-
-    needs_gradient = True
-
-    def __init__(self, dim, settings):
-        super().__init__(dim, settings)
-        self.u = self.rng.uniform(0.0, 1.0, (settings.batch, dim))
-        self.lr = np.full(settings.batch, settings.lr)
-        self.last = np.full(settings.batch, -np.inf)
-
-    def ask(self):
-        return self.u.copy()
-
-    def moved(self, i: int, u: np.ndarray) -> None:
-        self.u[i] = u
-
-    def tell(self, u, scores, grads=None):
-        g = np.asarray(grads, dtype=float)
-        nxt = u.copy()
-        for i in range(u.shape[0]):
-            if scores[i] < self.last[i]:
-                self.lr[i] *= 0.5
-            self.last[i] = scores[i]
-            gi = g[i]
-            big = np.max(np.abs(gi)) if np.all(np.isfinite(gi)) else np.nan
-            if not np.isfinite(big) or big == 0 or self.lr[i] < 1e-4:
-                nxt[i] = self.rng.uniform(0.0, 1.0, self.dim)
-                self.lr[i], self.last[i] = self.s.lr, -np.inf
-            else:
-                nxt[i] = np.clip(u[i] + self.lr[i] * gi / big, 0.0, 1.0)
-        self.u = nxt
-
-
 def edge_project(space: SearchSpace, assume, U: np.ndarray, anchor: np.ndarray | None, steps: int = 48):
     """Move every cube point of ``U`` that the bound does not cover onto the edge of the set it
     covers: bisection on the segment from ``anchor`` (a covered point) by the guarantee alone
@@ -431,10 +314,6 @@ def edge_project(space: SearchSpace, assume, U: np.ndarray, anchor: np.ndarray |
         hi = np.where(ok, hi, mid)
     U[idx] = A + lo[:, None] * D
     return U, idx
-
-
-def make_searcher(dim: int, settings: FalsifySettings) -> _Searcher:
-    return {"cmaes": CMAESSearcher, "gradient": GradientSearcher, "uniform": UniformSearcher}[settings.searcher](dim, settings)
 
 
 # ------------------------------------------------------------------ the surrogate's gradient
@@ -512,6 +391,11 @@ class _GradientEvaluator:
 
 @dataclass(frozen=True)
 class FalsifyOutcome:
+    """What a search found: every candidate's row (``results``), the best one, the
+    counterexample (the violating candidate with the largest score, or None) and the verdict
+    (:func:`~timebound.verify.verdict.judge`: a found violation is ``violated``, a search where
+    no candidate had an applicable bound is ``vacuous``)."""
+
     out_dir: Path
     results: pd.DataFrame
     best: pd.Series
@@ -521,10 +405,16 @@ class FalsifyOutcome:
     generations_computed: int
     generations_reused: int
     wall_s: float
+    verdict: VerdictReport | None = None
+    replay_hint: str = ""
 
     @property
     def found(self) -> bool:
         return self.counterexample is not None
+
+    @property
+    def exit_code(self) -> int:
+        return self.verdict.exit_code
 
 
 def _manifest(campaign: Campaign, settings: FalsifySettings, space: SearchSpace) -> dict:
@@ -557,19 +447,21 @@ def run_falsify(
     fresh: bool = False,
     max_generations: int | None = None,
     progress=None,
+    replay_hint: str | None = None,
 ) -> FalsifyOutcome | None:
     """Search ``campaign``'s space for its worst case into ``out_dir`` (resuming what is there);
     returns the outcome, or ``None`` when ``max_generations`` stopped it early (for staged runs
-    and tests). ``progress(generation, sims, best)`` is called after every generation."""
+    and tests). ``progress(generation, sims, best)`` is called after every batch;
+    ``replay_hint`` (a command with ``{K}`` for the candidate) is what the report prints to
+    replay the counterexample."""
     settings = settings or FalsifySettings()
     out = Path(out_dir)
     with folder_lock(out):
-        return _falsify_locked(campaign, out, settings, executor, fresh, max_generations, progress)
+        return _falsify_locked(campaign, out, settings, executor, fresh, max_generations, progress, replay_hint)
 
 
-def _falsify_locked(campaign, out: Path, settings, executor, fresh, max_generations, progress):
-    start = time.perf_counter()
-    space = SearchSpace(campaign)
+def _prepare_folder(campaign, out: Path, settings, space, fresh: bool) -> str:
+    """Clear (``fresh``) and claim the output folder; returns the search's fingerprint."""
     if fresh and out.exists():
         shutil.rmtree(out / "chunks", ignore_errors=True)
         for f in ("manifest.json", "results.parquet", "report.md", "timings.json", "convergence.png", "convergence.pdf"):
@@ -577,92 +469,128 @@ def _falsify_locked(campaign, out: Path, settings, executor, fresh, max_generati
     remove_stale_tmp(out)
     remove_stale_tmp(out / "chunks")
     manifest = _manifest(campaign, settings, space)
-    fp = manifest["fingerprint"]
     claim_manifest(out / "manifest.json", manifest, VerifyError, fsync=True,
                    mismatch=lambda old: f"{out} holds a different campaign or search ({old.get('name')!r}); "
                                         f"use another --out, or --fresh to discard it")
+    return manifest["fingerprint"]
+
+
+class _Evaluator:
+    """One batch of cube points -> verify's table plus score and cube columns, from the stored
+    chunk when it is the one asked for (resume), else computed and stored."""
+
+    def __init__(self, campaign, space, settings, executor, out: Path, fp: str):
+        self.campaign, self.space, self.s, self.out, self.fp = campaign, space, settings, out, fp
+        self.executor = executor or InProcessExecutor()
+        self.grad_eval = _GradientEvaluator(space, settings.assume, settings.tau) if settings.searcher == "gradient" else None
+        self.ucols = [f"u_{j}" for j in range(space.dim)]
+        self.stale = False  # once a stored generation does not match, every later one is recomputed
+        self.computed = self.reused = 0
+
+    def __call__(self, U: np.ndarray, used: int, gen: int) -> pd.DataFrame:
+        s, space = self.s, self.space
+        cids = list(range(used, used + s.batch))
+        samples = [space.sample(U[i], cids[i], _candidate_seed(s, cids[i])) for i in range(s.batch)]
+        batch = _Candidates(self.campaign, samples, s.assume, generation=gen)
+        expected = {"campaign": self.fp, "chunk": gen, "runs": cids, "seeds": [x.seed for x in samples]}
+        path = chunk_path(self.out, gen)
+        if path.exists() and not self.stale:
+            df, reason = check_chunk(path, expected)
+            if reason is None and np.array_equal(df[self.ucols].to_numpy(), U):
+                self.reused += 1
+                return df
+            self.stale = True
+        path.unlink(missing_ok=True)
+        if self.grad_eval is not None:
+            table, grads = self.grad_eval(batch, U)
+            for j in range(space.dim):
+                table[f"grad_{j}"] = grads[:, j]
+        else:
+            parts = dict(self.executor.map_chunks(batch, range(batch.n_chunks)))
+            table = pd.concat([parts[c] for c in sorted(parts)], ignore_index=True)
+        table = table.rename(columns={"chunk": "generation"})
+        table.insert(2, "searcher", s.searcher)
+        table["score"] = score_table(self.campaign, table)
+        for j, c in enumerate(self.ucols):
+            table[c] = U[:, j]
+        _write_chunk(table, path, expected)
+        self.computed += 1
+        return table
+
+
+def _search(campaign, space, settings, evaluate: _Evaluator, max_generations, progress):
+    """The ask/evaluate/tell loop; returns the evaluated tables, or None when stopped by
+    ``max_generations``."""
     searcher = make_searcher(space.dim, settings)
-    grad_eval = _GradientEvaluator(space, settings.assume, settings.tau) if searcher.needs_gradient else None
-    executor = executor or InProcessExecutor()
-    ucols = [f"u_{j}" for j in range(space.dim)]
-    tables, computed, reused = [], 0, 0
-    used, gen, found = 0, 0, False
-    stale = False  # once a stored generation does not match, every later one is recomputed
+    tables, used, gen, found = [], 0, 0, False
     anchor, best_score = None, -np.inf  # the best covered candidate so far (edge projection)
     while used < settings.budget and not (found and settings.stop_on_violation):
-        if max_generations is not None and computed >= max_generations:
+        if max_generations is not None and evaluate.computed >= max_generations:
             return None
-        U = searcher.ask()
-        if settings.edge and settings.searcher != "uniform":
-            U, moved = edge_project(space, settings.assume, np.clip(U, 0, 1), anchor)
+        U = np.clip(searcher.ask(), 0.0, 1.0)
+        if settings.edge and settings.searcher not in ("uniform", "sobol"):
+            U, moved = edge_project(space, settings.assume, U, anchor)
             for i in moved:
                 searcher.moved(int(i), U[i])
+        table = evaluate(U, used, gen)
         n = min(settings.batch, settings.budget - used)
-        cids = list(range(used, used + settings.batch))
-        samples = [space.sample(U[i], cids[i], _candidate_seed(settings, cids[i])) for i in range(settings.batch)]
-        batch = _Candidates(campaign, samples, settings.assume, generation=gen)
-        expected = {"campaign": fp, "chunk": gen, "runs": cids, "seeds": [s.seed for s in samples]}
-        path = chunk_path(out, gen)
-        table = None
-        if path.exists() and not stale:
-            df, reason = check_chunk(path, expected)
-            if reason is None and np.array_equal(df[ucols].to_numpy(), np.clip(U, 0, 1)):
-                table = df
-                reused += 1
-            else:
-                stale = True
-        if table is None:
-            if path.exists():
-                path.unlink()
-            if grad_eval is not None:
-                table, grads = grad_eval(batch, np.clip(U, 0, 1))
-                for j in range(space.dim):
-                    table[f"grad_{j}"] = grads[:, j]
-            else:
-                parts = dict(executor.map_chunks(batch, range(batch.n_chunks)))
-                table = pd.concat([parts[c] for c in sorted(parts)], ignore_index=True)
-            table = table.rename(columns={"run": "candidate", "chunk": "generation"})
-            table.insert(2, "searcher", settings.searcher)
-            table["score"] = score_table(campaign, table)
-            for j, c in enumerate(ucols):
-                table[c] = np.clip(U[:, j], 0, 1)
-            table = table.rename(columns={"candidate": "run"})
-            _write_chunk(table, path, expected)
-            computed += 1
         scores = table["score"].to_numpy(float)
-        if scores.max() > best_score and np.isfinite(scores.max()) and table["bound_applicable"].to_numpy(bool)[int(np.argmax(scores))]:
-            best_score, anchor = float(scores.max()), np.clip(U[int(np.argmax(scores))], 0, 1)
-        grads = table[[f"grad_{j}" for j in range(space.dim)]].to_numpy() if grad_eval is not None else None
-        searcher.tell(np.clip(U, 0, 1), scores, grads)
+        top = int(np.argmax(scores))
+        if scores[top] > best_score and np.isfinite(scores[top]) and table["bound_applicable"].to_numpy(bool)[top]:
+            best_score, anchor = float(scores[top]), U[top]
+        grads = table[[f"grad_{j}" for j in range(space.dim)]].to_numpy() if evaluate.grad_eval is not None else None
+        searcher.tell(U, scores, grads)
         tables.append(table.iloc[:n])
         used += n
         found = found or bool((table.iloc[:n]["verdict"] == "violation").any())
         if progress is not None:
             progress(gen, used, float(max(t["score"].max() for t in tables)))
         gen += 1
+    return tables
+
+
+def _failing_everywhere(campaign, space, settings, results: pd.DataFrame) -> list[str]:
+    """The hypotheses (not assumed) that fail for every candidate, with the first one's detail."""
+    ucols = [f"u_{j}" for j in range(space.dim)]
+    samples = [space.sample(r, 0, 0) for r in results[ucols].to_numpy(float)]
+    g = campaign.bounds_for(samples, np.stack([x.x0 for x in samples]))
+    names = [h for h in hypotheses_failing_everywhere(g) if not any(a in h for a in settings.assume)]
+    return names
+
+
+def _falsify_locked(campaign, out: Path, settings, executor, fresh, max_generations, progress, replay_hint):
+    start = time.perf_counter()
+    space = SearchSpace(campaign)
+    fp = _prepare_folder(campaign, out, settings, space, fresh)
+    evaluate = _Evaluator(campaign, space, settings, executor, out, fp)
+    tables = _search(campaign, space, settings, evaluate, max_generations, progress)
+    if tables is None:
+        return None
     wall = time.perf_counter() - start
-    results = pd.concat(tables, ignore_index=True).rename(columns={"run": "candidate", "chunk": "generation"})
+    results = pd.concat(tables, ignore_index=True).rename(columns={"run": "candidate"})
     results["best_so_far"] = np.maximum.accumulate(results["score"].to_numpy(float))
     viol = results.index[results["verdict"] == "violation"]
-    ce = None
-    first = None
-    best_i = int(results["score"].idxmax())
+    ce, first = None, None
     results["cause"] = ""
     results["explanation"] = ""
     if len(viol):
         first = int(viol[0]) + 1
-        # the counterexample: the violating candidate with the largest score
-        ce_i = int(results.loc[viol, "score"].idxmax())
+        ce_i = int(results.loc[viol, "score"].idxmax())  # the counterexample: the violating candidate with the largest score
         if settings.explain:
             cause, text = _explain(campaign, space, settings, results.loc[[ce_i]])
             results.loc[ce_i, "cause"] = cause
             results.loc[ce_i, "explanation"] = text
         ce = results.loc[ce_i]
+    checked = int(results["bound_applicable"].to_numpy(bool).sum())
+    verdict = judge(results, failing_everywhere=_failing_everywhere(campaign, space, settings, results) if checked == 0 else None)
+    hint = (replay_hint or f"timebound falsify {campaign.spec.name} --searcher {settings.searcher} --out {out.parent.parent} --replay {{K}}")
     _write_parquet(results, out / "results.parquet", fsync=True)
     fig = convergence_figure({settings.searcher: results}, out / "convergence", title=campaign.spec.name)
-    outcome = FalsifyOutcome(out, results, results.loc[best_i], int(len(results)), first, ce, computed, reused, wall)
+    best_i = int(results["score"].idxmax())
+    outcome = FalsifyOutcome(out, results, results.loc[best_i], int(len(results)), first, ce, evaluate.computed, evaluate.reused,
+                             wall, verdict, hint)
     _write_text(report_text(campaign, space, settings, outcome, fig), out / "report.md")
-    _write_text(json.dumps({"wall_s": wall, "generations_computed": computed, "generations_reused": reused,
+    _write_text(json.dumps({"wall_s": wall, "generations_computed": evaluate.computed, "generations_reused": evaluate.reused,
                             "sims_used": int(len(results))}, indent=2), out / "timings.json")
     return outcome
 
@@ -750,19 +678,26 @@ def report_text(campaign: Campaign, space: SearchSpace, settings: FalsifySetting
         f"score = settling / bound (> 1: violation).",
         "",
         f"Simulations used: {o.sims_used} ({o.generations_computed} generations computed, {o.generations_reused} reused from disk).",
+        f"Candidates with an applicable bound: {o.verdict.checked} of {o.verdict.total}.",
         f"Best score: {b['score']:.6g} (candidate {int(b['candidate'])}, seed {int(b['seed'])}: settling {b['settling']:.6g} s, "
-        f"bound {b['bound']:.6g} s, verdict {b['verdict']}).",
+        f"bound {b['bound']:.6g} s, verdict {b['verdict']}); a run that never settles scores above horizon / bound.",
+        "",
+        f"**Verdict: {o.verdict.verdict.value}** (exit {o.exit_code}): {o.verdict.reason}.",
     ]
     if o.counterexample is not None:
+        from .explain import CAUSE_LABELS
+
         ce = o.counterexample
         x0 = [ce[c] for c in df.columns if c.startswith("x0_") and c[3:].isdigit()]
+        settled = f"settling {ce['settling']:.6g} s" if np.isfinite(ce["settling"]) else "never settles by the horizon"
         lines += [
             "",
             f"**Counterexample** after {o.sims_to_counterexample} simulations: candidate {int(ce['candidate'])} "
             f"(seed {int(ce['seed'])}), x0 = {np.array2string(np.asarray(x0), precision=6)}, "
-            f"settling {ce['settling']:.6g} s > bound {ce['bound']:.6g} s (score {ce['score']:.6g}).",
-            f"Cause: **{ce['cause'] or 'not analysed'}** -- {ce['explanation']}",
-            f"Replay: `timebound falsify {spec.name} --replay {int(ce['candidate'])}` (same --out).",
+            f"{settled}, bound {ce['bound']:.6g} s (score {ce['score']:.6g}, status {ce['status']}).",
+            f"Diagnosed cause (a diagnosis, not a pass): **{CAUSE_LABELS.get(ce['cause'], ce['cause']) or 'not analysed'}** -- "
+            f"{ce['explanation']}",
+            f"Replay: `{o.replay_hint.format(K=int(ce['candidate']))}`.",
         ]
     else:
         lines += ["", "No counterexample found within the budget."]
@@ -816,9 +751,40 @@ def list_problems() -> list[str]:
     return lines
 
 
+def check_assume(campaign: Campaign, space: SearchSpace, assume) -> None:
+    """Raise ``ValueError`` naming the theorem's hypotheses when a name of ``assume`` matches
+    none of them (checked on the guarantee at the cube's centre, before any simulation)."""
+    if not assume:
+        return
+    s = space.sample(np.full(space.dim, 0.5), 0, 0)
+    g = campaign.bounds_for([s], s.x0[None, :])
+    names = [h.name for h in g.hypotheses]
+    for a in assume:
+        if not any(a in n for n in names):
+            raise ValueError(f"--assume {a!r}: matches no hypothesis of {g.theorem!r}; its hypotheses are: "
+                             + "; ".join(repr(n) for n in names))
+    g.assuming(assume)
+
+
+def _replay_command(args, settings: FalsifySettings) -> str:
+    """The command that replays candidate ``{K}`` of this search (the argument as given: a
+    campaign file's path works)."""
+    import shlex
+
+    parts = ["timebound", "falsify", args.campaign, "--searcher", settings.searcher, "--seed", str(settings.seed),
+             "--out", str(args.out)]
+    if args.band is not None:
+        parts += ["--band", repr(args.band)]
+    for m in getattr(args, "plugin", None) or []:
+        parts += ["--plugin", m]
+    return " ".join(shlex.quote(x) for x in parts).replace("{", "{{").replace("}", "}}") + " --replay {K}"
+
+
 def cli_falsify(args) -> int:
-    """The ``timebound falsify`` subcommand (parser in :mod:`timebound.cli`)."""
+    """The ``timebound falsify`` subcommand (parser in :mod:`timebound.cli`); exit status from
+    :mod:`timebound.verify.verdict` (0 held, 1 violated, 4 vacuous, 5 inconclusive, 2 bad input)."""
     from rich.console import Console
+    from rich.markup import escape
 
     from ..scenarios import ScenarioError
     from .._io import check_output_dir
@@ -839,9 +805,10 @@ def cli_falsify(args) -> int:
             searcher=args.searcher, budget=args.budget, batch=args.batch, seed=args.seed,
             assume=tuple(args.assume) if args.assume else tuple(assume), stop_on_violation=not args.no_stop,
         )
-        SearchSpace(camp)
+        space = SearchSpace(camp)
+        check_assume(camp, space, settings.assume)
     except (ScenarioError, VerifySpecError, VerifyError, ValueError) as exc:
-        console.print(f"[red]error:[/red] {exc}")
+        console.print(f"[red]error:[/red] {escape(str(exc))}")
         return 2
     out = Path(args.out) / camp.spec.name / settings.searcher
     check_output_dir(out)
@@ -850,22 +817,27 @@ def cli_falsify(args) -> int:
 
     def progress(gen, sims, best):
         if not args.no_progress:
-            console.print(f"  generation {gen}: {sims} simulations, best score {best:.5g}")
+            console.print(f"  batch {gen}: {sims} simulations, best score {best:.5g}")
 
     with executor_from_options(args) as executor:
         try:
-            o = run_falsify(camp, out, settings, executor=executor, fresh=args.fresh, progress=progress)
+            o = run_falsify(camp, out, settings, executor=executor, fresh=args.fresh, progress=progress,
+                            replay_hint=_replay_command(args, settings))
         except VerifyError as exc:
-            console.print(f"[red]error:[/red] {exc}")
+            console.print(f"[red]error:[/red] {escape(str(exc))}")
             return 2
-    console.print(f"[bold]{camp.spec.name}[/bold] ({settings.searcher}): {o.sims_used} simulations, best score {o.best['score']:.6g}")
-    bad = 0
+    v = o.verdict
+    console.print(f"[bold]{camp.spec.name}[/bold] ({settings.searcher}): {o.sims_used} simulations, "
+                  f"{v.checked} with an applicable bound, best score {o.best['score']:.6g}")
     if o.counterexample is not None:
+        from .explain import CAUSE_LABELS
+
         ce = o.counterexample
-        console.print(f"  counterexample after {o.sims_to_counterexample} simulations: candidate {int(ce['candidate'])}; "
-                      f"cause {ce['cause'] or 'not analysed'}: {ce['explanation']}")
-        bad = int(ce["cause"] in ("counterexample", "unexplained", ""))
-    else:
+        console.print(f"  violation after {o.sims_to_counterexample} simulations: candidate {int(ce['candidate'])}; "
+                      f"diagnosed cause {CAUSE_LABELS.get(ce['cause'], ce['cause']) or 'not analysed'}: {escape(str(ce['explanation']))}")
+        console.print(f"  replay: {escape(o.replay_hint.format(K=int(ce['candidate'])))}")
+    elif v.checked:
         console.print("  no counterexample within the budget")
+    console.print(f"  {escape(v.line())}")
     console.print(f"  wrote {out / 'results.parquet'} and {out / 'report.md'}")
-    return 1 if bad else 0
+    return o.exit_code

@@ -306,6 +306,13 @@ def assemble_summary(campaign: Campaign, out: Path, tables: dict[int, pd.DataFra
     return df
 
 
+def largest_ratio(df: pd.DataFrame) -> np.ndarray:
+    """``settling / bound`` per row, ``inf`` for a run that never settled or failed."""
+    ratio = df["settling"].to_numpy(float) / df["bound"].to_numpy(float)
+    bad = ~np.isfinite(df["settling"].to_numpy(float)) | (df["status"] != "ok").to_numpy()
+    return np.where(bad, np.inf, ratio)
+
+
 def report_text(campaign: Campaign, df: pd.DataFrame, *, wall: float, computed: int, reused: int) -> str:
     spec = campaign.spec
     lines = [
@@ -327,17 +334,28 @@ def report_text(campaign: Campaign, df: pd.DataFrame, *, wall: float, computed: 
         lines.append(f"| {k} | {v} |")
     viol = df[df["verdict"] == "violation"]
     if len(viol):
-        lines += ["", "| cause | runs |", "|---|---|"]
+        from .explain import CAUSE_LABELS
+
+        lines += ["", "Every violation counts, whatever its cause (the cause is a diagnosis).", "", "| cause | runs |", "|---|---|"]
         for k, v in viol["cause"].value_counts().sort_index().items():
-            lines.append(f"| {k} | {v} |")
+            lines.append(f"| {CAUSE_LABELS.get(k, k)} | {v} |")
         lines += ["", "First violations:", ""]
         for _, r in viol.head(10).iterrows():
             lines.append(f"- run {r['run']} (seed {r['seed']}): {r['explanation']}")
-    app = df[df["bound_applicable"] & (df["status"] == "ok") & np.isfinite(df["settling"])]
-    if len(app):
-        ratio = app["settling"] / app["bound"]
-        lines += ["", f"Largest settling/bound ratio: {ratio.max():.4g} (run {int(app.loc[ratio.idxmax(), 'run'])}); "
-                  f"settling time range {app['settling'].min():.4g}..{app['settling'].max():.4g} s."]
+    checked = df[df["bound_applicable"].to_numpy(bool)]
+    if len(checked):
+        # a run that never settled (or failed) while its bound applied counts as inf
+        ratio = largest_ratio(checked)
+        worst = checked.iloc[int(np.argmax(ratio))]
+        settled = checked[np.isfinite(checked["settling"]) & (checked["status"] == "ok")]
+        rng = (f"; settling time range of the settled runs {settled['settling'].min():.4g}..{settled['settling'].max():.4g} s"
+               if len(settled) else "")
+        n_uns = int(len(checked) - len(settled))
+        lines += ["", f"Largest settling/bound ratio: {np.max(ratio):.4g} (run {int(worst['run'])}; runs that never settle or fail "
+                  f"count as inf: {n_uns}){rng}."]
+    from .verdict import judge
+
+    lines += ["", judge(df).line()]
     from .stats import sampling_distribution, violation_statement
 
     n_viol = int((df["verdict"] == "violation").sum())
