@@ -24,6 +24,22 @@
 * ``fixed-time-planted``: the same system with the claim ``0.95 T(1e3) = 2.8645`` s, violated
   for ``|x0| > 86.69`` (``tan(claim / 2 + atan(sqrt 1e-3))^2``; 21 % of the log range).
 
+* ``sign-odd-10d``, ``sign-decoy-10d``: ten coordinates, five initial errors and five constant
+  disturbance biases: ``x_i' = u_i + d_i`` (``i = 1..5``) under the sign law
+  ``u_i = -K_i sign(x_i)`` (:class:`PlantedSignLaw`), ``x0`` uniform in ``[-1, 1]^5``, ``d``
+  uniform in ``[-0.2, 0.2]^5``, band ``1e-2``. Each channel moves at the constant speed
+  ``K_i - d_i sign(x0_i)`` until it reaches the band, so the settling time is exactly
+  ``T = max_i (|x0_i| - band) / (K_i - d_i sign(x0_i))`` (:func:`sign_law_settling`; the
+  chattering after that is below ``(K + 0.2) dt = 1.2e-3``). A planted defect divides every gain
+  by 10 when ``x0_1, x0_2, x0_3 > 0.8`` (all three): there ``T >= 0.79 / 0.3`` exceeds the bound
+  and channels with an opposing bias never settle -- a violating set of volume exactly
+  ``0.1^3 = 1e-3`` of the space, at a corner. In ``sign-odd-10d`` ``K_i = 1`` for both signs: the
+  healthy landscape is odd-symmetric (``T(x0, d) = T(-x0, -d)``), with its worst case
+  ``0.99 / 0.8`` on every vertex with ``d_i sign(x0_i) = 0.2``. In ``sign-decoy-10d`` the gain is
+  ``0.9`` for negative errors: the healthy worst case ``0.99 / 0.7`` is the vertex
+  ``x0 = -1, d = -0.2``, opposite the violating corner (a decoy basin). The claimed bound is
+  the healthy worst case divided by ``0.86`` (so the healthy worst case sits at ``0.86`` of it).
+
 The documented violations of the seed papers are the ``seed-*`` problems (built from the
 packaged scenarios; :func:`seed_problems`).
 """
@@ -42,7 +58,7 @@ from .campaign import Campaign
 from .problem import KnownAnswer
 from .spec import VerifySpec
 
-__all__ = ["SingleIntegrators", "NormPowerLaw", "KnownAnswer", "KNOWN_ANSWER", "known_answer_names", "get_known_answer", "power_law_settling"]
+__all__ = ["SingleIntegrators", "NormPowerLaw", "PlantedSignLaw", "sign_law_settling", "KnownAnswer", "KNOWN_ANSWER", "known_answer_names", "get_known_answer", "power_law_settling"]
 
 
 class SingleIntegrators(AbstractPlant):
@@ -184,8 +200,96 @@ def _fixed(planted: bool) -> KnownAnswer:
                        build, t_top / 4.0, False)
 
 
+class PlantedSignLaw(AbstractController):
+    """``u_i = -g K_i(e_i) sign(e_i)`` with ``K_i = k`` for ``e_i >= 0`` and ``k * k_neg`` for
+    ``e_i < 0``, ``g = 0.1`` when the initial error has ``e0_j > corner`` for every ``j`` in
+    ``planted`` (the planted defect, held in the state), else ``g = 1``. ``claim`` is the
+    planted constant bound (see the module docstring)."""
+
+    ref_order = 0
+    k: jnp.ndarray
+    k_neg: jnp.ndarray
+    claim: float = eqx.field(static=True)
+    d_max: float = eqx.field(static=True)
+    corner: float = eqx.field(static=True, default=0.8)
+    planted: tuple[int, ...] = eqx.field(static=True, default=(0, 1, 2))
+
+    def __init__(self, k, k_neg, claim, d_max, corner=0.8, planted=(0, 1, 2)):
+        self.k, self.k_neg = jnp.asarray(k, dtype=float), jnp.asarray(k_neg, dtype=float)
+        self.claim, self.d_max, self.corner, self.planted = float(claim), float(d_max), float(corner), tuple(planted)
+
+    def init(self, y0, ref0):
+        e0 = y0 - ref0[0]
+        return jnp.where(jnp.all(e0[jnp.asarray(self.planted)] > self.corner), 1.0, 0.0)[None]
+
+    def control(self, t, s, y, ref, d_hat):
+        e = y - ref[0]
+        g = jnp.where(s[0] > 0.5, 0.1, 1.0)
+        return -g * self.k * jnp.where(e < 0, self.k_neg, 1.0) * jnp.sign(e)
+
+    def deriv(self, t, s, y, ref, d_hat):
+        return jnp.zeros_like(s)
+
+    def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
+        """The planted claim (a constant), for biases within ``d_max`` per channel."""
+        B = int(np.shape(x0s)[0])
+        n = int(np.shape(x0s)[1])
+        d = context.disturbance_bound
+        small = Hypothesis.check("sup ||d|| <= d_max sqrt(n)", d is not None and d <= self.d_max * math.sqrt(n) * (1 + 1e-12),
+                                 f"sup ||d|| = {d}", B)
+        return Guarantee.evaluate(self.claim, [small], signal=context.signal, theorem="planted claim (wrong in a corner)", B=B)
+
+
+def sign_law_settling(x0, d, band: float, k: float = 1.0, k_neg: float = 1.0, corner: float = 0.8, planted=(0, 1, 2)) -> np.ndarray:
+    """Exact settling time of :class:`PlantedSignLaw` under constant biases ``d`` (``(B, n)``
+    each): ``max_i (|x0_i| - band) / (K_i - d_i sign(x0_i))``, ``inf`` where a channel outside
+    the band does not move towards it."""
+    x0, d = np.atleast_2d(np.asarray(x0, float)), np.atleast_2d(np.asarray(d, float))
+    g = np.where(np.all(x0[:, list(planted)] > corner, axis=1), 0.1, 1.0)[:, None]
+    K = g * k * np.where(x0 < 0, k_neg, 1.0)
+    speed = K - d * np.sign(x0)
+    outside = np.abs(x0) > band
+    T = np.where(outside, np.where(speed > 0, (np.abs(x0) - band) / np.where(speed > 0, speed, 1.0), np.inf), 0.0)
+    return T.max(axis=1)
+
+
+SIGN_BAND = 1e-2
+SIGN_D = 0.2
+SIGN_N = 5
+HEALTHY_AT = 0.86
+
+
+def _sign_case(decoy: bool) -> KnownAnswer:
+    k_neg = 0.9 if decoy else 1.0
+    healthy = (1.0 - SIGN_BAND) / (k_neg - SIGN_D)
+    claim = healthy / HEALTHY_AT
+    name = "sign-decoy-10d" if decoy else "sign-odd-10d"
+
+    def build() -> Campaign:
+        from ..signals import Constant
+        from ..sim import ClosedLoop, SimConfig
+
+        ctrl = PlantedSignLaw(1.0, k_neg, claim, SIGN_D)
+        system = ClosedLoop(plant=SingleIntegrators(SIGN_N), controller=ctrl, reference=Constant(np.zeros(SIGN_N)))
+        spec = VerifySpec(
+            name=name, description=f"planted corner, 5 sign-law channels and 5 biases ({'decoy' if decoy else 'odd-symmetric'})",
+            scenario="<python>", runs=1000, chunk_size=250, band=SIGN_BAND,
+            disturbance={"kind": "constant", "amplitude": SIGN_D},
+            initial={"kind": "box", "components": "full", "half_width": 1.0}, bound={"kind": "auto"},
+        )
+        return Campaign(spec, system, np.zeros(SIGN_N), SimConfig(t1=round(1.5 * claim, 1), dt=1e-3))
+
+    where = "the vertex x0 = -1, d = -0.2 (opposite the violating corner)" if decoy else "every vertex with d_i sign(x0_i) = 0.2"
+    return KnownAnswer(
+        name, f"10-D: 5 sign-law channels + 5 biases, claim {claim:.4f} s; healthy worst {healthy:.4f} s ({HEALTHY_AT} of the claim) "
+        f"at {where}; violated exactly where x0_1, x0_2, x0_3 > 0.8 (1e-3 of the space), where channels never settle",
+        build, math.inf, True, 1e-3, tags=("corner", "decoy") if decoy else ("corner", "odd"),
+        notes=f"healthy worst score {HEALTHY_AT}",
+    )
+
+
 def _problems() -> dict[str, KnownAnswer]:
-    probs = [_corner(1), _corner(2), _corner(4), _fixed(False), _fixed(True)]
+    probs = [_corner(1), _corner(2), _corner(4), _fixed(False), _fixed(True), _sign_case(False), _sign_case(True)]
     from .seed_cases import seed_problems
 
     probs += seed_problems()
