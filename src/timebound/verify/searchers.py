@@ -15,13 +15,18 @@ seed gives the same points bit for bit and a resumed search replays its stored b
   the run stops (``should_stop``) or stagnates (``stall`` generations without improving its
   best by ``1e-9``); the first run starts at the cube's centre with population ``batch``. A
   generation larger than ``batch`` is evaluated over several batches;
-* ``portfolio`` (the default) -- a scrambled Sobol design for the first batch, then in every
-  batch a share ``explore`` of exploration points and the rest from IPOP-CMA-ES (started at the
-  design's best point). The exploration points are, first, the *probes* of the best points
+* ``portfolio`` (the default) -- an initial design (half scrambled Sobol points, half boundary
+  points, below) for the first batch, then in every batch a share ``explore`` (default 1/2) of
+  exploration points and the rest from IPOP-CMA-ES (started at the design's best point). Of
+  the exploration points, up to a quarter are *probes* of the best points
   found so far (a point not probed yet): its mirror ``1 - u`` (through the centre: the same
   healthy value on an odd-symmetric loop, where a defect that breaks the symmetry shows), its
-  nearest vertex ``round(u)`` and that vertex's mirror (worst cases of settling bounds sit on the
-  boundary: largest initial error, largest disturbance), then points of the Sobol sequence;
+  nearest vertex ``round(u)`` and that vertex's mirror; of the rest, two thirds (rounded up)
+  are *boundary points* -- each coordinate independently at a bound of the cube with probability
+  1/2 (either bound, even odds), else uniform -- since worst cases of settling bounds sit on the
+  boundary (largest initial error, largest disturbance) and a defect in a corner has volume
+  ``0.1^k`` under uniform sampling but ``0.35^k`` under this one; the others continue the
+  Sobol sequence;
 * ``gradient`` -- multi-start projected gradient ascent on a smooth surrogate (see
   :mod:`timebound.verify.falsify`).
 """
@@ -64,7 +69,7 @@ class FalsifySettings(BaseModel):
     stop_on_violation: bool = True
     sigma0: float = Field(default=0.3, gt=0, le=1.0, description="CMA-ES initial step in cube units")
     stall: int = Field(default=8, ge=1, description="CMA-ES generations without improvement before a restart")
-    explore: float = Field(default=0.25, gt=0, lt=1, description="portfolio: share of every batch spent on exploration")
+    explore: float = Field(default=0.5, gt=0, lt=1, description="portfolio: share of every batch spent on exploration")
     lr: float = Field(default=0.08, gt=0, le=1.0, description="gradient ascent step (max-norm, cube units)")
     tau: float = Field(default=0.1, gt=0, description="surrogate temperature in decades of |e|")
     edge: bool = True
@@ -240,15 +245,29 @@ class PortfolioSearcher(_Searcher):
 
     def ask(self):
         b = self.s.batch
-        if self.cma is None:  # the initial design
+        if self.cma is None:  # the initial design: half Sobol, half boundary points
             self._n_cma = 0
-            return _draw(self.sobol, b)
+            return np.concatenate([_draw(self.sobol, b - b // 2), self._boundary(b // 2)], axis=0)
         cma = self.cma.ask(b - self.n_explore)
         self._n_cma = len(cma)
-        probes = self._probes(b - self._n_cma)
-        rest = b - self._n_cma - len(probes)
-        parts = [cma] + ([np.stack(probes)] if probes else []) + ([_draw(self.sobol, rest)] if rest else [])
+        slots = b - self._n_cma
+        probes = self._probes(max(1, slots // 4))
+        rest = slots - len(probes)
+        n_boundary = -(-2 * rest // 3)
+        parts = [cma] + ([np.stack(probes)] if probes else [])
+        if n_boundary:
+            parts.append(self._boundary(n_boundary))
+        if rest - n_boundary:
+            parts.append(_draw(self.sobol, rest - n_boundary))
         return np.concatenate(parts, axis=0)
+
+    def _boundary(self, n: int) -> np.ndarray:
+        """Points with each coordinate, independently, at a bound of the cube (0 or 1, even
+        odds) with probability 1/2, else uniform: faces, edges and vertices get a share."""
+        u = self.rng.uniform(0.0, 1.0, (n, self.dim))
+        at_bound = self.rng.uniform(0.0, 1.0, (n, self.dim)) < 0.5
+        side = (self.rng.uniform(0.0, 1.0, (n, self.dim)) < 0.5).astype(float)
+        return np.where(at_bound, side, u)
 
     def moved(self, i, u):
         if i < self._n_cma:
