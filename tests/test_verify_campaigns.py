@@ -324,11 +324,12 @@ def test_replay_of_a_signal_campaign_matches_its_row(tmp_path):
 @pytest.mark.slow
 def test_violation_causes_on_rftsc_exact_law_and_boundary_layer(tmp_path):
     """Band 1e-7 at dt = 1e-3: the unit-vector law (17) chatters at a floor that shrinks
-    with the step (discretisation, measured 1e-4 -> 1e-5 with dt/4); the boundary layer (25)
+    with the step (measured 1e-4 -> 1e-5 with dt/4; not settled, so "cause not established"); the boundary layer (25)
     with eps = 0.5 keeps its floor (regularisation, measured 1e-4 with dt/4 and dt/16)."""
     base = get_campaign("zhao2010-rftsc").spec
     exact = run_verify(get_campaign("zhao2010-rftsc", runs=4, chunk_size=4, band=1e-7), tmp_path / "exact", progress=False).summary
-    assert (exact["verdict"] == "violation").all() and (exact["cause"] == "discretisation").all(), exact["explanation"].tolist()
+    # the floor shrinks but the refined runs do not settle in band 1e-7 within the bound: no cause is shown
+    assert (exact["verdict"] == "violation").all() and (exact["cause"] == "not_established").all(), exact["explanation"].tolist()
     layer = get_campaign("zhao2010-rftsc", runs=4, chunk_size=4, band=1e-7, overrides={**base.overrides, "controller.params.eps": 0.5})
     df = run_verify(layer, tmp_path / "layer", progress=False).summary
     assert (df["verdict"] == "violation").all() and (df["cause"] == "regularisation").all(), df["explanation"].tolist()

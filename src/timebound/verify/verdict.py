@@ -99,7 +99,7 @@ def judge(df: pd.DataFrame, *, unresolved_band: str | None = None, failing_every
         if total == 0:
             why = "no run was made"
         elif failing_everywhere:
-            why = f"the bound applies to none of the {total} runs: hypothesis {'; '.join(failing_everywhere)} fails for every run"
+            why = f"the bound applies to none of the {total} runs; failing for every run: {'; '.join(failing_everywhere)}"
         else:
             why = f"the bound applies to none of the {total} runs ({_common_reason(df['bound_reason'])})"
         return VerdictReport(Verdict.VACUOUS, f"nothing was checked: {why}", checked, total, counts)
