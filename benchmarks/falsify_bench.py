@@ -12,7 +12,8 @@ candidate in evaluation order (its batch of 16 is simulated together), a miss wh
 ends first. The table gives the median over the seeds counting a miss as more than the budget
 (the median is "> budget" when half or more miss), the found count, and min/max.
 
-    python benchmarks/falsify_bench.py [--seeds 10] [--budget 1000] [--out out/bench/falsify]
+    python benchmarks/falsify_bench.py [--seeds 10] [--budget 1000] [--batch 16] [--cases ...] [--searchers ...]
+                                       [--out out/bench/falsify]
 """
 
 from __future__ import annotations
@@ -55,6 +56,7 @@ def main(argv=None) -> int:
     ap.add_argument("--budget", type=int, default=1000)
     ap.add_argument("--cases", nargs="*", default=["planted-chain", "sign-odd-10d", "sign-decoy-10d"])
     ap.add_argument("--searchers", nargs="*", default=["portfolio", "cmaes", "sobol", "uniform"])
+    ap.add_argument("--batch", type=int, default=16, help="candidates per batch (the i.i.d. searchers' statistics do not depend on it)")
     ap.add_argument("--out", default="out/bench/falsify")
     args = ap.parse_args(argv)
     out = Path(args.out)
@@ -66,21 +68,24 @@ def main(argv=None) -> int:
             found, t0 = [], time.perf_counter()
             for seed in range(args.seeds):
                 with tempfile.TemporaryDirectory() as d:
-                    o = run_falsify(camp, d, FalsifySettings(searcher=searcher, budget=args.budget, seed=seed, explain=False))
+                    o = run_falsify(camp, d, FalsifySettings(searcher=searcher, budget=args.budget, batch=args.batch, seed=seed,
+                                                                    explain=False))
                 found.append(o.sims_to_counterexample)
                 assert o.exit_code == (1 if o.found else 0), (case, searcher, seed, o.verdict)
             hits = [v for v in found if v is not None]
-            row = {"case": case, "searcher": searcher, "seeds": args.seeds, "budget": args.budget, "found": len(hits),
+            row = {"case": case, "searcher": searcher, "seeds": args.seeds, "budget": args.budget, "batch": args.batch, "found": len(hits),
                    "median": median_with_misses(found, args.budget), "min": min(hits) if hits else None,
                    "max": max(hits) if hits else None, "per_seed": found, "wall_s": round(time.perf_counter() - t0, 1)}
             rows.append(row)
             print(json.dumps(row), flush=True)
             (out / "falsify_bench.json").write_text(json.dumps(rows, indent=1))
-    lines = ["| case | searcher | found | median sims | min..max (found) | per seed | wall s |", "|---|---|---|---|---|---|---|"]
+    lines = ["| case | searcher | batch | budget | found | median sims | min..max (found) | per seed | wall s |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         span = f"{r['min']}..{r['max']}" if r["min"] is not None else "-"
         per = " ".join(str(v) if v is not None else "miss" for v in r["per_seed"])
-        lines.append(f"| {r['case']} | {r['searcher']} | {r['found']}/{r['seeds']} | {r['median']} | {span} | {per} | {r['wall_s']} |")
+        lines.append(f"| {r['case']} | {r['searcher']} | {r['batch']} | {r['budget']} | {r['found']}/{r['seeds']} | {r['median']} | {span} "
+                     f"| {per} | {r['wall_s']} |")
     table = "\n".join(lines) + "\n"
     (out / "falsify_bench.md").write_text(table)
     print(table)

@@ -136,3 +136,19 @@ def test_cli_falsify_panda_rftsc_is_vacuous(tmp_path, capsys):
     rc = main(["falsify", "panda-rftsc", "--budget", "16", "--out", str(tmp_path), "--no-progress"])
     out = capsys.readouterr().out.replace("\n", " ")
     assert rc == EXIT_VACUOUS and "0 with an applicable bound" in out and "(A3) covers the model error" in out
+
+
+def test_cli_verify_scenario_samples_the_nominal_ball_and_pd_is_vacuous(tmp_path, capsys):
+    """verify on a scenario: the ball of its nominal error (1 for verify/double_integrator_pd,
+    x0 = [1, 0], set-point 0), no runs outside it; PD states no theorem, so nothing is checked
+    and the exit code is 4 (not 0)."""
+    import pandas as pd
+
+    from timebound.cli import main
+
+    rc = main(["verify", "verify/double_integrator_pd", "--runs", "8", "--chunk-size", "8", "--out", str(tmp_path), "--no-progress"])
+    out = capsys.readouterr().out.replace("\n", " ")
+    assert rc == EXIT_VACUOUS and "verdict: vacuous (exit 4)" in out and "PD states no settling-time theorem" in out
+    df = pd.read_parquet(tmp_path / "double_integrator_pd" / "summary.parquet")
+    assert len(df) == 8 and (df["x0_err_norm"] <= 1.0 + 1e-12).all() and (df["x0_err_norm"] > 0).all()
+    assert "Initial states: ball" in (tmp_path / "double_integrator_pd" / "report.md").read_text()

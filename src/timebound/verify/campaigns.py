@@ -5,8 +5,13 @@
 * a packaged campaign name (:func:`campaign_names`);
 * a campaign TOML file (a :class:`~timebound.verify.spec.VerifySpec` table);
 * a scenario (packaged id such as ``verify/double_integrator_pd`` or a scenario TOML
-  path): then a default campaign samples the position error on log-spaced radii from
-  1e-2 to 1e3 times the nominal error, in the scenario's first band (1e-3 if none).
+  path): then a default campaign (:func:`default_spec_for_scenario`) samples the region the
+  scenario states its claim for -- the position errors of norm up to the scenario's own
+  initial error: initial states uniform in the Euclidean ball, centred on the reference,
+  whose radius is the nominal position error ``||(initial_state - reference)[position]||``
+  (the unit ball when the scenario starts on the reference) -- 260 runs in the scenario's
+  first band (1e-3 if none). Runs the bound does not cover there (``no_bound``) are counted
+  separately in the report and the verdict (:mod:`timebound.verify.verdict`).
 """
 
 from __future__ import annotations
@@ -83,17 +88,21 @@ def get_campaign(name: str, **changes) -> Campaign:
 
 
 def default_spec_for_scenario(scenario: str, **changes) -> VerifySpec:
+    """The campaign ``timebound verify SCENARIO`` runs (see the module docstring): the ball of
+    the scenario's nominal position error around the reference."""
     from ..scenarios import load_scenario
 
     scen = load_scenario(scenario)
     band = scen.simulation.bands[0] if scen.simulation.bands else 1e-3
     name = scen.id.replace("/", "_")
+    probe = VerifySpec(name=name, scenario=scenario, runs=1, band=band, initial=InitialSpec(kind="nominal"), chunk_size=1)
+    radius = Campaign.from_spec(probe).nominal_error
     spec = VerifySpec(
         name=name,
         scenario=scenario,
         runs=260,
         band=band,
-        initial=InitialSpec(kind="log_radii", radius_min=1e-2, radius_max=1e3, n_radii=13),
+        initial=InitialSpec(kind="ball", radius=radius if radius > 0 else 1.0),
         chunk_size=130,
     )
     return spec.with_(**changes) if changes else spec
