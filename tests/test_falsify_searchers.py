@@ -135,3 +135,19 @@ def test_the_bar_ten_seeds(case, tmp_path, planted_chain):
         assert o.found and o.exit_code == 1, (case, seed)
         sims.append(o.sims_to_counterexample)
     assert np.median(sims) <= 100, sims
+
+
+def test_cli_user_case_from_its_campaign_file_and_the_replay_hint_works(tmp_path, capsys, monkeypatch):
+    import shlex
+
+    from timebound.cli import main
+
+    monkeypatch.chdir(EXAMPLES.parents[1])  # the campaign names its scenario relative to the repository root
+    rc = main(["falsify", "examples/falsify/campaign.toml", "--budget", "96", "--out", str(tmp_path), "--no-progress"])
+    out = capsys.readouterr().out.replace("\n", " ")
+    assert rc == 1 and "verdict: violated (exit 1)" in out
+    hint = out.split("replay: ")[1].split(" --replay ")[0] + " --replay " + out.split(" --replay ")[1].split()[0]
+    argv = shlex.split(hint)
+    assert argv[:3] == ["timebound", "falsify", "examples/falsify/campaign.toml"]
+    assert main(argv[1:]) == 0
+    assert "settling inf s" in capsys.readouterr().out.replace("\n", " ")

@@ -22,6 +22,7 @@ import numpy as np
 from timebound.controllers.base import AbstractController
 from timebound.guarantee import Guarantee, GuaranteeContext, Hypothesis
 from timebound.math import sig
+from timebound.scenarios import register_block
 
 CLAIM_S = 5.0
 BOX = 1.0
@@ -78,6 +79,13 @@ class PlantedHomogeneousLaw(AbstractController):
             Hypothesis.check("sup |d| <= 0.2", d is not None and d <= D_MAX + 1e-12, f"sup |d| = {d}", B),
         ]
         return Guarantee.evaluate(CLAIM_S, hyps, signal=context.signal, theorem="user claim: 5 s on [-1, 1]^3, |d| <= 0.2", B=B)
+
+
+@register_block("controller", "planted_homogeneous")
+def planted_homogeneous(k: list[float] | None = None, a: float = 0.8, corner: float = CORNER):
+    """Scenario factory of :class:`PlantedHomogeneousLaw` (``[controller] type = "planted_homogeneous"``;
+    ``k`` defaults to ``[8, 12, 6]``)."""
+    return PlantedHomogeneousLaw((8.0, 12.0, 6.0) if k is None else k, a, corner)
 
 
 def planted_system():

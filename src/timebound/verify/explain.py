@@ -117,8 +117,10 @@ def explain_violations(campaign, df: pd.DataFrame) -> tuple[pd.Series, pd.Series
             )
         else:
             cause[i] = "counterexample"
+            when = (f"settles in band {spec.band:g} at {row['settling']:.4g} s" if np.isfinite(row["settling"])
+                    else f"does not settle in band {spec.band:g} by the horizon")
             text[i] = (
-                f"counterexample: settles in band {spec.band:g} at {row['settling']:.4g} s > bound {bound:.4g} s, "
+                f"counterexample: {when} > bound {bound:.4g} s, "
                 f"floor by the bound {floor:g} (dt) vs {floor_f:g} (dt/{r}); exact law, no saturation"
             )
     # a floor that does not shrink by a decade with dt/r may still shrink with dt/r^2 (the
