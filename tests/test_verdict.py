@@ -3,10 +3,7 @@ every row of the README's exit-code table, checked through the library and the C
 
 from __future__ import annotations
 
-import math
 
-import equinox as eqx
-import jax.numpy as jnp
 import numpy as np
 import pytest
 

@@ -224,7 +224,7 @@ def _cmd_tune(args) -> int:
 
 def _cmd_falsify(args) -> int:
     """``timebound falsify``: search a campaign's space for its worst case (timebound.verify.falsify)."""
-    from .verify.falsify import cli_falsify
+    from .verify.falsify_cli import cli_falsify
 
     return cli_falsify(args)
 

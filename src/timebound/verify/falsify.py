@@ -14,13 +14,15 @@ that is furthest from satisfying the campaign's property, with an optimiser:
   settled by the horizon scores ``horizon / bound`` plus the decades between its final error
   and the band (divided by the ladder length), a failed run ``horizon / bound + 1``, and a run
   the bound does not cover ``-1`` (never a counterexample);
-* the **searchers**: ``"cmaes"`` (batched CMA-ES, Hansen's ask/tell algorithm from the
-  ``cmaes`` package, one generation = one compiled batch), ``"gradient"`` (multi-start
-  projected gradient ascent on a smooth surrogate, ``jax.grad`` through the XLA simulation:
-  the soft time outside the band ``tick * sum_k sigmoid((log10 |e_k| - log10 band) / tau)``
-  over the bound, the bound's derivative by central differences of the guarantee), and
-  ``"uniform"`` (i.i.d. uniform draws on the cube, the baseline);
-* with ``edge`` (default, not for ``uniform``), a candidate the bound does not cover is moved
+* the **searchers** (:mod:`timebound.verify.searchers`): ``"portfolio"`` (the default: a
+  Sobol and boundary-point design, then IPOP-CMA-ES with half of every batch on exploration),
+  ``"cmaes"`` (IPOP-CMA-ES: restarts with a doubled population), ``"sobol"``, ``"uniform"``
+  (i.i.d. uniform draws on the cube, the baseline) and ``"gradient"`` (multi-start projected
+  gradient ascent on a smooth surrogate, ``jax.grad`` through the XLA simulation: the soft time
+  outside the band ``tick * sum_k sigmoid((log10 |e_k| - log10 band) / tau)`` over the bound,
+  the bound's derivative by central differences of the guarantee); one batch of ``batch``
+  candidates is one compiled simulation batch;
+* with ``edge`` (default, not for ``uniform`` and ``sobol``), a candidate the bound does not cover is moved
   to the edge of the covered set by bisection on the guarantee alone (:func:`edge_project`; a
   barrier's admissible set, a gain condition): theorems are most fragile there;
 * every evaluation batch is a table of verify's columns (:meth:`Campaign.table`: settling,
@@ -32,8 +34,12 @@ that is furthest from satisfying the campaign's property, with an optimiser:
   metadata and folder lock (:mod:`timebound.verify.runner`): an interrupted search resumes by
   re-running the deterministic searcher and checking each stored generation against what it
   asks (a mismatch is recomputed from there on), then ``results.parquet``, ``report.md``
-  (best score, the counterexample with verify's violation cause, simulations used, the
-  statistical statement of the uniform evaluations) and ``convergence.png``.
+  (:mod:`timebound.verify.falsify_report`: candidates with an applicable bound, best score,
+  the verdict of :func:`~timebound.verify.verdict.judge` -- any violation found is
+  ``violated``, whatever its diagnosed cause; no candidate with an applicable bound is
+  ``vacuous``, with the hypotheses that failed for every candidate -- the counterexample with
+  its diagnosed cause and replay command, the statistical statement of the uniform draws) and
+  ``convergence.png``. The command line is :mod:`timebound.verify.falsify_cli`.
 
 ``assume`` names hypotheses of the verified block's theorem that the claim under test skips
 (:meth:`~timebound.guarantee.Guarantee.assuming`): a paper's bound used where one of its
@@ -69,7 +75,7 @@ from .searchers import (
     UniformSearcher,
     make_searcher,
 )
-from .stats import violation_statement
+from .falsify_report import convergence_figure, report_text
 from .verdict import VerdictReport, hypotheses_failing_everywhere, judge
 
 __all__ = [
@@ -634,210 +640,3 @@ def replay_candidate(campaign: Campaign, out_dir, candidate: int, *, plot: bool 
     r = rows.iloc[0]
     s = space.sample(r[[f"u_{j}" for j in range(space.dim)]].to_numpy(float), int(candidate), int(r["seed"]))
     return replay_run(_Candidates(campaign, [s], settings.assume), int(candidate), out, plot=plot)
-
-
-# ------------------------------------------------------------------ figure and report
-
-
-def convergence_figure(runs: dict[str, pd.DataFrame], path, *, title: str = ""):
-    """Best score so far against simulations used, one line per searcher (PNG + PDF)."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    from ..report.paper_report import save_figure
-
-    fig, ax = plt.subplots(figsize=(5.5, 3.6))
-    for name, df in runs.items():
-        best = np.maximum.accumulate(df["score"].to_numpy(float))
-        ax.step(np.arange(1, len(best) + 1), best, where="post", label=name)
-    ax.axhline(1.0, color="r", lw=0.8, ls="--", label="score 1 (bound)")
-    ax.set_xscale("log")
-    ax.set_xlabel("simulations")
-    ax.set_ylabel("best settling / bound so far")
-    ax.set_title(title, fontsize=9)
-    ax.grid(True, which="both", alpha=0.25)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    return save_figure(fig, Path(path))
-
-
-def report_text(campaign: Campaign, space: SearchSpace, settings: FalsifySettings, o: FalsifyOutcome, fig=None) -> str:
-    spec = campaign.spec
-    df = o.results
-    b = o.best
-    lines = [
-        f"# falsify {spec.name}",
-        "",
-        f"Searcher `{settings.searcher}`, budget {settings.budget} simulations, generations of {settings.batch}, seed {settings.seed}"
-        + (f", assuming {list(settings.assume)}" if settings.assume else "") + ".",
-        f"Search space ({space.dim} coordinates of the unit cube): {', '.join(space.names)}; the same space verify samples "
-        f"(initial {spec.initial.kind}, disturbance {spec.disturbance.kind}, gains {[g.path for g in spec.gains] or 'none'}).",
-        f"Property: settling in band {spec.band:g} of signal `{spec.signal}` by the bound ({b['bound_reason']}); "
-        f"score = settling / bound (> 1: violation).",
-        "",
-        f"Simulations used: {o.sims_used} ({o.generations_computed} generations computed, {o.generations_reused} reused from disk).",
-        f"Candidates with an applicable bound: {o.verdict.checked} of {o.verdict.total}.",
-        f"Best score: {b['score']:.6g} (candidate {int(b['candidate'])}, seed {int(b['seed'])}: settling {b['settling']:.6g} s, "
-        f"bound {b['bound']:.6g} s, verdict {b['verdict']}); a run that never settles scores above horizon / bound.",
-        "",
-        f"**Verdict: {o.verdict.verdict.value}** (exit {o.exit_code}): {o.verdict.reason}.",
-    ]
-    if o.counterexample is not None:
-        from .explain import CAUSE_LABELS
-
-        ce = o.counterexample
-        x0 = [ce[c] for c in df.columns if c.startswith("x0_") and c[3:].isdigit()]
-        settled = f"settling {ce['settling']:.6g} s" if np.isfinite(ce["settling"]) else "never settles by the horizon"
-        lines += [
-            "",
-            f"**Counterexample** after {o.sims_to_counterexample} simulations: candidate {int(ce['candidate'])} "
-            f"(seed {int(ce['seed'])}), x0 = {np.array2string(np.asarray(x0), precision=6)}, "
-            f"{settled}, bound {ce['bound']:.6g} s (score {ce['score']:.6g}, status {ce['status']}).",
-            f"Diagnosed cause (a diagnosis, not a pass): **{CAUSE_LABELS.get(ce['cause'], ce['cause']) or 'not analysed'}** -- "
-            f"{ce['explanation']}",
-            f"Replay: `{o.replay_hint.format(K=int(ce['candidate']))}`.",
-        ]
-    else:
-        lines += ["", "No counterexample found within the budget."]
-    uni = df[df["searcher"] == "uniform"]
-    if len(uni):
-        k = int((uni["verdict"] == "violation").sum())
-        dist = f"the uniform distribution on the search cube ({', '.join(space.names)})"
-        lines += ["", violation_statement(len(uni), k, dist).text()]
-    else:
-        lines += ["", f"No statistical statement: the {settings.searcher} candidates are chosen by an optimiser, not drawn i.i.d. "
-                      f"from a distribution (run `--searcher uniform` for one)."]
-    if fig:
-        lines += ["", f"Convergence: ![best score so far]({Path(fig[0]).name})"]
-    lines += ["", f"Wall time this session: {o.wall_s:.1f} s.", ""]
-    return "\n".join(lines)
-
-
-# ------------------------------------------------------------------ command line
-
-
-def resolve_problem(arg: str, **changes):
-    """``(campaign, assume)`` for a ``timebound falsify`` argument: a known-answer problem
-    (:mod:`timebound.verify.known_answer`, with the hypotheses its claim skips), else what
-    ``timebound verify`` accepts (a packaged campaign, a campaign TOML or a scenario)."""
-    from .campaigns import resolve_campaign
-    from .known_answer import get_known_answer, known_answer_names
-
-    if arg in known_answer_names():
-        ka = get_known_answer(arg)
-        camp = ka.build()
-        changes = {k: v for k, v in changes.items() if v is not None}
-        if changes:
-            camp = Campaign(camp.spec.with_(**changes), camp.base_system, camp.nominal_x0, camp.config) if not camp.from_scenario \
-                else Campaign.from_spec(camp.spec.with_(**changes))
-        return camp, ka.assume
-    return resolve_campaign(arg, **changes), ()
-
-
-def list_problems() -> list[str]:
-    """One line per problem ``timebound falsify`` knows by name."""
-    from .campaigns import campaign_names
-    from .known_answer import get_known_answer, known_answer_names
-
-    lines = []
-    for name in known_answer_names():
-        ka = get_known_answer(name)
-        worst = f"true worst score {ka.worst_score:.4g}" if ka.worst_score is not None else "worst case documented"
-        lines.append(f"{name} (known answer: {'planted violation' if ka.planted else 'bound holds'}, {worst}): {ka.description}")
-    for name in campaign_names():
-        lines.append(f"{name} (packaged verify campaign)")
-    return lines
-
-
-def check_assume(campaign: Campaign, space: SearchSpace, assume) -> None:
-    """Raise ``ValueError`` naming the theorem's hypotheses when a name of ``assume`` matches
-    none of them (checked on the guarantee at the cube's centre, before any simulation)."""
-    if not assume:
-        return
-    s = space.sample(np.full(space.dim, 0.5), 0, 0)
-    g = campaign.bounds_for([s], s.x0[None, :])
-    names = [h.name for h in g.hypotheses]
-    for a in assume:
-        if not any(a in n for n in names):
-            raise ValueError(f"--assume {a!r}: matches no hypothesis of {g.theorem!r}; its hypotheses are: "
-                             + "; ".join(repr(n) for n in names))
-    g.assuming(assume)
-
-
-def _replay_command(args, settings: FalsifySettings) -> str:
-    """The command that replays candidate ``{K}`` of this search (the argument as given: a
-    campaign file's path works)."""
-    import shlex
-
-    parts = ["timebound", "falsify", args.campaign, "--searcher", settings.searcher, "--seed", str(settings.seed),
-             "--out", str(args.out)]
-    if args.band is not None:
-        parts += ["--band", repr(args.band)]
-    for m in getattr(args, "plugin", None) or []:
-        parts += ["--plugin", m]
-    return " ".join(shlex.quote(x) for x in parts).replace("{", "{{").replace("}", "}}") + " --replay {K}"
-
-
-def cli_falsify(args) -> int:
-    """The ``timebound falsify`` subcommand (parser in :mod:`timebound.cli`); exit status from
-    :mod:`timebound.verify.verdict` (0 held, 1 violated, 4 vacuous, 5 inconclusive, 2 bad input)."""
-    from rich.console import Console
-    from rich.markup import escape
-
-    from ..scenarios import ScenarioError
-    from .._io import check_output_dir
-    from ._cli import executor_from_options, print_replay
-    from .spec import VerifySpecError
-
-    console = Console()
-    if args.list:
-        for line in list_problems():
-            print(line)
-        return 0
-    if not args.campaign:
-        console.print("[red]error:[/red] give a problem or campaign name, a campaign TOML or a scenario (or --list)")
-        return 2
-    try:
-        camp, assume = resolve_problem(args.campaign, band=args.band)
-        settings = FalsifySettings(
-            searcher=args.searcher, budget=args.budget, batch=args.batch, seed=args.seed,
-            assume=tuple(args.assume) if args.assume else tuple(assume), stop_on_violation=not args.no_stop,
-        )
-        space = SearchSpace(camp)
-        check_assume(camp, space, settings.assume)
-    except (ScenarioError, VerifySpecError, VerifyError, ValueError) as exc:
-        console.print(f"[red]error:[/red] {escape(str(exc))}")
-        return 2
-    out = Path(args.out) / camp.spec.name / settings.searcher
-    check_output_dir(out)
-    if args.replay is not None:
-        return print_replay(console, lambda: replay_candidate(camp, out, args.replay), args.replay, out, errors=(ValueError, FileNotFoundError))
-
-    def progress(gen, sims, best):
-        if not args.no_progress:
-            console.print(f"  batch {gen}: {sims} simulations, best score {best:.5g}")
-
-    with executor_from_options(args) as executor:
-        try:
-            o = run_falsify(camp, out, settings, executor=executor, fresh=args.fresh, progress=progress,
-                            replay_hint=_replay_command(args, settings))
-        except VerifyError as exc:
-            console.print(f"[red]error:[/red] {escape(str(exc))}")
-            return 2
-    v = o.verdict
-    console.print(f"[bold]{camp.spec.name}[/bold] ({settings.searcher}): {o.sims_used} simulations, "
-                  f"{v.checked} with an applicable bound, best score {o.best['score']:.6g}")
-    if o.counterexample is not None:
-        from .explain import CAUSE_LABELS
-
-        ce = o.counterexample
-        console.print(f"  violation after {o.sims_to_counterexample} simulations: candidate {int(ce['candidate'])}; "
-                      f"diagnosed cause {CAUSE_LABELS.get(ce['cause'], ce['cause']) or 'not analysed'}: {escape(str(ce['explanation']))}")
-        console.print(f"  replay: {escape(o.replay_hint.format(K=int(ce['candidate'])))}")
-    elif v.checked:
-        console.print("  no counterexample within the budget")
-    console.print(f"  {escape(v.line())}")
-    console.print(f"  wrote {out / 'results.parquet'} and {out / 'report.md'}")
-    return o.exit_code

@@ -296,13 +296,8 @@ def _problems() -> dict[str, KnownAnswer]:
     return {p.name: p for p in probs}
 
 
-_CACHE: dict[str, KnownAnswer] = {}
-
-
 def _all() -> dict[str, KnownAnswer]:
-    if not _CACHE:
-        _CACHE.update(_problems())
-    return _CACHE
+    return _problems()  # cheap (no simulation): built on every call, no module-level cache
 
 
 KNOWN_ANSWER = _all  # call: the problems by name (built on first use)
