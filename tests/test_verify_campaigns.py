@@ -268,7 +268,13 @@ def test_cli_reviewers_figure(tmp_path):
     from timebound.cli import main
 
     rc = main(["verify", "reviewers", "--runs", "13", "--chunk-size", "13", "--out", str(tmp_path), "--no-progress"])
-    assert rc == 0
+    # one verdict rule (issue 25): ptsmc2025-blf has runs outside its barrier set that fail
+    # (status not ok: exit 1), wang2024-ftsm-sliding checks nothing (no closed-form T2: vacuous);
+    # the group exits with the worst code, 1 (it exited 0 before)
+    assert rc == 1
+    blf = pd.read_parquet(tmp_path / "ptsmc2025-blf" / "summary.parquet")
+    assert ((blf["verdict"] == "failed") == (~blf["bound_applicable"] & (blf["status"] != "ok"))).all()
+    assert (pd.read_parquet(tmp_path / "wang2024-ftsm-sliding" / "summary.parquet")["verdict"] == "no_bound").all()
     assert (tmp_path / "settling_vs_x0.png").stat().st_size > 10_000
     for name in group_names()["reviewers"]:
         assert len(pd.read_parquet(tmp_path / name / "summary.parquet")) == 13
