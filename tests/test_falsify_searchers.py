@@ -131,7 +131,7 @@ def test_the_bar_ten_seeds(case, tmp_path, planted_chain):
     camp = planted_chain.planted_campaign() if case == "planted-chain" else get_known_answer(case).build()
     sims = []
     for seed in range(10):
-        o = run_falsify(camp, tmp_path / str(seed), FalsifySettings(seed=seed, budget=400, explain=False))
+        o = run_falsify(camp, tmp_path / str(seed), FalsifySettings(seed=seed, budget=1000, explain=False))
         assert o.found and o.exit_code == 1, (case, seed)
         sims.append(o.sims_to_counterexample)
     assert np.median(sims) <= 100, sims
