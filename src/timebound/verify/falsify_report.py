@@ -53,14 +53,14 @@ def report_text(campaign: Campaign, space: SearchSpace, settings: FalsifySetting
     lines = [
         f"# falsify {spec.name}",
         "",
-        f"Searcher `{settings.searcher}`, budget {settings.budget} simulations, generations of {settings.batch}, seed {settings.seed}"
+        f"Searcher `{settings.searcher}`, budget {settings.budget} simulations, batches of {settings.batch}, seed {settings.seed}"
         + (f", assuming {list(settings.assume)}" if settings.assume else "") + ".",
         f"Search space ({space.dim} coordinates of the unit cube): {', '.join(space.names)}; the same space verify samples "
         f"(initial {spec.initial.kind}, disturbance {spec.disturbance.kind}, gains {[g.path for g in spec.gains] or 'none'}).",
         f"Property: settling in band {spec.band:g} of signal `{spec.signal}` by the bound ({b['bound_reason']}); "
         f"score = settling / bound (> 1: violation).",
         "",
-        f"Simulations used: {o.sims_used} ({o.generations_computed} generations computed, {o.generations_reused} reused from disk).",
+        f"Simulations used: {o.sims_used} ({o.generations_computed} batches computed, {o.generations_reused} reused from disk).",
         f"Candidates with an applicable bound: {o.verdict.checked} of {o.verdict.total}.",
         f"Best score: {b['score']:.6g} (candidate {int(b['candidate'])}, seed {int(b['seed'])}: settling {b['settling']:.6g} s, "
         f"bound {b['bound']:.6g} s, verdict {b['verdict']}); a run that never settles scores above horizon / bound.",
