@@ -334,8 +334,12 @@ def test_violation_causes_on_rftsc_exact_law_and_boundary_layer(tmp_path):
     with eps = 0.5 keeps its floor (regularisation, measured 1e-4 with dt/4 and dt/16)."""
     base = get_campaign("zhao2010-rftsc").spec
     exact = run_verify(get_campaign("zhao2010-rftsc", runs=4, chunk_size=4, band=1e-7), tmp_path / "exact", progress=False).summary
-    # the floor shrinks but the refined runs do not settle in band 1e-7 within the bound: no cause is shown
-    assert (exact["verdict"] == "violation").all() and (exact["cause"] == "not_established").all(), exact["explanation"].tolist()
+    # the floor shrinks with the step; a run is called discretisation only where dt/4 or dt/16 settles
+    # it in band 1e-7 within the bound (measured: 1 of 4), else "cause not established" (3 of 4)
+    assert (exact["verdict"] == "violation").all()
+    assert set(exact["cause"]) <= {"discretisation", "not_established"} and (exact["cause"] == "not_established").any()
+    for cause, text in zip(exact["cause"], exact["explanation"]):
+        assert ("the run settles in band 1e-07" in text) if cause == "discretisation" else ("shrinks from 0.0001" in text), text
     layer = get_campaign("zhao2010-rftsc", runs=4, chunk_size=4, band=1e-7, overrides={**base.overrides, "controller.params.eps": 0.5})
     df = run_verify(layer, tmp_path / "layer", progress=False).summary
     assert (df["verdict"] == "violation").all() and (df["cause"] == "regularisation").all(), df["explanation"].tolist()
