@@ -249,9 +249,14 @@ def test_packaged_papers_are_listed_explicitly_and_a_user_paper_is_added_by_call
     def reproduce(out_dir, *, fast=False):  # never run here
         raise AssertionError
 
-    mine = register_paper(Paper("my_paper_for_the_registry_test", reproduce))
-    assert get_paper("my_paper_for_the_registry_test") is mine
-    with pytest.raises(ValueError, match="already taken"):
-        register_paper(Paper("zhao2010", reproduce))
-    with pytest.raises(TypeError, match="must be a timebound.papers.Paper"):
-        register_paper("zhao2010")
+    from timebound.papers import registry
+
+    with pytest.MonkeyPatch.context() as mp:  # the registration lasts for this test only
+        mp.setattr(registry, "_USER_PAPERS", {})
+        mine = register_paper(Paper("my_paper_for_the_registry_test", reproduce))
+        assert get_paper("my_paper_for_the_registry_test") is mine
+        with pytest.raises(ValueError, match="already taken"):
+            register_paper(Paper("zhao2010", reproduce))
+        with pytest.raises(TypeError, match="must be a timebound.papers.Paper"):
+            register_paper("zhao2010")
+    assert "my_paper_for_the_registry_test" not in {p.id for p in all_papers()}

@@ -268,7 +268,13 @@ def test_cli_reviewers_figure(tmp_path):
     from timebound.cli import main
 
     rc = main(["verify", "reviewers", "--runs", "13", "--chunk-size", "13", "--out", str(tmp_path), "--no-progress"])
-    assert rc == 0
+    # one verdict rule (issue 25): ptsmc2025-blf has runs outside its barrier set that fail
+    # (status not ok: exit 1), wang2024-ftsm-sliding checks nothing (no closed-form T2: vacuous);
+    # the group exits with the worst code, 1 (it exited 0 before)
+    assert rc == 1
+    blf = pd.read_parquet(tmp_path / "ptsmc2025-blf" / "summary.parquet")
+    assert ((blf["verdict"] == "failed") == (~blf["bound_applicable"] & (blf["status"] != "ok"))).all()
+    assert (pd.read_parquet(tmp_path / "wang2024-ftsm-sliding" / "summary.parquet")["verdict"] == "no_bound").all()
     assert (tmp_path / "settling_vs_x0.png").stat().st_size > 10_000
     for name in group_names()["reviewers"]:
         assert len(pd.read_parquet(tmp_path / name / "summary.parquet")) == 13
@@ -324,11 +330,16 @@ def test_replay_of_a_signal_campaign_matches_its_row(tmp_path):
 @pytest.mark.slow
 def test_violation_causes_on_rftsc_exact_law_and_boundary_layer(tmp_path):
     """Band 1e-7 at dt = 1e-3: the unit-vector law (17) chatters at a floor that shrinks
-    with the step (discretisation, measured 1e-4 -> 1e-5 with dt/4); the boundary layer (25)
+    with the step (measured 1e-4 -> 1e-5 with dt/4; not settled, so "cause not established"); the boundary layer (25)
     with eps = 0.5 keeps its floor (regularisation, measured 1e-4 with dt/4 and dt/16)."""
     base = get_campaign("zhao2010-rftsc").spec
     exact = run_verify(get_campaign("zhao2010-rftsc", runs=4, chunk_size=4, band=1e-7), tmp_path / "exact", progress=False).summary
-    assert (exact["verdict"] == "violation").all() and (exact["cause"] == "discretisation").all(), exact["explanation"].tolist()
+    # the floor shrinks with the step; a run is called discretisation only where dt/4 or dt/16 settles
+    # it in band 1e-7 within the bound (measured: 1 of 4), else "cause not established" (3 of 4)
+    assert (exact["verdict"] == "violation").all()
+    assert set(exact["cause"]) <= {"discretisation", "not_established"} and (exact["cause"] == "not_established").any()
+    for cause, text in zip(exact["cause"], exact["explanation"]):
+        assert ("the run settles in band 1e-07" in text) if cause == "discretisation" else ("shrinks from 0.0001" in text), text
     layer = get_campaign("zhao2010-rftsc", runs=4, chunk_size=4, band=1e-7, overrides={**base.overrides, "controller.params.eps": 0.5})
     df = run_verify(layer, tmp_path / "layer", progress=False).summary
     assert (df["verdict"] == "violation").all() and (df["cause"] == "regularisation").all(), df["explanation"].tolist()

@@ -13,15 +13,21 @@ EXIT_OK = 0  # done, and every run / claim / bound as expected
 EXIT_FAILED = 1  # done, but a run failed (diverged, non-finite, left its domain), a claim regressed or a bound was violated
 EXIT_USAGE = 2  # bad command line or bad input (scenario, campaign, paper id): nothing was computed
 EXIT_OUTPUT = 3  # the output location cannot be written (checked before computing), or writing failed
+EXIT_VACUOUS = 4  # verify / falsify: nothing was checked (the bound applies to no run)
+EXIT_INCONCLUSIVE = 5  # verify / falsify: no violation, but a checked run could not be decided; certify: undecided
 
 EXIT_CODES_HELP = """exit codes:
-  0  done; every run ok, every claim and bound as expected
+  0  done; every run ok, every claim as expected; verify/falsify: at least one run was
+     checked and every checked run held its bound; certify: proved/certified everywhere
   1  done, but a run failed (diverged, non-finite, left its domain), a claim expected to
-     hold failed, or a bound was violated by a counterexample
+     hold failed, or a bound was violated (whatever the violation's diagnosed cause)
   2  bad command line or bad input (scenario file, campaign, paper id), or saved signals
      larger than the memory limit ($TIMEBOUND_MAX_OUTPUT_BYTES); nothing computed
   3  the output location cannot be written (checked before any computing: read-only
      folder, a parent that is a file, a folder given as a file path), or a write failed
+  4  verify/falsify: vacuous -- nothing was checked (no run had an applicable bound)
+  5  verify/falsify: inconclusive -- no violation, but a checked run was not decided;
+     certify: undecided -- part of a region or box neither proved nor refuted
 """
 
 #: keyword arguments of ``add_parser`` for a subcommand whose help ends with the exit codes

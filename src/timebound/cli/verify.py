@@ -37,8 +37,10 @@ def run(args) -> int:
     from ..scenarios import ScenarioError
     from ..verify import campaign_names, group_names, replay_run, resolve_campaigns, run_verify, settling_vs_norm_figure
     from ..verify._cli import executor_from_options, print_replay
+    from ..verify.explain import CAUSE_LABELS
     from ..verify.runner import VerifyError
     from ..verify.spec import VerifySpecError
+    from ..verify.verdict import judge, worst_exit_code
 
     console = Console(stderr=False)
     if args.list:
@@ -68,7 +70,7 @@ def run(args) -> int:
             return 2
         camp = campaigns[0]
         return print_replay(console, lambda: replay_run(camp, args.replay, out / camp.spec.name), args.replay, out / camp.spec.name)
-    panels, bad = [], 0
+    panels, codes = [], []
     with executor_from_options(args) as executor:
         for camp in campaigns:
             try:
@@ -91,11 +93,13 @@ def run(args) -> int:
             console.print(table)
             causes = df.loc[df["verdict"] == "violation", "cause"].value_counts()
             for k, v in causes.items():
-                console.print(f"  violations caused by {k}: {v}")
-            bad += int(causes.get("counterexample", 0) + causes.get("unexplained", 0))
+                console.print(f"  violations diagnosed as {CAUSE_LABELS.get(k, k)}: {v}")
+            verdict = judge(df)
+            console.print(f"  {verdict.line()}")
+            codes.append(verdict.exit_code)
             console.print(f"  wrote {res.summary_path}")
             panels.append((camp.spec.description or camp.spec.name, df))
     fig_path = Path(args.figure) if args.figure else out / "settling_vs_x0"
     paths = settling_vs_norm_figure(panels, fig_path)
     console.print(f"wrote {paths[0]}")
-    return 1 if bad else 0
+    return worst_exit_code(codes)

@@ -14,13 +14,15 @@ that is furthest from satisfying the campaign's property, with an optimiser:
   settled by the horizon scores ``horizon / bound`` plus the decades between its final error
   and the band (divided by the ladder length), a failed run ``horizon / bound + 1``, and a run
   the bound does not cover ``-1`` (never a counterexample);
-* the **searchers**: ``"cmaes"`` (batched CMA-ES, Hansen's ask/tell algorithm from the
-  ``cmaes`` package, one generation = one compiled batch), ``"gradient"`` (multi-start
-  projected gradient ascent on a smooth surrogate, ``jax.grad`` through the XLA simulation:
-  the soft time outside the band ``tick * sum_k sigmoid((log10 |e_k| - log10 band) / tau)``
-  over the bound, the bound's derivative by central differences of the guarantee), and
-  ``"uniform"`` (i.i.d. uniform draws on the cube, the baseline);
-* with ``edge`` (default, not for ``uniform``), a candidate the bound does not cover is moved
+* the **searchers** (:mod:`timebound.verify.searchers`): ``"portfolio"`` (the default: a
+  Sobol and boundary-point design, then IPOP-CMA-ES with half of every batch on exploration),
+  ``"cmaes"`` (IPOP-CMA-ES: restarts with a doubled population), ``"sobol"``, ``"uniform"``
+  (i.i.d. uniform draws on the cube, the baseline) and ``"gradient"`` (multi-start projected
+  gradient ascent on a smooth surrogate, ``jax.grad`` through the XLA simulation: the soft time
+  outside the band ``tick * sum_k sigmoid((log10 |e_k| - log10 band) / tau)`` over the bound,
+  the bound's derivative by central differences of the guarantee); one batch of ``batch``
+  candidates is one compiled simulation batch;
+* with ``edge`` (default, not for ``uniform`` and ``sobol``), a candidate the bound does not cover is moved
   to the edge of the covered set by bisection on the guarantee alone (:func:`edge_project`; a
   barrier's admissible set, a gain condition): theorems are most fragile there;
 * every evaluation batch is a table of verify's columns (:meth:`Campaign.table`: settling,
@@ -32,8 +34,12 @@ that is furthest from satisfying the campaign's property, with an optimiser:
   metadata and folder lock (:mod:`timebound.verify.runner`): an interrupted search resumes by
   re-running the deterministic searcher and checking each stored generation against what it
   asks (a mismatch is recomputed from there on), then ``results.parquet``, ``report.md``
-  (best score, the counterexample with verify's violation cause, simulations used, the
-  statistical statement of the uniform evaluations) and ``convergence.png``.
+  (:mod:`timebound.verify.falsify_report`: candidates with an applicable bound, best score,
+  the verdict of :func:`~timebound.verify.verdict.judge` -- any violation found is
+  ``violated``, whatever its diagnosed cause; no candidate with an applicable bound is
+  ``vacuous``, with the hypotheses that failed for every candidate -- the counterexample with
+  its diagnosed cause and replay command, the statistical statement of the uniform draws) and
+  ``convergence.png``. The command line is :mod:`timebound.cli.falsify`.
 
 ``assume`` names hypotheses of the verified block's theorem that the claim under test skips
 (:meth:`~timebound.guarantee.Guarantee.assuming`): a paper's bound used where one of its
@@ -47,13 +53,11 @@ import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pandas as pd
-from pydantic import BaseModel, ConfigDict, Field
 
 from .._io import claim_manifest, remove_stale_tmp
 from ..guarantee import Guarantee
@@ -61,7 +65,18 @@ from .campaign import Campaign, _get_path
 from .executors import AbstractExecutor, InProcessExecutor
 from .runner import VerifyError, _write_chunk, _write_parquet, _write_text, check_chunk, chunk_path, folder_lock
 from .sampling import RunSample, run_seed
-from .stats import violation_statement
+from .searchers import (
+    SEARCHERS,
+    CMAESSearcher,
+    FalsifySettings,
+    GradientSearcher,
+    PortfolioSearcher,
+    SobolSearcher,
+    UniformSearcher,
+    make_searcher,
+)
+from .falsify_report import convergence_figure, report_text
+from .verdict import VerdictReport, hypotheses_failing_everywhere, judge
 
 __all__ = [
     "FalsifySettings",
@@ -73,34 +88,10 @@ __all__ = [
     "SEARCHERS",
     "CMAESSearcher",
     "GradientSearcher",
+    "PortfolioSearcher",
+    "SobolSearcher",
     "UniformSearcher",
 ]
-
-SEARCHERS = ("cmaes", "gradient", "uniform")
-
-
-class FalsifySettings(BaseModel):
-    """How to search (everything that changes the result is here, fingerprinted)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    searcher: Literal["cmaes", "gradient", "uniform"] = "cmaes"
-    budget: int = Field(default=1000, ge=1, description="maximum number of simulations")
-    batch: int = Field(default=16, ge=2, description="candidates per generation (one compiled batch)")
-    seed: int = Field(default=0, ge=0)
-    assume: tuple[str, ...] = ()
-    stop_on_violation: bool = True
-    sigma0: float = Field(default=0.3, gt=0, le=1.0, description="CMA-ES initial step in cube units")
-    lr: float = Field(default=0.08, gt=0, le=1.0, description="gradient ascent step (max-norm, cube units)")
-    tau: float = Field(default=0.1, gt=0, description="surrogate temperature in decades of |e|")
-    edge: bool = True
-    explain: bool = True
-
-    def fingerprint(self) -> str:
-        import hashlib
-
-        return hashlib.sha256(json.dumps(self.model_dump(mode="json"), sort_keys=True).encode()).hexdigest()
-
 
 # ------------------------------------------------------------------ the search space
 
@@ -298,108 +289,6 @@ def score_table(campaign: Campaign, df: pd.DataFrame) -> np.ndarray:
     return np.where(app, score, -1.0)
 
 
-# ------------------------------------------------------------------ searchers
-
-
-class _Searcher:
-    """Ask/tell: :meth:`ask` gives the next generation's cube points ``(batch, d)``;
-    :meth:`tell` takes their scores (and, for the gradient searcher, gradients).
-    Deterministic given the seed, so a resumed search replays the stored generations."""
-
-    needs_gradient = False
-
-    def __init__(self, dim: int, settings: FalsifySettings):
-        self.dim, self.s = dim, settings
-        self.rng = np.random.default_rng(np.random.SeedSequence([settings.seed, 0x5EA7C4]))
-
-    def ask(self) -> np.ndarray:
-        raise NotImplementedError
-
-    def tell(self, u: np.ndarray, scores: np.ndarray, grads: np.ndarray | None = None) -> None:
-        raise NotImplementedError
-
-
-class UniformSearcher(_Searcher):
-    """i.i.d. uniform points on the cube (the baseline, and verify's box sampling in cube form)."""
-
-    def ask(self):
-        return self.rng.uniform(0.0, 1.0, (self.s.batch, self.dim))
-
-    def tell(self, u, scores, grads=None):
-        pass
-
-
-class CMAESSearcher(_Searcher):
-    """Batched CMA-ES (``cmaes.CMA``, population = ``batch``) maximising the score, on
-    ``z in R^d`` evaluated at the projection ``u = clip(z, 0, 1)`` with the penalty
-    ``0.01 ||z - u||^2`` (boundary handling by projection and a quadratic penalty, Hansen's
-    CMA-ES tutorial, arXiv:1604.00772, appendix B): worst cases on the boundary of the space (a
-    corner of the box, the largest amplitude) are then reached by a set of positive measure
-    instead of a boundary that the sampling distribution can only approach. The mean starts
-    at the cube's centre with step ``sigma0``; a stopped run restarts at the best point."""
-
-    def __init__(self, dim, settings):
-        super().__init__(dim, settings)
-        self._new(np.full(dim, 0.5), int(settings.seed) % (2**31))
-
-    def _new(self, mean, seed):
-        from cmaes import CMA
-
-        self.opt = CMA(mean=mean, sigma=self.s.sigma0, seed=seed, population_size=self.s.batch)
-
-    def ask(self):
-        self._z = np.stack([self.opt.ask() for _ in range(self.s.batch)])
-        return np.clip(self._z, 0.0, 1.0)
-
-    def moved(self, i: int, u: np.ndarray) -> None:
-        """Candidate ``i`` was moved to ``u`` (the edge projection): tell it as evaluated there."""
-        self._z[i] = u
-
-    def tell(self, u, scores, grads=None):
-        z = self._z
-        pen = 0.01 * np.sum((z - np.clip(z, 0.0, 1.0)) ** 2, axis=1)
-        self.opt.tell([(z[i], -float(scores[i]) + float(pen[i])) for i in range(z.shape[0])])
-        if self.opt.should_stop():
-            self._new(np.clip(z[int(np.argmax(scores))], 0.0, 1.0), int(self.rng.integers(2**31)))
-
-
-class GradientSearcher(_Searcher):
-    """Multi-start projected gradient ascent: ``batch`` uniform starts, then
-    ``u <- clip(u + lr * g / max|g|)`` per start (a normalised step: the score's scale varies by
-    decades across problems). A start whose gradient is not finite or zero is restarted at a
-    fresh uniform point; the step halves every time a start's score drops."""
-
-    needs_gradient = True
-
-    def __init__(self, dim, settings):
-        super().__init__(dim, settings)
-        self.u = self.rng.uniform(0.0, 1.0, (settings.batch, dim))
-        self.lr = np.full(settings.batch, settings.lr)
-        self.last = np.full(settings.batch, -np.inf)
-
-    def ask(self):
-        return self.u.copy()
-
-    def moved(self, i: int, u: np.ndarray) -> None:
-        self.u[i] = u
-
-    def tell(self, u, scores, grads=None):
-        g = np.asarray(grads, dtype=float)
-        nxt = u.copy()
-        for i in range(u.shape[0]):
-            if scores[i] < self.last[i]:
-                self.lr[i] *= 0.5
-            self.last[i] = scores[i]
-            gi = g[i]
-            big = np.max(np.abs(gi)) if np.all(np.isfinite(gi)) else np.nan
-            if not np.isfinite(big) or big == 0 or self.lr[i] < 1e-4:
-                nxt[i] = self.rng.uniform(0.0, 1.0, self.dim)
-                self.lr[i], self.last[i] = self.s.lr, -np.inf
-            else:
-                nxt[i] = np.clip(u[i] + self.lr[i] * gi / big, 0.0, 1.0)
-        self.u = nxt
-
-
 def edge_project(space: SearchSpace, assume, U: np.ndarray, anchor: np.ndarray | None, steps: int = 48):
     """Move every cube point of ``U`` that the bound does not cover onto the edge of the set it
     covers: bisection on the segment from ``anchor`` (a covered point) by the guarantee alone
@@ -431,10 +320,6 @@ def edge_project(space: SearchSpace, assume, U: np.ndarray, anchor: np.ndarray |
         hi = np.where(ok, hi, mid)
     U[idx] = A + lo[:, None] * D
     return U, idx
-
-
-def make_searcher(dim: int, settings: FalsifySettings) -> _Searcher:
-    return {"cmaes": CMAESSearcher, "gradient": GradientSearcher, "uniform": UniformSearcher}[settings.searcher](dim, settings)
 
 
 # ------------------------------------------------------------------ the surrogate's gradient
@@ -512,6 +397,11 @@ class _GradientEvaluator:
 
 @dataclass(frozen=True)
 class FalsifyOutcome:
+    """What a search found: every candidate's row (``results``), the best one, the
+    counterexample (the violating candidate with the largest score, or None) and the verdict
+    (:func:`~timebound.verify.verdict.judge`: a found violation is ``violated``, a search where
+    no candidate had an applicable bound is ``vacuous``)."""
+
     out_dir: Path
     results: pd.DataFrame
     best: pd.Series
@@ -521,10 +411,16 @@ class FalsifyOutcome:
     generations_computed: int
     generations_reused: int
     wall_s: float
+    verdict: VerdictReport | None = None
+    replay_hint: str = ""
 
     @property
     def found(self) -> bool:
         return self.counterexample is not None
+
+    @property
+    def exit_code(self) -> int:
+        return self.verdict.exit_code
 
 
 def _manifest(campaign: Campaign, settings: FalsifySettings, space: SearchSpace) -> dict:
@@ -557,19 +453,21 @@ def run_falsify(
     fresh: bool = False,
     max_generations: int | None = None,
     progress=None,
+    replay_hint: str | None = None,
 ) -> FalsifyOutcome | None:
     """Search ``campaign``'s space for its worst case into ``out_dir`` (resuming what is there);
     returns the outcome, or ``None`` when ``max_generations`` stopped it early (for staged runs
-    and tests). ``progress(generation, sims, best)`` is called after every generation."""
+    and tests). ``progress(generation, sims, best)`` is called after every batch;
+    ``replay_hint`` (a command with ``{K}`` for the candidate) is what the report prints to
+    replay the counterexample."""
     settings = settings or FalsifySettings()
     out = Path(out_dir)
     with folder_lock(out):
-        return _falsify_locked(campaign, out, settings, executor, fresh, max_generations, progress)
+        return _falsify_locked(campaign, out, settings, executor, fresh, max_generations, progress, replay_hint)
 
 
-def _falsify_locked(campaign, out: Path, settings, executor, fresh, max_generations, progress):
-    start = time.perf_counter()
-    space = SearchSpace(campaign)
+def _prepare_folder(campaign, out: Path, settings, space, fresh: bool) -> str:
+    """Clear (``fresh``) and claim the output folder; returns the search's fingerprint."""
     if fresh and out.exists():
         shutil.rmtree(out / "chunks", ignore_errors=True)
         for f in ("manifest.json", "results.parquet", "report.md", "timings.json", "convergence.png", "convergence.pdf"):
@@ -577,92 +475,128 @@ def _falsify_locked(campaign, out: Path, settings, executor, fresh, max_generati
     remove_stale_tmp(out)
     remove_stale_tmp(out / "chunks")
     manifest = _manifest(campaign, settings, space)
-    fp = manifest["fingerprint"]
     claim_manifest(out / "manifest.json", manifest, VerifyError, fsync=True,
                    mismatch=lambda old: f"{out} holds a different campaign or search ({old.get('name')!r}); "
                                         f"use another --out, or --fresh to discard it")
+    return manifest["fingerprint"]
+
+
+class _Evaluator:
+    """One batch of cube points -> verify's table plus score and cube columns, from the stored
+    chunk when it is the one asked for (resume), else computed and stored."""
+
+    def __init__(self, campaign, space, settings, executor, out: Path, fp: str):
+        self.campaign, self.space, self.s, self.out, self.fp = campaign, space, settings, out, fp
+        self.executor = executor or InProcessExecutor()
+        self.grad_eval = _GradientEvaluator(space, settings.assume, settings.tau) if settings.searcher == "gradient" else None
+        self.ucols = [f"u_{j}" for j in range(space.dim)]
+        self.stale = False  # once a stored generation does not match, every later one is recomputed
+        self.computed = self.reused = 0
+
+    def __call__(self, U: np.ndarray, used: int, gen: int) -> pd.DataFrame:
+        s, space = self.s, self.space
+        cids = list(range(used, used + s.batch))
+        samples = [space.sample(U[i], cids[i], _candidate_seed(s, cids[i])) for i in range(s.batch)]
+        batch = _Candidates(self.campaign, samples, s.assume, generation=gen)
+        expected = {"campaign": self.fp, "chunk": gen, "runs": cids, "seeds": [x.seed for x in samples]}
+        path = chunk_path(self.out, gen)
+        if path.exists() and not self.stale:
+            df, reason = check_chunk(path, expected)
+            if reason is None and np.array_equal(df[self.ucols].to_numpy(), U):
+                self.reused += 1
+                return df
+            self.stale = True
+        path.unlink(missing_ok=True)
+        if self.grad_eval is not None:
+            table, grads = self.grad_eval(batch, U)
+            for j in range(space.dim):
+                table[f"grad_{j}"] = grads[:, j]
+        else:
+            parts = dict(self.executor.map_chunks(batch, range(batch.n_chunks)))
+            table = pd.concat([parts[c] for c in sorted(parts)], ignore_index=True)
+        table = table.rename(columns={"chunk": "generation"})
+        table.insert(2, "searcher", s.searcher)
+        table["score"] = score_table(self.campaign, table)
+        for j, c in enumerate(self.ucols):
+            table[c] = U[:, j]
+        _write_chunk(table, path, expected)
+        self.computed += 1
+        return table
+
+
+def _search(campaign, space, settings, evaluate: _Evaluator, max_generations, progress):
+    """The ask/evaluate/tell loop; returns the evaluated tables, or None when stopped by
+    ``max_generations``."""
     searcher = make_searcher(space.dim, settings)
-    grad_eval = _GradientEvaluator(space, settings.assume, settings.tau) if searcher.needs_gradient else None
-    executor = executor or InProcessExecutor()
-    ucols = [f"u_{j}" for j in range(space.dim)]
-    tables, computed, reused = [], 0, 0
-    used, gen, found = 0, 0, False
-    stale = False  # once a stored generation does not match, every later one is recomputed
+    tables, used, gen, found = [], 0, 0, False
     anchor, best_score = None, -np.inf  # the best covered candidate so far (edge projection)
     while used < settings.budget and not (found and settings.stop_on_violation):
-        if max_generations is not None and computed >= max_generations:
+        if max_generations is not None and evaluate.computed >= max_generations:
             return None
-        U = searcher.ask()
-        if settings.edge and settings.searcher != "uniform":
-            U, moved = edge_project(space, settings.assume, np.clip(U, 0, 1), anchor)
+        U = np.clip(searcher.ask(), 0.0, 1.0)
+        if settings.edge and settings.searcher not in ("uniform", "sobol"):
+            U, moved = edge_project(space, settings.assume, U, anchor)
             for i in moved:
                 searcher.moved(int(i), U[i])
+        table = evaluate(U, used, gen)
         n = min(settings.batch, settings.budget - used)
-        cids = list(range(used, used + settings.batch))
-        samples = [space.sample(U[i], cids[i], _candidate_seed(settings, cids[i])) for i in range(settings.batch)]
-        batch = _Candidates(campaign, samples, settings.assume, generation=gen)
-        expected = {"campaign": fp, "chunk": gen, "runs": cids, "seeds": [s.seed for s in samples]}
-        path = chunk_path(out, gen)
-        table = None
-        if path.exists() and not stale:
-            df, reason = check_chunk(path, expected)
-            if reason is None and np.array_equal(df[ucols].to_numpy(), np.clip(U, 0, 1)):
-                table = df
-                reused += 1
-            else:
-                stale = True
-        if table is None:
-            if path.exists():
-                path.unlink()
-            if grad_eval is not None:
-                table, grads = grad_eval(batch, np.clip(U, 0, 1))
-                for j in range(space.dim):
-                    table[f"grad_{j}"] = grads[:, j]
-            else:
-                parts = dict(executor.map_chunks(batch, range(batch.n_chunks)))
-                table = pd.concat([parts[c] for c in sorted(parts)], ignore_index=True)
-            table = table.rename(columns={"run": "candidate", "chunk": "generation"})
-            table.insert(2, "searcher", settings.searcher)
-            table["score"] = score_table(campaign, table)
-            for j, c in enumerate(ucols):
-                table[c] = np.clip(U[:, j], 0, 1)
-            table = table.rename(columns={"candidate": "run"})
-            _write_chunk(table, path, expected)
-            computed += 1
         scores = table["score"].to_numpy(float)
-        if scores.max() > best_score and np.isfinite(scores.max()) and table["bound_applicable"].to_numpy(bool)[int(np.argmax(scores))]:
-            best_score, anchor = float(scores.max()), np.clip(U[int(np.argmax(scores))], 0, 1)
-        grads = table[[f"grad_{j}" for j in range(space.dim)]].to_numpy() if grad_eval is not None else None
-        searcher.tell(np.clip(U, 0, 1), scores, grads)
+        top = int(np.argmax(scores))
+        if scores[top] > best_score and np.isfinite(scores[top]) and table["bound_applicable"].to_numpy(bool)[top]:
+            best_score, anchor = float(scores[top]), U[top]
+        grads = table[[f"grad_{j}" for j in range(space.dim)]].to_numpy() if evaluate.grad_eval is not None else None
+        searcher.tell(U, scores, grads)
         tables.append(table.iloc[:n])
         used += n
         found = found or bool((table.iloc[:n]["verdict"] == "violation").any())
         if progress is not None:
             progress(gen, used, float(max(t["score"].max() for t in tables)))
         gen += 1
+    return tables
+
+
+def _failing_everywhere(campaign, space, settings, results: pd.DataFrame) -> list[str]:
+    """The hypotheses (not assumed) that fail for every candidate, with the first one's detail."""
+    ucols = [f"u_{j}" for j in range(space.dim)]
+    samples = [space.sample(r, 0, 0) for r in results[ucols].to_numpy(float)]
+    g = campaign.bounds_for(samples, np.stack([x.x0 for x in samples]))
+    names = [h for h in hypotheses_failing_everywhere(g) if not any(a in h for a in settings.assume)]
+    return names
+
+
+def _falsify_locked(campaign, out: Path, settings, executor, fresh, max_generations, progress, replay_hint):
+    start = time.perf_counter()
+    space = SearchSpace(campaign)
+    fp = _prepare_folder(campaign, out, settings, space, fresh)
+    evaluate = _Evaluator(campaign, space, settings, executor, out, fp)
+    tables = _search(campaign, space, settings, evaluate, max_generations, progress)
+    if tables is None:
+        return None
     wall = time.perf_counter() - start
-    results = pd.concat(tables, ignore_index=True).rename(columns={"run": "candidate", "chunk": "generation"})
+    results = pd.concat(tables, ignore_index=True).rename(columns={"run": "candidate"})
     results["best_so_far"] = np.maximum.accumulate(results["score"].to_numpy(float))
     viol = results.index[results["verdict"] == "violation"]
-    ce = None
-    first = None
-    best_i = int(results["score"].idxmax())
+    ce, first = None, None
     results["cause"] = ""
     results["explanation"] = ""
     if len(viol):
         first = int(viol[0]) + 1
-        # the counterexample: the violating candidate with the largest score
-        ce_i = int(results.loc[viol, "score"].idxmax())
+        ce_i = int(results.loc[viol, "score"].idxmax())  # the counterexample: the violating candidate with the largest score
         if settings.explain:
             cause, text = _explain(campaign, space, settings, results.loc[[ce_i]])
             results.loc[ce_i, "cause"] = cause
             results.loc[ce_i, "explanation"] = text
         ce = results.loc[ce_i]
+    checked = int(results["bound_applicable"].to_numpy(bool).sum())
+    verdict = judge(results, failing_everywhere=_failing_everywhere(campaign, space, settings, results) if checked == 0 else None)
+    hint = (replay_hint or f"timebound falsify {campaign.spec.name} --searcher {settings.searcher} --out {out.parent.parent} --replay {{K}}")
     _write_parquet(results, out / "results.parquet", fsync=True)
     fig = convergence_figure({settings.searcher: results}, out / "convergence", title=campaign.spec.name)
-    outcome = FalsifyOutcome(out, results, results.loc[best_i], int(len(results)), first, ce, computed, reused, wall)
+    best_i = int(results["score"].idxmax())
+    outcome = FalsifyOutcome(out, results, results.loc[best_i], int(len(results)), first, ce, evaluate.computed, evaluate.reused,
+                             wall, verdict, hint)
     _write_text(report_text(campaign, space, settings, outcome, fig), out / "report.md")
-    _write_text(json.dumps({"wall_s": wall, "generations_computed": computed, "generations_reused": reused,
+    _write_text(json.dumps({"wall_s": wall, "generations_computed": evaluate.computed, "generations_reused": evaluate.reused,
                             "sims_used": int(len(results))}, indent=2), out / "timings.json")
     return outcome
 
@@ -706,166 +640,3 @@ def replay_candidate(campaign: Campaign, out_dir, candidate: int, *, plot: bool 
     r = rows.iloc[0]
     s = space.sample(r[[f"u_{j}" for j in range(space.dim)]].to_numpy(float), int(candidate), int(r["seed"]))
     return replay_run(_Candidates(campaign, [s], settings.assume), int(candidate), out, plot=plot)
-
-
-# ------------------------------------------------------------------ figure and report
-
-
-def convergence_figure(runs: dict[str, pd.DataFrame], path, *, title: str = ""):
-    """Best score so far against simulations used, one line per searcher (PNG + PDF)."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    from ..report.paper_report import save_figure
-
-    fig, ax = plt.subplots(figsize=(5.5, 3.6))
-    for name, df in runs.items():
-        best = np.maximum.accumulate(df["score"].to_numpy(float))
-        ax.step(np.arange(1, len(best) + 1), best, where="post", label=name)
-    ax.axhline(1.0, color="r", lw=0.8, ls="--", label="score 1 (bound)")
-    ax.set_xscale("log")
-    ax.set_xlabel("simulations")
-    ax.set_ylabel("best settling / bound so far")
-    ax.set_title(title, fontsize=9)
-    ax.grid(True, which="both", alpha=0.25)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    return save_figure(fig, Path(path))
-
-
-def report_text(campaign: Campaign, space: SearchSpace, settings: FalsifySettings, o: FalsifyOutcome, fig=None) -> str:
-    spec = campaign.spec
-    df = o.results
-    b = o.best
-    lines = [
-        f"# falsify {spec.name}",
-        "",
-        f"Searcher `{settings.searcher}`, budget {settings.budget} simulations, generations of {settings.batch}, seed {settings.seed}"
-        + (f", assuming {list(settings.assume)}" if settings.assume else "") + ".",
-        f"Search space ({space.dim} coordinates of the unit cube): {', '.join(space.names)}; the same space verify samples "
-        f"(initial {spec.initial.kind}, disturbance {spec.disturbance.kind}, gains {[g.path for g in spec.gains] or 'none'}).",
-        f"Property: settling in band {spec.band:g} of signal `{spec.signal}` by the bound ({b['bound_reason']}); "
-        f"score = settling / bound (> 1: violation).",
-        "",
-        f"Simulations used: {o.sims_used} ({o.generations_computed} generations computed, {o.generations_reused} reused from disk).",
-        f"Best score: {b['score']:.6g} (candidate {int(b['candidate'])}, seed {int(b['seed'])}: settling {b['settling']:.6g} s, "
-        f"bound {b['bound']:.6g} s, verdict {b['verdict']}).",
-    ]
-    if o.counterexample is not None:
-        ce = o.counterexample
-        x0 = [ce[c] for c in df.columns if c.startswith("x0_") and c[3:].isdigit()]
-        lines += [
-            "",
-            f"**Counterexample** after {o.sims_to_counterexample} simulations: candidate {int(ce['candidate'])} "
-            f"(seed {int(ce['seed'])}), x0 = {np.array2string(np.asarray(x0), precision=6)}, "
-            f"settling {ce['settling']:.6g} s > bound {ce['bound']:.6g} s (score {ce['score']:.6g}).",
-            f"Cause: **{ce['cause'] or 'not analysed'}** -- {ce['explanation']}",
-            f"Replay: `timebound falsify {spec.name} --replay {int(ce['candidate'])}` (same --out).",
-        ]
-    else:
-        lines += ["", "No counterexample found within the budget."]
-    uni = df[df["searcher"] == "uniform"]
-    if len(uni):
-        k = int((uni["verdict"] == "violation").sum())
-        dist = f"the uniform distribution on the search cube ({', '.join(space.names)})"
-        lines += ["", violation_statement(len(uni), k, dist).text()]
-    else:
-        lines += ["", f"No statistical statement: the {settings.searcher} candidates are chosen by an optimiser, not drawn i.i.d. "
-                      f"from a distribution (run `--searcher uniform` for one)."]
-    if fig:
-        lines += ["", f"Convergence: ![best score so far]({Path(fig[0]).name})"]
-    lines += ["", f"Wall time this session: {o.wall_s:.1f} s.", ""]
-    return "\n".join(lines)
-
-
-# ------------------------------------------------------------------ command line
-
-
-def resolve_problem(arg: str, **changes):
-    """``(campaign, assume)`` for a ``timebound falsify`` argument: a known-answer problem
-    (:mod:`timebound.verify.known_answer`, with the hypotheses its claim skips), else what
-    ``timebound verify`` accepts (a packaged campaign, a campaign TOML or a scenario)."""
-    from .campaigns import resolve_campaign
-    from .known_answer import get_known_answer, known_answer_names
-
-    if arg in known_answer_names():
-        ka = get_known_answer(arg)
-        camp = ka.build()
-        changes = {k: v for k, v in changes.items() if v is not None}
-        if changes:
-            camp = Campaign(camp.spec.with_(**changes), camp.base_system, camp.nominal_x0, camp.config) if not camp.from_scenario \
-                else Campaign.from_spec(camp.spec.with_(**changes))
-        return camp, ka.assume
-    return resolve_campaign(arg, **changes), ()
-
-
-def list_problems() -> list[str]:
-    """One line per problem ``timebound falsify`` knows by name."""
-    from .campaigns import campaign_names
-    from .known_answer import get_known_answer, known_answer_names
-
-    lines = []
-    for name in known_answer_names():
-        ka = get_known_answer(name)
-        worst = f"true worst score {ka.worst_score:.4g}" if ka.worst_score is not None else "worst case documented"
-        lines.append(f"{name} (known answer: {'planted violation' if ka.planted else 'bound holds'}, {worst}): {ka.description}")
-    for name in campaign_names():
-        lines.append(f"{name} (packaged verify campaign)")
-    return lines
-
-
-def cli_falsify(args) -> int:
-    """The ``timebound falsify`` subcommand (parser in :mod:`timebound.cli`)."""
-    from rich.console import Console
-
-    from ..scenarios import ScenarioError
-    from .._io import check_output_dir
-    from ._cli import executor_from_options, print_replay
-    from .spec import VerifySpecError
-
-    console = Console()
-    if args.list:
-        for line in list_problems():
-            print(line)
-        return 0
-    if not args.campaign:
-        console.print("[red]error:[/red] give a problem or campaign name, a campaign TOML or a scenario (or --list)")
-        return 2
-    try:
-        camp, assume = resolve_problem(args.campaign, band=args.band)
-        settings = FalsifySettings(
-            searcher=args.searcher, budget=args.budget, batch=args.batch, seed=args.seed,
-            assume=tuple(args.assume) if args.assume else tuple(assume), stop_on_violation=not args.no_stop,
-        )
-        SearchSpace(camp)
-    except (ScenarioError, VerifySpecError, VerifyError, ValueError) as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        return 2
-    out = Path(args.out) / camp.spec.name / settings.searcher
-    check_output_dir(out)
-    if args.replay is not None:
-        return print_replay(console, lambda: replay_candidate(camp, out, args.replay), args.replay, out, errors=(ValueError, FileNotFoundError))
-
-    def progress(gen, sims, best):
-        if not args.no_progress:
-            console.print(f"  generation {gen}: {sims} simulations, best score {best:.5g}")
-
-    with executor_from_options(args) as executor:
-        try:
-            o = run_falsify(camp, out, settings, executor=executor, fresh=args.fresh, progress=progress)
-        except VerifyError as exc:
-            console.print(f"[red]error:[/red] {exc}")
-            return 2
-    console.print(f"[bold]{camp.spec.name}[/bold] ({settings.searcher}): {o.sims_used} simulations, best score {o.best['score']:.6g}")
-    bad = 0
-    if o.counterexample is not None:
-        ce = o.counterexample
-        console.print(f"  counterexample after {o.sims_to_counterexample} simulations: candidate {int(ce['candidate'])}; "
-                      f"cause {ce['cause'] or 'not analysed'}: {ce['explanation']}")
-        bad = int(ce["cause"] in ("counterexample", "unexplained", ""))
-    else:
-        console.print("  no counterexample within the budget")
-    console.print(f"  wrote {out / 'results.parquet'} and {out / 'report.md'}")
-    return 1 if bad else 0
