@@ -163,3 +163,42 @@ def test_committed_campaign_and_study_pages_are_up_to_date(capsys):
             section = text.split(f"## {model.__name__}\n", 1)[1].split("\n## ", 1)[0]
             for field in model.model_fields:
                 assert f"| `{field}` |" in section, (page, model.__name__, field)
+
+
+def test_a_campaign_context_is_read_and_left_out_of_the_default_fingerprint(tmp_path):
+    base = load_verify_spec(_campaign(tmp_path, CAMPAIGN))
+    ctx = load_verify_spec(_campaign(tmp_path, CAMPAIGN + "[context]\ndisturbance_bound = 0.3\nlumped_bound = [1.0, 2.0]\n"))
+    assert ctx.context.disturbance_bound == 0.3 and ctx.context.lumped_bound == [1.0, 2.0]
+    # the default context does not enter the fingerprint (earlier campaigns' folders stay valid); a declared one does
+    assert "context" not in base.model_dump(mode="json") or base.fingerprint() == base.with_().fingerprint()
+    assert ctx.fingerprint() != base.fingerprint()
+    with pytest.raises(VerifySpecError) as exc:
+        load_verify_spec(_campaign(tmp_path, CAMPAIGN + "[context]\ndisturbance_bound = -1.0\n"))
+    assert exc.value.field == "context.disturbance_bound"
+
+
+def test_a_declared_disturbance_bound_fills_what_the_blocks_do_not_give():
+    import numpy as np
+
+    from timebound.signals import FunctionDisturbance
+    from timebound.scenarios import load_scenario
+    from timebound.verify.providers import context_for
+    from timebound.verify.spec import ContextSpec
+
+    system, _, cfg = load_scenario("zhao2010/case4").case("rftsc").build()
+    closed = context_for(system, cfg.t0, cfg.t1, 1e-2)
+    assert closed.disturbance_bound == pytest.approx(np.sqrt(2) * 10.0)  # the windowed 10 sin(100 t) on both joints
+    unknown = system.__class__(**{**{f: getattr(system, f) for f in system.__dataclass_fields__},
+                                  "disturbance": FunctionDisturbance(lambda t, x: np.zeros(2))})
+    assert context_for(unknown, cfg.t0, cfg.t1, 1e-2).disturbance_bound is None
+    declared = context_for(unknown, cfg.t0, cfg.t1, 1e-2, declared=ContextSpec(disturbance_bound=0.3))
+    assert declared.disturbance_bound == 0.3
+    assert context_for(system, cfg.t0, cfg.t1, 1e-2, declared=ContextSpec(disturbance_bound=0.3)).disturbance_bound == closed.disturbance_bound
+
+
+def test_verify_refuses_a_signal_the_loop_does_not_record(tmp_path, capsys):
+    path = _campaign(tmp_path, CAMPAIGN + 'signal = "no_such_signal"\n')
+    rc = main(["verify", str(path), "--out", str(tmp_path / "out")])
+    out = capsys.readouterr()
+    assert rc == 2
+    assert "signal = 'no_such_signal': is not a signal the loop records" in out.out + out.err and "it records:" in out.out + out.err

@@ -2,7 +2,7 @@
 
 from ._cache import ProgramCache, program_cache, use_program_cache
 from ._leaves import TracedFloatError
-from ._memory import OutputTooLarge
+from ._memory import OutputTooLarge, recorded_signals
 from ._status import STATUS_NAMES, Status
 from .closed_loop import ClosedLoop, LoopOutputs, LoopShapeError, LoopState
 from .config import SimConfig
@@ -21,6 +21,7 @@ __all__ = [
     "LoopState",
     "TracedFloatError",
     "OutputTooLarge",
+    "recorded_signals",
     "SimConfig",
     "STEPPERS",
     "euler_step",

@@ -73,6 +73,14 @@ def recorded_scalars(system, cfg: SimConfig) -> int:
     return cache.scalars_by_loop.put(system, (), n)
 
 
+def recorded_signals(system, cfg: SimConfig) -> dict[str, tuple[int, ...]]:
+    """The signals a run of ``system`` under ``cfg`` records, with the shape of one saved
+    sample of each (traced abstractly; nothing is computed)."""
+    pieces = ticks(system, cfg)
+    _, signals = jax.eval_shape(lambda x: pieces.record(pieces.init(x), 0), np.zeros(system.plant.n_states))
+    return {name: tuple(leaf.shape) for name, leaf in signals.items()}
+
+
 def _memory_available() -> int | None:
     """The memory this process may use: physical memory, or its cgroup's limit if lower
     (read once per :class:`ProgramCache`)."""

@@ -23,12 +23,12 @@ import numpy as np
 import pandas as pd
 
 from ..signals import SumDisturbance
-from ..sim import Status, simulate_batch
+from ..sim import Status, recorded_signals, simulate_batch
 from ..sim.closed_loop import ClosedLoop
 from ..sim.config import SimConfig
 from ..sim.result import band_label
 from ..guarantee import Guarantee
-from .providers import constant_guarantee, guarantee_block, loop_guarantee, no_guarantee
+from .providers import constant_guarantee, guarantee_block, loop_guarantee, no_guarantee, reference_facts
 from .sampling import RunSample, log_radii, placeholder_multisine, sample_run
 from .spec import VerifySpec, VerifySpecError
 
@@ -86,6 +86,14 @@ def _tree_fingerprint(tree) -> str:
         h.update(type(getattr(tree, attr, None)).__qualname__.encode())
     return h.hexdigest()
 
+
+
+def _same_leaves(a, b) -> bool:
+    """Whether two trees are the same tree: one structure and the very same leaf objects (a
+    loop rebuilt by ``eqx.tree_at`` elsewhere keeps the leaves of its untouched blocks)."""
+    la, ta = jax.tree.flatten(a)
+    lb, tb = jax.tree.flatten(b)
+    return ta == tb and all(x is y for x, y in zip(la, lb))
 
 class Campaign:
     """A :class:`VerifySpec` bound to a closed loop.
@@ -176,7 +184,12 @@ class Campaign:
             if not eqx.is_array(leaf):
                 raise VerifySpecError(f"gains[{g.path}].path", g.path, f"is a {type(leaf).__name__}, not an array leaf")
         self.template = template
+        if spec.signal != "e":
+            signals = recorded_signals(template, self.config)
+            if spec.signal not in signals:
+                raise VerifySpecError("signal", spec.signal, f"is not a signal the loop records; it records: {', '.join(sorted(signals))}")
         self.vary = self._dist_path is not None or bool(spec.gains)
+        self._reference = None  # reference_facts of the template, computed on first use
         # bounds: the verified block's own guarantee (its regularisation explains violations)
         try:
             self.block = guarantee_block(system, spec.bound.block)
@@ -248,7 +261,20 @@ class Campaign:
 
     def _block_guarantee(self, system: ClosedLoop, x0s: np.ndarray) -> Guarantee:
         cfg = self.config
-        return loop_guarantee(system, x0s, cfg.t0, cfg.t1, self.spec.band, self.spec.signal, self.spec.bound.block)
+        return loop_guarantee(system, x0s, cfg.t0, cfg.t1, self.spec.band, self.spec.signal, self.spec.bound.block,
+                              declared=self.spec.context, reference=self._reference_of(system))
+
+    def _reference_of(self, system: ClosedLoop):
+        """:func:`~timebound.verify.providers.reference_facts` of ``system``, computed once for
+        the campaign when ``system`` has the template's reference block (the runs vary the
+        initial state, the disturbance and sampled gains, not the reference); ``None`` (compute
+        them) otherwise."""
+        template = getattr(self, "template", None)
+        if template is None or not _same_leaves(system.reference, template.reference):
+            return None
+        if self._reference is None:
+            self._reference = reference_facts(template, self.config.t0, self.config.t1)
+        return self._reference
 
     def guarantee(self, system: ClosedLoop, x0s) -> Guarantee:
         """The bound of runs ``x0s`` of loop ``system`` by ``spec.bound.kind``: the block's

@@ -206,6 +206,7 @@ class VerifySpec(_Strict):
     bound: BoundSpec = Field(default_factory=BoundSpec)
     explain_max: int = Field(default=64, ge=0)
     refine: int = Field(default=4, ge=2)
+    context: ContextSpec = Field(default_factory=ContextSpec)
 
     @property
     def bands(self) -> tuple[float, ...]:
@@ -223,6 +224,8 @@ class VerifySpec(_Strict):
         data = self.model_dump(mode="json")
         if data["bound"]["block"] == "controller":  # the default: fingerprints of earlier campaigns stay valid
             del data["bound"]["block"]
+        if data["context"] == ContextSpec().model_dump(mode="json"):  # likewise
+            del data["context"]
         text = json.dumps(data, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()
 
@@ -267,7 +270,7 @@ def schema_markdown() -> str:
         "A verify campaign is one TOML file: `timebound verify CAMPAIGN.toml` runs it, `timebound falsify "
         "CAMPAIGN.toml` searches it for a counterexample (a `.toml` file with both `runs` and `scenario` at the top "
         "level is read as a campaign, any other as a scenario). Its top-level keys are the fields of `VerifySpec`, "
-        "with the `[initial]`, `[disturbance]` and `[bound]` tables and `[[gains]]` entries below; the campaign "
+        "with the `[initial]`, `[disturbance]`, `[bound]` and `[context]` tables and `[[gains]]` entries below; the campaign "
         "and its seed fix every run bit for bit.\n\n"
         "The file is read strictly, as scenario files are: unknown keys are errors that list the accepted ones; "
         "no value is coerced (`runs = \"16\"`, `runs = true` and `log = \"yes\"` are errors; an integer is "
@@ -280,5 +283,6 @@ def schema_markdown() -> str:
         ("DisturbanceSpec", DisturbanceSpec, "`[disturbance]`: the disturbance sampled per run"),
         ("GainSpec", GainSpec, "each `[[gains]]`: a gain multiplied by a sampled factor"),
         ("BoundSpec", BoundSpec, "`[bound]`: the bound each run is checked against"),
+        ("ContextSpec", ContextSpec, "`[context]`: bounds the blocks' guarantees may need that the loop does not give"),
     ]
     return model_tables_markdown("Campaign file schema", "timebound.verify.spec", intro, tables)
