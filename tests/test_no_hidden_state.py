@@ -21,10 +21,27 @@ KNOWN = {
     "scenarios/registry.py": {"_USER", "_MODELS"},  # user block types registered by plugins; their pydantic models
     "papers/registry.py": {"_USER_PAPERS", "_scenarios", "_packaged"},  # user papers; packaged papers and their scenarios, read once
     "verify/campaigns.py": {"_CAMPAIGNS", "_SPECS", "_GROUPS"},  # the packaged campaigns, read on first use
-    "verify/known_answer.py": {"_CACHE"},
     "_validate.py": {"_DATACLASS_KINDS"},
     "tune/executors.py": {"_WORKER_PROBLEMS"},  # a worker process's problem, set by its initializer
 }
+
+
+def _is_empty_container(value) -> bool:
+    """``{}``, ``[]``, ``set()``, ``IdentityMemo()`` ..., or a comprehension of them
+    (``{kind: {} for kind in KINDS}``): something made to be filled later."""
+    if isinstance(value, ast.Dict):
+        return not value.keys
+    if isinstance(value, (ast.List, ast.Set)):
+        return not value.elts
+    if isinstance(value, ast.Call):
+        f = value.func
+        name = f.id if isinstance(f, ast.Name) else f.attr if isinstance(f, ast.Attribute) else ""
+        return name in EMPTY_CALLS and not value.args
+    if isinstance(value, ast.DictComp):
+        return _is_empty_container(value.value)
+    if isinstance(value, (ast.ListComp, ast.SetComp)):
+        return _is_empty_container(value.elt)
+    return False
 
 
 def _hidden_state(tree: ast.Module) -> set[str]:
@@ -35,12 +52,7 @@ def _hidden_state(tree: ast.Module) -> set[str]:
             targets, value = node.targets, node.value
         elif isinstance(node, ast.AnnAssign) and node.value is not None:
             targets, value = [node.target], node.value
-        empty = (isinstance(value, ast.Dict) and not value.keys) or (isinstance(value, (ast.List, ast.Set)) and not value.elts)
-        if isinstance(value, ast.Call):
-            f = value.func
-            name = f.id if isinstance(f, ast.Name) else f.attr if isinstance(f, ast.Attribute) else ""
-            empty = name in EMPTY_CALLS and not value.args
-        if empty:
+        if value is not None and _is_empty_container(value):
             names |= {t.id for t in targets if isinstance(t, ast.Name)}
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
             for d in node.decorator_list:
@@ -59,8 +71,10 @@ def test_module_level_memos_are_only_the_known_ones():
     assert not {m: n for m, n in found.items() if m.startswith("sim/") and m != "sim/_cache.py"}, "a memo in sim/ outside ProgramCache"
     new = {m: n - KNOWN.get(m, set()) for m, n in found.items() if n - KNOWN.get(m, set())}
     assert not new, f"new module-level state (put it in an object a caller can replace): {new}"
+    gone = {m: n - found.get(m, set()) for m, n in KNOWN.items() if n - found.get(m, set())}
+    assert not gone, f"no longer there: take them off KNOWN: {gone}"
 
 
 def test_the_checker_sees_each_kind_of_memo():
-    src = "import functools\n_A = {}\n_B: set = set()\n_C = IdentityMemo()\nD = {'k': 1}\n@functools.cache\ndef f(): pass\n"
-    assert _hidden_state(ast.parse(src)) == {"_A", "_B", "_C", "f"}
+    src = "import functools\n_A = {}\n_B: set = set()\n_C = IdentityMemo()\nD = {'k': 1}\n_E = {k: {} for k in 'ab'}\nF = {k: len(k) for k in 'ab'}\n@functools.cache\ndef f(): pass\n"
+    assert _hidden_state(ast.parse(src)) == {"_A", "_B", "_C", "_E", "f"}
