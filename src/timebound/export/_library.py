@@ -137,13 +137,9 @@ def _function(sig: str, params: list[str], pre: list[str], body: str, post: list
     return f"{sig}\n{{\n{voids}{pre_s}{body}\n{post_s}}}\n"
 
 
-def generate(system: ClosedLoop, cfg: SimConfig, *, name: str, params: str = "compiled", x0=None, meta: dict | None = None) -> Library:
-    """The C library of ``system``'s law under ``cfg`` (sampled mode). See :func:`timebound.export.export`."""
-    meta = dict(meta or {}, name=name)
-    leaves = system_leaves(system, params)
-    tr = Traced(system, cfg)
-    table = FunctionTable(inline=False, portable=True, prefix="tb_f")
-    struct = params == "struct"
+def _law_functions(system: ClosedLoop, cfg: SimConfig, tr, table, leaves, name: str, struct: bool) -> dict[str, str]:
+    """The C of the library's functions translated from the traced law: ``init``, ``step``
+    and the compiled-in ``reference``, ``actuator``, ``plant_output`` and ``plant_step``."""
     N = name.upper()
     fns: dict[str, str] = {}
     try:
@@ -200,6 +196,32 @@ def generate(system: ClosedLoop, cfg: SimConfig, *, name: str, params: str = "co
     except UnsupportedPrimitive as exc:
         probe_blocks(system, cfg)
         raise ExportError("the law's step", f"{exc} (no single block method fails alone)") from None
+    return fns
+
+
+def _needed_helpers(used: set[str]) -> list[str]:
+    """The sources of the C helpers the code uses (the tokens ``used``), with the helpers
+    they use in turn, in the order of ``_HELPERS``."""
+    changed = True
+    chosen: set[str] = set()
+    while changed:
+        changed = False
+        for h in _HELPERS:
+            if h not in chosen and (h in used or any(h in _TOKEN.findall(_HELPERS[c]) for c in chosen)):
+                chosen.add(h)
+                changed = True
+    return [src for h, src in _HELPERS.items() if h in chosen]
+
+
+def generate(system: ClosedLoop, cfg: SimConfig, *, name: str, params: str = "compiled", x0=None, meta: dict | None = None) -> Library:
+    """The C library of ``system``'s law under ``cfg`` (sampled mode). See :func:`timebound.export.export`."""
+    meta = dict(meta or {}, name=name)
+    leaves = system_leaves(system, params)
+    tr = Traced(system, cfg)
+    table = FunctionTable(inline=False, portable=True, prefix="tb_f")
+    struct = params == "struct"
+    N = name.upper()
+    fns = _law_functions(system, cfg, tr, table, leaves, name, struct)
 
     describe = _describe(system, cfg, meta, leaves, tr.key, params)
     x0v = np.zeros(tr.nx) if x0 is None else np.asarray(x0, dtype=float).reshape(tr.nx)
@@ -222,15 +244,7 @@ def generate(system: ClosedLoop, cfg: SimConfig, *, name: str, params: str = "co
     outlined = ["\n".join(dead_code(src.split("\n"))) for src in table.sources]
     code = portable("\n".join(outlined + [fns[k] for k in ("init", "step", "reference", "actuator", "plant_output", "plant_step")] + extra))
     used = set(_TOKEN.findall(code))
-    changed = True
-    chosen: set[str] = set()
-    while changed:
-        changed = False
-        for h, src in _HELPERS.items():
-            if h not in chosen and (h in used or any(h in _TOKEN.findall(_HELPERS[c]) for c in chosen)):
-                chosen.add(h)
-                changed = True
-    helpers = [src for h, src in _HELPERS.items() if h in chosen]
+    helpers = _needed_helpers(used)
     ints = "".join(f"typedef {c} tb_{n};\n" for n, c in _INT_TYPES.items() if f"tb_{n}" in used)
     check = "typedef char tb_int_is_32_bits[(sizeof(int) == 4) ? 1 : -1];\n" if "tb_int32_t" in used else ""
     source = (

@@ -98,6 +98,33 @@ def _quat(rotation: np.ndarray) -> np.ndarray:
     return q
 
 
+def _flange_frame(robot: UrdfManipulator, flange: str | None, table: bool):
+    """``(body index, (rotation, translation) in that body)`` of the frame ``flange``, or
+    ``(None, None)`` without one (then no table either)."""
+    if flange is None:
+        if table:
+            raise ValueError("table=True needs a flange frame (the end-effector sphere is placed there)")
+        return None, None
+    if flange not in robot.frame_names:
+        raise ValueError(f"flange={flange!r}: not a frame of {robot.robot_name or 'the robot'} (frames: {robot.frame_names})")
+    k = robot.frame_names.index(flange)
+    flange_body = robot.frame_bodies[k]
+    if flange_body < 0:
+        raise ValueError(f"flange={flange!r} is fixed to the base: a payload there does not move")
+    return flange_body, (np.asarray(robot.frame_rotation)[k], np.asarray(robot.frame_translation)[k])
+
+
+def _motors(joint_names, limit: np.ndarray) -> list[str]:
+    """One ``<motor>`` per joint, gear 1, ``ctrlrange`` the torque limit (none for ``inf``)."""
+    out = []
+    for i, jn in enumerate(joint_names):
+        if np.isfinite(limit[i]):
+            out.append(f'    <motor name="{jn}" joint="{jn}" gear="1" ctrllimited="true" ctrlrange="{_f(-limit[i])} {_f(limit[i])}"/>')
+        else:
+            out.append(f'    <motor name="{jn}" joint="{jn}" gear="1" ctrllimited="false"/>')
+    return out
+
+
 def mjcf_from_manipulator(
     robot: UrdfManipulator,
     *,
@@ -135,18 +162,7 @@ def mjcf_from_manipulator(
     children: dict[int, list[int]] = {i: [] for i in range(-1, n)}
     for i, p in enumerate(robot.parents):
         children[p].append(i)
-    flange_body, flange_pose = None, None
-    if flange is not None:
-        if flange not in robot.frame_names:
-            raise ValueError(f"flange={flange!r}: not a frame of {robot.robot_name or 'the robot'} (frames: {robot.frame_names})")
-        k = robot.frame_names.index(flange)
-        flange_body = robot.frame_bodies[k]
-        flange_pose = (np.asarray(robot.frame_rotation)[k], np.asarray(robot.frame_translation)[k])
-        if flange_body < 0:
-            raise ValueError(f"flange={flange!r} is fixed to the base: a payload there does not move")
-    elif table:
-        raise ValueError("table=True needs a flange frame (the end-effector sphere is placed there)")
-
+    flange_body, flange_pose = _flange_frame(robot, flange, table)
     lines: list[str] = []
 
     def body(i: int, depth: int) -> None:
@@ -182,12 +198,7 @@ def mjcf_from_manipulator(
             '      <geom name="table" type="plane" size="0 0 1" contype="0" conaffinity="1" condim="1"/>\n'
             "    </body>\n"
         )
-    motors = []
-    for i, jn in enumerate(robot.joint_names):
-        if np.isfinite(limit[i]):
-            motors.append(f'    <motor name="{jn}" joint="{jn}" gear="1" ctrllimited="true" ctrlrange="{_f(-limit[i])} {_f(limit[i])}"/>')
-        else:
-            motors.append(f'    <motor name="{jn}" joint="{jn}" gear="1" ctrllimited="false"/>')
+    motors = _motors(robot.joint_names, limit)
     model = name or robot.robot_name or "robot"
     return (
         f'<mujoco model="{model}">\n'
