@@ -87,6 +87,31 @@ def _max_abs(a) -> Array:
     return jnp.max(jnp.abs(a)) if a.size else jnp.asarray(0.0)
 
 
+def _online(system: ClosedLoop, bands, w_lo, w_hi, t, k, st: TickState, out, good) -> dict:
+    """The online metrics after the outputs ``out`` of tick ``k`` (time ``t``); only a tick
+    of a run still ``OK`` (``good``) counts."""
+    e = jnp.abs(system.plant.position(st.loop.x) - out.ref[0])
+    au = jnp.abs(out.u)
+    outside = e[None, :] > bands
+    last_out = jnp.where(good & outside, t, st.last_out)
+    u_peak = jnp.where(good, jnp.maximum(st.u_peak, au), st.u_peak)
+    inw = good & (k >= w_lo) & (k < w_hi)  # (nw,): tick k counts in window w
+    w_u_peak = jnp.where(inw[:, None], jnp.maximum(st.w_u_peak, au[None, :]), st.w_u_peak)
+    w_e_peak = jnp.where(inw[:, None], jnp.maximum(st.w_e_peak, e[None, :]), st.w_e_peak)
+    w_last_out = jnp.where(inw[:, None, None] & outside[None], t, st.w_last_out)
+    w_count = st.w_count + inw.astype(st.w_count.dtype)
+    return dict(u_peak=u_peak, last_out=last_out, w_u_peak=w_u_peak, w_e_peak=w_e_peak, w_last_out=w_last_out, w_count=w_count)
+
+
+def _domain_check(system: ClosedLoop, t, st: TickState, out):
+    """Status and failure time after the domain check at time ``t``."""
+    OK = jnp.int32(Status.OK)
+    ok = st.status == OK
+    left = ok & ~system.in_domain(t, st.loop, out)
+    status = jnp.where(left, jnp.int32(Status.LEFT_DOMAIN), st.status)
+    return status, jnp.where(left, t, st.t_fail)
+
+
 def ticks(system: ClosedLoop, cfg: SimConfig) -> Ticks:
     """The pieces of a run of ``system`` under ``cfg``."""
     step = STEPPERS[cfg.solver]
@@ -98,26 +123,10 @@ def ticks(system: ClosedLoop, cfg: SimConfig) -> Ticks:
     nw = len(cfg.windows)
 
     def online(t, k, st: TickState, out, good):
-        """The online metrics after the outputs ``out`` of tick ``k`` (time ``t``); only a tick
-        of a run still ``OK`` (``good``) counts."""
-        e = jnp.abs(system.plant.position(st.loop.x) - out.ref[0])
-        au = jnp.abs(out.u)
-        outside = e[None, :] > bands
-        last_out = jnp.where(good & outside, t, st.last_out)
-        u_peak = jnp.where(good, jnp.maximum(st.u_peak, au), st.u_peak)
-        inw = good & (k >= w_lo) & (k < w_hi)  # (nw,): tick k counts in window w
-        w_u_peak = jnp.where(inw[:, None], jnp.maximum(st.w_u_peak, au[None, :]), st.w_u_peak)
-        w_e_peak = jnp.where(inw[:, None], jnp.maximum(st.w_e_peak, e[None, :]), st.w_e_peak)
-        w_last_out = jnp.where(inw[:, None, None] & outside[None], t, st.w_last_out)
-        w_count = st.w_count + inw.astype(st.w_count.dtype)
-        return dict(u_peak=u_peak, last_out=last_out, w_u_peak=w_u_peak, w_e_peak=w_e_peak, w_last_out=w_last_out, w_count=w_count)
+        return _online(system, bands, w_lo, w_hi, t, k, st, out, good)
 
     def domain_check(t, st: TickState, out):
-        """Status and failure time after the domain check at time ``t``."""
-        ok = st.status == OK
-        left = ok & ~system.in_domain(t, st.loop, out)
-        status = jnp.where(left, jnp.int32(Status.LEFT_DOMAIN), st.status)
-        return status, jnp.where(left, t, st.t_fail)
+        return _domain_check(system, t, st, out)
 
     def init(x0) -> TickState:
         X0 = system.init(x0)
