@@ -293,6 +293,58 @@ def _initial_zonotope(tm: TickMap, lo, hi):
     return c0, c, G
 
 
+def _mean_value_step(jm, jr, cs, gs, cks, ss, fm, fr, n: int):
+    """One tick of the mean-value form for boxes with a smooth cover: centre and generators
+    of ``F(c_float) + J (Z - c_float)`` with ``J`` in ``[jm - jr, jm + jr]``, every rounding
+    and the Jacobian's width added as a diagonal of new generators (``fm``, ``fr``: midpoint
+    and radius of ``F`` at the float centres ``cks``; ``cs``, ``gs``, ``ss``: the zonotopes'
+    centres, generators and radii)."""
+    o = cs - cks
+    ao = up(np.abs(o) * (1 + 2 * _EPS))
+    with np.errstate(invalid="ignore", over="ignore"):
+        lin = np.einsum("bij,bj->bi", jm, o)
+        cm = fm + lin
+        G2 = np.einsum("bij,bjp->bip", jm, gs)
+        g = (n + gs.shape[2] + 4) * _EPS
+        err = (fr + np.einsum("bij,bj->bi", jr, ao + ss)
+               + g * (np.einsum("bij,bj->bi", np.abs(jm), ao + np.sum(np.abs(gs), axis=2)) + np.abs(fm) + np.abs(lin)))
+        d = up(err * (1 + 8 * _EPS) + np.finfo(float).tiny)
+    return cm, np.concatenate([G2, _diag(d)], axis=2)
+
+
+def _verdicts(tm: TickMap, H_lo, H_hi, band, K_req, failed, entered, stop, reason):
+    """Per box, from its stored hulls: ``(certified, settled_tick)``; ``reason`` is filled in.
+    A box is certified when the enclosure of ``|e|`` is inside the band from a tick no later
+    than ``K_req`` to the last tick followed (the horizon, or its entry into the invariant box)."""
+    B, K = H_lo.shape[0], H_lo.shape[1] - 1
+    # |e| on every stored hull, in one batched evaluation
+    E_in = np.zeros((B, K + 1), dtype=bool)
+    have = ~np.isnan(H_lo[..., 0])
+    bi, ki = np.nonzero(have)
+    if bi.size:
+        tk = tm.t0 + ki * tm.Ts
+        E, _ = _chunked(tm.error, Interval(tk, tk), Interval(H_lo[bi, ki], H_hi[bi, ki]))
+        E_in[bi, ki] = np.all(np.maximum(np.abs(E.lo), np.abs(E.hi)) <= band, axis=1)
+    certified = np.zeros(B, dtype=bool)
+    settled = np.full(B, -1, dtype=np.int64)
+    for b in range(B):
+        if failed[b]:
+            continue
+        row = E_in[b, : stop[b] + 1]
+        out = np.nonzero(~row)[0]
+        settled[b] = 0 if out.size == 0 else int(out[-1]) + 1
+        if settled[b] > stop[b]:
+            reason[b] = f"|e| enclosure outside the band at the last tick followed ({stop[b]})"
+            settled[b] = -1
+            continue
+        if settled[b] > K_req:
+            reason[b] = f"in the band only from tick {settled[b]} (> required {K_req})"
+            continue
+        certified[b] = True
+        reason[b] = f"inside the invariant box from tick {stop[b]}" if entered[b] else "in the band to the horizon"
+    return certified, settled
+
+
 def _propagate(tm: TickMap, lo, hi, band, K_req, inv: InvariantBox, p_max):
     """Propagate the boxes ``[lo, hi]`` of initial plant states tick by tick (module
     docstring). The mean-value form takes as centre the float run from the box centre
@@ -378,19 +430,7 @@ def _propagate(tm: TickMap, lo, hi, band, K_req, inv: InvariantBox, p_max):
         G_new = np.empty((idx.size, n, Ga.shape[2] + n))
         if np.any(sm):
             a = idx[sm]
-            jm, jr, cs, gs, cks, ss = Jm[a], Jr[a], ca[sm], Ga[sm], ck[sm], s[sm]
-            o = cs - cks
-            ao = up(np.abs(o) * (1 + 2 * _EPS))
-            with np.errstate(invalid="ignore", over="ignore"):
-                lin = np.einsum("bij,bj->bi", jm, o)
-                cm = Fc_m[a, k] + lin
-                G2 = np.einsum("bij,bjp->bip", jm, gs)
-                g = (n + gs.shape[2] + 4) * _EPS
-                err = (Fc_r[a, k] + np.einsum("bij,bj->bi", jr, ao + ss)
-                       + g * (np.einsum("bij,bj->bi", np.abs(jm), ao + np.sum(np.abs(gs), axis=2)) + np.abs(Fc_m[a, k]) + np.abs(lin)))
-                d = up(err * (1 + 8 * _EPS) + np.finfo(float).tiny)
-            c_new[sm] = cm
-            G_new[sm] = np.concatenate([G2, _diag(d)], axis=2)
+            c_new[sm], G_new[sm] = _mean_value_step(Jm[a], Jr[a], ca[sm], Ga[sm], ck[sm], s[sm], Fc_m[a, k], Fc_r[a, k], n)
         if np.any(~sm):
             a = idx[~sm]
             ss, cs = s[~sm], ca[~sm]
@@ -403,31 +443,7 @@ def _propagate(tm: TickMap, lo, hi, band, K_req, inv: InvariantBox, p_max):
         if G_new.shape[2] != G.shape[2]:
             G = np.concatenate([G, np.zeros((B, n, G_new.shape[2] - G.shape[2]))], axis=2)
         c[idx], G[idx] = c_new, G_new
-    # |e| on every stored hull, in one batched evaluation
-    E_in = np.zeros((B, K + 1), dtype=bool)
-    have = ~np.isnan(H_lo[..., 0])
-    bi, ki = np.nonzero(have)
-    if bi.size:
-        tk = tm.t0 + ki * tm.Ts
-        E, _ = _chunked(tm.error, Interval(tk, tk), Interval(H_lo[bi, ki], H_hi[bi, ki]))
-        E_in[bi, ki] = np.all(np.maximum(np.abs(E.lo), np.abs(E.hi)) <= band, axis=1)
-    certified = np.zeros(B, dtype=bool)
-    settled = np.full(B, -1, dtype=np.int64)
-    for b in range(B):
-        if failed[b]:
-            continue
-        row = E_in[b, : stop[b] + 1]
-        out = np.nonzero(~row)[0]
-        settled[b] = 0 if out.size == 0 else int(out[-1]) + 1
-        if settled[b] > stop[b]:
-            reason[b] = f"|e| enclosure outside the band at the last tick followed ({stop[b]})"
-            settled[b] = -1
-            continue
-        if settled[b] > K_req:
-            reason[b] = f"in the band only from tick {settled[b]} (> required {K_req})"
-            continue
-        certified[b] = True
-        reason[b] = f"inside the invariant box from tick {stop[b]}" if entered[b] else "in the band to the horizon"
+    certified, settled = _verdicts(tm, H_lo, H_hi, band, K_req, failed, entered, stop, reason)
     return certified, settled, reason, H_lo, H_hi, stop
 
 
