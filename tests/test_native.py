@@ -171,7 +171,7 @@ def test_negative_zero_addends_are_dropped_exactly():
     and keeps a +0.0 one. The rule is IEEE's: x + (-0.0) is x bit for bit for every x (signed
     zeros, infinities, NaN), which NumPy's own float64 addition confirms, while 0.0 + (-0.0)
     is +0.0, so x + 0.0 is not x for x = -0.0."""
-    from timebound.sim.jaxpr_to_c import CFunctionWriter, _Value
+    from timebound.sim.jaxpr_to_c import CFunctionWriter, CValue
 
     xs = np.array([-0.0, 0.0, 1.5, -2.0, np.inf, -np.inf, np.nan])
     np.testing.assert_array_equal(np.signbit(xs + -0.0), np.signbit(xs))
@@ -182,7 +182,7 @@ def test_negative_zero_addends_are_dropped_exactly():
         mask = np.array([[True, False, True], [False, False, False]])
         return jnp.sum(jnp.where(mask, x[None, :], -0.0), axis=1)
 
-    atoms = _Value(np.array(["x0", "x1", "x2"], dtype=object), np.float64)
+    atoms = CValue(np.array(["x0", "x1", "x2"], dtype=object), np.float64)
     w = CFunctionWriter()
     (total,) = w.run(jax.make_jaxpr(masked_sum)(jnp.zeros(3)), [atoms])
     assert w.lines == [f"    const double {total.atoms[0]} = (x0 + x2);"]  # one addition; x1 is never read

@@ -25,7 +25,7 @@ import re
 from pathlib import Path
 
 from .._io import check_output_dir
-from ..sim._leaves import dynamic_floats
+from ..sim import dynamic_floats
 from ..sim.closed_loop import ClosedLoop
 from ..sim.config import SimConfig
 from ._generate import STEP_LEFT_DOMAIN, STEP_NON_FINITE, STEP_OK, ExportError

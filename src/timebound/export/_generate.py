@@ -31,7 +31,7 @@ import numpy as np
 from ..sim.closed_loop import ClosedLoop, LoopOutputs, LoopState, tree_all_finite
 from ..sim.config import SimConfig
 from ..sim.integrators import STEPPERS
-from ..sim.jaxpr_to_c import C_PRELUDE, CFunctionWriter, FunctionTable, UnsupportedPrimitive, _ctype, _Value
+from ..sim.jaxpr_to_c import C_PRELUDE, CFunctionWriter, FunctionTable, UnsupportedPrimitive, c_type, CValue
 from ..sim.native import program_key
 
 #: return codes of ``step`` (bits)
@@ -60,7 +60,7 @@ class Leaf:
 
     @property
     def ctype(self) -> str:
-        return _portable_type(_ctype(self.value.dtype))
+        return _portable_type(c_type(self.value.dtype))
 
 
 def _portable_type(ct: str) -> str:
@@ -194,7 +194,7 @@ def probe_blocks(system: ClosedLoop, cfg: SimConfig) -> None:
             atoms = np.empty(v.aval.shape, dtype=object)
             for idx in np.ndindex(v.aval.shape):
                 atoms[idx] = "in0"
-            vals.append(_Value(atoms, v.aval.dtype))
+            vals.append(CValue(atoms, v.aval.dtype))
         try:
             w.run(closed, vals)
         except UnsupportedPrimitive as exc:
@@ -260,26 +260,26 @@ class Writer:
     def __init__(self, table: FunctionTable, prefix: str):
         self.w = CFunctionWriter(prefix=prefix, functions=table)
 
-    def read(self, shape, dtype, expr_of: Callable[[int], str]) -> _Value:
+    def read(self, shape, dtype, expr_of: Callable[[int], str]) -> CValue:
         dt = np.dtype(dtype)
         n = int(np.prod(shape))
         atoms = np.empty(n, dtype=object)
-        ct = _ctype(dt)
+        ct = c_type(dt)
         for i in range(n):
             src = expr_of(i)
             expr = f"({src} != 0.0)" if dt.kind == "b" else (src if ct == "double" else f"(({ct}){src})")
             atoms[i] = self.w.tmp(dt, expr)
-        return _Value(atoms.reshape(shape), dt)
+        return CValue(atoms.reshape(shape), dt)
 
-    def scalar(self, name: str, dtype=np.float64) -> _Value:
+    def scalar(self, name: str, dtype=np.float64) -> CValue:
         a = np.empty((), dtype=object)
         a[()] = name
-        return _Value(a, dtype)
+        return CValue(a, dtype)
 
-    def literal(self, value: np.ndarray) -> _Value:
+    def literal(self, value: np.ndarray) -> CValue:
         return self.w.literal_value(value, value.dtype)
 
-    def write(self, v: _Value, expr_of: Callable[[int], str], cast: str = "double", offset: int = 0) -> None:
+    def write(self, v: CValue, expr_of: Callable[[int], str], cast: str = "double", offset: int = 0) -> None:
         for i, atom in enumerate(v.atoms.reshape(-1)):
             self.w._emit(f"{expr_of(offset + i)} = ({cast})({atom});")
 

@@ -90,7 +90,7 @@ TB_INLINE double tb_logistic(double x) { return 1.0 / (1.0 + exp(-x)); }
 """
 
 
-def _ctype(dtype) -> str:
+def c_type(dtype) -> str:
     dt = np.dtype(dtype)
     if dt not in _CTYPES:
         raise UnsupportedPrimitive(f"dtype {dt} has no C translation")
@@ -188,7 +188,7 @@ class FunctionTable:
         from_in = iter(_values_from_buffer(w, packed, "in"))
         args = []
         for v, m in zip(invars, modes):
-            args.append(next(from_in) if m is None else _Value.in_buffer(v.aval.shape, f"a{m[0]}", m[1], f"s{m[0]}"))
+            args.append(next(from_in) if m is None else CValue.in_buffer(v.aval.shape, f"a{m[0]}", m[1], f"s{m[0]}"))
         n_groups = 1 + max((m[0] for m in modes if m is not None), default=-1)
         outs = w.run(sub, args)
         k = 0
@@ -207,18 +207,18 @@ class FunctionTable:
 def _from_double(src: str, dt: np.dtype) -> str:
     if dt.kind == "b":
         return f"({src} != 0.0)"
-    ct = _ctype(dt)
+    ct = c_type(dt)
     return src if ct == "double" else f"(({ct}){src})"
 
 
 #: an input array of at least this many float64 elements is read where it lies (a lazy
-#: :class:`_Value`), not copied into one C temporary per element up front (a reference's
+#: :class:`CValue`), not copied into one C temporary per element up front (a reference's
 #: table of 10^5 samples would otherwise be 10^5 lines per function, most of them dead)
 IN_PLACE_MIN = 256
 
 
 def _values_from_buffer(writer, variables, buffer: str, stride: str | None = None, k: int = 0, const: bool = True) -> list:
-    """One :class:`_Value` per jaxpr variable (or ``(shape, dtype)`` pair), its atoms read in
+    """One :class:`CValue` per jaxpr variable (or ``(shape, dtype)`` pair), its atoms read in
     order (row-major) from the flat ``double`` C array ``buffer`` (element ``i`` at
     ``buffer[i * stride]`` when ``stride`` is given) into temporaries of ``writer``; from
     offset ``k``. When the buffer is ``const`` (not written by the function), a float64 input
@@ -228,14 +228,14 @@ def _values_from_buffer(writer, variables, buffer: str, stride: str | None = Non
         shape, dt = (tuple(v.aval.shape), np.dtype(v.aval.dtype)) if hasattr(v, "aval") else (tuple(v[0]), np.dtype(v[1]))
         n = int(np.prod(shape))
         if const and dt == np.float64 and n >= IN_PLACE_MIN:
-            values.append(_Value.in_buffer(shape, buffer, k, stride))
+            values.append(CValue.in_buffer(shape, buffer, k, stride))
             k += n
             continue
         atoms = np.empty(shape, dtype=object)
         for idx in np.ndindex(shape):
             atoms[idx] = writer.tmp(dt, _from_double(f"{buffer}[{k}]" if stride is None else f"{buffer}[{k} * {stride}]", dt))
             k += 1
-        values.append(_Value(atoms, dt))
+        values.append(CValue(atoms, dt))
     return values
 
 
@@ -243,7 +243,7 @@ def _is_dropvar(v) -> bool:
     return isinstance(v, jcore.DropVar)
 
 
-class _Value:
+class CValue:
     """An array value: an object array of C atoms and its dtype.
 
     A value that lies in a flat ``double`` input buffer (:meth:`in_buffer`, a parameter
@@ -264,7 +264,7 @@ class _Value:
         self._shape = None
 
     @classmethod
-    def in_buffer(cls, shape, buffer: str, k0: int, stride: str | None = None, shift: str | None = None) -> _Value:
+    def in_buffer(cls, shape, buffer: str, k0: int, stride: str | None = None, shift: str | None = None) -> CValue:
         """The float64 array of ``shape`` read row-major from ``buffer[(shift + k0 + i) * stride]``
         (no ``shift`` term when it is ``None``, no product when ``stride`` is), without reading it yet."""
         v = cls(None, np.float64, (buffer, int(k0), stride, shift))
@@ -295,17 +295,17 @@ class _Value:
             out[idx] = fmt.format(k0 + int(k))
         return out
 
-    def part(self, index) -> _Value:
+    def part(self, index) -> CValue:
         """``atoms[index]`` as a new value (for a lazy value, only the selected reads)."""
         if self._atoms is None:
-            return _Value(self._reads(np.arange(int(np.prod(self._shape))).reshape(self._shape)[index]), self.dtype)
-        return _Value(self._atoms[index].copy(), self.dtype)
+            return CValue(self._reads(np.arange(int(np.prod(self._shape))).reshape(self._shape)[index]), self.dtype)
+        return CValue(self._atoms[index].copy(), self.dtype)
 
-    def reshaped(self, shape) -> _Value:
+    def reshaped(self, shape) -> CValue:
         """The same elements in row-major order with ``shape`` (a lazy value stays lazy)."""
         if self._atoms is None:
-            return _Value.in_buffer(shape, *self.origin)
-        return _Value(self._atoms.reshape(shape), self.dtype)
+            return CValue.in_buffer(shape, *self.origin)
+        return CValue(self._atoms.reshape(shape), self.dtype)
 
 
 # exact elementwise operations that may be folded on literals at translation time
@@ -370,7 +370,7 @@ class CFunctionWriter:
         self.lines.append("    " * self._indent + line)
 
     def tmp(self, dtype, expr: str) -> str:
-        ct = _ctype(dtype)
+        ct = c_type(dtype)
         key = (ct, expr)
         for scope in reversed(self._memo):
             if key in scope:
@@ -402,15 +402,15 @@ class CFunctionWriter:
         """The numeric value of a literal atom, or ``None``."""
         return self._consts.get(atom)
 
-    def literal_value(self, arr, dtype) -> _Value:
+    def literal_value(self, arr, dtype) -> CValue:
         arr = np.asarray(arr)
         atoms = np.empty(arr.shape, dtype=object)
         for idx in np.ndindex(arr.shape):
             atoms[idx] = self.lit(arr[idx], dtype)
-        return _Value(atoms, dtype)
+        return CValue(atoms, dtype)
 
     # ------------------------------------------------------------------ translation
-    def run(self, closed: jcore.ClosedJaxpr | jcore.Jaxpr, args: Sequence[_Value], consts=None) -> list[_Value]:
+    def run(self, closed: jcore.ClosedJaxpr | jcore.Jaxpr, args: Sequence[CValue], consts=None) -> list[CValue]:
         """Translate ``closed`` applied to ``args``; returns the output values."""
         if isinstance(closed, jcore.ClosedJaxpr):
             jaxpr, consts = closed.jaxpr, closed.consts
@@ -432,7 +432,7 @@ class CFunctionWriter:
                     env[v] = o
         return [self._read(env, v) for v in jaxpr.outvars]
 
-    def _read(self, env, v) -> _Value:
+    def _read(self, env, v) -> CValue:
         if isinstance(v, jcore.Literal):
             val = np.asarray(v.val)
             dt = v.aval.dtype if hasattr(v, "aval") else val.dtype
@@ -440,7 +440,7 @@ class CFunctionWriter:
         return env[v]
 
     # ------------------------------------------------------------------ elementwise
-    def _ew(self, fmt: str, out_dtype, args: Sequence[_Value], fold=None, shape=None) -> _Value:
+    def _ew(self, fmt: str, out_dtype, args: Sequence[CValue], fold=None, shape=None) -> CValue:
         arrays = np.broadcast_arrays(*[a.atoms for a in args]) if len(args) > 1 else [args[0].atoms]
         shape = arrays[0].shape if shape is None else shape
         out = np.empty(shape, dtype=object)
@@ -452,7 +452,7 @@ class CFunctionWriter:
                     out[idx] = self.lit(np.asarray(fold(*vals)).astype(out_dtype)[()], out_dtype)
                     continue
             out[idx] = self.tmp(out_dtype, fmt.format(*atoms))
-        return _Value(out, out_dtype)
+        return CValue(out, out_dtype)
 
     def is_negative_zero(self, atom) -> bool:
         """Whether ``atom`` is the literal ``-0.0``, the exact identity of IEEE addition
@@ -460,7 +460,7 @@ class CFunctionWriter:
         v = self.const_value(atom)
         return v is not None and np.asarray(v).dtype.kind == "f" and v == 0 and bool(np.signbit(v))
 
-    def _add(self, ins: list[_Value], dtype, fold) -> _Value:
+    def _add(self, ins: list[CValue], dtype, fold) -> CValue:
         """Float ``add``; a literal ``-0.0`` operand is dropped (exact), e.g. the unselected
         terms of a static-mask sum (:func:`timebound.plants.urdf._tree_sum`)."""
         a, b = np.broadcast_arrays(ins[0].atoms, ins[1].atoms)
@@ -471,18 +471,18 @@ class CFunctionWriter:
             elif self.is_negative_zero(a[idx]):
                 out[idx] = b[idx]
             else:
-                one = self._ew(_BINARY["add"], dtype, [_Value(np.array(a[idx], dtype=object), dtype), _Value(np.array(b[idx], dtype=object), dtype)], fold)
+                one = self._ew(_BINARY["add"], dtype, [CValue(np.array(a[idx], dtype=object), dtype), CValue(np.array(b[idx], dtype=object), dtype)], fold)
                 out[idx] = one.atoms[()]
-        return _Value(out, dtype)
+        return CValue(out, dtype)
 
-    def _eqn(self, eqn, ins: list[_Value]) -> list[_Value]:
+    def _eqn(self, eqn, ins: list[CValue]) -> list[CValue]:
         """The C of one equation: the rule of its primitive in :data:`C_RULES`."""
         rule = C_RULES.get(eqn.primitive.name)
         if rule is None:
             raise UnsupportedPrimitive(f"primitive {eqn.primitive.name!r} has no C translation")
         return rule(self, Equation.of(eqn), ins)
 
-    def _mujoco_forward(self, ins: list[_Value], p) -> list[_Value]:
+    def _mujoco_forward(self, ins: list[CValue], p) -> list[CValue]:
         """The MuJoCo plant's ``mj_forward`` FFI call (plants/_mujoco_ffi.py) as a call of its
         plain C entry point in the same library: inputs copied to a local array, outputs read
         from another (the native program links that library)."""
@@ -508,12 +508,12 @@ class CFunctionWriter:
             atoms = np.empty(n, dtype=object)
             for i in range(n):
                 atoms[i] = self.tmp(np.float64, f"{tag}_out[{start + i}]")
-            results.append(_Value(atoms.reshape(aval.shape), np.float64))
+            results.append(CValue(atoms.reshape(aval.shape), np.float64))
             start += n
         return results
 
     # ------------------------------------------------------------------ helpers
-    def _call(self, sub: jcore.ClosedJaxpr, ins: list[_Value]) -> list[_Value]:
+    def _call(self, sub: jcore.ClosedJaxpr, ins: list[CValue]) -> list[CValue]:
         """A call of the outlined C function of ``sub``: arguments packed into a ``double``
         array, results read back from one (every dtype of a tick round-trips through double).
         With :attr:`FunctionTable.pointer_args`, a float64 argument that lies in a buffer is
@@ -555,10 +555,10 @@ class CFunctionWriter:
         self._memo[-1][memo_key] = outs
         return outs
 
-    def _convert(self, x: _Value, new: np.dtype) -> _Value:
+    def _convert(self, x: CValue, new: np.dtype) -> CValue:
         if new == x.dtype:
             return x
-        ct = _ctype(new)
+        ct = c_type(new)
         if new.kind == "b":
             fmt = "({0} != 0)"
         else:
@@ -570,7 +570,7 @@ class CFunctionWriter:
         exact = x.dtype.kind in "biu" or new.kind == "f"
         return self._ew(fmt, new, [x], fold if exact else None)
 
-    def _integer_pow(self, x: _Value, y: int) -> _Value:
+    def _integer_pow(self, x: CValue, y: int) -> CValue:
         # XLA's lowering: binary exponentiation (jax._src.lax.lax._integer_pow_lowering)
         if y == 0:
             return self.literal_value(np.ones(x.shape), x.dtype)
@@ -588,7 +588,7 @@ class CFunctionWriter:
             acc = self._ew("({0} / {1})", x.dtype, [one, acc])
         return acc
 
-    def _select_n(self, pred: _Value, cases: list[_Value], dtype) -> _Value:
+    def _select_n(self, pred: CValue, cases: list[CValue], dtype) -> CValue:
         if len(cases) == 1:
             return cases[0]
         moved = self._select_offset(pred, cases, dtype)
@@ -606,7 +606,7 @@ class CFunctionWriter:
             if dt == np.float64:
                 sel = "tb_sel({0}, {1}, {2})"
             elif dt.kind in "biu":  # branch-free integer blend: b ^ ((a ^ b) & -(c != 0))
-                ct = _ctype(dt)
+                ct = c_type(dt)
                 sel = f"(({ct})(({{2}}) ^ ((({{1}}) ^ ({{2}})) & -({ct})(({{0}}) != 0))))"
             else:
                 sel = "({0} ? {1} : {2})"
@@ -617,9 +617,9 @@ class CFunctionWriter:
                 for i in range(len(cs) - 2, -1, -1):
                     expr = sel.format(f"({pa[idx]} == {i})", cs[i][idx], expr)
                 out[idx] = self.tmp(dtype, expr)
-        return _Value(out, dtype)
+        return CValue(out, dtype)
 
-    def _select_offset(self, pred: _Value, cases: list[_Value], dtype) -> _Value | None:
+    def _select_offset(self, pred: CValue, cases: list[CValue], dtype) -> CValue | None:
         """With :attr:`FunctionTable.pointer_args`: ``select_n`` of arrays that lie in one
         buffer at one stride, by one run-time predicate, as a lazy value at a selected offset
         (one integer select instead of one per element; the elements are the same loads).
@@ -644,12 +644,12 @@ class CFunctionWriter:
             for i in range(len(cases) - 2, -1, -1):
                 expr = f"(({p} == {i}) ? {wheres[i][1] - k_first} : {expr})"
         if expr is None:
-            return _Value.in_buffer(cases[0].shape, buf, k_first, stride, shift)
+            return CValue.in_buffer(cases[0].shape, buf, k_first, stride, shift)
         if shift is not None:
             expr = f"({shift} + {expr})"
-        return _Value.in_buffer(cases[0].shape, buf, k_first, stride, self.tmp(np.int64, expr))
+        return CValue.in_buffer(cases[0].shape, buf, k_first, stride, self.tmp(np.int64, expr))
 
-    def _dynamic_slice(self, x: _Value, idx_values, sizes) -> _Value:
+    def _dynamic_slice(self, x: CValue, idx_values, sizes) -> CValue:
         """``lax.dynamic_slice`` with run-time start indices, clamped as XLA clamps them
         (``0 <= start <= shape - size``): each output element reads ``x`` at a computed
         offset. ``x`` is addressed where it lies when its elements are consecutive reads
@@ -676,7 +676,7 @@ class CFunctionWriter:
             tag = f"{self._prefix}{self._n}"
             self._n += 1
             flat = [str(a) for a in x.atoms.reshape(-1)]
-            self._emit(f"const {_ctype(x.dtype)} {tag}[{len(flat)}] = {{{', '.join(flat)}}};")
+            self._emit(f"const {c_type(x.dtype)} {tag}[{len(flat)}] = {{{', '.join(flat)}}};")
             buf, k0, stride = tag, 0, None
         else:
             buf, k0, stride, _ = where
@@ -685,12 +685,12 @@ class CFunctionWriter:
             off = k0 + sum(int(oi) * strides[d] for d, oi in enumerate(o))
             pos = f"({base} + {off})" if stride is None else f"(({base} + {off}) * {stride})"
             out[o] = self.tmp(x.dtype, f"{buf}[{pos}]")
-        return _Value(out, x.dtype)
+        return CValue(out, x.dtype)
 
-    def _addressable(self, x: _Value):
+    def _addressable(self, x: CValue):
         """``(buffer, first offset, stride, shift)`` when the elements of ``x`` (row-major) are
         read from ``buffer[(shift + k0 + i) * stride]`` for i = 0, 1, ... (a lazy value, see
-        :class:`_Value`; or temporaries read from ``buffer[k0 + i]`` or
+        :class:`CValue`; or temporaries read from ``buffer[k0 + i]`` or
         ``buffer[(k0 + i) * stride]``, ``shift`` ``None``), else ``None``."""
         if x.dtype != np.float64:  # the buffers hold doubles; other dtypes are converted reads
             return None
@@ -717,7 +717,7 @@ class CFunctionWriter:
             starts.append(int(min(max(int(c), 0), shape[d] - sizes[d])))  # XLA clamps
         return starts
 
-    def _pad(self, x: _Value, pv: _Value, config) -> _Value:
+    def _pad(self, x: CValue, pv: CValue, config) -> CValue:
         atoms = x.atoms
         fill = pv.atoms[()]
         for axis, (lo, hi, interior) in enumerate(config):
@@ -732,9 +732,9 @@ class CFunctionWriter:
             idx[axis] = slice(lo, lo + (n - 1) * (interior + 1) + 1 if n else lo, interior + 1)
             out[tuple(idx)] = atoms
             atoms = out
-        return _Value(atoms, x.dtype)
+        return CValue(atoms, x.dtype)
 
-    def _dot_general(self, a: _Value, b: _Value, dims, dtype) -> _Value:
+    def _dot_general(self, a: CValue, b: CValue, dims, dtype) -> CValue:
         (lc, rc), (lb, rb) = dims
         lc, rc, lb, rb = map(tuple, (lc, rc, lb, rb))
         lf = [d for d in range(a.atoms.ndim) if d not in lc and d not in lb]
@@ -757,9 +757,9 @@ class CFunctionWriter:
                     for t in terms[1:]:
                         acc = self.tmp(dtype, f"({acc} + {t})")
                     out[bi + li + ri] = acc
-        return _Value(out, dtype)
+        return CValue(out, dtype)
 
-    def _reduce(self, name, x: _Value, axes, dtype) -> _Value:
+    def _reduce(self, name, x: CValue, axes, dtype) -> CValue:
         keep = [d for d in range(x.atoms.ndim) if d not in axes]
         X = x.atoms.transpose(tuple(keep) + axes)
         kshape = X.shape[: len(keep)]
@@ -798,9 +798,9 @@ class CFunctionWriter:
             for e in elems[1:]:
                 acc = self.tmp(dtype, fmt.format(acc, e))
             out[ki] = acc
-        return _Value(out, dtype)
+        return CValue(out, dtype)
 
-    def _cholesky(self, a: _Value) -> _Value:
+    def _cholesky(self, a: CValue) -> CValue:
         """Lower Cholesky factor by LAPACK's unblocked ``dpotf2`` (upper triangle 0).
         A matrix that is not positive definite gives NaN in the lower triangle, as JAX does."""
         A = a.atoms
@@ -829,9 +829,9 @@ class CFunctionWriter:
                         out[bi + (i, j)] = self.lit(0.0, dt)
                     else:
                         out[bi + (i, j)] = self.tmp(dt, f"tb_sel({ok}, {L[i][j]}, NAN)" if dt == np.float64 else f"({ok} ? {L[i][j]} : NAN)")
-        return _Value(out, dt)
+        return CValue(out, dt)
 
-    def _triangular_solve(self, a: _Value, b: _Value, p) -> _Value:
+    def _triangular_solve(self, a: CValue, b: CValue, p) -> CValue:
         """``op(A) X = B`` (left side) or ``X op(A) = B`` by substitution (LAPACK ``dtrsm`` order)."""
         if p.get("conjugate_a") and a.dtype.kind == "c":
             raise UnsupportedPrimitive("complex triangular_solve")
@@ -860,19 +860,19 @@ class CFunctionWriter:
             out[bi] = X.T if not left else X
             if not left:
                 trans = not trans
-        return _Value(out, dt)
+        return CValue(out, dt)
 
     # ------------------------------------------------------------------ control flow
-    def _mutable(self, v: _Value, tag: str) -> _Value:
+    def _mutable(self, v: CValue, tag: str) -> CValue:
         atoms = np.empty(v.shape, dtype=object)
         for idx in np.ndindex(v.shape):
             name = f"{self._prefix}{tag}{self._n}"
             self._n += 1
-            self._emit(f"{_ctype(v.dtype)} {name} = {v.atoms[idx]};")
+            self._emit(f"{c_type(v.dtype)} {name} = {v.atoms[idx]};")
             atoms[idx] = name
-        return _Value(atoms, v.dtype)
+        return CValue(atoms, v.dtype)
 
-    def _assign_all(self, dsts: list[_Value], srcs: list[_Value]):
+    def _assign_all(self, dsts: list[CValue], srcs: list[CValue]):
         """Loop-carried update in two phases: copy every new value, then overwrite the state
         (a new value may be another state variable)."""
         staged = []
@@ -883,7 +883,7 @@ class CFunctionWriter:
         for name, value in staged:
             self._emit(f"{name} = {value};")
 
-    def _scan(self, ins, p) -> list[_Value]:
+    def _scan(self, ins, p) -> list[CValue]:
         body = p["jaxpr"]
         n_consts, n_carry, length = p["num_consts"], p["num_carry"], int(p["length"])
         consts, carry, xs = ins[:n_consts], ins[n_consts : n_consts + n_carry], ins[n_consts + n_carry :]
@@ -898,7 +898,7 @@ class CFunctionWriter:
             ys_all = []
             for it in range(length):
                 i = length - 1 - it if reverse else it
-                x_i = [_Value(x.atoms[i], x.dtype) for x in xs]
+                x_i = [CValue(x.atoms[i], x.dtype) for x in xs]
                 outs = self.run(body, list(consts) + list(carry) + x_i)
                 carry, ys = outs[:n_carry], outs[n_carry:]
                 ys_all.append(ys)
@@ -908,7 +908,7 @@ class CFunctionWriter:
             stacked = []
             for j in range(n_ys):
                 aval = body.jaxpr.outvars[n_carry + j].aval
-                stacked.append(_Value(np.stack([ys[j].atoms for ys in ys_all]) if ys_all else np.empty((0,) + aval.shape, object), aval.dtype))
+                stacked.append(CValue(np.stack([ys[j].atoms for ys in ys_all]) if ys_all else np.empty((0,) + aval.shape, object), aval.dtype))
             return list(carry) + stacked
         if len(body.jaxpr.outvars) != n_carry:
             raise UnsupportedPrimitive("long scan with stacked outputs")
@@ -936,7 +936,7 @@ class CFunctionWriter:
                             return True
         return False
 
-    def _while(self, ins, p) -> list[_Value]:
+    def _while(self, ins, p) -> list[CValue]:
         cj, bj = p["cond_jaxpr"], p["body_jaxpr"]
         nc, nb = p["cond_nconsts"], p["body_nconsts"]
         cconsts, bconsts, init = ins[:nc], ins[nc : nc + nb], ins[nc + nb :]
@@ -950,14 +950,14 @@ class CFunctionWriter:
         self._mark_used(state)
         return state
 
-    def _mark_used(self, state: list[_Value]) -> None:
+    def _mark_used(self, state: list[CValue]) -> None:
         """A loop-carried variable that nothing reads after the loop (a carry the body only
         overwrites) is "set but not used" for ``-Wall -Wextra -Werror`` builds of exported C."""
         for v in state:
             for idx in np.ndindex(v.shape):
                 self._emit(f"(void){v.atoms[idx]};")
 
-    def _cond(self, ins, p) -> list[_Value]:
+    def _cond(self, ins, p) -> list[CValue]:
         index, ops = ins[0], ins[1:]
         branches = p["branches"]
         c = self.const_value(index.atoms[()])
@@ -994,9 +994,9 @@ class Equation:
         return cls(eqn.primitive.name, eqn.params, dt, _FOLD.get(eqn.primitive.name))
 
 
-#: A primitive rule: ``rule(writer, equation, inputs) -> outputs`` (one :class:`_Value` per
+#: A primitive rule: ``rule(writer, equation, inputs) -> outputs`` (one :class:`CValue` per
 #: output of the equation), emitting C through the writer.
-Rule = Callable[["CFunctionWriter", Equation, list[_Value]], list[_Value]]
+Rule = Callable[["CFunctionWriter", Equation, list[CValue]], list[CValue]]
 
 
 def _fmt_rule(fmt: str, *, fold: bool = True, dtype=None) -> Rule:
@@ -1072,7 +1072,7 @@ def _rule_broadcast_in_dim(w, e, ins):
     expanded = [1] * len(shape)
     for i, d in enumerate(dims):
         expanded[d] = src.shape[i]
-    return [_Value(np.broadcast_to(src.reshape(expanded), shape).copy(), ins[0].dtype)]
+    return [CValue(np.broadcast_to(src.reshape(expanded), shape).copy(), ins[0].dtype)]
 
 
 def _rule_reshape(w, e, ins):
@@ -1098,7 +1098,7 @@ def _rule_slice(w, e, ins):
 
 def _rule_split(w, e, ins):
     cuts = np.cumsum(e.params["sizes"])[:-1]
-    return [_Value(a.copy(), ins[0].dtype) for a in np.split(ins[0].atoms, cuts, axis=e.params["axis"])]
+    return [CValue(a.copy(), ins[0].dtype) for a in np.split(ins[0].atoms, cuts, axis=e.params["axis"])]
 
 
 def _rule_iota(w, e, ins):
@@ -1120,7 +1120,7 @@ def _rule_dynamic_update_slice(w, e, ins):
     starts = w._static_indices(ins[2:], ins[0].shape, upd.shape, e.name)
     atoms = ins[0].atoms.copy()
     atoms[tuple(slice(s, s + n) for s, n in zip(starts, upd.shape))] = upd.atoms
-    return [_Value(atoms, ins[0].dtype)]
+    return [CValue(atoms, ins[0].dtype)]
 
 
 def _rule_call(w, e, ins):
@@ -1173,11 +1173,11 @@ C_RULES: Mapping[str, Rule] = MappingProxyType({
     "squeeze": _rule_squeeze,
     "expand_dims": _rule_expand_dims,
     "slice": _rule_slice,
-    "concatenate": lambda w, e, ins: [_Value(np.concatenate([a.atoms for a in ins], axis=e.params["dimension"]), e.dtype)],
-    "stack": lambda w, e, ins: [_Value(np.stack([a.atoms for a in ins], axis=e.params["axis"]), e.dtype)],
+    "concatenate": lambda w, e, ins: [CValue(np.concatenate([a.atoms for a in ins], axis=e.params["dimension"]), e.dtype)],
+    "stack": lambda w, e, ins: [CValue(np.stack([a.atoms for a in ins], axis=e.params["axis"]), e.dtype)],
     "split": _rule_split,
-    "transpose": lambda w, e, ins: [_Value(ins[0].atoms.transpose(e.params["permutation"]).copy(), ins[0].dtype)],
-    "rev": lambda w, e, ins: [_Value(np.flip(ins[0].atoms, axis=tuple(e.params["dimensions"])).copy(), ins[0].dtype)],
+    "transpose": lambda w, e, ins: [CValue(ins[0].atoms.transpose(e.params["permutation"]).copy(), ins[0].dtype)],
+    "rev": lambda w, e, ins: [CValue(np.flip(ins[0].atoms, axis=tuple(e.params["dimensions"])).copy(), ins[0].dtype)],
     "iota": _rule_iota,
     "pad": lambda w, e, ins: [w._pad(ins[0], ins[1], e.params["padding_config"])],
     "dynamic_slice": _rule_dynamic_slice,

@@ -10,7 +10,7 @@ How, without a second implementation of any block: the tick of
 :func:`timebound.sim._tick.ticks` (one definition, used by the XLA path too) is traced
 by JAX from the user's modules, and the resulting jaxpr is translated to scalar C by
 :mod:`timebound.sim.jaxpr_to_c`. A small, model-independent driver (below) loops over
-saved blocks and ticks, exactly as :func:`timebound.sim.simulate._run` scans them, and
+saved blocks and ticks, exactly as :func:`timebound.sim.run_raw` scans them, and
 the result is assembled into the same :class:`Result`/:class:`BatchResult`. The tick and
 the record of the same tick are traced as one program (``tb_step``), and so are the close
 and the final record (``tb_last``): the record's writes sit under a flag that is a literal
@@ -58,7 +58,7 @@ from ._leaves import IdentityMemo
 from ._tick import raw_result, ticks
 from .closed_loop import ClosedLoop
 from .config import SimConfig
-from .jaxpr_to_c import C_PRELUDE, CFunctionWriter, FunctionTable, UnsupportedPrimitive, _ctype, _Value, _values_from_buffer
+from .jaxpr_to_c import C_PRELUDE, CFunctionWriter, FunctionTable, UnsupportedPrimitive, c_type, CValue, _values_from_buffer
 
 __all__ = ["NativeProgram", "ProgramLayout", "build", "native_available", "UnsupportedPrimitive", "cache_dir"]
 
@@ -206,12 +206,12 @@ class _Group:
         return int(sum(int(np.prod(s)) for s in self.shapes))
 
 
-def _read_group(w: CFunctionWriter, g: _Group, const: bool = True) -> list[_Value]:
+def _read_group(w: CFunctionWriter, g: _Group, const: bool = True) -> list[CValue]:
     """The leaves of ``g``; a large leaf of a ``const`` group is read in place (lazily)."""
     return _values_from_buffer(w, list(zip(g.shapes, g.dtypes)), g.ptr, g.stride, const=const)
 
 
-def _write_group(w: CFunctionWriter, g: _Group, vals: list[_Value]):
+def _write_group(w: CFunctionWriter, g: _Group, vals: list[CValue]):
     off = 0
     for v in vals:
         flat = v.atoms.reshape(-1)
@@ -236,7 +236,7 @@ def _function(name: str, jaxpr, groups_in: list, scalars: list, group_out, prefi
             cname, dt = item
             a = np.empty((), dtype=object)
             a[()] = cname
-            args.append(_Value(a, dt))
+            args.append(CValue(a, dt))
     outs = w.run(jaxpr, args)
     n_main = len(group_out.shapes)
     _write_group(w, group_out, outs[:n_main])
@@ -255,7 +255,7 @@ def _function(name: str, jaxpr, groups_in: list, scalars: list, group_out, prefi
             const = "const " if all(item is not g and item.ptr != g.ptr for g in outs_g) else ""
             params.append(f"{const}double *__restrict__ {item.ptr}, const long {item.stride}")
         else:
-            params.append(f"const {_ctype(item[1])} {item[0]}")
+            params.append(f"const {c_type(item[1])} {item[0]}")
     if guarded is not None:
         params.append("const int rec")
     body = "\n".join(w.lines)
@@ -263,7 +263,7 @@ def _function(name: str, jaxpr, groups_in: list, scalars: list, group_out, prefi
 
 
 _DRIVER = r"""
-/* ---- model-independent driver: the loop structure of timebound.sim.simulate._run ---- */
+/* ---- model-independent driver: the loop structure of timebound.sim.run_raw ---- */
 /* initial carries of B runs: X0 (B, TB_NX), C (B, TB_NC); P (TB_NP) or (B, TB_NP) */
 void tb_init_all(const double *P, const int p_per_lane, long B, const double *X0, double *C)
 {
@@ -397,7 +397,7 @@ class NativeProgram:
     ``NativeProgram(system, cfg)`` traces and translates (or, with ``pretrace``, finds the
     program's layout in the pre-trace cache and traces nothing); :meth:`compile` runs ``cc``
     (timed in :attr:`timings`); :meth:`run` and :meth:`run_batch` return the raw dict of
-    :func:`timebound.sim.simulate._run` (with a leading batch axis for a batch). Its state is
+    :func:`timebound.sim.run_raw` (with a leading batch axis for a batch). Its state is
     the :class:`ProgramLayout` (:attr:`layout`), the traced programs (``None`` when restored
     untraced) and the loaded library.
     """
@@ -670,7 +670,7 @@ class NativeProgram:
         return np.array(fn(system, jnp.asarray(x0s, dtype=jnp.float64)), dtype=np.float64, order="C")
 
     def run(self, system: ClosedLoop, x0) -> dict:
-        """One run from ``x0``: the raw dict of ``_run``."""
+        """One run from ``x0``: the raw dict of ``run_raw``."""
         if self._lib is None:
             self.compile()
         cfg = self.cfg
@@ -684,7 +684,7 @@ class NativeProgram:
 
     def run_batch(self, system: ClosedLoop, x0s, *, vary_system: bool = False) -> dict:
         """``B`` runs (rows of ``x0s``); with ``vary_system`` every array leaf of ``system``
-        has a leading axis ``B``. Returns the raw dict of a vmapped ``_run``."""
+        has a leading axis ``B``. Returns the raw dict of a vmapped ``run_raw``."""
         if self._lib is None:
             self.compile()
         cfg = self.cfg

@@ -33,11 +33,13 @@ from .closed_loop import ClosedLoop
 from .config import SimConfig
 from .result import BatchResult, Result
 
-__all__ = ["simulate", "simulate_batch", "stack_systems", "STATUS_NAMES", "BACKENDS"]
+__all__ = ["simulate", "simulate_batch", "stack_systems", "run_raw", "STATUS_NAMES", "BACKENDS"]
 
 
-def _run(system: ClosedLoop, x0, cfg: SimConfig) -> dict:
-    """One run: saved blocks of ``save_every`` ticks, each block's record taken in its first
+def run_raw(system: ClosedLoop, x0, cfg: SimConfig) -> dict:
+    """One run as a pure JAX function (the XLA path; ``jax.grad``, ``jax.vmap`` and ``jit``
+    apply): the raw dict of time, records, status and metrics that :class:`Result` is made
+    from. Saved blocks of ``save_every`` ticks, each block's record taken in its first
     tick (:func:`~timebound.sim._tick.ticks`' ``tick_record``: the outputs computed once, so
     the program holds one copy of the controller per loop instead of two), then the close and
     the final record (``close_record``)."""
@@ -61,14 +63,14 @@ def _run(system: ClosedLoop, x0, cfg: SimConfig) -> dict:
     return raw_result(state, ts, recs, cfg)
 
 
-_run_jit = eqx.filter_jit(_run, compiler_options=SIM_COMPILER_OPTIONS)
+_run_jit = eqx.filter_jit(run_raw, compiler_options=SIM_COMPILER_OPTIONS)
 
 
 @functools.partial(eqx.filter_jit, compiler_options=SIM_COMPILER_OPTIONS)
 def _run_batch(system, x0s, cfg: SimConfig, vary_system: bool):
     if vary_system:
-        return eqx.filter_vmap(_run, in_axes=(eqx.if_array(0), 0, None))(system, x0s, cfg)
-    return jax.vmap(lambda x0: _run(system, x0, cfg))(x0s)
+        return eqx.filter_vmap(run_raw, in_axes=(eqx.if_array(0), 0, None))(system, x0s, cfg)
+    return jax.vmap(lambda x0: run_raw(system, x0, cfg))(x0s)
 
 
 def _check_x0(system: ClosedLoop, x0, batched: bool):
@@ -88,7 +90,7 @@ def _float_fields_named(user_system: ClosedLoop, x0, cfg: SimConfig):
     try:
         yield
     except TRACER_ERRORS as exc:
-        err = traced_float_error(user_system, lambda s: eqx.filter_eval_shape(_run, s, x0, cfg), exc)
+        err = traced_float_error(user_system, lambda s: eqx.filter_eval_shape(run_raw, s, x0, cfg), exc)
         if err is None:
             raise
         raise err from None
@@ -169,7 +171,7 @@ def simulate(
 
     ``backend``: ``"auto"`` (default: native where a C compiler is present and the tick
     translates, XLA otherwise), ``"xla"`` (the jitted ``lax.scan``; the differentiable path,
-    the one to use under ``jax.grad``/``vmap`` of :func:`timebound.sim.simulate._run`) or
+    the one to use under ``jax.grad``/``vmap`` of :func:`timebound.sim.run_raw`) or
     ``"native"`` (the same tick traced to C and compiled with ``cc``, see
     :mod:`timebound.sim.native`; raises if that is not possible).
     ``result.attrs["backend"]`` records which one ran and ``result.attrs["backend_reason"]`` why.

@@ -327,14 +327,14 @@ def edge_project(space: SearchSpace, assume, U: np.ndarray, anchor: np.ndarray |
 
 def _surrogate_fn(space: SearchSpace, cfg, tau: float):
     """``u -> (soft time outside the band, raw run)`` for one candidate, differentiable."""
-    from ..sim.simulate import _run
+    from ..sim import run_raw
 
     band = space.campaign.spec.band
     lb = np.log10(band)
 
     def f(u):
         system, x0 = space.system_jax(u)
-        raw = _run(system, x0, cfg)
+        raw = run_raw(system, x0, cfg)
         e = raw["signals"]["e"]  # (T, ny)
         a = jnp.max(jnp.abs(e), axis=-1)
         z = (jnp.log10(jnp.maximum(a, 1e-300)) - lb) / tau
