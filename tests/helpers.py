@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import textwrap
+
 import numpy as np
 
 import timebound as tb
@@ -20,3 +22,27 @@ def pd_closed_form(kp: float, kd: float, x0: float, v0: float, t: np.ndarray) ->
 
     A = np.array([[0.0, 1.0], [-kp, -kd]])
     return np.stack([scipy.linalg.expm(A * ti) @ np.array([x0, v0]) for ti in t])
+
+
+def plugin_source(type_name: str) -> str:
+    """A user's plugin module: a PD controller registered as block type ``type_name``."""
+    return textwrap.dedent(
+        f'''
+        import jax.numpy as jnp
+        import timebound
+
+
+        class MyPD(timebound.AbstractController):
+            kp: float
+            kd: float
+
+            def control(self, t, s, y, ref, d_hat):
+                return -self.kp * (y[:1] - ref[0]) - self.kd * y[1:2]
+
+
+        @timebound.scenarios.register_block("controller", "{type_name}")
+        def my_pd(kp: float, kd: float) -> MyPD:
+            """A user's PD."""
+            return MyPD(kp, kd)
+        '''
+    )

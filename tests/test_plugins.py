@@ -35,30 +35,9 @@ from timebound.scenarios import (
 from timebound.scenarios.builtin import BUILTIN_BLOCKS
 from timebound.sim import Result
 
+from helpers import plugin_source
+
 W = 3.0  # rad/s
-
-
-def _plugin_source(type_name: str) -> str:
-    return textwrap.dedent(
-        f'''
-        import jax.numpy as jnp
-        import timebound
-
-
-        class MyPD(timebound.AbstractController):
-            kp: float
-            kd: float
-
-            def control(self, t, s, y, ref, d_hat):
-                return -self.kp * (y[:1] - ref[0]) - self.kd * y[1:2]
-
-
-        @timebound.scenarios.register_block("controller", "{type_name}")
-        def my_pd(kp: float, kd: float) -> MyPD:
-            """A user's PD."""
-            return MyPD(kp, kd)
-        '''
-    )
 
 
 def _scenario_text(type_name: str, plugins: list[str] | None = None) -> str:
@@ -101,7 +80,7 @@ def user_dir(tmp_path, monkeypatch):
     """A folder with a user's plugin module; the module is forgotten afterwards."""
     name = f"my_blocks_{tmp_path.name.replace('-', '_')}"
     type_name = f"user_pd_{tmp_path.name.replace('-', '_')}"
-    (tmp_path / f"{name}.py").write_text(_plugin_source(type_name))
+    (tmp_path / f"{name}.py").write_text(plugin_source(type_name))
     monkeypatch.chdir(tmp_path)
     yield tmp_path, name, type_name
     sys.modules.pop(name, None)
@@ -219,7 +198,7 @@ def _fake_distribution(root: Path, value: str) -> None:
 
 def test_entry_point_group_loads_a_module(tmp_path, monkeypatch):
     type_name = f"ep_pd_{tmp_path.name.replace('-', '_')}"
-    (tmp_path / "tb_ep_blocks.py").write_text(_plugin_source(type_name))
+    (tmp_path / "tb_ep_blocks.py").write_text(plugin_source(type_name))
     _fake_distribution(tmp_path, "tb_ep_blocks")
     monkeypatch.syspath_prepend(str(tmp_path))
     try:

@@ -19,6 +19,8 @@ from timebound.sim import program_cache
 from timebound.tune import Problem, TuneSpecError, parse_tune_spec, pareto_front, run_tune
 from timebound.tune.study import STUDY_FILE, TuneError
 
+from helpers import plugin_source
+
 ALPHA = 0.6
 
 
@@ -323,21 +325,7 @@ def test_tuned_scenario_names_its_plugins_by_absolute_path(tmp_path, monkeypatch
     src = tmp_path / "src"
     src.mkdir()
     mod = f"tb_tune_plugin_{tmp_path.name.replace('-', '_')}"
-    (src / f"{mod}.py").write_text(textwrap.dedent(f'''
-        import timebound
-
-        class GainPD(timebound.AbstractController):
-            kp: float
-            kd: float
-
-            def control(self, t, s, y, ref, d_hat):
-                return -self.kp * (y[:1] - ref[0]) - self.kd * y[1:2]
-
-        @timebound.scenarios.register_block("controller", "{mod}_pd")
-        def gain_pd(kp: float, kd: float) -> GainPD:
-            """A user's PD."""
-            return GainPD(kp, kd)
-        '''))
+    (src / f"{mod}.py").write_text(plugin_source(f"{mod}_pd"))
     (src / "plant.toml").write_text(textwrap.dedent(f'''
         plugins = ["{mod}"]
         id = "user_pd"
