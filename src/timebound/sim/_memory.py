@@ -62,10 +62,8 @@ def recorded_scalars(system, cfg: SimConfig) -> int:
     if hit is not None:
         return cache.scalars_by_loop.put(system, (), hit)
 
-    def count() -> int:
-        pieces = ticks(system, cfg)
-        shapes = jax.eval_shape(lambda x: pieces.record(pieces.init(x), 0), np.zeros(system.plant.n_states))
-        return int(sum(math.prod(leaf.shape) for leaf in jax.tree.leaves(shapes)))
+    def count() -> int:  # the saved time, one scalar, and every recorded signal
+        return 1 + int(sum(math.prod(shape) for shape in recorded_signals(system, cfg).values()))
 
     n = _program_cache.cached_value(system, cfg, "recorded_scalars", count)  # a rerun does not trace
     if key is not None:

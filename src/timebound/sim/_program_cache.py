@@ -317,10 +317,11 @@ def library_c_init(key: str) -> bool | None:
         return None
 
 
-def restore(system, cfg, *, batch: bool, vary_system: bool, toolchain: tuple = ()) -> tuple[str | None, tuple | None]:
+def restore(system, cfg, p_leaves, *, batch: bool, vary_system: bool, toolchain: tuple = ()) -> tuple[str | None, tuple | None]:
     """``(prekey, hit)``: the pre-trace key of the program of ``system`` (``None`` if
     uncacheable or off) and, on a hit, ``(layout, c_init)`` from its entry (nothing traced);
-    ``hit`` is ``None`` when there is no usable entry or its library is gone."""
+    ``hit`` is ``None`` when there is no usable entry or its library is gone. ``p_leaves``:
+    the array leaves of ``system`` (its run-time parameters), checked against the entry."""
     if not enabled():
         return None, None
     try:
@@ -340,8 +341,7 @@ def restore(system, cfg, *, batch: bool, vary_system: bool, toolchain: tuple = (
     c_init = library_c_init(getattr(layout, "key", ""))
     if c_init is None:
         return prekey, None
-    leaves = jax.tree.leaves(eqx.filter(system, eqx.is_array))
-    shapes = tuple(tuple(np.shape(x))[1:] if vary_system else tuple(np.shape(x)) for x in leaves)
+    shapes = tuple(tuple(np.shape(x))[1:] if vary_system else tuple(np.shape(x)) for x in p_leaves)
     if shapes != tuple(layout.p_shapes) or sum(int(np.prod(s)) for s in shapes) != layout.n_p:
         return prekey, None  # cannot happen for a true key; refuse rather than trust
     return prekey, (layout, c_init)

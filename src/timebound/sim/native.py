@@ -54,6 +54,7 @@ import numpy as np
 
 from . import _mujoco_native, _program_cache
 from ._cache import program_cache
+from ._program_cache import cache_dir
 from ._leaves import IdentityMemo
 from ._tick import raw_result, ticks
 from .closed_loop import ClosedLoop
@@ -169,13 +170,6 @@ def _build_lock(path: Path):
             path.unlink(missing_ok=True)
         finally:
             fcntl.flock(fh, fcntl.LOCK_UN)
-
-
-def cache_dir() -> Path:
-    """Where compiled programs (and their pre-trace entries) are kept: the directory of the
-    :class:`~timebound.sim.ProgramCache` in use (``$TIMEBOUND_CACHE`` or
-    ``~/.cache/timebound/native`` by default)."""
-    return program_cache().directory
 
 
 def native_available() -> bool:
@@ -412,7 +406,8 @@ class NativeProgram:
         self._toolchain = (compiler(), os.environ.get("CC"), _is_gcc())  # they pick the build flags
         arrays, self._static = eqx.partition(system, eqx.is_array)
         p_leaves, self._p_def = jax.tree.flatten(arrays)
-        self._prekey, restored = _program_cache.restore(system, cfg, batch=batch, vary_system=vary_system, toolchain=self._toolchain) if pretrace else (None, None)
+        self._prekey, restored = (_program_cache.restore(system, cfg, p_leaves, batch=batch, vary_system=vary_system, toolchain=self._toolchain)
+                                  if pretrace else (None, None))
         if restored is not None:  # nothing traced
             self.layout, self.c_init = restored
             self._traced = None
