@@ -16,6 +16,7 @@ motor, PTNDO and predefined-time BLF law of the servo study (2025), and the Fran
 
 from __future__ import annotations
 
+import inspect
 import math
 
 from collections.abc import Callable
@@ -64,28 +65,69 @@ RadPerS = Annotated[Vec, Unit("rad/s")]
 Rad = Annotated[Vec, Unit("rad")]
 
 
+def default_of(block: Callable, name: str):
+    """The default of parameter ``name`` of ``block`` (a block class or a function that makes one).
+
+    A factory takes its defaults from the constructor it calls instead of copying them, so the
+    two cannot drift apart (``tests/test_scenario_defaults.py`` checks that none is copied).
+    """
+    default = inspect.signature(block).parameters[name].default
+    if default is inspect.Parameter.empty:
+        raise TypeError(f"{getattr(block, '__name__', block)}({name}=...) has no default to take")
+    return default
+
+
 # ----------------------------------------------------------------------------- plants
 def _two_link_arm(
-    m1: Kg, m2: Kg, l1: Metre, l2: Metre, lc1: MaybeMetre = None, lc2: MaybeMetre = None,
-    I1: Inertia = 0.0, I2: Inertia = 0.0, J1: Inertia = 0.0, J2: Inertia = 0.0, g: Gravity = 9.81,
-    gravity_form: Literal["physical", "printed"] = "physical",
+    m1: Kg,
+    m2: Kg,
+    l1: Metre,
+    l2: Metre,
+    lc1: MaybeMetre = None,
+    lc2: MaybeMetre = None,
+    I1: Inertia = default_of(TwoLinkArm, "I1"),
+    I2: Inertia = default_of(TwoLinkArm, "I2"),
+    J1: Inertia = default_of(TwoLinkArm, "J1"),
+    J2: Inertia = default_of(TwoLinkArm, "J2"),
+    g: Gravity = default_of(TwoLinkArm, "g"),
+    gravity_form: Literal["physical", "printed"] = default_of(TwoLinkArm, "gravity_form"),
 ) -> TwoLinkArm:
     """Planar two-link arm (:class:`~timebound.plants.TwoLinkArm`)."""
     return TwoLinkArm(m1, m2, l1, l2, lc1, lc2, I1, I2, J1, J2, g, gravity_form)
 
 
-def _feng(m1: Kg = 0.5, m2: Kg = 1.5, gravity_form: Literal["physical", "printed"] = "printed", g: Gravity = 9.8) -> TwoLinkArm:
+def _feng(
+    m1: Kg = default_of(feng_yu_man_arm, "m1"),
+    m2: Kg = default_of(feng_yu_man_arm, "m2"),
+    gravity_form: Literal["physical", "printed"] = default_of(feng_yu_man_arm, "gravity_form"),
+    g: Gravity = default_of(feng_yu_man_arm, "g"),
+) -> TwoLinkArm:
     """The two-link arm of Feng, Yu and Man (Zhao et al. 2010's plant)."""
     return feng_yu_man_arm(m1, m2, gravity_form=gravity_form, g=g)
 
 
-def _point_mass(m1: Kg = 1.0, m2: Kg = 1.0, l1: Metre = 1.0, l2: Metre = 1.0, g: Gravity = 9.8) -> TwoLinkArm:
+def _point_mass(
+    m1: Kg = default_of(point_mass_arm, "m1"),
+    m2: Kg = default_of(point_mass_arm, "m2"),
+    l1: Metre = default_of(point_mass_arm, "l1"),
+    l2: Metre = default_of(point_mass_arm, "l2"),
+    g: Gravity = default_of(point_mass_arm, "g"),
+) -> TwoLinkArm:
     """Two-link arm with point masses at the link ends."""
     return point_mass_arm(m1, m2, l1, l2, g=g)
 
 
-def _vertical(m1: Kg = 2.0, m2: Kg = 0.85, l1: Metre = 0.35, l2: Metre = 0.31, lc1: MaybeMetre = None,
-              lc2: MaybeMetre = None, I1: Inertia = 6.1e-4, I2: Inertia = 2.0e-4, g: Gravity = 9.81) -> TwoLinkArm:
+def _vertical(
+    m1: Kg = default_of(vertical_arm, "m1"),
+    m2: Kg = default_of(vertical_arm, "m2"),
+    l1: Metre = default_of(vertical_arm, "l1"),
+    l2: Metre = default_of(vertical_arm, "l2"),
+    lc1: MaybeMetre = None,
+    lc2: MaybeMetre = None,
+    I1: Inertia = default_of(vertical_arm, "I1"),
+    I2: Inertia = default_of(vertical_arm, "I2"),
+    g: Gravity = default_of(vertical_arm, "g"),
+) -> TwoLinkArm:
     """Two-link arm in the vertical plane (Gao et al. 2021's plant)."""
     return vertical_arm(m1, m2, l1, l2, lc1=lc1, lc2=lc2, I1=I1, I2=I2, g=g)
 
@@ -103,28 +145,39 @@ def _switch(before: AbstractPlant, after: AbstractPlant, t_switch: Seconds) -> P
 
 
 def _auv(
-    I_yy: float = 119.1, M_qdot: float = -93.3, M_theta: float = -28.3, M_uq: float = -1008.7, M_uudelta: float = -118.56,
-    h: float = 1.41, disturbance_input: Literal["d_tur", "d0"] = "d_tur", disturbance_sign: Literal[-1, 1] = -1,
+    I_yy: float = default_of(AUVDepthPlane, "I_yy"),
+    M_qdot: float = default_of(AUVDepthPlane, "M_qdot"),
+    M_theta: float = default_of(AUVDepthPlane, "M_theta"),
+    M_uq: float = default_of(AUVDepthPlane, "M_uq"),
+    M_uudelta: float = default_of(AUVDepthPlane, "M_uudelta"),
+    h: float = default_of(AUVDepthPlane, "h"),
+    disturbance_input: Literal["d_tur", "d0"] = default_of(AUVDepthPlane, "disturbance_input"),
+    disturbance_sign: Literal[-1, 1] = default_of(AUVDepthPlane, "disturbance_sign"),
 ) -> AUVDepthPlane:
     """AUV depth plane (pitch and depth), auv2019."""
     return AUVDepthPlane(I_yy, M_qdot, M_theta, M_uq, M_uudelta, h, disturbance_input, disturbance_sign)
 
 
-def _linear_motor(mass: Kg, viscous: Annotated[float, Unit("N s/m")] = 0.0, coulomb: Annotated[float, Unit("N")] = 0.0,
-                  coulomb_velocity: Annotated[float, Unit("m/s")] = 0.01, ripple_amplitude: Annotated[float, Unit("N")] = 0.0,
-                  ripple_pitch: Metre = 0.06) -> LinearMotor:
+def _linear_motor(
+    mass: Kg,
+    viscous: Annotated[float, Unit("N s/m")] = default_of(LinearMotor, "viscous"),
+    coulomb: Annotated[float, Unit("N")] = default_of(LinearMotor, "coulomb"),
+    coulomb_velocity: Annotated[float, Unit("m/s")] = default_of(LinearMotor, "coulomb_velocity"),
+    ripple_amplitude: Annotated[float, Unit("N")] = default_of(LinearMotor, "ripple_amplitude"),
+    ripple_pitch: Metre = default_of(LinearMotor, "ripple_pitch"),
+) -> LinearMotor:
     """Permanent-magnet linear motor with friction and force ripple, ptsmc2025."""
     return LinearMotor(mass, viscous, coulomb, coulomb_velocity, ripple_amplitude, ripple_pitch)
 
 
 def _panda(
     armature: Annotated[Vec, Unit("kg m^2")] = 0.0,
-    payload_mass: Kg = 0.0,
-    payload_com: Annotated[list[float], Unit("m")] = (0.0, 0.0, 0.0),
+    payload_mass: Kg = default_of(panda, "payload_mass"),
+    payload_com: Annotated[list[float], Unit("m")] = default_of(panda, "payload_com"),
     payload_inertia_diag: Annotated[list[float], Unit("kg m^2")] = (0.0, 0.0, 0.0),
-    payload_frame: str = PANDA_FLANGE,
+    payload_frame: str = default_of(panda, "payload_frame"),
     mass_scale: float = 1.0,
-    gravity: Gravity = 9.81,
+    gravity: Gravity = default_of(panda, "gravity"),
 ) -> UrdfManipulator:
     """Franka Panda from example-robot-data (fingers locked), optional payload and uniform mass scale."""
     n = 7
@@ -145,16 +198,16 @@ def _panda(
 
 
 def _mujoco(
-    model: str = "panda",
+    model: str = default_of(mujoco_plant, "model"),
     armature: Annotated[Vec | None, Unit("kg m^2")] = None,
     damping: Annotated[Vec | None, Unit("N m s/rad")] = None,
     frictionloss: Annotated[Vec | None, Unit("N m")] = None,
-    torque_limit: Annotated[Vec, Unit("N m")] = float("inf"),
-    payload_mass: Kg = 0.0,
-    payload_com: Annotated[list[float], Unit("m")] = (0.0, 0.0, 0.0),
-    table: bool = False,
-    table_height: Metre = 0.0,
-    contact_timeconst: Seconds = 0.02,
+    torque_limit: Annotated[Vec, Unit("N m")] = default_of(mujoco_plant, "torque_limit"),
+    payload_mass: Kg = default_of(mujoco_plant, "payload_mass"),
+    payload_com: Annotated[list[float], Unit("m")] = default_of(mujoco_plant, "payload_com"),
+    table: bool = default_of(mujoco_plant, "table"),
+    table_height: Metre = default_of(mujoco_plant, "table_height"),
+    contact_timeconst: Seconds = default_of(mujoco_plant, "contact_timeconst"),
 ) -> MujocoPlant:
     """A robot stepped by MuJoCo's forward dynamics (plants/mujoco.py): a packaged id ("panda", "feng_yu_man_arm"), an .xml or .urdf file; armature, damping, frictionloss left out keep the model's."""
     return mujoco_plant(
@@ -170,28 +223,53 @@ def _const(value: Vec) -> signals.Constant:
     return signals.Constant(value)
 
 
-def _step(amplitude: Vec, delay: Annotated[Vec, Unit("s")] = 0.0, initial: Vec = 0.0) -> signals.Step:
+def _step(
+    amplitude: Vec,
+    delay: Annotated[Vec, Unit("s")] = default_of(signals.Step, "delay"),
+    initial: Vec = default_of(signals.Step, "initial"),
+) -> signals.Step:
     """Step from ``initial`` to ``amplitude`` at ``delay``, per channel."""
     return signals.Step(amplitude, delay, initial)
 
 
-def _sin_ref(amplitude: Vec, omega: RadPerS = 1.0, phase: Rad = 0.0, offset: Vec = 0.0) -> signals.Sinusoid:
+def _sin_ref(
+    amplitude: Vec,
+    omega: RadPerS = default_of(signals.Sinusoid, "omega"),
+    phase: Rad = default_of(signals.Sinusoid, "phase"),
+    offset: Vec = default_of(signals.Sinusoid, "offset"),
+) -> signals.Sinusoid:
     """``offset + amplitude sin(omega t + phase)``."""
     return signals.Sinusoid(amplitude, omega, phase, offset)
 
 
-def _quintic(start: Vec, goal: Vec, duration: Seconds, t0: Seconds = 0.0) -> signals.Quintic:
+def _quintic(
+    start: Vec,
+    goal: Vec,
+    duration: Seconds,
+    t0: Seconds = default_of(signals.Quintic, "t0"),
+) -> signals.Quintic:
     """Quintic rest-to-rest move from ``start`` to ``goal``."""
     return signals.Quintic(start, goal, duration, t0)
 
 
-def _diff_ref(signal: AbstractReference, order: int = 4, t1: Seconds = 20.0, dt: Seconds = 1e-3, lam: float = 5.0) -> DifferentiatedReference:
+def _diff_ref(
+    signal: AbstractReference,
+    order: int = default_of(DifferentiatedReference, "order"),
+    t1: Seconds = default_of(DifferentiatedReference, "t1"),
+    dt: Seconds = default_of(DifferentiatedReference, "dt"),
+    lam: float = default_of(DifferentiatedReference, "lam"),
+) -> DifferentiatedReference:
     """``signal`` with derivatives from the fixed-time differentiator (37) of auv2019."""
     return DifferentiatedReference(signal, order=order, t1=t1, dt=dt, lam=lam)
 
 
 # ----------------------------------------------------------------------------- disturbances
-def _sin_dist(amplitude: Vec, omega: RadPerS = 1.0, phase: Rad = 0.0, offset: Vec = 0.0) -> signals.SinusoidalDisturbance:
+def _sin_dist(
+    amplitude: Vec,
+    omega: RadPerS = default_of(signals.SinusoidalDisturbance, "omega"),
+    phase: Rad = default_of(signals.SinusoidalDisturbance, "phase"),
+    offset: Vec = default_of(signals.SinusoidalDisturbance, "offset"),
+) -> signals.SinusoidalDisturbance:
     """``offset + amplitude sin(omega t + phase)``, per channel."""
     return signals.SinusoidalDisturbance(amplitude, omega, phase, offset)
 
@@ -206,12 +284,24 @@ def _sum(terms: list[signals.AbstractDisturbance]) -> signals.SumDisturbance:
     return signals.SumDisturbance(tuple(terms))
 
 
-def _noise(seed: int, std: Vec, bandwidth: Annotated[float, Unit("rad/s")], n: int = 1, n_tones: int = 64) -> signals.BandLimitedNoise:
+def _noise(
+    seed: int,
+    std: Vec,
+    bandwidth: Annotated[float, Unit("rad/s")],
+    n: int = default_of(signals.BandLimitedNoise, "n"),
+    n_tones: int = default_of(signals.BandLimitedNoise, "n_tones"),
+) -> signals.BandLimitedNoise:
     """Band-limited noise (sum of random tones), from a PRNG seed."""
     return signals.BandLimitedNoise(jax.random.PRNGKey(seed), std, bandwidth, n, n_tones)
 
 
-def _held_noise(seed: int, std: Vec, hold: Seconds, t_max: Seconds, n: int = 1) -> HeldGaussianNoise:
+def _held_noise(
+    seed: int,
+    std: Vec,
+    hold: Seconds,
+    t_max: Seconds,
+    n: int = default_of(HeldGaussianNoise, "n"),
+) -> HeldGaussianNoise:
     """Gaussian noise held over intervals of ``hold`` s, from a PRNG seed."""
     return HeldGaussianNoise(jax.random.PRNGKey(seed), std, hold, t_max, n)
 
@@ -257,7 +347,11 @@ def _dz(slope: Vec, b_right: Vec, b_left: Vec) -> actuators.DeadZone:
     return actuators.DeadZone(slope, b_right, b_left)
 
 
-def _fault(effectiveness: Vec, bias: Vec = 0.0, t_fault: Seconds = 0.0) -> actuators.ActuatorFault:
+def _fault(
+    effectiveness: Vec,
+    bias: Vec = default_of(actuators.ActuatorFault, "bias"),
+    t_fault: Seconds = default_of(actuators.ActuatorFault, "t_fault"),
+) -> actuators.ActuatorFault:
     """Loss of effectiveness and bias from ``t_fault`` on."""
     return actuators.ActuatorFault(effectiveness, bias, t_fault)
 
@@ -291,10 +385,10 @@ def _ftdo(
     mu4: Vec,
     lambda1: Num,
     lambda2: Num,
-    lambda3: Num = 5.0,
-    switching: Literal["tanh", "sign"] = "tanh",
+    lambda3: Num = default_of(FTDO, "lambda3"),
+    switching: Literal["tanh", "sign"] = default_of(FTDO, "switching"),
     initial_error: Vec | None = None,
-    input: ObsInput = "commanded",
+    input: ObsInput = default_of(FTDO, "input"),
 ) -> FTDO:
     """Finite-time disturbance observer (21) of Wang et al. (2024). ``input``: the torque the
     observer integrates, the controller's ``"commanded"`` one or the actuator's ``"applied"``
@@ -303,53 +397,101 @@ def _ftdo(
                 switching=switching, initial_error=initial_error, input=input)
 
 
-def _fxtesdo(model: AbstractManipulator, k1: float, k2: float, k3: float, alpha: float, beta: float,
-             init_offset: list[list[float]] | None = None, lambda_M: float | None = None, strict: bool = False,
-             input: ObsInput = "commanded") -> FxTESDO:
+def _fxtesdo(
+    model: AbstractManipulator,
+    k1: float,
+    k2: float,
+    k3: float,
+    alpha: float,
+    beta: float,
+    init_offset: list[list[float]] | None = None,
+    lambda_M: float | None = None,
+    strict: bool = default_of(FxTESDO, "strict"),
+    input: ObsInput = default_of(FxTESDO, "input"),
+) -> FxTESDO:
     """Fixed-time extended state disturbance observer (6) of Gao et al. (2021); ``input`` as for ``ftdo``."""
     return FxTESDO(model, k1, k2, k3, alpha, beta, init_offset=init_offset, lambda_M=lambda_M, strict=strict, input=input)
 
 
-def _fxtesdo_manipulator(model: AbstractManipulator, k1: float, k2: float, k3: float, alpha: float, beta: float,
-                         lambda_M: float | None = None, strict: bool = True, input: ObsInput = "commanded") -> FxTESDO:
+def _fxtesdo_manipulator(
+    model: AbstractManipulator,
+    k1: float,
+    k2: float,
+    k3: float,
+    alpha: float,
+    beta: float,
+    lambda_M: float | None = None,
+    strict: bool = True,
+    input: ObsInput = default_of(FxTESDO, "input"),
+) -> FxTESDO:
     """FxTESDO (6) for an n-joint arm, with the gain condition checked (``strict``); ``input`` as for ``ftdo``."""
     return FxTESDO(model, k1, k2, k3, alpha, beta, lambda_M=lambda_M, strict=strict, input=input)
 
 
-def _linear_eso(model: AbstractManipulator, l1: float, l2: float, l3: float, init_offset: list[list[float]] | None = None,
-                lambda_M: float | None = None, strict: bool = False, input: ObsInput = "commanded") -> LinearESO:
+def _linear_eso(
+    model: AbstractManipulator,
+    l1: float,
+    l2: float,
+    l3: float,
+    init_offset: list[list[float]] | None = None,
+    lambda_M: float | None = None,
+    strict: bool = default_of(LinearESO, "strict"),
+    input: ObsInput = default_of(LinearESO, "input"),
+) -> LinearESO:
     """Linear extended state observer (Han), the baseline of Gao et al. (2021); ``input`` as for ``ftdo``."""
     return LinearESO(model, l1, l2, l3, init_offset=init_offset, lambda_M=lambda_M, strict=strict, input=input)
 
 
 def _ftsmdo(
-    model: AbstractPlant, c: list[float], phi1: float, phi2: float, eta: float, p: float, m: float = 1.0,
-    initial: Literal["sigma_zero", "Z_zero"] = "sigma_zero", reference: AbstractReference | None = None,
-    input: ObsInput = "commanded",
+    model: AbstractPlant,
+    c: list[float],
+    phi1: float,
+    phi2: float,
+    eta: float,
+    p: float,
+    m: float = default_of(LumpedChainModel, "m"),
+    initial: Literal["sigma_zero", "Z_zero"] = default_of(SlidingAuxiliary, "initial"),
+    reference: AbstractReference | None = None,
+    input: ObsInput = default_of(FTSMDO, "input"),
 ) -> FTSMDO:
     """Finite-time sliding-mode disturbance observer of auv2019 (Lemma 3); ``input`` as for ``ftdo``."""
     return FTSMDO(SlidingAuxiliary(c, LumpedChainModel(model, m), reference, initial), phi1, phi2, eta, p, input=input)
 
 
 def _ured(
-    model: AbstractPlant, c: list[float], k1: float, k2: float, mu1: float = 1.0, mu2: float = 1.0, m: float = 1.0,
-    initial: Literal["sigma_zero", "Z_zero"] = "sigma_zero", reference: AbstractReference | None = None,
-    input: ObsInput = "commanded",
+    model: AbstractPlant,
+    c: list[float],
+    k1: float,
+    k2: float,
+    mu1: float = default_of(URED, "mu1"),
+    mu2: float = default_of(URED, "mu2"),
+    m: float = default_of(LumpedChainModel, "m"),
+    initial: Literal["sigma_zero", "Z_zero"] = default_of(SlidingAuxiliary, "initial"),
+    reference: AbstractReference | None = None,
+    input: ObsInput = default_of(URED, "input"),
 ) -> URED:
     """Uniform robust exact differentiator as a disturbance observer (docs/papers/auv2019.md §10);
     ``input`` as for ``ftdo``."""
     return URED(SlidingAuxiliary(c, LumpedChainModel(model, m), reference, initial), k1, k2, mu1, mu2, input=input)
 
 
-def _ptndo(model: AbstractManipulator, T_o: Seconds, p_o: float = 0.5, K_o: Vec = 30.0, eps_o: Vec = 2e-3,
-           variant: Literal["layer", "sign"] = "layer", b_min: float = 1.0, sigma0: Vec = 0.0,
-           input: ObsInput = "commanded") -> PTNDO:
+def _ptndo(
+    model: AbstractManipulator,
+    T_o: Seconds,
+    p_o: float = default_of(PTNDO, "p_o"),
+    K_o: Vec = default_of(PTNDO, "K_o"),
+    eps_o: Vec = default_of(PTNDO, "eps_o"),
+    variant: Literal["layer", "sign"] = default_of(PTNDO, "variant"),
+    b_min: float = default_of(PTNDO, "b_min"),
+    sigma0: Vec = default_of(PTNDO, "sigma0"),
+    input: ObsInput = default_of(PTNDO, "input"),
+) -> PTNDO:
     """Predefined-time nonlinear disturbance observer, ptsmc2025; ``input`` as for ``ftdo``."""
     return PTNDO(model, T_o, p_o, K_o, eps_o, variant=variant, b_min=b_min, sigma0=sigma0, input=input)
 
 
 # ----------------------------------------------------------------------------- controllers
-def _pd(kp: Vec, kd: Vec, feedforward: bool = True) -> controllers.PD:
+def _pd(kp: Vec, kd: Vec, feedforward: bool = default_of(controllers.PD, "feedforward")) -> controllers.PD:
     """PD with reference feedforward on a chain of double integrators."""
     return controllers.PD(kp, kd, feedforward)
 
@@ -359,14 +501,28 @@ def _ctpd(model: AbstractManipulator, kp: Vec, kd: Vec) -> controllers.ComputedT
     return controllers.ComputedTorquePD(model, kp, kd)
 
 
-def _ftsc(model: AbstractManipulator, k1: Vec, k2: Vec, alpha: float = 0.6, delta: Vec = 1e-3,
-          singularity: Literal["literal", "floor"] = "literal") -> FTSC:
+def _ftsc(
+    model: AbstractManipulator,
+    k1: Vec,
+    k2: Vec,
+    alpha: float = default_of(FTSC, "alpha"),
+    delta: Vec = default_of(FTSC, "delta"),
+    singularity: Literal["literal", "floor"] = default_of(FTSC, "singularity"),
+) -> FTSC:
     """Finite-time set-point control (7) of Zhao et al. (2010)."""
     return FTSC(model, k1, k2, alpha, delta=delta, singularity=singularity)
 
 
-def _rftsc(model: AbstractManipulator, k1: Vec, k2: Vec, alpha: float = 0.6, b: list[float] = (0.9, 0.1, 0.1),
-           eps: float | None = None, delta: Vec = 1e-3, singularity: Literal["literal", "floor"] = "literal") -> RFTSC:
+def _rftsc(
+    model: AbstractManipulator,
+    k1: Vec,
+    k2: Vec,
+    alpha: float = default_of(RFTSC, "alpha"),
+    b: list[float] = default_of(RFTSC, "b"),
+    eps: float | None = None,
+    delta: Vec = default_of(RFTSC, "delta"),
+    singularity: Literal["literal", "floor"] = default_of(RFTSC, "singularity"),
+) -> RFTSC:
     """Robust finite-time control (17)/(25) of Zhao et al. (2010)."""
     return RFTSC(model, k1, k2, alpha, b, eps=eps, delta=delta, singularity=singularity)
 
@@ -376,20 +532,38 @@ def _asc(model: AbstractManipulator, k1: Vec, k2: Vec) -> ASC:
     return ASC(model, k1, k2)
 
 
-def _robust_asc(model: AbstractManipulator, k1: Vec, k2: Vec, b: list[float] = (0.9, 0.1, 0.1), eps: float | None = None) -> RobustASC:
+def _robust_asc(
+    model: AbstractManipulator,
+    k1: Vec,
+    k2: Vec,
+    b: list[float] = default_of(RobustASC, "b"),
+    eps: float | None = None,
+) -> RobustASC:
     """Robust asymptotic control (27) of Zhao et al. (2010)."""
     return RobustASC(model, k1, k2, b, eps=eps)
 
 
-def _saturated_ftsc(model: AbstractManipulator, k1: Vec, k2: Vec, alpha: float = 0.6, limit: Vec = 1.0,
-                    sat_form: Literal["clip", "unit"] = "clip", delta: Vec = 1e-3,
-                    singularity: Literal["literal", "floor"] = "literal") -> SaturatedFTSC:
+def _saturated_ftsc(
+    model: AbstractManipulator,
+    k1: Vec,
+    k2: Vec,
+    alpha: float = default_of(SaturatedFTSC, "alpha"),
+    limit: Vec = default_of(SaturatedFTSC, "limit"),
+    sat_form: Literal["clip", "unit"] = default_of(SaturatedFTSC, "sat_form"),
+    delta: Vec = default_of(SaturatedFTSC, "delta"),
+    singularity: Literal["literal", "floor"] = default_of(SaturatedFTSC, "singularity"),
+) -> SaturatedFTSC:
     """FTSC with saturated virtual control (Remark 13 of Zhao et al. 2010)."""
     return SaturatedFTSC(model, k1, k2, alpha, limit, sat_form=sat_form, delta=delta, singularity=singularity)
 
 
-def _hong(model: AbstractManipulator, l1: Vec, l2: Vec, alpha1: float = 0.6,
-          form: Literal["inverse_dynamics", "gravity_compensation"] = "inverse_dynamics") -> HongNonsmoothPD:
+def _hong(
+    model: AbstractManipulator,
+    l1: Vec,
+    l2: Vec,
+    alpha1: float = default_of(HongNonsmoothPD, "alpha1"),
+    form: Literal["inverse_dynamics", "gravity_compensation"] = default_of(HongNonsmoothPD, "form"),
+) -> HongNonsmoothPD:
     """Nonsmooth PD of Hong et al. ((4), (5) of Zhao et al. 2010)."""
     return HongNonsmoothPD(model, l1, l2, alpha1, form=form)
 
@@ -406,9 +580,9 @@ def _integral_ftsm(
     p_high: Num,
     k2: Vec,
     p_low: Num,
-    k3: Vec = 0.0,
-    k4: Vec = 0.0,
-    lambda3: Num = 5.0,
+    k3: Vec = default_of(IntegralFTSM, "k3"),
+    k4: Vec = default_of(IntegralFTSM, "k4"),
+    lambda3: Num = default_of(IntegralFTSM, "lambda3"),
     initial_surface: Vec | None = None,
 ) -> IntegralFTSM:
     """Integral fixed-time sliding mode (11)/(26) with reaching law (13)/(28) of Wang et al. (2024)."""
@@ -427,31 +601,54 @@ def _ref30(
     k2: Vec,
     p_low: Num,
     k4: Vec,
-    lambda3: Num = 5.0,
-    e1_floor: float = 1e-9,
-    switching: Literal["sign", "tanh"] = "sign",
+    lambda3: Num = default_of(ReferenceFTSM30, "lambda3"),
+    e1_floor: float = default_of(ReferenceFTSM30, "e1_floor"),
+    switching: Literal["sign", "tanh"] = default_of(ReferenceFTSM30, "switching"),
 ) -> ReferenceFTSM30:
     """Placeholder for the comparator of ref. [30] of Wang et al. (2024) (reconstructed)."""
     return ReferenceFTSM30(model, alpha1, beta1, ratio(r_low), ratio(r_high), k1, ratio(p_high), k2, ratio(p_low),
                            k4, ratio(lambda3), e1_floor, switching)
 
 
-def _fxtidtc(model: AbstractManipulator, c1: Vec, c2: Vec, alpha_c: float = 0.8, beta_c: float = 1.2, c3: Vec | None = None,
-             c4: Vec | None = None, separate_gains: bool = False, compensate: bool = True) -> FxTIDTC:
+def _fxtidtc(
+    model: AbstractManipulator,
+    c1: Vec,
+    c2: Vec,
+    alpha_c: float = 0.8,
+    beta_c: float = 1.2,
+    c3: Vec | None = None,
+    c4: Vec | None = None,
+    separate_gains: bool = default_of(FxTIDTC, "separate_gains"),
+    compensate: bool = default_of(FxTIDTC, "compensate"),
+) -> FxTIDTC:
     """Fixed-time inverse-dynamics tracking control (19) of Gao et al. (2021)."""
     return FxTIDTC(model, c1, c2, alpha_c, beta_c, c3=c3, c4=c4, separate_gains=separate_gains, compensate=compensate)
 
 
-def _fxtidtc_manipulator(model: AbstractManipulator, c1: Vec, c2: Vec, alpha_c: float, beta_c: float,
-                         compensate: bool = True) -> FxTIDTC:
+def _fxtidtc_manipulator(
+    model: AbstractManipulator,
+    c1: Vec,
+    c2: Vec,
+    alpha_c: float,
+    beta_c: float,
+    compensate: bool = default_of(FxTIDTC, "compensate"),
+) -> FxTIDTC:
     """FxTIDTC (19) for an n-joint arm (exponents given, one gain pair)."""
     return FxTIDTC(model, c1, c2, alpha_c, beta_c, compensate=compensate)
 
 
 def _smc(
-    model: AbstractPlant, k: list[float], K: list[float], gamma_n: float = 19 / 20, eta_n: float = 21 / 20, m: float = 1.0,
-    gamma_order: Literal["recurrence", "printed_reverse"] = "recurrence", eta_s: float = 6.0, beta: float = 1.0,
-    phi_hat0: float = 0.0, s_source: Literal["oracle", "differentiator", "u_n"] = "oracle",
+    model: AbstractPlant,
+    k: list[float],
+    K: list[float],
+    gamma_n: float = default_of(AdaptiveFixedTimeSMC, "gamma_n"),
+    eta_n: float = default_of(AdaptiveFixedTimeSMC, "eta_n"),
+    m: float = default_of(LumpedChainModel, "m"),
+    gamma_order: Literal["recurrence", "printed_reverse"] = default_of(AdaptiveFixedTimeSMC, "gamma_order"),
+    eta_s: float = default_of(AdaptiveFixedTimeSMC, "eta_s"),
+    beta: float = default_of(AdaptiveFixedTimeSMC, "beta"),
+    phi_hat0: float = default_of(AdaptiveFixedTimeSMC, "phi_hat0"),
+    s_source: Literal["oracle", "differentiator", "u_n"] = default_of(AdaptiveFixedTimeSMC, "s_source"),
 ) -> AdaptiveFixedTimeSMC:
     """Adaptive fixed-time sliding-mode control of auv2019."""
     return AdaptiveFixedTimeSMC(
@@ -460,13 +657,21 @@ def _smc(
     )
 
 
-def _pt_blf(model: AbstractManipulator, T_s: Seconds, T_c: Seconds, k_b: Vec, p: float = 0.5, eps: float = 0.02,
-            gamma: float = 1.0, eta: float = 1.0) -> PredefinedTimeBLFController:
+def _pt_blf(
+    model: AbstractManipulator,
+    T_s: Seconds,
+    T_c: Seconds,
+    k_b: Vec,
+    p: float = default_of(PredefinedTimeBLFController, "p"),
+    eps: float = default_of(PredefinedTimeSurface, "eps"),
+    gamma: float = default_of(PredefinedTimeSurface, "gamma"),
+    eta: float = default_of(PredefinedTimeBLFController, "eta"),
+) -> PredefinedTimeBLFController:
     """Predefined-time sliding-mode control with a barrier Lyapunov function, ptsmc2025."""
     return PredefinedTimeBLFController(model, PredefinedTimeSurface(T_s, p, eps, gamma), T_c, k_b, p=p, eta=eta)
 
 
-def _zero(n: int = 1) -> controllers.ZeroControl:
+def _zero(n: int = default_of(controllers.ZeroControl, "n")) -> controllers.ZeroControl:
     """``u = 0`` (open loop, e.g. an observer run alone)."""
     return controllers.ZeroControl(n)
 
