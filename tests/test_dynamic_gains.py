@@ -132,7 +132,7 @@ def test_a_float_field_used_as_a_python_number_is_named():
 
 
 def test_float_leaves_become_weak_float64_arrays_and_nothing_else_changes():
-    from timebound.sim._leaves import dynamic_floats, float_leaf_paths
+    from timebound.sim import dynamic_floats, float_leaf_paths
 
     loop = _loop(FloatPD(4.0, 4.0))
     assert float_leaf_paths(loop) == [".controller.kp", ".controller.kd"]

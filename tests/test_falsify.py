@@ -116,10 +116,10 @@ def test_space_decodes_to_verify_geometry_and_the_score_is_settling_over_bound(c
     s = space.sample([0.0, 1.0], 7, 11)
     np.testing.assert_array_equal(s.x0, [-1.0, 1.0])
     assert (s.run, s.seed) == (7, 11)
-    from timebound.verify.falsify import _Candidates
+    from timebound.verify.falsify import CandidateBatch
 
     U = np.array([[0.5, 1.0], [1.0, 1.0], [0.9, 0.2], [0.0, 0.75]])
-    cand = _Candidates(corner2, [space.sample(u, i, i) for i, u in enumerate(U)])
+    cand = CandidateBatch(corner2, [space.sample(u, i, i) for i, u in enumerate(U)])
     df = cand.run_chunk(0)
     x0 = 2 * U - 1
     T = power_law_settling(x0, BAND, 1.0, 0.5)

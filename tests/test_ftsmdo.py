@@ -33,15 +33,15 @@ def test_bound_12_spec_vectors():
 def test_bound_12_seed_eps_is_not_the_minimiser():
     """docs/papers/auv2019.md §0.3: the first factor of (12) is minimised at (phi1/phi2)^(1/(p-1/2)) = 0.5, not at the
     seed's (phi1/phi2)^(1/(p+1/2)) = 0.707 (phi1 = 4, phi2 = 8, p = 1.5): 0.7071 vs 0.7177."""
-    from timebound.papers.auv2019 import _first_factor_12
+    from timebound.papers.auv2019 import first_factor_12
 
     v = SV["auv2019"]["first_factor_12"]
-    assert _first_factor_12(v["phi1"], v["phi2"], v["p"], v["eps_star"]) == pytest.approx(v["at_eps_star"], abs=printed_tol(v))
-    assert _first_factor_12(v["phi1"], v["phi2"], v["p"], v["eps_printed"]) == pytest.approx(v["at_eps_printed"], abs=printed_tol(v))
+    assert first_factor_12(v["phi1"], v["phi2"], v["p"], v["eps_star"]) == pytest.approx(v["at_eps_star"], abs=printed_tol(v))
+    assert first_factor_12(v["phi1"], v["phi2"], v["p"], v["eps_printed"]) == pytest.approx(v["at_eps_printed"], abs=printed_tol(v))
     # eps* = (phi1/phi2)^(1/(p-1/2)) = 0.5 gives 1/(phi2 (p-1) eps^(p-1)) + 2 eps^(1/2)/phi1 = 1/sqrt(2) exactly
-    assert _first_factor_12(4, 8, 1.5, 0.5) == pytest.approx(2**-0.5, rel=1e-12)
+    assert first_factor_12(4, 8, 1.5, 0.5) == pytest.approx(2**-0.5, rel=1e-12)
     grid = np.geomspace(1e-3, 1e3, 20001)
-    assert grid[np.argmin([_first_factor_12(4, 8, 1.5, e) for e in grid])] == pytest.approx(0.5, rel=1e-3)
+    assert grid[np.argmin([first_factor_12(4, 8, 1.5, e) for e in grid])] == pytest.approx(0.5, rel=1e-3)
     star = bounds.fixed_time_super_twisting_bound(9.456, 8, 6, 1.5, 0)
     seed = bounds.fixed_time_super_twisting_bound(9.456, 8, 6, 1.5, 0, eps="seed")
     assert seed.details["eps"] == pytest.approx((9.456 / 8) ** 0.5, rel=1e-12)

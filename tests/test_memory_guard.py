@@ -14,11 +14,11 @@ import timebound as tb
 from helpers import double_integrator_pd
 from timebound.cli import main
 from timebound.sim import OutputTooLarge, native
-from timebound.sim import _memory
+from timebound.sim import memory
 import importlib
 
 sim_mod = importlib.import_module("timebound.sim.simulate")
-from timebound._io import OutputPathError
+from timebound.outputs import OutputPathError
 
 CFG = tb.SimConfig(t1=1.0, dt=1e-3, save_every=10, bands=(0.05,))  # 101 saved points
 X0S = np.column_stack([np.linspace(-1.0, 1.0, 7), np.linspace(0.5, -0.5, 7)])
@@ -67,19 +67,19 @@ def test_exactly_at_the_limit_runs(S):
 
 
 def test_the_limit_from_the_environment_and_bad_limits(monkeypatch, no_compute):
-    monkeypatch.setenv(_memory.ENV_LIMIT, "1e3")
+    monkeypatch.setenv(memory.ENV_LIMIT, "1e3")
     with pytest.raises(OutputTooLarge, match=r"\(\$TIMEBOUND_MAX_OUTPUT_BYTES\)"):
         tb.simulate(double_integrator_pd(4.0, 4.0), [1.0, 0.0], CFG)
-    monkeypatch.setenv(_memory.ENV_LIMIT, "lots")
+    monkeypatch.setenv(memory.ENV_LIMIT, "lots")
     with pytest.raises(ValueError, match=r"\$TIMEBOUND_MAX_OUTPUT_BYTES='lots': must be a number of bytes"):
         tb.simulate(double_integrator_pd(4.0, 4.0), [1.0, 0.0], CFG)
-    monkeypatch.delenv(_memory.ENV_LIMIT)
+    monkeypatch.delenv(memory.ENV_LIMIT)
     for bad in (0, -5, 2.5, True):
         with pytest.raises(ValueError, match=r"max_output_bytes=.*integer >= 1"):
             tb.simulate(double_integrator_pd(4.0, 4.0), [1.0, 0.0], CFG, max_output_bytes=bad)
     # the default is half of the memory this process may use
-    limit, source = _memory.output_limit()
-    avail = _memory._memory_available()
+    limit, source = memory.output_limit()
+    avail = memory.memory_available()
     assert source.startswith("the default") and limit == avail // 2
 
 
@@ -90,8 +90,8 @@ def test_a_streamed_batch_writes_chunks_to_disk_and_equals_the_batch_in_memory(S
     if backend != "xla":
         held = tb.simulate_batch(system, X0S, CFG, backend=backend)
     writes = []
-    real_write = _memory.SignalStore.write
-    monkeypatch.setattr(_memory.SignalStore, "write", lambda self, start, sig: (writes.append((start, len(sig["x"]))), real_write(self, start, sig))[1])
+    real_write = memory.SignalStore.write
+    monkeypatch.setattr(memory.SignalStore, "write", lambda self, start, sig: (writes.append((start, len(sig["x"]))), real_write(self, start, sig))[1])
     # the limit lets 3 runs be held at once, not the 7: the batch must stream
     with pytest.raises(OutputTooLarge):
         tb.simulate_batch(system, X0S, CFG, backend=backend, max_output_bytes=3 * per_run + 7)
@@ -116,7 +116,7 @@ def test_a_streamed_batch_writes_chunks_to_disk_and_equals_the_batch_in_memory(S
 
 def test_a_streamed_batch_checks_the_disk_and_the_folder_before_computing(tmp_path, monkeypatch, no_compute):
     Usage = namedtuple("Usage", "total used free")
-    monkeypatch.setattr(_memory.shutil, "disk_usage", lambda p: Usage(10**9, 10**9 - 1000, 1000))
+    monkeypatch.setattr(memory.shutil, "disk_usage", lambda p: Usage(10**9, 10**9 - 1000, 1000))
     with pytest.raises(OutputPathError, match=r"need .* GB .* but the disk has 1e-06 GB free; nothing was computed"):
         tb.simulate_batch(double_integrator_pd(4.0, 4.0), X0S, CFG, out=tmp_path / "o")
     (tmp_path / "file").write_text("x")
@@ -126,7 +126,7 @@ def test_a_streamed_batch_checks_the_disk_and_the_folder_before_computing(tmp_pa
 
 
 def test_cli_simulate_refuses_an_oversized_run_with_exit_2(tmp_path, monkeypatch, capsys):
-    monkeypatch.setenv(_memory.ENV_LIMIT, "1000")
+    monkeypatch.setenv(memory.ENV_LIMIT, "1000")
     out = tmp_path / "run.nc"
     assert main(["simulate", "demo/computed_torque", "--t1", "0.5", "--out", str(out)]) == 2
     err = capsys.readouterr().err

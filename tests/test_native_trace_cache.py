@@ -1,4 +1,4 @@
-"""Pre-trace cache of the native backend (:mod:`timebound.sim._program_cache`): a rerun finds
+"""Pre-trace cache of the native backend (:mod:`timebound.sim.pretrace_cache`): a rerun finds
 its compiled library without tracing, and no change that alters the traced program can reuse
 an entry.
 
@@ -25,7 +25,7 @@ import timebound as tb
 from timebound.plants import IntegratorChain
 from timebound.signals import Constant
 from timebound.sim import ProgramCache, native, program_cache, use_program_cache
-from timebound.sim import _program_cache as pc
+from timebound.sim import pretrace_cache as pc
 
 needs_cc = pytest.mark.requires_cc  # conftest.py: skipped without a C compiler
 
@@ -38,8 +38,8 @@ def _cache(tmp_path, monkeypatch):
     """A program cache of this test's own (its memos empty, its disk cache in ``tmp_path``)."""
     # As in a fresh process: a module another test wrote (and imported) during this pytest run
     # would make every program uncacheable here (pc._digest's rule, tested on its own below).
-    real = pc._user_module_files
-    monkeypatch.setattr(pc, "_user_module_files", lambda: {f for f in real() if os.stat(f).st_mtime < pc._IMPORTED - 1.0})
+    real = pc.user_module_files
+    monkeypatch.setattr(pc, "user_module_files", lambda: {f for f in real() if os.stat(f).st_mtime < pc.IMPORTED_AT - 1.0})
     with use_program_cache(ProgramCache(tmp_path / "cache", pretrace=True)) as cache:
         yield cache
 
@@ -49,7 +49,7 @@ def _loop(kp=4.0, kd=2.0, *, feedforward=True, ref=(0.0,)):
 
 
 def _key(system, cfg=CFG, **kw):
-    toolchain = (native.compiler(), os.environ.get("CC"), native._is_gcc())  # as NativeProgram passes it
+    toolchain = native.toolchain()  # as NativeProgram passes it
     return pc.pretrace_key(system, cfg, batch=kw.get("batch", False), vary_system=kw.get("vary_system", False), toolchain=toolchain)
 
 

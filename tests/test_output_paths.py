@@ -14,7 +14,7 @@ import pytest
 import timebound.papers
 import timebound.sim
 import timebound.verify
-from timebound._io import OutputPathError, atomic_write, check_output_dir, check_output_file, write_text_atomic
+from timebound.outputs import OutputPathError, atomic_write, check_output_dir, check_output_file, write_text_atomic
 from timebound.cli import EXIT_OUTPUT, main
 
 

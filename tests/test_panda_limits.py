@@ -153,4 +153,4 @@ def test_fast_timeline_within_limits_claims():
         if file != "rftsc":
             assert np.all(table.get(name, "commanded_peak") < lim)
             np.testing.assert_array_equal(table.get(name, "diff_from_ideal"), 0.0)
-    assert P._figure_limits(runs) is not None
+    assert P.figure_limits(runs) is not None

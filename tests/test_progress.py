@@ -15,7 +15,7 @@ import pytest
 from rich.console import Console
 
 import timebound as tb
-from timebound import _progress
+from timebound import progressbar
 from timebound.cli import build_parser
 from timebound.cli.reproduce import run_papers_with_progress
 from timebound.papers import Paper, registry
@@ -44,18 +44,18 @@ def test_off_when_not_a_terminal(monkeypatch):
     monkeypatch.delenv("TIMEBOUND_NO_PROGRESS", raising=False)
     monkeypatch.setenv("TERM", "xterm")
     monkeypatch.setattr(sys, "stdout", io.StringIO())
-    assert not _progress.on_terminal()
+    assert not progressbar.on_terminal()
     monkeypatch.setenv("FORCE_COLOR", "1")  # colour forced in a CI log is not a terminal
-    assert not _progress.on_terminal()
+    assert not progressbar.on_terminal()
     monkeypatch.setattr(sys, "stdout", _TTY())
-    assert _progress.on_terminal()
+    assert progressbar.on_terminal()
     monkeypatch.setenv("TIMEBOUND_NO_PROGRESS", "1")
-    assert not _progress.on_terminal()
+    assert not progressbar.on_terminal()
     monkeypatch.delenv("TIMEBOUND_NO_PROGRESS")
     monkeypatch.setenv("TERM", "dumb")
-    assert not _progress.on_terminal()
+    assert not progressbar.on_terminal()
     # nothing is drawn, and a job is a no-op
-    with _progress.job("work", total=3) as line:
+    with progressbar.job("work", total=3) as line:
         assert not line.shown
         line.advance(1)
     assert sys.stdout.getvalue() == ""
@@ -68,13 +68,13 @@ def test_reproduce_shows_the_paper_and_each_case(tmp_path, monkeypatch):
     def reproduce(out_dir, *, fast=False):
         for case in ("case_a", "case_b"):
             tb.simulate(_loop(), np.array([1.0, 0.0]), CFG, name=case, backend="xla")
-            seen.append({t.description: (t.completed, t.total) for t in _progress._ACTIVE.get().progress.tasks})
+            seen.append(progressbar.shown_lines())
         return PaperReport("demo", "", "", [], pd.DataFrame())
 
     paper = Paper("demo", reproduce)  # the demo paper's scenario files, a stand-in reproduction
     monkeypatch.setattr(registry, "_packaged", lambda: {"demo": paper})
     args = build_parser().parse_args(["reproduce", "demo", "--out", str(tmp_path)])
-    with _progress.display(True, console=_recording_console()):
+    with progressbar.display(True, console=_recording_console()):
         reports = list(run_papers_with_progress([paper], tmp_path, args, Console(file=io.StringIO())))
     assert [p.id for p, _ in reports] == ["demo"]
     assert seen[0] == {"papers": (0, 1), "demo: case_a": (1, None)}
@@ -96,9 +96,9 @@ def test_a_batch_bar_advances_per_slice_and_changes_no_result(backend, monkeypat
     chunk = None if backend == "native" else 250
     quiet = tb.simulate_batch(systems, x0s, CFG, vary_system=True, backend=backend, chunk_size=chunk, progress=False)
     steps = []
-    real_advance = _progress.Job.advance
-    monkeypatch.setattr(_progress.Job, "advance", lambda self, n=1: (steps.append(n), real_advance(self, n)))
-    with _progress.display(True, console=_recording_console()):
+    real_advance = progressbar.Job.advance
+    monkeypatch.setattr(progressbar.Job, "advance", lambda self, n=1: (steps.append(n), real_advance(self, n)))
+    with progressbar.display(True, console=_recording_console()):
         shown = tb.simulate_batch(systems, x0s, CFG, vary_system=True, backend=backend, chunk_size=chunk, progress=True)
     assert steps == ([256, 256, 88] if backend == "native" else [250, 250, 100])
     assert shown.attrs["backend"] == backend

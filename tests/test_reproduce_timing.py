@@ -1,4 +1,4 @@
-"""Where reproduce's wall time goes (timebound._timing): per simulation the backend that ran
+"""Where reproduce's wall time goes (timebound.walltime): per simulation the backend that ran
 it, why, where its program came from and its compile and run seconds; per paper the split
 into compile / run / NetCDF / figures / other, in summary.json, report.md and index.md."""
 
@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 
 import timebound as tb
-from timebound import _timing
+from timebound import walltime
 from timebound.sim import ProgramCache, use_program_cache
 from timebound.papers import Paper, registry
 from timebound.plants import IntegratorChain
@@ -29,15 +29,15 @@ def _loop(kp=4.0, kd=4.0):
 
 
 def test_nothing_is_kept_outside_a_recording():
-    assert _timing.active() is None
-    with _timing.timed("netcdf"), _timing.simulation("x", 1) as sim:
+    assert walltime.active() is None
+    with walltime.timed("netcdf"), walltime.simulation("x", 1) as sim:
         sim.ran("xla", "requested")
-    assert _timing.active() is None
+    assert walltime.active() is None
 
 
 def test_timed_adds_the_block_to_its_category():
-    with _timing.recording() as rec:
-        with _timing.timed("figures"):
+    with walltime.recording() as rec:
+        with walltime.timed("figures"):
             time.sleep(0.05)
     assert 0.05 <= rec.totals["figures"] < 1.0
     s = rec.summary()
@@ -48,7 +48,7 @@ def test_timed_adds_the_block_to_its_category():
 def test_xla_simulations_compile_once_per_structure():
     x0 = np.array([1.0, 0.0])
     cfg = tb.SimConfig(t1=0.5, dt=1e-3, save_every=25)  # a config no other test jits: the first call compiles
-    with _timing.recording() as rec:
+    with walltime.recording() as rec:
         tb.simulate(_loop(), x0, cfg, name="first", backend="xla")
         tb.simulate(_loop(kp=9.0), x0, cfg, name="new gain", backend="xla")  # a float gain: same program
     first, second = rec.simulations
@@ -68,7 +68,7 @@ def test_native_programs_are_built_then_reused(tmp_path):
 def _built_then_reused():
     x0s = np.array([[1.0, 0.0], [0.5, 0.0]])
     cfg = tb.SimConfig(t1=0.25, dt=1e-3, save_every=50, bands=(1e-2, 3e-3))  # a config no other test builds
-    with _timing.recording() as rec:
+    with walltime.recording() as rec:
         b = tb.simulate_batch(tb.stack_systems([_loop(), _loop(kp=9.0)]), x0s, cfg, vary_system=True, name="pair", backend="native")
         tb.simulate_batch(tb.stack_systems([_loop(kp=2.0), _loop(kp=3.0)]), x0s, cfg, vary_system=True, name="again", backend="native")
     assert b.attrs["backend"] == "native"
@@ -103,14 +103,14 @@ def test_reproduce_records_time_and_backend_per_simulation(tmp_path, monkeypatch
 
 # --- reproduce --jobs N: papers side by side in worker processes ---------------------------------
 def test_jobs_order_longest_first_and_bad_values(tmp_path):
-    from timebound.cli import _reproduce_jobs as jobs
+    from timebound.cli import reproduce_jobs as jobs
     from timebound.cli import build_parser
 
     (tmp_path / "demo").mkdir()
     (tmp_path / "demo" / "summary.json").write_text(json.dumps({"wall_time_s": 500.0}))
-    assert jobs._expected_s("demo", tmp_path) == 500.0  # the previous run's wall time wins
-    assert jobs._expected_s("zhao2010", tmp_path) == jobs.EXPECTED_S["zhao2010"]
-    assert jobs._expected_s("not_packaged", tmp_path) == max(jobs.EXPECTED_S.values())
+    assert jobs.expected_s("demo", tmp_path) == 500.0  # the previous run's wall time wins
+    assert jobs.expected_s("zhao2010", tmp_path) == jobs.EXPECTED_S["zhao2010"]
+    assert jobs.expected_s("not_packaged", tmp_path) == max(jobs.EXPECTED_S.values())
     assert build_parser().parse_args(["reproduce", "--jobs", "2"]).jobs == 2
     assert build_parser().parse_args(["reproduce"]).jobs == 1
     for bad in ("0", "-1", "two"):
@@ -123,23 +123,23 @@ def test_jobs_order_longest_first_and_bad_values(tmp_path):
 def test_a_worker_takes_its_share_of_the_openmp_threads(monkeypatch):
     """Two workers on the cores: each worker's OpenMP batches get OMP_NUM_THREADS = its share
     (set before any batch library loads); a user's own setting is kept."""
-    from timebound.cli import _reproduce_jobs as jobs
+    from timebound.cli import reproduce_jobs as jobs
 
     monkeypatch.setattr(jobs, "run_paper", lambda paper_id, out_dir, fast: os.environ.get("OMP_NUM_THREADS"))
     monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
     monkeypatch.setenv("TIMEBOUND_NO_PROGRESS", "0")
-    assert jobs._worker("demo", "unused", False, (), 3) == "3"
+    assert jobs.paper_worker("demo", "unused", False, (), 3) == "3"
     monkeypatch.setenv("OMP_NUM_THREADS", "7")
-    assert jobs._worker("demo", "unused", False, (), 3) == "7"
+    assert jobs.paper_worker("demo", "unused", False, (), 3) == "7"
     if hasattr(os, "sched_getaffinity"):  # Linux: the cores this process may run on
-        assert jobs._usable_cores() == len(os.sched_getaffinity(0))
+        assert jobs.usable_cores() == len(os.sched_getaffinity(0))
 
 
 @pytest.mark.slow
 def test_a_paper_in_a_worker_process_gives_the_sequential_outputs(tmp_path):
     """The demo paper run by a worker process (spawned, own JAX) has the claims and metrics of
     the same paper run here."""
-    from timebound.cli import _reproduce_jobs as jobs
+    from timebound.cli import reproduce_jobs as jobs
 
     (done,) = list(jobs.run_papers_parallel([registry.get_paper("demo")], tmp_path / "par", jobs=2))
     here = registry.run_paper("demo", tmp_path / "seq" / "demo")

@@ -25,7 +25,7 @@ from timebound import bounds as B
 from timebound.scenarios import load_scenario
 from timebound.sim import simulate
 from timebound.verify import BoundedMultiSine, get_campaign, group_names, run_verify
-from timebound.verify.campaign import _settling_from_signal
+from timebound.verify.campaign import settling_from_signal
 from timebound.controllers import AbstractController
 from timebound.verify.providers import loop_guarantee
 from scenario_helpers import build_scenario
@@ -47,7 +47,7 @@ def test_signal_settling_equals_online_tracker():
     cfg = dataclasses.replace(cfg, t1=3.0, dt=1e-3, save_every=1, bands=bands)
     res = simulate(system, x0, cfg)
     online = np.max(res.settling_online, axis=1)  # (bands,)
-    offline = _settling_from_signal(res.time, np.asarray(res.signals["e"])[None], np.asarray(bands), cfg)[0]
+    offline = settling_from_signal(res.time, np.asarray(res.signals["e"])[None], np.asarray(bands), cfg)[0]
     np.testing.assert_array_equal(offline, online - cfg.t0)
     assert np.all(np.isfinite(online)) and online[0] < online[1] < online[2]
 

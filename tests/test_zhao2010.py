@@ -87,13 +87,13 @@ def test_fast_subset_of_the_printed_numbers():
     assert ft.config.dt == z.FAST_DT
     ref = SV["zhao2010"]  # printed values and tolerances of docs/papers/zhao2010.md §11
     c12, c9, c10 = ref["C1_C2_ftsc_settling"], ref["C9_robust_asc_k4_peak_torque"], ref["C10_rftsc_peak_torque_before_3_5s"]
-    ts = z._settle(ft, c12["band_rad"])
+    ts = z.settled_at(ft, c12["band_rad"])
     np.testing.assert_allclose(ts, c12["value"], atol=c12["tol"])
     np.testing.assert_allclose(runs["case4.robust_asc_k4"].result.u_peak, c9["value"], atol=c9["tol"])
-    pre = z._window_max(runs["case4.rftsc"].result, "u", 0.0, 3.5)  # every tick of t < 3.5 s
+    pre = z.window_max(runs["case4.rftsc"].result, "u", 0.0, 3.5)  # every tick of t < 3.5 s
     np.testing.assert_allclose(pre, c10["value"], atol=c10["tol"])
     # Theorem 1 (C13): the joint-1 convergence time is below the bound 1.854 s
-    assert z._settle(ft, 1e-6)[0] <= float(ft.system.controller.settling_time_bound(np.array([-1.0, 0.0])))
+    assert z.settled_at(ft, 1e-6)[0] <= float(ft.system.controller.settling_time_bound(np.array([-1.0, 0.0])))
 
 
 def test_batched_runs_equal_single_runs():

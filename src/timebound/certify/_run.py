@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .._io import atomic_write, write_text_atomic
+from ..outputs import atomic_write, write_text_atomic
 from ._prove import Proof, prove
 from ._settle import Settling, certify_settling, invariant_box, fixed_point, tick_map
 from .hypotheses import HYPOTHESES, build_hypothesis

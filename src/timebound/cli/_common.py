@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .._io import OutputPathError
+from ..outputs import OutputPathError
 
 # Exit codes of every subcommand (documented in --help and the README).
 EXIT_OK = 0  # done, and every run / claim / bound as expected

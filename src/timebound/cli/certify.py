@@ -32,7 +32,7 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     """Run every target; the exit code is the worst of them (1 refuted > 5 undecided > 0)."""
-    from .._io import check_output_dir
+    from ..outputs import check_output_dir
     from ..certify._run import CertifyError, certify
     from ..certify.hypotheses import HYPOTHESES
 

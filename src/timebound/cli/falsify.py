@@ -48,7 +48,7 @@ def run(args) -> int:
     from rich.console import Console
     from rich.markup import escape
 
-    from .._io import check_output_dir
+    from ..outputs import check_output_dir
     from ..scenarios import ScenarioError
     from ..verify._cli import executor_from_options, print_replay
     from ..verify.falsify import FalsifySettings, SearchSpace, replay_candidate, run_falsify

@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from .._io import check_output_dir
+from ..outputs import check_output_dir
 from ._common import EXIT_HELP, add_plugin_option, positive_int
 
 
@@ -67,13 +67,13 @@ def run_papers_with_progress(papers, out: Path, args, console):
     """``(paper, report)`` per paper, under a progress display (one line for the papers, one
     for the simulations of the current paper, named by case) unless --no-progress or not a
     terminal."""
-    from .. import _progress
+    from .. import progressbar
     from ..papers import run_paper
 
-    with _progress.display(False if args.no_progress else None):
-        with _progress.job("papers", total=len(papers)) as overall:
+    with progressbar.display(False if args.no_progress else None):
+        with progressbar.job("papers", total=len(papers)) as overall:
             if getattr(args, "jobs", 1) > 1 and len(papers) > 1:
-                from ._reproduce_jobs import run_papers_parallel
+                from .reproduce_jobs import run_papers_parallel
 
                 console.print(f"[bold]reproducing[/bold] {', '.join(p.id for p in papers)} in {args.jobs} processes")
                 for paper, report in run_papers_parallel(papers, out, jobs=args.jobs, fast=args.fast, plugins=args.plugin):
@@ -82,7 +82,7 @@ def run_papers_with_progress(papers, out: Path, args, console):
                 return
             for paper in papers:
                 console.print(f"[bold]reproducing[/bold] {paper.id}: {paper.title}")
-                with _progress.job(paper.id, total=None, counts=True):
+                with progressbar.job(paper.id, total=None, counts=True):
                     report = run_paper(paper.id, out / paper.id, fast=args.fast)
                 overall.advance(1)
                 yield paper, report

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .._io import check_output_file
+from ..outputs import check_output_file
 from ._common import EXIT_HELP, add_plugin_option
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .._io import check_output_dir
+from ..outputs import check_output_dir
 from ._common import EXIT_HELP, add_job_options, add_plugin_option
 
 

@@ -24,7 +24,7 @@ import os
 import re
 from pathlib import Path
 
-from .._io import check_output_dir
+from ..outputs import check_output_dir
 from ..sim import dynamic_floats
 from ..sim.closed_loop import ClosedLoop
 from ..sim.config import SimConfig
@@ -126,7 +126,7 @@ def _write_all(out: Path, files: dict[str, str]) -> None:
     first and the set is renamed into place only once every one is written, so a full disk
     leaves neither a half-written ``.c`` nor a ``.h`` of another export. A failed write is an
     :class:`OSError` naming the file it was writing."""
-    from .._io import atomic_write
+    from ..outputs import atomic_write
 
     out.mkdir(parents=True, exist_ok=True)
     staged: list[tuple[Path, Path]] = []

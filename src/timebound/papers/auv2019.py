@@ -37,7 +37,7 @@ from ..signals import Constant, SinusoidalDisturbance
 from ..sim import ClosedLoop, SimConfig, simulate
 from .registry import Paper
 
-__all__ = ["prepare_loop", "lumped_disturbance", "lemma3_run", "reproduce"]
+__all__ = ["prepare_loop", "lumped_disturbance", "lemma3_run", "first_factor_12", "reproduce"]
 
 PAPER_ID = "auv2019"
 
@@ -219,7 +219,7 @@ def _run_scenario(scen_id: str, out_dir: Path, fast: bool):
     return scen, results, pd.DataFrame(rows), files, plants
 
 
-def _first_factor_12(phi1: float, phi2: float, p: float, eps: float) -> float:
+def first_factor_12(phi1: float, phi2: float, p: float, eps: float) -> float:
     """First factor of (12): ``1/(phi2 (p-1) eps^(p-1)) + 2 eps^(1/2)/phi1`` (the times of the
     ``sig^p`` phase from infinity to ``eps`` and of the ``sig^(1/2)`` phase from ``eps`` to 0)."""
     return 1 / (phi2 * (p - 1) * eps ** (p - 1)) + 2 * math.sqrt(eps) / phi1
@@ -306,11 +306,11 @@ def claim_values(tab_a: pd.DataFrame, tab_b: pd.DataFrame, plants_a: dict, *, fa
     phi1, phi2, p = float(obs["phi1"]), float(obs["phi2"]), float(obs["p"])
     eps_star = (phi1 / phi2) ** (1 / (p - 0.5))
     eps_seed = (phi1 / phi2) ** (1 / (p + 0.5))
-    opt = scipy.optimize.minimize_scalar(lambda le: _first_factor_12(phi1, phi2, p, math.exp(le)), bounds=(-10, 10), method="bounded",
+    opt = scipy.optimize.minimize_scalar(lambda le: first_factor_12(phi1, phi2, p, math.exp(le)), bounds=(-10, 10), method="bounded",
                                          options={"xatol": 1e-10})
     v.add("split_level", "minimiser_minus_eps_star", abs(math.exp(opt.x) - eps_star))
-    v.add("split_level", "first_factor_seed_eps", _first_factor_12(phi1, phi2, p, eps_seed))
-    v.add("split_level", "first_factor_eps_star", _first_factor_12(phi1, phi2, p, eps_star))
+    v.add("split_level", "first_factor_seed_eps", first_factor_12(phi1, phi2, p, eps_seed))
+    v.add("split_level", "first_factor_eps_star", first_factor_12(phi1, phi2, p, eps_star))
     v.add("split_level", "bound12_eps_star", _bound12(g3, 0.0).value)
     v.add("split_level", "bound12_seed_eps", _bound12(g3, 0.0, eps="seed").value)
 

@@ -51,7 +51,7 @@ from ..sim import ClosedLoop, Result, SimConfig, simulate
 from ..verify.packaged import panda_fxtidtc_fxtesdo as verify_spec
 from .registry import Paper
 
-__all__ = ["FILES", "CASES", "LIMITED", "PandaRun", "panda_scenario", "documented_limits", "run_designs", "metrics_row", "limit_metrics",
+__all__ = ["FILES", "CASES", "LIMITED", "PandaRun", "panda_scenario", "documented_limits", "run_designs", "metrics_row", "limit_metrics", "figure_limits",
            "claim_values", "verify_spec", "reproduce"]
 
 PAPER_ID = "panda"
@@ -266,7 +266,7 @@ def _figure_errors(runs: dict[str, PandaRun]):
     return fig
 
 
-def _figure_limits(runs: dict[str, PandaRun]):
+def figure_limits(runs: dict[str, PandaRun]):
     """Per law (columns): the largest joint error, ideal vs within the limits (top row), and the
     torque of every joint (one row each): the ideal actuator's torque, the applied torque within
     the limits, and the limits +-tau_max. Torques are the saved samples (one tick in save_every):
@@ -317,7 +317,7 @@ def reproduce(out_dir: Path, *, fast: bool = False) -> PaperOutput:
     files = [run.result.save(out_dir / f"{name}.nc") for name, run in runs.items()]
     ideal = {f: runs[f] for f in FILES}
     figures = save_figure(_figure_errors(ideal), out_dir / "panda_errors")
-    figures += save_figure(_figure_limits(runs), out_dir / "panda_limits")
+    figures += save_figure(figure_limits(runs), out_dir / "panda_limits")
     table = pd.DataFrame([metrics_row(run) for run in runs.values()])
     summary = run_verify_campaign(out_dir / "verify", fast=fast)
     ts = summary["settling"].to_numpy(dtype=float)

@@ -117,11 +117,11 @@ def _named(batch: BatchResult, i: int, name: str) -> Result:
 
 
 def _override(scen, overrides: dict):
-    from ..scenarios.schema import _set_path, parse_scenario
+    from ..scenarios.schema import set_override, parse_scenario
 
     data = scen.model_dump()
     for path, value in overrides.items():
-        _set_path(data, path, value, where="overrides")
+        set_override(data, path, value, where="overrides")
     return parse_scenario(data, source=f"{scen.id} with overrides")
 
 

@@ -97,15 +97,15 @@ def all_papers() -> list[Paper]:
 def run_paper(paper_id: str, out_dir: Path, *, fast: bool = False) -> PaperReport:
     """Reproduce ``paper_id`` into ``out_dir``: its metrics and figures, the verdict of every claim
     of its scenario files, ``report.md``, ``claims.csv``, ``metrics.csv``. The report records the
-    wall time, where it went (compile, run, NetCDF, figures; :mod:`timebound._timing`) and the
+    wall time, where it went (compile, run, NetCDF, figures; :mod:`timebound.walltime`) and the
     backend of every simulation."""
     import time
 
-    from .. import _timing
+    from .. import walltime
 
     paper = get_paper(paper_id)
     start = time.perf_counter()
-    with _timing.recording() as rec:
+    with walltime.recording() as rec:
         out = paper.reproduce(Path(out_dir), fast=fast)
         rep = out if isinstance(out, PaperReport) else report(paper_id, paper.scenarios, out, fast=fast)
     rep.title, rep.citation, rep.fast = paper.title, paper.citation, fast

@@ -46,6 +46,8 @@ __all__ = [
     "run_cases",
     "lumped_uncertainty",
     "metrics_row",
+    "settled_at",
+    "window_max",
     "claim_values",
     "reproduce",
 ]
@@ -166,7 +168,7 @@ def lumped_uncertainty(run: CaseRun) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return res.time, np.linalg.norm(np.asarray(rho), axis=1), np.asarray(res["rho_bound"])
 
 
-def _window_max(res: Result, name: str, t0: float, t1: float) -> np.ndarray:
+def window_max(res: Result, name: str, t0: float, t1: float) -> np.ndarray:
     """``max |u_j|`` (``name = "u"``) or ``max |e_i|`` (``"e"``) over every tick of the window
     ``t0 <= t < t1`` of the scenario's ``[simulation] windows`` (the simulator's online metric)."""
     return np.asarray(res.in_window(t0, t1)[f"{name}_peak"], dtype=float)
@@ -182,9 +184,9 @@ def metrics_row(run: CaseRun) -> dict:
     for b, band in enumerate(cfg.bands):
         for j in range(e.shape[1]):
             row[f"settle_{band:g}_j{j + 1}"] = float(res.settling_online[b, j])
-    pre = _window_max(res, "u", 0.0, 3.5)
-    win = _window_max(res, "e", 3.5, 5.0)
-    late = _window_max(res, "e", 5.0, np.inf)
+    pre = window_max(res, "u", 0.0, 3.5)
+    win = window_max(res, "e", 3.5, 5.0)
+    late = window_max(res, "e", 5.0, np.inf)
     energy = metrics.control_energy(t, u)
     for j in range(e.shape[1]):
         row[f"peak_u_j{j + 1}"] = float(res.u_peak[j])
@@ -200,7 +202,9 @@ def _band_index(cfg: SimConfig, band: float) -> int:
     return int(np.argmin(np.abs(np.log(np.asarray(cfg.bands)) - np.log(band))))
 
 
-def _settle(run: CaseRun, band: float) -> np.ndarray:
+def settled_at(run: CaseRun, band: float) -> np.ndarray:
+    """Per joint, the time the run settles into the band ``band`` (one of the scenario's
+    settling bands), by the simulator's online metric (inf if it never does)."""
     return np.asarray(run.result.settling_online[_band_index(run.config, band)], dtype=float)
 
 
@@ -223,9 +227,9 @@ def _run_values(table: MetricTable, run: CaseRun) -> None:
             table.add(key, f"settle_{band:g}_j{j + 1}", s[j])
     table.add(key, "final_abs_err", np.abs(res["e"][-1]))
     table.add(key, "peak_u", res.u_peak)
-    table.add(key, "peak_u_pre3.5", _window_max(res, "u", 0.0, 3.5))
-    table.add(key, "max_err_3.5-5", _window_max(res, "e", 3.5, 5.0))
-    table.add(key, "max_err_after5", _window_max(res, "e", 5.0, np.inf))
+    table.add(key, "peak_u_pre3.5", window_max(res, "u", 0.0, 3.5))
+    table.add(key, "max_err_3.5-5", window_max(res, "e", 3.5, 5.0))
+    table.add(key, "max_err_after5", window_max(res, "e", 5.0, np.inf))
 
 
 def claim_values(runs: dict[str, CaseRun]) -> tuple[MetricTable, dict]:
@@ -237,7 +241,7 @@ def claim_values(runs: dict[str, CaseRun]) -> tuple[MetricTable, dict]:
 
     # C7: robust ASC, Case 3, error after the payload relative to just before it
     ra3 = runs["case3.robust_asc"].result
-    before, after = np.abs(ra3["e"][_at(ra3, 4.99)]), _window_max(ra3, "e", 5.0, np.inf)
+    before, after = np.abs(ra3["e"][_at(ra3, 4.99)]), window_max(ra3, "e", 5.0, np.inf)
     table.add("case3.robust_asc", "abs_err_4.99", before)
     table.add("case3.robust_asc", "max_err_5-10", after)
     table.add("case3.robust_asc", "max_err_5-10_max", after.max())
@@ -250,7 +254,7 @@ def claim_values(runs: dict[str, CaseRun]) -> tuple[MetricTable, dict]:
     table.add("case4.robust_asc_k4", "settle_0.02_abs_diff_to_rftsc", np.abs(s8_a - s8_r))
 
     # C12: Fig. 9, K = 0.8 against K = 4
-    s_lo, s_hi = _settle(runs["fig9.rftsc_k0.8"], 0.02), _settle(runs["fig9.rftsc_k4"], 0.02)
+    s_lo, s_hi = settled_at(runs["fig9.rftsc_k0.8"], 0.02), settled_at(runs["fig9.rftsc_k4"], 0.02)
     table.add("fig9", "settle_0.02_max_k0.8_minus_k4", s_lo.max() - s_hi.max())
     table.add("fig9", "settle_0.02_k0.8_minus_k4", s_lo - s_hi)
 
@@ -264,7 +268,7 @@ def claim_values(runs: dict[str, CaseRun]) -> tuple[MetricTable, dict]:
     b2 = 0.2 + float(ctrl1.settling_time_bound(jnp.asarray(res1["q"][k2] - step2), jnp.asarray(res1["qd"][k2])))
     table.add("case1.ftsc", "theorem1_bound_t0", b0)
     table.add("case1.ftsc", "theorem1_bound_after_step2", b2)
-    info["C13"] = {"bound_t0": b0, "bound_step2": b2, "converged": _settle(run1, 1e-6).tolist()}
+    info["C13"] = {"bound_t0": b0, "bound_step2": b2, "converged": settled_at(run1, 1e-6).tolist()}
 
     # C14: (A3) against the lumped uncertainty, Cases 2 and 3
     t2_, rho2, bnd2 = lumped_uncertainty(runs["case2.rftsc"])

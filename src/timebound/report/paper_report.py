@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from .. import _timing
-from .._io import atomic_write, write_text_atomic
+from .. import walltime
+from ..outputs import atomic_write, write_text_atomic
 from ..scenarios.schema import Scenario
 from .claims import ClaimResult, MetricTable, evaluate_claim
 
@@ -38,7 +38,7 @@ def save_figure(fig, path: Path) -> list[Path]:
     out = []
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with _timing.timed("figures"):
+    with walltime.timed("figures"):
         prepare_for_saving(fig, FIGURE_DPI)
         for ext in (".png", ".pdf"):
             out.append(atomic_write(path.with_suffix(ext), lambda tmp: fig.savefig(tmp, dpi=FIGURE_DPI), suffix=ext))
@@ -101,7 +101,7 @@ class PaperReport:
     wall_time_s: float = float("nan")
     fast: bool = False
     values: pd.DataFrame | None = None  # the claim metrics (long form), when the claims are data
-    timing: dict | None = None  # seconds per category (timebound._timing.Recorder.summary)
+    timing: dict | None = None  # seconds per category (timebound.walltime.Recorder.summary)
     simulations: list[dict] = dataclasses.field(default_factory=list)  # one per simulation: name, backend, times
 
     @property

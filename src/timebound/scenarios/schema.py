@@ -120,7 +120,7 @@ class Scenario(_Strict):
             if c.name == name:
                 data = self.model_dump()
                 for path, value in c.overrides.items():
-                    _set_path(data, path, value, where=f"cases[{name}].overrides")
+                    set_override(data, path, value, where=f"cases[{name}].overrides")
                 data["cases"] = []
                 data["id"] = f"{self.id}.{name}"
                 if c.description:
@@ -136,7 +136,7 @@ class Scenario(_Strict):
         validated again; errors name ``where`` and the path."""
         data = self.model_dump()
         for path, value in overrides.items():
-            _set_path(data, path, value, where=where)
+            set_override(data, path, value, where=where)
         try:
             scen = parse_scenario(data, source=f"{self.id} {where}")
             scen.simulation.to_config()  # the settings' cross-field rules (t1 a multiple of Ts, ...)
@@ -175,7 +175,10 @@ def bind_loop(system: ClosedLoop) -> ClosedLoop:
     return system
 
 
-def _set_path(data: dict, path: str, value: Any, where: str) -> None:
+def set_override(data: dict, path: str, value: Any, where: str) -> None:
+    """Set the dotted ``path`` (``"controller.params.k1"``) of a scenario's raw table ``data`` to a
+    copy of ``value``, as a case's ``overrides`` do; a missing table below the block level is
+    made, any other missing key is a :class:`ScenarioError` naming ``where`` and the path."""
     keys = path.split(".")
     cur: Any = data
     for i, key in enumerate(keys[:-1]):

@@ -1,8 +1,8 @@
 """Closed-loop simulation: assembly, fixed-step integrators, sampled-data scan, results."""
 
 from ._cache import ProgramCache, program_cache, use_program_cache
-from ._leaves import TracedFloatError, dynamic_floats
-from ._memory import OutputTooLarge, recorded_signals
+from ._leaves import TracedFloatError, dynamic_floats, float_leaf_paths
+from .memory import OutputTooLarge, recorded_signals
 from ._status import STATUS_NAMES, Status
 from .closed_loop import ClosedLoop, LoopOutputs, LoopShapeError, LoopState
 from .config import SimConfig
@@ -36,6 +36,7 @@ __all__ = [
     "stack_systems",
     "run_raw",
     "dynamic_floats",
+    "float_leaf_paths",
     "RunItem",
     "simulate_many",
     "structure_key",

@@ -52,16 +52,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import _mujoco_native, _program_cache
+from . import _mujoco_native, pretrace_cache
 from ._cache import program_cache
-from ._program_cache import cache_dir
+from .pretrace_cache import cache_dir
 from ._leaves import IdentityMemo
 from ._tick import raw_result, ticks
 from .closed_loop import ClosedLoop
 from .config import SimConfig
 from .jaxpr_to_c import C_PRELUDE, CFunctionWriter, FunctionTable, UnsupportedPrimitive, c_type, CValue, _values_from_buffer
 
-__all__ = ["NativeProgram", "ProgramLayout", "build", "native_available", "UnsupportedPrimitive", "cache_dir"]
+__all__ = ["NativeProgram", "ProgramLayout", "build", "native_available", "UnsupportedPrimitive", "cache_dir", "compiler", "toolchain"]
 
 LANES = 64
 
@@ -90,6 +90,12 @@ def compiler() -> str | None:
 def _is_gcc() -> bool:
     """Whether the C compiler is GCC (for GCC-only tuning flags)."""
     return program_cache().is_gcc()
+
+
+def toolchain() -> tuple[str | None, str | None, bool]:
+    """What picks a program's build flags, part of its pre-trace key: the compiler, ``$CC``,
+    and whether the compiler is GCC."""
+    return compiler(), os.environ.get("CC"), _is_gcc()
 
 
 def build_shared_library(source: Path, flags: tuple[str, ...], libs: tuple[str, ...], out: Path) -> bool:
@@ -338,7 +344,7 @@ class ProgramLayout:
     """What a compiled program needs to run without its jaxprs: the library's key and build
     (flags, libraries, lanes per chunk), the sizes of its parameter, carry, record and state
     buffers, and the layouts (shapes, dtypes, tree definitions) to pack and unpack them. A
-    pre-trace cache entry is one layout (``sim/_program_cache.py``)."""
+    pre-trace cache entry is one layout (``sim/pretrace_cache.py``)."""
 
     key: str
     flags: tuple[str, ...]
@@ -403,10 +409,10 @@ class NativeProgram:
         self.vary_system = vary_system
         self._source, self._lib, self._init_fns = None, None, {}
         self._system = system  # to trace it later if it was restored untraced
-        self._toolchain = (compiler(), os.environ.get("CC"), _is_gcc())  # they pick the build flags
+        self._toolchain = toolchain()
         arrays, self._static = eqx.partition(system, eqx.is_array)
         p_leaves, self._p_def = jax.tree.flatten(arrays)
-        self._prekey, restored = (_program_cache.restore(system, cfg, p_leaves, batch=batch, vary_system=vary_system, toolchain=self._toolchain)
+        self._prekey, restored = (pretrace_cache.restore(system, cfg, p_leaves, batch=batch, vary_system=vary_system, toolchain=self._toolchain)
                                   if pretrace else (None, None))
         if restored is not None:  # nothing traced
             self.layout, self.c_init = restored
@@ -416,11 +422,11 @@ class NativeProgram:
             return
         self._traced, self.layout = self._trace(system, cfg, p_leaves)
         self.timings = {"trace_s": time.perf_counter() - t0}
-        self.c_init = _program_cache.library_c_init(self.key)  # translated before: not again
+        self.c_init = pretrace_cache.library_c_init(self.key)  # translated before: not again
         if self.c_init is not None:
             self.timings["translate_s"] = 0.0
         self.timings["trace_and_translate_s"] = self.timings["trace_s"] + self.timings.get("translate_s", 0.0)
-        _program_cache.remember(self._prekey, self.layout)
+        pretrace_cache.remember(self._prekey, self.layout)
 
     def _trace(self, system: ClosedLoop, cfg: SimConfig, p_leaves) -> tuple[_Traced, ProgramLayout]:
         batch, vary_system, static = self.batch, self.vary_system, self._static
@@ -515,14 +521,14 @@ class NativeProgram:
         self.timings["trace_s"] = self.timings.get("trace_s", 0.0) + time.perf_counter() - t0
         if stale:
             self._lib = None
-            self.c_init = _program_cache.library_c_init(layout.key)
-            _program_cache.remember(self._prekey, layout)
+            self.c_init = pretrace_cache.library_c_init(layout.key)
+            pretrace_cache.remember(self._prekey, layout)
 
     @property
     def source(self) -> str:
         """The generated C file (translated on first use; a cached library needs none)."""
         if self._source is None:
-            if self._traced is None:  # restored untraced (sim/_program_cache.py)
+            if self._traced is None:  # restored untraced (sim/pretrace_cache.py)
                 self._retrace()
             t0 = time.perf_counter()
             self._source = self._translate()

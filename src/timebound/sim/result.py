@@ -8,8 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from .. import _timing
-from .._io import atomic_write
+from .. import walltime
+from ..outputs import atomic_write
 from ._cache import program_cache
 from ._status import STATUS_NAMES, Status  # noqa: F401 - STATUS_NAMES re-exported
 
@@ -246,7 +246,7 @@ def save_netcdf(ds, path) -> Path:
     SIGSEGV, 3 of 3 tries.) The in-memory copy costs the file's size in memory once."""
     import io
 
-    with _timing.timed("netcdf"):
+    with walltime.timed("netcdf"):
         return _save_netcdf(ds, path, io.BytesIO())
 
 

@@ -21,12 +21,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import _progress, _timing
+from .. import progressbar, walltime
 from .._config import SIM_COMPILER_OPTIONS
-from . import _mujoco_native, _program_cache, native
+from . import _mujoco_native, pretrace_cache, native
 from ._cache import program_cache
 from ._leaves import TRACER_ERRORS, dynamic_floats, traced_float_error
-from ._memory import SignalStore, check_output
+from .memory import SignalStore, check_output
 from ._status import STATUS_NAMES
 from ._tick import raw_result, ticks
 from .closed_loop import ClosedLoop
@@ -115,7 +115,7 @@ def _check_loop(system: ClosedLoop, cfg: SimConfig) -> None:
         system.check(np.zeros(system.plant.n_states), cfg.t0)
         return 1
 
-    _program_cache.cached_value(system, cfg, "loop_check", check)
+    pretrace_cache.cached_value(system, cfg, "loop_check", check)
     memo.put(system, cfg.t0, True)
 
 
@@ -183,12 +183,12 @@ def simulate(
     ``eqx.field(static=True)``).
 
     ``max_output_bytes``: the limit on the saved signals (see
-    :func:`timebound.sim._memory.output_limit`; default ``$TIMEBOUND_MAX_OUTPUT_BYTES`` or
+    :func:`timebound.sim.memory.output_limit`; default ``$TIMEBOUND_MAX_OUTPUT_BYTES`` or
     half of this machine's memory): a run whose signals would exceed it is refused with
     :class:`~timebound.sim.OutputTooLarge` before anything is computed."""
     x0 = _check_x0(system, x0, batched=False)
     user_system, system = system, _dynamic(system)
-    with _timing.simulation(name, 1) as timing, _float_fields_named(user_system, x0, config):
+    with walltime.simulation(name, 1) as timing, _float_fields_named(user_system, x0, config):
         _check_loop(system, config)
         check_output(system, config, 1, max_output_bytes=max_output_bytes, what="simulate")
         with timing.building():
@@ -202,7 +202,7 @@ def simulate(
         res.attrs["backend"] = "xla" if prog is None else "native"
         res.attrs["backend_reason"] = reason
         timing.ran(res.attrs["backend"], reason)
-    _progress.note(name)
+    progressbar.note(name)
     return res
 
 
@@ -258,14 +258,14 @@ def simulate_batch(
     user_system, system = system, _dynamic(system, B if vary_system else None)
     if progress is None:
         progress = None if B * config.n_ticks * config.substeps >= LONG_BATCH_STEPS else False
-    with _timing.simulation(name, B) as timing, _progress.job(f"{name}: {B} runs", total=B, enabled=progress) as line:
+    with walltime.simulation(name, B) as timing, progressbar.job(f"{name}: {B} runs", total=B, enabled=progress) as line:
         with _float_fields_named(_take(user_system, 0) if vary_system else user_system, x0s[0], config):
             raw, prog, reason = _batch_raw(system, x0s, config, vary_system, chunk_size, backend, line, timing, out, max_output_bytes)
         res = BatchResult.from_raw(raw, user_system, config, seeds=seeds, name=name)
         res.attrs["backend"] = "xla" if prog is None else "native"
         res.attrs["backend_reason"] = reason
         timing.ran(res.attrs["backend"], reason)
-    _progress.note(f"{name} ({B} runs)")
+    progressbar.note(f"{name} ({B} runs)")
     return res
 
 
@@ -283,7 +283,7 @@ def _concat_raw(parts):
     return jax.tree.map(lambda *a: np.concatenate(a, axis=0), *parts)
 
 
-def _batch_raw(system, x0s, config: SimConfig, vary_system: bool, chunk_size, backend: str, line: _progress.Job, timing,
+def _batch_raw(system, x0s, config: SimConfig, vary_system: bool, chunk_size, backend: str, line: progressbar.Job, timing,
                out=None, max_output_bytes=None):
     B = x0s.shape[0]
     if vary_system:
@@ -321,7 +321,7 @@ def _batch_raw(system, x0s, config: SimConfig, vary_system: bool, chunk_size, ba
     return raw, prog, reason
 
 
-def _run_streamed(system, x0s, config: SimConfig, vary_system: bool, prog, chunk: int, store: SignalStore, line: _progress.Job) -> dict:
+def _run_streamed(system, x0s, config: SimConfig, vary_system: bool, prog, chunk: int, store: SignalStore, line: progressbar.Job) -> dict:
     """A batch in chunks of ``chunk`` runs, each chunk's signals written to ``store`` as it
     comes (the XLA chunks are padded by wrapping to one compiled shape)."""
     B = x0s.shape[0]

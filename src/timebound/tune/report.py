@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_write, write_text_atomic
+from ..outputs import atomic_write, write_text_atomic
 from .toml_out import dumps
 
 __all__ = ["close_the_loop", "write_tuned_scenario", "pareto_figure", "infeasible_message"]

@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import claim_manifest, write_text_atomic
+from ..outputs import claim_manifest, write_text_atomic
 from .executors import AbstractTuneExecutor, LocalExecutor
 from .problem import Evaluation, Problem
 from .report import close_the_loop, infeasible_message
@@ -329,7 +329,7 @@ def run_tune(
 def _run_locked(spec: TuneSpec, out: Path, *, executor, fresh, max_new_trials, verify, progress, problem) -> TuneOutcome:
     import optuna
 
-    from .._io import remove_stale_tmp
+    from ..outputs import remove_stale_tmp
 
     start = time.perf_counter()
     if fresh and out.exists():

@@ -203,7 +203,7 @@ class Campaign:
     @classmethod
     def from_spec(cls, spec: VerifySpec, *, regularisation: str | None = None) -> Campaign:
         from ..scenarios import load_scenario
-        from ..scenarios.schema import _set_path, parse_scenario
+        from ..scenarios.schema import set_override, parse_scenario
 
         scen = load_scenario(spec.scenario)
         if spec.case:
@@ -211,7 +211,7 @@ class Campaign:
         if spec.overrides:
             data = scen.model_dump()
             for path, value in spec.overrides.items():
-                _set_path(data, path, value, where="overrides")
+                set_override(data, path, value, where="overrides")
             scen = parse_scenario(data, source=f"{spec.scenario} with verify overrides")
         system, x0, cfg = scen.build()
         campaign = cls(spec, system, x0, cfg, regularisation=regularisation)
@@ -322,7 +322,7 @@ class Campaign:
         t0 = cfg.t0
         if self.spec.signal == "e":
             return np.max(np.asarray(res.settling_online)[:n], axis=2) - t0
-        return _settling_from_signal(np.asarray(res.time), np.asarray(res.signals[self.spec.signal])[:n], np.asarray(self.spec.bands), cfg)
+        return settling_from_signal(np.asarray(res.time), np.asarray(res.signals[self.spec.signal])[:n], np.asarray(self.spec.bands), cfg)
 
     def table(self, samples, x0s, res, bounds: Guarantee, chunk: int) -> pd.DataFrame:
         n = len(samples)
@@ -395,7 +395,7 @@ class Campaign:
         return h.hexdigest()
 
 
-def _settling_from_signal(time: np.ndarray, values: np.ndarray, bands: np.ndarray, cfg: SimConfig) -> np.ndarray:
+def settling_from_signal(time: np.ndarray, values: np.ndarray, bands: np.ndarray, cfg: SimConfig) -> np.ndarray:
     """Last exit per band from a signal saved at every tick: ``values`` ``(n, T[, k])`` at the
     ``T = n_ticks + 1`` tick times ``time``; ``inf`` when still outside at the final tick,
     ``0`` when never outside. NaN samples (after a failure) count as outside."""

@@ -59,7 +59,7 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
-from .._io import claim_manifest, remove_stale_tmp
+from ..outputs import claim_manifest, remove_stale_tmp
 from ..guarantee import Guarantee
 from .campaign import Campaign, _get_path
 from .executors import AbstractExecutor, InProcessExecutor
@@ -216,7 +216,7 @@ class SearchSpace:
 # ------------------------------------------------------------------ candidates as a campaign
 
 
-class _Candidates:
+class CandidateBatch:
     """A campaign whose runs are given candidates (not seeded draws): ``sample(run)`` returns
     the candidate, so verify's table, explanation (:func:`~timebound.verify.explain.explain_violations`)
     and replay (:func:`~timebound.verify.replay_run`) work on them unchanged. ``assume``
@@ -367,7 +367,7 @@ class _GradientEvaluator:
         g = c.bounds_for(samples, np.stack([s.x0 for s in samples])).assuming(self.assume)
         return np.where(g.applicable, g.bound, np.nan)
 
-    def __call__(self, batch: _Candidates, U: np.ndarray):
+    def __call__(self, batch: CandidateBatch, U: np.ndarray):
         from ..sim.result import BatchResult
 
         c = self.space.campaign
@@ -497,7 +497,7 @@ class _Evaluator:
         s, space = self.s, self.space
         cids = list(range(used, used + s.batch))
         samples = [space.sample(U[i], cids[i], _candidate_seed(s, cids[i])) for i in range(s.batch)]
-        batch = _Candidates(self.campaign, samples, s.assume, generation=gen)
+        batch = CandidateBatch(self.campaign, samples, s.assume, generation=gen)
         expected = {"campaign": self.fp, "chunk": gen, "runs": cids, "seeds": [x.seed for x in samples]}
         path = chunk_path(self.out, gen)
         if path.exists() and not self.stale:
@@ -609,7 +609,7 @@ def _explain(campaign, space, settings, rows: pd.DataFrame) -> tuple[str, str]:
     r = rows.iloc[0]
     u = r[[f"u_{j}" for j in range(space.dim)]].to_numpy(float)
     s = space.sample(u, int(r["candidate"]), int(r["seed"]))
-    cand = _Candidates(campaign, [s], settings.assume)
+    cand = CandidateBatch(campaign, [s], settings.assume)
     df = rows.rename(columns={"candidate": "run", "generation": "chunk"})
     cause, text = explain_violations(cand, df)
     c, t = str(cause.iloc[0]), str(text.iloc[0])
@@ -639,4 +639,4 @@ def replay_candidate(campaign: Campaign, out_dir, candidate: int, *, plot: bool 
         raise ValueError(f"candidate {candidate!r}: not in {out / 'results.parquet'} (0..{len(df) - 1})")
     r = rows.iloc[0]
     s = space.sample(r[[f"u_{j}" for j in range(space.dim)]].to_numpy(float), int(candidate), int(r["seed"]))
-    return replay_run(_Candidates(campaign, [s], settings.assume), int(candidate), out, plot=plot)
+    return replay_run(CandidateBatch(campaign, [s], settings.assume), int(candidate), out, plot=plot)

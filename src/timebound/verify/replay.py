@@ -47,10 +47,10 @@ def replay_run(campaign: Campaign, run: int, out_dir=None, *, plot: bool = True)
     if campaign.spec.signal == "e":
         settling = float(np.max(res.settling_online[0]) - cfg.t0)
     else:
-        from .campaign import _settling_from_signal
+        from .campaign import settling_from_signal
 
         values = np.asarray(res.signals[campaign.spec.signal])[None]
-        settling = float(_settling_from_signal(np.asarray(res.time), values, np.asarray(campaign.spec.bands[:1]), cfg)[0, 0])
+        settling = float(settling_from_signal(np.asarray(res.time), values, np.asarray(campaign.spec.bands[:1]), cfg)[0, 0])
     rep = Replay(run, sample.seed, sample.x0, res, bound, settling)
     if out_dir is not None:
         out = Path(out_dir)

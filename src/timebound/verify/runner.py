@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .._io import atomic_write, claim_manifest, remove_stale_tmp
+from ..outputs import atomic_write, claim_manifest, remove_stale_tmp
 from .campaign import Campaign
 from .executors import AbstractExecutor, InProcessExecutor
 from .explain import explain_violations
@@ -185,7 +185,7 @@ def _manifest(campaign: Campaign) -> dict:
     }
 
 
-def _progress(enabled: bool, console, total: int, completed: int, name: str):
+def progressbar(enabled: bool, console, total: int, completed: int, name: str):
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, ProgressColumn, TextColumn, TimeElapsedColumn, TimeRemainingColumn
     from rich.text import Text
 
@@ -269,7 +269,7 @@ def _run_locked(campaign, out: Path, *, executor, progress, console, fresh, max_
     done_runs = sum(len(campaign.chunk_runs(c)) for c in done)
     executor = executor or InProcessExecutor()
     computed = []
-    prog, task = _progress(progress, console, campaign.spec.runs, done_runs, campaign.spec.name)
+    prog, task = progressbar(progress, console, campaign.spec.runs, done_runs, campaign.spec.name)
     with prog:
         for chunk, table in executor.map_chunks(campaign, todo):
             _write_chunk(table, chunk_path(out, chunk), expected[chunk])

@@ -21,7 +21,7 @@ import os
 import sys
 from collections.abc import Iterator
 
-__all__ = ["on_terminal", "display", "job", "note", "Job"]
+__all__ = ["on_terminal", "display", "job", "note", "Job", "shown_lines"]
 
 _ACTIVE: contextvars.ContextVar = contextvars.ContextVar("timebound_progress", default=None)
 
@@ -145,3 +145,12 @@ def note(name: str) -> None:
     if disp is not None and disp.current is not None:
         disp.current.advance(1)
         disp.current.describe(f"{disp.current.base}: {name}")
+
+
+def shown_lines() -> dict[str, tuple[float, float | None]]:
+    """The lines the open display shows now, ``{description: (completed, total)}``; empty when
+    no display is open."""
+    disp = _ACTIVE.get()
+    if disp is None:
+        return {}
+    return {t.description: (t.completed, t.total) for t in disp.progress.tasks}

@@ -26,13 +26,13 @@ import jax
 import numpy as np
 from numpy.lib.format import open_memmap
 
-from .._io import OutputPathError, check_output_dir
-from . import _program_cache
+from ..outputs import OutputPathError, check_output_dir
+from . import pretrace_cache
 from ._cache import program_cache
 from ._tick import ticks
 from .config import SimConfig
 
-__all__ = ["ENV_LIMIT", "OutputTooLarge", "recorded_scalars", "output_limit", "check_output", "SignalStore"]
+__all__ = ["ENV_LIMIT", "OutputTooLarge", "recorded_scalars", "output_limit", "check_output", "SignalStore", "memory_available"]
 
 ENV_LIMIT = "TIMEBOUND_MAX_OUTPUT_BYTES"
 
@@ -65,7 +65,7 @@ def recorded_scalars(system, cfg: SimConfig) -> int:
     def count() -> int:  # the saved time, one scalar, and every recorded signal
         return 1 + int(sum(math.prod(shape) for shape in recorded_signals(system, cfg).values()))
 
-    n = _program_cache.cached_value(system, cfg, "recorded_scalars", count)  # a rerun does not trace
+    n = pretrace_cache.cached_value(system, cfg, "recorded_scalars", count)  # a rerun does not trace
     if key is not None:
         cache.scalars[key] = n
     return cache.scalars_by_loop.put(system, (), n)
@@ -79,7 +79,7 @@ def recorded_signals(system, cfg: SimConfig) -> dict[str, tuple[int, ...]]:
     return {name: tuple(leaf.shape) for name, leaf in signals.items()}
 
 
-def _memory_available() -> int | None:
+def memory_available() -> int | None:
     """The memory this process may use: physical memory, or its cgroup's limit if lower
     (read once per :class:`ProgramCache`)."""
     return program_cache().memory_available()
@@ -87,7 +87,7 @@ def _memory_available() -> int | None:
 
 def output_limit(max_output_bytes: int | None = None) -> tuple[int, str]:
     """``(limit, where it comes from)``: ``max_output_bytes`` if given, else
-    ``$TIMEBOUND_MAX_OUTPUT_BYTES``, else half of :func:`_memory_available` (8 GB if unknown)."""
+    ``$TIMEBOUND_MAX_OUTPUT_BYTES``, else half of :func:`memory_available` (8 GB if unknown)."""
     if max_output_bytes is not None:
         if isinstance(max_output_bytes, bool) or not isinstance(max_output_bytes, (int, np.integer)) or max_output_bytes < 1:
             raise ValueError(f"max_output_bytes={max_output_bytes!r}: must be an integer >= 1 (bytes)")
@@ -101,7 +101,7 @@ def output_limit(max_output_bytes: int | None = None) -> tuple[int, str]:
         if value < 1:
             raise ValueError(f"${ENV_LIMIT}={env!r}: must be >= 1 (bytes)")
         return value, f"${ENV_LIMIT}"
-    avail = _memory_available()
+    avail = memory_available()
     return (avail // 2 if avail else 8 * 10**9), "the default, half of this machine's memory"
 
 

@@ -24,28 +24,28 @@ from pathlib import Path
 from ..report.paper_report import SUMMARY, PaperReport
 from ..papers.registry import PACKAGED_PAPERS, Paper, run_paper
 
-__all__ = ["run_papers_parallel", "EXPECTED_S"]
+__all__ = ["run_papers_parallel", "paper_worker", "expected_s", "usable_cores", "EXPECTED_S"]
 
 #: wall seconds of a cold full run per packaged paper (README: 2-core machine, 2026-12-24),
 #: only used to order the work when the output folder has no earlier run
 EXPECTED_S = {"ptsmc2025": 35.0, "panda": 30.0, "wang2024": 18.0, "zhao2010": 16.0, "gao2021": 13.0, "auv2019": 11.0, "demo": 2.0}
 
 
-def _expected_s(paper_id: str, out_root: Path) -> float:
+def expected_s(paper_id: str, out_root: Path) -> float:
     try:
         return float(json.loads((out_root / paper_id / SUMMARY).read_text())["wall_time_s"])
     except (OSError, ValueError, KeyError, TypeError):
         return EXPECTED_S.get(paper_id, max(EXPECTED_S.values()))
 
 
-def _usable_cores() -> int:
+def usable_cores() -> int:
     try:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
         return os.cpu_count() or 1
 
 
-def _worker(paper_id: str, out_dir: str, fast: bool, plugins: tuple[str, ...], omp_threads: int) -> PaperReport:
+def paper_worker(paper_id: str, out_dir: str, fast: bool, plugins: tuple[str, ...], omp_threads: int) -> PaperReport:
     os.environ["TIMEBOUND_NO_PROGRESS"] = "1"  # the parent draws the only progress display
     # Each worker's OpenMP batches get their share of the cores, not all of them (read when the
     # first batch library loads); a user's own OMP_NUM_THREADS is kept. Lanes are independent,
@@ -78,13 +78,13 @@ def run_papers_parallel(papers: Sequence[Paper], out_root: Path, *, jobs: int, f
     out_root = Path(out_root)
     remote = [p for p in papers if p.id in PACKAGED_PAPERS]
     local = [p for p in papers if p.id not in PACKAGED_PAPERS]
-    remote.sort(key=lambda p: -_expected_s(p.id, out_root))
+    remote.sort(key=lambda p: -expected_s(p.id, out_root))
     if remote:
         ctx = multiprocessing.get_context("spawn")
         workers = min(int(jobs), len(remote))
-        omp_threads = max(1, _usable_cores() // workers)
+        omp_threads = max(1, usable_cores() // workers)
         with concurrent.futures.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            futures = {pool.submit(_worker, p.id, str(out_root / p.id), fast, tuple(plugins), omp_threads): p for p in remote}
+            futures = {pool.submit(paper_worker, p.id, str(out_root / p.id), fast, tuple(plugins), omp_threads): p for p in remote}
             for fut in concurrent.futures.as_completed(futures):
                 yield futures[fut], fut.result()
     for p in local:

@@ -57,7 +57,7 @@ import numpy as np
 
 from ._cache import ENV_PRETRACE, program_cache
 
-__all__ = ["enabled", "pretrace_key", "restore", "remember", "library_c_init", "cached_value", "Uncacheable", "ENV"]
+__all__ = ["enabled", "pretrace_key", "restore", "remember", "library_c_init", "cached_value", "Uncacheable", "ENV", "IMPORTED_AT", "user_module_files", "cache_dir"]
 
 ENV = ENV_PRETRACE
 _FORMAT = 3  # 3: an entry is one ProgramLayout
@@ -92,14 +92,14 @@ def _digest(path: str) -> str:
         if hit[0] != stamp:
             raise Uncacheable(f"{path} changed while this process ran")
         return hit[1]
-    if st.st_mtime >= _IMPORTED - 1.0:
+    if st.st_mtime >= IMPORTED_AT - 1.0:
         raise Uncacheable(f"{path} was modified after this process started")
     digest = hashlib.sha256(Path(path).read_bytes()).hexdigest()
     cache.digests[path] = (stamp, digest)
     return digest
 
 
-_IMPORTED = time.time()  # when this package was imported: older than any code it loaded since
+IMPORTED_AT = time.time()  # when this package was imported: older than any code it loaded since
 
 
 def _user_file(f: str) -> str | None:
@@ -112,7 +112,7 @@ def _user_file(f: str) -> str | None:
     return cache.user_files[f]
 
 
-def _user_module_files() -> set[str]:
+def user_module_files() -> set[str]:
     """Source files of the loaded modules that are neither the Python installation's (stdlib,
     site-packages) nor this package's (hashed whole): the user's scripts and helpers."""
     out = set()
@@ -272,7 +272,7 @@ def pretrace_key(system, cfg, *, batch: bool, vary_system: bool, tag: str = "pro
     files: set[str] = set()
     tree = _tree(system, files, set())
     config = _describe(cfg, files, set())
-    files |= _user_module_files()
+    files |= user_module_files()
     files = {f for f in files if not f.startswith(str(_PACKAGE) + os.sep)}
     h = hashlib.sha256()
     h.update(repr((_FORMAT, tag, tree, config, bool(batch), bool(vary_system), _environment(toolchain), _package_digest())).encode())
