@@ -18,7 +18,7 @@ EMPTY_CALLS = {"dict", "set", "list", "OrderedDict", "IdentityMemo", "defaultdic
 # module -> names: registries and memos outside the simulator, each a known item of work
 KNOWN = {
     "sim/_cache.py": {"_PROCESS"},  # the holder of the process's ProgramCache, made on first use
-    "scenarios/registry.py": {"_USER", "_MODELS"},  # user block types registered by plugins; their pydantic models
+    "scenarios/registry.py": {"_PROCESS"},  # the holder of the process's BlockCatalogue (user block types, params models), made on first use
     "papers/registry.py": {"_USER_PAPERS", "_scenarios", "_packaged"},  # user papers; packaged papers and their scenarios, read once
     "verify/campaigns.py": {"_CAMPAIGNS", "_SPECS", "_GROUPS"},  # the packaged campaigns, read on first use
     "_validate.py": {"_DATACLASS_KINDS"},

@@ -138,6 +138,27 @@ def test_register_block_refuses_builtin_names_and_conflicts():
     assert block_factory("sensor", "test_plugins_conflict") is a
 
 
+def test_a_fresh_catalogue_keeps_what_is_registered_in_it():
+    """What a ``use_block_catalogue`` block registers is there inside it and gone after; the
+    built-in types are in every catalogue."""
+    from timebound.scenarios import BlockCatalogue, block_catalogue, use_block_catalogue
+
+    def factory():  # noqa: ANN202
+        return None
+
+    outer = block_catalogue()
+    with use_block_catalogue(BlockCatalogue()) as fresh:
+        assert block_catalogue() is fresh is not outer
+        register_block("sensor", "test_plugins_fresh_only")(factory)
+        assert block_factory("sensor", "test_plugins_fresh_only") is factory
+        assert "pd" in block_types("controller")
+    assert block_catalogue() is outer
+    assert "test_plugins_fresh_only" not in block_types("sensor")
+    with pytest.raises(TypeError, match="must be a BlockCatalogue"):
+        with use_block_catalogue({}):
+            pass
+
+
 def test_unknown_type_points_to_plugins():
     with pytest.raises(ScenarioError, match=r"controller\.type.*unknown controller type.*--plugin"):
         parse_scenario(__import__("tomllib").loads(_scenario_text("no_such_law"))).build()

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 _REGISTRY = frozenset({
     "ENTRY_POINT_GROUP", "KINDS", "PluginError", "ScenarioError", "block_factory", "block_types", "build_block",
     "load_entry_points", "load_plugin", "load_plugins", "register_block",
+    "BlockCatalogue", "block_catalogue", "use_block_catalogue",
 })
 _SCHEMA = frozenset({"Block", "Case", "Claim", "Flag", "Scenario", "Simulation", "load_scenario", "parse_scenario"})
 
@@ -20,9 +21,11 @@ if TYPE_CHECKING:  # for type checkers and editors; at run time the names come f
     from .files import packaged_scenarios
     from .registry import (
         ENTRY_POINT_GROUP,
+        BlockCatalogue,
         KINDS,
         PluginError,
         ScenarioError,
+        block_catalogue,
         block_factory,
         block_types,
         build_block,
@@ -30,6 +33,7 @@ if TYPE_CHECKING:  # for type checkers and editors; at run time the names come f
         load_plugin,
         load_plugins,
         register_block,
+        use_block_catalogue,
     )
     from .schema import Block, Case, Claim, Flag, Scenario, Simulation, load_scenario, parse_scenario
     from .units import Unit
@@ -56,10 +60,12 @@ def __dir__() -> list[str]:
 
 
 __all__ = [
+    "BlockCatalogue",
     "ENTRY_POINT_GROUP",
     "KINDS",
     "PluginError",
     "ScenarioError",
+    "block_catalogue",
     "block_factory",
     "block_types",
     "build_block",
@@ -67,6 +73,7 @@ __all__ = [
     "load_plugin",
     "load_plugins",
     "register_block",
+    "use_block_catalogue",
     "Block",
     "Case",
     "Claim",

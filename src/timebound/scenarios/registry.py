@@ -15,16 +15,23 @@ The catalogue is explicit:
   package through the ``timebound.blocks`` entry-point group, loaded when the catalogue is
   first used (:func:`load_entry_points`). Nothing registers itself by being imported
   inside the package.
+
+What is registered lives in one :class:`BlockCatalogue` object (the user types, whether the
+entry points were loaded, and the params models made from the factories' signatures): the
+process's, made on first use, or the one of an enclosing :func:`use_block_catalogue` block
+(a test takes a fresh one, so that what it registers does not outlive it).
 """
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import importlib
 import importlib.metadata
 import importlib.util
 import inspect
 import sys
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -36,6 +43,9 @@ from .builtin import BUILTIN_BLOCKS
 
 __all__ = [
     "KINDS",
+    "BlockCatalogue",
+    "block_catalogue",
+    "use_block_catalogue",
     "ENTRY_POINT_GROUP",
     "ScenarioError",
     "PluginError",
@@ -52,9 +62,51 @@ KINDS = ("plant", "controller", "observer", "actuator", "reference", "disturbanc
 #: the entry-point group of installed packages that add block types
 ENTRY_POINT_GROUP = "timebound.blocks"
 
-_USER: dict[str, dict[str, Callable]] = {k: {} for k in KINDS}
-_MODELS: dict[tuple[str, str, Callable], type[pydantic.BaseModel]] = {}
-_entry_points_loaded = False
+
+
+class BlockCatalogue:
+    """The block types registered on top of the built-in ones, and what is derived from them.
+
+    ``user``: per kind, the user factories by type name (:func:`register_block`);
+    ``entry_points_loaded``: whether the ``timebound.blocks`` entry points were loaded into it;
+    ``models``: the pydantic params model of each factory used so far (its signature as a
+    schema), made once per factory.
+    """
+
+    def __init__(self) -> None:
+        self.user: dict[str, dict[str, Callable]] = {k: {} for k in KINDS}
+        self.models: dict[tuple[str, str, Callable], type[pydantic.BaseModel]] = {}
+        self.entry_points_loaded = False
+
+
+_PROCESS: list[BlockCatalogue] = []  # the process's catalogue, made on first use (the one holder of it)
+_CURRENT: contextvars.ContextVar[BlockCatalogue | None] = contextvars.ContextVar("timebound_block_catalogue", default=None)
+
+
+def block_catalogue() -> BlockCatalogue:
+    """The catalogue in use: the one of the innermost :func:`use_block_catalogue` block, else
+    the process's."""
+    current = _CURRENT.get()
+    if current is not None:
+        return current
+    if not _PROCESS:
+        _PROCESS.append(BlockCatalogue())
+    return _PROCESS[0]
+
+
+@contextlib.contextmanager
+def use_block_catalogue(catalogue: BlockCatalogue) -> Iterator[BlockCatalogue]:
+    """Register into and build from ``catalogue`` inside the ``with`` block.
+
+    A plugin module is imported once per process: one imported before the block keeps its
+    types in the catalogue it registered into, and is not imported again for this one."""
+    if not isinstance(catalogue, BlockCatalogue):
+        raise TypeError(f"use_block_catalogue({catalogue!r}): must be a BlockCatalogue")
+    token = _CURRENT.set(catalogue)
+    try:
+        yield catalogue
+    finally:
+        _CURRENT.reset(token)
 
 if set(BUILTIN_BLOCKS) != set(KINDS):
     raise ImportError(f"BUILTIN_BLOCKS lists kinds {sorted(BUILTIN_BLOCKS)}, must list {sorted(KINDS)}")
@@ -136,10 +188,11 @@ def register_block(kind: str, name: str) -> Callable[[Callable], Callable]:
     def deco(factory: Callable) -> Callable:
         if not callable(factory):
             raise TypeError(f"register_block({kind!r}, {name!r}): {factory!r} is not callable")
-        old = _USER[kind].get(name)
+        user = block_catalogue().user[kind]
+        old = user.get(name)
         if old is not None and old is not factory and _origin(old) != _origin(factory):
             raise ValueError(f"{kind} type {name!r} is already registered by {_origin(old)}")
-        _USER[kind][name] = factory
+        user[name] = factory
         return factory
 
     return deco
@@ -151,7 +204,7 @@ def _origin(factory: Callable) -> str:
 
 def _catalogue(kind: str) -> dict[str, Callable]:
     load_entry_points()
-    return {**BUILTIN_BLOCKS[kind], **_USER[kind]}
+    return {**BUILTIN_BLOCKS[kind], **block_catalogue().user[kind]}
 
 
 def block_types(kind: str) -> list[str]:
@@ -243,10 +296,10 @@ def load_entry_points(*, force: bool = False) -> list[str]:
     Returns:
         the names of the entry points this call loaded (empty once they are loaded).
     """
-    global _entry_points_loaded
-    if _entry_points_loaded and not force:
+    catalogue = block_catalogue()
+    if catalogue.entry_points_loaded and not force:
         return []
-    _entry_points_loaded = False
+    catalogue.entry_points_loaded = False
     names = []
     for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
         dist = getattr(getattr(ep, "dist", None), "name", None) or "?"
@@ -260,14 +313,14 @@ def load_entry_points(*, force: bool = False) -> list[str]:
         except (Exception, SystemExit) as exc:
             raise PluginError(ENTRY_POINT_GROUP, ep.value, f"{what} failed: {type(exc).__name__}: {exc}") from exc
         names.append(ep.name)
-    _entry_points_loaded = True
+    catalogue.entry_points_loaded = True
     return names
 
 
 # ----------------------------------------------------------------------------- building
 def _params_model(kind: str, name: str, factory: Callable) -> type[pydantic.BaseModel]:
-    key = (kind, name, factory)
-    if key not in _MODELS:
+    key, models = (kind, name, factory), block_catalogue().models
+    if key not in models:
         fields: dict[str, Any] = {}
         for p in inspect.signature(factory, eval_str=True).parameters.values():
             if p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
@@ -277,12 +330,12 @@ def _params_model(kind: str, name: str, factory: Callable) -> type[pydantic.Base
                 ann = Any  # checked by isinstance in build_block, never constructed by pydantic
             default = ... if p.default is inspect.Parameter.empty else p.default
             fields[p.name] = (ann, default)
-        _MODELS[key] = pydantic.create_model(
+        models[key] = pydantic.create_model(
             f"{kind}_{name}_params",
             __config__=pydantic.ConfigDict(extra="forbid", arbitrary_types_allowed=True, strict=True),
             **fields,
         )
-    return _MODELS[key]
+    return models[key]
 
 
 def to_builtin(x: Any) -> Any:
