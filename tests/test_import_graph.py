@@ -249,10 +249,9 @@ def test_packaged_papers_are_listed_explicitly_and_a_user_paper_is_added_by_call
     def reproduce(out_dir, *, fast=False):  # never run here
         raise AssertionError
 
-    from timebound.papers import registry
+    from timebound.papers import PaperCatalogue, use_paper_catalogue
 
-    with pytest.MonkeyPatch.context() as mp:  # the registration lasts for this test only
-        mp.setattr(registry, "_USER_PAPERS", {})
+    with use_paper_catalogue(PaperCatalogue()):  # the registration lasts for this test only
         mine = register_paper(Paper("my_paper_for_the_registry_test", reproduce))
         assert get_paper("my_paper_for_the_registry_test") is mine
         with pytest.raises(ValueError, match="already taken"):

@@ -19,7 +19,7 @@ EMPTY_CALLS = {"dict", "set", "list", "OrderedDict", "IdentityMemo", "defaultdic
 KNOWN = {
     "sim/_cache.py": {"_PROCESS"},  # the holder of the process's ProgramCache, made on first use
     "scenarios/registry.py": {"_PROCESS"},  # the holder of the process's BlockCatalogue (user block types, params models), made on first use
-    "papers/registry.py": {"_USER_PAPERS", "_scenarios", "_packaged"},  # user papers; packaged papers and their scenarios, read once
+    "papers/registry.py": {"_PROCESS"},  # the holder of the process's PaperCatalogue (packaged and user papers, their scenarios), made on first use
     "verify/campaigns.py": {"_CAMPAIGNS", "_SPECS", "_GROUPS"},  # the packaged campaigns, read on first use
     "_validate.py": {"_DATACLASS_KINDS"},
     "tune/executors.py": {"_WORKER_PROBLEMS"},  # a worker process's problem, set by its initializer

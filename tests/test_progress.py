@@ -18,7 +18,7 @@ import timebound as tb
 from timebound import progressbar
 from timebound.cli import build_parser
 from timebound.cli.reproduce import run_papers_with_progress
-from timebound.papers import Paper, registry
+from timebound.papers import Paper, PaperCatalogue, use_paper_catalogue
 from timebound.plants import IntegratorChain
 from timebound.report.paper_report import PaperReport
 from timebound.signals import Constant
@@ -72,9 +72,8 @@ def test_reproduce_shows_the_paper_and_each_case(tmp_path, monkeypatch):
         return PaperReport("demo", "", "", [], pd.DataFrame())
 
     paper = Paper("demo", reproduce)  # the demo paper's scenario files, a stand-in reproduction
-    monkeypatch.setattr(registry, "_packaged", lambda: {"demo": paper})
     args = build_parser().parse_args(["reproduce", "demo", "--out", str(tmp_path)])
-    with progressbar.display(True, console=_recording_console()):
+    with use_paper_catalogue(PaperCatalogue({"demo": paper})), progressbar.display(True, console=_recording_console()):
         reports = list(run_papers_with_progress([paper], tmp_path, args, Console(file=io.StringIO())))
     assert [p.id for p, _ in reports] == ["demo"]
     assert seen[0] == {"papers": (0, 1), "demo: case_a": (1, None)}

@@ -15,7 +15,7 @@ import pytest
 import timebound as tb
 from timebound import walltime
 from timebound.sim import ProgramCache, use_program_cache
-from timebound.papers import Paper, registry
+from timebound.papers import Paper, PaperCatalogue, get_paper, run_paper, use_paper_catalogue
 from timebound.plants import IntegratorChain
 from timebound.report import update_index
 from timebound.report.paper_report import PaperReport, save_figure
@@ -87,8 +87,8 @@ def test_reproduce_records_time_and_backend_per_simulation(tmp_path, monkeypatch
         save_figure(plt.figure(), out_dir / "fig")
         return PaperReport("demo", "", "", [], pd.DataFrame())
 
-    monkeypatch.setattr(registry, "_packaged", lambda: {"demo": Paper("demo", reproduce)})
-    rep = registry.run_paper("demo", tmp_path / "demo")
+    with use_paper_catalogue(PaperCatalogue({"demo": Paper("demo", reproduce)})):
+        rep = run_paper("demo", tmp_path / "demo")
     summary = json.loads((tmp_path / "demo" / "summary.json").read_text())
     t = summary["timing"]
     assert t["wall"] == pytest.approx(rep.wall_time_s, abs=1e-3) and t["netcdf"] > 0 and t["figures"] > 0
@@ -141,8 +141,8 @@ def test_a_paper_in_a_worker_process_gives_the_sequential_outputs(tmp_path):
     the same paper run here."""
     from timebound.cli import reproduce_jobs as jobs
 
-    (done,) = list(jobs.run_papers_parallel([registry.get_paper("demo")], tmp_path / "par", jobs=2))
-    here = registry.run_paper("demo", tmp_path / "seq" / "demo")
+    (done,) = list(jobs.run_papers_parallel([get_paper("demo")], tmp_path / "par", jobs=2))
+    here = run_paper("demo", tmp_path / "seq" / "demo")
     paper, rep = done
     assert paper.id == "demo" and (tmp_path / "par" / "demo" / "summary.json").is_file()
     assert [(c.id, c.verdict, c.measured) for c in rep.claims] == [(c.id, c.verdict, c.measured) for c in here.claims]

@@ -8,19 +8,14 @@ claims with :func:`timebound.report.report`.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import dataclasses
-import functools
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 
 from ..report.paper_report import PaperOutput, PaperReport, paper_title_and_citation, report
 from ..scenarios.schema import Scenario, load_scenario, packaged_scenarios
-
-
-@functools.cache
-def _scenarios(paper_id: str, files: tuple[str, ...]) -> tuple[Scenario, ...]:
-    names = files or tuple(n.split("/", 1)[1] for n in packaged_scenarios() if n.split("/", 1)[0] == paper_id)
-    return tuple(load_scenario(f"{paper_id}/{f}") for f in names)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -34,7 +29,7 @@ class Paper:
 
     @property
     def scenarios(self) -> tuple[Scenario, ...]:
-        return _scenarios(self.id, self.files)
+        return paper_catalogue().scenarios_of(self.id, self.files)
 
     @property
     def title(self) -> str:
@@ -48,18 +43,66 @@ class Paper:
 #: The packaged reproductions, listed explicitly (no module registers itself by being imported).
 PACKAGED_PAPERS: tuple[str, ...] = ("auv2019", "demo", "gao2021", "panda", "ptsmc2025", "wang2024", "zhao2010")
 
-_USER_PAPERS: dict[str, Paper] = {}
+class PaperCatalogue:
+    """The papers ``timebound reproduce`` knows, and their scenarios as loaded once.
+
+    ``packaged``: the packaged papers by id (default: the modules of :data:`PACKAGED_PAPERS`,
+    imported on first use; a test may give its own); ``user``: the papers added with
+    :func:`register_paper`.
+    """
+
+    def __init__(self, packaged: Mapping[str, Paper] | None = None) -> None:
+        self._packaged = dict(packaged) if packaged is not None else None
+        self.user: dict[str, Paper] = {}
+        self._scenarios: dict[tuple[str, tuple[str, ...]], tuple[Scenario, ...]] = {}
+
+    def packaged(self) -> dict[str, Paper]:
+        """The packaged papers by id (their modules imported on the first call)."""
+        if self._packaged is None:
+            import importlib
+
+            papers = (importlib.import_module(f"{__package__}.{name}").PAPER for name in PACKAGED_PAPERS)
+            self._packaged = {paper.id: paper for paper in papers}
+        return self._packaged
+
+    def papers(self) -> dict[str, Paper]:
+        """Every paper by id: the packaged ones and the user's."""
+        return {**self.packaged(), **self.user}
+
+    def scenarios_of(self, paper_id: str, files: tuple[str, ...]) -> tuple[Scenario, ...]:
+        """The scenario files ``files`` of ``paper_id`` (default: all of its folder, sorted), loaded once."""
+        key = (paper_id, files)
+        if key not in self._scenarios:
+            names = files or tuple(n.split("/", 1)[1] for n in packaged_scenarios() if n.split("/", 1)[0] == paper_id)
+            self._scenarios[key] = tuple(load_scenario(f"{paper_id}/{f}") for f in names)
+        return self._scenarios[key]
 
 
-@functools.cache
-def _packaged() -> dict[str, Paper]:
-    import importlib
+_PROCESS: list[PaperCatalogue] = []  # the process's catalogue, made on first use (the one holder of it)
+_CURRENT: contextvars.ContextVar[PaperCatalogue | None] = contextvars.ContextVar("timebound_paper_catalogue", default=None)
 
-    out: dict[str, Paper] = {}
-    for name in PACKAGED_PAPERS:
-        paper = importlib.import_module(f"{__package__}.{name}").PAPER
-        out[paper.id] = paper
-    return out
+
+def paper_catalogue() -> PaperCatalogue:
+    """The catalogue in use: the one of the innermost :func:`use_paper_catalogue` block, else
+    the process's."""
+    current = _CURRENT.get()
+    if current is not None:
+        return current
+    if not _PROCESS:
+        _PROCESS.append(PaperCatalogue())
+    return _PROCESS[0]
+
+
+@contextlib.contextmanager
+def use_paper_catalogue(catalogue: PaperCatalogue) -> Iterator[PaperCatalogue]:
+    """Reproduce from and register into ``catalogue`` inside the ``with`` block."""
+    if not isinstance(catalogue, PaperCatalogue):
+        raise TypeError(f"use_paper_catalogue({catalogue!r}): must be a PaperCatalogue")
+    token = _CURRENT.set(catalogue)
+    try:
+        yield catalogue
+    finally:
+        _CURRENT.reset(token)
 
 
 def register_paper(paper: Paper) -> Paper:
@@ -73,25 +116,22 @@ def register_paper(paper: Paper) -> Paper:
     """
     if not isinstance(paper, Paper):
         raise TypeError(f"paper = {paper!r}: must be a timebound.papers.Paper")
-    if paper.id in _packaged() or (paper.id in _USER_PAPERS and _USER_PAPERS[paper.id] is not paper):
+    catalogue = paper_catalogue()
+    if paper.id in catalogue.packaged() or (paper.id in catalogue.user and catalogue.user[paper.id] is not paper):
         raise ValueError(f"paper id {paper.id!r} is already taken")
-    _USER_PAPERS[paper.id] = paper
+    catalogue.user[paper.id] = paper
     return paper
 
 
-def _papers() -> dict[str, Paper]:
-    return {**_packaged(), **_USER_PAPERS}
-
-
 def get_paper(paper_id: str) -> Paper:
-    papers = _papers()
+    papers = paper_catalogue().papers()
     if paper_id not in papers:
         raise KeyError(f"unknown paper id {paper_id!r}; known: {sorted(papers)}")
     return papers[paper_id]
 
 
 def all_papers() -> list[Paper]:
-    return [p for _, p in sorted(_papers().items())]
+    return [p for _, p in sorted(paper_catalogue().papers().items())]
 
 
 def run_paper(paper_id: str, out_dir: Path, *, fast: bool = False) -> PaperReport:
