@@ -31,7 +31,7 @@ ROOT = "timebound"
 #: layer rank of each first-level name below ``timebound`` (lower = more basic)
 CORE = 0
 LAYERS: dict[str, int] = {
-    "_config": CORE, "outputs": CORE, "progressbar": CORE, "walltime": CORE, "_validate": CORE, "math": CORE, "signals": CORE, "actuators": CORE, "sensors": CORE,
+    "_config": CORE, "_swappable": CORE, "outputs": CORE, "progressbar": CORE, "walltime": CORE, "_validate": CORE, "math": CORE, "signals": CORE, "actuators": CORE, "sensors": CORE,
     "plants": CORE, "observers": CORE, "controllers": CORE, "bounds": CORE, "metrics": CORE,
     "predefined": CORE, "differentiators": CORE, "disturbances": CORE, "_version": CORE, "_integrators": CORE, "guarantee": CORE,
     "sim": 1,

@@ -1,7 +1,8 @@
 """No hidden process state: the simulator's memos belong to one :class:`ProgramCache`.
 
 Static check (``ast``) of every module of the package: a module-level empty container (a memo
-to be filled: ``{}``, ``[]``, ``set()``, ``dict()``, ``OrderedDict()``, ``IdentityMemo()``) or
+to be filled: ``{}``, ``[]``, ``set()``, ``dict()``, ``OrderedDict()``, ``IdentityMemo()``), a
+holder of a process-wide object (``Swappable(...)``) or
 a ``functools.cache``/``lru_cache`` decorator is hidden state. None may be in ``sim/`` except
 the one holder of the process's cache; elsewhere the remaining ones are listed below with what
 they hold, so a new one fails this test."""
@@ -15,11 +16,12 @@ import timebound
 
 PACKAGE = Path(timebound.__file__).parent
 EMPTY_CALLS = {"dict", "set", "list", "OrderedDict", "IdentityMemo", "defaultdict"}
+HOLDER_CALLS = {"Swappable"}  # a process-wide object made on first use (timebound._swappable)
 # module -> names: registries and memos outside the simulator, each a known item of work
 KNOWN = {
-    "sim/_cache.py": {"_PROCESS"},  # the holder of the process's ProgramCache, made on first use
-    "scenarios/registry.py": {"_PROCESS"},  # the holder of the process's BlockCatalogue (user block types, params models), made on first use
-    "papers/registry.py": {"_PROCESS"},  # the holder of the process's PaperCatalogue (packaged and user papers, their scenarios), made on first use
+    "sim/_cache.py": {"_HOLDER"},  # the holder of the process's ProgramCache, made on first use
+    "scenarios/registry.py": {"_HOLDER"},  # the holder of the process's BlockCatalogue (user block types, params models), made on first use
+    "papers/registry.py": {"_HOLDER"},  # the holder of the process's PaperCatalogue (packaged and user papers, their scenarios), made on first use
     "verify/campaigns.py": {"_CAMPAIGNS", "_SPECS", "_GROUPS"},  # the packaged campaigns, read on first use
     "_validate.py": {"_DATACLASS_KINDS"},
     "tune/executors.py": {"_WORKER_PROBLEMS"},  # a worker process's problem, set by its initializer
@@ -36,7 +38,7 @@ def _is_empty_container(value) -> bool:
     if isinstance(value, ast.Call):
         f = value.func
         name = f.id if isinstance(f, ast.Name) else f.attr if isinstance(f, ast.Attribute) else ""
-        return name in EMPTY_CALLS and not value.args
+        return (name in EMPTY_CALLS and not value.args) or name in HOLDER_CALLS
     if isinstance(value, ast.DictComp):
         return _is_empty_container(value.value)
     if isinstance(value, (ast.ListComp, ast.SetComp)):
@@ -76,5 +78,5 @@ def test_module_level_memos_are_only_the_known_ones():
 
 
 def test_the_checker_sees_each_kind_of_memo():
-    src = "import functools\n_A = {}\n_B: set = set()\n_C = IdentityMemo()\nD = {'k': 1}\n_E = {k: {} for k in 'ab'}\nF = {k: len(k) for k in 'ab'}\n@functools.cache\ndef f(): pass\n"
-    assert _hidden_state(ast.parse(src)) == {"_A", "_B", "_C", "_E", "f"}
+    src = "import functools\n_A = {}\n_B: set = set()\n_C = IdentityMemo()\n_H = Swappable(ProgramCache)\nD = {'k': 1}\n_E = {k: {} for k in 'ab'}\nF = {k: len(k) for k in 'ab'}\n@functools.cache\ndef f(): pass\n"
+    assert _hidden_state(ast.parse(src)) == {"_A", "_B", "_C", "_H", "_E", "f"}

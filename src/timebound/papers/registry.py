@@ -9,11 +9,11 @@ claims with :func:`timebound.report.report`.
 from __future__ import annotations
 
 import contextlib
-import contextvars
 import dataclasses
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
+from .._swappable import Swappable
 from ..report.paper_report import PaperOutput, PaperReport, paper_title_and_citation, report
 from ..scenarios.schema import Scenario, load_scenario, packaged_scenarios
 
@@ -78,31 +78,18 @@ class PaperCatalogue:
         return self._scenarios[key]
 
 
-_PROCESS: list[PaperCatalogue] = []  # the process's catalogue, made on first use (the one holder of it)
-_CURRENT: contextvars.ContextVar[PaperCatalogue | None] = contextvars.ContextVar("timebound_paper_catalogue", default=None)
+_HOLDER = Swappable(PaperCatalogue)  # the process's catalogue, made on first use
 
 
 def paper_catalogue() -> PaperCatalogue:
     """The catalogue in use: the one of the innermost :func:`use_paper_catalogue` block, else
     the process's."""
-    current = _CURRENT.get()
-    if current is not None:
-        return current
-    if not _PROCESS:
-        _PROCESS.append(PaperCatalogue())
-    return _PROCESS[0]
+    return _HOLDER.get()
 
 
-@contextlib.contextmanager
-def use_paper_catalogue(catalogue: PaperCatalogue) -> Iterator[PaperCatalogue]:
+def use_paper_catalogue(catalogue: PaperCatalogue) -> contextlib.AbstractContextManager[PaperCatalogue]:
     """Reproduce from and register into ``catalogue`` inside the ``with`` block."""
-    if not isinstance(catalogue, PaperCatalogue):
-        raise TypeError(f"use_paper_catalogue({catalogue!r}): must be a PaperCatalogue")
-    token = _CURRENT.set(catalogue)
-    try:
-        yield catalogue
-    finally:
-        _CURRENT.reset(token)
+    return _HOLDER.use(catalogue, name="use_paper_catalogue")
 
 
 def register_paper(paper: Paper) -> Paper:

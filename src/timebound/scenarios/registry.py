@@ -25,13 +25,12 @@ process's, made on first use, or the one of an enclosing :func:`use_block_catalo
 from __future__ import annotations
 
 import contextlib
-import contextvars
 import importlib
 import importlib.metadata
 import importlib.util
 import inspect
 import sys
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -39,6 +38,7 @@ from typing import Any
 import numpy as np
 import pydantic
 
+from .._swappable import Swappable
 from .builtin import BUILTIN_BLOCKS
 
 __all__ = [
@@ -79,34 +79,21 @@ class BlockCatalogue:
         self.entry_points_loaded = False
 
 
-_PROCESS: list[BlockCatalogue] = []  # the process's catalogue, made on first use (the one holder of it)
-_CURRENT: contextvars.ContextVar[BlockCatalogue | None] = contextvars.ContextVar("timebound_block_catalogue", default=None)
+_HOLDER = Swappable(BlockCatalogue)  # the process's catalogue, made on first use
 
 
 def block_catalogue() -> BlockCatalogue:
     """The catalogue in use: the one of the innermost :func:`use_block_catalogue` block, else
     the process's."""
-    current = _CURRENT.get()
-    if current is not None:
-        return current
-    if not _PROCESS:
-        _PROCESS.append(BlockCatalogue())
-    return _PROCESS[0]
+    return _HOLDER.get()
 
 
-@contextlib.contextmanager
-def use_block_catalogue(catalogue: BlockCatalogue) -> Iterator[BlockCatalogue]:
+def use_block_catalogue(catalogue: BlockCatalogue) -> contextlib.AbstractContextManager[BlockCatalogue]:
     """Register into and build from ``catalogue`` inside the ``with`` block.
 
     A plugin module is imported once per process: one imported before the block keeps its
     types in the catalogue it registered into, and is not imported again for this one."""
-    if not isinstance(catalogue, BlockCatalogue):
-        raise TypeError(f"use_block_catalogue({catalogue!r}): must be a BlockCatalogue")
-    token = _CURRENT.set(catalogue)
-    try:
-        yield catalogue
-    finally:
-        _CURRENT.reset(token)
+    return _HOLDER.use(catalogue, name="use_block_catalogue")
 
 if set(BUILTIN_BLOCKS) != set(KINDS):
     raise ImportError(f"BUILTIN_BLOCKS lists kinds {sorted(BUILTIN_BLOCKS)}, must list {sorted(KINDS)}")

@@ -19,15 +19,14 @@ memos, and :meth:`ProgramCache.fresh` gives "a new process" with the same settin
 from __future__ import annotations
 
 import contextlib
-import contextvars
 import os
 import shutil
 import subprocess
 import sys
 import sysconfig
-from collections.abc import Iterator
 from pathlib import Path
 
+from .._swappable import Swappable
 from ._leaves import IdentityMemo
 
 __all__ = ["ProgramCache", "program_cache", "use_program_cache", "ENV_DIRECTORY", "ENV_PRETRACE"]
@@ -145,28 +144,15 @@ def _is_gcc(cc: str | None) -> bool:
     return "Free Software Foundation" in out and "clang" not in out.lower()
 
 
-_CURRENT: contextvars.ContextVar[ProgramCache | None] = contextvars.ContextVar("timebound_program_cache", default=None)
-_PROCESS: list[ProgramCache] = []  # the process's cache, made on first use (the one holder of it)
+_HOLDER = Swappable(ProgramCache)  # the process's cache, made on first use from the environment
 
 
 def program_cache() -> ProgramCache:
     """The cache in use: the one of the innermost :func:`use_program_cache` block, else the
     process's (made on first use from the environment)."""
-    cache = _CURRENT.get()
-    if cache is not None:
-        return cache
-    if not _PROCESS:
-        _PROCESS.append(ProgramCache())
-    return _PROCESS[0]
+    return _HOLDER.get()
 
 
-@contextlib.contextmanager
-def use_program_cache(cache: ProgramCache) -> Iterator[ProgramCache]:
+def use_program_cache(cache: ProgramCache) -> contextlib.AbstractContextManager[ProgramCache]:
     """Use ``cache`` for everything simulated inside the ``with`` block."""
-    if not isinstance(cache, ProgramCache):
-        raise TypeError(f"use_program_cache({cache!r}): must be a ProgramCache")
-    token = _CURRENT.set(cache)
-    try:
-        yield cache
-    finally:
-        _CURRENT.reset(token)
+    return _HOLDER.use(cache, name="use_program_cache")
