@@ -79,8 +79,8 @@ def batch_flags(reps: int = 6) -> dict[str, float]:
             native.build_shared_library(src, flags, prog.libs, so)
             lib = ctypes.CDLL(str(so))
             dp = ctypes.POINTER(ctypes.c_double)
-            lib.tb_init_all.argtypes = [dp, ctypes.c_int, ctypes.c_long, dp, dp]
-            lib.tb_run_batch.argtypes = [dp, ctypes.c_int, ctypes.c_long, dp, ctypes.c_long, ctypes.c_long, dp]
+            lib.tb_init_all.argtypes = [dp, ctypes.c_int, ctypes.c_long, dp, dp, ctypes.c_void_p]
+            lib.tb_run_batch.argtypes = [dp, ctypes.c_int, ctypes.c_long, dp, ctypes.c_long, ctypes.c_long, dp, ctypes.c_void_p]
             libs[name] = lib
         times = {k: [] for k in libs}
         for _ in range(reps):

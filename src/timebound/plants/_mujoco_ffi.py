@@ -6,11 +6,18 @@ through this handler XLA calls ``mj_forward`` of ``libmujoco`` (from the ``mujoc
 directly on its own thread, a few microseconds per call. The handler writes the run-time
 parameters (armature, damping, frictionloss, torque limits, payload, table, contact softness)
 into the ``mjModel``, the state and inputs into the ``mjData``, calls ``mj_forward`` and returns
-``(qacc, qfrc_constraint, actuator_force)`` and the number of new MuJoCo warnings. A C++
-mutex serialises the calls (one ``mjData`` per model). The same work is exported as the plain C
-function ``tb_mj_forward_c`` (:data:`C_ENTRY`), which the generated C of the native backend
-calls (``sim/jaxpr_to_c.py`` translates the FFI call into it; ``sim/_mujoco_native.py`` links
-this library).
+``(qacc, qfrc_constraint, actuator_force)`` and the number of new MuJoCo warnings. On the
+XLA path a C++ mutex serialises the calls (the model's own ``mjModel``/``mjData``, whose
+addresses are the call's attributes).
+
+The native backend's generated C calls the plain C function ``tb_mj_forward_lane``
+(:data:`C_ENTRY`; ``sim/jaxpr_to_c.py`` translates the FFI call into it, naming the model by
+its index in the program, never by an address, so the generated C and its cache key are the
+same in every process). It runs on *lanes* (:class:`MujocoLanes`): per worker slot (an
+OpenMP thread of a batch, or the one thread of a single run) its own copy of each model and
+its own ``mjData``, allocated once per program, reset (``mj_resetData``) when the slot starts
+a run (``tb_mj_bind``, called by the generated driver), and written by no other thread: no
+lock on the hot path.
 
 The library is compiled once with the C++ compiler (``$CXX`` or ``c++``) against the XLA FFI
 headers of the installed jaxlib and MuJoCo's headers, and kept in ``$TIMEBOUND_CACHE/mujoco``
@@ -29,35 +36,33 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-__all__ = ["MujocoFfi", "FFI_TARGET", "C_ENTRY", "C_ATTRIBUTES", "HANDLER_SOURCE", "ffi_cache_dir"]
+__all__ = ["MujocoFfi", "MujocoLanes", "FFI_TARGET", "C_ENTRY", "C_ATTRIBUTES", "HANDLER_SOURCE", "ffi_cache_dir"]
 
 FFI_TARGET = "timebound_mj_forward"
-#: the plain C function of the same library, and the order of its leading integer arguments
-C_ENTRY = "tb_mj_forward_c"
-C_ATTRIBUTES = ("model", "data", "payload_body", "table_body", "table_geom", "ee_geom")
+#: the plain C function of the same library that the generated C calls; its leading integer
+#: arguments are the model's index in the program, the size of the output, then these attributes
+C_ENTRY = "tb_mj_forward_lane"
+C_ATTRIBUTES = ("payload_body", "table_body", "table_geom", "ee_geom")
+#: the attributes of the FFI call that are addresses of this process (the XLA path's model and data)
+ADDRESS_ATTRIBUTES = ("model", "data")
 
 HANDLER_SOURCE = r'''#include <cmath>
 #include <cstdint>
 #include <mutex>
+#include <new>
 #include <mujoco/mujoco.h>
 #include "xla/ffi/api/ffi.h"
 
 namespace ffi = xla::ffi;
 
-static std::mutex tb_lock;
-
-/* The plain C entry point: the same call for the generated C of the native backend
-   (sim/jaxpr_to_c.py translates the ffi_call of this target into a call of it). */
-extern "C" void tb_mj_forward_c(int64_t model_addr, int64_t data_addr, int64_t payload_body, int64_t table_body,
-                                int64_t table_geom, int64_t ee_geom, const double* x, const double* u,
-                                const double* w, const double* armature, const double* damping,
-                                const double* frictionloss, const double* torque_limit, const double* payload_mass,
-                                const double* payload_com, const double* table_height,
-                                const double* contact_timeconst, double* out, double* warnings) {
-  mjModel* m = reinterpret_cast<mjModel*>(model_addr);
-  mjData* d = reinterpret_cast<mjData*>(data_addr);
+/* Write the run-time parameters, the state and the inputs into (m, d), call mj_forward and read
+   qacc, qfrc_constraint, actuator_force and the number of new warnings. The caller owns (m, d). */
+static void tb_mj_apply(mjModel* m, mjData* d, int64_t payload_body, int64_t table_body, int64_t table_geom,
+                        int64_t ee_geom, const double* x, const double* u, const double* w, const double* armature,
+                        const double* damping, const double* frictionloss, const double* torque_limit,
+                        const double* payload_mass, const double* payload_com, const double* table_height,
+                        const double* contact_timeconst, double* out, double* warnings) {
   const int nv = m->nv, nu = m->nu;
-  std::lock_guard<std::mutex> guard(tb_lock);
   for (int i = 0; i < nv; ++i) {
     m->dof_armature[i] = armature[i];
     m->dof_damping[i] = damping[i];
@@ -96,6 +101,86 @@ extern "C" void tb_mj_forward_c(int64_t model_addr, int64_t data_addr, int64_t p
   warnings[0] = (double)(after - before);
 }
 
+/* ---- the native backend's lanes: per worker slot and model, its own mjModel copy and mjData ----
+   Every call writes all parameters into the model, so each slot needs its own model as well as
+   its own data: slots never share memory and need no lock. */
+struct tb_mj_lanes {
+  int n_models, n_slots;
+  mjModel** m;  // [slot * n_models + model]
+  mjData** d;
+};
+
+extern "C" void tb_mj_lanes_free(void* handle) {
+  tb_mj_lanes* L = static_cast<tb_mj_lanes*>(handle);
+  if (!L) return;
+  for (int k = 0; k < L->n_models * L->n_slots; ++k) {
+    if (L->d[k]) mj_deleteData(L->d[k]);
+    if (L->m[k]) mj_deleteModel(L->m[k]);
+  }
+  delete[] L->m;
+  delete[] L->d;
+  delete L;
+}
+
+/* n_slots x n_models copies of the models at model_addrs (mjModel*), each with an mjData; NULL
+   if MuJoCo could not allocate one. */
+extern "C" void* tb_mj_lanes_new(int n_models, const int64_t* model_addrs, int n_slots) {
+  tb_mj_lanes* L = new (std::nothrow) tb_mj_lanes;
+  if (!L) return nullptr;
+  const int n = n_models * n_slots;
+  L->n_models = n_models;
+  L->n_slots = n_slots;
+  L->m = new (std::nothrow) mjModel*[n]();
+  L->d = new (std::nothrow) mjData*[n]();
+  if (!L->m || !L->d) { delete[] L->m; delete[] L->d; delete L; return nullptr; }
+  for (int s = 0; s < n_slots; ++s) {
+    for (int i = 0; i < n_models; ++i) {
+      const int k = s * n_models + i;
+      L->m[k] = mj_copyModel(nullptr, reinterpret_cast<const mjModel*>(model_addrs[i]));
+      L->d[k] = L->m[k] ? mj_makeData(L->m[k]) : nullptr;
+      if (!L->d[k]) { tb_mj_lanes_free(L); return nullptr; }
+    }
+  }
+  return L;
+}
+
+static thread_local tb_mj_lanes* tb_bound = nullptr;
+static thread_local int tb_bound_slot = 0;
+
+/* The calling thread runs one run on slot `slot` of `handle` from now on: its data are reset.
+   Returns 0, or -1 (then the thread is bound to nothing and every call returns NaN). */
+extern "C" int tb_mj_bind(void* handle, int slot) {
+  tb_mj_lanes* L = static_cast<tb_mj_lanes*>(handle);
+  if (!L || slot < 0 || slot >= L->n_slots) { tb_bound = nullptr; return -1; }
+  tb_bound = L;
+  tb_bound_slot = slot;
+  for (int i = 0; i < L->n_models; ++i) mj_resetData(L->m[slot * L->n_models + i], L->d[slot * L->n_models + i]);
+  return 0;
+}
+
+/* The generated C's call (sim/jaxpr_to_c.py): model `model_index` of the slot this thread is
+   bound to (tb_mj_bind); n_out: the size of out. Unbound: NaN outputs and one warning (the
+   run becomes non_finite). */
+extern "C" void tb_mj_forward_lane(int64_t model_index, int64_t n_out, int64_t payload_body, int64_t table_body, int64_t table_geom,
+                                   int64_t ee_geom, const double* x, const double* u, const double* w,
+                                   const double* armature, const double* damping, const double* frictionloss,
+                                   const double* torque_limit, const double* payload_mass, const double* payload_com,
+                                   const double* table_height, const double* contact_timeconst, double* out,
+                                   double* warnings) {
+  tb_mj_lanes* L = tb_bound;
+  if (!L || model_index < 0 || model_index >= L->n_models) {
+    warnings[0] = 1.0;
+    for (int64_t i = 0; i < n_out; ++i) out[i] = NAN;
+    return;
+  }
+  const int k = tb_bound_slot * L->n_models + (int)model_index;
+  tb_mj_apply(L->m[k], L->d[k], payload_body, table_body, table_geom, ee_geom, x, u, w, armature, damping,
+              frictionloss, torque_limit, payload_mass, payload_com, table_height, contact_timeconst, out, warnings);
+}
+
+/* ---- the XLA path: the model's own mjModel/mjData (addresses in the attributes), one call at a time ---- */
+static std::mutex tb_xla_lock;
+
 static ffi::Error TbMjForward(int64_t model_addr, int64_t data_addr, int64_t payload_body, int64_t table_body,
                               int64_t table_geom, int64_t ee_geom,
                               ffi::Buffer<ffi::F64> x, ffi::Buffer<ffi::F64> u, ffi::Buffer<ffi::F64> w,
@@ -108,7 +193,8 @@ static ffi::Error TbMjForward(int64_t model_addr, int64_t data_addr, int64_t pay
   if ((int64_t)x.element_count() != 2 * m->nv || (int64_t)u.element_count() != m->nu) {
     return ffi::Error::InvalidArgument("tb_mj_forward: state or input size does not match the model");
   }
-  tb_mj_forward_c(model_addr, data_addr, payload_body, table_body, table_geom, ee_geom, x.typed_data(),
+  std::lock_guard<std::mutex> guard(tb_xla_lock);
+  tb_mj_apply(m, reinterpret_cast<mjData*>(data_addr), payload_body, table_body, table_geom, ee_geom, x.typed_data(),
                   u.typed_data(), w.typed_data(), armature.typed_data(), damping.typed_data(),
                   frictionloss.typed_data(), torque_limit.typed_data(), payload_mass.typed_data(),
                   payload_com.typed_data(), table_height.typed_data(), contact_timeconst.typed_data(),
@@ -166,7 +252,7 @@ class MujocoFfi:
         libs = sorted(mj_dir.glob("libmujoco.so*"))
         if not libs:
             raise RuntimeError(f"the mujoco wheel at {mj_dir} ships no libmujoco.so")
-        key = hashlib.sha256(repr((HANDLER_SOURCE, cxx, mujoco.__version__, jaxlib.__version__, str(libs[0]))).encode()).hexdigest()[:20]
+        key = library_digest(cxx, mujoco.__version__, jaxlib.__version__, str(libs[0]))
         folder = cache or ffi_cache_dir()
         path = folder / f"tb_mujoco_ffi_{key}.so"
         if not path.is_file():
@@ -184,5 +270,40 @@ class MujocoFfi:
                 os.replace(built, path)
         self.path = path
         self.mujoco_dir = mj_dir
+        self.digest = key
         self.library = ctypes.cdll.LoadLibrary(str(path))
+        self.library.tb_mj_lanes_new.argtypes = [ctypes.c_int, ctypes.POINTER(ctypes.c_int64), ctypes.c_int]
+        self.library.tb_mj_lanes_new.restype = ctypes.c_void_p
+        self.library.tb_mj_lanes_free.argtypes = [ctypes.c_void_p]
+        self.library.tb_mj_lanes_free.restype = None
         jax.ffi.register_ffi_target(FFI_TARGET, jax.ffi.pycapsule(self.library.tb_mj_forward), platform="cpu")
+
+
+def library_digest(*build) -> str:
+    """The handler library's name: a hash of its source (:data:`HANDLER_SOURCE`) and ``build``
+    (compiler, versions, ``libmujoco`` path). A native program's cache key contains it."""
+    return hashlib.sha256(repr((HANDLER_SOURCE, *build)).encode()).hexdigest()[:20]
+
+
+class MujocoLanes:
+    """The native backend's MuJoCo memory for one program: ``n_slots`` worker slots, each with its
+    own copy (``mj_copyModel``) of every model in ``models`` and its own ``mjData``
+    (``tb_mj_lanes_new`` of the handler library). Pass :attr:`handle` to the generated driver,
+    which binds each run to one slot; freed with this object.
+
+    ``models``: the :class:`~timebound.plants.mujoco.MujocoModel` of each model index of the
+    program (their compiled ``mjModel`` is copied as it is now).
+    """
+
+    def __init__(self, ffi: MujocoFfi, models, n_slots: int):
+        addrs = (ctypes.c_int64 * len(models))(*[int(m.model._address) for m in models])
+        self._free = ffi.library.tb_mj_lanes_free
+        self.n_slots = int(n_slots)
+        self.handle = ffi.library.tb_mj_lanes_new(len(models), addrs, self.n_slots)
+        if not self.handle:
+            raise MemoryError(f"MuJoCo could not allocate {self.n_slots} x {len(models)} model copies and mjData")
+
+    def __del__(self):
+        handle, self.handle = getattr(self, "handle", None), None
+        if handle:
+            self._free(handle)

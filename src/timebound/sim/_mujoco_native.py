@@ -5,20 +5,30 @@ FFI call of ``libmujoco`` (``plants/_mujoco_ffi.py``; C speed, no Python per cal
 a C++ compiler, through ``jax.pure_callback`` and the Python bindings (slow). Either way the
 loop runs on the XLA path, with the same tick, integrator, statuses, records and metrics as
 every other plant. The generated-C backend (:mod:`.native`) translates the FFI call into a call of the handler
-library's plain C entry point ``tb_mj_forward_c`` (:mod:`.jaxpr_to_c`) and links that library
+library's plain C entry point ``tb_mj_forward_lane`` (:mod:`.jaxpr_to_c`) and links that library
 (:func:`link_arguments`): the whole tick, controller and MuJoCo, runs in C with no Python per
 tick. Without the handler (no C++ compiler: the ``pure_callback`` path) ``backend="auto"`` runs
 the XLA path and says so in ``backend_reason``; ``backend="native"`` refuses.
+
+A native program names each distinct MuJoCo model of its loop by an index
+(:func:`program_models`), not by the address of the model in this process: the generated C
+and its cache key (:func:`key_text`) are the same in every process, so a new process finds
+the library built by an earlier one. At run time the program passes its
+:class:`~timebound.plants._mujoco_ffi.MujocoLanes` (per worker slot, a copy of each model and
+an ``mjData``; :func:`lanes`) to the generated driver.
 """
 
 from __future__ import annotations
 
+import re
+
 import jax
 
-from ..plants.mujoco import MujocoPlant
+from ..plants._mujoco_ffi import ADDRESS_ATTRIBUTES, MujocoLanes
+from ..plants.mujoco import MujocoModel, MujocoPlant
 from ._cache import program_cache
 
-__all__ = ["mujoco_plants", "translatable", "xla_reason", "link_arguments", "NATIVE_NOTE"]
+__all__ = ["mujoco_plants", "program_models", "model_indexes", "key_text", "lanes", "translatable", "xla_reason", "link_arguments", "NATIVE_NOTE"]
 
 NATIVE_NOTE = "the MuJoCo plant's mj_forward is called from the generated C through libmujoco"
 
@@ -32,6 +42,50 @@ def mujoco_plants(system) -> list[MujocoPlant]:
         nodes = jax.tree.leaves(system, is_leaf=lambda node: isinstance(node, MujocoPlant))
         hit = memo.put(system, (), tuple(node for node in nodes if isinstance(node, MujocoPlant)))
     return list(hit)
+
+
+def program_models(system) -> list[MujocoModel]:
+    """The distinct MuJoCo models of ``system`` (equal MJCF text = one model), in tree order:
+    model index ``i`` of the generated C is ``program_models(system)[i]``. Every call writes
+    all run-time parameters into its model, so plants of one MJCF share an index."""
+    out: list[MujocoModel] = []
+    for plant in mujoco_plants(system):
+        if plant.model not in out:
+            out.append(plant.model)
+    return out
+
+
+def model_indexes(system) -> dict[int, int]:
+    """``{address of an mjModel in this process: its model index}`` for every MuJoCo plant of
+    ``system`` (the translator reads the address from the FFI call's attributes)."""
+    models = program_models(system)
+    return {int(p.model.model._address): models.index(p.model) for p in mujoco_plants(system)}
+
+
+_ADDRESS = re.compile(r"\('(" + "|".join(ADDRESS_ATTRIBUTES) + r")', np\.int64\((\d+)\)\)")
+
+
+def key_text(system):
+    """A function of a jaxpr's text that replaces the MuJoCo FFI call's address attributes
+    (this process's ``mjModel*`` and ``mjData*``) by the model's index, for the cache key.
+    ``None`` for a loop without MuJoCo plants (the text is hashed as it is)."""
+    plants = mujoco_plants(system)
+    if not plants:
+        return None
+    index = model_indexes(system)
+    index.update({int(p.model.data._address): index[int(p.model.model._address)] for p in plants})
+
+    def rewrite(text: str) -> str:
+        return _ADDRESS.sub(lambda m: f"('{m.group(1)}', model#{index[int(m.group(2))]})" if int(m.group(2)) in index else m.group(0), text)
+
+    return rewrite
+
+
+def lanes(system, n_slots: int) -> MujocoLanes:
+    """Per-slot copies of the MuJoCo models of ``system`` (:func:`program_models`) for a native
+    program whose driver runs on ``n_slots`` threads."""
+    models = program_models(system)
+    return MujocoLanes(models[0].ffi, models, n_slots)
 
 
 def translatable(plants: list[MujocoPlant]) -> bool:
@@ -50,8 +104,9 @@ def xla_reason(plants: list[MujocoPlant]) -> str:
 
 def link_arguments(system) -> tuple[str, ...]:
     """What a native program of ``system`` links for its MuJoCo plants: the FFI handler library
-    (whose ``tb_mj_forward_c`` the generated C calls) and ``libmujoco``'s folder as run path;
-    nothing for a loop without one."""
+    (whose ``tb_mj_forward_lane`` the generated C calls; its file name is the digest of its
+    source and build, so the program's key changes with the handler) and ``libmujoco``'s folder
+    as run path; nothing for a loop without one."""
     libs: list[str] = []
     for plant in mujoco_plants(system):
         ffi = plant.model.ffi

@@ -143,10 +143,14 @@ class FunctionTable:
     arrays by one predicate (a :class:`~timebound.plants.base.ParameterSwitch`) selects an
     offset, not every element; the same loads, so the same arithmetic, with far less code
     around each call for the C compiler.
+    ``mujoco_models``: ``{mjModel address: model index}`` of the program's MuJoCo plants
+    (``sim/_mujoco_native.model_indexes``), by which a MuJoCo FFI call names its model.
     :attr:`sources` lists their definitions, callees before callers.
     """
 
-    def __init__(self, *, inline: bool = False, min_eqns: int = 100, prefix: str = "tb_f", portable: bool = False, pointer_args: bool = False):
+    def __init__(self, *, inline: bool = False, min_eqns: int = 100, prefix: str = "tb_f", portable: bool = False, pointer_args: bool = False,
+                 mujoco_models: dict[int, int] | None = None):
+        self.mujoco_models = dict(mujoco_models or {})
         self.inline = inline
         self.portable = portable
         self.pointer_args = pointer_args
@@ -485,8 +489,12 @@ class CFunctionWriter:
     def _mujoco_forward(self, ins: list[CValue], p) -> list[CValue]:
         """The MuJoCo plant's ``mj_forward`` FFI call (plants/_mujoco_ffi.py) as a call of its
         plain C entry point in the same library: inputs copied to a local array, outputs read
-        from another (the native program links that library)."""
+        from another (the native program links that library). The model is named by its index
+        in the program (:attr:`FunctionTable.mujoco_models`), not by its address."""
         attrs = dict(p["attributes"])
+        index = (self.functions.mujoco_models if self.functions is not None else {}).get(int(attrs["model"]))
+        if index is None:
+            raise UnsupportedPrimitive("a MuJoCo ffi_call whose model is not one of the program's (FunctionTable.mujoco_models)")
         tag = f"{self._prefix}mj{self._n}"
         self._n += 1
         sizes = [int(np.prod(v.shape, dtype=int)) for v in ins]
@@ -497,11 +505,11 @@ class CFunctionWriter:
                 self._emit(f"{tag}_in[{int(off) + i}] = (double)({atom});")
         out_sizes = [int(np.prod(a.shape, dtype=int)) for a in p["result_avals"]]
         self._emit(f"double {tag}_out[{sum(out_sizes)}];")
-        ints = ", ".join(f"{int(attrs[k])}LL" for k in MUJOCO_C_ATTRIBUTES)
+        ints = ", ".join([f"{index}LL", f"{out_sizes[0]}LL"] + [f"{int(attrs[k])}LL" for k in MUJOCO_C_ATTRIBUTES])
         args = ", ".join(f"{tag}_in + {int(off)}" for off in offsets[:-1])
         outs = ", ".join(f"{tag}_out + {o}" for o in np.concatenate([[0], np.cumsum(out_sizes)[:-1]]).astype(int))
         # a block-scope declaration: only programs that call it declare (and link) it
-        self._emit(f"extern void {MUJOCO_C_ENTRY}({', '.join(['long long'] * len(MUJOCO_C_ATTRIBUTES) + ['const double *'] * len(ins) + ['double *'] * len(out_sizes))});")
+        self._emit(f"extern void {MUJOCO_C_ENTRY}({', '.join(['long long'] * (2 + len(MUJOCO_C_ATTRIBUTES)) + ['const double *'] * len(ins) + ['double *'] * len(out_sizes))});")
         self._emit(f"{MUJOCO_C_ENTRY}({ints}, {args}, {outs});")
         results, start = [], 0
         for aval, n in zip(p["result_avals"], out_sizes):

@@ -118,16 +118,18 @@ def build_shared_library(source: Path, flags: tuple[str, ...], libs: tuple[str, 
 _TRANSLATOR_FILES = (Path(__file__), Path(__file__).with_name("jaxpr_to_c.py"))
 
 
-def program_key(jaxprs, extra: tuple[str, ...] = ()) -> str:
+def program_key(jaxprs, extra: tuple[str, ...] = (), rewrite=None) -> str:
     """Cache key of a generated library: a hash of the traced programs (equations, literals and
     the bytes of every closed-over constant), the build flags in ``extra`` and the translator's
     own source, so a rerun of the same loop finds its library without translating again and a
-    changed block, config or translator never reuses a stale one."""
+    changed block, config or translator never reuses a stale one. ``rewrite``: applied to each
+    program's text first (``_mujoco_native.key_text``: a MuJoCo model's address in this
+    process becomes its index in the program, so the key is the same in every process)."""
     h = hashlib.sha256()
     for f in _TRANSLATOR_FILES:
         h.update(f.read_bytes())
     for j in jaxprs:
-        h.update(str(j.jaxpr).encode())
+        h.update((rewrite or str)(str(j.jaxpr)).encode())
         for c in j.consts:
             c = np.asarray(c)
             h.update(f"{c.shape}{c.dtype.str}".encode())
@@ -258,16 +260,34 @@ def _function(name: str, jaxpr, groups_in: list, scalars: list, group_out, prefi
 
 _DRIVER = r"""
 /* ---- model-independent driver: the loop structure of timebound.sim.run_raw ---- */
+/* mj: the program's MuJoCo lanes (plants/_mujoco_ffi.py), NULL without MuJoCo plants; a run
+   binds its thread to slot TB_SLOT() of them first (that slot's mjData are reset) */
+#ifdef TB_MUJOCO
+extern int tb_mj_bind(void *lanes, int slot);
+#define TB_MJ_BIND(slot) ((void)tb_mj_bind(mj, (slot)))
+#else
+#define TB_MJ_BIND(slot) ((void)mj)
+#endif
+#ifdef _OPENMP
+#include <omp.h>
+#define TB_SLOT() omp_get_thread_num()
+int tb_threads(void) { return omp_get_max_threads(); }
+#else
+#define TB_SLOT() 0
+int tb_threads(void) { return 1; }
+#endif
 /* initial carries of B runs: X0 (B, TB_NX), C (B, TB_NC); P (TB_NP) or (B, TB_NP) */
-void tb_init_all(const double *P, const int p_per_lane, long B, const double *X0, double *C)
+void tb_init_all(const double *P, const int p_per_lane, long B, const double *X0, double *C, void *mj)
 {
+    TB_MJ_BIND(0);
     for (long b = 0; b < B; b++) tb_init(P + (p_per_lane ? b * TB_NP : 0), 1, X0 + b * TB_NX, 1, C + b * TB_NC, 1);
 }
 #ifndef TB_BATCH
 /* tb_step(.., rec): tick k; with rec = 1 also the record at tick k (before the tick), from
    the same computed outputs. tb_last: the close and the record at the final tick. */
-void tb_run_single(const double *P, double *C, long n_blocks, long save_every, double *R)
+void tb_run_single(const double *P, double *C, long n_blocks, long save_every, double *R, void *mj)
 {
+    TB_MJ_BIND(0);
     for (long b = 0; b < n_blocks; b++) {
         const int64_t k0 = (int64_t)b * save_every;
         tb_step(P, 1, k0, C, 1, R + b * TB_NR, 1, 1);
@@ -279,7 +299,7 @@ void tb_run_single(const double *P, double *C, long n_blocks, long save_every, d
 
 /* B runs. C: (B, TB_NC) row-major, overwritten with the final carries. R: (B, n_blocks+1, TB_NR).
    P: one parameter vector (p_per_lane = 0) or (B, TB_NP) (p_per_lane = 1). */
-void tb_run_batch(const double *P, const int p_per_lane_unused, long B, double *C, long n_blocks, long save_every, double *R)
+void tb_run_batch(const double *P, const int p_per_lane_unused, long B, double *C, long n_blocks, long save_every, double *R, void *mj)
 {
     (void)p_per_lane_unused; /* fixed at build time (TB_P_PER_LANE): one loop variant is compiled */
     const long n_chunks = (B + TB_LANES - 1) / TB_LANES;
@@ -289,6 +309,7 @@ void tb_run_batch(const double *P, const int p_per_lane_unused, long B, double *
         double Cl[TB_NC * TB_LANES];
         double Rl[(TB_NR > 0 ? TB_NR : 1) * TB_LANES];
         const long b0 = c * TB_LANES;
+        TB_MJ_BIND(TB_SLOT());
 #if TB_P_PER_LANE
         double Pl[(TB_NP > 0 ? TB_NP : 1) * TB_LANES];
 #define TB_PL(l) (Pl + (l)), TB_LANES
@@ -480,8 +501,10 @@ class NativeProgram:
         # lane), so 64-lane chunks only cost: a batch below 64 runs computed 64 lanes (padding)
         # on one OpenMP thread. Such programs take chunks of one lane: no padding, and the
         # runs spread over every thread. Each lane is computed alone either way (same results).
-        lanes = 1 if batch and outlined else LANES
-        key = program_key(jaxprs, (*flags, *libs, f"lanes={lanes}", f"batch={batch}", f"vary={vary_system}", f"nx={nx}"))
+        # A MuJoCo call is opaque to the vectoriser too, and each run gets its own reset mjData.
+        lanes = 1 if batch and (outlined or _mujoco_native.mujoco_plants(system)) else LANES
+        key = program_key(jaxprs, (*flags, *libs, f"lanes={lanes}", f"batch={batch}", f"vary={vary_system}", f"nx={nx}"),
+                          rewrite=_mujoco_native.key_text(system))
         layout = ProgramLayout(key=key, flags=flags, libs=libs, lanes=lanes, n_p=Pg.size, n_c=Cg.size, n_r=Rg.size, n_x=nx,
                                p_shapes=tuple(p_shapes), c_def=c_def, c_shapes=tuple(c_shapes), c_dtypes=tuple(c_dtypes),
                                r_def=r_def, r_shapes=tuple(r_shapes))
@@ -539,7 +562,7 @@ class NativeProgram:
         # shared noinline C functions, so cc compiles each once (its time grows faster than the
         # size of a function). In a batch build a lane loop that calls one is not vectorised:
         # it runs lane by lane on the OpenMP threads; loops without such calls vectorise as before.
-        table = FunctionTable(inline=False, pointer_args=self._traced.outlined)
+        table = FunctionTable(inline=False, pointer_args=self._traced.outlined, mujoco_models=_mujoco_native.model_indexes(self._system))
         fns = [
             _function("tb_step", j_step, [Pg, k, Cg], [], Cg, "t", table, guarded=Rg),
             _function("tb_last", j_last, [Pg, Cg], [], Cg, "c", table, guarded=Rg),
@@ -562,6 +585,8 @@ class NativeProgram:
         sizes = f"#define TB_NP {self.n_p}\n#define TB_NC {self.n_c}\n#define TB_NR {self.n_r}\n#define TB_NX {nx}\n#define TB_LANES {self.lanes}\n"
         if batch:
             sizes += f"#define TB_BATCH 1\n#define TB_P_PER_LANE {int(vary_system)}\n"
+        if table.mujoco_models:
+            sizes += "#define TB_MUJOCO 1\n"
         return includes + "\n".join(head) + "\n" + route + "#define TB_INLINE" + helpers + sizes + "\n".join(table.sources + fns) + _DRIVER
     # --------------------------------------------------------------- build
     def compile(self, directory: Path | None = None) -> Path:
@@ -590,19 +615,31 @@ class NativeProgram:
         self.timings["cached"] = cached
         lib = ctypes.CDLL(str(out))
         dp = ctypes.POINTER(ctypes.c_double)
-        lib.tb_init_all.argtypes = [dp, ctypes.c_int, ctypes.c_long, dp, dp]
+        vp = ctypes.c_void_p
+        lib.tb_init_all.argtypes = [dp, ctypes.c_int, ctypes.c_long, dp, dp, vp]
         lib.tb_init_all.restype = None
         if self.batch:
-            lib.tb_run_batch.argtypes = [dp, ctypes.c_int, ctypes.c_long, dp, ctypes.c_long, ctypes.c_long, dp]
+            lib.tb_run_batch.argtypes = [dp, ctypes.c_int, ctypes.c_long, dp, ctypes.c_long, ctypes.c_long, dp, vp]
             lib.tb_run_batch.restype = None
         else:
-            lib.tb_run_single.argtypes = [dp, dp, ctypes.c_long, ctypes.c_long, dp]
+            lib.tb_run_single.argtypes = [dp, dp, ctypes.c_long, ctypes.c_long, dp, vp]
             lib.tb_run_single.restype = None
+        lib.tb_threads.restype = ctypes.c_int
         self._lib = lib
         self.path = out
         return out
 
     # --------------------------------------------------------------- run
+    def _mujoco_lanes(self, system: ClosedLoop):
+        """The handle of this program's MuJoCo lanes (one slot per driver thread, made on first
+        use from the models of ``system``), or ``None`` for a loop without MuJoCo plants."""
+        if not _mujoco_native.mujoco_plants(system):
+            return None
+        lanes = self.__dict__.get("_mj_lanes")
+        if lanes is None:
+            lanes = self._mj_lanes = _mujoco_native.lanes(system, self._lib.tb_threads())
+        return lanes.handle
+
     def _params(self, system: ClosedLoop, per_lane: bool) -> np.ndarray:
         """The parameter vector (``(B, TB_NP)`` with ``per_lane``): every array leaf, flat;
         the same (read-only) array again for the same loop object (one vector per run;
@@ -646,7 +683,7 @@ class NativeProgram:
             P = self._params(system, vary) if P is None else P
             C = np.zeros((x0s.shape[0], self.n_c))
             dp = ctypes.POINTER(ctypes.c_double)
-            self._lib.tb_init_all(P.ctypes.data_as(dp), int(vary), x0s.shape[0], x0s.ctypes.data_as(dp), C.ctypes.data_as(dp))
+            self._lib.tb_init_all(P.ctypes.data_as(dp), int(vary), x0s.shape[0], x0s.ctypes.data_as(dp), C.ctypes.data_as(dp), self._mujoco_lanes(system))
             return C
         key = "vary" if vary else "same"
         fn = self._init_fns.get(key)
@@ -674,7 +711,7 @@ class NativeProgram:
         C = self._carry0(system, np.asarray(x0)[None], False, P)[0].copy()
         R = np.zeros((n_blocks + 1, max(self.n_r, 1)))
         dp = ctypes.POINTER(ctypes.c_double)
-        self._lib.tb_run_single(P.ctypes.data_as(dp), C.ctypes.data_as(dp), n_blocks, cfg.save_every, R.ctypes.data_as(dp))
+        self._lib.tb_run_single(P.ctypes.data_as(dp), C.ctypes.data_as(dp), n_blocks, cfg.save_every, R.ctypes.data_as(dp), self._mujoco_lanes(system))
         return self._raw(self._unpack_carry(C), self._unpack_records(R[:, : self.n_r]))
 
     def run_batch(self, system: ClosedLoop, x0s, *, vary_system: bool = False) -> dict:
@@ -690,7 +727,8 @@ class NativeProgram:
         C = self._carry0(system, x0s, vary_system, P)
         R = np.zeros((B, n_blocks + 1, max(self.n_r, 1)))
         dp = ctypes.POINTER(ctypes.c_double)
-        self._lib.tb_run_batch(P.ctypes.data_as(dp), int(vary_system), B, C.ctypes.data_as(dp), n_blocks, cfg.save_every, R.ctypes.data_as(dp))
+        self._lib.tb_run_batch(P.ctypes.data_as(dp), int(vary_system), B, C.ctypes.data_as(dp), n_blocks, cfg.save_every, R.ctypes.data_as(dp),
+                               self._mujoco_lanes(system))
         return self._raw(self._unpack_carry(C), self._unpack_records(R[..., : self.n_r]))
 
 
