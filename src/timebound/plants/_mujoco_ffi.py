@@ -7,7 +7,7 @@ directly on its own thread, a few microseconds per call. The handler writes the 
 parameters (armature, damping, frictionloss, torque limits, payload, table, contact softness)
 into the ``mjModel``, the state and inputs into the ``mjData``, calls ``mj_forward`` and returns
 ``(qacc, qfrc_constraint, actuator_force)`` and the number of new MuJoCo warnings. On the
-XLA path a C++ mutex serialises the calls (the model's own ``mjModel``/``mjData``, whose
+XLA path a mutex serialises the calls (the model's own ``mjModel``/``mjData``, whose
 addresses are the call's attributes).
 
 The native backend's generated C calls the plain C function ``tb_mj_forward_lane``
@@ -19,10 +19,12 @@ its own ``mjData``, allocated once per program, reset (``mj_resetData``) when th
 a run (``tb_mj_bind``, called by the generated driver), and written by no other thread: no
 lock on the hot path.
 
-The library is compiled once with the C++ compiler (``$CXX`` or ``c++``) against the XLA FFI
-headers of the installed jaxlib and MuJoCo's headers, and kept in ``$TIMEBOUND_CACHE/mujoco``
-(default ``~/.cache/timebound/mujoco``) under a name that hashes the source, the compiler and
-both versions; written atomically. :class:`MujocoFfi` holds the loaded library: build one and
+The library is one C file (the XLA handler is written against XLA's C API,
+``xla/ffi/api/c_api.h``, so no C++ template code is compiled: about 0.3 s instead of 4-5 s for a
+first call on an empty cache), compiled once with the C compiler (``$CC`` or ``cc``) against the
+XLA FFI headers of the installed jaxlib and MuJoCo's headers, and kept in
+``$TIMEBOUND_CACHE/mujoco`` (default ``~/.cache/timebound/mujoco``) under a name that hashes
+the source, the compiler and both versions (:func:`library_digest`); written atomically. :class:`MujocoFfi` holds the loaded library: build one and
 pass it around (nothing is registered on import).
 """
 
@@ -46,14 +48,13 @@ C_ATTRIBUTES = ("payload_body", "table_body", "table_geom", "ee_geom")
 #: the attributes of the FFI call that are addresses of this process (the XLA path's model and data)
 ADDRESS_ATTRIBUTES = ("model", "data")
 
-HANDLER_SOURCE = r'''#include <cmath>
-#include <cstdint>
-#include <mutex>
-#include <new>
+HANDLER_SOURCE = r'''#include <math.h>
+#include <pthread.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
 #include <mujoco/mujoco.h>
-#include "xla/ffi/api/ffi.h"
-
-namespace ffi = xla::ffi;
+#include "xla/ffi/api/c_api.h"
 
 /* Write the run-time parameters, the state and the inputs into (m, d), call mj_forward and read
    qacc, qfrc_constraint, actuator_force and the number of new warnings. The caller owns (m, d). */
@@ -73,7 +74,7 @@ static void tb_mj_apply(mjModel* m, mjData* d, int64_t payload_body, int64_t tab
   }
   for (int i = 0; i < nu; ++i) {
     double lim = torque_limit[i];
-    int finite = std::isfinite(lim);
+    int finite = isfinite(lim);
     m->actuator_ctrllimited[i] = finite;
     m->actuator_ctrlrange[2 * i] = finite ? -lim : 0.0;
     m->actuator_ctrlrange[2 * i + 1] = finite ? lim : 0.0;
@@ -104,54 +105,54 @@ static void tb_mj_apply(mjModel* m, mjData* d, int64_t payload_body, int64_t tab
 /* ---- the native backend's lanes: per worker slot and model, its own mjModel copy and mjData ----
    Every call writes all parameters into the model, so each slot needs its own model as well as
    its own data: slots never share memory and need no lock. */
-struct tb_mj_lanes {
+typedef struct tb_mj_lanes {
   int n_models, n_slots;
-  mjModel** m;  // [slot * n_models + model]
+  mjModel** m; /* [slot * n_models + model] */
   mjData** d;
-};
+} tb_mj_lanes;
 
-extern "C" void tb_mj_lanes_free(void* handle) {
-  tb_mj_lanes* L = static_cast<tb_mj_lanes*>(handle);
+void tb_mj_lanes_free(void* handle) {
+  tb_mj_lanes* L = (tb_mj_lanes*)handle;
   if (!L) return;
   for (int k = 0; k < L->n_models * L->n_slots; ++k) {
-    if (L->d[k]) mj_deleteData(L->d[k]);
-    if (L->m[k]) mj_deleteModel(L->m[k]);
+    if (L->d && L->d[k]) mj_deleteData(L->d[k]);
+    if (L->m && L->m[k]) mj_deleteModel(L->m[k]);
   }
-  delete[] L->m;
-  delete[] L->d;
-  delete L;
+  free(L->m);
+  free(L->d);
+  free(L);
 }
 
 /* n_slots x n_models copies of the models at model_addrs (mjModel*), each with an mjData; NULL
    if MuJoCo could not allocate one. */
-extern "C" void* tb_mj_lanes_new(int n_models, const int64_t* model_addrs, int n_slots) {
-  tb_mj_lanes* L = new (std::nothrow) tb_mj_lanes;
-  if (!L) return nullptr;
+void* tb_mj_lanes_new(int n_models, const int64_t* model_addrs, int n_slots) {
+  tb_mj_lanes* L = (tb_mj_lanes*)calloc(1, sizeof(tb_mj_lanes));
+  if (!L) return NULL;
   const int n = n_models * n_slots;
   L->n_models = n_models;
   L->n_slots = n_slots;
-  L->m = new (std::nothrow) mjModel*[n]();
-  L->d = new (std::nothrow) mjData*[n]();
-  if (!L->m || !L->d) { delete[] L->m; delete[] L->d; delete L; return nullptr; }
+  L->m = (mjModel**)calloc(n > 0 ? n : 1, sizeof(mjModel*));
+  L->d = (mjData**)calloc(n > 0 ? n : 1, sizeof(mjData*));
+  if (!L->m || !L->d) { tb_mj_lanes_free(L); return NULL; }
   for (int s = 0; s < n_slots; ++s) {
     for (int i = 0; i < n_models; ++i) {
       const int k = s * n_models + i;
-      L->m[k] = mj_copyModel(nullptr, reinterpret_cast<const mjModel*>(model_addrs[i]));
-      L->d[k] = L->m[k] ? mj_makeData(L->m[k]) : nullptr;
-      if (!L->d[k]) { tb_mj_lanes_free(L); return nullptr; }
+      L->m[k] = mj_copyModel(NULL, (const mjModel*)(intptr_t)model_addrs[i]);
+      L->d[k] = L->m[k] ? mj_makeData(L->m[k]) : NULL;
+      if (!L->d[k]) { tb_mj_lanes_free(L); return NULL; }
     }
   }
   return L;
 }
 
-static thread_local tb_mj_lanes* tb_bound = nullptr;
-static thread_local int tb_bound_slot = 0;
+static _Thread_local tb_mj_lanes* tb_bound = NULL;
+static _Thread_local int tb_bound_slot = 0;
 
 /* The calling thread runs one run on slot `slot` of `handle` from now on: its data are reset.
    Returns 0, or -1 (then the thread is bound to nothing and every call returns NaN). */
-extern "C" int tb_mj_bind(void* handle, int slot) {
-  tb_mj_lanes* L = static_cast<tb_mj_lanes*>(handle);
-  if (!L || slot < 0 || slot >= L->n_slots) { tb_bound = nullptr; return -1; }
+int tb_mj_bind(void* handle, int slot) {
+  tb_mj_lanes* L = (tb_mj_lanes*)handle;
+  if (!L || slot < 0 || slot >= L->n_slots) { tb_bound = NULL; return -1; }
   tb_bound = L;
   tb_bound_slot = slot;
   for (int i = 0; i < L->n_models; ++i) mj_resetData(L->m[slot * L->n_models + i], L->d[slot * L->n_models + i]);
@@ -161,7 +162,7 @@ extern "C" int tb_mj_bind(void* handle, int slot) {
 /* The generated C's call (sim/jaxpr_to_c.py): model `model_index` of the slot this thread is
    bound to (tb_mj_bind); n_out: the size of out. Unbound: NaN outputs and one warning (the
    run becomes non_finite). */
-extern "C" void tb_mj_forward_lane(int64_t model_index, int64_t n_out, int64_t payload_body, int64_t table_body, int64_t table_geom,
+void tb_mj_forward_lane(int64_t model_index, int64_t n_out, int64_t payload_body, int64_t table_body, int64_t table_geom,
                                    int64_t ee_geom, const double* x, const double* u, const double* w,
                                    const double* armature, const double* damping, const double* frictionloss,
                                    const double* torque_limit, const double* payload_mass, const double* payload_com,
@@ -178,51 +179,77 @@ extern "C" void tb_mj_forward_lane(int64_t model_index, int64_t n_out, int64_t p
               frictionloss, torque_limit, payload_mass, payload_com, table_height, contact_timeconst, out, warnings);
 }
 
-/* ---- the XLA path: the model's own mjModel/mjData (addresses in the attributes), one call at a time ---- */
-static std::mutex tb_xla_lock;
+/* ---- the XLA path: the model's own mjModel/mjData (addresses in the attributes), one call at a time ----
+   An XLA FFI handler written against the C API (xla/ffi/api/c_api.h): it answers XLA's metadata
+   query, reads its six int64 attributes by name and its 11 argument and 2 result buffers. */
+static pthread_mutex_t tb_xla_lock = PTHREAD_MUTEX_INITIALIZER;
 
-static ffi::Error TbMjForward(int64_t model_addr, int64_t data_addr, int64_t payload_body, int64_t table_body,
-                              int64_t table_geom, int64_t ee_geom,
-                              ffi::Buffer<ffi::F64> x, ffi::Buffer<ffi::F64> u, ffi::Buffer<ffi::F64> w,
-                              ffi::Buffer<ffi::F64> armature, ffi::Buffer<ffi::F64> damping,
-                              ffi::Buffer<ffi::F64> frictionloss, ffi::Buffer<ffi::F64> torque_limit,
-                              ffi::Buffer<ffi::F64> payload_mass, ffi::Buffer<ffi::F64> payload_com,
-                              ffi::Buffer<ffi::F64> table_height, ffi::Buffer<ffi::F64> contact_timeconst,
-                              ffi::ResultBuffer<ffi::F64> out, ffi::ResultBuffer<ffi::F64> warnings) {
-  mjModel* m = reinterpret_cast<mjModel*>(model_addr);
-  if ((int64_t)x.element_count() != 2 * m->nv || (int64_t)u.element_count() != m->nu) {
-    return ffi::Error::InvalidArgument("tb_mj_forward: state or input size does not match the model");
-  }
-  std::lock_guard<std::mutex> guard(tb_xla_lock);
-  tb_mj_apply(m, reinterpret_cast<mjData*>(data_addr), payload_body, table_body, table_geom, ee_geom, x.typed_data(),
-                  u.typed_data(), w.typed_data(), armature.typed_data(), damping.typed_data(),
-                  frictionloss.typed_data(), torque_limit.typed_data(), payload_mass.typed_data(),
-                  payload_com.typed_data(), table_height.typed_data(), contact_timeconst.typed_data(),
-                  out->typed_data(), warnings->typed_data());
-  return ffi::Error::Success();
+static XLA_FFI_Error* tb_error(const XLA_FFI_CallFrame* cf, const char* message) {
+  XLA_FFI_Error_Create_Args args;
+  memset(&args, 0, sizeof(args));
+  args.struct_size = XLA_FFI_Error_Create_Args_STRUCT_SIZE;
+  args.message = message;
+  args.errc = XLA_FFI_Error_Code_INVALID_ARGUMENT;
+  return cf->api->XLA_FFI_Error_Create(&args);
 }
 
-XLA_FFI_DEFINE_HANDLER_SYMBOL(tb_mj_forward, TbMjForward,
-                              ffi::Ffi::Bind()
-                                  .Attr<int64_t>("model")
-                                  .Attr<int64_t>("data")
-                                  .Attr<int64_t>("payload_body")
-                                  .Attr<int64_t>("table_body")
-                                  .Attr<int64_t>("table_geom")
-                                  .Attr<int64_t>("ee_geom")
-                                  .Arg<ffi::Buffer<ffi::F64>>()
-                                  .Arg<ffi::Buffer<ffi::F64>>()
-                                  .Arg<ffi::Buffer<ffi::F64>>()
-                                  .Arg<ffi::Buffer<ffi::F64>>()
-                                  .Arg<ffi::Buffer<ffi::F64>>()
-                                  .Arg<ffi::Buffer<ffi::F64>>()
-                                  .Arg<ffi::Buffer<ffi::F64>>()
-                                  .Arg<ffi::Buffer<ffi::F64>>()
-                                  .Arg<ffi::Buffer<ffi::F64>>()
-                                  .Arg<ffi::Buffer<ffi::F64>>()
-                                  .Arg<ffi::Buffer<ffi::F64>>()
-                                  .Ret<ffi::Buffer<ffi::F64>>()
-                                  .Ret<ffi::Buffer<ffi::F64>>());
+static const char* const TB_ATTRS[6] = {"model", "data", "payload_body", "table_body", "table_geom", "ee_geom"};
+
+XLA_FFI_Error* tb_mj_forward(XLA_FFI_CallFrame* cf) {
+  if (cf->extension_start != NULL && cf->extension_start->type == XLA_FFI_Extension_Metadata) {
+    XLA_FFI_Metadata* meta = ((XLA_FFI_Metadata_Extension*)cf->extension_start)->metadata;
+    meta->api_version.struct_size = XLA_FFI_Api_Version_STRUCT_SIZE;
+    meta->api_version.extension_start = NULL;
+    meta->api_version.major_version = XLA_FFI_API_MAJOR;
+    meta->api_version.minor_version = XLA_FFI_API_MINOR;
+    meta->traits = 0;
+    meta->state_type_id.type_id = 0; /* XLA_FFI_UNKNOWN_TYPE_ID: a stateless handler */
+    return NULL;
+  }
+  if (cf->stage != XLA_FFI_ExecutionStage_EXECUTE) return tb_error(cf, "tb_mj_forward: called outside the execute stage");
+  int64_t attr[6];
+  int found = 0;
+  for (int64_t i = 0; i < cf->attrs.size; ++i) {
+    const XLA_FFI_ByteSpan* name = cf->attrs.names[i];
+    for (int j = 0; j < 6; ++j) {
+      if (strlen(TB_ATTRS[j]) == name->len && memcmp(TB_ATTRS[j], name->ptr, name->len) == 0) {
+        const XLA_FFI_Scalar* v = (const XLA_FFI_Scalar*)cf->attrs.attrs[i];
+        if (cf->attrs.types[i] != XLA_FFI_AttrType_SCALAR || v->dtype != XLA_FFI_DataType_S64)
+          return tb_error(cf, "tb_mj_forward: attributes must be int64 scalars");
+        attr[j] = *(const int64_t*)v->value;
+        found |= 1 << j;
+      }
+    }
+  }
+  if (found != 63) return tb_error(cf, "tb_mj_forward: missing attributes (model, data, payload_body, table_body, table_geom, ee_geom)");
+  if (cf->args.size != 11 || cf->rets.size != 2) return tb_error(cf, "tb_mj_forward: takes 11 buffers and returns 2");
+  const double* in[11];
+  for (int i = 0; i < 11; ++i) {
+    const XLA_FFI_Buffer* b = (const XLA_FFI_Buffer*)cf->args.args[i];
+    if (cf->args.types[i] != XLA_FFI_ArgType_BUFFER || b->dtype != XLA_FFI_DataType_F64)
+      return tb_error(cf, "tb_mj_forward: every argument must be a float64 buffer");
+    in[i] = (const double*)b->data;
+  }
+  double* out[2];
+  for (int i = 0; i < 2; ++i) {
+    const XLA_FFI_Buffer* b = (const XLA_FFI_Buffer*)cf->rets.rets[i];
+    if (cf->rets.types[i] != XLA_FFI_RetType_BUFFER || b->dtype != XLA_FFI_DataType_F64)
+      return tb_error(cf, "tb_mj_forward: every result must be a float64 buffer");
+    out[i] = (double*)b->data;
+  }
+  mjModel* m = (mjModel*)(intptr_t)attr[0];
+  const XLA_FFI_Buffer* x = (const XLA_FFI_Buffer*)cf->args.args[0];
+  const XLA_FFI_Buffer* u = (const XLA_FFI_Buffer*)cf->args.args[1];
+  int64_t nx = 1, nu = 1;
+  for (int64_t k = 0; k < x->rank; ++k) nx *= x->dims[k];
+  for (int64_t k = 0; k < u->rank; ++k) nu *= u->dims[k];
+  if (nx != 2 * m->nv || nu != m->nu) return tb_error(cf, "tb_mj_forward: state or input size does not match the model");
+  pthread_mutex_lock(&tb_xla_lock);
+  tb_mj_apply(m, (mjData*)(intptr_t)attr[1], attr[2], attr[3], attr[4], attr[5], in[0], in[1], in[2], in[3], in[4], in[5],
+              in[6], in[7], in[8], in[9], in[10], out[0], out[1]);
+  pthread_mutex_unlock(&tb_xla_lock);
+  return NULL;
+}
 '''
 
 
@@ -235,7 +262,7 @@ def ffi_cache_dir() -> Path:
 class MujocoFfi:
     """The compiled handler library, loaded and registered as the XLA FFI target :data:`FFI_TARGET`.
 
-    Raises ``RuntimeError`` (with the compiler's first error line) if there is no C++ compiler or
+    Raises ``RuntimeError`` (with the compiler's first error line) if there is no C compiler or
     the build fails; :class:`~timebound.plants.mujoco.MujocoModel` then uses ``jax.pure_callback``.
     """
 
@@ -245,23 +272,23 @@ class MujocoFfi:
         import jaxlib
         import mujoco
 
-        cxx = os.environ.get("CXX") or shutil.which("c++") or shutil.which("g++")
-        if not cxx:
-            raise RuntimeError("no C++ compiler on PATH ($CXX, c++ or g++)")
+        cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+        if not cc:
+            raise RuntimeError("no C compiler on PATH ($CC, cc or gcc)")
         mj_dir = Path(mujoco.__file__).parent
         libs = sorted(mj_dir.glob("libmujoco.so*"))
         if not libs:
             raise RuntimeError(f"the mujoco wheel at {mj_dir} ships no libmujoco.so")
-        key = library_digest(cxx, mujoco.__version__, jaxlib.__version__, str(libs[0]))
+        key = library_digest(cc, mujoco.__version__, jaxlib.__version__, str(libs[0]))
         folder = cache or ffi_cache_dir()
         path = folder / f"tb_mujoco_ffi_{key}.so"
         if not path.is_file():
             folder.mkdir(parents=True, exist_ok=True)
             with tempfile.TemporaryDirectory(dir=folder) as tmp:
-                source = Path(tmp) / "tb_mujoco_ffi.cc"
+                source = Path(tmp) / "tb_mujoco_ffi.c"
                 source.write_text(HANDLER_SOURCE)
                 built = Path(tmp) / path.name
-                cmd = [cxx, "-O2", "-std=c++17", "-shared", "-fPIC", "-w", f"-I{jax.ffi.include_dir()}", f"-I{mj_dir / 'include'}",
+                cmd = [cc, "-O2", "-std=c11", "-shared", "-fPIC", "-pthread", "-w", f"-I{jax.ffi.include_dir()}", f"-I{mj_dir / 'include'}",
                        str(source), "-o", str(built), str(libs[0]), f"-Wl,-rpath,{mj_dir}"]
                 proc = subprocess.run(cmd, capture_output=True, text=True)
                 if proc.returncode != 0:

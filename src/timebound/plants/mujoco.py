@@ -20,9 +20,9 @@ end-effector sphere against the table.
 
 How it runs: :meth:`MujocoPlant.dynamics` is ``x' = (q', q'')`` with ``q''`` = MuJoCo's
 ``qacc`` of ``mj_forward`` at ``(qpos, qvel) = x``, ``ctrl = u`` (clamped to ``ctrlrange``
-by MuJoCo) and ``qfrc_applied = w``. From JAX it is an XLA FFI call of a small C++ library
+by MuJoCo) and ``qfrc_applied = w``. From JAX it is an XLA FFI call of a small C library
 linked to ``libmujoco`` (:mod:`timebound.plants._mujoco_ffi`), whose plain C entry point the
-native backend's generated C calls directly; without a C++ compiler it is ``jax.pure_callback``
+native backend's generated C calls directly; without a C compiler it is ``jax.pure_callback``
 into the Python bindings (slow, XLA path; ``backend_reason`` says so). The simulator's fixed-step
 integrator (``SimConfig.solver``, ``dt``) integrates it, so every feature of
 :func:`timebound.sim.simulate` (statuses, records, settling metrics, batches) applies unchanged.

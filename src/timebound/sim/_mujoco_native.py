@@ -2,12 +2,12 @@
 
 The plant's forward dynamics is MuJoCo's ``mj_forward``, called from the JAX tick as an XLA
 FFI call of ``libmujoco`` (``plants/_mujoco_ffi.py``; C speed, no Python per call) or, without
-a C++ compiler, through ``jax.pure_callback`` and the Python bindings (slow). Either way the
+a C compiler, through ``jax.pure_callback`` and the Python bindings (slow). Either way the
 loop runs on the XLA path, with the same tick, integrator, statuses, records and metrics as
 every other plant. The generated-C backend (:mod:`.native`) translates the FFI call into a call of the handler
 library's plain C entry point ``tb_mj_forward_lane`` (:mod:`.jaxpr_to_c`) and links that library
 (:func:`link_arguments`): the whole tick, controller and MuJoCo, runs in C with no Python per
-tick. Without the handler (no C++ compiler: the ``pure_callback`` path) ``backend="auto"`` runs
+tick. Without the handler (no C compiler: the ``pure_callback`` path) ``backend="auto"`` runs
 the XLA path and says so in ``backend_reason``; ``backend="native"`` refuses.
 
 A native program names each distinct MuJoCo model of its loop by an index
