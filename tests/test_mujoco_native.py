@@ -81,3 +81,23 @@ def test_a_new_process_finds_the_library_of_an_earlier_one(tmp_path):
     assert runs[0]["cached"] is False and runs[1]["cached"] is True
     assert runs[0]["key"] == runs[1]["key"]
     assert runs[0]["q"] == runs[1]["q"]
+
+
+def test_u_applied_is_the_torque_mujoco_applies():
+    """``u_applied`` is the command clamped to the motors' ctrlrange (a hand clamp of ``u``) and
+    MuJoCo's own ``actuator_force`` at the recorded states (the Python bindings), while ``u``
+    keeps the command, which exceeds the limit here."""
+    from timebound.sim import simulate
+
+    limit = np.array([40.0, 8.0])
+    loop, x0, cfg = _demo(t1=0.3, torque_limit=limit.tolist())
+    res = simulate(loop, x0, cfg)
+    u, applied = np.asarray(res["u"]), np.asarray(res["u_applied"])
+    assert np.max(np.abs(u) - limit) > 1.0  # the clamp is active
+    np.testing.assert_array_equal(applied, np.clip(u, -limit, limit))
+    plant = loop.plant
+    params = [np.asarray(getattr(plant, f)) for f in ("armature", "damping", "frictionloss", "torque_limit", "payload_mass", "payload_com", "table_height", "contact_timeconst")]
+    q, qd = np.asarray(res["q"]), np.asarray(res["qd"])
+    for k in range(0, len(res.time), max(1, len(res.time) // 10)):
+        force = plant.model.forward(q[k], qd[k], u[k], np.zeros(2), params)[2]
+        np.testing.assert_array_equal(force, applied[k])

@@ -46,6 +46,12 @@ class AbstractPlant(TypedFields, eqx.Module):
         """Units of :meth:`signals`, of the input ``u`` and of the disturbance ``d``."""
         return {"x": "", "u": "", "d": ""}
 
+    def applied_input(self, t: Float[Array, ""], u: Float[Array, " nu"]) -> Float[Array, " nu"]:
+        """The input the plant's dynamics actually applies when given ``u`` (the actuator's
+        output): ``u`` itself unless the plant limits it (a MuJoCo motor's ``ctrlrange``).
+        Recorded as ``u_applied``; :meth:`dynamics` still receives ``u``."""
+        return u
+
 
 class ParameterSwitch(AbstractPlant):
     """Plant whose parameters jump from ``before`` to ``after`` at ``t_switch``.
@@ -87,3 +93,6 @@ class ParameterSwitch(AbstractPlant):
 
     def units(self):
         return self.before.units()
+
+    def applied_input(self, t, u):
+        return self.active(t).applied_input(t, u)

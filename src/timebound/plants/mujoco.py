@@ -424,6 +424,11 @@ class MujocoPlant(AbstractPlant):
         w = jnp.zeros(self.n_inputs) if w is None else w
         return self._call(x, u, w)[1]
 
+    def applied_input(self, t, u):
+        """The torque MuJoCo applies for the command ``u``: ``u`` clamped to ``ctrlrange`` =
+        ``[-torque_limit, torque_limit]`` (gear-1 motors; ``inf`` = none), as ``mj_forward`` does."""
+        return jnp.clip(u, -self.torque_limit, self.torque_limit)
+
     def position(self, x):
         return x[: self.model.nv]
 

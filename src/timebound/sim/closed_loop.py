@@ -122,11 +122,17 @@ class ClosedLoop(eqx.Module):
         return ds_o, ds_c
 
     def observer_input(self, t, u: Array) -> Array:
-        """The input the observer sees: ``u`` as commanded, or ``actuator(t, u)`` when the
+        """The input the observer sees: ``u`` as commanded, or :meth:`applied_input` when the
         observer was built with ``input = "applied"``."""
         if self.observer is not None and self.observer.input == "applied":
-            return self.actuator(t, u)
+            return self.applied_input(t, u)
         return u
+
+    def applied_input(self, t, u: Array) -> Array:
+        """What reaches the plant's dynamics for the command ``u``: ``actuator(t, u)``, then
+        the plant's own limit (:meth:`~timebound.plants.base.AbstractPlant.applied_input`,
+        e.g. a MuJoCo motor's ``ctrlrange``). Recorded as ``u_applied``."""
+        return self.plant.applied_input(t, self.actuator(t, u))
 
     def continuous_field(self, t, X: LoopState) -> LoopState:
         return self.derivatives(t, X, self.outputs(t, X))
@@ -143,7 +149,7 @@ class ClosedLoop(eqx.Module):
         """Signals saved in results at a tick."""
         rec = dict(self.plant.signals(X.x))
         rec["u"] = out.u
-        rec["u_applied"] = self.actuator(t, out.u)
+        rec["u_applied"] = self.applied_input(t, out.u)
         rec["d"] = self.disturbance_at(t, X.x)
         rec["d_hat"] = out.d_hat
         rec["ref"] = out.ref[0]
