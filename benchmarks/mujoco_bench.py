@@ -16,8 +16,11 @@ example-robot-data's URDF, 7 torque motors, armature 0.1, no geometry), RK4, dt 
 4. ``batch``: ``simulate_batch`` of B runs against B x the single run: throughput ratio.
 5. ``rigid_panda_tick_s``: the same loop on the project's own ``panda`` plant, XLA and native
    backends (where the time of the MuJoCo loop goes: the XLA controller, not MuJoCo).
-6. ``cold``: the first call in a fresh process with empty caches (FFI handler build, XLA compile,
-   run), seconds, measured in a subprocess.
+6. ``cold``: the first call in a fresh process, seconds from the process's first import to the
+   finished run, measured in subprocesses on one new cache folder (``TIMEBOUND_CACHE``): first
+   with the folder empty (``empty_cache``: handler library build, trace, translation, ``cc``,
+   run), then again in a second fresh process (``warm_disk_cache``: the program's key is the same
+   in every process, so nothing is compiled).
 
 Medians of ``--repeats`` runs; the machine (2 shared cores) is written with the numbers.
 """
@@ -154,14 +157,17 @@ print(time.perf_counter() - t, res.status)
 
 
 def cold_call() -> dict:
+    out = {}
     with tempfile.TemporaryDirectory() as tmp:
         env = dict(os.environ, TIMEBOUND_CACHE=str(Path(tmp) / "tb"), XDG_CACHE_HOME=str(Path(tmp) / "xdg"))
-        t = time.perf_counter()
-        out = subprocess.run([sys.executable, "-c", COLD.format(bench=str(Path(__file__).parent))], env=env,
-                             capture_output=True, text=True, check=True)
-        wall = time.perf_counter() - t
-    first, status = out.stdout.split()[-2:]
-    return {"first_call_s": float(first), "process_wall_s": wall, "status": status}
+        for name in ("empty_cache", "warm_disk_cache"):
+            t = time.perf_counter()
+            proc = subprocess.run([sys.executable, "-c", COLD.format(bench=str(Path(__file__).parent))], env=env,
+                                  capture_output=True, text=True, check=True)
+            wall = time.perf_counter() - t
+            first, status = proc.stdout.split()[-2:]
+            out[name] = {"first_call_s": float(first), "process_wall_s": wall, "status": status}
+    return out
 
 
 def main(argv=None) -> int:
@@ -194,7 +200,9 @@ def main(argv=None) -> int:
     print(f"Python loop over the bindings + NumPy law: {py_tick * 1e6:.2f} us -> {result['python_loop_over_tick']:.2f}x slower (bar >= 3)")
     print(f"same loop, project's rigid-body panda plant: {rigid['xla'] * 1e6:.2f} us (xla), {rigid['native'] * 1e6:.2f} us (native)")
     print(f"batch of {args.batch}: {loop['batch_speedup']:.2f}x the single-lane throughput (bar >= 1.7)")
-    print(f"cold first call: {cold['first_call_s']:.2f} s in the process ({cold['process_wall_s']:.2f} s with imports; bar <= 5 s)")
+    for name, c in cold.items():
+        print(f"first call, fresh process, {name.replace('_', ' ')}: {c['first_call_s']:.2f} s from the first import "
+              f"({c['process_wall_s']:.2f} s process wall; bar <= 5 s)")
     return 0
 
 

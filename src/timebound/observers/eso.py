@@ -29,7 +29,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import scipy.optimize
-import scipy.stats.qmc
 from jaxtyping import Array, Float
 
 from ..plants.manipulator import AbstractManipulator
@@ -79,7 +78,9 @@ def inverse_inertia_bounds(
         raise ValueError(f"q_low={lo.tolist()}, q_high={hi.tolist()}: need q_low < q_high for every joint")
     if n_samples < 2:
         raise ValueError(f"n_samples={n_samples!r}: must be >= 2")
-    unit = scipy.stats.qmc.Halton(d=n, scramble=True, seed=0).random(n_samples)
+    from scipy.stats import qmc  # here, not at import: scipy.stats costs about 1 s of every process's start
+
+    unit = qmc.Halton(d=n, scramble=True, seed=0).random(n_samples)
     Q = lo + unit * (hi - lo)
     eig = jax.jit(jax.vmap(lambda q: jnp.linalg.eigvalsh(model.mass_matrix(q))))
     ev = np.asarray(eig(jnp.asarray(Q)))
