@@ -101,3 +101,54 @@ def test_u_applied_is_the_torque_mujoco_applies():
     for k in range(0, len(res.time), max(1, len(res.time) // 10)):
         force = plant.model.forward(q[k], qd[k], u[k], np.zeros(2), params)[2]
         np.testing.assert_array_equal(force, applied[k])
+
+
+@pytest.mark.slow
+def test_exported_rftsc_on_mujoco_in_c_equals_simulate(tmp_path):
+    """examples/mujoco/export_loop.c: ``timebound export`` of the packaged RFTSC law, closed in C
+    on MuJoCo (mj_forward, the simulator's RK4), equals ``simulate`` of the scenario with its plant
+    replaced by the MuJoCo Panda to 1e-12 over 2000 ticks (0.2 s); with ``--mj-step`` (MuJoCo's
+    own RK4 step) it agrees up to rounding (1e-9)."""
+    import dataclasses
+    import re
+    import shutil
+    from pathlib import Path
+
+    import mujoco
+
+    from timebound.cli import main
+    from timebound.plants.mujoco import packaged_mujoco_model
+    from timebound.scenarios import load_scenario
+    from timebound.sim import simulate
+
+    cc = shutil.which("cc")
+    if cc is None:
+        pytest.skip("no C compiler")
+    out = tmp_path / "ctrl"
+    assert main(["export", "panda/rftsc", "--case", "full", "--out", str(out)]) == 0
+    model = tmp_path / "panda.xml"
+    model.write_text(packaged_mujoco_model("panda", torque_limit=[float("inf")] * 7))
+    mj = Path(mujoco.__file__).parent
+    example = Path(__file__).resolve().parents[1] / "examples" / "mujoco" / "export_loop.c"
+    exe = tmp_path / "loop"
+    build = [cc, "-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror", f"-I{out}", f"-I{mj / 'include'}", str(example),
+             str(out / "panda_rftsc_full.c"), str(sorted(mj.glob("libmujoco.so*"))[0]), f"-Wl,-rpath,{mj}", "-lm", "-o", str(exe)]
+    r = subprocess.run(build, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-3000:]
+
+    n = 2000
+    scen = load_scenario("panda/rftsc").case("full").with_overrides({"plant": {"type": "mujoco", "params": {"armature": 0.1}}})
+    loop, x0, cfg = scen.build()
+    res = simulate(loop, x0, dataclasses.replace(cfg, t1=cfg.t0 + n * cfg.tick, save_every=1), backend="native")
+    assert res.ok
+    q, qd, u = np.asarray(res["q"])[-1], np.asarray(res["qd"])[-1], np.asarray(res["u"])[-2]
+    for extra, tol in (([], 1e-12), (["--mj-step"], 1e-9)):
+        run = subprocess.run([str(exe), str(model), str(n), "0.1", *extra], capture_output=True, text=True, timeout=120)
+        assert run.returncode == 0, run.stdout + run.stderr
+        vals = dict(re.findall(r"^(x \d+|u \d+|codes|ticks) (\S+)$", run.stdout, flags=re.M))
+        assert int(vals["ticks"]) == n and int(vals["codes"]) == 0
+        x_end = np.array([float(vals[f"x {i}"]) for i in range(14)])
+        u_last = np.array([float(vals[f"u {i}"]) for i in range(7)])
+        for mine, ref in ((x_end[:7], q), (x_end[7:], qd), (u_last, u)):
+            np.testing.assert_allclose(mine, ref, rtol=tol, atol=tol * max(1.0, float(np.max(np.abs(ref)))), err_msg=f"{extra}")
+    assert np.max(np.abs(q - np.asarray(res["q"])[0])) > 1e-3  # the arm moved: the comparison is not of a resting state
