@@ -13,7 +13,10 @@ example-robot-data's URDF, 7 torque motors, armature 0.1, no geometry), RK4, dt 
 3. ``python_loop_tick``: a Python loop over the ``mujoco`` bindings with a NumPy law
    (PD plus MuJoCo's own ``qfrc_bias`` as compensation, the usual hand-written loop), ``mj_step``
    RK4 per tick: seconds per tick.
-4. ``batch``: ``simulate_batch`` of B runs against B x the single run: throughput ratio.
+4. ``batch``: ``simulate_batch`` of B runs (native batch build: OpenMP threads over runs, each
+   thread on its own copy of the model and its own ``mjData``) against B x the single run:
+   throughput ratio, the median of single/batch pairs run alternately, and the process CPU time
+   per run of the batch over that of a single run (1.0: a lane costs no more in a batch).
 5. ``rigid_panda_tick_s``: the same loop on the project's own ``panda`` plant, XLA and native
    backends (where the time of the MuJoCo loop goes: the XLA controller, not MuJoCo).
 6. ``cold``: the first call in a fresh process, seconds from the process's first import to the
@@ -130,29 +133,43 @@ def closed_loop(t1: float, repeats: int, batch: int) -> dict:
     single = statistics.median(singles)
     x0s = np.repeat(x0[None], batch, axis=0) + np.linspace(0.0, 0.01, batch)[:, None] * (np.arange(14) < 7)
     simulate_batch(loop, x0s, cfg, progress=False)
-    batches = []
-    for _ in range(max(1, repeats // 2)):
-        t = time.perf_counter()
+    # single and batch runs interleaved in pairs (the machine's load drifts between them), wall
+    # and process CPU time: the CPU ratio says whether a lane costs more in a batch (a lock or
+    # shared memory would show), the wall ratio what the cores the machine leaves us give
+    ratios, cpu_ratios, batches = [], [], []
+    for _ in range(repeats):
+        t, c = time.perf_counter(), time.process_time()
+        simulate(loop, x0, cfg)
+        s_wall, s_cpu = time.perf_counter() - t, time.process_time() - c
+        t, c = time.perf_counter(), time.process_time()
         out = simulate_batch(loop, x0s, cfg, progress=False)
-        batches.append(time.perf_counter() - t)
+        b_wall, b_cpu = time.perf_counter() - t, time.process_time() - c
+        batches.append(b_wall)
+        ratios.append(batch * s_wall / b_wall)
+        cpu_ratios.append(b_cpu / (batch * s_cpu))
     b = statistics.median(batches)
     return {
         "status": res.status, "backend": res.attrs["backend"], "backend_reason": res.attrs["backend_reason"],
         "ticks": cfg.n_ticks, "first_call_s": first, "single_s": single, "tick_s": single / cfg.n_ticks,
         "batch_runs": batch, "batch_s": b, "batch_ok": int(np.sum(np.asarray(out.status) == "ok")) if np.asarray(out.status).dtype.kind in "US" else None,
-        "batch_speedup": (batch * single) / b,
+        "batch_speedup": statistics.median(ratios), "batch_speedups": ratios,
+        "batch_cpu_per_run_over_single": statistics.median(cpu_ratios),
     }
 
 
 COLD = r"""
-import time, numpy as np
+import json, time
 t = time.perf_counter()
 import sys; sys.path.insert(0, {bench!r})
 from mujoco_bench import _scenario
 from timebound.sim import simulate
+t_import = time.perf_counter()
 loop, x0, cfg = _scenario(1.0).build()
+t_build = time.perf_counter()
 res = simulate(loop, x0, cfg)
-print(time.perf_counter() - t, res.status)
+t_end = time.perf_counter()
+print(json.dumps({{"first_call_s": t_end - t, "imports_s": t_import - t, "scenario_build_s": t_build - t_import,
+                  "simulate_s": t_end - t_build, "status": res.status}}))
 """
 
 
@@ -164,9 +181,7 @@ def cold_call() -> dict:
             t = time.perf_counter()
             proc = subprocess.run([sys.executable, "-c", COLD.format(bench=str(Path(__file__).parent))], env=env,
                                   capture_output=True, text=True, check=True)
-            wall = time.perf_counter() - t
-            first, status = proc.stdout.split()[-2:]
-            out[name] = {"first_call_s": float(first), "process_wall_s": wall, "status": status}
+            out[name] = dict(json.loads(proc.stdout.splitlines()[-1]), process_wall_s=time.perf_counter() - t)
     return out
 
 
@@ -176,8 +191,14 @@ def main(argv=None) -> int:
     ap.add_argument("--t1", type=float, default=2.0)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--batch", type=int, default=8)
+    ap.add_argument("--cold-only", action="store_true", help="only the first-call measurements (6.)")
     args = ap.parse_args(argv)
     import jax
+
+    if args.cold_only:
+        for name, c in cold_call().items():
+            print(json.dumps({name: c}))
+        return 0
 
     n = int(round(args.t1 / 1e-3))
     loop = closed_loop(args.t1, args.repeats, args.batch)
@@ -199,10 +220,13 @@ def main(argv=None) -> int:
     print(f"MuJoCo's own C step (rollout, zero control): {c_step * 1e6:.2f} us -> ratio {result['ratio_tick_over_c_step']:.2f} (bar <= 1.3)")
     print(f"Python loop over the bindings + NumPy law: {py_tick * 1e6:.2f} us -> {result['python_loop_over_tick']:.2f}x slower (bar >= 3)")
     print(f"same loop, project's rigid-body panda plant: {rigid['xla'] * 1e6:.2f} us (xla), {rigid['native'] * 1e6:.2f} us (native)")
-    print(f"batch of {args.batch}: {loop['batch_speedup']:.2f}x the single-lane throughput (bar >= 1.7)")
+    print(f"batch of {args.batch}: {loop['batch_speedup']:.2f}x the single-lane throughput (median of {args.repeats} interleaved pairs: "
+          f"{', '.join(f'{r:.2f}' for r in loop['batch_speedups'])}; bar >= 1.7 on 2 cores), CPU time per run "
+          f"{loop['batch_cpu_per_run_over_single']:.2f}x a single run's; load average {os.getloadavg()[0]:.1f}")
     for name, c in cold.items():
         print(f"first call, fresh process, {name.replace('_', ' ')}: {c['first_call_s']:.2f} s from the first import "
-              f"({c['process_wall_s']:.2f} s process wall; bar <= 5 s)")
+              f"(imports {c['imports_s']:.2f}, scenario build {c['scenario_build_s']:.2f}, simulate {c['simulate_s']:.2f}; "
+              f"{c['process_wall_s']:.2f} s process wall; bar <= 5 s)")
     return 0
 
 

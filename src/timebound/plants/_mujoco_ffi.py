@@ -36,6 +36,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+import threading
 from pathlib import Path
 
 __all__ = ["MujocoFfi", "MujocoLanes", "FFI_TARGET", "C_ENTRY", "C_ATTRIBUTES", "HANDLER_SOURCE", "ffi_cache_dir"]
@@ -316,7 +317,8 @@ class MujocoLanes:
     """The native backend's MuJoCo memory for one program: ``n_slots`` worker slots, each with its
     own copy (``mj_copyModel``) of every model in ``models`` and its own ``mjData``
     (``tb_mj_lanes_new`` of the handler library). Pass :attr:`handle` to the generated driver,
-    which binds each run to one slot; freed with this object.
+    which binds each run to one slot, while holding :attr:`lock` (one driver call at a time);
+    freed with this object.
 
     ``models``: the :class:`~timebound.plants.mujoco.MujocoModel` of each model index of the
     program (their compiled ``mjModel`` is copied as it is now).
@@ -326,6 +328,7 @@ class MujocoLanes:
         addrs = (ctypes.c_int64 * len(models))(*[int(m.model._address) for m in models])
         self._free = ffi.library.tb_mj_lanes_free
         self.n_slots = int(n_slots)
+        self.lock = threading.Lock()
         self.handle = ffi.library.tb_mj_lanes_new(len(models), addrs, self.n_slots)
         if not self.handle:
             raise MemoryError(f"MuJoCo could not allocate {self.n_slots} x {len(models)} model copies and mjData")

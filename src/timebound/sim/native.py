@@ -630,15 +630,19 @@ class NativeProgram:
         return out
 
     # --------------------------------------------------------------- run
+    @contextlib.contextmanager
     def _mujoco_lanes(self, system: ClosedLoop):
         """The handle of this program's MuJoCo lanes (one slot per driver thread, made on first
-        use from the models of ``system``), or ``None`` for a loop without MuJoCo plants."""
+        use from the models of ``system``), held by one call at a time (two Python threads
+        running this program must not share the slots); ``None`` for a loop without MuJoCo."""
         if not _mujoco_native.mujoco_plants(system):
-            return None
+            yield None
+            return
         lanes = self.__dict__.get("_mj_lanes")
         if lanes is None:
             lanes = self._mj_lanes = _mujoco_native.lanes(system, self._lib.tb_threads())
-        return lanes.handle
+        with lanes.lock:
+            yield lanes.handle
 
     def _params(self, system: ClosedLoop, per_lane: bool) -> np.ndarray:
         """The parameter vector (``(B, TB_NP)`` with ``per_lane``): every array leaf, flat;
@@ -683,7 +687,8 @@ class NativeProgram:
             P = self._params(system, vary) if P is None else P
             C = np.zeros((x0s.shape[0], self.n_c))
             dp = ctypes.POINTER(ctypes.c_double)
-            self._lib.tb_init_all(P.ctypes.data_as(dp), int(vary), x0s.shape[0], x0s.ctypes.data_as(dp), C.ctypes.data_as(dp), self._mujoco_lanes(system))
+            with self._mujoco_lanes(system) as mj:
+                self._lib.tb_init_all(P.ctypes.data_as(dp), int(vary), x0s.shape[0], x0s.ctypes.data_as(dp), C.ctypes.data_as(dp), mj)
             return C
         key = "vary" if vary else "same"
         fn = self._init_fns.get(key)
@@ -711,7 +716,8 @@ class NativeProgram:
         C = self._carry0(system, np.asarray(x0)[None], False, P)[0].copy()
         R = np.zeros((n_blocks + 1, max(self.n_r, 1)))
         dp = ctypes.POINTER(ctypes.c_double)
-        self._lib.tb_run_single(P.ctypes.data_as(dp), C.ctypes.data_as(dp), n_blocks, cfg.save_every, R.ctypes.data_as(dp), self._mujoco_lanes(system))
+        with self._mujoco_lanes(system) as mj:
+            self._lib.tb_run_single(P.ctypes.data_as(dp), C.ctypes.data_as(dp), n_blocks, cfg.save_every, R.ctypes.data_as(dp), mj)
         return self._raw(self._unpack_carry(C), self._unpack_records(R[:, : self.n_r]))
 
     def run_batch(self, system: ClosedLoop, x0s, *, vary_system: bool = False) -> dict:
@@ -727,8 +733,8 @@ class NativeProgram:
         C = self._carry0(system, x0s, vary_system, P)
         R = np.zeros((B, n_blocks + 1, max(self.n_r, 1)))
         dp = ctypes.POINTER(ctypes.c_double)
-        self._lib.tb_run_batch(P.ctypes.data_as(dp), int(vary_system), B, C.ctypes.data_as(dp), n_blocks, cfg.save_every, R.ctypes.data_as(dp),
-                               self._mujoco_lanes(system))
+        with self._mujoco_lanes(system) as mj:
+            self._lib.tb_run_batch(P.ctypes.data_as(dp), int(vary_system), B, C.ctypes.data_as(dp), n_blocks, cfg.save_every, R.ctypes.data_as(dp), mj)
         return self._raw(self._unpack_carry(C), self._unpack_records(R[..., : self.n_r]))
 
 
