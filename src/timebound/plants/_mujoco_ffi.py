@@ -20,12 +20,13 @@ a run (``tb_mj_bind``, called by the generated driver), and written by no other 
 lock on the hot path.
 
 The library is one C file (the XLA handler is written against XLA's C API,
-``xla/ffi/api/c_api.h``, so no C++ template code is compiled: about 0.3 s instead of 4-5 s for a
-first call on an empty cache), compiled once with the C compiler (``$CC`` or ``cc``) against the
+``xla/ffi/api/c_api.h``, so no C++ template code is compiled: 0.6 s instead of 4.6 s of the
+first call on an empty cache, measured on a loaded 2-core machine), compiled once with the C compiler (``$CC`` or ``cc``) against the
 XLA FFI headers of the installed jaxlib and MuJoCo's headers, and kept in
 ``$TIMEBOUND_CACHE/mujoco`` (default ``~/.cache/timebound/mujoco``) under a name that hashes
-the source, the compiler and both versions (:func:`library_digest`); written atomically. :class:`MujocoFfi` holds the loaded library: build one and
-pass it around (nothing is registered on import).
+the source, the compiler and both versions (:func:`library_digest`); written atomically.
+:class:`MujocoFfi` holds the loaded library: build one and pass it around (nothing is
+registered on import).
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ import tempfile
 import threading
 from pathlib import Path
 
-__all__ = ["MujocoFfi", "MujocoLanes", "FFI_TARGET", "C_ENTRY", "C_ATTRIBUTES", "HANDLER_SOURCE", "ffi_cache_dir"]
+__all__ = ["MujocoFfi", "MujocoLanes", "FFI_TARGET", "C_ENTRY", "C_ATTRIBUTES", "ADDRESS_ATTRIBUTES", "HANDLER_SOURCE", "ffi_cache_dir", "library_digest"]
 
 FFI_TARGET = "timebound_mj_forward"
 #: the plain C function of the same library that the generated C calls; its leading integer
