@@ -65,20 +65,23 @@ COLD = textwrap.dedent("""
     loop, x0, cfg = scen.with_overrides({"plant": {"type": "mujoco", "params": {"model": "feng_yu_man_arm"}}}).build()
     res = simulate(loop, x0, cfg, backend="native")
     prog = list(program_cache().programs.values())[0]
-    print(json.dumps({"cached": prog.timings["cached"], "key": prog.key, "q": res["q"][-1].tolist(), "s": time.perf_counter() - t}))
+    print(json.dumps({"cached": prog.timings["cached"], "pretrace_hit": prog.timings.get("pretrace_hit", False), "key": prog.key,
+                      "q": res["q"][-1].tolist(), "s": time.perf_counter() - t}))
 """)
 
 
 @pytest.mark.slow
 def test_a_new_process_finds_the_library_of_an_earlier_one(tmp_path):
     """Two fresh processes on one cache folder: the first builds the handler and the program, the
-    second compiles nothing (same key) and computes the same bits."""
+    second compiles nothing (same key), traces nothing (its pre-trace cache describes the MuJoCo
+    model by its MJCF) and computes the same bits."""
     import json
 
     env = dict(os.environ, TIMEBOUND_CACHE=str(tmp_path / "cache"))
     runs = [json.loads(subprocess.run([sys.executable, "-c", COLD], env=env, capture_output=True, text=True, check=True).stdout.splitlines()[-1])
             for _ in range(2)]
     assert runs[0]["cached"] is False and runs[1]["cached"] is True
+    assert runs[0]["pretrace_hit"] is False and runs[1]["pretrace_hit"] is True
     assert runs[0]["key"] == runs[1]["key"]
     assert runs[0]["q"] == runs[1]["q"]
 

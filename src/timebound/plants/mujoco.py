@@ -33,6 +33,7 @@ makes ``q''`` NaN: the run's status becomes ``non_finite`` at that tick.
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 from collections.abc import Sequence
 from pathlib import Path
@@ -215,13 +216,19 @@ def mjcf_from_manipulator(
     )
 
 
+@dataclasses.dataclass(init=False, eq=False, repr=False)
 class MujocoModel:
     """A compiled MuJoCo model (``MjModel``) and its ``MjData`` (one for the C handler, one for Python), built from MJCF text.
 
     Equal (and hashed) by the MJCF text: two plants of the same model share a compiled JAX
     program. The compiled model is held by this object (pass another to start afresh); a lock
-    serialises the parameter writes and ``mj_forward`` calls on it.
+    serialises the parameter writes and ``mj_forward`` calls on it. Its dataclass fields, the
+    MJCF text and how ``mj_forward`` is called (:attr:`path`), describe it exactly, in every
+    process: the native backend's pre-trace cache keys a loop holding it by them.
     """
+
+    mjcf: str
+    path: str
 
     def __init__(self, mjcf: str, ffi: MujocoFfi | None = None, *, use_ffi: bool = True):
         mujoco = _mujoco()
