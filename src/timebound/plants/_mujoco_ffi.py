@@ -6,17 +6,27 @@ through this handler XLA calls ``mj_forward`` of ``libmujoco`` (from the ``mujoc
 directly on its own thread, a few microseconds per call. The handler writes the run-time
 parameters (armature, damping, frictionloss, torque limits, payload, table, contact softness)
 into the ``mjModel``, the state and inputs into the ``mjData``, calls ``mj_forward`` and returns
-``(qacc, qfrc_constraint, actuator_force)`` and the number of new MuJoCo warnings. A C++
-mutex serialises the calls (one ``mjData`` per model). The same work is exported as the plain C
-function ``tb_mj_forward_c`` (:data:`C_ENTRY`), which the generated C of the native backend
-calls (``sim/jaxpr_to_c.py`` translates the FFI call into it; ``sim/_mujoco_native.py`` links
-this library).
+``(qacc, qfrc_constraint, actuator_force)`` and the number of new MuJoCo warnings. On the
+XLA path a mutex serialises the calls (the model's own ``mjModel``/``mjData``, whose
+addresses are the call's attributes).
 
-The library is compiled once with the C++ compiler (``$CXX`` or ``c++``) against the XLA FFI
-headers of the installed jaxlib and MuJoCo's headers, and kept in ``$TIMEBOUND_CACHE/mujoco``
-(default ``~/.cache/timebound/mujoco``) under a name that hashes the source, the compiler and
-both versions; written atomically. :class:`MujocoFfi` holds the loaded library: build one and
-pass it around (nothing is registered on import).
+The native backend's generated C calls the plain C function ``tb_mj_forward_lane``
+(:data:`C_ENTRY`; ``sim/jaxpr_to_c.py`` translates the FFI call into it, naming the model by
+its index in the program, never by an address, so the generated C and its cache key are the
+same in every process). It runs on *lanes* (:class:`MujocoLanes`): per worker slot (an
+OpenMP thread of a batch, or the one thread of a single run) its own copy of each model and
+its own ``mjData``, allocated once per program, reset (``mj_resetData``) when the slot starts
+a run (``tb_mj_bind``, called by the generated driver), and written by no other thread: no
+lock on the hot path.
+
+The library is one C file (the XLA handler is written against XLA's C API,
+``xla/ffi/api/c_api.h``, so no C++ template code is compiled: 0.6 s instead of 4.6 s of the
+first call on an empty cache, measured on a loaded 2-core machine), compiled once with the C compiler (``$CC`` or ``cc``) against the
+XLA FFI headers of the installed jaxlib and MuJoCo's headers, and kept in
+``$TIMEBOUND_CACHE/mujoco`` (default ``~/.cache/timebound/mujoco``) under a name that hashes
+the source, the compiler and both versions (:func:`library_digest`); written atomically.
+:class:`MujocoFfi` holds the loaded library: build one and pass it around (nothing is
+registered on import).
 """
 
 from __future__ import annotations
@@ -27,37 +37,35 @@ import os
 import shutil
 import subprocess
 import tempfile
+import threading
 from pathlib import Path
 
-__all__ = ["MujocoFfi", "FFI_TARGET", "C_ENTRY", "C_ATTRIBUTES", "HANDLER_SOURCE", "ffi_cache_dir"]
+__all__ = ["MujocoFfi", "MujocoLanes", "FFI_TARGET", "C_ENTRY", "C_ATTRIBUTES", "ADDRESS_ATTRIBUTES", "HANDLER_SOURCE", "ffi_cache_dir", "library_digest"]
 
 FFI_TARGET = "timebound_mj_forward"
-#: the plain C function of the same library, and the order of its leading integer arguments
-C_ENTRY = "tb_mj_forward_c"
-C_ATTRIBUTES = ("model", "data", "payload_body", "table_body", "table_geom", "ee_geom")
+#: the plain C function of the same library that the generated C calls; its leading integer
+#: arguments are the model's index in the program, the size of the output, then these attributes
+C_ENTRY = "tb_mj_forward_lane"
+C_ATTRIBUTES = ("payload_body", "table_body", "table_geom", "ee_geom")
+#: the attributes of the FFI call that are addresses of this process (the XLA path's model and data)
+ADDRESS_ATTRIBUTES = ("model", "data")
 
-HANDLER_SOURCE = r'''#include <cmath>
-#include <cstdint>
-#include <mutex>
+HANDLER_SOURCE = r'''#include <math.h>
+#include <pthread.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
 #include <mujoco/mujoco.h>
-#include "xla/ffi/api/ffi.h"
+#include "xla/ffi/api/c_api.h"
 
-namespace ffi = xla::ffi;
-
-static std::mutex tb_lock;
-
-/* The plain C entry point: the same call for the generated C of the native backend
-   (sim/jaxpr_to_c.py translates the ffi_call of this target into a call of it). */
-extern "C" void tb_mj_forward_c(int64_t model_addr, int64_t data_addr, int64_t payload_body, int64_t table_body,
-                                int64_t table_geom, int64_t ee_geom, const double* x, const double* u,
-                                const double* w, const double* armature, const double* damping,
-                                const double* frictionloss, const double* torque_limit, const double* payload_mass,
-                                const double* payload_com, const double* table_height,
-                                const double* contact_timeconst, double* out, double* warnings) {
-  mjModel* m = reinterpret_cast<mjModel*>(model_addr);
-  mjData* d = reinterpret_cast<mjData*>(data_addr);
+/* Write the run-time parameters, the state and the inputs into (m, d), call mj_forward and read
+   qacc, qfrc_constraint, actuator_force and the number of new warnings. The caller owns (m, d). */
+static void tb_mj_apply(mjModel* m, mjData* d, int64_t payload_body, int64_t table_body, int64_t table_geom,
+                        int64_t ee_geom, const double* x, const double* u, const double* w, const double* armature,
+                        const double* damping, const double* frictionloss, const double* torque_limit,
+                        const double* payload_mass, const double* payload_com, const double* table_height,
+                        const double* contact_timeconst, double* out, double* warnings) {
   const int nv = m->nv, nu = m->nu;
-  std::lock_guard<std::mutex> guard(tb_lock);
   for (int i = 0; i < nv; ++i) {
     m->dof_armature[i] = armature[i];
     m->dof_damping[i] = damping[i];
@@ -68,7 +76,7 @@ extern "C" void tb_mj_forward_c(int64_t model_addr, int64_t data_addr, int64_t p
   }
   for (int i = 0; i < nu; ++i) {
     double lim = torque_limit[i];
-    int finite = std::isfinite(lim);
+    int finite = isfinite(lim);
     m->actuator_ctrllimited[i] = finite;
     m->actuator_ctrlrange[2 * i] = finite ? -lim : 0.0;
     m->actuator_ctrlrange[2 * i + 1] = finite ? lim : 0.0;
@@ -96,47 +104,154 @@ extern "C" void tb_mj_forward_c(int64_t model_addr, int64_t data_addr, int64_t p
   warnings[0] = (double)(after - before);
 }
 
-static ffi::Error TbMjForward(int64_t model_addr, int64_t data_addr, int64_t payload_body, int64_t table_body,
-                              int64_t table_geom, int64_t ee_geom,
-                              ffi::Buffer<ffi::F64> x, ffi::Buffer<ffi::F64> u, ffi::Buffer<ffi::F64> w,
-                              ffi::Buffer<ffi::F64> armature, ffi::Buffer<ffi::F64> damping,
-                              ffi::Buffer<ffi::F64> frictionloss, ffi::Buffer<ffi::F64> torque_limit,
-                              ffi::Buffer<ffi::F64> payload_mass, ffi::Buffer<ffi::F64> payload_com,
-                              ffi::Buffer<ffi::F64> table_height, ffi::Buffer<ffi::F64> contact_timeconst,
-                              ffi::ResultBuffer<ffi::F64> out, ffi::ResultBuffer<ffi::F64> warnings) {
-  mjModel* m = reinterpret_cast<mjModel*>(model_addr);
-  if ((int64_t)x.element_count() != 2 * m->nv || (int64_t)u.element_count() != m->nu) {
-    return ffi::Error::InvalidArgument("tb_mj_forward: state or input size does not match the model");
+/* ---- the native backend's lanes: per worker slot and model, its own mjModel copy and mjData ----
+   Every call writes all parameters into the model, so each slot needs its own model as well as
+   its own data: slots never share memory and need no lock. */
+typedef struct tb_mj_lanes {
+  int n_models, n_slots;
+  mjModel** m; /* [slot * n_models + model] */
+  mjData** d;
+} tb_mj_lanes;
+
+void tb_mj_lanes_free(void* handle) {
+  tb_mj_lanes* L = (tb_mj_lanes*)handle;
+  if (!L) return;
+  for (int k = 0; k < L->n_models * L->n_slots; ++k) {
+    if (L->d && L->d[k]) mj_deleteData(L->d[k]);
+    if (L->m && L->m[k]) mj_deleteModel(L->m[k]);
   }
-  tb_mj_forward_c(model_addr, data_addr, payload_body, table_body, table_geom, ee_geom, x.typed_data(),
-                  u.typed_data(), w.typed_data(), armature.typed_data(), damping.typed_data(),
-                  frictionloss.typed_data(), torque_limit.typed_data(), payload_mass.typed_data(),
-                  payload_com.typed_data(), table_height.typed_data(), contact_timeconst.typed_data(),
-                  out->typed_data(), warnings->typed_data());
-  return ffi::Error::Success();
+  free(L->m);
+  free(L->d);
+  free(L);
 }
 
-XLA_FFI_DEFINE_HANDLER_SYMBOL(tb_mj_forward, TbMjForward,
-                              ffi::Ffi::Bind()
-                                  .Attr<int64_t>("model")
-                                  .Attr<int64_t>("data")
-                                  .Attr<int64_t>("payload_body")
-                                  .Attr<int64_t>("table_body")
-                                  .Attr<int64_t>("table_geom")
-                                  .Attr<int64_t>("ee_geom")
-                                  .Arg<ffi::Buffer<ffi::F64>>()
-                                  .Arg<ffi::Buffer<ffi::F64>>()
-                                  .Arg<ffi::Buffer<ffi::F64>>()
-                                  .Arg<ffi::Buffer<ffi::F64>>()
-                                  .Arg<ffi::Buffer<ffi::F64>>()
-                                  .Arg<ffi::Buffer<ffi::F64>>()
-                                  .Arg<ffi::Buffer<ffi::F64>>()
-                                  .Arg<ffi::Buffer<ffi::F64>>()
-                                  .Arg<ffi::Buffer<ffi::F64>>()
-                                  .Arg<ffi::Buffer<ffi::F64>>()
-                                  .Arg<ffi::Buffer<ffi::F64>>()
-                                  .Ret<ffi::Buffer<ffi::F64>>()
-                                  .Ret<ffi::Buffer<ffi::F64>>());
+/* n_slots x n_models copies of the models at model_addrs (mjModel*), each with an mjData; NULL
+   if MuJoCo could not allocate one. */
+void* tb_mj_lanes_new(int n_models, const int64_t* model_addrs, int n_slots) {
+  tb_mj_lanes* L = (tb_mj_lanes*)calloc(1, sizeof(tb_mj_lanes));
+  if (!L) return NULL;
+  const int n = n_models * n_slots;
+  L->n_models = n_models;
+  L->n_slots = n_slots;
+  L->m = (mjModel**)calloc(n > 0 ? n : 1, sizeof(mjModel*));
+  L->d = (mjData**)calloc(n > 0 ? n : 1, sizeof(mjData*));
+  if (!L->m || !L->d) { tb_mj_lanes_free(L); return NULL; }
+  for (int s = 0; s < n_slots; ++s) {
+    for (int i = 0; i < n_models; ++i) {
+      const int k = s * n_models + i;
+      L->m[k] = mj_copyModel(NULL, (const mjModel*)(intptr_t)model_addrs[i]);
+      L->d[k] = L->m[k] ? mj_makeData(L->m[k]) : NULL;
+      if (!L->d[k]) { tb_mj_lanes_free(L); return NULL; }
+    }
+  }
+  return L;
+}
+
+static _Thread_local tb_mj_lanes* tb_bound = NULL;
+static _Thread_local int tb_bound_slot = 0;
+
+/* The calling thread runs one run on slot `slot` of `handle` from now on: its data are reset.
+   Returns 0, or -1 (then the thread is bound to nothing and every call returns NaN). */
+int tb_mj_bind(void* handle, int slot) {
+  tb_mj_lanes* L = (tb_mj_lanes*)handle;
+  if (!L || slot < 0 || slot >= L->n_slots) { tb_bound = NULL; return -1; }
+  tb_bound = L;
+  tb_bound_slot = slot;
+  for (int i = 0; i < L->n_models; ++i) mj_resetData(L->m[slot * L->n_models + i], L->d[slot * L->n_models + i]);
+  return 0;
+}
+
+/* The generated C's call (sim/jaxpr_to_c.py): model `model_index` of the slot this thread is
+   bound to (tb_mj_bind); n_out: the size of out. Unbound: NaN outputs and one warning (the
+   run becomes non_finite). */
+void tb_mj_forward_lane(int64_t model_index, int64_t n_out, int64_t payload_body, int64_t table_body, int64_t table_geom,
+                                   int64_t ee_geom, const double* x, const double* u, const double* w,
+                                   const double* armature, const double* damping, const double* frictionloss,
+                                   const double* torque_limit, const double* payload_mass, const double* payload_com,
+                                   const double* table_height, const double* contact_timeconst, double* out,
+                                   double* warnings) {
+  tb_mj_lanes* L = tb_bound;
+  if (!L || model_index < 0 || model_index >= L->n_models) {
+    warnings[0] = 1.0;
+    for (int64_t i = 0; i < n_out; ++i) out[i] = NAN;
+    return;
+  }
+  const int k = tb_bound_slot * L->n_models + (int)model_index;
+  tb_mj_apply(L->m[k], L->d[k], payload_body, table_body, table_geom, ee_geom, x, u, w, armature, damping,
+              frictionloss, torque_limit, payload_mass, payload_com, table_height, contact_timeconst, out, warnings);
+}
+
+/* ---- the XLA path: the model's own mjModel/mjData (addresses in the attributes), one call at a time ----
+   An XLA FFI handler written against the C API (xla/ffi/api/c_api.h): it answers XLA's metadata
+   query, reads its six int64 attributes by name and its 11 argument and 2 result buffers. */
+static pthread_mutex_t tb_xla_lock = PTHREAD_MUTEX_INITIALIZER;
+
+static XLA_FFI_Error* tb_error(const XLA_FFI_CallFrame* cf, const char* message) {
+  XLA_FFI_Error_Create_Args args;
+  memset(&args, 0, sizeof(args));
+  args.struct_size = XLA_FFI_Error_Create_Args_STRUCT_SIZE;
+  args.message = message;
+  args.errc = XLA_FFI_Error_Code_INVALID_ARGUMENT;
+  return cf->api->XLA_FFI_Error_Create(&args);
+}
+
+static const char* const TB_ATTRS[6] = {"model", "data", "payload_body", "table_body", "table_geom", "ee_geom"};
+
+XLA_FFI_Error* tb_mj_forward(XLA_FFI_CallFrame* cf) {
+  if (cf->extension_start != NULL && cf->extension_start->type == XLA_FFI_Extension_Metadata) {
+    XLA_FFI_Metadata* meta = ((XLA_FFI_Metadata_Extension*)cf->extension_start)->metadata;
+    meta->api_version.struct_size = XLA_FFI_Api_Version_STRUCT_SIZE;
+    meta->api_version.extension_start = NULL;
+    meta->api_version.major_version = XLA_FFI_API_MAJOR;
+    meta->api_version.minor_version = XLA_FFI_API_MINOR;
+    meta->traits = 0;
+    meta->state_type_id.type_id = 0; /* XLA_FFI_UNKNOWN_TYPE_ID: a stateless handler */
+    return NULL;
+  }
+  if (cf->stage != XLA_FFI_ExecutionStage_EXECUTE) return tb_error(cf, "tb_mj_forward: called outside the execute stage");
+  int64_t attr[6];
+  int found = 0;
+  for (int64_t i = 0; i < cf->attrs.size; ++i) {
+    const XLA_FFI_ByteSpan* name = cf->attrs.names[i];
+    for (int j = 0; j < 6; ++j) {
+      if (strlen(TB_ATTRS[j]) == name->len && memcmp(TB_ATTRS[j], name->ptr, name->len) == 0) {
+        const XLA_FFI_Scalar* v = (const XLA_FFI_Scalar*)cf->attrs.attrs[i];
+        if (cf->attrs.types[i] != XLA_FFI_AttrType_SCALAR || v->dtype != XLA_FFI_DataType_S64)
+          return tb_error(cf, "tb_mj_forward: attributes must be int64 scalars");
+        attr[j] = *(const int64_t*)v->value;
+        found |= 1 << j;
+      }
+    }
+  }
+  if (found != 63) return tb_error(cf, "tb_mj_forward: missing attributes (model, data, payload_body, table_body, table_geom, ee_geom)");
+  if (cf->args.size != 11 || cf->rets.size != 2) return tb_error(cf, "tb_mj_forward: takes 11 buffers and returns 2");
+  const double* in[11];
+  for (int i = 0; i < 11; ++i) {
+    const XLA_FFI_Buffer* b = (const XLA_FFI_Buffer*)cf->args.args[i];
+    if (cf->args.types[i] != XLA_FFI_ArgType_BUFFER || b->dtype != XLA_FFI_DataType_F64)
+      return tb_error(cf, "tb_mj_forward: every argument must be a float64 buffer");
+    in[i] = (const double*)b->data;
+  }
+  double* out[2];
+  for (int i = 0; i < 2; ++i) {
+    const XLA_FFI_Buffer* b = (const XLA_FFI_Buffer*)cf->rets.rets[i];
+    if (cf->rets.types[i] != XLA_FFI_RetType_BUFFER || b->dtype != XLA_FFI_DataType_F64)
+      return tb_error(cf, "tb_mj_forward: every result must be a float64 buffer");
+    out[i] = (double*)b->data;
+  }
+  mjModel* m = (mjModel*)(intptr_t)attr[0];
+  const XLA_FFI_Buffer* x = (const XLA_FFI_Buffer*)cf->args.args[0];
+  const XLA_FFI_Buffer* u = (const XLA_FFI_Buffer*)cf->args.args[1];
+  int64_t nx = 1, nu = 1;
+  for (int64_t k = 0; k < x->rank; ++k) nx *= x->dims[k];
+  for (int64_t k = 0; k < u->rank; ++k) nu *= u->dims[k];
+  if (nx != 2 * m->nv || nu != m->nu) return tb_error(cf, "tb_mj_forward: state or input size does not match the model");
+  pthread_mutex_lock(&tb_xla_lock);
+  tb_mj_apply(m, (mjData*)(intptr_t)attr[1], attr[2], attr[3], attr[4], attr[5], in[0], in[1], in[2], in[3], in[4], in[5],
+              in[6], in[7], in[8], in[9], in[10], out[0], out[1]);
+  pthread_mutex_unlock(&tb_xla_lock);
+  return NULL;
+}
 '''
 
 
@@ -149,7 +264,7 @@ def ffi_cache_dir() -> Path:
 class MujocoFfi:
     """The compiled handler library, loaded and registered as the XLA FFI target :data:`FFI_TARGET`.
 
-    Raises ``RuntimeError`` (with the compiler's first error line) if there is no C++ compiler or
+    Raises ``RuntimeError`` (with the compiler's first error line) if there is no C compiler or
     the build fails; :class:`~timebound.plants.mujoco.MujocoModel` then uses ``jax.pure_callback``.
     """
 
@@ -159,23 +274,23 @@ class MujocoFfi:
         import jaxlib
         import mujoco
 
-        cxx = os.environ.get("CXX") or shutil.which("c++") or shutil.which("g++")
-        if not cxx:
-            raise RuntimeError("no C++ compiler on PATH ($CXX, c++ or g++)")
+        cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+        if not cc:
+            raise RuntimeError("no C compiler on PATH ($CC, cc or gcc)")
         mj_dir = Path(mujoco.__file__).parent
         libs = sorted(mj_dir.glob("libmujoco.so*"))
         if not libs:
             raise RuntimeError(f"the mujoco wheel at {mj_dir} ships no libmujoco.so")
-        key = hashlib.sha256(repr((HANDLER_SOURCE, cxx, mujoco.__version__, jaxlib.__version__, str(libs[0]))).encode()).hexdigest()[:20]
+        key = library_digest(cc, mujoco.__version__, jaxlib.__version__, str(libs[0]))
         folder = cache or ffi_cache_dir()
         path = folder / f"tb_mujoco_ffi_{key}.so"
         if not path.is_file():
             folder.mkdir(parents=True, exist_ok=True)
             with tempfile.TemporaryDirectory(dir=folder) as tmp:
-                source = Path(tmp) / "tb_mujoco_ffi.cc"
+                source = Path(tmp) / "tb_mujoco_ffi.c"
                 source.write_text(HANDLER_SOURCE)
                 built = Path(tmp) / path.name
-                cmd = [cxx, "-O2", "-std=c++17", "-shared", "-fPIC", "-w", f"-I{jax.ffi.include_dir()}", f"-I{mj_dir / 'include'}",
+                cmd = [cc, "-O2", "-std=c11", "-shared", "-fPIC", "-pthread", "-w", f"-I{jax.ffi.include_dir()}", f"-I{mj_dir / 'include'}",
                        str(source), "-o", str(built), str(libs[0]), f"-Wl,-rpath,{mj_dir}"]
                 proc = subprocess.run(cmd, capture_output=True, text=True)
                 if proc.returncode != 0:
@@ -184,5 +299,42 @@ class MujocoFfi:
                 os.replace(built, path)
         self.path = path
         self.mujoco_dir = mj_dir
+        self.digest = key
         self.library = ctypes.cdll.LoadLibrary(str(path))
+        self.library.tb_mj_lanes_new.argtypes = [ctypes.c_int, ctypes.POINTER(ctypes.c_int64), ctypes.c_int]
+        self.library.tb_mj_lanes_new.restype = ctypes.c_void_p
+        self.library.tb_mj_lanes_free.argtypes = [ctypes.c_void_p]
+        self.library.tb_mj_lanes_free.restype = None
         jax.ffi.register_ffi_target(FFI_TARGET, jax.ffi.pycapsule(self.library.tb_mj_forward), platform="cpu")
+
+
+def library_digest(*build) -> str:
+    """The handler library's name: a hash of its source (:data:`HANDLER_SOURCE`) and ``build``
+    (compiler, versions, ``libmujoco`` path). A native program's cache key contains it."""
+    return hashlib.sha256(repr((HANDLER_SOURCE, *build)).encode()).hexdigest()[:20]
+
+
+class MujocoLanes:
+    """The native backend's MuJoCo memory for one program: ``n_slots`` worker slots, each with its
+    own copy (``mj_copyModel``) of every model in ``models`` and its own ``mjData``
+    (``tb_mj_lanes_new`` of the handler library). Pass :attr:`handle` to the generated driver,
+    which binds each run to one slot, while holding :attr:`lock` (one driver call at a time);
+    freed with this object.
+
+    ``models``: the :class:`~timebound.plants.mujoco.MujocoModel` of each model index of the
+    program (their compiled ``mjModel`` is copied as it is now).
+    """
+
+    def __init__(self, ffi: MujocoFfi, models, n_slots: int):
+        addrs = (ctypes.c_int64 * len(models))(*[int(m.model._address) for m in models])
+        self._free = ffi.library.tb_mj_lanes_free
+        self.n_slots = int(n_slots)
+        self.lock = threading.Lock()
+        self.handle = ffi.library.tb_mj_lanes_new(len(models), addrs, self.n_slots)
+        if not self.handle:
+            raise MemoryError(f"MuJoCo could not allocate {self.n_slots} x {len(models)} model copies and mjData")
+
+    def __del__(self):
+        handle, self.handle = getattr(self, "handle", None), None
+        if handle:
+            self._free(handle)

@@ -20,9 +20,9 @@ end-effector sphere against the table.
 
 How it runs: :meth:`MujocoPlant.dynamics` is ``x' = (q', q'')`` with ``q''`` = MuJoCo's
 ``qacc`` of ``mj_forward`` at ``(qpos, qvel) = x``, ``ctrl = u`` (clamped to ``ctrlrange``
-by MuJoCo) and ``qfrc_applied = w``. From JAX it is an XLA FFI call of a small C++ library
+by MuJoCo) and ``qfrc_applied = w``. From JAX it is an XLA FFI call of a small C library
 linked to ``libmujoco`` (:mod:`timebound.plants._mujoco_ffi`), whose plain C entry point the
-native backend's generated C calls directly; without a C++ compiler it is ``jax.pure_callback``
+native backend's generated C calls directly; without a C compiler it is ``jax.pure_callback``
 into the Python bindings (slow, XLA path; ``backend_reason`` says so). The simulator's fixed-step
 integrator (``SimConfig.solver``, ``dt``) integrates it, so every feature of
 :func:`timebound.sim.simulate` (statuses, records, settling metrics, batches) applies unchanged.
@@ -33,6 +33,7 @@ makes ``q''`` NaN: the run's status becomes ``non_finite`` at that tick.
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 from collections.abc import Sequence
 from pathlib import Path
@@ -215,13 +216,19 @@ def mjcf_from_manipulator(
     )
 
 
+@dataclasses.dataclass(init=False, eq=False, repr=False)
 class MujocoModel:
     """A compiled MuJoCo model (``MjModel``) and its ``MjData`` (one for the C handler, one for Python), built from MJCF text.
 
     Equal (and hashed) by the MJCF text: two plants of the same model share a compiled JAX
     program. The compiled model is held by this object (pass another to start afresh); a lock
-    serialises the parameter writes and ``mj_forward`` calls on it.
+    serialises the parameter writes and ``mj_forward`` calls on it. Its dataclass fields, the
+    MJCF text and how ``mj_forward`` is called (:attr:`path`), describe it exactly, in every
+    process: the native backend's pre-trace cache keys a loop holding it by them.
     """
+
+    mjcf: str
+    path: str
 
     def __init__(self, mjcf: str, ffi: MujocoFfi | None = None, *, use_ffi: bool = True):
         mujoco = _mujoco()
@@ -423,6 +430,11 @@ class MujocoPlant(AbstractPlant):
         """MuJoCo's ``qfrc_constraint`` at ``x`` (contact, joint dry friction): the joint torque the constraints apply."""
         w = jnp.zeros(self.n_inputs) if w is None else w
         return self._call(x, u, w)[1]
+
+    def applied_input(self, t, u):
+        """The torque MuJoCo applies for the command ``u``: ``u`` clamped to ``ctrlrange`` =
+        ``[-torque_limit, torque_limit]`` (gear-1 motors; ``inf`` = none), as ``mj_forward`` does."""
+        return jnp.clip(u, -self.torque_limit, self.torque_limit)
 
     def position(self, x):
         return x[: self.model.nv]
