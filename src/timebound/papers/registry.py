@@ -46,7 +46,7 @@ class Paper:
 
 
 #: The packaged reproductions, listed explicitly (no module registers itself by being imported).
-PACKAGED_PAPERS: tuple[str, ...] = ("auv2019", "demo", "gao2021", "panda", "ptsmc2025", "wang2024", "zhao2010")
+PACKAGED_PAPERS: tuple[str, ...] = ("auv2019", "demo", "gao2021", "panda", "panda_mujoco", "ptsmc2025", "wang2024", "zhao2010")
 
 _USER_PAPERS: dict[str, Paper] = {}
 
