@@ -126,21 +126,25 @@ def test_observer_claim_reads_the_relative_error_against_ten_percent():
 
 
 @pytest.mark.slow
-def test_wrist_friction_above_the_torque_limit_fails_the_limits_claim():
-    """A case built to fail: dry friction 20 N m on every joint with the wrist motors limited to
-    12 N m. The wrist cannot break away, so it keeps at least its initial offset of 0.05 rad from
-    the ready pose while the reference moves joints 5 and 7 by 0.3 and 0.4 rad: claim L2 fails
-    with max |e| > 0.25 rad there."""
-    scen = pm.physics_scenario("ftsm_ftdo", "torque_limits", fast=True)
-    scen = scen.with_overrides({"plant.params.before.params.frictionloss": 20.0, "plant.params.after.params.frictionloss": 20.0})
+def test_motors_weaker_than_gravity_fail_the_limits_claim():
+    """A case built to fail: MuJoCo's motors limited to 1 N m on every joint, far below the
+    gravity torque of the shoulder and elbow at the ready pose (tens of N m, from the project's
+    URDF model): the arm cannot hold itself up, so claim L2 (max |e| < 1e-3 rad within the limits)
+    fails, with an error of more than 0.25 rad on joint 2 or a run that did not finish."""
+    from timebound.plants import panda
     from timebound.sim import simulate
 
+    scen = pm.physics_scenario("ftsm_ftdo", "torque_limits", fast=True)
+    x0 = np.asarray(scen.initial_state)
+    gravity = np.asarray(panda(armature=[0.1] * 7).bias(x0[:7], np.zeros(7)))
+    assert np.max(np.abs(gravity[[1, 3]])) > 10.0
+    scen = scen.with_overrides({"plant.params.before.params.torque_limit": 1.0, "plant.params.after.params.torque_limit": 1.0})
     system, x0, cfg = scen.build()
     res = simulate(system, x0, cfg)
     run = pm.PhysicsRun("ftsm_ftdo", "torque_limits", res, system, cfg, scen, fast=True)
     values = pm.claim_values({run.name: run}, {run.name: pm.physics_signals(run, pm.nominal_terms())})
     err = values.get(run.name, "max_err_after_settle")
-    assert err[4] > 0.25 and err[6] > 0.25
+    assert not res.ok or err[1] > 0.25
     got = evaluate_claim(_claim("ftsm_ftdo", "L2"), values)
     assert got.verdict == "fail" and got.regression
 

@@ -462,6 +462,11 @@ class MujocoPlant(AbstractPlant):
         self.model.set_parameters(*[np.asarray(p) for p in self._params()])
         return self.model.bias_force(np.asarray(q, dtype=float), np.asarray(qd, dtype=float))
 
+    def bias(self, q, qd) -> np.ndarray:
+        """:meth:`bias_force` under the manipulators' name (``C(q, q') q' + G(q)``, concrete arrays
+        only): what a guarantee asks of the plant, e.g. RFTSC's Theorem 2 its gravity at the set-point."""
+        return self.bias_force(q, qd)
+
 
 def packaged_mujoco_model(model_id: str, *, table: bool = False, torque_limit: Sequence[float] | None = None) -> str:
     """MJCF text of a packaged model id (:data:`PACKAGED_MODELS`), generated from its URDF model."""

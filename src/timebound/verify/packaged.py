@@ -7,9 +7,9 @@ from __future__ import annotations
 import tomllib
 from importlib import resources
 
-from .spec import InitialSpec, VerifySpec
+from .spec import GainSpec, InitialSpec, VerifySpec
 
-__all__ = ["CAMPAIGNS", "GROUPS", "panda_fxtidtc_fxtesdo", "panda_rftsc"]
+__all__ = ["CAMPAIGNS", "GROUPS", "panda_fxtidtc_fxtesdo", "panda_mujoco_rftsc", "panda_rftsc"]
 
 # Closed-form test bed: critically damped PD on a double integrator (no finite settling
 # time; the bound is the exact time to enter the band, see tests/test_verify.py).
@@ -205,9 +205,63 @@ def panda_rftsc(*, fast: bool = False) -> VerifySpec:
 
 PANDA_RFTSC = panda_rftsc()
 
+def _panda_torque_limits() -> list[float]:
+    """The Panda's documented joint torque limits [N m] (docs/papers/panda.md): the saturation
+    limits of ``panda/rftsc``'s case ``torque_limits``, read from the scenario file (TOML only)."""
+    text = (resources.files("timebound.scenarios") / "data" / "panda" / "rftsc.toml").read_text(encoding="utf-8")
+    (case,) = [c for c in tomllib.loads(text)["cases"] if c["name"] == "torque_limits"]
+    return list(case["overrides"]["actuator.params.limit"])
+
+
+def panda_mujoco_rftsc(*, fast: bool = False) -> VerifySpec:
+    """RFTSC (17) of zhao2010 on the MuJoCo Panda (``panda_mujoco/rftsc``: the controller's model
+    is the URDF rigid body with armature 0.1 and masses at 80 %), regulating the ready pose at the
+    Panda's 1 kHz control rate, within the documented joint torque limits (a ``saturation`` actuator,
+    ``clip(u, -tau_max, tau_max)``, so that the guarantee sees the limits; MuJoCo's motors are then
+    unlimited). Sampled per
+    run, together with the initial position errors (log-spaced radii 1e-2..10 times the nominal
+    0.05 rad per joint): the physics the controller does not model, as factors (log-uniform) on
+    the plant's leaves: dry friction ``frictionloss`` 0.5 N m x [0.1, 4] (0.05 to 2 N m), viscous
+    ``damping`` 0.5 N m s/rad x [0.1, 4], rotor ``armature`` 0.2 kg m^2 x [0.5, 3] (0.1 to 0.6)
+    and a payload at the flange 1 kg x [0.05, 2] (0.05 to 2 kg), each one factor for every joint.
+    The table is left out (its case in the paper presses on it by construction). Band 1e-3 rad,
+    3 s (3000 ticks per run); Theorem 2's bound is asked for (not applicable: (A3) would have to
+    cover the model error and the physics, and the clip is outside the theorem): ``timebound verify``
+    reports it vacuous; ``timebound falsify --assume "(A3)" --assume "ideal actuator"`` searches the
+    physics for a run that misses the bound the theorem would give if those held. ``fast`` runs 24
+    instead of 512."""
+    runs = 24 if fast else 512
+    plant = {"type": "mujoco", "params": {
+        "model": "panda", "armature": 0.2, "damping": 0.5, "frictionloss": 0.5, "payload_mass": 1.0, "payload_com": [0.0, 0.0, 0.05]}}
+    limits = {"type": "saturation", "params": {"limit": _panda_torque_limits()}}
+    return VerifySpec(
+        name="panda-mujoco-rftsc",
+        description="MuJoCo Panda, RFTSC (17) (zhao2010) at 1 kHz within the joint torque limits, friction, armature and payload "
+                    "sampled with the initial position error",
+        scenario="panda_mujoco/rftsc",
+        case="friction",
+        overrides={"plant": plant, "actuator": limits, "reference.params.goal": _panda_ready_pose()},
+        runs=runs,
+        chunk_size=runs if fast else 128,
+        band=1e-3,
+        t1=3.0,
+        dt=1e-3,
+        initial=_panda_initial(12 if fast else 16),
+        gains=[
+            GainSpec(path="plant.frictionloss", low=0.1, high=4.0),
+            GainSpec(path="plant.damping", low=0.1, high=4.0),
+            GainSpec(path="plant.armature", low=0.5, high=3.0),
+            GainSpec(path="plant.payload_mass", low=0.05, high=2.0),
+        ],
+        bound={"kind": "auto"},
+    )
+
+
+PANDA_MUJOCO_RFTSC = panda_mujoco_rftsc()
+
 #: every packaged campaign, in listing order
 CAMPAIGNS: tuple[VerifySpec, ...] = (
-    PD_DOUBLE_INTEGRATOR, ZHAO_FTSC, ZHAO_RFTSC, WANG_REACHING, WANG_TRACKING, PTSMC_BLF, PANDA_FXT, PANDA_RFTSC,
+    PD_DOUBLE_INTEGRATOR, ZHAO_FTSC, ZHAO_RFTSC, WANG_REACHING, WANG_TRACKING, PTSMC_BLF, PANDA_FXT, PANDA_RFTSC, PANDA_MUJOCO_RFTSC,
 )
 
 # The reviewers' figure (settling time against ||x0||, finite / fixed / predefined side by

@@ -1,0 +1,72 @@
+"""verify and falsify over physics: the packaged campaign panda-mujoco-rftsc (verify/packaged.py)
+samples MuJoCo's friction, damping, armature and payload with the initial states."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from timebound.verify import Campaign
+from timebound.verify.packaged import panda_mujoco_rftsc
+
+pytestmark = [pytest.mark.requires_mujoco, pytest.mark.requires_robots]
+
+#: (leaf, its value in the campaign's plant, factor range) of every sampled physical parameter
+SAMPLED = {"frictionloss": (0.5, 0.1, 4.0), "damping": (0.5, 0.1, 4.0), "armature": (0.2, 0.5, 3.0), "payload_mass": (1.0, 0.05, 2.0)}
+
+
+def test_each_run_gets_its_sampled_physics_and_the_limits_void_the_theorem():
+    """Every run's MuJoCo plant has base * factor in each sampled leaf (one factor for every joint),
+    the factors inside their ranges; Theorem 2 is not applicable to any run, (A3) and the ideal
+    actuator failing (the torque limits are a saturation block the guarantee sees)."""
+    camp = Campaign.from_spec(panda_mujoco_rftsc(fast=True))
+    factors = []
+    for run in range(4):
+        sample = camp.sample(run)
+        plant = camp.system_for(sample).plant
+        got = []
+        for j, (leaf, (base, lo, hi)) in enumerate(SAMPLED.items()):
+            value = np.atleast_1d(np.asarray(getattr(plant, leaf)))
+            f = sample.gain_factors[j]
+            assert lo <= f <= hi
+            np.testing.assert_allclose(value, base * f, rtol=1e-15)
+            got.append(f)
+        factors.append(got)
+        g = camp.guarantee(camp.system_for(sample), sample.x0[None, :])
+        assert not g.applicable[0]
+        failing = {h.name for h in g.hypotheses if not bool(np.all(h.holds))}
+        assert "(A3) covers the model error" in failing and "ideal actuator" in failing
+    assert len({tuple(f) for f in factors}) == 4  # every run draws its own physics
+
+
+def _cli(argv) -> int:
+    from timebound.cli import main
+
+    return main(argv)
+
+
+@pytest.mark.slow
+def test_verify_cli_runs_the_physics_campaign_and_says_nothing_was_checked(tmp_path):
+    """timebound verify panda-mujoco-rftsc with 4 runs: every run simulated (status ok, the sampled
+    factors in the summary), the bound applicable to none: the vacuous verdict, exit 4, never 0."""
+    rc = _cli(["verify", "panda-mujoco-rftsc", "--runs", "4", "--chunk-size", "4", "--out", str(tmp_path), "--no-progress"])
+    assert rc == 4
+    summary = pd.read_parquet(tmp_path / "panda-mujoco-rftsc" / "summary.parquet")
+    assert len(summary) == 4
+    assert (summary["status"] == "ok").all()
+    for leaf, (_, lo, hi) in SAMPLED.items():
+        col = next(c for c in summary.columns if c.endswith(f"plant.{leaf}"))
+        assert summary[col].between(lo, hi).all()
+
+
+@pytest.mark.slow
+def test_falsify_cli_searches_the_physics_assuming_the_theorem(tmp_path):
+    """timebound falsify with (A3) and the ideal actuator assumed: every candidate gets Theorem 2's
+    bound and is checked; with 8 simulations the verdict is held (0) or violated (1), never vacuous."""
+    rc = _cli(["falsify", "panda-mujoco-rftsc", "--budget", "8", "--batch", "4", "--searcher", "uniform",
+               "--assume", "(A3)", "--assume", "ideal actuator", "--out", str(tmp_path), "--no-progress"])
+    assert rc in (0, 1)
+    results = pd.read_parquet(tmp_path / "panda-mujoco-rftsc" / "uniform" / "results.parquet")
+    assert len(results) == 8
+    assert np.all(np.isfinite(results["bound"].to_numpy(dtype=float)))
