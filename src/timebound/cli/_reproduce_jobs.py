@@ -28,7 +28,7 @@ __all__ = ["run_papers_parallel", "EXPECTED_S"]
 
 #: wall seconds of a cold full run per packaged paper (README: 2-core machine, 2026-12-24),
 #: only used to order the work when the output folder has no earlier run
-EXPECTED_S = {"ptsmc2025": 35.0, "panda": 30.0, "panda_mujoco": 40.0, "wang2024": 18.0, "zhao2010": 16.0, "gao2021": 13.0, "auv2019": 11.0, "demo": 2.0}
+EXPECTED_S = {"ptsmc2025": 35.0, "panda": 30.0, "panda_mujoco": 60.0, "wang2024": 18.0, "zhao2010": 16.0, "gao2021": 13.0, "auv2019": 11.0, "demo": 2.0}
 
 
 def _expected_s(paper_id: str, out_root: Path) -> float:
