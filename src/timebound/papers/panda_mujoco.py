@@ -45,6 +45,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..observers.ftdo import FTDO
 from ..report import MetricTable, PaperOutput, save_figure
 from ..scenarios import Scenario, load_scenario
 from ..sim import ClosedLoop, Result, SimConfig, simulate
@@ -57,7 +58,7 @@ PAPER_ID = "panda_mujoco"
 FILES = ("rftsc", "ftsm_ftdo", "fxtidtc_fxtesdo")
 CASES = ("friction", "payload", "table", "torque_limits")
 BAND = 1e-3
-#: the Panda's documented joint torque limits, N m: the case torque_limits' ctrlrange is read from the files
+#: the case whose MuJoCo ctrlrange holds the Panda's documented joint torque limits (read from the files)
 LIMITED = "torque_limits"
 #: (settling checked from [s], payload switch [s], horizon [s]) of the full and the fast timeline
 TIMELINE = {False: (2.0, 3.0, 5.0), True: (2.0, 2.5, 3.0)}
@@ -135,9 +136,8 @@ def _in_chunks(terms: Callable, model, *arrays: np.ndarray) -> tuple[np.ndarray,
     for start in range(0, n, CHUNK):
         stop = min(start + CHUNK, n)
         pad = [np.concatenate([a[start:stop], np.repeat(a[stop - 1:stop], CHUNK - (stop - start), axis=0)]) for a in arrays]
-        got = [np.asarray(o)[: stop - start] for o in terms(model, *pad)]
-        outs = [got] if not outs else outs + [got]
-    return tuple(np.concatenate([o[i] for o in outs]) for i in range(len(outs[0])))
+        outs.append([np.asarray(o)[: stop - start] for o in terms(model, *pad)])
+    return tuple(np.concatenate(parts) for parts in zip(*outs))
 
 
 def _nominal_model(scen: Scenario):
@@ -209,7 +209,7 @@ def claim_values(runs: dict[str, PhysicsRun], physics: dict[str, dict[str, np.nd
         table.add(name, "rho_rate_max_norm", np.max(np.linalg.norm(np.diff(rho, axis=0), axis=1) / np.diff(res.time)))
         if "rho_bound" in res.signals:
             table.add(name, "a3_ratio", np.max(np.linalg.norm(rho, axis=1) / np.asarray(res["rho_bound"], dtype=float)))
-        if run.system.observer is not None and hasattr(run.system.observer, "mu4"):
+        if isinstance(run.system.observer, FTDO):
             table.add(name, "varpi_max", np.max(np.abs(phys["varpi"]), axis=0))
             table.add(name, "mu4", np.broadcast_to(np.asarray(run.system.observer.mu4, dtype=float), (rho.shape[1],)))
         if run.case == "table":
