@@ -70,3 +70,30 @@ def test_falsify_cli_searches_the_physics_assuming_the_theorem(tmp_path):
     results = pd.read_parquet(tmp_path / "panda-mujoco-rftsc" / "uniform" / "results.parquet")
     assert len(results) == 8
     assert np.all(np.isfinite(results["bound"].to_numpy(dtype=float)))
+
+
+def test_a_mujoco_plant_that_clamps_its_motors_is_not_an_ideal_actuator():
+    """MuJoCo clamps ctrl to ctrlrange inside the plant: with a finite torque_limit and the loop's
+    actuator ideal, the guarantee context's actuator is that clamp (Saturation at the same limits),
+    so RFTSC's "ideal actuator" hypothesis fails; with unlimited motors it holds; a loop actuator
+    that is not ideal is kept as it is."""
+    from timebound.actuators import Saturation
+    from timebound.guarantee import actuator_is_ideal
+    from timebound.scenarios import load_scenario
+    from timebound.verify.providers import context_for, loop_guarantee
+
+    limits = [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0]
+    base = load_scenario("panda_mujoco/rftsc")
+    for case, ideal in (("friction", True), ("torque_limits", False)):
+        system, x0, cfg = base.case(case).build()
+        ctx = context_for(system, 0.0, 2.5, 1e-3)
+        assert actuator_is_ideal(ctx.actuator) == ideal
+        if not ideal:
+            assert isinstance(ctx.actuator, Saturation)
+            np.testing.assert_array_equal(np.asarray(ctx.actuator.limit), limits)
+        g = loop_guarantee(system, x0[None, :], 0.0, 2.5, 1e-3)
+        (hyp,) = [h for h in g.hypotheses if h.name == "ideal actuator"]
+        assert bool(hyp.holds[0]) == ideal
+    loop_limits = base.with_overrides({"actuator": {"type": "saturation", "params": {"limit": [50.0] * 7}}}).case("torque_limits")
+    system, _, _ = loop_limits.build()
+    np.testing.assert_array_equal(np.asarray(context_for(system, 0.0, 2.5, 1e-3).actuator.limit), [50.0] * 7)

@@ -34,7 +34,7 @@ from ..scenarios import ScenarioError, load_scenario
 from ..scenarios.registry import block_factory
 from ..sim import Status, simulate_batch
 from ..verify.campaign import Campaign
-from ..verify.providers import context_for, guarantee_block
+from ..verify.providers import acting_actuator, context_for, guarantee_block, plant_over
 from ..verify.spec import VerifySpec
 from .spec import (
     ActuatorConstraint,
@@ -309,7 +309,8 @@ class Problem:
         key = signal
         fixed = not any(g.path.split(".")[0] in ("reference", "disturbance") for g in self.spec.gains)
         if fixed and key in self._contexts:
-            return dataclasses.replace(self._contexts[key], plant=system.plant, actuator=system.actuator, observer=system.observer)
+            plant = plant_over(system.plant, self.config.t0, self.config.t1)
+            return dataclasses.replace(self._contexts[key], plant=plant, actuator=acting_actuator(system.actuator, plant), observer=system.observer)
         ctx = self._context(system, signal)
         if fixed:
             self._contexts[key] = ctx

@@ -102,6 +102,35 @@ def reference_facts(system, t0: float, t1: float) -> tuple[np.ndarray | None, np
     return setpoint, np.asarray(system.reference.derivatives(jnp.asarray(float(t0)), 2))
 
 
+def _plant_input_limit(plant) -> np.ndarray | None:
+    """The limit a plant clamps its own input to, per input (MuJoCo's motor ``ctrlrange``: a
+    :class:`~timebound.plants.mujoco.MujocoPlant` with a finite ``torque_limit``; of a
+    :class:`~timebound.plants.base.ParameterSwitch`, the tighter of its two sides), or ``None``."""
+    from ..plants.base import ParameterSwitch
+    from ..plants.mujoco import MujocoPlant
+
+    if isinstance(plant, ParameterSwitch):
+        sides = [lim for lim in (_plant_input_limit(plant.before), _plant_input_limit(plant.after)) if lim is not None]
+        return np.min(sides, axis=0) if sides else None
+    if isinstance(plant, MujocoPlant):
+        lim = np.asarray(plant.torque_limit, dtype=float)
+        return lim if np.any(np.isfinite(lim)) else None
+    return None
+
+
+def acting_actuator(actuator, plant):
+    """The actuator a guarantee must assume: the loop's ``actuator``, or, where that one is ideal
+    and the ``plant`` clamps its input itself (:func:`_plant_input_limit`), that clamp as a
+    :class:`~timebound.actuators.Saturation` (so that an "ideal actuator" hypothesis sees it)."""
+    from ..actuators import Saturation
+    from ..guarantee import actuator_is_ideal
+
+    limit = _plant_input_limit(plant)
+    if limit is None or not actuator_is_ideal(actuator):
+        return actuator
+    return Saturation(limit)
+
+
 def context_for(system, t0: float, t1: float, band: float, signal: str = "e", declared=None, reference=None) -> GuaranteeContext:
     """The :class:`GuaranteeContext` of closed loop ``system`` over ``[t0, t1]`` for ``signal``
     (its plant is the one acting over the horizon, :func:`plant_over`).
@@ -127,7 +156,7 @@ def context_for(system, t0: float, t1: float, band: float, signal: str = "e", de
         t1=float(t1),
         band=float(band),
         plant=plant_over(system.plant, t0, t1),
-        actuator=system.actuator,
+        actuator=acting_actuator(system.actuator, plant_over(system.plant, t0, t1)),
         observer=system.observer,
         setpoint=setpoint,
         reference0=reference0,
