@@ -161,4 +161,5 @@ def test_fast_reproduction_reports_every_claim(tmp_path):
     assert set(verdicts) == {f"{x}{k}" for x in "FMTLH" for k in (1, 2, 3)} | {"O2", "O3"}
     for k in (1, 2, 3):
         assert verdicts[f"T{k}"].verdict == "fail" and not verdicts[f"T{k}"].regression
+    assert not rep.regressions, [c.id for c in rep.regressions]  # every claim expected to hold holds on the fast timeline
     assert (tmp_path / "report.md").is_file() and (tmp_path / "panda_mujoco.png").is_file()
