@@ -297,27 +297,27 @@ class MujocoModel:
             self.set_parameters(*params)
             d = self.py_data
             d.qpos[:], d.qvel[:], d.ctrl[:], d.qfrc_applied[:] = q, qd, u, w
-            before = sum(int(wn.number) for wn in d.warning)
+            before = int(np.sum(d.warning.number))
             mujoco.mj_forward(self.model, d)
-            after = sum(int(wn.number) for wn in d.warning)
+            after = int(np.sum(d.warning.number))
             return d.qacc.copy(), d.qfrc_constraint.copy(), d.actuator_force.copy(), after - before
 
     def forward_many(self, q, qd, u, w, params) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
         """:meth:`forward` at ``K`` states (arrays ``(K, n)``) with one set of parameters: ``(qacc,
         qfrc_constraint, actuator_force)``, each ``(K, n)``, and the number of MuJoCo warnings raised
-        over the ``K`` calls (counted once, not per call: reading them costs more than a step)."""
+        over the ``K`` calls (counted once, not per call)."""
         mujoco = _mujoco()
         q, qd, u, w = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (q, qd, u, w))
         out = np.empty((3, q.shape[0], self.nv))
         with self.lock:
             self.set_parameters(*params)
             d = self.py_data
-            before = sum(int(wn.number) for wn in d.warning)
+            before = int(np.sum(d.warning.number))
             for k in range(q.shape[0]):
                 d.qpos[:], d.qvel[:], d.ctrl[:], d.qfrc_applied[:] = q[k], qd[k], u[k], w[k]
                 mujoco.mj_forward(self.model, d)
                 out[0, k], out[1, k], out[2, k] = d.qacc, d.qfrc_constraint, d.actuator_force
-            after = sum(int(wn.number) for wn in d.warning)
+            after = int(np.sum(d.warning.number))
         return out[0], out[1], out[2], after - before
 
     def mass_matrix(self, q) -> np.ndarray:
