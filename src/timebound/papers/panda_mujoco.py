@@ -173,7 +173,7 @@ def physics_signals(run: PhysicsRun, terms: Callable) -> dict[str, np.ndarray]:
         if not np.any(rows):
             continue
         got = plant.model.forward_many(q[rows], qd[rows], u[rows], np.zeros_like(u[rows]), _mujoco_parameters(plant))
-        if got[3] == 0:  # a MuJoCo warning leaves that side NaN, as the plant's derivative is then
+        if got[3] == 0:  # after a MuJoCo warning that side stays NaN (the plant's derivative is NaN then too)
             qacc[rows], constraint[rows], actuator[rows] = got[:3]
     tau0, mass = _in_chunks(terms, _nominal_model(run.scenario), q, qd, qacc)
     rho = tau0 - u
