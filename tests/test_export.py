@@ -279,13 +279,25 @@ def test_bad_options_are_named(tmp_path):
 # ------------------------------------------------------------------ every packaged sampled scenario (slow)
 
 
+def _mujoco_plant(scen) -> bool:
+    """The scenario's plant is MuJoCo's (directly or on a side of a parameter switch): its plant
+    step calls libmujoco, so the exported library is not the portable C this test checks."""
+    spec = scen.plant.model_dump()
+    sides = [spec] + [spec["params"].get(k) or {} for k in ("before", "after")]
+    return any(side.get("type") == "mujoco" for side in sides)
+
+
+_NO_MUJOCO_EXPORT = pytest.mark.skip(reason="export of a loop with the MuJoCo plant (its plant step calls libmujoco) is not built (README, MuJoCo: 'Not built yet')")
+
+
 def _sampled_cases():
     out = []
     for sid in packaged_scenarios():
         scen = load_scenario(sid)
         for case in scen.case_names() or [None]:
             if _scenario(sid, case).simulation.mode == "sampled":
-                out.append(pytest.param(sid, case, False, id=f"{sid}:{case}", marks=[pytest.mark.slow]))
+                marks = [pytest.mark.slow] + ([_NO_MUJOCO_EXPORT] if _mujoco_plant(scen) else [])
+                out.append(pytest.param(sid, case, False, id=f"{sid}:{case}", marks=marks))
     # continuous-mode scenarios the issue names, exported in their sampled version
     out.append(pytest.param("wang2024/tracking", "ic1", True, id="wang2024/tracking:ic1:as-sampled", marks=[pytest.mark.slow]))
     out.append(pytest.param("auv2019/deadzone", "proposed_x001", True, id="auv2019/deadzone:proposed_x001:as-sampled", marks=[pytest.mark.slow]))

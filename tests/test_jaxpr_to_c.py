@@ -43,3 +43,26 @@ def test_float_division_is_never_folded():
     # here, but the rule keeps every inexact operation in C)
     w, (out,) = _translate(lambda a, b: a / b, jnp.float64(1.0), jnp.float64(3.0))
     assert w.const_value(out.atoms[()]) is None and any("/" in line for line in w.lines)
+
+
+def test_add_any_of_a_derivative_is_translated_as_add():
+    """``add_any`` (the sum of tangents jax.jacfwd emits where a value fans out, e.g. d(x x)/dx =
+    x + x) is an addition: its C is the same as that of ``add`` on the same operands."""
+    from jax._src.ad_util import add_jaxvals_p
+
+    assert "add_any" in str(jax.make_jaxpr(jax.jacfwd(lambda x: x * x))(1.0))
+    from timebound.sim.jaxpr_to_c import CValue
+
+    for inputs in ("literals", "buffers"):
+        emitted = []
+        for fn in (lambda a, b: add_jaxvals_p.bind(a, b), jax.lax.add):
+            closed = jax.make_jaxpr(fn)(jnp.float64(1.0), jnp.float64(2.0))
+            w = CFunctionWriter()
+            if inputs == "literals":
+                ins = [w.literal_value(np.asarray(v), np.float64) for v in (1.0, 2.0)]
+            else:
+                ins = [CValue.in_buffer((), "x", k) for k in range(2)]
+            (out,) = w.run(closed, ins)
+            emitted.append((list(w.lines), str(out.atoms[()])))
+        assert emitted[0] == emitted[1], inputs
+    assert emitted[0][1] != "3.0"  # from buffers: a C expression, not a folded literal

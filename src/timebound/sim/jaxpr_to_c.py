@@ -311,6 +311,7 @@ class CValue:
 # exact elementwise operations that may be folded on literals at translation time
 _FOLD = {
     "add": lambda a, b: a + b,
+    "add_any": lambda a, b: a + b,
     "sub": lambda a, b: a - b,
     "mul": lambda a, b: a * b,
     "neg": lambda a: -a,
@@ -1148,6 +1149,7 @@ _CALLS = ("jit", "pjit", "closed_call", "core_call", "remat", "checkpoint", "cus
 #: A primitive missing here raises :class:`UnsupportedPrimitive` and keeps the XLA path.
 C_RULES: Mapping[str, Rule] = MappingProxyType({
     "add": _rule_add,
+    "add_any": _rule_add,  # the sum of tangents JAX's differentiation emits (jax.jacfwd of a reference): an add
     **{name: _fmt_rule(fmt) for name, fmt in _BINARY.items() if name != "add"},
     "div": _fmt_rule("({0} / {1})", fold=False),
     "rem": _rule_rem,
