@@ -64,6 +64,7 @@ nav:
       - ptsmc2025: papers/ptsmc2025.md
       - zhao2010: papers/zhao2010.md
       - panda (not a paper): papers/panda.md
+      - panda_mujoco (not a paper): papers/panda_mujoco.md
   - Settling-time bounds: settling-time-bounds.md
   - Certifying a guarantee: certify.md
   - API reference: api.md
