@@ -79,16 +79,9 @@ def default_of(block: Callable, name: str):
 
 # ----------------------------------------------------------------------------- plants
 def _two_link_arm(
-    m1: Kg,
-    m2: Kg,
-    l1: Metre,
-    l2: Metre,
-    lc1: MaybeMetre = None,
-    lc2: MaybeMetre = None,
-    I1: Inertia = default_of(TwoLinkArm, "I1"),
-    I2: Inertia = default_of(TwoLinkArm, "I2"),
-    J1: Inertia = default_of(TwoLinkArm, "J1"),
-    J2: Inertia = default_of(TwoLinkArm, "J2"),
+    m1: Kg, m2: Kg, l1: Metre, l2: Metre, lc1: MaybeMetre = None, lc2: MaybeMetre = None,
+    I1: Inertia = default_of(TwoLinkArm, "I1"), I2: Inertia = default_of(TwoLinkArm, "I2"),
+    J1: Inertia = default_of(TwoLinkArm, "J1"), J2: Inertia = default_of(TwoLinkArm, "J2"),
     g: Gravity = default_of(TwoLinkArm, "g"),
     gravity_form: Literal["physical", "printed"] = default_of(TwoLinkArm, "gravity_form"),
 ) -> TwoLinkArm:
@@ -97,8 +90,7 @@ def _two_link_arm(
 
 
 def _feng(
-    m1: Kg = default_of(feng_yu_man_arm, "m1"),
-    m2: Kg = default_of(feng_yu_man_arm, "m2"),
+    m1: Kg = default_of(feng_yu_man_arm, "m1"), m2: Kg = default_of(feng_yu_man_arm, "m2"),
     gravity_form: Literal["physical", "printed"] = default_of(feng_yu_man_arm, "gravity_form"),
     g: Gravity = default_of(feng_yu_man_arm, "g"),
 ) -> TwoLinkArm:
@@ -107,10 +99,8 @@ def _feng(
 
 
 def _point_mass(
-    m1: Kg = default_of(point_mass_arm, "m1"),
-    m2: Kg = default_of(point_mass_arm, "m2"),
-    l1: Metre = default_of(point_mass_arm, "l1"),
-    l2: Metre = default_of(point_mass_arm, "l2"),
+    m1: Kg = default_of(point_mass_arm, "m1"), m2: Kg = default_of(point_mass_arm, "m2"),
+    l1: Metre = default_of(point_mass_arm, "l1"), l2: Metre = default_of(point_mass_arm, "l2"),
     g: Gravity = default_of(point_mass_arm, "g"),
 ) -> TwoLinkArm:
     """Two-link arm with point masses at the link ends."""
@@ -118,15 +108,10 @@ def _point_mass(
 
 
 def _vertical(
-    m1: Kg = default_of(vertical_arm, "m1"),
-    m2: Kg = default_of(vertical_arm, "m2"),
-    l1: Metre = default_of(vertical_arm, "l1"),
-    l2: Metre = default_of(vertical_arm, "l2"),
-    lc1: MaybeMetre = None,
-    lc2: MaybeMetre = None,
-    I1: Inertia = default_of(vertical_arm, "I1"),
-    I2: Inertia = default_of(vertical_arm, "I2"),
-    g: Gravity = default_of(vertical_arm, "g"),
+    m1: Kg = default_of(vertical_arm, "m1"), m2: Kg = default_of(vertical_arm, "m2"),
+    l1: Metre = default_of(vertical_arm, "l1"), l2: Metre = default_of(vertical_arm, "l2"),
+    lc1: MaybeMetre = None, lc2: MaybeMetre = None, I1: Inertia = default_of(vertical_arm, "I1"),
+    I2: Inertia = default_of(vertical_arm, "I2"), g: Gravity = default_of(vertical_arm, "g"),
 ) -> TwoLinkArm:
     """Two-link arm in the vertical plane (Gao et al. 2021's plant)."""
     return vertical_arm(m1, m2, l1, l2, lc1=lc1, lc2=lc2, I1=I1, I2=I2, g=g)
@@ -145,12 +130,9 @@ def _switch(before: AbstractPlant, after: AbstractPlant, t_switch: Seconds) -> P
 
 
 def _auv(
-    I_yy: float = default_of(AUVDepthPlane, "I_yy"),
-    M_qdot: float = default_of(AUVDepthPlane, "M_qdot"),
-    M_theta: float = default_of(AUVDepthPlane, "M_theta"),
-    M_uq: float = default_of(AUVDepthPlane, "M_uq"),
-    M_uudelta: float = default_of(AUVDepthPlane, "M_uudelta"),
-    h: float = default_of(AUVDepthPlane, "h"),
+    I_yy: float = default_of(AUVDepthPlane, "I_yy"), M_qdot: float = default_of(AUVDepthPlane, "M_qdot"),
+    M_theta: float = default_of(AUVDepthPlane, "M_theta"), M_uq: float = default_of(AUVDepthPlane, "M_uq"),
+    M_uudelta: float = default_of(AUVDepthPlane, "M_uudelta"), h: float = default_of(AUVDepthPlane, "h"),
     disturbance_input: Literal["d_tur", "d0"] = default_of(AUVDepthPlane, "disturbance_input"),
     disturbance_sign: Literal[-1, 1] = default_of(AUVDepthPlane, "disturbance_sign"),
 ) -> AUVDepthPlane:
@@ -159,8 +141,7 @@ def _auv(
 
 
 def _linear_motor(
-    mass: Kg,
-    viscous: Annotated[float, Unit("N s/m")] = default_of(LinearMotor, "viscous"),
+    mass: Kg, viscous: Annotated[float, Unit("N s/m")] = default_of(LinearMotor, "viscous"),
     coulomb: Annotated[float, Unit("N")] = default_of(LinearMotor, "coulomb"),
     coulomb_velocity: Annotated[float, Unit("m/s")] = default_of(LinearMotor, "coulomb_velocity"),
     ripple_amplitude: Annotated[float, Unit("N")] = default_of(LinearMotor, "ripple_amplitude"),
@@ -171,12 +152,10 @@ def _linear_motor(
 
 
 def _panda(
-    armature: Annotated[Vec, Unit("kg m^2")] = 0.0,
-    payload_mass: Kg = default_of(panda, "payload_mass"),
+    armature: Annotated[Vec, Unit("kg m^2")] = 0.0, payload_mass: Kg = default_of(panda, "payload_mass"),
     payload_com: Annotated[list[float], Unit("m")] = default_of(panda, "payload_com"),
     payload_inertia_diag: Annotated[list[float], Unit("kg m^2")] = (0.0, 0.0, 0.0),
-    payload_frame: str = default_of(panda, "payload_frame"),
-    mass_scale: float = 1.0,
+    payload_frame: str = default_of(panda, "payload_frame"), mass_scale: float = 1.0,
     gravity: Gravity = default_of(panda, "gravity"),
 ) -> UrdfManipulator:
     """Franka Panda from example-robot-data (fingers locked), optional payload and uniform mass scale."""
@@ -198,8 +177,7 @@ def _panda(
 
 
 def _mujoco(
-    model: str = default_of(mujoco_plant, "model"),
-    armature: Annotated[Vec | None, Unit("kg m^2")] = None,
+    model: str = default_of(mujoco_plant, "model"), armature: Annotated[Vec | None, Unit("kg m^2")] = None,
     damping: Annotated[Vec | None, Unit("N m s/rad")] = None,
     frictionloss: Annotated[Vec | None, Unit("N m")] = None,
     torque_limit: Annotated[Vec, Unit("N m")] = default_of(mujoco_plant, "torque_limit"),
@@ -224,8 +202,7 @@ def _const(value: Vec) -> signals.Constant:
 
 
 def _step(
-    amplitude: Vec,
-    delay: Annotated[Vec, Unit("s")] = default_of(signals.Step, "delay"),
+    amplitude: Vec, delay: Annotated[Vec, Unit("s")] = default_of(signals.Step, "delay"),
     initial: Vec = default_of(signals.Step, "initial"),
 ) -> signals.Step:
     """Step from ``initial`` to ``amplitude`` at ``delay``, per channel."""
@@ -233,28 +210,22 @@ def _step(
 
 
 def _sin_ref(
-    amplitude: Vec,
-    omega: RadPerS = default_of(signals.Sinusoid, "omega"),
-    phase: Rad = default_of(signals.Sinusoid, "phase"),
-    offset: Vec = default_of(signals.Sinusoid, "offset"),
+    amplitude: Vec, omega: RadPerS = default_of(signals.Sinusoid, "omega"),
+    phase: Rad = default_of(signals.Sinusoid, "phase"), offset: Vec = default_of(signals.Sinusoid, "offset"),
 ) -> signals.Sinusoid:
     """``offset + amplitude sin(omega t + phase)``."""
     return signals.Sinusoid(amplitude, omega, phase, offset)
 
 
 def _quintic(
-    start: Vec,
-    goal: Vec,
-    duration: Seconds,
-    t0: Seconds = default_of(signals.Quintic, "t0"),
+    start: Vec, goal: Vec, duration: Seconds, t0: Seconds = default_of(signals.Quintic, "t0"),
 ) -> signals.Quintic:
     """Quintic rest-to-rest move from ``start`` to ``goal``."""
     return signals.Quintic(start, goal, duration, t0)
 
 
 def _diff_ref(
-    signal: AbstractReference,
-    order: int = default_of(DifferentiatedReference, "order"),
+    signal: AbstractReference, order: int = default_of(DifferentiatedReference, "order"),
     t1: Seconds = default_of(DifferentiatedReference, "t1"),
     dt: Seconds = default_of(DifferentiatedReference, "dt"),
     lam: float = default_of(DifferentiatedReference, "lam"),
@@ -265,8 +236,7 @@ def _diff_ref(
 
 # ----------------------------------------------------------------------------- disturbances
 def _sin_dist(
-    amplitude: Vec,
-    omega: RadPerS = default_of(signals.SinusoidalDisturbance, "omega"),
+    amplitude: Vec, omega: RadPerS = default_of(signals.SinusoidalDisturbance, "omega"),
     phase: Rad = default_of(signals.SinusoidalDisturbance, "phase"),
     offset: Vec = default_of(signals.SinusoidalDisturbance, "offset"),
 ) -> signals.SinusoidalDisturbance:
@@ -285,9 +255,7 @@ def _sum(terms: list[signals.AbstractDisturbance]) -> signals.SumDisturbance:
 
 
 def _noise(
-    seed: int,
-    std: Vec,
-    bandwidth: Annotated[float, Unit("rad/s")],
+    seed: int, std: Vec, bandwidth: Annotated[float, Unit("rad/s")],
     n: int = default_of(signals.BandLimitedNoise, "n"),
     n_tones: int = default_of(signals.BandLimitedNoise, "n_tones"),
 ) -> signals.BandLimitedNoise:
@@ -296,11 +264,7 @@ def _noise(
 
 
 def _held_noise(
-    seed: int,
-    std: Vec,
-    hold: Seconds,
-    t_max: Seconds,
-    n: int = default_of(HeldGaussianNoise, "n"),
+    seed: int, std: Vec, hold: Seconds, t_max: Seconds, n: int = default_of(HeldGaussianNoise, "n"),
 ) -> HeldGaussianNoise:
     """Gaussian noise held over intervals of ``hold`` s, from a PRNG seed."""
     return HeldGaussianNoise(jax.random.PRNGKey(seed), std, hold, t_max, n)
@@ -348,8 +312,7 @@ def _dz(slope: Vec, b_right: Vec, b_left: Vec) -> actuators.DeadZone:
 
 
 def _fault(
-    effectiveness: Vec,
-    bias: Vec = default_of(actuators.ActuatorFault, "bias"),
+    effectiveness: Vec, bias: Vec = default_of(actuators.ActuatorFault, "bias"),
     t_fault: Seconds = default_of(actuators.ActuatorFault, "t_fault"),
 ) -> actuators.ActuatorFault:
     """Loss of effectiveness and bias from ``t_fault`` on."""
@@ -378,16 +341,9 @@ ObsInput = Literal["commanded", "applied"]
 
 # ----------------------------------------------------------------------------- observers
 def _ftdo(
-    model: AbstractManipulator,
-    mu1: Vec,
-    mu2: Vec,
-    mu3: Vec,
-    mu4: Vec,
-    lambda1: Num,
-    lambda2: Num,
+    model: AbstractManipulator, mu1: Vec, mu2: Vec, mu3: Vec, mu4: Vec, lambda1: Num, lambda2: Num,
     lambda3: Num = default_of(FTDO, "lambda3"),
-    switching: Literal["tanh", "sign"] = default_of(FTDO, "switching"),
-    initial_error: Vec | None = None,
+    switching: Literal["tanh", "sign"] = default_of(FTDO, "switching"), initial_error: Vec | None = None,
     input: ObsInput = default_of(FTDO, "input"),
 ) -> FTDO:
     """Finite-time disturbance observer (21) of Wang et al. (2024). ``input``: the torque the
@@ -398,44 +354,25 @@ def _ftdo(
 
 
 def _fxtesdo(
-    model: AbstractManipulator,
-    k1: float,
-    k2: float,
-    k3: float,
-    alpha: float,
-    beta: float,
-    init_offset: list[list[float]] | None = None,
-    lambda_M: float | None = None,
-    strict: bool = default_of(FxTESDO, "strict"),
-    input: ObsInput = default_of(FxTESDO, "input"),
+    model: AbstractManipulator, k1: float, k2: float, k3: float, alpha: float, beta: float,
+    init_offset: list[list[float]] | None = None, lambda_M: float | None = None,
+    strict: bool = default_of(FxTESDO, "strict"), input: ObsInput = default_of(FxTESDO, "input"),
 ) -> FxTESDO:
     """Fixed-time extended state disturbance observer (6) of Gao et al. (2021); ``input`` as for ``ftdo``."""
     return FxTESDO(model, k1, k2, k3, alpha, beta, init_offset=init_offset, lambda_M=lambda_M, strict=strict, input=input)
 
 
 def _fxtesdo_manipulator(
-    model: AbstractManipulator,
-    k1: float,
-    k2: float,
-    k3: float,
-    alpha: float,
-    beta: float,
-    lambda_M: float | None = None,
-    strict: bool = True,
-    input: ObsInput = default_of(FxTESDO, "input"),
+    model: AbstractManipulator, k1: float, k2: float, k3: float, alpha: float, beta: float,
+    lambda_M: float | None = None, strict: bool = True, input: ObsInput = default_of(FxTESDO, "input"),
 ) -> FxTESDO:
     """FxTESDO (6) for an n-joint arm, with the gain condition checked (``strict``); ``input`` as for ``ftdo``."""
     return FxTESDO(model, k1, k2, k3, alpha, beta, lambda_M=lambda_M, strict=strict, input=input)
 
 
 def _linear_eso(
-    model: AbstractManipulator,
-    l1: float,
-    l2: float,
-    l3: float,
-    init_offset: list[list[float]] | None = None,
-    lambda_M: float | None = None,
-    strict: bool = default_of(LinearESO, "strict"),
+    model: AbstractManipulator, l1: float, l2: float, l3: float, init_offset: list[list[float]] | None = None,
+    lambda_M: float | None = None, strict: bool = default_of(LinearESO, "strict"),
     input: ObsInput = default_of(LinearESO, "input"),
 ) -> LinearESO:
     """Linear extended state observer (Han), the baseline of Gao et al. (2021); ``input`` as for ``ftdo``."""
@@ -443,32 +380,20 @@ def _linear_eso(
 
 
 def _ftsmdo(
-    model: AbstractPlant,
-    c: list[float],
-    phi1: float,
-    phi2: float,
-    eta: float,
-    p: float,
+    model: AbstractPlant, c: list[float], phi1: float, phi2: float, eta: float, p: float,
     m: float = default_of(LumpedChainModel, "m"),
     initial: Literal["sigma_zero", "Z_zero"] = default_of(SlidingAuxiliary, "initial"),
-    reference: AbstractReference | None = None,
-    input: ObsInput = default_of(FTSMDO, "input"),
+    reference: AbstractReference | None = None, input: ObsInput = default_of(FTSMDO, "input"),
 ) -> FTSMDO:
     """Finite-time sliding-mode disturbance observer of auv2019 (Lemma 3); ``input`` as for ``ftdo``."""
     return FTSMDO(SlidingAuxiliary(c, LumpedChainModel(model, m), reference, initial), phi1, phi2, eta, p, input=input)
 
 
 def _ured(
-    model: AbstractPlant,
-    c: list[float],
-    k1: float,
-    k2: float,
-    mu1: float = default_of(URED, "mu1"),
-    mu2: float = default_of(URED, "mu2"),
-    m: float = default_of(LumpedChainModel, "m"),
+    model: AbstractPlant, c: list[float], k1: float, k2: float, mu1: float = default_of(URED, "mu1"),
+    mu2: float = default_of(URED, "mu2"), m: float = default_of(LumpedChainModel, "m"),
     initial: Literal["sigma_zero", "Z_zero"] = default_of(SlidingAuxiliary, "initial"),
-    reference: AbstractReference | None = None,
-    input: ObsInput = default_of(URED, "input"),
+    reference: AbstractReference | None = None, input: ObsInput = default_of(URED, "input"),
 ) -> URED:
     """Uniform robust exact differentiator as a disturbance observer (docs/papers/auv2019.md §10);
     ``input`` as for ``ftdo``."""
@@ -476,15 +401,10 @@ def _ured(
 
 
 def _ptndo(
-    model: AbstractManipulator,
-    T_o: Seconds,
-    p_o: float = default_of(PTNDO, "p_o"),
-    K_o: Vec = default_of(PTNDO, "K_o"),
-    eps_o: Vec = default_of(PTNDO, "eps_o"),
-    variant: Literal["layer", "sign"] = default_of(PTNDO, "variant"),
-    b_min: float = default_of(PTNDO, "b_min"),
-    sigma0: Vec = default_of(PTNDO, "sigma0"),
-    input: ObsInput = default_of(PTNDO, "input"),
+    model: AbstractManipulator, T_o: Seconds, p_o: float = default_of(PTNDO, "p_o"),
+    K_o: Vec = default_of(PTNDO, "K_o"), eps_o: Vec = default_of(PTNDO, "eps_o"),
+    variant: Literal["layer", "sign"] = default_of(PTNDO, "variant"), b_min: float = default_of(PTNDO, "b_min"),
+    sigma0: Vec = default_of(PTNDO, "sigma0"), input: ObsInput = default_of(PTNDO, "input"),
 ) -> PTNDO:
     """Predefined-time nonlinear disturbance observer, ptsmc2025; ``input`` as for ``ftdo``."""
     return PTNDO(model, T_o, p_o, K_o, eps_o, variant=variant, b_min=b_min, sigma0=sigma0, input=input)
@@ -502,10 +422,7 @@ def _ctpd(model: AbstractManipulator, kp: Vec, kd: Vec) -> controllers.ComputedT
 
 
 def _ftsc(
-    model: AbstractManipulator,
-    k1: Vec,
-    k2: Vec,
-    alpha: float = default_of(FTSC, "alpha"),
+    model: AbstractManipulator, k1: Vec, k2: Vec, alpha: float = default_of(FTSC, "alpha"),
     delta: Vec = default_of(FTSC, "delta"),
     singularity: Literal["literal", "floor"] = default_of(FTSC, "singularity"),
 ) -> FTSC:
@@ -514,13 +431,8 @@ def _ftsc(
 
 
 def _rftsc(
-    model: AbstractManipulator,
-    k1: Vec,
-    k2: Vec,
-    alpha: float = default_of(RFTSC, "alpha"),
-    b: list[float] = default_of(RFTSC, "b"),
-    eps: float | None = None,
-    delta: Vec = default_of(RFTSC, "delta"),
+    model: AbstractManipulator, k1: Vec, k2: Vec, alpha: float = default_of(RFTSC, "alpha"),
+    b: list[float] = default_of(RFTSC, "b"), eps: float | None = None, delta: Vec = default_of(RFTSC, "delta"),
     singularity: Literal["literal", "floor"] = default_of(RFTSC, "singularity"),
 ) -> RFTSC:
     """Robust finite-time control (17)/(25) of Zhao et al. (2010)."""
@@ -533,10 +445,7 @@ def _asc(model: AbstractManipulator, k1: Vec, k2: Vec) -> ASC:
 
 
 def _robust_asc(
-    model: AbstractManipulator,
-    k1: Vec,
-    k2: Vec,
-    b: list[float] = default_of(RobustASC, "b"),
+    model: AbstractManipulator, k1: Vec, k2: Vec, b: list[float] = default_of(RobustASC, "b"),
     eps: float | None = None,
 ) -> RobustASC:
     """Robust asymptotic control (27) of Zhao et al. (2010)."""
@@ -544,10 +453,7 @@ def _robust_asc(
 
 
 def _saturated_ftsc(
-    model: AbstractManipulator,
-    k1: Vec,
-    k2: Vec,
-    alpha: float = default_of(SaturatedFTSC, "alpha"),
+    model: AbstractManipulator, k1: Vec, k2: Vec, alpha: float = default_of(SaturatedFTSC, "alpha"),
     limit: Vec = default_of(SaturatedFTSC, "limit"),
     sat_form: Literal["clip", "unit"] = default_of(SaturatedFTSC, "sat_form"),
     delta: Vec = default_of(SaturatedFTSC, "delta"),
@@ -558,10 +464,7 @@ def _saturated_ftsc(
 
 
 def _hong(
-    model: AbstractManipulator,
-    l1: Vec,
-    l2: Vec,
-    alpha1: float = default_of(HongNonsmoothPD, "alpha1"),
+    model: AbstractManipulator, l1: Vec, l2: Vec, alpha1: float = default_of(HongNonsmoothPD, "alpha1"),
     form: Literal["inverse_dynamics", "gravity_compensation"] = default_of(HongNonsmoothPD, "form"),
 ) -> HongNonsmoothPD:
     """Nonsmooth PD of Hong et al. ((4), (5) of Zhao et al. 2010)."""
@@ -569,20 +472,9 @@ def _hong(
 
 
 def _integral_ftsm(
-    model: AbstractManipulator,
-    alpha1: Vec,
-    alpha2: Vec,
-    beta1: Vec,
-    beta2: Vec,
-    r_low: Num,
-    r_high: Num,
-    k1: Vec,
-    p_high: Num,
-    k2: Vec,
-    p_low: Num,
-    k3: Vec = default_of(IntegralFTSM, "k3"),
-    k4: Vec = default_of(IntegralFTSM, "k4"),
-    lambda3: Num = default_of(IntegralFTSM, "lambda3"),
+    model: AbstractManipulator, alpha1: Vec, alpha2: Vec, beta1: Vec, beta2: Vec, r_low: Num, r_high: Num,
+    k1: Vec, p_high: Num, k2: Vec, p_low: Num, k3: Vec = default_of(IntegralFTSM, "k3"),
+    k4: Vec = default_of(IntegralFTSM, "k4"), lambda3: Num = default_of(IntegralFTSM, "lambda3"),
     initial_surface: Vec | None = None,
 ) -> IntegralFTSM:
     """Integral fixed-time sliding mode (11)/(26) with reaching law (13)/(28) of Wang et al. (2024)."""
@@ -591,17 +483,8 @@ def _integral_ftsm(
 
 
 def _ref30(
-    model: AbstractManipulator,
-    alpha1: Vec,
-    beta1: Vec,
-    r_low: Num,
-    r_high: Num,
-    k1: Vec,
-    p_high: Num,
-    k2: Vec,
-    p_low: Num,
-    k4: Vec,
-    lambda3: Num = default_of(ReferenceFTSM30, "lambda3"),
+    model: AbstractManipulator, alpha1: Vec, beta1: Vec, r_low: Num, r_high: Num, k1: Vec, p_high: Num, k2: Vec,
+    p_low: Num, k4: Vec, lambda3: Num = default_of(ReferenceFTSM30, "lambda3"),
     e1_floor: float = default_of(ReferenceFTSM30, "e1_floor"),
     switching: Literal["sign", "tanh"] = default_of(ReferenceFTSM30, "switching"),
 ) -> ReferenceFTSM30:
@@ -611,14 +494,8 @@ def _ref30(
 
 
 def _fxtidtc(
-    model: AbstractManipulator,
-    c1: Vec,
-    c2: Vec,
-    alpha_c: float = 0.8,
-    beta_c: float = 1.2,
-    c3: Vec | None = None,
-    c4: Vec | None = None,
-    separate_gains: bool = default_of(FxTIDTC, "separate_gains"),
+    model: AbstractManipulator, c1: Vec, c2: Vec, alpha_c: float = 0.8, beta_c: float = 1.2,
+    c3: Vec | None = None, c4: Vec | None = None, separate_gains: bool = default_of(FxTIDTC, "separate_gains"),
     compensate: bool = default_of(FxTIDTC, "compensate"),
 ) -> FxTIDTC:
     """Fixed-time inverse-dynamics tracking control (19) of Gao et al. (2021)."""
@@ -626,11 +503,7 @@ def _fxtidtc(
 
 
 def _fxtidtc_manipulator(
-    model: AbstractManipulator,
-    c1: Vec,
-    c2: Vec,
-    alpha_c: float,
-    beta_c: float,
+    model: AbstractManipulator, c1: Vec, c2: Vec, alpha_c: float, beta_c: float,
     compensate: bool = default_of(FxTIDTC, "compensate"),
 ) -> FxTIDTC:
     """FxTIDTC (19) for an n-joint arm (exponents given, one gain pair)."""
@@ -638,12 +511,9 @@ def _fxtidtc_manipulator(
 
 
 def _smc(
-    model: AbstractPlant,
-    k: list[float],
-    K: list[float],
+    model: AbstractPlant, k: list[float], K: list[float],
     gamma_n: float = default_of(AdaptiveFixedTimeSMC, "gamma_n"),
-    eta_n: float = default_of(AdaptiveFixedTimeSMC, "eta_n"),
-    m: float = default_of(LumpedChainModel, "m"),
+    eta_n: float = default_of(AdaptiveFixedTimeSMC, "eta_n"), m: float = default_of(LumpedChainModel, "m"),
     gamma_order: Literal["recurrence", "printed_reverse"] = default_of(AdaptiveFixedTimeSMC, "gamma_order"),
     eta_s: float = default_of(AdaptiveFixedTimeSMC, "eta_s"),
     beta: float = default_of(AdaptiveFixedTimeSMC, "beta"),
@@ -658,10 +528,7 @@ def _smc(
 
 
 def _pt_blf(
-    model: AbstractManipulator,
-    T_s: Seconds,
-    T_c: Seconds,
-    k_b: Vec,
+    model: AbstractManipulator, T_s: Seconds, T_c: Seconds, k_b: Vec,
     p: float = default_of(PredefinedTimeBLFController, "p"),
     eps: float = default_of(PredefinedTimeSurface, "eps"),
     gamma: float = default_of(PredefinedTimeSurface, "gamma"),
