@@ -46,3 +46,34 @@ def plugin_source(type_name: str) -> str:
             return MyPD(kp, kd)
         '''
     )
+
+
+def user_pd_scenario(type_name: str, plugins: list[str] | None = None, *, kp: float = 9.0, kd: float = 6.0,
+                     t1: float = 2.0, dt: float = 1e-3, mode: str = "continuous") -> str:
+    """A scenario file of the user's PD (block type ``type_name``, from :func:`plugin_source`) on
+    a double integrator from (1, 0) to 0, with a ``plugins`` key when ``plugins`` is given."""
+    head = f"plugins = {plugins!r}\n".replace("'", '"') if plugins is not None else ""
+    return head + textwrap.dedent(
+        f"""
+        id = "user_pd"
+        title = "A user's PD on a double integrator"
+        initial_state = [1.0, 0.0]
+
+        [plant]
+        type = "integrator_chain"
+        params = {{ order = 2 }}
+
+        [controller]
+        type = "{type_name}"
+        params = {{ kp = {kp}, kd = {kd} }}
+
+        [reference]
+        type = "constant"
+        params = {{ value = 0.0 }}
+
+        [simulation]
+        t1 = {t1}
+        dt = {dt}
+        mode = "{mode}"
+        """
+    )

@@ -3,15 +3,6 @@
 from __future__ import annotations
 
 from timebound.scenarios import load_scenario
-from timebound.scenarios.schema import set_override, parse_scenario
-
-
-def override_scenario(scen, overrides: dict):
-    """``scen`` with dotted-path overrides (``{"controller.params.k1": 2.0}``), as a case's."""
-    data = scen.model_dump()
-    for k, v in overrides.items():
-        set_override(data, k, v, where="test")
-    return parse_scenario(data, source=f"{scen.id} with overrides")
 
 
 def build_scenario(scenario: str, case: str | None = None, overrides: dict | None = None):
@@ -20,5 +11,5 @@ def build_scenario(scenario: str, case: str | None = None, overrides: dict | Non
     if case:
         scen = scen.case(case)
     if overrides:
-        scen = override_scenario(scen, overrides)
+        scen = scen.with_overrides(overrides, where="test")
     return scen.build()

@@ -35,37 +35,13 @@ from timebound.scenarios import (
 from timebound.scenarios.builtin import BUILTIN_BLOCKS
 from timebound.sim import Result
 
-from helpers import plugin_source
+from helpers import plugin_source, user_pd_scenario
 
 W = 3.0  # rad/s
 
 
 def _scenario_text(type_name: str, plugins: list[str] | None = None) -> str:
-    head = f"plugins = {plugins!r}\n".replace("'", '"') if plugins is not None else ""
-    return head + textwrap.dedent(
-        f"""
-        id = "user_pd"
-        title = "A user's PD on a double integrator"
-        initial_state = [1.0, 0.0]
-
-        [plant]
-        type = "integrator_chain"
-        params = {{ order = 2 }}
-
-        [controller]
-        type = "{type_name}"
-        params = {{ kp = {W * W}, kd = {2 * W} }}
-
-        [reference]
-        type = "constant"
-        params = {{ value = 0.0 }}
-
-        [simulation]
-        t1 = 2.0
-        dt = 1e-3
-        mode = "continuous"
-        """
-    )
+    return user_pd_scenario(type_name, plugins, kp=W * W, kd=2 * W)
 
 
 def _check_closed_form(res: Result) -> None:

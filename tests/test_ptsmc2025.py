@@ -18,7 +18,6 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from scenario_helpers import override_scenario
 from spec_vectors import citation_record
 from timebound.actuators import ActuatorFault
 from timebound.controllers.predefined import PredefinedTimeBLFController
@@ -204,7 +203,7 @@ def test_very_large_initial_errors_settle_within_the_predefined_time():
 
 def test_measurement_noise_from_a_key_through_the_scenario():
     # the seeded held noise also serves as measurement noise (sensor "noisy"): y = x + n(t)
-    scen = override_scenario(load_scenario("ptsmc2025/example_a").case("case1"), {
+    scen = load_scenario("ptsmc2025/example_a").case("case1").with_overrides({
         "sensor": {"type": "noisy", "params": {"noise": {"type": "held_gaussian_noise",
                                                           "params": {"seed": 11, "std": [1e-4, 1e-3], "hold": 1e-3, "t_max": 10.0, "n": 2}}}}})
     system, x0, _ = scen.build()

@@ -19,7 +19,7 @@ from timebound.sim import program_cache
 from timebound.tune import Problem, TuneSpecError, parse_tune_spec, pareto_front, run_tune
 from timebound.tune.study import STUDY_FILE, TuneError
 
-from helpers import plugin_source
+from helpers import plugin_source, user_pd_scenario
 
 ALPHA = 0.6
 
@@ -318,7 +318,6 @@ def test_tuned_scenario_names_its_plugins_by_absolute_path(tmp_path, monkeypatch
     file, written into another folder, names the plugin file's absolute path and loads from
     anywhere (issue 25: it kept ``"my_blocks"``, which cannot be found from there)."""
     import sys
-    import textwrap
 
     from timebound.scenarios import load_scenario
 
@@ -326,24 +325,7 @@ def test_tuned_scenario_names_its_plugins_by_absolute_path(tmp_path, monkeypatch
     src.mkdir()
     mod = f"tb_tune_plugin_{tmp_path.name.replace('-', '_')}"
     (src / f"{mod}.py").write_text(plugin_source(f"{mod}_pd"))
-    (src / "plant.toml").write_text(textwrap.dedent(f'''
-        plugins = ["{mod}"]
-        id = "user_pd"
-        title = "A user's PD on a double integrator"
-        initial_state = [1.0, 0.0]
-        [plant]
-        type = "integrator_chain"
-        params = {{ order = 2 }}
-        [controller]
-        type = "{mod}_pd"
-        params = {{ kp = 9.0, kd = 6.0 }}
-        [reference]
-        type = "constant"
-        params = {{ value = 0.0 }}
-        [simulation]
-        t1 = 0.5
-        dt = 1e-2
-        '''))
+    (src / "plant.toml").write_text(user_pd_scenario(f"{mod}_pd", [mod], t1=0.5, dt=1e-2, mode="sampled"))
     spec = parse_tune_spec({"name": "plugin-study", "scenario": str(src / "plant.toml"), "runs": 1, "backend": "xla",
                             "gains": [{"path": "controller.params.kp", "low": 4.0, "high": 16.0}],
                             "objectives": [{"metric": "u_peak"}], "budget": {"trials": 1, "startup_trials": 1}})

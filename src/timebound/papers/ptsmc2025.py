@@ -100,7 +100,7 @@ def run_cases(scenario: str, cases: list[str] | None = None, *, dt: float | None
     for name in names:
         sc = scen.case(name)
         if overrides:
-            sc = _override(sc, overrides)
+            sc = sc.with_overrides(overrides)
         system, x0, c = sc.build()
         systems.append(system)
         x0s.append(x0)
@@ -114,15 +114,6 @@ def _named(batch: BatchResult, i: int, name: str) -> Result:
     res = batch[i]
     res.name = name
     return res
-
-
-def _override(scen, overrides: dict):
-    from ..scenarios.schema import set_override, parse_scenario
-
-    data = scen.model_dump()
-    for path, value in overrides.items():
-        set_override(data, path, value, where="overrides")
-    return parse_scenario(data, source=f"{scen.id} with overrides")
 
 
 # --------------------------------------------------------------------------- metrics
@@ -211,7 +202,7 @@ def observer_settling(sigma0s=(2.0, 20.0), *, k_b: float = 50.0, dt: float = 5e-
     scen = load_scenario(f"{PAPER_ID}/example_a").case("case2")
     systems, x0s, cfg = [], [], None
     for s0 in sigma0s:
-        sc = _override(scen, {"observer.params.sigma0": float(s0), "controller.params.k_b": float(k_b)})
+        sc = scen.with_overrides({"observer.params.sigma0": float(s0), "controller.params.k_b": float(k_b)})
         system, x0, cfg = sc.build()
         systems.append(system)
         x0s.append(x0)
@@ -253,7 +244,7 @@ def sweep_initial_positions(x0_values, *, case: str = "case2", k_b: float = 20.0
     settling time in the ``eps`` band at tick resolution (online, exact), ``max_{t>2}|e|``,
     ``max |s| / k_b`` (at ``save_dt``) and round-off guard hits, peak ``|u|`` and the status.
     """
-    scen = _override(load_scenario(f"{PAPER_ID}/example_a").case(case), {"controller.params.k_b": float(k_b)})
+    scen = load_scenario(f"{PAPER_ID}/example_a").case(case).with_overrides({"controller.params.k_b": float(k_b)})
     system, _, cfg = scen.build()
     x0v = np.asarray(x0_values, dtype=float)
     v0v = np.zeros_like(x0v) if v0_values is None else np.asarray(v0_values, dtype=float)
@@ -311,7 +302,7 @@ def barrier_edge_runs(r_values=(0.5, 0.9, 0.99, 0.999, 0.9995, 0.9999, 0.99999),
     Example A ``case``, ``sigma(0) = 0``, ``x(0) = 0.5`` and ``x'(0)`` chosen so that
     ``s(0) = r k_b``. Per run: ``max |s| / |s(0)|`` (every step), ``max |s| / k_b``, the
     settling time in ``|e| <= 0.02`` (last exit, every step), peak ``|u|`` and the status."""
-    scen = _override(load_scenario(f"{PAPER_ID}/example_a").case(case), {"controller.params.k_b": float(k_b)})
+    scen = load_scenario(f"{PAPER_ID}/example_a").case(case).with_overrides({"controller.params.k_b": float(k_b)})
     system, x0, cfg = scen.build()
     surf = system.controller.surface
     ref0 = np.asarray(system.reference.derivatives(jnp.asarray(0.0), 2))
@@ -352,7 +343,7 @@ def large_initial_conditions(x0_values=(10.0, -100.0, 1000.0), *, case: str = "c
     for x0 in x0_values:
         s0 = float(system0.controller.sliding_variable(jnp.array([x0, 0.0]), ref0)[0])
         kb = kb_factor * abs(s0)
-        system, _, _ = _override(base, {"controller.params.k_b": kb}).build()
+        system, _, _ = base.with_overrides({"controller.params.k_b": kb}).build()
         systems.append(system)
         ctrl = system.controller
         rows.append({"x0": float(x0), "s0": s0, "k_b": kb,
