@@ -23,6 +23,7 @@ from . import _config  # noqa: F401  (float64)
 
 __all__ = [
     "sig",
+    "sig_numpy",
     "safe_pow",
     "sat",
     "sign",
@@ -42,12 +43,12 @@ def sign(x: ArrayLike) -> Array:
     return jnp.sign(x)
 
 
-def _pow_abs(x: Array, a: Array) -> Array:
+def _pow_abs(x: Array, a: Array, xp=jnp) -> Array:
     # |x|^a with x -> where-guard so that both branches of the gradient are finite.
-    ax = jnp.abs(x)
+    ax = xp.abs(x)
     nonzero = ax > 0
-    safe = jnp.where(nonzero, ax, 1.0)
-    return jnp.where(nonzero, safe**a, jnp.where(a == 0, 1.0, 0.0))
+    safe = xp.where(nonzero, ax, 1.0)
+    return xp.where(nonzero, safe**a, xp.where(a == 0, 1.0, 0.0))
 
 
 @jax.custom_jvp
@@ -85,6 +86,15 @@ def sig(x: ArrayLike, a: ArrayLike) -> Array:
     """
     x = jnp.asarray(x, dtype=jnp.result_type(float, x))
     return safe_pow(x, a) * jnp.sign(x)
+
+
+def sig_numpy(x: ArrayLike, a: ArrayLike) -> np.ndarray:
+    """:func:`sig` evaluated in NumPy, for concrete values (a guarantee's bound): the same
+    elementwise formula without JAX's per-operation dispatch. Not differentiable; on CPU its
+    values are those of :func:`sig` applied to one run at a time (both evaluate ``|x|^a``
+    by the C library's ``pow``; XLA's vectorised power over a batch may differ in the last bit)."""
+    x = np.asarray(x, dtype=np.result_type(float, np.asarray(x)))
+    return _pow_abs(x, np.asarray(a, dtype=x.dtype), np) * np.sign(x)
 
 
 def sat(x: ArrayLike, limit: ArrayLike = 1.0) -> Array:

@@ -46,7 +46,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float
 
 from ..guarantee import Guarantee, GuaranteeContext, Hypothesis, actuator_is_ideal, model_is_exact
-from ..math import sig, spd_solve
+from ..math import sig, sig_numpy, spd_solve
 from ..plants.manipulator import AbstractManipulator
 from .base import AbstractController
 
@@ -199,23 +199,24 @@ def robust_term(w: Float[Array, " n"], rho_bar: Float[Array, ""], eps: Array | N
 
 
 def theorem_settling_time_bound(
-    k1: ArrayLike, k2: ArrayLike, alpha: ArrayLike, x1_0: ArrayLike, z_0: ArrayLike
+    k1: ArrayLike, k2: ArrayLike, alpha: ArrayLike, x1_0: ArrayLike, z_0: ArrayLike, *, xp=jnp
 ) -> Array:
     """``T <= V^(1-gamma)(0) / (k (1 - gamma))`` of Theorems 1 and 2 (Zhao et al., eqs. (10)–(16),
     (19)–(24); Lemma 1 of Bhat & Bernstein).
 
     ``V = (x1^T x1 + z^T z) / 2``, ``gamma = (1 + alpha) / 2``, ``k = min(k1, k2)`` with
     ``k_j = 2^gamma min_i k_ji``. ``x1_0`` and ``z_0`` have shape ``(..., n)``; the bound is
-    returned with shape ``(...)`` (vectorised over leading axes).
+    returned with shape ``(...)`` (vectorised over leading axes). ``xp``: the array namespace,
+    ``jax.numpy`` (default, differentiable) or ``numpy`` (concrete values, no JAX dispatch).
     """
-    k1 = jnp.asarray(k1, dtype=float)
-    k2 = jnp.asarray(k2, dtype=float)
-    alpha = jnp.asarray(alpha, dtype=float)
-    x1_0 = jnp.asarray(x1_0, dtype=float)
-    z_0 = jnp.asarray(z_0, dtype=float)
+    k1 = xp.asarray(k1, dtype=float)
+    k2 = xp.asarray(k2, dtype=float)
+    alpha = xp.asarray(alpha, dtype=float)
+    x1_0 = xp.asarray(x1_0, dtype=float)
+    z_0 = xp.asarray(z_0, dtype=float)
     gamma = 0.5 * (1.0 + alpha)
-    k = 2.0**gamma * jnp.minimum(jnp.min(k1), jnp.min(k2))
-    V = 0.5 * (jnp.sum(x1_0**2, axis=-1) + jnp.sum(z_0**2, axis=-1))
+    k = 2.0**gamma * xp.minimum(xp.min(k1), xp.min(k2))
+    V = 0.5 * (xp.sum(x1_0**2, axis=-1) + xp.sum(z_0**2, axis=-1))
     return V ** (1.0 - gamma) / (k * (1.0 - gamma))
 
 
@@ -266,7 +267,7 @@ def _setpoint_bound(ftsc: FTSC, x0s: np.ndarray, context: GuaranteeContext) -> n
         return np.full(x0s.shape[0], np.inf)
     n = ftsc.model.n_joints
     qd = np.asarray(context.setpoint)
-    return np.asarray(ftsc.settling_time_bound(x0s[:, :n] - qd, x0s[:, n : 2 * n]))
+    return ftsc.settling_time_bound(x0s[:, :n] - qd, x0s[:, n : 2 * n], xp=np)
 
 
 def _singularity_regularisation(floor) -> str | None:
@@ -334,16 +335,19 @@ class FTSC(AbstractController):
         _, _, _, z = self.errors(y, ref)
         return {"z": z}
 
-    def settling_time_bound(self, x1_0, x2_0=None) -> Array:
+    def settling_time_bound(self, x1_0, x2_0=None, *, xp=jnp) -> Array:
         """Theorem 1: ``T2 <= V2^(1-gamma)(x1(0), x2(0)) / (k (1 - gamma))``.
 
         ``x1_0 = q(t0) - q_d`` and ``x2_0 = q'(t0)`` (default 0), shape ``(..., n)``; the
-        bound counts from ``t0`` and is vectorised over leading axes.
+        bound counts from ``t0`` and is vectorised over leading axes. ``xp``: ``jax.numpy``
+        (default, differentiable) or ``numpy`` (a guarantee's concrete bound, no JAX dispatch).
         """
-        x1_0 = jnp.asarray(x1_0, dtype=float)
-        x2_0 = jnp.zeros_like(x1_0) if x2_0 is None else jnp.asarray(x2_0, dtype=float)
-        z_0 = x2_0 + self.k1 * sig(x1_0, self.alpha)
-        return theorem_settling_time_bound(self.k1, self.k2, self.alpha, x1_0, z_0)
+        sig_xp = sig if xp is jnp else sig_numpy
+        k1, k2, alpha = (xp.asarray(v) for v in (self.k1, self.k2, self.alpha))
+        x1_0 = xp.asarray(x1_0, dtype=float)
+        x2_0 = xp.zeros_like(x1_0) if x2_0 is None else xp.asarray(x2_0, dtype=float)
+        z_0 = x2_0 + k1 * sig_xp(x1_0, alpha)
+        return theorem_settling_time_bound(k1, k2, alpha, x1_0, z_0, xp=xp)
 
     def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
         """Zhao et al. (zhao2010) Theorem 1, eqs. (10)–(16): ``T <= V2^(1-gamma)(0)/(k (1-gamma))``
@@ -441,10 +445,10 @@ class RFTSC(AbstractController):
         q, qd, _, z = self.nominal.errors(y, ref)
         return {"z": z, "rho_bound": uncertainty_bound(q, qd, self.b)}
 
-    def settling_time_bound(self, x1_0, x2_0=None) -> Array:
+    def settling_time_bound(self, x1_0, x2_0=None, *, xp=jnp) -> Array:
         """Theorem 2: ``T4 <= t0 + V4^(1-gamma)(t0) / (k (1 - gamma))`` (returned relative to
-        ``t0``); valid only where (A3) holds along the trajectory."""
-        return self.nominal.settling_time_bound(x1_0, x2_0)
+        ``t0``); valid only where (A3) holds along the trajectory. ``xp`` as for :meth:`FTSC.settling_time_bound`."""
+        return self.nominal.settling_time_bound(x1_0, x2_0, xp=xp)
 
     def settling_guarantee(self, x0s, context: GuaranteeContext) -> Guarantee:
         """Zhao et al. (zhao2010) Theorem 2, eqs. (17)–(24): for law (17) with (A3)

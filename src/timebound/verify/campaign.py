@@ -95,6 +95,10 @@ def _same_leaves(a, b) -> bool:
     lb, tb = jax.tree.flatten(b)
     return ta == tb and all(x is y for x, y in zip(la, lb))
 
+def _as_is(arrays: list) -> list:
+    return arrays
+
+
 class Campaign:
     """A :class:`VerifySpec` bound to a closed loop.
 
@@ -190,6 +194,7 @@ class Campaign:
                 raise VerifySpecError("signal", spec.signal, f"is not a signal the loop records; it records: {', '.join(sorted(signals))}")
         self.vary = self._dist_path is not None or bool(spec.gains)
         self._reference = None  # reference_facts of the template, computed on first use
+        self._layouts = {}  # _leaf_layout per set of sampled disturbance fields, computed on first use
         # bounds: the verified block's own guarantee (its regularisation explains violations)
         try:
             self.block = guarantee_block(system, spec.bound.block)
@@ -236,10 +241,53 @@ class Campaign:
             system = eqx.tree_at(_where(g.path), system, jnp.asarray(v, dtype=float))
         return system
 
+    def _varied_wheres(self, fields) -> list:
+        """The ``where`` functions (as for ``eqx.tree_at``) of the leaves a run replaces: the
+        sampled disturbance's ``fields``, then the sampled gains, in :meth:`_apply`'s order."""
+        wheres = []
+        if self._dist_path is not None and fields is not None:
+            node = (lambda s: _get_path(s, self._dist_path)[-1]) if self._dist_path.endswith("terms") else _where(self._dist_path)
+            wheres += [lambda s, f=f: getattr(node(s), f) for f in fields]
+        return wheres + [_where(g.path) for g in self.spec.gains]
+
+    def _leaf_layout(self, fields):
+        """``(leaves, treedef, positions)`` of the template: its flat leaves and the flat
+        positions of the leaves a run replaces (found by marking them with ``eqx.tree_at``
+        once), so a run's loop is one ``unflatten`` instead of a ``tree_at`` per leaf."""
+        key = tuple(fields or ())
+        layout = self._layouts.get(key)
+        if layout is None:
+            leaves, treedef = jax.tree.flatten(self.template)
+            marks = []
+            marked = self.template
+            for where in self._varied_wheres(fields):
+                marks.append(object())
+                marked = eqx.tree_at(where, marked, marks[-1])
+            flat, marked_def = jax.tree.flatten(marked)
+            positions = tuple(next(i for i, leaf in enumerate(flat) if leaf is m) for m in marks)
+            if marked_def != treedef:
+                raise AssertionError("marking the varied leaves changed the loop's tree structure")
+            layout = self._layouts[key] = (leaves, treedef, positions)
+        return layout
+
     def system_for(self, sample: RunSample) -> ClosedLoop:
-        """The closed loop of one run (its disturbance and gains)."""
+        """The closed loop of one run (its disturbance and gains): the template with the run's
+        leaves in place (the same loop as :meth:`_apply` builds, without a ``tree_at`` per leaf)."""
+        return self._run_system(sample, jax.device_put)
+
+    def _run_system(self, sample: RunSample, put) -> ClosedLoop:
+        """:meth:`system_for` with the run's leaves converted by ``put`` (a list of float64
+        NumPy arrays to a list of leaves): ``jax.device_put`` for a loop to simulate, the
+        identity for a loop whose guarantee is only evaluated (:meth:`bounds_for`: the bounds
+        read the leaves as NumPy values, so no device transfer is needed)."""
         gains = [np.asarray(_get_path(self.template, g.path)) * f for g, f in zip(self.spec.gains, sample.gain_factors)]
-        return self._apply(self.template, sample.disturbance, gains)
+        fields = sample.disturbance if self._dist_path is not None else None
+        values = list(fields.values()) if fields is not None else []
+        leaves, treedef, positions = self._leaf_layout(fields)
+        leaves = list(leaves)
+        for p, v in zip(positions, put([np.asarray(v, dtype=float) for v in values + gains])):
+            leaves[p] = v
+        return jax.tree.unflatten(treedef, leaves)
 
     def batch_system(self, samples: list[RunSample]) -> ClosedLoop:
         """The closed loop with a leading run axis on every array leaf (``vary_system``)."""
@@ -290,7 +338,7 @@ class Campaign:
     def bounds_for(self, samples: list[RunSample], x0s: np.ndarray) -> Guarantee:
         if not self.vary:
             return self.guarantee(self.template, x0s)
-        return Guarantee.concatenate([self.guarantee(self.system_for(s), x0s[i : i + 1]) for i, s in enumerate(samples)])
+        return Guarantee.concatenate([self.guarantee(self._run_system(s, _as_is), x0s[i : i + 1]) for i, s in enumerate(samples)])
 
     def chunk_runs(self, chunk: int) -> np.ndarray:
         cs = self.spec.chunk_size

@@ -55,8 +55,11 @@ def _channel_bound(system, which: str) -> np.ndarray | None:
     d = system.disturbance
     if d is None:
         return np.zeros(1)
-    method = getattr(d, which, None)  # a disturbance that is not an AbstractDisturbance: unknown
-    b = method() if callable(method) else None
+    # looked up on the class: an equinox module wraps a method read from the instance in a new
+    # bound-method module on every access (per run of a campaign); a disturbance that is not an
+    # AbstractDisturbance has no such method: unknown
+    method = getattr(type(d), which, None)
+    b = method(d) if callable(method) else None
     return None if b is None else np.asarray(b, dtype=float)
 
 
@@ -155,7 +158,8 @@ def loop_guarantee(system, x0s, t0: float, t1: float, band: float, signal: str =
     checked to be a :class:`Guarantee` of ``B = len(x0s)`` runs about ``signal``."""
     x0s = np.asarray(x0s, dtype=float)
     obj = guarantee_block(system, block)
-    g = obj.settling_guarantee(x0s, context_for(system, t0, t1, band, signal, declared=declared, reference=reference))
+    context = context_for(system, t0, t1, band, signal, declared=declared, reference=reference)
+    g = type(obj).settling_guarantee(obj, x0s, context)  # on the class: no bound-method module per call (_channel_bound)
     if not isinstance(g, Guarantee):
         raise TypeError(f"{type(obj).__name__}.settling_guarantee returned {type(g).__name__}: must return a timebound.guarantee.Guarantee")
     if g.size != x0s.shape[0]:
