@@ -1,13 +1,17 @@
 """Fixed costs a user waits for (RESULTS.md, "Fixed costs and verify under disturbances"):
 
 * ``simulate()`` per call: median of 50 warm 10-tick native runs of ``demo/computed_torque``;
-* ``timebound verify zhao2010-rftsc --runs 1000`` (4-tone multisines), the campaign's wall time,
-  against ``simulate_batch`` of its first 100 runs;
+* verify against ``simulate_batch`` of the same runs (the same chunks, padded the same way),
+  warm (a first campaign compiles), on the packaged ``zhao2010-rftsc`` (4-tone multisines) and
+  the plugin law of ``examples/falsify/planted_chain.py`` (2-tone multisines), native and XLA:
+  the throughput ratio over the chunks' wall time (the diagnostic reruns are timed apart, as the
+  report states them), the report's split of the wall time, and the run-ticks/s of the same
+  campaign without disturbance;
 * the two-link batch workload of ``benchmarks/run.py`` (4096 runs) built from one generated
   source with the batch flags, with and without ``-fno-trapping-math`` (alternating runs;
   the results must be identical).
 
-Run from the repository root: ``python benchmarks/fixed_costs.py [--skip-verify] [--skip-flags]``.
+Run from the repository root: ``python benchmarks/fixed_costs.py [--skip-simulate] [--skip-verify] [--cases ...] [--reps N] [--skip-flags]``.
 Compare two versions by running it with each on the same machine, back to back.
 """
 
@@ -16,6 +20,7 @@ from __future__ import annotations
 import argparse
 import ctypes
 import dataclasses
+import json
 import sys
 import tempfile
 import time
@@ -40,16 +45,74 @@ def simulate_overhead(n: int = 50) -> float:
     return float(np.median(ts))
 
 
-def verify_campaign(runs: int = 1000) -> tuple[float, float]:
-    from timebound.verify import get_campaign, run_verify
+def _campaign(which: str, runs: int, backend: str, disturbance: bool = True):
+    from timebound.verify import Campaign, get_campaign
 
-    camp = get_campaign("zhao2010-rftsc", runs=runs)
+    if which == "zhao2010-rftsc":
+        camp = get_campaign("zhao2010-rftsc", runs=runs)
+    else:
+        sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples" / "falsify"))
+        from planted_chain import planted_campaign
+
+        camp = planted_campaign(runs=runs)
+    spec = camp.spec if disturbance else camp.spec.with_(disturbance={"kind": "none"})
+    try:
+        return Campaign(spec, camp.base_system, camp.nominal_x0, camp.config, backend=backend)
+    except TypeError:  # a version before Campaign's ``backend`` (a before/after comparison): choose it for every batch
+        import functools
+
+        import timebound.verify.campaign as campaign_module
+        from timebound.sim import simulate_batch
+
+        campaign_module.simulate_batch = functools.partial(simulate_batch, backend=backend)
+        return Campaign(spec, camp.base_system, camp.nominal_x0, camp.config)
+
+
+def verify_against_batch(which: str, runs: int, backend: str, disturbance: bool = True, reps: int = 2) -> dict:
+    """Warm verify sessions of campaign ``which`` and ``simulate_batch`` of its chunks, alternating
+    ``reps`` times in this process (medians): the last session's timings (``timings.json``), the
+    seconds of each, their ratio."""
+    from timebound.verify import run_verify
+
+    camp = _campaign(which, runs, backend, disturbance)
+    verify_s, batch_s = [], []
     with tempfile.TemporaryDirectory() as d:
-        res = run_verify(camp, Path(d) / "v", progress=False, fresh=True)
-    camp.simulate_runs(np.arange(100), pad_to=100)  # warm
-    t = time.perf_counter()
-    camp.simulate_runs(np.arange(100), pad_to=100)
-    return res.wall_s, time.perf_counter() - t
+        run_verify(camp, Path(d) / "v", progress=False, fresh=True)  # compiles
+        camp.simulate_runs(camp.chunk_runs(0), pad_to=camp.spec.chunk_size)
+        for _ in range(reps):
+            run_verify(camp, Path(d) / "v", progress=False, fresh=True)
+            timing = json.loads((Path(d) / "v" / "timings.json").read_text())
+            verify_s.append(timing.get("chunks_wall_s", timing["wall_s"]))  # older versions: wall_s (without the explanation)
+            t = time.perf_counter()
+            for c in range(camp.spec.n_chunks):
+                camp.simulate_runs(camp.chunk_runs(c), pad_to=camp.spec.chunk_size)
+            batch_s.append(time.perf_counter() - t)
+    v, b = float(np.median(verify_s)), float(np.median(batch_s))
+    return {"timing": timing, "verify_s": v, "batch_s": b, "ratio": b / v, "run_ticks_per_s": runs * camp.config.n_ticks / v,
+            "verify_all": verify_s, "batch_all": batch_s}
+
+
+CASES = {
+    "zhao-native": ("zhao2010-rftsc", 500, "native"),
+    "planted-native": ("planted-chain", 2000, "native"),
+    "zhao-xla": ("zhao2010-rftsc", 100, "xla"),
+    "planted-xla": ("planted-chain", 500, "xla"),
+}
+
+
+def verify_rows(cases: list[str], reps: int) -> None:
+    for case in cases:
+        which, runs, backend = CASES[case]
+        r = verify_against_batch(which, runs, backend, reps=reps)
+        split = r["timing"].get("split_s", {})
+        print(f"verify {which}, {runs} runs, {backend}: {r['verify_s']:.2f} s of chunks ({runs / r['verify_s']:.0f} runs/s); "
+              f"simulate_batch of the same chunks {r['batch_s']:.2f} s; verify/simulate_batch = {r['ratio']:.2f}x "
+              f"(verify {['%.2f' % x for x in r['verify_all']]}, batch {['%.2f' % x for x in r['batch_all']]}); "
+              f"split {split}; diagnostic reruns {r['timing'].get('diagnostic_reruns', '?')}", flush=True)
+        if backend == "native":
+            q = verify_against_batch(which, runs, backend, disturbance=False, reps=reps)
+            print(f"  {which} without disturbance: {q['run_ticks_per_s'] / 1e6:.2f} M run-ticks/s; with the multisines "
+                  f"{r['run_ticks_per_s'] / 1e6:.2f} M run-ticks/s: ratio {r['run_ticks_per_s'] / q['run_ticks_per_s']:.2f}", flush=True)
 
 
 def batch_flags(reps: int = 6) -> dict[str, float]:
@@ -98,13 +161,16 @@ def batch_flags(reps: int = 6) -> dict[str, float]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--skip-simulate", action="store_true")
     ap.add_argument("--skip-verify", action="store_true")
+    ap.add_argument("--cases", nargs="+", choices=sorted(CASES), default=sorted(CASES), help="verify cases (default: all)")
+    ap.add_argument("--reps", type=int, default=2, help="alternating verify / simulate_batch repetitions per case")
     ap.add_argument("--skip-flags", action="store_true")
     args = ap.parse_args()
-    print(f"simulate() fixed cost, median of 50 warm 10-tick calls: {1e3 * simulate_overhead():.3f} ms")
+    if not args.skip_simulate:
+        print(f"simulate() fixed cost, median of 50 warm 10-tick calls: {1e3 * simulate_overhead():.3f} ms")
     if not args.skip_verify:
-        wall, sim100 = verify_campaign()
-        print(f"verify zhao2010-rftsc, 1000 runs: {wall:.1f} s ({1000 / wall:.0f} runs/s); simulate_batch of 100 of its runs: {sim100:.2f} s")
+        verify_rows(args.cases, args.reps)
     if not args.skip_flags:
         for k, v in batch_flags().items():
             print(f"two-link batch of 4096 runs, {k}: {v:.2f} s (median of 6)")

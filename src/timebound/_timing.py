@@ -87,6 +87,15 @@ class Recorder:
         out["cpu"] = round(time.process_time() - self.cpu_start, 3)
         return out
 
+    def absorb(self, other: Recorder) -> None:
+        """Add a recording made inside this one (which saw none of its events) to this one:
+        its totals per category, its simulations and its persistent-cache counts."""
+        for k, v in other.totals.items():
+            self.add(k, v)
+        self.simulations.extend(other.simulations)
+        self.xla_cache_requests += other.xla_cache_requests
+        self.xla_cache_hits += other.xla_cache_hits
+
     def backends(self) -> dict:
         """Simulations per backend, e.g. ``{"native": 12, "xla": 1}``."""
         out: dict = {}
@@ -148,16 +157,17 @@ def recording() -> Iterator[Recorder]:
 
 @contextlib.contextmanager
 def timed(category: str) -> Iterator[None]:
-    """Add the block's wall time to ``category`` of the open recording (if any)."""
+    """Add the block's wall time to ``category`` of the open recording (if any), net of the
+    compile time recorded inside it (which ``compile`` already holds)."""
     rec = _ACTIVE.get()
     if rec is None:
         yield
         return
-    t0 = time.perf_counter()
+    t0, compile0 = time.perf_counter(), rec.totals["compile"]
     try:
         yield
     finally:
-        rec.add(category, time.perf_counter() - t0)
+        rec.add(category, max(time.perf_counter() - t0 - (rec.totals["compile"] - compile0), 0.0))
 
 
 class _Simulation:

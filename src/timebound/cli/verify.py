@@ -38,7 +38,7 @@ def run(args) -> int:
     from ..verify import campaign_names, group_names, replay_run, resolve_campaigns, run_verify, settling_vs_norm_figure
     from ..verify._cli import executor_from_options, print_replay
     from ..verify.explain import CAUSE_LABELS
-    from ..verify.runner import VerifyError
+    from ..verify.runner import VerifyError, timing_lines
     from ..verify.spec import VerifySpecError
     from ..verify.verdict import judge, worst_exit_code
 
@@ -81,10 +81,9 @@ def run(args) -> int:
             df = res.summary
             for chunk, reason in res.chunks_rejected:
                 console.print(f"  [yellow]recomputed chunk {chunk}[/yellow]: the file on disk failed its check ({reason})")
-            console.print(
-                f"[bold]{camp.spec.name}[/bold]: {len(df)} runs ({len(res.chunks_computed)} chunks computed, "
-                f"{len(res.chunks_reused)} reused from disk, {res.wall_s:.1f} s)"
-            )
+            console.print(f"[bold]{camp.spec.name}[/bold]: {len(df)} runs")
+            for line in timing_lines(res.timing, len(res.chunks_computed), len(res.chunks_reused)):
+                console.print(f"  {line}")
             table = Table()
             table.add_column("verdict")
             table.add_column("runs", justify="right")

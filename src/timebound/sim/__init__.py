@@ -8,10 +8,11 @@ from .closed_loop import ClosedLoop, LoopOutputs, LoopShapeError, LoopState
 from .config import SimConfig
 from .integrators import STEPPERS, euler_step, heun_step, rk4_step
 from .result import BatchResult, Result
-from .simulate import run_raw, simulate, simulate_batch, stack_systems
+from .simulate import BACKENDS, run_raw, simulate, simulate_batch, stack_systems
 from ._many import RunItem, simulate_many, structure_key
 
 __all__ = [
+    "BACKENDS",
     "ClosedLoop",
     "ProgramCache",
     "program_cache",

@@ -22,8 +22,9 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
+from .. import _timing
 from ..signals import SumDisturbance
-from ..sim import Status, recorded_signals, simulate_batch
+from ..sim import BACKENDS, Status, recorded_signals, simulate_batch
 from ..sim.closed_loop import ClosedLoop
 from ..sim.config import SimConfig
 from ..sim.result import band_label
@@ -108,7 +109,8 @@ class Campaign:
     controller or observer) for ``spec.signal`` (:func:`~timebound.verify.providers.loop_guarantee`),
     a constant, or none (``spec.bound.kind``); the regularisation reported by the block's
     guarantee at the nominal initial state explains violations (unless ``regularisation``
-    is given).
+    is given). ``backend``: the simulator backend of the chunks and reruns (``"auto"``,
+    ``"native"``, ``"xla"``; :func:`~timebound.sim.simulate_batch`).
     """
 
     def __init__(
@@ -119,7 +121,11 @@ class Campaign:
         config: SimConfig,
         *,
         regularisation: str | None = None,
+        backend: str = "auto",
     ):
+        if backend not in BACKENDS:
+            raise ValueError(f"backend={backend!r}: must be one of {BACKENDS}")
+        self.backend = backend  # the simulator backend of every batch (timebound.sim.simulate_batch)
         self.spec = spec
         self.from_scenario = False  # set by from_spec: workers may rebuild it from the spec alone
         self.base_system = system
@@ -206,7 +212,7 @@ class Campaign:
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def from_spec(cls, spec: VerifySpec, *, regularisation: str | None = None) -> Campaign:
+    def from_spec(cls, spec: VerifySpec, *, regularisation: str | None = None, backend: str = "auto") -> Campaign:
         from ..scenarios import load_scenario
         from ..scenarios.schema import _set_path, parse_scenario
 
@@ -219,7 +225,7 @@ class Campaign:
                 _set_path(data, path, value, where="overrides")
             scen = parse_scenario(data, source=f"{spec.scenario} with verify overrides")
         system, x0, cfg = scen.build()
-        campaign = cls(spec, system, x0, cfg, regularisation=regularisation)
+        campaign = cls(spec, system, x0, cfg, regularisation=regularisation, backend=backend)
         campaign.from_scenario = regularisation is None
         return campaign
 
@@ -352,14 +358,16 @@ class Campaign:
         n = len(samples)
         padded = samples + [samples[0]] * max(0, (pad_to or n) - n)
         x0s = np.stack([s.x0 for s in padded])
-        res = simulate_batch(self.batch_system(padded), x0s, config or self.config, vary_system=self.vary, name=self.spec.name, progress=False)  # the runner draws the bar
+        res = simulate_batch(self.batch_system(padded), x0s, config or self.config, vary_system=self.vary, name=self.spec.name,
+                             progress=False, backend=self.backend)  # the runner draws the bar
         return samples, x0s[:n], res
 
     def run_chunk(self, chunk: int) -> pd.DataFrame:
         """The table of chunk ``chunk`` (one row per run; see :func:`summary_columns`)."""
         runs = self.chunk_runs(chunk)
         samples, x0s, res = self.simulate_runs(runs, pad_to=self.spec.chunk_size)
-        bounds = self.bounds_for(samples, x0s)
+        with _timing.timed("bounds"):
+            bounds = self.bounds_for(samples, x0s)
         return self.table(samples, x0s, res, bounds, chunk)
 
     def settling_times(self, res, n: int, config: SimConfig | None = None) -> np.ndarray:

@@ -7,7 +7,10 @@ Layout of an output folder::
     chunks/chunk_000012.parquet   one table per finished chunk, written atomically and fsync'ed
     summary.parquet          every run, sorted by run, with violation causes (atomic)
     report.md                counts per verdict and cause, worst margins, timing
-    timings.json             wall time and rate of the last session (not part of the summary)
+    timings.json             the last session (not part of the summary): wall time, runs/s over
+                             the chunks, the backend of each chunk batch, the split of the wall
+                             time (compile, run, bounds, diagnostics, writing, other) and the
+                             diagnostic reruns of the explanation, counted and timed apart
 
 A rerun on the same folder with the same campaign computes only the chunks that are
 missing or fail their check (an interrupted run loses at most the chunks in flight); a
@@ -39,13 +42,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .. import _timing
 from .._io import atomic_write, claim_manifest, remove_stale_tmp
 from .campaign import Campaign
 from .executors import AbstractExecutor, InProcessExecutor
 from .explain import explain_violations
 from .sampling import run_seed
 
-__all__ = ["run_verify", "VerifyOutcome", "VerifyError", "chunk_path", "load_summary", "check_chunk", "CHUNK_META_KEY"]
+__all__ = ["run_verify", "VerifyOutcome", "VerifyError", "chunk_path", "load_summary", "check_chunk", "CHUNK_META_KEY", "session_timing", "timing_lines"]
 
 CHUNK_META_KEY = b"timebound.chunk"
 
@@ -62,6 +66,7 @@ class VerifyOutcome:
     chunks_reused: tuple[int, ...]
     wall_s: float
     chunks_rejected: tuple[tuple[int, str], ...] = ()  # chunk files on disk that failed their check (recomputed)
+    timing: dict | None = None  # the session's timings (timings.json: backend, runs/s, split of the wall time)
 
     @property
     def summary_path(self) -> Path:
@@ -233,7 +238,20 @@ def run_verify(
         return _run_locked(campaign, out, executor=executor, progress=progress, console=console, fresh=fresh, max_chunks=max_chunks)
 
 
-def _run_locked(campaign, out: Path, *, executor, progress, console, fresh, max_chunks):
+def _run_locked(campaign, out: Path, **kwargs):
+    """Run the campaign inside a timing recording (:mod:`timebound._timing`) of its own, whose
+    split of the wall time the report states; an enclosing recording (``timebound reproduce``)
+    receives its totals afterwards."""
+    parent = _timing.active()
+    with _timing.recording() as rec:
+        try:
+            return _run_recorded(campaign, out, rec, **kwargs)
+        finally:
+            if parent is not None:
+                parent.absorb(rec)
+
+
+def _run_recorded(campaign, out: Path, rec: _timing.Recorder, *, executor, progress, console, fresh, max_chunks):
     start = time.perf_counter()
     if fresh and out.exists():
         for sub in ("chunks",):
@@ -272,26 +290,68 @@ def _run_locked(campaign, out: Path, *, executor, progress, console, fresh, max_
     prog, task = _progress(progress, console, campaign.spec.runs, done_runs, campaign.spec.name)
     with prog:
         for chunk, table in executor.map_chunks(campaign, todo):
-            _write_chunk(table, chunk_path(out, chunk), expected[chunk])
+            with _timing.timed("writing"):
+                _write_chunk(table, chunk_path(out, chunk), expected[chunk])
             computed.append(chunk)
             tables[chunk] = table
             prog.update(task, advance=len(table))
-    wall = time.perf_counter() - start
+    chunks_wall = time.perf_counter() - start
     n_new = sum(len(campaign.chunk_runs(c)) for c in computed)
+    finished = len(done) + len(computed) == n_chunks
+    summary = diagnostics = None
+    if finished:
+        summary, diagnostics = _summary_timed(campaign, out, tables, rec)
+    wall = time.perf_counter() - start
+    timing = session_timing(rec, wall, chunks_wall, n_new, diagnostics, in_process=isinstance(executor, InProcessExecutor))
     _write_text(
-        json.dumps(
-            {"wall_s": wall, "chunks_computed": len(computed), "runs_computed": n_new, "runs_per_s": n_new / wall if wall > 0 else None,
-             "chunks_rejected": [{"chunk": c, "reason": r} for c, r in rejected]},
-            indent=2,
-        ),
+        json.dumps({**timing, "chunks_computed": len(computed), "chunks_rejected": [{"chunk": c, "reason": r} for c, r in rejected]},
+                   indent=2),
         out / "timings.json",
     )
-    if len(done) + len(computed) < n_chunks:
+    if not finished:
         return None
-    summary = assemble_summary(campaign, out, tables)
-    _write_parquet(summary, out / "summary.parquet", fsync=True)
-    _write_text(report_text(campaign, summary, wall=wall, computed=len(computed), reused=len(done)), out / "report.md")
-    return VerifyOutcome(out, summary, tuple(sorted(computed)), tuple(done), wall, tuple(rejected))
+    _write_text(report_text(campaign, summary, timing=timing, computed=len(computed), reused=len(done)), out / "report.md")
+    return VerifyOutcome(out, summary, tuple(sorted(computed)), tuple(done), wall, tuple(rejected), timing)
+
+
+def _summary_timed(campaign, out: Path, tables, rec: _timing.Recorder):
+    """The summary (written) and the recording of its diagnostic reruns: the explanation's
+    re-simulations run in a recording of their own, added to ``rec`` as ``diagnostics``
+    (so they are counted apart from the chunks' compile and run time)."""
+    with _timing.recording() as diagnostics:
+        summary = assemble_summary(campaign, out, tables)
+    rec.add("diagnostics", diagnostics.summary()["wall"])
+    with _timing.timed("writing"):
+        _write_parquet(summary, out / "summary.parquet", fsync=True)
+    return summary, diagnostics
+
+
+def session_timing(rec: _timing.Recorder, wall: float, chunks_wall: float, runs: int, diagnostics: _timing.Recorder | None,
+                   *, in_process: bool = True) -> dict:
+    """What ``timings.json`` and the report state about a session: the wall time and its split
+    (``compile``: tracing, C translation, ``cc``, XLA compiles; ``run``: the chunks' batch
+    simulations; ``bounds``: the guarantees; ``diagnostics``: the explanation's reruns, with
+    their count; ``writing``: chunk and summary files; ``other``: the rest, tables and summary
+    assembly), the runs computed and their rate over the chunks' wall time, and the backend
+    each chunk batch ran on (``None`` when the chunks ran in other processes: an executor's
+    workers, not measured here)."""
+    totals = rec.summary(wall)
+    backends: dict = {}
+    for sm in rec.simulations:
+        key = f"{sm.backend} ({sm.backend_reason})" if sm.backend_reason else sm.backend
+        backends[key] = backends.get(key, 0) + 1
+    reruns = diagnostics.simulations if diagnostics is not None else []
+    return {
+        "wall_s": wall,
+        "chunks_wall_s": chunks_wall,
+        "runs_computed": runs,
+        "runs_per_s": runs / chunks_wall if runs and chunks_wall > 0 else None,
+        "backends": backends if (in_process or rec.simulations) else None,
+        "split_s": {k: totals.get(k, 0.0) for k in ("compile", "run", "bounds", "diagnostics", "writing", "other")},
+        "diagnostic_reruns": int(sum(sm.runs for sm in reruns)),
+        "diagnostic_batches": len(reruns),
+        "diagnostic_backends": sorted({sm.backend for sm in reruns}),
+    }
 
 
 def assemble_summary(campaign: Campaign, out: Path, tables: dict[int, pd.DataFrame] | None = None) -> pd.DataFrame:
@@ -313,7 +373,32 @@ def largest_ratio(df: pd.DataFrame) -> np.ndarray:
     return np.where(bad, np.inf, ratio)
 
 
-def report_text(campaign: Campaign, df: pd.DataFrame, *, wall: float, computed: int, reused: int) -> str:
+def timing_lines(timing: dict, computed: int, reused: int) -> list[str]:
+    """The report's lines on a session (:func:`session_timing`): wall time and rate, backend,
+    split of the wall time with the diagnostic reruns."""
+    split = timing["split_s"]
+    parts = ", ".join(f"{k} {split[k]:.2f} s" for k in ("compile", "run", "bounds", "diagnostics", "writing", "other"))
+    rate = timing["runs_per_s"]
+    rate_text = f"{timing['runs_computed']} runs computed in {timing['chunks_wall_s']:.2f} s of chunks" + (
+        f" ({rate:,.0f} runs/s)" if rate is not None else "")
+    backends = timing["backends"]
+    if backends is None:
+        backend_text = "the chunks ran in the executor's workers (their backend and split are not measured here)"
+    elif backends:
+        backend_text = "; ".join(f"{k}: {v} batch{'es' if v != 1 else ''}" for k, v in backends.items())
+    else:
+        backend_text = "no batch simulated this session"
+    n_re = timing["diagnostic_reruns"]
+    rerun_text = (f"{n_re} diagnostic reruns in {timing['diagnostic_batches']} batches "
+                  f"({', '.join(timing['diagnostic_backends'])}), {split['diagnostics']:.2f} s" if n_re else "no diagnostic reruns")
+    return [
+        f"Wall time this session: {timing['wall_s']:.1f} s ({computed} chunks computed, {reused} reused from disk); {rate_text}.",
+        f"Backend: {backend_text}.",
+        f"Split of the wall time: {parts}; {rerun_text}.",
+    ]
+
+
+def report_text(campaign: Campaign, df: pd.DataFrame, *, timing: dict, computed: int, reused: int) -> str:
     spec = campaign.spec
     lines = [
         f"# verify {spec.name}",
@@ -360,5 +445,5 @@ def report_text(campaign: Campaign, df: pd.DataFrame, *, wall: float, computed: 
 
     n_viol = int((df["verdict"] == "violation").sum())
     lines += ["", violation_statement(len(df), n_viol, sampling_distribution(spec)).text()]
-    lines += ["", f"Wall time this session: {wall:.1f} s ({computed} chunks computed, {reused} reused from disk).", ""]
+    lines += ["", *timing_lines(timing, computed, reused), ""]
     return "\n".join(lines)
