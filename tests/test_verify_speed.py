@@ -114,3 +114,19 @@ def test_campaign_backend_is_checked_and_used():
     camp = Campaign.from_spec(spec.with_(runs=2, chunk_size=2, t1=0.05), backend="xla")
     _, _, res = camp.simulate_runs(camp.chunk_runs(0))
     assert res.attrs["backend"] == "xla" and res.attrs["backend_reason"] == "requested"
+
+
+def test_verify_inside_a_recording_hands_it_compile_run_and_simulations(tmp_path):
+    """``timebound reproduce`` records each paper; a verify session inside (the Panda paper's)
+    hands it its compile and run seconds and its simulations (chunks and reruns), not its
+    own categories."""
+    from timebound import _timing
+
+    spec = get_campaign("pd-double-integrator").spec.with_(runs=4, chunk_size=2, bound={"kind": "constant", "value": 0.05})
+    with _timing.recording() as rec:
+        out = run_verify(Campaign.from_spec(spec), tmp_path, progress=False)
+    split = out.timing["split_s"]
+    assert len(rec.simulations) == 2 + out.timing["diagnostic_batches"]
+    assert sum(sm.runs for sm in rec.simulations) == 2 * 2 + out.timing["diagnostic_reruns"]
+    assert rec.totals["run"] >= split["run"] - 2e-3 and rec.totals["run"] <= split["run"] + split["diagnostics"] + 2e-3
+    assert "bounds" not in rec.totals and "writing" not in rec.totals

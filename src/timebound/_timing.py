@@ -87,11 +87,13 @@ class Recorder:
         out["cpu"] = round(time.process_time() - self.cpu_start, 3)
         return out
 
-    def absorb(self, other: Recorder) -> None:
+    def absorb(self, other: Recorder, categories: tuple[str, ...] | None = None) -> None:
         """Add a recording made inside this one (which saw none of its events) to this one:
-        its totals per category, its simulations and its persistent-cache counts."""
+        its totals of ``categories`` (default: all; the rest of its time falls in this one's
+        ``other``), its simulations and its persistent-cache counts."""
         for k, v in other.totals.items():
-            self.add(k, v)
+            if categories is None or k in categories:
+                self.add(k, v)
         self.simulations.extend(other.simulations)
         self.xla_cache_requests += other.xla_cache_requests
         self.xla_cache_hits += other.xla_cache_hits

@@ -245,13 +245,19 @@ def _run_locked(campaign, out: Path, **kwargs):
     parent = _timing.active()
     with _timing.recording() as rec:
         try:
-            return _run_recorded(campaign, out, rec, **kwargs)
+            return _run_recorded(campaign, out, rec, parent, **kwargs)
         finally:
             if parent is not None:
-                parent.absorb(rec)
+                parent.absorb(rec, _PARENT_CATEGORIES)
 
 
-def _run_recorded(campaign, out: Path, rec: _timing.Recorder, *, executor, progress, console, fresh, max_chunks):
+# what an enclosing recording (a paper's, whose report splits compile, run, NetCDF, figures)
+# receives of a verify session; bounds and writing fall in its "other"
+_PARENT_CATEGORIES = ("compile", "run")
+
+
+def _run_recorded(campaign, out: Path, rec: _timing.Recorder, parent: _timing.Recorder | None, *, executor, progress, console,
+                  fresh, max_chunks):
     start = time.perf_counter()
     if fresh and out.exists():
         for sub in ("chunks",):
@@ -301,6 +307,8 @@ def _run_recorded(campaign, out: Path, rec: _timing.Recorder, *, executor, progr
     summary = diagnostics = None
     if finished:
         summary, diagnostics = _summary_timed(campaign, out, tables, rec)
+        if parent is not None:
+            parent.absorb(diagnostics, _PARENT_CATEGORIES)
     wall = time.perf_counter() - start
     timing = session_timing(rec, wall, chunks_wall, n_new, diagnostics, in_process=isinstance(executor, InProcessExecutor))
     _write_text(
