@@ -96,6 +96,7 @@ def _same_leaves(a, b) -> bool:
     lb, tb = jax.tree.flatten(b)
     return ta == tb and all(x is y for x, y in zip(la, lb))
 
+
 def _as_is(arrays: list) -> list:
     return arrays
 
@@ -281,17 +282,21 @@ class Campaign:
         leaves in place (the same loop as :meth:`_apply` builds, without a ``tree_at`` per leaf)."""
         return self._run_system(sample, jax.device_put)
 
-    def _run_system(self, sample: RunSample, put) -> ClosedLoop:
-        """:meth:`system_for` with the run's leaves converted by ``put`` (a list of float64
-        NumPy arrays to a list of leaves): ``jax.device_put`` for a loop to simulate, the
-        identity for a loop whose guarantee is only evaluated (:meth:`bounds_for`: the bounds
-        read the leaves as NumPy values, so no device transfer is needed)."""
+    def _run_system(self, sample: RunSample, put_disturbance) -> ClosedLoop:
+        """:meth:`system_for` with the sampled disturbance's fields converted by
+        ``put_disturbance`` (a list of float64 NumPy arrays to a list of leaves): ``jax.device_put``
+        for a loop to simulate, the identity for a loop whose guarantee is only evaluated
+        (:meth:`bounds_for`: those fields are read only by the multisine's amplitude and rate
+        bounds, in NumPy, so no device transfer is needed). Sampled gains are JAX arrays in both
+        (the block's own guarantee reads them)."""
         gains = [np.asarray(_get_path(self.template, g.path)) * f for g, f in zip(self.spec.gains, sample.gain_factors)]
         fields = sample.disturbance if self._dist_path is not None else None
-        values = list(fields.values()) if fields is not None else []
+        values = put_disturbance([np.asarray(v, dtype=float) for v in fields.values()]) if fields is not None else []
+        if gains:
+            values = list(values) + list(jax.device_put([np.asarray(g, dtype=float) for g in gains]))
         leaves, treedef, positions = self._leaf_layout(fields)
         leaves = list(leaves)
-        for p, v in zip(positions, put([np.asarray(v, dtype=float) for v in values + gains])):
+        for p, v in zip(positions, values):
             leaves[p] = v
         return jax.tree.unflatten(treedef, leaves)
 
