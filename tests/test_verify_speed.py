@@ -114,6 +114,10 @@ def test_campaign_backend_is_checked_and_used():
     camp = Campaign.from_spec(spec.with_(runs=2, chunk_size=2, t1=0.05), backend="xla")
     _, _, res = camp.simulate_runs(camp.chunk_runs(0))
     assert res.attrs["backend"] == "xla" and res.attrs["backend_reason"] == "requested"
+    # a folder of XLA chunks is not resumed by a native campaign, nor by "auto"
+    prints = {b: Campaign.from_spec(spec.with_(runs=2, chunk_size=2, t1=0.05), backend=b).fingerprint() for b in ("xla", "native", "auto")}
+    assert len(set(prints.values())) == 3
+    assert prints["auto"] == Campaign.from_spec(spec.with_(runs=2, chunk_size=2, t1=0.05)).fingerprint()
 
 
 def test_verify_inside_a_recording_hands_it_compile_run_and_simulations(tmp_path):

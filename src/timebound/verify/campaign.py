@@ -453,6 +453,8 @@ class Campaign:
         h.update(repr(sorted(self.config.to_dict().items())).encode())
         h.update(f"{self.spec.bound.kind}:{type(self.block).settling_guarantee.__qualname__}".encode())
         h.update(b"columns: settling_<band>")  # chunks with the older settling_b<index> columns are not resumed into these
+        if self.backend != "auto":  # a chosen backend's chunks are not mixed with another's ("auto": as before)
+            h.update(f"backend: {self.backend}".encode())
         return h.hexdigest()
 
 
