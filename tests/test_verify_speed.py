@@ -134,3 +134,31 @@ def test_verify_inside_a_recording_hands_it_compile_run_and_simulations(tmp_path
     assert sum(sm.runs for sm in rec.simulations) == 2 * 2 + out.timing["diagnostic_reruns"]
     assert rec.totals["run"] >= split["run"] - 2e-3 and rec.totals["run"] <= split["run"] + split["diagnostics"] + 2e-3
     assert "bounds" not in rec.totals and "writing" not in rec.totals
+
+
+def test_call_method_calls_what_getattr_would():
+    """Plain methods go through the class (no equinox bound-method module); static and class
+    methods and an instance attribute shadowing a method are called as ``getattr`` gives them."""
+    from timebound.verify.providers import call_method
+    from timebound.verify.sampling import multisine_from
+
+    class Block:
+        @staticmethod
+        def static(x):
+            return x + 1
+
+        @classmethod
+        def klass(cls, x):
+            return f"{cls.__name__}:{x}"
+
+        def plain(self, x):
+            return 2 * x
+
+    b, shadowed = Block(), Block()
+    shadowed.plain = lambda x: -x
+    assert (call_method(b, "static", 1), call_method(b, "klass", 3), call_method(b, "plain", 4)) == (2, "Block:3", 8)
+    assert call_method(shadowed, "plain", 4) == -4
+    d = multisine_from({"amplitudes": np.array([[0.1, 0.2]]), "omegas": np.array([[1.0, 3.0]]), "phases": np.zeros((1, 2)),
+                        "offset": np.array([0.05])})
+    np.testing.assert_allclose(call_method(d, "amplitude_bound"), [0.35], rtol=1e-15)  # |0.05| + 0.1 + 0.2
+    np.testing.assert_allclose(call_method(d, "rate_bound"), [0.7], rtol=1e-15)  # 0.1 * 1 + 0.2 * 3

@@ -16,6 +16,8 @@ not ask for a theorem's bound, but the block still describes its regularisation.
 
 from __future__ import annotations
 
+import types
+
 import jax.numpy as jnp
 import numpy as np
 
@@ -55,12 +57,20 @@ def _channel_bound(system, which: str) -> np.ndarray | None:
     d = system.disturbance
     if d is None:
         return np.zeros(1)
-    # looked up on the class: an equinox module wraps a method read from the instance in a new
-    # bound-method module on every access (per run of a campaign); a disturbance that is not an
-    # AbstractDisturbance has no such method: unknown
-    method = getattr(type(d), which, None)
-    b = method(d) if callable(method) else None
+    # a disturbance that is not an AbstractDisturbance has no such method: unknown
+    b = call_method(d, which) if callable(getattr(type(d), which, None)) else None
     return None if b is None else np.asarray(b, dtype=float)
+
+
+def call_method(obj, name: str, *args):
+    """``getattr(obj, name)(*args)``, for a plain method through its class: an equinox module
+    wraps a method read from the instance in a new bound-method module on every access, a cost
+    paid per run of a campaign. Static and class methods (and instance attributes) are read
+    from the instance as usual."""
+    fn = next((vars(klass)[name] for klass in type(obj).__mro__ if name in vars(klass)), None)
+    if isinstance(fn, types.FunctionType) and name not in getattr(obj, "__dict__", {}):
+        return fn(obj, *args)
+    return getattr(obj, name)(*args)
 
 
 def disturbance_norm_bound(system) -> float | None:
@@ -159,7 +169,7 @@ def loop_guarantee(system, x0s, t0: float, t1: float, band: float, signal: str =
     x0s = np.asarray(x0s, dtype=float)
     obj = guarantee_block(system, block)
     context = context_for(system, t0, t1, band, signal, declared=declared, reference=reference)
-    g = type(obj).settling_guarantee(obj, x0s, context)  # on the class: no bound-method module per call (_channel_bound)
+    g = call_method(obj, "settling_guarantee", x0s, context)
     if not isinstance(g, Guarantee):
         raise TypeError(f"{type(obj).__name__}.settling_guarantee returned {type(g).__name__}: must return a timebound.guarantee.Guarantee")
     if g.size != x0s.shape[0]:
