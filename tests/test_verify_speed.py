@@ -23,29 +23,48 @@ def _tree_at_loop(campaign: Campaign, sample):
     loop = campaign.template
     for field, value in sample.disturbance.items():
         loop = eqx.tree_at(lambda s, f=field: getattr(s.disturbance, f), loop, jax.numpy.asarray(value, dtype=float))
-    kp = np.asarray(campaign.template.controller.kp) * sample.gain_factors[0]
-    return eqx.tree_at(lambda s: s.controller.kp, loop, jax.numpy.asarray(kp, dtype=float))
+    k1 = np.asarray(campaign.template.controller.nominal.k1) * sample.gain_factors[0]
+    return eqx.tree_at(lambda s: s.controller.nominal.k1, loop, jax.numpy.asarray(k1, dtype=float))
 
 
-def test_run_loop_is_the_tree_at_loop_and_gives_its_guarantee():
-    spec = get_campaign("pd-double-integrator").spec.with_(
-        runs=8, chunk_size=8, gains=[{"path": "controller.kp", "low": 0.25, "high": 4.0}],
-        disturbance={"kind": "multisine", "amplitude": 0.3, "rate": 2.0, "n_tones": 3}, bound={"kind": "auto"},
-    )
-    camp = Campaign.from_spec(spec)
-    samples = [camp.sample(k) for k in range(spec.runs)]
+@pytest.fixture(scope="module")
+def rftsc_with_gains():
+    """zhao2010-rftsc (Theorem 2: a finite bound that depends on x0 and k1) with k1 sampled."""
+    return get_campaign("zhao2010-rftsc", runs=6, chunk_size=6, gains=[{"path": "controller.nominal.k1", "low": 0.5, "high": 2.0}])
+
+
+def test_run_loop_is_the_tree_at_loop_and_gives_its_guarantee(rftsc_with_gains):
+    camp = rftsc_with_gains
+    samples = [camp.sample(k) for k in range(camp.spec.runs)]
     for s in samples:
         fast, slow = jax.tree.flatten(camp.system_for(s)), jax.tree.flatten(_tree_at_loop(camp, s))
         assert fast[1] == slow[1]
         for a, b in zip(fast[0], slow[0]):
             a, b = np.asarray(a), np.asarray(b)
             assert a.dtype == b.dtype and np.array_equal(a, b)
-    # the chunk's bounds are the per-run guarantees of the tree_at loops, bit for bit
+    # the chunk's bounds and hypotheses are the per-run guarantees of the tree_at loops, bit for bit
     x0s = np.stack([s.x0 for s in samples])
     chunk = camp.bounds_for(samples, x0s)
+    assert np.all(np.isfinite(chunk.bound)) and np.unique(chunk.bound).size == len(samples)
     for i, s in enumerate(samples):
         one = camp.guarantee(_tree_at_loop(camp, s), x0s[i : i + 1])
-        assert np.array_equal(one.bound, chunk.bound[i : i + 1]) and one.reasons == chunk.reasons[i : i + 1]
+        assert np.array_equal(one.bound, chunk.bound[i : i + 1])
+        assert [(h.name, bool(h.holds[0]), h.detail[0]) for h in one.hypotheses] == [
+            (h.name, bool(h.holds[i]), h.detail[i]) for h in chunk.hypotheses]
+        assert one.reasons == camp.guarantee(camp.system_for(s), x0s[i : i + 1]).reasons
+
+
+def test_campaign_pickles_after_its_runs_built_their_loops(rftsc_with_gains):
+    """Ray workers receive a pickled campaign, possibly one that already built runs' loops."""
+    import pickle
+
+    camp = rftsc_with_gains
+    samples = [camp.sample(k) for k in range(3)]
+    x0s = np.stack([s.x0 for s in samples])
+    before = camp.bounds_for(samples, x0s)
+    again = pickle.loads(pickle.dumps(camp)).bounds_for(samples, x0s)
+    assert np.all(np.isfinite(before.bound))
+    assert np.array_equal(before.bound, again.bound) and before.reasons == again.reasons
 
 
 def test_sig_numpy_is_sig():

@@ -211,6 +211,11 @@ class Campaign:
         self.regularisation = regularisation if regularisation is not None else self.nominal_guarantee.regularisation
         self._ref_t0 = np.asarray(system.reference(jnp.asarray(float(t0))))
 
+    def __getstate__(self) -> dict:
+        # a pickled campaign (Ray workers) rebuilds its leaf layouts on first use: the tree
+        # structure of equinox modules does not pickle
+        return {**self.__dict__, "_layouts": {}}
+
     # ------------------------------------------------------------------ construction
     @classmethod
     def from_spec(cls, spec: VerifySpec, *, regularisation: str | None = None, backend: str = "auto") -> Campaign:
