@@ -22,8 +22,9 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
+from .. import walltime
 from ..signals import SumDisturbance
-from ..sim import Status, recorded_signals, simulate_batch
+from ..sim import BACKENDS, Status, recorded_signals, simulate_batch
 from ..sim.closed_loop import ClosedLoop
 from ..sim.config import SimConfig
 from ..sim.result import band_label
@@ -95,6 +96,11 @@ def _same_leaves(a, b) -> bool:
     lb, tb = jax.tree.flatten(b)
     return ta == tb and all(x is y for x, y in zip(la, lb))
 
+
+def _as_is(arrays: list) -> list:
+    return arrays
+
+
 class Campaign:
     """A :class:`VerifySpec` bound to a closed loop.
 
@@ -104,7 +110,8 @@ class Campaign:
     controller or observer) for ``spec.signal`` (:func:`~timebound.verify.providers.loop_guarantee`),
     a constant, or none (``spec.bound.kind``); the regularisation reported by the block's
     guarantee at the nominal initial state explains violations (unless ``regularisation``
-    is given).
+    is given). ``backend``: the simulator backend of the chunks and reruns (``"auto"``,
+    ``"native"``, ``"xla"``; :func:`~timebound.sim.simulate_batch`).
     """
 
     def __init__(
@@ -115,7 +122,11 @@ class Campaign:
         config: SimConfig,
         *,
         regularisation: str | None = None,
+        backend: str = "auto",
     ):
+        if backend not in BACKENDS:
+            raise ValueError(f"backend={backend!r}: must be one of {BACKENDS}")
+        self.backend = backend  # the simulator backend of every batch (timebound.sim.simulate_batch)
         self.spec = spec
         self.from_scenario = False  # set by from_spec: workers may rebuild it from the spec alone
         self.base_system = system
@@ -190,6 +201,7 @@ class Campaign:
                 raise VerifySpecError("signal", spec.signal, f"is not a signal the loop records; it records: {', '.join(sorted(signals))}")
         self.vary = self._dist_path is not None or bool(spec.gains)
         self._reference = None  # reference_facts of the template, computed on first use
+        self._layouts = {}  # _leaf_layout per set of sampled disturbance fields, computed on first use
         # bounds: the verified block's own guarantee (its regularisation explains violations)
         try:
             self.block = guarantee_block(system, spec.bound.block)
@@ -199,9 +211,14 @@ class Campaign:
         self.regularisation = regularisation if regularisation is not None else self.nominal_guarantee.regularisation
         self._ref_t0 = np.asarray(system.reference(jnp.asarray(float(t0))))
 
+    def __getstate__(self) -> dict:
+        # a pickled campaign (Ray workers) rebuilds its leaf layouts on first use: the tree
+        # structure of equinox modules does not pickle
+        return {**self.__dict__, "_layouts": {}}
+
     # ------------------------------------------------------------------ construction
     @classmethod
-    def from_spec(cls, spec: VerifySpec, *, regularisation: str | None = None) -> Campaign:
+    def from_spec(cls, spec: VerifySpec, *, regularisation: str | None = None, backend: str = "auto") -> Campaign:
         from ..scenarios import load_scenario
         from ..scenarios.schema import set_override, parse_scenario
 
@@ -214,7 +231,7 @@ class Campaign:
                 set_override(data, path, value, where="overrides")
             scen = parse_scenario(data, source=f"{spec.scenario} with verify overrides")
         system, x0, cfg = scen.build()
-        campaign = cls(spec, system, x0, cfg, regularisation=regularisation)
+        campaign = cls(spec, system, x0, cfg, regularisation=regularisation, backend=backend)
         campaign.from_scenario = regularisation is None
         return campaign
 
@@ -236,10 +253,57 @@ class Campaign:
             system = eqx.tree_at(_where(g.path), system, jnp.asarray(v, dtype=float))
         return system
 
+    def _varied_wheres(self, fields) -> list:
+        """The ``where`` functions (as for ``eqx.tree_at``) of the leaves a run replaces: the
+        sampled disturbance's ``fields``, then the sampled gains, in :meth:`_apply`'s order."""
+        wheres = []
+        if self._dist_path is not None and fields is not None:
+            node = (lambda s: _get_path(s, self._dist_path)[-1]) if self._dist_path.endswith("terms") else _where(self._dist_path)
+            wheres += [lambda s, f=f: getattr(node(s), f) for f in fields]
+        return wheres + [_where(g.path) for g in self.spec.gains]
+
+    def _leaf_layout(self, fields):
+        """``(leaves, treedef, positions)`` of the template: its flat leaves and the flat
+        positions of the leaves a run replaces (found by marking them with ``eqx.tree_at``
+        once), so a run's loop is one ``unflatten`` instead of a ``tree_at`` per leaf."""
+        key = tuple(fields or ())
+        layout = self._layouts.get(key)
+        if layout is None:
+            leaves, treedef = jax.tree.flatten(self.template)
+            marks = []
+            marked = self.template
+            for where in self._varied_wheres(fields):
+                marks.append(object())
+                marked = eqx.tree_at(where, marked, marks[-1])
+            flat, marked_def = jax.tree.flatten(marked)
+            positions = tuple(next(i for i, leaf in enumerate(flat) if leaf is m) for m in marks)
+            if marked_def != treedef:
+                raise AssertionError("marking the varied leaves changed the loop's tree structure")
+            layout = self._layouts[key] = (leaves, treedef, positions)
+        return layout
+
     def system_for(self, sample: RunSample) -> ClosedLoop:
-        """The closed loop of one run (its disturbance and gains)."""
+        """The closed loop of one run (its disturbance and gains): the template with the run's
+        leaves in place (the same loop as :meth:`_apply` builds, without a ``tree_at`` per leaf)."""
+        return self._run_system(sample, jax.device_put)
+
+    def _run_system(self, sample: RunSample, put_disturbance) -> ClosedLoop:
+        """:meth:`system_for` with the sampled disturbance's fields converted by
+        ``put_disturbance`` (a list of float64 NumPy arrays to a list of leaves): ``jax.device_put``
+        for a loop to simulate, the identity for a loop whose guarantee is only evaluated
+        (:meth:`bounds_for`: those fields are read only by the multisine's amplitude and rate
+        bounds, in NumPy, so no device transfer is needed). Sampled gains are JAX arrays in both
+        (the block's own guarantee reads them)."""
         gains = [np.asarray(_get_path(self.template, g.path)) * f for g, f in zip(self.spec.gains, sample.gain_factors)]
-        return self._apply(self.template, sample.disturbance, gains)
+        fields = sample.disturbance if self._dist_path is not None else None
+        values = put_disturbance([np.asarray(v, dtype=float) for v in fields.values()]) if fields is not None else []
+        if gains:
+            values = list(values) + list(jax.device_put([np.asarray(g, dtype=float) for g in gains]))
+        leaves, treedef, positions = self._leaf_layout(fields)
+        leaves = list(leaves)
+        for p, v in zip(positions, values):
+            leaves[p] = v
+        return jax.tree.unflatten(treedef, leaves)
 
     def batch_system(self, samples: list[RunSample]) -> ClosedLoop:
         """The closed loop with a leading run axis on every array leaf (``vary_system``)."""
@@ -290,7 +354,7 @@ class Campaign:
     def bounds_for(self, samples: list[RunSample], x0s: np.ndarray) -> Guarantee:
         if not self.vary:
             return self.guarantee(self.template, x0s)
-        return Guarantee.concatenate([self.guarantee(self.system_for(s), x0s[i : i + 1]) for i, s in enumerate(samples)])
+        return Guarantee.concatenate([self.guarantee(self._run_system(s, _as_is), x0s[i : i + 1]) for i, s in enumerate(samples)])
 
     def chunk_runs(self, chunk: int) -> np.ndarray:
         cs = self.spec.chunk_size
@@ -304,14 +368,16 @@ class Campaign:
         n = len(samples)
         padded = samples + [samples[0]] * max(0, (pad_to or n) - n)
         x0s = np.stack([s.x0 for s in padded])
-        res = simulate_batch(self.batch_system(padded), x0s, config or self.config, vary_system=self.vary, name=self.spec.name, progress=False)  # the runner draws the bar
+        res = simulate_batch(self.batch_system(padded), x0s, config or self.config, vary_system=self.vary, name=self.spec.name,
+                             progress=False, backend=self.backend)  # the runner draws the bar
         return samples, x0s[:n], res
 
     def run_chunk(self, chunk: int) -> pd.DataFrame:
         """The table of chunk ``chunk`` (one row per run; see :func:`summary_columns`)."""
         runs = self.chunk_runs(chunk)
         samples, x0s, res = self.simulate_runs(runs, pad_to=self.spec.chunk_size)
-        bounds = self.bounds_for(samples, x0s)
+        with walltime.timed("bounds"):
+            bounds = self.bounds_for(samples, x0s)
         return self.table(samples, x0s, res, bounds, chunk)
 
     def settling_times(self, res, n: int, config: SimConfig | None = None) -> np.ndarray:
@@ -392,6 +458,8 @@ class Campaign:
         h.update(repr(sorted(self.config.to_dict().items())).encode())
         h.update(f"{self.spec.bound.kind}:{type(self.block).settling_guarantee.__qualname__}".encode())
         h.update(b"columns: settling_<band>")  # chunks with the older settling_b<index> columns are not resumed into these
+        if self.backend != "auto":  # a chosen backend's chunks are not mixed with another's ("auto": as before)
+            h.update(f"backend: {self.backend}".encode())
         return h.hexdigest()
 
 
