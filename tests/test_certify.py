@@ -57,6 +57,8 @@ def test_packaged_hypotheses_all_decided_within_60_s():
     assert verdicts["zhao2010-mass-bounds"] == "proved"
     assert verdicts["zhao2010-a3-rest"] == "refuted"  # docs/papers/zhao2010.md finding 4
     assert verdicts["panda-rftsc-a3-rest-before"] == verdicts["panda-rftsc-a3-rest-after"] == "proved"
+    assert verdicts["zhao2010-a3"] == "refuted"  # the region holds the rest state of finding 4
+    assert verdicts["panda-rftsc-a3-before"] == verdicts["panda-rftsc-a3-after"] == "proved"
     assert verdicts["wang2024-ftdo-mu4"] == "refuted"  # mu4 = 7 < max|varpi_2| = 31.9 (docs/papers/wang2024.md §2)
 
 
@@ -86,6 +88,29 @@ def test_a3_counterexample_checked_with_the_blocks():
     assert np.linalg.norm(rho) > b[0] + b[1] * np.linalg.norm(p.point)
     margin = (b[0] + b[1] * np.linalg.norm(p.point)) ** 2 - np.sum(rho**2)
     assert p.point_margin[0] - 1e-12 <= margin <= p.point_margin[1] + 1e-12
+
+
+def test_a3_away_from_rest_planted_false_only_in_motion():
+    """(A3) with b0 = 3 holds at rest near q_d (||G0 - G|| = 1.5 there, finding 4) but not for
+    |q''| <= 50 rad/s^2, where ||(M0 - M) q''|| grows past the bound: proved at rest,
+    refuted in motion at a point with q'' != 0, confirmed with the blocks' M and bias."""
+    import equinox as eqx
+    from timebound.certify.hypotheses import a3
+    from timebound.scenarios import load_scenario
+
+    system, _, _ = load_scenario("zhao2010/case2").case("rftsc").build()
+    ctrl = eqx.tree_at(lambda c: c.b, system.controller, jnp.asarray([3.0, 0.1, 0.1]))
+    q_d = np.array([1.0, 1.0])
+    assert prove(a3(ctrl, system.plant, q_d, 0.1, name="rest", source="test")).verdict == "proved"
+    p = prove(a3(ctrl, system.plant, q_d, 0.1, velocity=1.0, acceleration=50.0, name="moving", source="test"))
+    assert p.verdict == "refuted"
+    q, qd, qdd = (jnp.asarray(p.point[i : i + 2]) for i in (0, 2, 4))
+    assert np.linalg.norm(np.asarray(qdd)) > 0
+    model, plant = ctrl.model, system.plant
+    rho = np.asarray(model.mass_matrix(q) @ qdd + model.bias(q, qd) - plant.mass_matrix(q) @ qdd - plant.bias(q, qd))
+    bound = 3.0 + 0.1 * np.linalg.norm(p.point[:2]) + 0.1 * np.sum(p.point[2:4] ** 2)
+    assert np.linalg.norm(rho) > bound
+    assert p.point_margin[0] - 1e-9 <= bound**2 - np.sum(rho**2) <= p.point_margin[1] + 1e-9
 
 
 def test_lambda_M_against_the_closed_form_both_ways():

@@ -23,7 +23,8 @@ from dataclasses import dataclass, field
 import jax
 import numpy as np
 
-from ._interval import Interval, Program, down, evaluate, up
+from ._affine import affine_eval
+from ._interval import Interval, Program, UnsupportedPrimitive, down, evaluate, up
 
 __all__ = ["RegionHypothesis", "Proof", "prove", "ldl_pivots"]
 
@@ -90,12 +91,24 @@ def ldl_pivots(A):
     return jnp.stack(d)
 
 
-def _enclose(closed, closed_jac, lo, hi):
+def _affine_hull(closed, lo, hi) -> Interval | None:
+    """The hull of the affine enclosure (:func:`~timebound.certify._affine.affine_eval`) of
+    the margins on the boxes, or None where the program has a primitive (or an argument
+    range) without an affine rule."""
+    try:
+        (a,) = affine_eval(closed, lo, hi)
+    except UnsupportedPrimitive:
+        return None
+    return a.interval()
+
+
+def _enclose(closed, closed_jac, lo, hi, affine: bool = True):
     """The margins' enclosure on the boxes ``[lo, hi]``: the natural interval extension,
     intersected with the mean-value form ``m(c) + J(X) (X - c)`` (``c`` the box centre, ``J``
     the interval Jacobian from ``jax.jacfwd``) on the boxes where the evaluation met no
     discontinuity (where the function is differentiable, or Lipschitz with the interval
-    Jacobian holding its generalised gradients). Also returns the split score per coordinate,
+    Jacobian holding its generalised gradients), and with the affine enclosure where the
+    program has affine rules (``affine``). Also returns the split score per coordinate,
     ``max_i |J_ij| w_j`` (the largest change of a margin along coordinate ``j``)."""
     (m,), ev = evaluate(closed, Interval(lo, hi))
     c = 0.5 * lo + 0.5 * hi
@@ -110,6 +123,9 @@ def _enclose(closed, closed_jac, lo, hi):
     smooth = ~ev.discontinuous[:, None]
     lo_m = np.where(smooth, np.maximum(m.lo, down(mc.lo - s)), m.lo)
     hi_m = np.where(smooth, np.minimum(m.hi, up(mc.hi + s)), m.hi)
+    hull = _affine_hull(closed, lo, hi) if affine else None
+    if hull is not None:
+        lo_m, hi_m = np.maximum(lo_m, hull.lo), np.minimum(hi_m, hull.hi)
     with np.errstate(invalid="ignore"):
         score = np.max(mag * (hi - lo)[:, None, :], axis=1)
     return Interval(lo_m, hi_m), np.where(np.isnan(score), np.inf, score)

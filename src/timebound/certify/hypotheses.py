@@ -18,7 +18,7 @@ from ..observers.eso import inverse_inertia_bounds
 from ..scenarios import load_scenario
 from ._prove import RegionHypothesis, ldl_pivots
 
-__all__ = ["HYPOTHESES", "mass_matrix_bounds", "inertia_floor", "a3_at_rest", "ftdo_gain", "gao2021_lambda_M", "build_hypothesis"]
+__all__ = ["HYPOTHESES", "mass_matrix_bounds", "inertia_floor", "a3", "ftdo_gain", "gao2021_lambda_M", "build_hypothesis"]
 
 # relative slack of the enclosures around a value found by search: a bound the search attains
 # exactly (margin 0 at the extremal q) cannot be proved by intervals, one 1e-6 beyond it can
@@ -51,23 +51,39 @@ def inertia_floor(arm, m: float, q_low, q_high, *, name: str, statement: str, so
                       np.broadcast_to(q_low, (n,)), np.broadcast_to(q_high, (n,)), margin)
 
 
-def a3_at_rest(controller, plant, q_center, radius: float, *, name: str, source: str) -> RegionHypothesis:
-    """Zhao et al. (zhao2010) (A3) at rest (``q' = q'' = 0``) over ``|q_i - q_center_i| <=
-    radius``: ``||rho|| < b0 + b1 ||q||`` with ``rho = bias0(q, 0) - bias(q, 0)``, the
-    model's gravity mismatch (docs/papers/zhao2010.md finding 4); the margin is
-    ``(b0 + b1 ||q||)^2 - ||rho||^2``."""
+def a3(controller, plant, q_center, radius: float, *, velocity: float = 0.0, acceleration: float = 0.0, name: str, source: str) -> RegionHypothesis:
+    """Zhao et al. (zhao2010) (A3), ``||rho(q, q', q'')|| < b0 + b1 ||q|| + b2 ||q'||^2``
+    (docs/papers/zhao2010.md eq. (3) and (A3)), over ``|q_i - q_center_i| <= radius``,
+    ``|q'_i| <= velocity``, ``|q''_i| <= acceleration``, with ``rho = M0 q'' + bias0(q, q') -
+    (M q'' + bias(q, q'))`` the torque the nominal model (the controller's) misses (eq. (2),
+    up to its sign, which (A3) does not see), each side the block's own ``inverse_dynamics``.
+    With ``velocity = acceleration = 0`` the region is the joint box alone ("at rest": the
+    gravity mismatch, finding 4). The margin is ``(b0 + b1 ||q|| + b2 ||q'||^2)^2 - ||rho||^2``
+    (squared: differentiable at ``rho = 0``, so the mean-value form applies)."""
     b = np.asarray(controller.b, dtype=float)
     n = plant.n_joints
-    zero = jnp.zeros(n)
+    moving = velocity > 0 or acceleration > 0
 
-    def margin(q):
-        rho = controller.model.bias(q, zero) - plant.bias(q, zero)
-        # squared form (both sides >= 0): differentiable at rho = 0, so the mean-value form applies
-        return jnp.atleast_1d((b[0] + b[1] * jnp.sqrt(jnp.sum(q**2))) ** 2 - jnp.sum(rho**2))
+    def margin(z):
+        q = z[:n]
+        qd, qdd = (z[n : 2 * n], z[2 * n :]) if moving else (jnp.zeros(n), jnp.zeros(n))
+        rho = controller.model.inverse_dynamics(q, qd, qdd) - plant.inverse_dynamics(q, qd, qdd)
+        bound = b[0] + b[1] * jnp.sqrt(jnp.sum(q**2)) + b[2] * jnp.sum(qd**2)
+        return jnp.atleast_1d(bound**2 - jnp.sum(rho**2))
 
     c = np.asarray(q_center, dtype=float)
-    return RegionHypothesis(name, f"(A3) at rest: ||G0(q) - G(q)|| < b0 + b1 ||q|| for |q - q_d| <= {radius:g} rad", source,
-                      tuple(f"q{i + 1}" for i in range(n)), c - radius, c + radius, margin)
+    names = tuple(f"q{i + 1}" for i in range(n))
+    lo, hi = c - radius, c + radius
+    where = f"|q - q_d| <= {radius:g} rad"
+    if moving:
+        names += tuple(f"qd{i + 1}" for i in range(n)) + tuple(f"qdd{i + 1}" for i in range(n))
+        lo = np.concatenate([lo, np.full(n, -velocity), np.full(n, -acceleration)])
+        hi = np.concatenate([hi, np.full(n, velocity), np.full(n, acceleration)])
+        where += f", |q'_i| <= {velocity:g} rad/s, |q''_i| <= {acceleration:g} rad/s^2"
+        statement = f"(A3): ||rho(q, q', q'')|| < b0 + b1 ||q|| + b2 ||q'||^2 for {where}"
+    else:
+        statement = f"(A3) at rest: ||G0(q) - G(q)|| < b0 + b1 ||q|| for {where}"
+    return RegionHypothesis(name, statement, source, names, lo, hi, margin)
 
 
 def ftdo_gain(observer, plant, disturbance, q_low, q_high, t_low: float, t_high: float, *, name: str, source: str) -> RegionHypothesis:
@@ -140,17 +156,27 @@ def _zhao2010_mass_bounds() -> RegionHypothesis:
 def _zhao2010_a3() -> RegionHypothesis:
     system, _, _ = load_scenario("zhao2010/case2").case("rftsc").build()
     q_d = np.asarray(system.reference.derivatives(1e3, 0)[0] if hasattr(system.reference, "derivatives") else system.reference(1e3))
-    return a3_at_rest(system.controller, system.plant, q_d.reshape(-1), 0.1, name="zhao2010-a3-rest",
-                      source="zhao2010 (A3), Theorem 2; docs/papers/zhao2010.md finding 4")
+    return a3(system.controller, system.plant, q_d.reshape(-1), 0.1, name="zhao2010-a3-rest",
+              source="zhao2010 (A3), Theorem 2; docs/papers/zhao2010.md finding 4")
 
 
-def _panda_a3(phase: str) -> Callable[[], RegionHypothesis]:
+def _zhao2010_a3_moving() -> RegionHypothesis:
+    system, _, _ = load_scenario("zhao2010/case2").case("rftsc").build()
+    q_d = np.asarray(system.reference.derivatives(1e3, 0)[0] if hasattr(system.reference, "derivatives") else system.reference(1e3))
+    return a3(system.controller, system.plant, q_d.reshape(-1), 0.1, velocity=1.0, acceleration=5.0, name="zhao2010-a3",
+              source="zhao2010 (A3), Theorem 2; docs/papers/zhao2010.md eq. (3), finding 4")
+
+
+def _panda_a3(phase: str, moving: bool) -> Callable[[], RegionHypothesis]:
     def build() -> RegionHypothesis:
         system, _, _ = load_scenario("panda/rftsc").build()
         plant = getattr(system.plant, phase)  # ParameterSwitch: before / after the payload pick-up
         q_d = np.asarray(system.reference(jnp.asarray(1e3))).reshape(-1)
-        return a3_at_rest(system.controller, plant, q_d, 0.05, name=f"panda-rftsc-a3-rest-{phase}",
-                          source=f"zhao2010 (A3), Theorem 2, on the Panda of panda/rftsc ({phase} the 2 kg payload); docs/papers/panda.md")
+        # a neighbourhood of the settled state (the move itself peaks at 0.375 rad/s and
+        # 0.577 rad/s^2: over |q''| <= 1 the enclosures stay undecided, docs/certify.md)
+        motion = {"velocity": 0.1, "acceleration": 0.2} if moving else {}
+        return a3(system.controller, plant, q_d, 0.05, **motion, name=f"panda-rftsc-a3-{'' if moving else 'rest-'}{phase}",
+                  source=f"zhao2010 (A3), Theorem 2, on the Panda of panda/rftsc ({phase} the 2 kg payload); docs/papers/panda.md")
     return build
 
 
@@ -160,8 +186,11 @@ HYPOTHESES: dict[str, Callable[[], RegionHypothesis]] = {
     "zhao2010-mass-bounds": _zhao2010_mass_bounds,
     "zhao2010-a3-rest": _zhao2010_a3,
     "wang2024-ftdo-mu4": _wang2024_ftdo,
-    "panda-rftsc-a3-rest-before": _panda_a3("before"),
-    "panda-rftsc-a3-rest-after": _panda_a3("after"),
+    "zhao2010-a3": _zhao2010_a3_moving,
+    "panda-rftsc-a3-rest-before": _panda_a3("before", False),
+    "panda-rftsc-a3-rest-after": _panda_a3("after", False),
+    "panda-rftsc-a3-before": _panda_a3("before", True),
+    "panda-rftsc-a3-after": _panda_a3("after", True),
 }
 
 
