@@ -274,8 +274,75 @@ def test_a_required_time_below_the_true_settling_time_is_never_certified_campaig
 def test_command_settling_undecided_is_exit_5(tmp_path):
     # the band from 1 s is impossible from 1e3 (closed form: 4.2 s): undecided, not a pass
     assert main(["certify", "pd-double-integrator", "--t-required", "1.0", "--max-boxes", "3", "--out", str(tmp_path)]) == 5
-    assert main(["certify", "pd-double-integrator", "--out", str(tmp_path)]) == 0
+    # another t_required is another certificate: its checkpoint is refused, --fresh discards it
+    assert main(["certify", "pd-double-integrator", "--out", str(tmp_path)]) == 2
+    assert main(["certify", "pd-double-integrator", "--fresh", "--out", str(tmp_path)]) == 0
     assert (tmp_path / "pd-double-integrator" / "certified.png").stat().st_size > 0
+
+
+# ------------------------------------------------------------------ resume
+class _Interrupt(Exception):
+    pass
+
+
+def _interrupting(after: int, saved: list):
+    """A checkpoint hook that keeps the states and raises after ``after`` of them (an interruption)."""
+    def hook(state):
+        saved.append(state)
+        if len(saved) == after:
+            raise _Interrupt
+    return hook
+
+
+def test_prove_resumes_after_an_interruption_without_redoing_boxes():
+    hyp = gao2021_lambda_M(1 + 1e-6, "upper")()
+    whole = prove(hyp, batch=8)
+    saved: list = []
+    with pytest.raises(_Interrupt):
+        prove(hyp, batch=8, checkpoint=_interrupting(4, saved))
+    cut = saved[-1]
+    assert 0 < cut.used < whole.boxes
+    after: list = []
+    resumed = prove(hyp, batch=8, resume=cut, checkpoint=after.append)
+    # the same batches as the uninterrupted run: the same verdict, boxes and margin, bit for bit
+    assert (resumed.verdict, resumed.boxes, resumed.margin) == (whole.verdict, whole.boxes, whole.margin)
+    for a, b in zip(resumed.final_boxes, whole.final_boxes):
+        np.testing.assert_array_equal(np.sort(a, axis=0), np.sort(b, axis=0))
+    # boxes decided before the interruption are not evaluated again
+    assert after[0].used == cut.used + min(8, cut.todo_lo.shape[0])
+
+
+def test_settling_resumes_after_an_interruption():
+    from timebound.controllers import PD
+
+    system = ClosedLoop(IntegratorChain(order=2), PD(16.0, 8.0), Constant(jnp.zeros(1)))
+    tm = tick_map(system, SimConfig(t1=5.0, dt=2e-2, mode="continuous", bands=(1e-3,)))
+    args = (tm, np.array([-1.0, 0.0]), np.array([1.0, 0.0]), 1e-3)
+    opts = {"t_required": 2.0, "max_boxes": 15, "seconds": 60}
+    whole = certify_settling(*args, **opts)
+    saved: list = []
+    with pytest.raises(_Interrupt):
+        certify_settling(*args, **opts, checkpoint=_interrupting(2, saved))
+    resumed = certify_settling(*args, **opts, resume=saved[-1])
+    for field_ in ("lo", "hi", "certified", "t_settle"):
+        np.testing.assert_array_equal(getattr(resumed, field_), getattr(whole, field_))
+    assert resumed.volume_certified == whole.volume_certified
+
+
+def test_certify_resumes_from_its_checkpoint_and_refuses_another(tmp_path):
+    first = certify("gao2021-lambda-M", tmp_path, max_boxes=40)[0]
+    assert first.verdict == "undecided" and (tmp_path / "gao2021-lambda-M" / "checkpoint.npz").exists()
+    second = certify("gao2021-lambda-M", tmp_path)[0]
+    whole = prove(build_hypothesis("gao2021-lambda-M"))
+    assert second.verdict == "proved" and second.result.boxes == whole.boxes
+    # a checkpoint of another certificate is refused (nothing computed), --fresh discards it
+    other = tmp_path / "gao2021-c2-hurwitz"
+    other.mkdir()
+    (other / "checkpoint.npz").write_bytes((tmp_path / "gao2021-lambda-M" / "checkpoint.npz").read_bytes())
+    with pytest.raises(CertifyError, match="another certificate"):
+        certify("gao2021-c2-hurwitz", tmp_path)
+    assert main(["certify", "gao2021-c2-hurwitz", "--out", str(tmp_path)]) == 2
+    assert main(["certify", "gao2021-c2-hurwitz", "--fresh", "--out", str(tmp_path)]) == 0
 
 
 def test_certify_refuses_bad_targets_and_options():

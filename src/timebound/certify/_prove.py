@@ -26,7 +26,7 @@ import numpy as np
 from ._affine import affine_eval
 from ._interval import Interval, Program, UnsupportedPrimitive, down, evaluate, up
 
-__all__ = ["RegionHypothesis", "Proof", "prove", "ldl_pivots"]
+__all__ = ["RegionHypothesis", "Proof", "ProofState", "prove", "ldl_pivots"]
 
 
 @dataclass(frozen=True)
@@ -136,10 +136,56 @@ def _volume(lo, hi, rlo, rhi) -> np.ndarray:
     return np.prod(w, axis=-1)
 
 
-def prove(hyp: RegionHypothesis, *, max_boxes: int = 200_000, seconds: float = 60.0, batch: int = 512) -> Proof:
+@dataclass(frozen=True)
+class ProofState:
+    """Where a branch and bound stands after a batch (what :func:`prove` resumes from): the
+    queue of boxes still to evaluate (``todo_lo``, ``todo_hi``, first in first out), the boxes
+    proved so far with their margins' least lower bound, the boxes evaluated, the tightest
+    margin and the seconds spent."""
+
+    todo_lo: np.ndarray
+    todo_hi: np.ndarray
+    done_lo: np.ndarray
+    done_hi: np.ndarray
+    done_margin: np.ndarray
+    used: int
+    tight: float
+    seconds: float
+
+    def arrays(self) -> dict:
+        """The state as plain arrays (for ``np.savez``); :meth:`from_arrays` reads them back."""
+        return {"todo_lo": self.todo_lo, "todo_hi": self.todo_hi, "done_lo": self.done_lo, "done_hi": self.done_hi,
+                "done_margin": self.done_margin, "used": np.asarray(self.used), "tight": np.asarray(self.tight), "seconds": np.asarray(self.seconds)}
+
+    @classmethod
+    def from_arrays(cls, a) -> ProofState:
+        return cls(np.asarray(a["todo_lo"]), np.asarray(a["todo_hi"]), np.asarray(a["done_lo"]), np.asarray(a["done_hi"]),
+                   np.asarray(a["done_margin"]), int(a["used"]), float(a["tight"]), float(a["seconds"]))
+
+
+def _split(lo_u, hi_u, score, span):
+    """Bisect each box along the coordinate with the largest change of a margin (the widest
+    relative one where the score is not finite); returns the two halves."""
+    rel = (hi_u - lo_u) / span
+    d = np.where(np.all(np.isfinite(score), axis=1) & np.any(score > 0, axis=1), np.argmax(np.where(rel > 1e-15, score, -1.0), axis=1), np.argmax(rel, axis=1))
+    rows = np.arange(d.size)
+    cut = 0.5 * lo_u[rows, d] + 0.5 * hi_u[rows, d]
+    a_hi, b_lo = hi_u.copy(), lo_u.copy()
+    a_hi[rows, d] = cut
+    b_lo[rows, d] = cut
+    return (lo_u, a_hi), (b_lo, hi_u)
+
+
+def prove(hyp: RegionHypothesis, *, max_boxes: int = 200_000, seconds: float = 60.0, batch: int = 512,
+          resume: ProofState | None = None, checkpoint: Callable[[ProofState], None] | None = None) -> Proof:
     """Branch and bound of ``hyp`` over its region (see the module docstring).
 
-    Arguments: ``max_boxes``, ``seconds``: the budget; ``batch``: boxes evaluated at once.
+    Arguments: ``max_boxes``: the budget of boxes evaluated in all (a resumed run counts the
+    boxes before it); ``seconds``: the time budget of this call; ``batch``: boxes evaluated
+    at once (the queue is first in first out, so a resumed run evaluates the same batches as
+    an uninterrupted one); ``resume``: a :class:`ProofState` to continue from (it must come
+    from the same hypothesis; :func:`~timebound.certify.certify` checks that with a
+    fingerprint); ``checkpoint``: called with the state after every batch.
     Returns a :class:`Proof`."""
     t_start = time.perf_counter()
     z0 = np.asarray(0.5 * (hyp.lo + hyp.hi))
@@ -147,10 +193,11 @@ def prove(hyp: RegionHypothesis, *, max_boxes: int = 200_000, seconds: float = 6
     closed_jac = Program(jax.make_jaxpr(jax.jacfwd(hyp.margin))(z0))
     rlo, rhi = hyp.lo, hyp.hi
     span = np.where(rhi > rlo, rhi - rlo, 1.0)
-    todo_lo, todo_hi = [rlo[None]], [rhi[None]]
-    done_lo, done_hi, done_margin = [], [], []
-    used = 0
-    tight = np.inf
+    k = rlo.size
+    st = resume or ProofState(rlo[None], rhi[None], np.zeros((0, k)), np.zeros((0, k)), np.zeros(0), 0, np.inf, 0.0)
+    todo_lo, todo_hi = st.todo_lo, st.todo_hi
+    done = [(st.done_lo, st.done_hi, st.done_margin)]
+    used, tight = st.used, st.tight
 
     def refute(pts):
         """The first confirmed counterexample among ``pts`` (rows), or None."""
@@ -158,67 +205,51 @@ def prove(hyp: RegionHypothesis, *, max_boxes: int = 200_000, seconds: float = 6
         bad = np.any(m.hi <= 0, axis=1)
         if not np.any(bad):
             return None
-        k = int(np.argmax(bad))
-        j = int(np.argmax(m.hi[k] <= 0))
-        return pts[k], (float(m.lo[k, j]), float(m.hi[k, j]))
+        i = int(np.argmax(bad))
+        j = int(np.argmax(m.hi[i] <= 0))
+        return pts[i], (float(m.lo[i, j]), float(m.hi[i, j]))
 
-    def finish(verdict, point=None, pm=None, margin=np.nan, left_lo=None, left_hi=None):
-        left = 0 if left_lo is None else left_lo.shape[0]
-        vol = 0.0 if left == 0 else float(np.sum(_volume(left_lo, left_hi, rlo, rhi)))
-        fl = [np.concatenate(done_lo)] if done_lo else []
-        fh = [np.concatenate(done_hi)] if done_hi else []
-        codes = [np.ones(fl[0].shape[0], dtype=np.int8)] if fl else []
-        if left:
-            fl.append(left_lo), fh.append(left_hi), codes.append(np.zeros(left, dtype=np.int8))
-        final = (np.concatenate(fl), np.concatenate(fh), np.concatenate(codes)) if fl else None
-        return Proof(hyp.name, verdict, used, float(margin), point, pm, left, vol, time.perf_counter() - t_start,
-                     hyp.statement, hyp.source, final)
+    def state():
+        return ProofState(todo_lo, todo_hi, *(np.concatenate(x) for x in zip(*done)), used, tight, st.seconds + time.perf_counter() - t_start)
+
+    def finish(verdict, point=None, pm=None, margin=np.nan):
+        left = todo_lo.shape[0]
+        vol = 0.0 if left == 0 else float(np.sum(_volume(todo_lo, todo_hi, rlo, rhi)))
+        d_lo, d_hi, _ = (np.concatenate(x) for x in zip(*done))
+        final = (np.concatenate([d_lo, todo_lo]), np.concatenate([d_hi, todo_hi]),
+                 np.concatenate([np.ones(d_lo.shape[0], dtype=np.int8), np.zeros(left, dtype=np.int8)]))
+        if checkpoint is not None:
+            checkpoint(state())
+        return Proof(hyp.name, verdict, used, float(margin), point, pm, left, vol, state().seconds,
+                     hyp.statement, hyp.source, final if final[0].shape[0] else None)
 
     # the centre first: a hypothesis false at the centre is refuted at once
-    hit = refute(np.asarray(0.5 * (rlo + rhi))[None])
+    hit = refute(np.asarray(0.5 * (rlo + rhi))[None]) if resume is None else None
     if hit is not None:
-        return finish("refuted", hit[0], hit[1], hit[1][1], np.concatenate(todo_lo), np.concatenate(todo_hi))
-    while todo_lo:
-        lo_all, hi_all = np.concatenate(todo_lo), np.concatenate(todo_hi)
-        todo_lo, todo_hi = [], []
-        for s in range(0, lo_all.shape[0], batch):
-            lo, hi = lo_all[s : s + batch], hi_all[s : s + batch]
-            if used >= max_boxes or time.perf_counter() - t_start > seconds:
-                rest_lo = np.concatenate([lo_all[s:]] + todo_lo)
-                rest_hi = np.concatenate([hi_all[s:]] + todo_hi)
-                return finish("undecided", margin=tight, left_lo=rest_lo, left_hi=rest_hi)
-            m, score = _enclose(closed, closed_jac, lo, hi)
-            used += lo.shape[0]
-            low = np.min(m.lo, axis=1)
-            ok = low > 0
-            if np.any(ok):
-                done_lo.append(lo[ok]), done_hi.append(hi[ok]), done_margin.append(low[ok])
-                tight = min(tight, float(np.min(low[ok])))
-            und = ~ok
-            if not np.any(und):
-                continue
-            lo_u, hi_u = lo[und], hi[und]
-            hit = refute(0.5 * lo_u + 0.5 * hi_u)
-            if hit is None:
-                certain = np.any(m.hi[und] <= 0, axis=1)
-                if np.any(certain):  # the whole box is on the false side: confirm at a corner
-                    hit = refute(lo_u[certain])
-            if hit is not None:
-                rest_lo = np.concatenate([lo_u] + todo_lo)
-                rest_hi = np.concatenate([hi_u] + todo_hi)
-                return finish("refuted", hit[0], hit[1], hit[1][1], rest_lo, rest_hi)
-            rel = (hi_u - lo_u) / span
-            if np.any(np.max(rel, axis=1) < 1e-15):
-                rest_lo = np.concatenate([lo_u] + todo_lo)
-                rest_hi = np.concatenate([hi_u] + todo_hi)
-                return finish("undecided", margin=tight, left_lo=rest_lo, left_hi=rest_hi)
-            sc = score[und]
-            d = np.where(np.all(np.isfinite(sc), axis=1) & np.any(sc > 0, axis=1), np.argmax(np.where(rel > 1e-15, sc, -1.0), axis=1), np.argmax(rel, axis=1))
-            cut = 0.5 * lo_u[np.arange(d.size), d] + 0.5 * hi_u[np.arange(d.size), d]
-            a_hi = hi_u.copy()
-            a_hi[np.arange(d.size), d] = cut
-            b_lo = lo_u.copy()
-            b_lo[np.arange(d.size), d] = cut
-            todo_lo += [lo_u, b_lo]
-            todo_hi += [a_hi, hi_u]
+        return finish("refuted", hit[0], hit[1], hit[1][1])
+    while todo_lo.shape[0]:
+        if used >= max_boxes or time.perf_counter() - t_start > seconds:
+            return finish("undecided", margin=tight)
+        lo, hi = todo_lo[:batch], todo_hi[:batch]
+        m, score = _enclose(closed, closed_jac, lo, hi)
+        used += lo.shape[0]
+        low = np.min(m.lo, axis=1)
+        ok = low > 0
+        und = ~ok
+        lo_u, hi_u = lo[und], hi[und]
+        hit = refute(0.5 * lo_u + 0.5 * hi_u) if np.any(und) else None
+        if hit is None and np.any(np.any(m.hi[und] <= 0, axis=1)):  # a whole box on the false side: confirm at a corner
+            hit = refute(lo_u[np.any(m.hi[und] <= 0, axis=1)])
+        if hit is not None:
+            return finish("refuted", hit[0], hit[1], hit[1][1])
+        if np.any(np.max((hi_u - lo_u) / span, axis=1) < 1e-15):
+            return finish("undecided", margin=tight)
+        if np.any(ok):
+            done.append((lo[ok], hi[ok], low[ok]))
+            tight = min(tight, float(np.min(low[ok])))
+        (a_lo, a_hi), (b_lo, b_hi) = _split(lo_u, hi_u, score[und], span)
+        todo_lo = np.concatenate([todo_lo[batch:], a_lo, b_lo])
+        todo_hi = np.concatenate([todo_hi[batch:], a_hi, b_hi])
+        if checkpoint is not None:
+            checkpoint(state())
     return finish("proved", margin=tight)

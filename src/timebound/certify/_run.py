@@ -6,10 +6,20 @@ Targets: a packaged hypothesis name (:data:`~timebound.certify.hypotheses.HYPOTH
 ``"hypotheses"`` (all of them), or a packaged verify campaign (a settling certificate of its
 initial box; campaigns with sampled disturbances or gain factors are refused: the certificate
 covers the nominal loop only).
+
+Resumable: with an output folder, every target keeps ``checkpoint.npz`` (written atomically
+after every batch of boxes): the queue of boxes still to decide and the boxes decided, with a
+fingerprint of the target (its region, the traced margin or the campaign, the settings that
+shape the boxes) and of the certify code. A run into a folder with a checkpoint continues
+from it (boxes decided before are not evaluated again; the box budget counts them, the time
+budget is the new run's); a checkpoint with another fingerprint is refused
+(:class:`CertifyError`, nothing computed); ``fresh=True`` discards it.
 """
 
 from __future__ import annotations
 
+import hashlib
+import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,8 +28,8 @@ import numpy as np
 import pandas as pd
 
 from .._io import atomic_write, write_text_atomic
-from ._prove import Proof, prove
-from ._settle import Settling, certify_settling, invariant_box, fixed_point, tick_map
+from ._prove import Proof, ProofState, prove
+from ._settle import Settling, SettlingState, certify_settling, invariant_box, fixed_point, tick_map
 from .hypotheses import HYPOTHESES, build_hypothesis
 
 __all__ = ["CertifyError", "Certificate", "certify", "campaign_box"]
@@ -85,6 +95,67 @@ def _resolve_campaign(name: str):
     if campaign.vary or campaign.spec.disturbance.kind not in ("none", "scenario") or campaign.template.disturbance is not None:
         raise CertifyError("target", name, "the campaign samples disturbances or gains (or its loop has a disturbance): a certificate covers a loop without exogenous input only")
     return campaign
+
+
+_CODE = ("_interval.py", "_affine.py", "_prove.py", "_settle.py", "hypotheses.py")
+
+
+def _code_fingerprint() -> bytes:
+    """The source of the certify modules that decide a box (a changed rule is another certificate)."""
+    here = Path(__file__).parent
+    return b"".join((here / f).read_bytes() for f in _CODE)
+
+
+def _hypothesis_fingerprint(hyp, batch: int) -> str:
+    import jax
+
+    h = hashlib.sha256(_code_fingerprint())
+    closed = jax.make_jaxpr(hyp.margin)(np.asarray(0.5 * (hyp.lo + hyp.hi)))
+    h.update(f"hypothesis {hyp.name} {hyp.names} batch {batch}\n{closed.jaxpr}".encode())
+    for c in closed.consts:
+        h.update(np.ascontiguousarray(np.asarray(c)).tobytes())
+    h.update(hyp.lo.tobytes() + hyp.hi.tobytes())
+    return h.hexdigest()
+
+
+def _settling_fingerprint(campaign, lo, hi, t_required) -> str:
+    h = hashlib.sha256(_code_fingerprint())
+    h.update(f"settling {campaign.spec.name} {campaign.fingerprint()} t_required {t_required!r} band {campaign.spec.band!r}".encode())
+    h.update(np.asarray(lo, dtype=float).tobytes() + np.asarray(hi, dtype=float).tobytes())
+    return h.hexdigest()
+
+
+class _Checkpoint:
+    """``folder/checkpoint.npz``: the state of one target's boxes with its fingerprint."""
+
+    def __init__(self, folder: Path | None, fingerprint: str, fresh: bool):
+        self.path = None if folder is None else Path(folder) / "checkpoint.npz"
+        self.fingerprint = fingerprint
+        if self.path is not None and fresh:
+            self.path.unlink(missing_ok=True)
+
+    def load(self) -> dict | None:
+        if self.path is None or not self.path.exists():
+            return None
+        try:
+            with np.load(self.path, allow_pickle=False) as z:
+                arrays = {k: z[k] for k in z.files}
+        except (OSError, ValueError) as exc:
+            raise CertifyError("out", str(self.path), f"an unreadable checkpoint ({type(exc).__name__}: {exc}); use --fresh to discard it") from None
+        if str(arrays.pop("fingerprint", "")) != self.fingerprint:
+            raise CertifyError("out", str(self.path), "holds the checkpoint of another certificate (target, region, settings or certify code differ); "
+                                                      "use another --out, or --fresh to discard it")
+        return arrays
+
+    def save(self, state) -> None:
+        if self.path is None:
+            return
+
+        def write(tmp):
+            with open(tmp, "wb") as fh:
+                np.savez(fh, fingerprint=np.asarray(self.fingerprint), **state.arrays())
+
+        atomic_write(self.path, write)
 
 
 def _write_parquet(df: pd.DataFrame, path: Path) -> Path:
@@ -185,11 +256,12 @@ def _settling_files(name: str, s: Settling, campaign, out: Path) -> dict:
 
 
 def certify(target: str, out_dir: str | Path | None = None, *, seconds: float = 60.0, max_boxes: int | None = None,
-            radius: float | None = None, t_required: float | None = None) -> list[Certificate]:
+            radius: float | None = None, t_required: float | None = None, fresh: bool = False) -> list[Certificate]:
     """Certify ``target`` (module docstring); files go to ``out_dir/<name>/`` when
     ``out_dir`` is given. ``seconds``, ``max_boxes``: the budget per target; ``radius``: a
     sub-box of the campaign's initial set; ``t_required``: the time from which the band must
-    hold (default: the horizon's last tick). Returns one :class:`Certificate` per
+    hold (default: the horizon's last tick); ``fresh``: discard the checkpoints in ``out_dir``
+    instead of resuming from them (module docstring). Returns one :class:`Certificate` per
     hypothesis or campaign."""
     if not seconds > 0:
         raise CertifyError("seconds", seconds, "must be > 0")
@@ -203,7 +275,10 @@ def certify(target: str, out_dir: str | Path | None = None, *, seconds: float = 
         for h in names:
             t0 = time.perf_counter()
             hyp = build_hypothesis(h)
-            p = prove(hyp, seconds=seconds, max_boxes=max_boxes or 200_000)
+            ck = _Checkpoint(None if out_dir is None else Path(out_dir) / h, _hypothesis_fingerprint(hyp, 512), fresh)
+            saved = ck.load()
+            p = prove(hyp, seconds=seconds, max_boxes=max_boxes or 200_000, batch=512,
+                      resume=None if saved is None else ProofState.from_arrays(saved), checkpoint=ck.save)
             files = _proof_files(p, hyp.names, Path(out_dir) / h) if out_dir is not None else {}
             out.append(Certificate(h, "hypothesis", p.verdict, p, time.perf_counter() - t0, files))
         return out
@@ -215,7 +290,10 @@ def certify(target: str, out_dir: str | Path | None = None, *, seconds: float = 
         raise CertifyError("t_required", t_required, f"must be in [t0, horizon] = [{campaign.config.t0:g}, {horizon:g}] s")
     tm = tick_map(campaign.template, campaign.config)
     inv = invariant_box(tm, campaign.spec.band, fixed_point(tm, campaign.center))
-    s = certify_settling(tm, lo, hi, campaign.spec.band, t_required=t_required, inv=inv, max_boxes=max_boxes or 64, seconds=seconds)
+    ck = _Checkpoint(None if out_dir is None else Path(out_dir) / target, _settling_fingerprint(campaign, lo, hi, t_required), fresh)
+    saved = ck.load()
+    s = certify_settling(tm, lo, hi, campaign.spec.band, t_required=t_required, inv=inv, max_boxes=max_boxes or 64, seconds=seconds,
+                         resume=None if saved is None else SettlingState.from_arrays(saved), checkpoint=ck.save)
     verdict = "certified" if bool(np.all(s.certified)) else "undecided"
     files = _settling_files(target, s, campaign, Path(out_dir) / target) if out_dir is not None else {}
     out.append(Certificate(target, "settling", verdict, s, time.perf_counter() - t0, files))

@@ -21,6 +21,7 @@ itself, by the same mean-value form on the box) and on which ``|e| <= band``.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import jax
@@ -32,7 +33,7 @@ from jax.flatten_util import ravel_pytree
 from ..sim import STEPPERS
 from ._interval import Interval, Program, down, evaluate, up
 
-__all__ = ["TickMap", "tick_map", "InvariantBox", "invariant_box", "Settling", "certify_settling"]
+__all__ = ["TickMap", "tick_map", "InvariantBox", "invariant_box", "Settling", "SettlingState", "certify_settling"]
 
 _EPS = np.finfo(float).eps
 
@@ -447,15 +448,53 @@ def _propagate(tm: TickMap, lo, hi, band, K_req, inv: InvariantBox, p_max):
     return certified, settled, reason, H_lo, H_hi, stop
 
 
+@dataclass(frozen=True)
+class SettlingState:
+    """Where :func:`certify_settling` stands after a batch: the boxes still to propagate
+    (with the reason their parent failed) and the boxes decided so far (certified or given
+    up at the minimum width), the boxes propagated and the seconds spent."""
+
+    todo_lo: np.ndarray
+    todo_hi: np.ndarray
+    todo_reason: np.ndarray
+    out_lo: np.ndarray
+    out_hi: np.ndarray
+    out_certified: np.ndarray
+    out_t_settle: np.ndarray
+    out_reason: np.ndarray
+    used: int
+    seconds: float
+
+    @classmethod
+    def of(cls, todo, out_lo, out_hi, out_c, out_t, out_r, used, seconds, n) -> SettlingState:
+        stack = lambda rows: np.stack(rows) if rows else np.zeros((0, n))  # noqa: E731
+        return cls(stack([b[0] for b in todo]), stack([b[1] for b in todo]), np.asarray([b[2] for b in todo], dtype=str),
+                   stack(out_lo), stack(out_hi), np.asarray(out_c, dtype=bool), np.asarray(out_t, dtype=float),
+                   np.asarray(out_r, dtype=str), int(used), float(seconds))
+
+    def arrays(self) -> dict:
+        """The state as plain arrays (for ``np.savez``); :meth:`from_arrays` reads them back."""
+        return {f: np.asarray(getattr(self, f)) for f in self.__dataclass_fields__}
+
+    @classmethod
+    def from_arrays(cls, a) -> SettlingState:
+        f = {k: np.asarray(a[k]) for k in cls.__dataclass_fields__}
+        return cls(**{**f, "used": int(f["used"]), "seconds": float(f["seconds"])})
+
+
 def certify_settling(tm: TickMap, lo, hi, band: float, *, t_required: float | None = None, inv: InvariantBox | None = None,
                      max_boxes: int = 64, seconds: float = 60.0, p_max: int | None = None, min_width: float = 0.0,
-                     keep_hulls: bool = False, x_ref=None) -> Settling:
+                     keep_hulls: bool = False, x_ref=None, resume: SettlingState | None = None,
+                     checkpoint: Callable[[SettlingState], None] | None = None) -> Settling:
     """Certify that from every initial plant state ``x0`` in the box ``[lo, hi]`` the error
     of the discrete loop is in ``|e_i| <= band`` from ``t_required`` (default: the horizon's
     last tick, i.e. "settles before the horizon") to the horizon; uncertified boxes are bisected
     along their widest coordinate while the budget lasts (``max_boxes`` boxes propagated in
     all, ``seconds``). ``inv`` the invariant box (found around the fixed point from ``x_ref``,
-    the reference state, by default). Returns a :class:`Settling`."""
+    the reference state, by default). ``resume``: a :class:`SettlingState` to continue from
+    (boxes decided before are not propagated again; ``max_boxes`` counts them, ``seconds``
+    is this call's; the hulls of ``keep_hulls`` are kept for this call's boxes only);
+    ``checkpoint``: called with the state after every batch. Returns a :class:`Settling`."""
     t_start = time.perf_counter()
     lo, hi = np.atleast_2d(np.asarray(lo, dtype=float)), np.atleast_2d(np.asarray(hi, dtype=float))
     rlo, rhi = lo[0].copy(), hi[0].copy()
@@ -469,7 +508,12 @@ def certify_settling(tm: TickMap, lo, hi, band: float, *, t_required: float | No
     todo = [(lo[0], hi[0], "")]
     out_lo, out_hi, out_c, out_t, out_r = [], [], [], [], []
     hull_store: dict = {}
-    used = 0
+    used, before = 0, 0.0
+    if resume is not None:
+        todo = [(a, b, str(r)) for a, b, r in zip(resume.todo_lo, resume.todo_hi, resume.todo_reason)]
+        out_lo, out_hi, out_c = list(resume.out_lo), list(resume.out_hi), [bool(c) for c in resume.out_certified]
+        out_t, out_r = [float(t) for t in resume.out_t_settle], [str(r) for r in resume.out_reason]
+        used, before = resume.used, resume.seconds
     span = np.where(rhi > rlo, rhi - rlo, 1.0)
     while todo:
         budget_left = max_boxes - used
@@ -500,9 +544,11 @@ def certify_settling(tm: TickMap, lo, hi, band: float, *, t_required: float | No
             a_hi, b_lo = bhi[j].copy(), blo[j].copy()
             a_hi[d], b_lo[d] = cut, cut
             todo += [(blo[j], a_hi, reason[j]), (b_lo, bhi[j], reason[j])]
+        if checkpoint is not None:
+            checkpoint(SettlingState.of(todo, out_lo, out_hi, out_c, out_t, out_r, used, before + time.perf_counter() - t_start, lo.shape[1]))
     L, H = np.stack(out_lo), np.stack(out_hi)
     cert = np.asarray(out_c)
     live = rhi > rlo
     vol = np.prod(np.where(live, (H - L) / span, 1.0), axis=1)
-    return Settling(L, H, cert, np.asarray(out_t, dtype=float), out_r, float(np.sum(vol[cert])), time.perf_counter() - t_start,
+    return Settling(L, H, cert, np.asarray(out_t, dtype=float), out_r, float(np.sum(vol[cert])), before + time.perf_counter() - t_start,
                     inv, band, t_req, horizon, hull_store)

@@ -1,5 +1,6 @@
 """``timebound certify TARGET...``: prove hypotheses over regions; certify settling of the
-discrete loop over a box (:mod:`timebound.certify`)."""
+discrete loop over a box (:mod:`timebound.certify`). A run into a folder that holds a
+target's checkpoint resumes it (``--fresh`` discards it)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,8 @@ import sys
 EPILOG = """exit codes:
   0  every target proved (hypotheses) or certified over its whole box (settling)
   1  a hypothesis refuted (a confirmed counterexample)
-  2  bad command line or bad input (unknown target, bad option); nothing computed
+  2  bad command line or bad input (unknown target, bad option, a checkpoint in --out of
+     another certificate: resume needs the same target and settings, or --fresh); nothing computed
   3  the output location cannot be written, or a write failed
   5  undecided (inconclusive): part of a region is neither proved nor refuted, or part of
      a box is not certified (an uncertified part is not a pass)
@@ -26,6 +28,7 @@ def add_parser(sub) -> None:
     p.add_argument("--max-boxes", type=int, help="box budget per target (default: 200000 for hypotheses, 64 for settling)")
     p.add_argument("--radius", type=float, help="certify the sub-box of half width RADIUS around the campaign's centre")
     p.add_argument("--t-required", type=float, help="time from which the band must hold (default: the horizon's last tick)")
+    p.add_argument("--fresh", action="store_true", help="discard the checkpoints in --out instead of resuming from them")
     p.add_argument("--list", action="store_true", help="list the packaged hypotheses")
     p.set_defaults(func=run)
 
@@ -47,7 +50,8 @@ def run(args) -> int:
     codes = []
     for target in args.targets:
         try:
-            certs = certify(target, args.out, seconds=args.seconds, max_boxes=args.max_boxes, radius=args.radius, t_required=args.t_required)
+            certs = certify(target, args.out, seconds=args.seconds, max_boxes=args.max_boxes, radius=args.radius, t_required=args.t_required,
+                            fresh=args.fresh)
         except CertifyError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
