@@ -137,3 +137,33 @@ def test_panda_a3_near_the_set_point_needs_the_affine_form():
     z = hyp.lo + np.random.default_rng(2).random((2000, hyp.lo.size)) * (hyp.hi - hyp.lo)
     sampled = np.asarray(jax.vmap(hyp.margin)(jnp.asarray(z)))
     assert np.min(sampled) >= p.margin
+
+
+@pytest.mark.slow
+def test_planted_false_panda_a3_is_refuted_never_proved():
+    """b0 at the middle of the sampled range of ||rho|| - b1 ||q|| - b2 ||q'||^2 over the region
+    (false at part of it): refuted at a point where rho, recomputed with the blocks' M and
+    bias, breaks the bound."""
+    import equinox as eqx
+    from timebound.certify.hypotheses import a3
+
+    system = _panda_after()
+    ctrl, plant = system.controller, system.plant.after
+    q_d = np.asarray(system.reference(jnp.asarray(1e3))).reshape(-1)
+    region = a3(ctrl, plant, q_d, 0.05, velocity=0.1, acceleration=0.2, name="region", source="test")
+
+    def rho(z):
+        q, qd, qdd = z[:7], z[7:14], z[14:]
+        return ctrl.model.mass_matrix(q) @ qdd + ctrl.model.bias(q, qd) - plant.mass_matrix(q) @ qdd - plant.bias(q, qd)
+
+    def excess(z, b):
+        return jnp.linalg.norm(rho(z)) - b[1] * jnp.linalg.norm(z[:7]) - b[2] * jnp.sum(z[7:14] ** 2)
+
+    b = np.asarray(ctrl.b, dtype=float)
+    z = region.lo + np.random.default_rng(0).random((4000, 21)) * (region.hi - region.lo)
+    need = np.asarray(jax.vmap(lambda t: excess(t, b))(jnp.asarray(z)))
+    b0 = 0.5 * (need.min() + need.max())
+    planted = eqx.tree_at(lambda c: c.b, ctrl, jnp.asarray([b0, b[1], b[2]]))
+    p = prove(a3(planted, plant, q_d, 0.05, velocity=0.1, acceleration=0.2, name="planted", source="test"), seconds=60)
+    assert p.verdict == "refuted"
+    assert float(excess(jnp.asarray(p.point), np.array([b0, b[1], b[2]]))) > b0
