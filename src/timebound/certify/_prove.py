@@ -212,7 +212,10 @@ def prove(hyp: RegionHypothesis, *, max_boxes: int = 200_000, seconds: float = 6
     def state():
         return ProofState(todo_lo, todo_hi, *(np.concatenate(x) for x in zip(*done)), used, tight, st.seconds + time.perf_counter() - t_start)
 
-    def finish(verdict, point=None, pm=None, margin=np.nan):
+    def finish(verdict, point=None, pm=None, margin=np.nan, evaluated=0):
+        """The :class:`Proof`; ``evaluated``: boxes of a last batch that decided the run and stay
+        in the queue (the checkpoint is the state before that batch, so a resumed run
+        evaluates it again and counts it once)."""
         left = todo_lo.shape[0]
         vol = 0.0 if left == 0 else float(np.sum(_volume(todo_lo, todo_hi, rlo, rhi)))
         d_lo, d_hi, _ = (np.concatenate(x) for x in zip(*done))
@@ -220,11 +223,11 @@ def prove(hyp: RegionHypothesis, *, max_boxes: int = 200_000, seconds: float = 6
                  np.concatenate([np.ones(d_lo.shape[0], dtype=np.int8), np.zeros(left, dtype=np.int8)]))
         if checkpoint is not None:
             checkpoint(state())
-        return Proof(hyp.name, verdict, used, float(margin), point, pm, left, vol, state().seconds,
+        return Proof(hyp.name, verdict, used + evaluated, float(margin), point, pm, left, vol, state().seconds,
                      hyp.statement, hyp.source, final if final[0].shape[0] else None)
 
     # the centre first: a hypothesis false at the centre is refuted at once
-    hit = refute(np.asarray(0.5 * (rlo + rhi))[None]) if resume is None else None
+    hit = refute(np.asarray(0.5 * (rlo + rhi))[None]) if used == 0 else None
     if hit is not None:
         return finish("refuted", hit[0], hit[1], hit[1][1])
     while todo_lo.shape[0]:
@@ -232,7 +235,6 @@ def prove(hyp: RegionHypothesis, *, max_boxes: int = 200_000, seconds: float = 6
             return finish("undecided", margin=tight)
         lo, hi = todo_lo[:batch], todo_hi[:batch]
         m, score = _enclose(closed, closed_jac, lo, hi)
-        used += lo.shape[0]
         low = np.min(m.lo, axis=1)
         ok = low > 0
         und = ~ok
@@ -241,9 +243,10 @@ def prove(hyp: RegionHypothesis, *, max_boxes: int = 200_000, seconds: float = 6
         if hit is None and np.any(np.any(m.hi[und] <= 0, axis=1)):  # a whole box on the false side: confirm at a corner
             hit = refute(lo_u[np.any(m.hi[und] <= 0, axis=1)])
         if hit is not None:
-            return finish("refuted", hit[0], hit[1], hit[1][1])
+            return finish("refuted", hit[0], hit[1], hit[1][1], evaluated=lo.shape[0])
         if np.any(np.max((hi_u - lo_u) / span, axis=1) < 1e-15):
-            return finish("undecided", margin=tight)
+            return finish("undecided", margin=tight, evaluated=lo.shape[0])
+        used += lo.shape[0]
         if np.any(ok):
             done.append((lo[ok], hi[ok], low[ok]))
             tight = min(tight, float(np.min(low[ok])))
