@@ -75,6 +75,23 @@ def test_affine_rule_encloses_mpmath_1e5(name, fn, mp_fn):
     assert _check_rule(fn, mp_fn, 1000, 100, 4) == 100_000
 
 
+@pytest.mark.parametrize("fn,mp_fn", [(lambda z: jnp.sin(z[0]) - z[0], lambda x: mpmath.sin(x) - x),
+                                       (lambda z: jnp.cos(z[0]) + z[0], lambda x: mpmath.cos(x) + x)], ids=["sin-x", "cos+x"])
+def test_wide_boxes_keep_the_whole_taylor_remainder(fn, mp_fn):
+    """Half widths 1 to 6 rad: the linear term cancels against the argument, so only the
+    remainder d^2/2 (not a cap at 2) holds sin(x) - x = -5.96 at x = 5."""
+    mpmath.mp.dps = 50
+    rng = np.random.default_rng(7)
+    c = rng.uniform(-3, 3, 200)
+    r = rng.uniform(1, 6, 200)
+    lo = np.stack([c - r, np.ones(200), np.ones(200)], 1)
+    hi = np.stack([c + r, np.ones(200), np.ones(200)], 1)
+    hull = _affine_hull(fn, lo, hi)
+    for b in range(200):
+        for x in np.concatenate([[lo[b, 0], hi[b, 0]], lo[b, 0] + rng.random(8) * 2 * r[b]]):
+            assert mpmath.mpf(float(hull.lo[b])) <= mp_fn(mpmath.mpf(float(x))) <= mpmath.mpf(float(hull.hi[b]))
+
+
 def test_first_order_dependence_cancels():
     # (x + y) - (x - y) - 2 y = 0 exactly: the affine hull is a few ulps wide, the interval one 8 r wide
     fn = lambda z: (z[0] + z[1]) - (z[0] - z[1]) - 2.0 * z[1]  # noqa: E731

@@ -117,7 +117,7 @@ def _mul(x: Affine, y: Affine) -> Affine:
 
 
 def _sin_cos(kind: str):
-    """``f(c + d) = f(c) + f'(c) d + R``, ``|R| <= min(d_max^2 / 2, 2)`` (``|f''| <= 1``;
+    """``f(c + d) = f(c) + f'(c) d + R``, ``|R| <= d_max^2 / 2`` (``|f''| <= 1``;
     Taylor's theorem with the Lagrange remainder); ``f(c)``, ``f'(c)`` from the libm, each
     within ``LIBM_ULPS`` ulps (an absolute ``2 LIBM_ULPS u`` since ``|f| <= 1``)."""
     f, df = (np.sin, np.cos) if kind == "sin" else (np.cos, lambda t: -np.sin(t))
@@ -130,8 +130,8 @@ def _sin_cos(kind: str):
         co = dfc[..., None] * x.a
         r = x.radius()
         with np.errstate(over="ignore", invalid="ignore"):
-            rem = np.minimum(0.5 * r * r, 2.0)
-        rem = np.where(np.isnan(rem), 2.0, rem)
+            rem = 0.5 * r * r  # no cap: f'(c) d is unbounded in d, so is the remainder
+        rem = np.where(np.isnan(rem), np.inf, rem)
         e = _bound(lib, rem, np.abs(dfc) * x.e, lib * r, _U * _abs_sum_a(co))
         return Affine(fc, co, e)
     return rule
