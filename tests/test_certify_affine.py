@@ -1,5 +1,4 @@
-"""Affine enclosures (timebound.certify._affine through prove's public surface and the
-Program class): every rule encloses mpmath's 50-digit value at random points of random
+"""Affine enclosures (timebound.certify.affine_eval and prove): every rule encloses mpmath's 50-digit value at random points of random
 boxes, the shared noise symbols cancel first-order dependence (closed form: 0), the Panda's
 M(q) sampled in float64 stays inside the affine hull, and the affine form turns the
 Panda's (A3) near its set-point (undecided for the natural and mean-value forms) into a proof."""
@@ -11,8 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from timebound.certify import Program, UnsupportedPrimitive, interval_eval, Interval, prove
-from timebound.certify._affine import affine_eval
+from timebound.certify import Interval, Program, UnsupportedPrimitive, affine_eval, interval_eval, prove
 
 mpmath = pytest.importorskip("mpmath")
 

@@ -54,7 +54,10 @@ class Affine:
     def interval(self) -> Interval:
         """The interval hull ``[c - radius, c + radius]`` (rounded outward)."""
         r = self.radius()
-        return Interval(np.nextafter(self.c - r, -np.inf), np.nextafter(self.c + r, np.inf))
+        with np.errstate(invalid="ignore"):
+            lo, hi = np.nextafter(self.c - r, -np.inf), np.nextafter(self.c + r, np.inf)
+        bad = np.isnan(lo) | np.isnan(hi)
+        return Interval(np.where(bad, -np.inf, lo), np.where(bad, np.inf, hi))
 
 
 def _bound(*terms) -> np.ndarray:

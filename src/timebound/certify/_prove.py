@@ -125,7 +125,10 @@ def _enclose(closed, closed_jac, lo, hi, affine: bool = True):
     hi_m = np.where(smooth, np.minimum(m.hi, up(mc.hi + s)), m.hi)
     hull = _affine_hull(closed, lo, hi) if affine else None
     if hull is not None:
-        lo_m, hi_m = np.maximum(lo_m, hull.lo), np.minimum(hi_m, hull.hi)
+        lo_a, hi_a = np.maximum(lo_m, hull.lo), np.minimum(hi_m, hull.hi)
+        # sound forms always overlap; were one wrong, the union of the two is the safe side
+        empty = lo_a > hi_a
+        lo_m, hi_m = np.where(empty, np.minimum(lo_m, hull.lo), lo_a), np.where(empty, np.maximum(hi_m, hull.hi), hi_a)
     with np.errstate(invalid="ignore"):
         score = np.max(mag * (hi - lo)[:, None, :], axis=1)
     return Interval(lo_m, hi_m), np.where(np.isnan(score), np.inf, score)
