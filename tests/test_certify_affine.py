@@ -23,6 +23,7 @@ RULES_UNDER_TEST = [
     ("sin", lambda z: jnp.sin(z[0]), lambda x, y, w: mpmath.sin(x)),
     ("cos", lambda z: jnp.cos(z[1]), lambda x, y, w: mpmath.cos(y)),
     ("sqrt", lambda z: jnp.sqrt(z[2]), lambda x, y, w: mpmath.sqrt(w)),
+    ("div", lambda z: z[0] / z[2], lambda x, y, w: x / w),
     ("cube", lambda z: z[0] ** 3, lambda x, y, w: x**3),
     ("sum", lambda z: jnp.sum(z * z), lambda x, y, w: x * x + y * y + w * w),
     ("rotation", lambda z: (jnp.array([[jnp.cos(z[0]), -jnp.sin(z[0])], [jnp.sin(z[0]), jnp.cos(z[0])]])
@@ -107,6 +108,9 @@ def test_a_primitive_without_an_affine_rule_raises():
     prog = Program(jax.make_jaxpr(lambda z: jnp.sqrt(z[0]))(jnp.zeros(1)))
     with pytest.raises(UnsupportedPrimitive, match="sqrt"):  # the argument may be 0: no first-order form
         affine_eval(prog, np.zeros((1, 1)), np.ones((1, 1)))
+    prog = Program(jax.make_jaxpr(lambda z: 1.0 / z[0])(jnp.ones(1)))
+    with pytest.raises(UnsupportedPrimitive, match="div"):  # the divisor may be 0
+        affine_eval(prog, -np.ones((1, 1)), np.ones((1, 1)))
 
 
 def _panda_after():

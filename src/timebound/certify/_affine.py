@@ -10,7 +10,8 @@ first-order dependence cancels) and an elementwise error radius ``e`` (``|eta| <
 independent per element) that collects the nonlinear remainders and every rounding error.
 
 :func:`affine_eval` evaluates a :class:`~timebound.certify.Program` this way for the
-primitives listed in :data:`AFFINE_RULES` and the structural ones (arithmetic, ``sin``/``cos`` by Taylor's theorem
+primitives listed in :data:`AFFINE_RULES` and the structural ones (arithmetic, division by
+an argument of one sign, ``sin``/``cos`` by Taylor's theorem
 with the Lagrange remainder, sums, constant selects and the structural primitives); any
 other primitive raises :class:`~timebound.certify.UnsupportedPrimitive`.
 
@@ -168,6 +169,29 @@ def _sqrt(x: Affine) -> Affine:
     return Affine(sc, co, e)
 
 
+def _reciprocal(y: Affine) -> Affine:
+    """``1 / (c + d) = 1/c - d/c^2 + R``, ``|R| <= d_max^2 / m^3`` with ``m > 0`` the least
+    ``|y|`` (Taylor, ``|f''| = 2 / |y|^3``); ``y`` must keep its sign over the box."""
+    r = y.radius()
+    with np.errstate(invalid="ignore"):
+        m = np.nextafter(np.abs(y.c) - r, -np.inf)
+    if np.any(~(m > 0)):
+        raise UnsupportedPrimitive("div", "a divisor that may be 0 (no first-order form there)")
+    inv = 1.0 / y.c
+    slope = -(inv * inv)
+    co = slope[..., None] * y.a
+    with np.errstate(over="ignore"):
+        rem = r * r / (m * m * m) * (1 + 8 * _U)
+    # 1/c: relative u; slope: relative 3u (times |d| <= r)
+    e = _bound(_U * np.abs(inv), rem, np.abs(slope) * y.e, 3 * _U * np.abs(slope) * r, _U * _abs_sum_a(co))
+    return Affine(inv, co, e)
+
+
+def _div(x: Affine, y: Affine) -> Affine:
+    """``x / y = x * (1 / y)`` (:func:`_reciprocal`, :func:`_mul`)."""
+    return _mul(x, _reciprocal(y))
+
+
 def _reduce_sum(x: Affine, *, axes, **_) -> Affine:
     ax = tuple(a + 1 for a in axes)
     m = int(np.prod([x.c.shape[a] for a in ax])) if ax else 1
@@ -258,7 +282,7 @@ def _structural(name: str, params: dict, xs: list) -> Affine:
 
 AFFINE_RULES = {
     "add": lambda x, y: _add(x, y), "add_any": lambda x, y: _add(x, y), "sub": lambda x, y: _add(x, y, -1.0),
-    "neg": _neg, "mul": _mul, "sin": _sin_cos("sin"), "cos": _sin_cos("cos"),
+    "neg": _neg, "mul": _mul, "div": _div, "sin": _sin_cos("sin"), "cos": _sin_cos("cos"),
     "integer_pow": _integer_pow, "sqrt": _sqrt, "reduce_sum": _reduce_sum, "dot_general": _dot_general,
 }
 
