@@ -345,6 +345,38 @@ def test_certify_resumes_from_its_checkpoint_and_refuses_another(tmp_path):
     assert main(["certify", "gao2021-c2-hurwitz", "--fresh", "--out", str(tmp_path)]) == 0
 
 
+@pytest.mark.slow
+def test_command_killed_mid_run_resumes(tmp_path):
+    """SIGKILL once the first checkpoint is on disk (zhao2010 FTSC: about 9 s per box); the
+    checkpoint reads back, and the same command resumes it: the boxes propagated before the
+    kill are not propagated again (the run ends with the budget's 3 boxes in all)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, "-m", "timebound.cli", "certify", "zhao2010-ftsc", "--radius", "1e-6", "--max-boxes", "3", "--out", str(tmp_path)]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    ck = tmp_path / "zhao2010-ftsc" / "checkpoint.npz"
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    t0 = time.perf_counter()
+    while not ck.exists() and proc.poll() is None and time.perf_counter() - t0 < 300:
+        time.sleep(0.2)
+    assert proc.poll() is None, "the run ended before it could be interrupted"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    with np.load(ck) as z:
+        used_before = int(z["used"])
+    assert used_before >= 1
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 5, done.stderr  # 0 % certified: undecided
+    with np.load(ck) as z:
+        assert int(z["used"]) == 3
+    report = (tmp_path / "zhao2010-ftsc" / "report.md").read_text()
+    assert "0 % of the box certified" in report
+    assert not [f for f in (tmp_path / "zhao2010-ftsc").iterdir() if f.name.endswith(".tmp")]
+
+
 def test_certify_refuses_bad_targets_and_options():
     with pytest.raises(CertifyError, match="target"):
         certify("no-such-thing")

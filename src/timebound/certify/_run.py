@@ -21,13 +21,14 @@ from __future__ import annotations
 import hashlib
 import re
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from .._io import atomic_write, write_text_atomic
+from .._io import atomic_write, remove_stale_tmp, write_text_atomic
 from ._prove import Proof, ProofState, prove
 from ._settle import Settling, SettlingState, certify_settling, invariant_box, fixed_point, tick_map
 from .hypotheses import HYPOTHESES, build_hypothesis
@@ -111,7 +112,8 @@ def _hypothesis_fingerprint(hyp, batch: int) -> str:
 
     h = hashlib.sha256(_code_fingerprint())
     closed = jax.make_jaxpr(hyp.margin)(np.asarray(0.5 * (hyp.lo + hyp.hi)))
-    h.update(f"hypothesis {hyp.name} {hyp.names} batch {batch}\n{closed.jaxpr}".encode())
+    text = re.sub(r"0x[0-9a-fA-F]+", "", str(closed.jaxpr))  # no memory addresses (a callable's repr)
+    h.update(f"hypothesis {hyp.name} {hyp.names} batch {batch}\n{text}".encode())
     for c in closed.consts:
         h.update(np.ascontiguousarray(np.asarray(c)).tobytes())
     h.update(hyp.lo.tobytes() + hyp.hi.tobytes())
@@ -123,6 +125,24 @@ def _settling_fingerprint(campaign, lo, hi, t_required) -> str:
     h.update(f"settling {campaign.spec.name} {campaign.fingerprint()} t_required {t_required!r} band {campaign.spec.band!r}".encode())
     h.update(np.asarray(lo, dtype=float).tobytes() + np.asarray(hi, dtype=float).tobytes())
     return h.hexdigest()
+
+
+@contextmanager
+def _claimed(folder: Path | None):
+    """Hold ``folder``'s lock (verify's :func:`~timebound.verify.runner.folder_lock`) while a
+    target runs, after removing the temporary files an interrupted write left; a folder
+    another process holds is refused."""
+    if folder is None:
+        yield
+        return
+    from ..verify.runner import VerifyError, folder_lock
+
+    try:
+        with folder_lock(Path(folder)):
+            remove_stale_tmp(folder)
+            yield
+    except VerifyError as exc:
+        raise CertifyError("out", str(folder), str(exc)) from None
 
 
 class _Checkpoint:
@@ -275,11 +295,13 @@ def certify(target: str, out_dir: str | Path | None = None, *, seconds: float = 
         for h in names:
             t0 = time.perf_counter()
             hyp = build_hypothesis(h)
-            ck = _Checkpoint(None if out_dir is None else Path(out_dir) / h, _hypothesis_fingerprint(hyp, 512), fresh)
-            saved = ck.load()
-            p = prove(hyp, seconds=seconds, max_boxes=max_boxes or 200_000, batch=512,
-                      resume=None if saved is None else ProofState.from_arrays(saved), checkpoint=ck.save)
-            files = _proof_files(p, hyp.names, Path(out_dir) / h) if out_dir is not None else {}
+            folder = None if out_dir is None else Path(out_dir) / h
+            with _claimed(folder):
+                ck = _Checkpoint(folder, _hypothesis_fingerprint(hyp, 512), fresh)
+                saved = ck.load()
+                p = prove(hyp, seconds=seconds, max_boxes=max_boxes or 200_000, batch=512,
+                          resume=None if saved is None else ProofState.from_arrays(saved), checkpoint=ck.save)
+                files = _proof_files(p, hyp.names, folder) if folder is not None else {}
             out.append(Certificate(h, "hypothesis", p.verdict, p, time.perf_counter() - t0, files))
         return out
     campaign = _resolve_campaign(target)
@@ -290,11 +312,13 @@ def certify(target: str, out_dir: str | Path | None = None, *, seconds: float = 
         raise CertifyError("t_required", t_required, f"must be in [t0, horizon] = [{campaign.config.t0:g}, {horizon:g}] s")
     tm = tick_map(campaign.template, campaign.config)
     inv = invariant_box(tm, campaign.spec.band, fixed_point(tm, campaign.center))
-    ck = _Checkpoint(None if out_dir is None else Path(out_dir) / target, _settling_fingerprint(campaign, lo, hi, t_required), fresh)
-    saved = ck.load()
-    s = certify_settling(tm, lo, hi, campaign.spec.band, t_required=t_required, inv=inv, max_boxes=max_boxes or 64, seconds=seconds,
-                         resume=None if saved is None else SettlingState.from_arrays(saved), checkpoint=ck.save)
+    folder = None if out_dir is None else Path(out_dir) / target
+    with _claimed(folder):
+        ck = _Checkpoint(folder, _settling_fingerprint(campaign, lo, hi, t_required), fresh)
+        saved = ck.load()
+        s = certify_settling(tm, lo, hi, campaign.spec.band, t_required=t_required, inv=inv, max_boxes=max_boxes or 64, seconds=seconds,
+                             resume=None if saved is None else SettlingState.from_arrays(saved), checkpoint=ck.save)
+        files = _settling_files(target, s, campaign, folder) if folder is not None else {}
     verdict = "certified" if bool(np.all(s.certified)) else "undecided"
-    files = _settling_files(target, s, campaign, Path(out_dir) / target) if out_dir is not None else {}
     out.append(Certificate(target, "settling", verdict, s, time.perf_counter() - t0, files))
     return out
