@@ -57,6 +57,8 @@ def test_packaged_hypotheses_all_decided_within_60_s():
     assert verdicts["zhao2010-mass-bounds"] == "proved"
     assert verdicts["zhao2010-a3-rest"] == "refuted"  # docs/papers/zhao2010.md finding 4
     assert verdicts["panda-rftsc-a3-rest-before"] == verdicts["panda-rftsc-a3-rest-after"] == "proved"
+    assert verdicts["zhao2010-a3"] == "refuted"  # the region holds the rest state of finding 4
+    assert verdicts["panda-rftsc-a3-before"] == verdicts["panda-rftsc-a3-after"] == "proved"
     assert verdicts["wang2024-ftdo-mu4"] == "refuted"  # mu4 = 7 < max|varpi_2| = 31.9 (docs/papers/wang2024.md §2)
 
 
@@ -86,6 +88,29 @@ def test_a3_counterexample_checked_with_the_blocks():
     assert np.linalg.norm(rho) > b[0] + b[1] * np.linalg.norm(p.point)
     margin = (b[0] + b[1] * np.linalg.norm(p.point)) ** 2 - np.sum(rho**2)
     assert p.point_margin[0] - 1e-12 <= margin <= p.point_margin[1] + 1e-12
+
+
+def test_a3_away_from_rest_planted_false_only_in_motion():
+    """(A3) with b0 = 3 holds at rest near q_d (||G0 - G|| = 1.5 there, finding 4) but not for
+    |q''| <= 50 rad/s^2, where ||(M0 - M) q''|| grows past the bound: proved at rest,
+    refuted in motion at a point with q'' != 0, confirmed with the blocks' M and bias."""
+    import equinox as eqx
+    from timebound.certify.hypotheses import a3
+    from timebound.scenarios import load_scenario
+
+    system, _, _ = load_scenario("zhao2010/case2").case("rftsc").build()
+    ctrl = eqx.tree_at(lambda c: c.b, system.controller, jnp.asarray([3.0, 0.1, 0.1]))
+    q_d = np.array([1.0, 1.0])
+    assert prove(a3(ctrl, system.plant, q_d, 0.1, name="rest", source="test")).verdict == "proved"
+    p = prove(a3(ctrl, system.plant, q_d, 0.1, velocity=1.0, acceleration=50.0, name="moving", source="test"))
+    assert p.verdict == "refuted"
+    q, qd, qdd = (jnp.asarray(p.point[i : i + 2]) for i in (0, 2, 4))
+    assert np.linalg.norm(np.asarray(qdd)) > 0
+    model, plant = ctrl.model, system.plant
+    rho = np.asarray(model.mass_matrix(q) @ qdd + model.bias(q, qd) - plant.mass_matrix(q) @ qdd - plant.bias(q, qd))
+    bound = 3.0 + 0.1 * np.linalg.norm(p.point[:2]) + 0.1 * np.sum(p.point[2:4] ** 2)
+    assert np.linalg.norm(rho) > bound
+    assert p.point_margin[0] - 1e-9 <= bound**2 - np.sum(rho**2) <= p.point_margin[1] + 1e-9
 
 
 def test_lambda_M_against_the_closed_form_both_ways():
@@ -249,8 +274,107 @@ def test_a_required_time_below_the_true_settling_time_is_never_certified_campaig
 def test_command_settling_undecided_is_exit_5(tmp_path):
     # the band from 1 s is impossible from 1e3 (closed form: 4.2 s): undecided, not a pass
     assert main(["certify", "pd-double-integrator", "--t-required", "1.0", "--max-boxes", "3", "--out", str(tmp_path)]) == 5
-    assert main(["certify", "pd-double-integrator", "--out", str(tmp_path)]) == 0
+    # another t_required is another certificate: its checkpoint is refused, --fresh discards it
+    assert main(["certify", "pd-double-integrator", "--out", str(tmp_path)]) == 2
+    assert main(["certify", "pd-double-integrator", "--fresh", "--out", str(tmp_path)]) == 0
     assert (tmp_path / "pd-double-integrator" / "certified.png").stat().st_size > 0
+
+
+# ------------------------------------------------------------------ resume
+class _Interrupt(Exception):
+    pass
+
+
+def _interrupting(after: int, saved: list):
+    """A checkpoint hook that keeps the states and raises after ``after`` of them (an interruption)."""
+    def hook(state):
+        saved.append(state)
+        if len(saved) == after:
+            raise _Interrupt
+    return hook
+
+
+def test_prove_resumes_after_an_interruption_without_redoing_boxes():
+    hyp = gao2021_lambda_M(1 + 1e-6, "upper")()
+    whole = prove(hyp, batch=8)
+    saved: list = []
+    with pytest.raises(_Interrupt):
+        prove(hyp, batch=8, checkpoint=_interrupting(4, saved))
+    cut = saved[-1]
+    assert 0 < cut.used < whole.boxes
+    after: list = []
+    resumed = prove(hyp, batch=8, resume=cut, checkpoint=after.append)
+    # the same batches as the uninterrupted run: the same verdict, boxes and margin, bit for bit
+    assert (resumed.verdict, resumed.boxes, resumed.margin) == (whole.verdict, whole.boxes, whole.margin)
+    for a, b in zip(resumed.final_boxes, whole.final_boxes):
+        np.testing.assert_array_equal(np.sort(a, axis=0), np.sort(b, axis=0))
+    # boxes decided before the interruption are not evaluated again
+    assert after[0].used == cut.used + min(8, cut.todo_lo.shape[0])
+
+
+def test_settling_resumes_after_an_interruption():
+    from timebound.controllers import PD
+
+    system = ClosedLoop(IntegratorChain(order=2), PD(16.0, 8.0), Constant(jnp.zeros(1)))
+    tm = tick_map(system, SimConfig(t1=5.0, dt=2e-2, mode="continuous", bands=(1e-3,)))
+    args = (tm, np.array([-1.0, 0.0]), np.array([1.0, 0.0]), 1e-3)
+    opts = {"t_required": 2.0, "max_boxes": 15, "seconds": 60}
+    whole = certify_settling(*args, **opts)
+    saved: list = []
+    with pytest.raises(_Interrupt):
+        certify_settling(*args, **opts, checkpoint=_interrupting(2, saved))
+    resumed = certify_settling(*args, **opts, resume=saved[-1])
+    for field_ in ("lo", "hi", "certified", "t_settle"):
+        np.testing.assert_array_equal(getattr(resumed, field_), getattr(whole, field_))
+    assert resumed.volume_certified == whole.volume_certified
+
+
+def test_certify_resumes_from_its_checkpoint_and_refuses_another(tmp_path):
+    first = certify("gao2021-lambda-M", tmp_path, max_boxes=40)[0]
+    assert first.verdict == "undecided" and (tmp_path / "gao2021-lambda-M" / "checkpoint.npz").exists()
+    second = certify("gao2021-lambda-M", tmp_path)[0]
+    whole = prove(build_hypothesis("gao2021-lambda-M"))
+    assert second.verdict == "proved" and second.result.boxes == whole.boxes
+    # a checkpoint of another certificate is refused (nothing computed), --fresh discards it
+    other = tmp_path / "gao2021-c2-hurwitz"
+    other.mkdir()
+    (other / "checkpoint.npz").write_bytes((tmp_path / "gao2021-lambda-M" / "checkpoint.npz").read_bytes())
+    with pytest.raises(CertifyError, match="another certificate"):
+        certify("gao2021-c2-hurwitz", tmp_path)
+    assert main(["certify", "gao2021-c2-hurwitz", "--out", str(tmp_path)]) == 2
+    assert main(["certify", "gao2021-c2-hurwitz", "--fresh", "--out", str(tmp_path)]) == 0
+
+
+@pytest.mark.slow
+def test_command_killed_mid_run_resumes(tmp_path):
+    """SIGKILL once the first checkpoint is on disk (zhao2010 FTSC: about 9 s per box); the
+    checkpoint reads back, and the same command resumes it: the boxes propagated before the
+    kill are not propagated again (the run ends with the budget's 3 boxes in all)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, "-m", "timebound.cli", "certify", "zhao2010-ftsc", "--radius", "1e-6", "--max-boxes", "3", "--out", str(tmp_path)]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    ck = tmp_path / "zhao2010-ftsc" / "checkpoint.npz"
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    t0 = time.perf_counter()
+    while not ck.exists() and proc.poll() is None and time.perf_counter() - t0 < 300:
+        time.sleep(0.2)
+    assert proc.poll() is None, "the run ended before it could be interrupted"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    with np.load(ck) as z:
+        used_before = int(z["used"])
+    assert used_before >= 1
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 5, done.stderr  # 0 % certified: undecided
+    with np.load(ck) as z:
+        assert int(z["used"]) == 3
+    report = (tmp_path / "zhao2010-ftsc" / "report.md").read_text()
+    assert "0 % of the box certified" in report
+    assert not [f for f in (tmp_path / "zhao2010-ftsc").iterdir() if f.name.endswith(".tmp")]
 
 
 def test_certify_refuses_bad_targets_and_options():
