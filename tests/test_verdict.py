@@ -47,20 +47,57 @@ def test_held_every_checked_run_within_its_bound(tmp_path):
     assert v.verdict is Verdict.HELD and v.exit_code == 0 and v.checked == 8
 
 
-def test_violated_whatever_the_cause_discretisation_included(tmp_path):
-    """One sign-law channel, band 1e-4 below its chattering (K dt = 1e-3 at dt = 1 ms): every
-    run is a violation; dt/16 settles it (chattering 6e-5), so the cause is discretisation --
-    and the search still exits 1."""
-    ctrl = PlantedSignLaw(1.0, 1.0, 2.0, 0.0, corner=2.0, planted=(0,))
+def _sign_1d(band: float, corner: float = 2.0) -> Campaign:
+    """``x' = -sign(x)`` (one :class:`PlantedSignLaw` channel, claim 2 s) from ``x0`` in
+    ``[-1, 1]``, ``dt = Ts = 1 ms``; gain 0.1 where ``x0 > corner``."""
+    ctrl = PlantedSignLaw(1.0, 1.0, 2.0, 0.0, corner=corner, planted=(0,))
     system = ClosedLoop(plant=SingleIntegrators(1), controller=ctrl, reference=Constant(np.zeros(1)))
-    spec = VerifySpec(name="sign-1d", scenario="<python>", runs=8, chunk_size=8, band=1e-4, disturbance={"kind": "none"},
+    spec = VerifySpec(name="sign-1d", scenario="<python>", runs=8, chunk_size=8, band=band, disturbance={"kind": "none"},
                       initial={"kind": "box", "components": "full", "half_width": 1.0}, bound={"kind": "auto"})
-    camp = Campaign(spec, system, np.zeros(1), SimConfig(t1=3.0, dt=1e-3))
-    o = run_falsify(camp, tmp_path, FalsifySettings(searcher="uniform", budget=8, batch=8, seed=0))
-    assert o.found and o.counterexample["cause"] == "discretisation", o.counterexample["explanation"]
-    assert "dt/16 the run settles" in o.counterexample["explanation"]
-    assert o.verdict.verdict is Verdict.VIOLATED and o.exit_code == 1
-    assert "**Verdict: violated** (exit 1)" in (tmp_path / "report.md").read_text()
+    return Campaign(spec, system, np.zeros(1), SimConfig(t1=3.0, dt=1e-3))
+
+
+def test_band_below_the_sampling_residual_is_inconclusive(tmp_path):
+    """Levant's accuracy of a sampled first-order sliding mode: x_{k+1} = x_k - Ts sign(x_k)
+    ends in a 2-cycle {a, a - Ts}, so its residual max|x| lies in [Ts/2, Ts] (1e-3 here, 2.5e-4
+    at Ts/4). A band of 1e-4 is below it: no run can settle at this step, the result is
+    inconclusive (exit 5), not a violation; the reason names the step that would decide."""
+    camp = _sign_1d(1e-4)
+    df = run_verify(camp, tmp_path / "v", progress=False).summary
+    assert (df["verdict"] == "unresolved").all()
+    Ts = 1e-3
+    assert ((df["residual"] >= Ts / 2 - 1e-12) & (df["residual"] <= Ts + 1e-12)).all()
+    assert ((df["residual_fine"] >= Ts / 8 - 1e-12) & (df["residual_fine"] <= Ts / 4 + 1e-12)).all()
+    v = judge(df)
+    assert v.verdict is Verdict.INCONCLUSIVE and v.exit_code == EXIT_INCONCLUSIVE
+    assert "band 0.0001 is below what the step resolves" in v.reason and "needs Ts <=" in v.reason
+    o = run_falsify(camp, tmp_path / "f", FalsifySettings(searcher="uniform", budget=8, batch=8, seed=0))
+    assert not o.found and o.verdict.verdict is Verdict.INCONCLUSIVE and o.exit_code == EXIT_INCONCLUSIVE
+
+
+def test_band_above_the_sampling_residual_is_held(tmp_path):
+    """The same law with band 1e-2, ten times its residual Ts = 1e-3: every run settles at
+    |x0| - 1e-2 <= 0.99 s (constant speed 1) within the 2 s claim."""
+    df = run_verify(_sign_1d(1e-2), tmp_path, progress=False).summary
+    exact = np.maximum(np.abs(df["x0_0"].to_numpy()) - 1e-2, 0.0)
+    assert np.all(np.abs(df["settling"].to_numpy() - exact) <= 1e-3 + 1e-12)
+    v = judge(df)
+    assert v.verdict is Verdict.HELD and v.exit_code == 0
+
+
+def test_a_defect_is_not_hidden_by_an_unresolved_band(tmp_path):
+    """Band 1e-4 (unresolved for the healthy runs) and gain 0.1 for x0 > 0.3: those runs move at
+    speed 0.1 and are still at x0 - 0.2 > 0.1 after the 2 s bound, at every step (order ~0), so
+    they stay violations and the search exits 1, whatever the band."""
+    camp = _sign_1d(1e-4, corner=0.3)
+    df = run_verify(camp, tmp_path / "v", progress=False).summary
+    planted = df["x0_0"].to_numpy() > 0.3
+    assert planted.any() and (~planted).any()
+    assert (df.loc[planted, "verdict"] == "violation").all() and (df.loc[~planted, "verdict"] == "unresolved").all()
+    assert np.allclose(df.loc[planted, "residual"], df.loc[planted, "x0_0"] - 0.1 * 2.0, atol=2e-3)
+    assert judge(df).verdict is Verdict.VIOLATED and judge(df).exit_code == 1
+    o = run_falsify(camp, tmp_path / "f", FalsifySettings(searcher="uniform", budget=8, batch=8, seed=0))
+    assert o.found and o.verdict.verdict is Verdict.VIOLATED and o.exit_code == 1
 
 
 def test_failed_run_outside_the_bound_region(tmp_path):

@@ -198,18 +198,24 @@ def test_backstepping_double_integrator_below_theorem1(tmp_path):
 # ------------------------------------------------------------------ violation causes
 
 
-def test_sign_law_chattering_is_discretisation(tmp_path):
+def test_sign_law_chattering_above_the_band_is_unresolved(tmp_path):
     """rho sign(e) with |w| <= 0.5 < rho: the bound of entry 1 holds in continuous time, but
-    with Ts = 1e-3 the sign term chatters with amplitude ~ (rho + |w|) Ts > band 1e-4."""
+    with Ts = 1e-3 the sign term chatters in |e| <= (rho + sup|w|) Ts = 1.5e-3 (Levant's O(Ts)
+    accuracy), above band 1e-4: those runs cannot be decided at this step (``unresolved``, the
+    result inconclusive), none is a violation."""
+    from timebound.verify.verdict import Verdict, judge
+
     camp = first_order_campaign(
         {"band": 1e-4, "disturbance": {"kind": "multisine", "amplitude": 0.5, "rate": 5.0, "n_tones": 3}, "runs": 12, "chunk_size": 12},
         rho=1.0,
         mode="sampled",
     )
     df = run_verify(camp, tmp_path, progress=False).summary
-    viol = df[df["verdict"] == "violation"]
-    assert len(viol) > 0
-    assert (viol["cause"] == "discretisation").all(), viol[["run", "explanation"]].to_string()
+    unresolved = df[df["verdict"] == "unresolved"]
+    assert len(unresolved) > 0 and set(df["verdict"]) <= {"ok", "unresolved"}
+    assert (unresolved["residual"] <= 1.5e-3 + 1e-12).all() and (unresolved["residual"] > 1e-4).all()
+    assert (unresolved["residual_order"] >= 0.5).all()
+    assert judge(df).verdict is Verdict.INCONCLUSIVE
     # the coarser ladder band (1e-2) is reached within the bound by every run
     assert np.all(df["settling_0.01"] <= df["bound"] + camp.config.tick)
     assert df["dist_amplitude"].max() <= 0.5 + 1e-12 and df["dist_rate"].max() <= 5.0 + 1e-12

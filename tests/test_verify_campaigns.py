@@ -329,17 +329,15 @@ def test_replay_of_a_signal_campaign_matches_its_row(tmp_path):
 
 @pytest.mark.slow
 def test_violation_causes_on_rftsc_exact_law_and_boundary_layer(tmp_path):
-    """Band 1e-7 at dt = 1e-3: the unit-vector law (17) chatters at a floor that shrinks
-    with the step (measured 1e-4 -> 1e-5 with dt/4; not settled, so "cause not established"); the boundary layer (25)
-    with eps = 0.5 keeps its floor (regularisation, measured 1e-4 with dt/4 and dt/16)."""
+    """Band 1e-7 at dt = 1e-3: the unit-vector law (17) chatters in a residual that shrinks
+    with the step (measured 1e-4 -> 1e-5 with dt/4), far above the band: the band is below what
+    the step resolves (``unresolved``, timebound.verify.resolution); the boundary layer (25)
+    with eps = 0.5 keeps its floor (a violation, regularisation, measured 1e-4 with dt/4 and dt/16)."""
     base = get_campaign("zhao2010-rftsc").spec
     exact = run_verify(get_campaign("zhao2010-rftsc", runs=4, chunk_size=4, band=1e-7), tmp_path / "exact", progress=False).summary
-    # the floor shrinks with the step; a run is called discretisation only where dt/4 or dt/16 settles
-    # it in band 1e-7 within the bound (measured: 1 of 4), else "cause not established" (3 of 4)
-    assert (exact["verdict"] == "violation").all()
-    assert set(exact["cause"]) <= {"discretisation", "not_established"} and (exact["cause"] == "not_established").any()
-    for cause, text in zip(exact["cause"], exact["explanation"]):
-        assert ("the run settles in band 1e-07" in text) if cause == "discretisation" else ("shrinks from 0.0001" in text), text
+    assert (exact["verdict"] == "unresolved").all(), exact[["verdict", "residual", "residual_fine"]].to_string()
+    assert (exact["residual"] > 1e-7).all() and (exact["residual_order"] >= 0.5).all()
+    assert all("band 1e-07 is below what the step resolves" in t for t in exact["resolution"])
     layer = get_campaign("zhao2010-rftsc", runs=4, chunk_size=4, band=1e-7, overrides={**base.overrides, "controller.params.eps": 0.5})
     df = run_verify(layer, tmp_path / "layer", progress=False).summary
     assert (df["verdict"] == "violation").all() and (df["cause"] == "regularisation").all(), df["explanation"].tolist()

@@ -564,6 +564,18 @@ def _failing_everywhere(campaign, space, settings, results: pd.DataFrame) -> lis
     return names
 
 
+def _mark_unresolved(campaign, space, settings, results: pd.DataFrame) -> pd.DataFrame:
+    """Verify's band-resolution check (:func:`~timebound.verify.resolution.mark_unresolved`) on
+    the violating candidates."""
+    from .resolution import mark_unresolved
+
+    viol = results[results["verdict"] == "violation"]
+    ucols = [f"u_{j}" for j in range(space.dim)]
+    samples = [space.sample(r[ucols].to_numpy(float), int(r["candidate"]), int(r["seed"])) for _, r in viol.iterrows()]
+    view = _Candidates(campaign, samples, settings.assume) if samples else campaign
+    return mark_unresolved(view, results, run_column="candidate")
+
+
 def _falsify_locked(campaign, out: Path, settings, executor, fresh, max_generations, progress, replay_hint):
     start = time.perf_counter()
     space = SearchSpace(campaign)
@@ -575,6 +587,7 @@ def _falsify_locked(campaign, out: Path, settings, executor, fresh, max_generati
     wall = time.perf_counter() - start
     results = pd.concat(tables, ignore_index=True).rename(columns={"run": "candidate"})
     results["best_so_far"] = np.maximum.accumulate(results["score"].to_numpy(float))
+    results = _mark_unresolved(campaign, space, settings, results)
     viol = results.index[results["verdict"] == "violation"]
     ce, first = None, None
     results["cause"] = ""

@@ -43,6 +43,7 @@ from .._io import atomic_write, claim_manifest, remove_stale_tmp
 from .campaign import Campaign
 from .executors import AbstractExecutor, InProcessExecutor
 from .explain import explain_violations
+from .resolution import mark_unresolved
 from .sampling import run_seed
 
 __all__ = ["run_verify", "VerifyOutcome", "VerifyError", "chunk_path", "load_summary", "check_chunk", "CHUNK_META_KEY"]
@@ -300,6 +301,7 @@ def assemble_summary(campaign: Campaign, out: Path, tables: dict[int, pd.DataFra
     df = pd.concat(parts, ignore_index=True).sort_values("run", kind="stable").reset_index(drop=True)
     if len(df) != campaign.spec.runs or not np.array_equal(df["run"].to_numpy(), np.arange(campaign.spec.runs)):
         raise VerifyError(f"{out}: the chunk tables do not hold runs 0..{campaign.spec.runs - 1} exactly once")
+    df = mark_unresolved(campaign, df)
     cause, text = explain_violations(campaign, df)
     df["cause"] = cause.astype(str)
     df["explanation"] = text.astype(str)

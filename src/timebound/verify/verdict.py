@@ -1,7 +1,9 @@
 """The one verdict rule of verify, falsify (and any job that checks a bound with verify's table).
 
 A result is judged from the per-run verdicts of verify's table (:meth:`Campaign.table`:
-``ok``, ``violation``, ``inconclusive``, ``no_bound``, ``failed``):
+``ok``, ``violation``, ``inconclusive``, ``no_bound``, ``failed``; and ``unresolved``, set by
+:func:`~timebound.verify.resolution.mark_unresolved` for a violating run whose band is below
+what the step resolves -- a sampling residual of order ``p >= 1/2`` above the band):
 
 ==============  =====  ===========================================================================
 verdict         exit   when
@@ -16,7 +18,8 @@ vacuous         4      no run was checked: the bound applies to none of them (ev
                        ``no_bound``); the reason names the hypothesis that failed everywhere
 inconclusive    5      no violation and no failure, but some checked run could not be decided
                        (not settled by the horizon while its bound lies beyond the horizon), or
-                       the band is below what the step resolves
+                       the band is below what the step resolves (``unresolved`` runs: the
+                       reason gives the residual, its order and the step that would decide)
 ==============  =====  ===========================================================================
 
 Runs the bound does not cover (``no_bound``) next to checked runs are counted and reported
@@ -79,11 +82,10 @@ def _common_reason(reasons) -> str:
     return text if n == len(texts) else f"{text} (and {len(set(texts)) - 1} other reasons)"
 
 
-def judge(df: pd.DataFrame, *, unresolved_band: str | None = None, failing_everywhere: list[str] | None = None) -> VerdictReport:
+def judge(df: pd.DataFrame, *, failing_everywhere: list[str] | None = None) -> VerdictReport:
     """The verdict of a verify or falsify table ``df`` (columns ``verdict``, ``bound_applicable``
-    and ``bound_reason``). ``unresolved_band`` (a reason) makes a result without violations
-    ``inconclusive``; ``failing_everywhere`` names hypotheses that failed for every run (shown
-    in a vacuous verdict's reason)."""
+    and ``bound_reason``; ``resolution`` for ``unresolved`` runs). ``failing_everywhere`` names
+    hypotheses that failed for every run (shown in a vacuous verdict's reason)."""
     v = df["verdict"].astype(str).to_numpy()
     counts = {str(k): int(n) for k, n in Counter(v).items()}
     total = int(v.size)
@@ -91,6 +93,9 @@ def judge(df: pd.DataFrame, *, unresolved_band: str | None = None, failing_every
     n_viol, n_failed, n_undecided = counts.get("violation", 0), counts.get("failed", 0), counts.get("inconclusive", 0)
     outside = total - checked
     tail = f"; {outside} of {total} runs outside the bound's region (no_bound)" if outside else ""
+    n_unresolved = counts.get("unresolved", 0)
+    if n_unresolved:
+        tail += f"; {n_unresolved} checked runs undecided at this step (band below what the step resolves)"
     if n_viol:
         return VerdictReport(Verdict.VIOLATED, f"{n_viol} of {checked} checked runs violate the bound{tail}", checked, total, counts)
     if n_failed:
@@ -106,8 +111,10 @@ def judge(df: pd.DataFrame, *, unresolved_band: str | None = None, failing_every
     if n_undecided:
         return VerdictReport(Verdict.INCONCLUSIVE, f"{n_undecided} of {checked} checked runs are undecided (not settled by the horizon, "
                              f"bound beyond it){tail}", checked, total, counts)
-    if unresolved_band:
-        return VerdictReport(Verdict.INCONCLUSIVE, unresolved_band, checked, total, counts)
+    if n_unresolved:
+        first = df.loc[df["verdict"].astype(str) == "unresolved", "resolution"].astype(str).iloc[0] if "resolution" in df else ""
+        return VerdictReport(Verdict.INCONCLUSIVE, f"{n_unresolved} of {checked} checked runs cannot be decided at this step: "
+                             f"{first or 'the band is below what the step resolves'}", checked, total, counts)
     return VerdictReport(Verdict.HELD, f"all {checked} checked runs settle within their bound{tail}", checked, total, counts)
 
 
