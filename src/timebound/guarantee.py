@@ -56,20 +56,25 @@ class Hypothesis:
     ``name`` is the condition as the paper states it (e.g. ``"(A3) ||rho|| <= b0 + b1 ||q|| +
     b2 ||q'||^2"``, ``"mu4 >= sup|varpi|"``); ``holds`` a ``(B,)`` boolean array; ``detail``
     one text per run with the numbers compared (read as the reason when it fails).
+    ``along_run`` marks a hypothesis on the state along the trajectory (e.g. (A3) of zhao2010,
+    a bound on ``||rho(q, q', q'')||``): ``holds`` is what is known before the run, and the
+    block decides it on the recorded run (``hypotheses_along_run`` of the controller,
+    :meth:`Guarantee.with_run_checks`).
     """
 
     name: str
     holds: np.ndarray
     detail: tuple[str, ...]
+    along_run: bool = False
 
     @classmethod
-    def check(cls, name: str, holds, detail, B: int) -> Hypothesis:
+    def check(cls, name: str, holds, detail, B: int, *, along_run: bool = False) -> Hypothesis:
         """``holds`` (one value or ``B``) and ``detail`` (one text or ``B``) broadcast to ``B`` runs."""
         h = _per_run(holds, B, f"hypothesis {name!r}: holds", bool)
         d = (detail,) * B if isinstance(detail, str) else tuple(str(x) for x in detail)
         if len(d) != B:
             raise ValueError(f"hypothesis {name!r}: detail has {len(d)} texts, must be one or {B}")
-        return cls(name, h, d)
+        return cls(name, h, d, bool(along_run))
 
     def __repr__(self) -> str:
         n = int(np.sum(self.holds))
@@ -159,6 +164,45 @@ class Guarantee:
         return Guarantee(np.where(ok, self.value, np.inf), ok, self.hypotheses, self.signal, self.theorem, self.regularisation,
                          self.statement or self.theorem, self.value)
 
+    @property
+    def pending_along_run(self) -> np.ndarray:
+        """``(B,)``: the runs whose failing hypotheses are all ``along_run`` ones (and whose
+        theorem constant is finite): the bound would apply if the run satisfies them."""
+        if self.value is None:
+            return np.zeros(self.size, bool)
+        ok, pending = np.isfinite(self.value), np.zeros(self.size, bool)
+        for h in self.hypotheses:
+            ok = ok & (h.holds | h.along_run)
+            pending = pending | (h.along_run & ~h.holds)
+        return ok & pending
+
+    def with_run_checks(self, checked) -> Guarantee:
+        """The guarantee after the runs: every ``along_run`` hypothesis that failed before the
+        run is replaced by the one of the same name in ``checked`` (decided on the recorded
+        trajectory; runs where it already held keep it), and the bound (:attr:`value`)
+        applies where every hypothesis now holds.
+
+        Arguments: ``checked`` -- :class:`Hypothesis` objects of ``B`` runs.
+        Returns: a new :class:`Guarantee`."""
+        by_name = {h.name: h for h in checked}
+        if self.value is None or not by_name:
+            return self
+        hyps = []
+        for h in self.hypotheses:
+            c = by_name.get(h.name)
+            if not h.along_run or c is None:
+                hyps.append(h)
+                continue
+            if c.holds.shape != h.holds.shape:
+                raise ValueError(f"hypothesis {h.name!r} along the run: {c.holds.shape} runs, must be {h.holds.shape}")
+            detail = tuple(h.detail[i] if h.holds[i] else c.detail[i] for i in range(self.size))
+            hyps.append(Hypothesis(h.name, h.holds | c.holds, detail, True))
+        ok = np.isfinite(self.value)
+        for h in hyps:
+            ok = ok & h.holds
+        return Guarantee(np.where(ok, self.value, np.inf), ok, tuple(hyps), self.signal, self.theorem, self.regularisation,
+                         self.statement, self.value)
+
     @classmethod
     def not_applicable(
         cls, B: int, why: str, *, signal: str, theorem: str = "no theorem", name: str = "no theorem", regularisation: str | None = None
@@ -190,7 +234,7 @@ class Guarantee:
     def select(self, index) -> Guarantee:
         """The runs ``index`` (an index array or slice) of this guarantee."""
         idx = np.arange(self.size)[index]
-        hyps = tuple(Hypothesis(h.name, h.holds[idx], tuple(h.detail[i] for i in idx)) for h in self.hypotheses)
+        hyps = tuple(Hypothesis(h.name, h.holds[idx], tuple(h.detail[i] for i in idx), h.along_run) for h in self.hypotheses)
         value = None if self.value is None else self.value[idx]
         return Guarantee(self.bound[idx], self.applicable[idx], hyps, self.signal, self.theorem, self.regularisation, self.statement, value)
 
@@ -205,12 +249,13 @@ class Guarantee:
             names += [h.name for h in p.hypotheses if h.name not in names]
         hyps = []
         for name in names:
-            holds, detail = [], []
+            holds, detail, along = [], [], False
             for p in parts:
                 h = next((h for h in p.hypotheses if h.name == name), None)
                 holds.append(h.holds if h is not None else np.ones(p.size, bool))
                 detail += list(h.detail) if h is not None else ["not checked"] * p.size
-            hyps.append(Hypothesis(name, np.concatenate(holds), tuple(detail)))
+                along = along or (h is not None and h.along_run)
+            hyps.append(Hypothesis(name, np.concatenate(holds), tuple(detail), along))
         first = parts[0]
         return cls(
             np.concatenate([p.bound for p in parts]),

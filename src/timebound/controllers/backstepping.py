@@ -482,10 +482,11 @@ class RFTSC(AbstractController):
             a3_w, w_ok = f"sup ||w|| <= {wbar:.3g} <= b0 = {b0:g}", True
         else:
             a3_w, w_ok = f"sup ||w|| <= {wbar:.4g} is not <= b0 = {b0:g} ((A3) not guaranteed)", False
+        later = "; decided along the run (||rho(t)|| against b0 + b1 ||q|| + b2 ||q'||^2 at every saved sample)"
         hyps = [
             _signal_is_e(B, context, name),
-            Hypothesis.check("(A3) covers the model error", exact, a3_model, B),
-            Hypothesis.check("(A3) sup ||w|| <= b0", w_ok, a3_w, B),
+            Hypothesis.check("(A3) covers the model error", exact, a3_model + ("" if exact else later), B, along_run=not exact),
+            Hypothesis.check("(A3) sup ||w|| <= b0", w_ok, a3_w + ("" if w_ok else later), B, along_run=not w_ok),
             *_setpoint_hypotheses(B, context),
         ]
         law = "law (17)" if self.eps is None else f"boundary layer (25), eps = {float(self.eps):g}"
@@ -494,6 +495,37 @@ class RFTSC(AbstractController):
             _setpoint_bound(self.nominal, x0s, context), hyps, signal=context.signal, theorem=name,
             regularisation=self._regularisation(), statement=statement, B=B,
         )
+
+    def hypotheses_along_run(self, time, signals, context: GuaranteeContext) -> tuple[Hypothesis, ...]:
+        """(A3) of Zhao et al. (zhao2010, eq. (2) and (A3)) on the recorded runs: the lumped
+        uncertainty of (2), ``rho = M0(q) q'' + C0(q, q') q' + G0(q) - tau``, with ``q''`` the
+        plant's acceleration under the applied torque ``tau`` (``u_applied``) and the
+        disturbance ``w`` (``d``) -- for the exact model ``rho = w`` -- against
+        ``b0 + b1 ||q|| + b2 ||q'||^2`` at every saved sample. Both (A3) hypotheses of
+        :meth:`settling_guarantee` are this one condition on the run."""
+        q, qd = np.asarray(signals["q"]), np.asarray(signals["qd"])
+        tau, w = np.asarray(signals["u_applied"]), np.asarray(signals["d"])
+        B, T = q.shape[0], q.shape[1]
+        tt = jnp.broadcast_to(jnp.asarray(time, dtype=float), (B, T)).reshape(-1)
+        qf, qdf, tf, wf = (jnp.asarray(a.reshape(B * T, -1)) for a in (q, qd, tau, w))
+        plant, model, n = context.plant, self.model, q.shape[2]
+
+        def lumped(t, q1, qd1, tau1, w1):
+            qdd = plant.dynamics(t, jnp.concatenate([q1, qd1]), tau1, w1)[n:]
+            return model.mass_matrix(q1) @ qdd + model.bias(q1, qd1) - tau1
+
+        rho = np.asarray(jax.jit(jax.vmap(lumped))(tt, qf, qdf, tf, wf)).reshape(B, T, n)
+        rho_norm = np.linalg.norm(rho, axis=2)
+        cap = np.asarray(jax.vmap(jax.vmap(lambda a, b: uncertainty_bound(a, b, self.b)))(jnp.asarray(q), jnp.asarray(qd)))
+        excess = rho_norm - cap
+        holds = np.all(excess <= 0, axis=1)
+        detail = []
+        for i in range(B):
+            k = int(np.argmax(excess[i] > 0)) if not holds[i] else int(np.argmax(excess[i]))
+            what = "holds along the run" if holds[i] else f"fails along the run from t = {float(time[k]):.6g} s"
+            detail.append(f"(A3) {what}: ||rho|| = {rho_norm[i, k]:.4g} vs b0 + b1 ||q|| + b2 ||q'||^2 = {cap[i, k]:.4g} "
+                          f"there (largest ||rho|| - bound over the run {excess[i].max():.4g})")
+        return tuple(Hypothesis.check(nm, holds, detail, B, along_run=True) for nm in ("(A3) covers the model error", "(A3) sup ||w|| <= b0"))
 
     def _regularisation(self) -> str | None:
         layer = None if self.eps is None else f"boundary layer (25): eps={float(self.eps):g}"

@@ -139,3 +139,21 @@ class AbstractController(TypedFields, eqx.Module):
         return Guarantee.not_applicable(
             B, f"{type(self).__name__} states no settling-time theorem for signal {context.signal!r}", signal=context.signal
         )
+
+    def hypotheses_along_run(self, time, signals: dict, context: GuaranteeContext) -> tuple:
+        """The hypotheses of :meth:`settling_guarantee` marked ``along_run`` (conditions on the
+        state along the trajectory), decided on recorded runs.
+
+        Arguments:
+            time: the saved sample times, shape ``(T,)``.
+            signals: the recorded signals of ``B`` runs at those times (``signals[name]`` of
+                shape ``(B, T, ...)``: the plant's views such as ``q``, ``qd``, and ``u``,
+                ``u_applied``, ``d``, ``e``, the law's own signals).
+            context: the guarantee's context (the plant acting over the horizon, ...).
+
+        Returns:
+            A tuple of :class:`~timebound.guarantee.Hypothesis` of ``B`` runs, named as in
+            :meth:`settling_guarantee` (``holds``: at every saved sample; ``detail``: the
+            numbers, and the first time it fails). The default (no such hypothesis) is ``()``.
+        """
+        return ()

@@ -309,9 +309,9 @@ class Campaign:
 
     def run_chunk(self, chunk: int) -> pd.DataFrame:
         """The table of chunk ``chunk`` (one row per run; see :func:`summary_columns`)."""
-        runs = self.chunk_runs(chunk)
-        samples, x0s, res = self.simulate_runs(runs, pad_to=self.spec.chunk_size)
-        bounds = self.bounds_for(samples, x0s)
+        from .along_run import simulate_and_bound
+
+        samples, x0s, res, bounds = simulate_and_bound(self, self.chunk_runs(chunk), pad_to=self.spec.chunk_size)
         return self.table(samples, x0s, res, bounds, chunk)
 
     def settling_times(self, res, n: int, config: SimConfig | None = None) -> np.ndarray:
@@ -391,7 +391,7 @@ class Campaign:
         h.update(np.ascontiguousarray(self.nominal_x0).tobytes())
         h.update(repr(sorted(self.config.to_dict().items())).encode())
         h.update(f"{self.spec.bound.kind}:{type(self.block).settling_guarantee.__qualname__}".encode())
-        h.update(b"columns: settling_<band>")  # chunks with the older settling_b<index> columns are not resumed into these
+        h.update(b"columns: settling_<band>; hypotheses decided along the run")  # chunks with the older settling_b<index> columns are not resumed into these
         return h.hexdigest()
 
 

@@ -267,9 +267,10 @@ class _Candidates:
         return np.asarray(self.order[chunk * self.chunk_size : (chunk + 1) * self.chunk_size])
 
     def run_chunk(self, chunk: int) -> pd.DataFrame:
-        runs = self.chunk_runs(chunk)
-        samples, x0s, res = self.simulate_runs(runs, pad_to=self.chunk_size)
-        return self.campaign.table(samples, x0s, res, self.bounds_for(samples, x0s), self.generation)
+        from .along_run import simulate_and_bound
+
+        samples, x0s, res, bounds = simulate_and_bound(self, self.chunk_runs(chunk), pad_to=self.chunk_size)
+        return self.campaign.table(samples, x0s, res, bounds, self.generation)
 
 
 def score_table(campaign: Campaign, df: pd.DataFrame) -> np.ndarray:
@@ -560,7 +561,9 @@ def _failing_everywhere(campaign, space, settings, results: pd.DataFrame) -> lis
     ucols = [f"u_{j}" for j in range(space.dim)]
     samples = [space.sample(r, 0, 0) for r in results[ucols].to_numpy(float)]
     g = campaign.bounds_for(samples, np.stack([x.x0 for x in samples]))
-    names = [h for h in hypotheses_failing_everywhere(g) if not any(a in h for a in settings.assume)]
+    # decided per run where pending: their outcome is in the table's reasons
+    along = [h.name for h in g.hypotheses if h.along_run] if g.pending_along_run.any() else []
+    names = [h for h in hypotheses_failing_everywhere(g) if not any(a in h for a in settings.assume) and not any(h.startswith(a) for a in along)]
     return names
 
 
