@@ -25,7 +25,7 @@ def run(args) -> int:
 
     try:
         scen = load_scenario(args.scenario)
-        if args.case:
+        if args.case is not None:
             scen = scen.case(args.case)
         if args.t1 is not None:
             scen = scen.with_overrides({"simulation.t1": args.t1}, where="--t1")

@@ -164,8 +164,8 @@ def export_scenario(
 
     scen = load_scenario(scenario)
     sid = f"{scen.paper}/{scen.id}" if scen.paper and not scen.id.startswith(scen.paper) else scen.id
-    if case:
+    if case is not None:
         scen = scen.case(case)
     system, x0, cfg = scen.build()
     meta = {"scenario": str(scenario), "case": case, "title": scen.title, "equations": list(scen.equations), "paper": scen.paper, "scenario_id": sid}
-    return export(system, cfg, out, name=name or default_name("_".join(Path(str(scenario)).with_suffix("").parts[-2:]), case), params=params, force=force, x0=x0, as_sampled=as_sampled, meta=meta)
+    return export(system, cfg, out, name=name if name is not None else default_name("_".join(Path(str(scenario)).with_suffix("").parts[-2:]), case), params=params, force=force, x0=x0, as_sampled=as_sampled, meta=meta)

@@ -321,6 +321,7 @@ def run_tune(
     from ..verify.runner import folder_lock
 
     out = Path(out_dir)
+    problem = problem or Problem(spec)  # bad input is refused before the folder (and its lock) exists
     with folder_lock(out):  # held before --fresh deletes anything: a running study keeps its database
         return _run_locked(spec, out, executor=executor, fresh=fresh, max_new_trials=max_new_trials, verify=verify,
                            progress=progress, problem=problem)

@@ -16,7 +16,6 @@
 
 from __future__ import annotations
 
-import tomllib
 from collections.abc import Callable
 from pathlib import Path
 
@@ -117,7 +116,9 @@ def resolve_campaign(arg: str, **changes) -> Campaign:
         return get_campaign(arg, **changes)
     p = Path(arg)
     if p.suffix == ".toml" and p.exists():
-        data = tomllib.loads(p.read_text())
+        from .spec import read_campaign_toml
+
+        data = read_campaign_toml(p)
         if "runs" in data and "scenario" in data:
             spec = load_verify_spec(p)
             return Campaign.from_spec(spec.with_(**changes) if changes else spec)

@@ -253,13 +253,24 @@ def parse_verify_spec(data: Any, source: str = "<data>", *, strict: bool = False
 def load_verify_spec(path: str | Path) -> VerifySpec:
     """Read a campaign TOML file."""
     p = Path(path)
+    return parse_verify_spec(read_campaign_toml(p), str(p), strict=True)
+
+
+def read_campaign_toml(p: Path) -> dict:
+    """The table of TOML file ``p`` (UTF-8, an optional BOM), or a :class:`VerifySpecError`
+    naming the file: missing, unreadable, not UTF-8, not TOML."""
     try:
-        data = tomllib.loads(p.read_text())
+        raw = p.read_bytes()
     except FileNotFoundError:
         raise VerifySpecError("campaign", str(p), "no such file") from None
+    except OSError as exc:
+        raise VerifySpecError("campaign", str(p), f"cannot be read ({exc.strerror or exc})") from None
+    try:
+        return tomllib.loads(raw.decode("utf-8-sig"))
+    except UnicodeDecodeError as exc:
+        raise VerifySpecError("<file>", str(p), f"is not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     except tomllib.TOMLDecodeError as exc:
         raise VerifySpecError("<file>", str(p), f"invalid TOML: {exc}") from None
-    return parse_verify_spec(data, str(p), strict=True)
 
 
 def schema_markdown() -> str:
