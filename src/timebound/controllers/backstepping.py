@@ -482,7 +482,8 @@ class RFTSC(AbstractController):
             a3_w, w_ok = f"sup ||w|| <= {wbar:.3g} <= b0 = {b0:g}", True
         else:
             a3_w, w_ok = f"sup ||w|| <= {wbar:.4g} is not <= b0 = {b0:g} ((A3) not guaranteed)", False
-        later = "; decided along the run (||rho(t)|| against b0 + b1 ||q|| + b2 ||q'||^2 at every saved sample)"
+        later = ("; decided along the run where the other hypotheses hold (||rho(t)|| against b0 + b1 ||q|| + b2 ||q'||^2 "
+                 "at every saved sample)")
         hyps = [
             _signal_is_e(B, context, name),
             Hypothesis.check("(A3) covers the model error", exact, a3_model + ("" if exact else later), B, along_run=not exact),
