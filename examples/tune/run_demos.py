@@ -10,12 +10,21 @@ OUT/demos.md and OUT/NAME/demo.json.
 ``--results`` then writes ``examples/tune/RESULTS.md`` from those ``demo.json`` files (every
 number on that page comes from them); ``--results-only`` writes it from an earlier run's
 OUT without running anything.
+
+``--backend xla`` runs the trials on the XLA backend (default: each study's own, ``auto``);
+``--compare OTHER_OUT`` adds to RESULTS.md, per study, whether the run in OTHER_OUT (e.g.
+``--backend xla --no-verify --out out/tune_xla``) chose the same trial, where the two studies
+part and how far their objective values differ before that (from both ``trials.csv``)::
+
+    PYTHONPATH=src python examples/tune/run_demos.py --out out/tune_xla --backend xla --no-verify
+    PYTHONPATH=src python examples/tune/run_demos.py --out out/tune --results --compare out/tune_xla
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import time
 from pathlib import Path
@@ -36,21 +45,26 @@ def main(argv=None) -> int:
     ap.add_argument("studies", nargs="*", default=list(PAPER))
     ap.add_argument("--out", default="out/tune")
     ap.add_argument("--no-verify", action="store_true")
+    ap.add_argument("--backend", choices=["auto", "native", "xla"], help="simulate the studies' trials on this backend (default: each study's own)")
+    ap.add_argument("--compare", metavar="OTHER_OUT", help="with --results: compare each study's trials with OTHER_OUT's run "
+                    "(e.g. the XLA backend's) and say in RESULTS.md whether it chose the same trial")
     ap.add_argument("--results", action="store_true", help="write examples/tune/RESULTS.md from OUT/NAME/demo.json afterwards")
     ap.add_argument("--results-only", action="store_true", help="only write RESULTS.md from an earlier run's OUT")
     args = ap.parse_args(argv)
     out = Path(args.out)
     if args.results_only:
-        return write_results(out, args.studies)
+        return write_results(out, args.studies, Path(args.compare) if args.compare else None)
     lines = []
     for name in args.studies:
         spec = load_tune_spec(HERE / f"{name}.toml")
+        if args.backend:
+            spec = spec.with_(backend=args.backend)
         t = time.perf_counter()
         problem = Problem(spec)
         res = run_tune(spec, out / name, problem=problem, verify=not args.no_verify)
         wall = time.perf_counter() - t
         paper = problem.evaluate(PAPER[name])
-        row = {"study": name, "wall_s": round(wall, 1), "trials": len(res.trials),
+        row = {"study": name, "backend": spec.backend, "wall_s": round(wall, 1), "trials": len(res.trials),
                "feasible": sum(r.evaluation.feasible for r in res.trials), "front": list(res.front)}
         if res.chosen is not None:
             ev = res.trial(res.chosen).evaluation
@@ -67,7 +81,7 @@ def main(argv=None) -> int:
         lines.append(f"## {name}\n\n```json\n{text}\n```\n")
         (out / name / "demo.json").write_text(text)
     (out / "demos.md").write_text("\n".join(lines))
-    return write_results(out, args.studies) if args.results else 0
+    return write_results(out, args.studies, Path(args.compare) if args.compare else None) if args.results else 0
 
 
 def _num(v) -> str:
@@ -110,8 +124,60 @@ def _study_section(name: str, row: dict) -> list[str]:
     return out
 
 
-def write_results(out: Path, studies) -> int:
-    """``examples/tune/RESULTS.md`` from ``OUT/NAME/demo.json`` of each study."""
+def _read_trials(path: Path) -> list[dict]:
+    import csv
+
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _backend_section(name: str, row: dict, other_dir: Path) -> list[str]:
+    """Whether the run in ``other_dir`` (another backend) chose the same trial, and where the
+    two studies part (the first trial whose suggested gains differ; the largest relative
+    difference of the objectives before it), from both runs' ``demo.json`` and ``trials.csv``."""
+    other = json.loads((other_dir / name / "demo.json").read_text())
+    a, b = _read_trials(Path(row["trials_csv"])), _read_trials(other_dir / name / "trials.csv")
+    gains = [k for k in a[0] if k.startswith("gain ")]
+    objs = [k for k in a[0] if k.startswith("objective ")]
+    split = next((i for i, (x, y) in enumerate(zip(a, b)) if any(x[g] != y[g] for g in gains)), None)
+    common = list(zip(a, b))[: split if split is not None else min(len(a), len(b))]
+    rows = []  # (relative difference of the first objective, its value on this run's backend)
+    for x, y in common:
+        u, v = float(x[objs[0]]), float(y[objs[0]])
+        rows.append((0.0 if u == v else abs(u - v) / max(abs(u), abs(v)), u))
+    agree = [r for r in rows if r[0] <= 1e-6]
+    differ = [r for r in rows if r[0] > 1e-6]
+    flips = [int(x["trial"]) for x, y in common if x["feasible"] != y["feasible"]]
+    mine, theirs = row.get("backend", "auto"), other.get("backend", "auto")
+    mine = "`auto` (the generated C here)" if mine == "auto" else f"`{mine}`"
+    text = f"On the `{theirs}` backend (same study, `{other_dir}`, `--no-verify`): "
+    if other.get("chosen") == row.get("chosen"):
+        text += f"the same trial ({row.get('chosen')}) is chosen as on {mine}."
+    else:
+        text += f"trial {other.get('chosen')} is chosen, not {row.get('chosen')} as on {mine}."
+    part = ("every trial has the same suggested gains" if split is None else
+            f"trials 0..{split - 1} have the same suggested gains, trial {split} is the first that differs")
+    text += f" Measured: {part}. Over those trials {len(agree)} of {len(rows)} have the same {objs[0][10:]} to " \
+            f"{max([r[0] for r in agree], default=0.0):.1g} (relative)"
+    if differ:
+        lo, hi = min(r[1] for r in differ), max([r[1] for r in agree], default=-math.inf)
+        where = (f", and they are exactly the trials where it is large: at least {lo:.4g} against at most {hi:.4g} for the "
+                 "agreeing ones" if lo > hi else f" (values {lo:.4g} and up)")
+        text += (f"; the other {len(differ)} differ by {min(r[0] for r in differ):.2g} to {max(r[0] for r in differ):.2g}{where}"
+                 + (f"; feasibility differs at trials {flips}" if flips else "") + ".")
+        text += (" The two backends evaluate the same float64 operations in a different order (XLA's fused kernels, the "
+                 "generated C at -O3), so their states differ in the last bits; a peak set by a switching or singular term of "
+                 "the law is not a continuous function of those bits (the sampled loop lands on either side of a switch). "
+                 "The sampler (TPE) chooses its suggestions after the startup trials from these values, so the two studies "
+                 "explore different gains from there and may choose different trials: the choice is not forced to agree.")
+    else:
+        text += "."
+    return [text, ""]
+
+
+def write_results(out: Path, studies, compare: Path | None = None) -> int:
+    """``examples/tune/RESULTS.md`` from ``OUT/NAME/demo.json`` of each study (and, with
+    ``compare``, the comparison with the run in that folder, e.g. on another backend)."""
     import datetime
     import platform
 
@@ -134,6 +200,8 @@ def write_results(out: Path, studies) -> int:
              "same problem (same initial states, metrics and constraints). Objectives are the worst run of the study's batch.", ""]
     for name, row in rows.items():
         lines += _study_section(name, row)
+        if compare is not None and (compare / name / "demo.json").is_file():
+            lines += _backend_section(name, row | {"trials_csv": str(out / name / "trials.csv")}, compare)
     (HERE / "RESULTS.md").write_text("\n".join(lines).rstrip() + "\n")
     print(f"wrote {HERE / 'RESULTS.md'}")
     return 0
