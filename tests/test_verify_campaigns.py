@@ -330,14 +330,22 @@ def test_replay_of_a_signal_campaign_matches_its_row(tmp_path):
 @pytest.mark.slow
 def test_violation_causes_on_rftsc_exact_law_and_boundary_layer(tmp_path):
     """Band 1e-7 at dt = 1e-3: the unit-vector law (17) chatters in a residual that shrinks
-    with the step (measured 1e-4 -> 1e-5 with dt/4), far above the band: the band is below what
-    the step resolves (``unresolved``, timebound.verify.resolution); the boundary layer (25)
-    with eps = 0.5 keeps its floor (a violation, regularisation, measured 1e-4 with dt/4 and dt/16)."""
+    with the step (measured 1e-4 -> 1e-5 with dt/4), far above the band: a run that never
+    settles is ``unresolved`` (the band is below what the step resolves, timebound.verify.resolution;
+    measured: 3 of 4); one that settles after its bound shows the step resolves the band and
+    stays a violation (measured: run 3 at 11.8 s, cause discretisation: dt/16 settles it at
+    0.512 s <= 0.593 s). The boundary layer (25) with eps = 0.5 keeps its floor (a violation,
+    regularisation, measured 1e-4 with dt/4 and dt/16)."""
     base = get_campaign("zhao2010-rftsc").spec
     exact = run_verify(get_campaign("zhao2010-rftsc", runs=4, chunk_size=4, band=1e-7), tmp_path / "exact", progress=False).summary
-    assert (exact["verdict"] == "unresolved").all(), exact[["verdict", "residual", "residual_fine"]].to_string()
-    assert (exact["residual"] > 1e-7).all() and (exact["residual_order"] >= 0.5).all()
-    assert all("band 1e-07 is below what the step resolves" in t for t in exact["resolution"])
+    never = ~np.isfinite(exact["settling"].to_numpy())
+    assert never.any() and (~never).any()
+    assert (exact.loc[never, "verdict"] == "unresolved").all(), exact[["verdict", "residual", "residual_fine"]].to_string()
+    assert (exact.loc[never, "residual"] > 1e-7).all() and (exact.loc[never, "residual_order"] >= 0.5).all()
+    assert all("band 1e-07 is below what the step resolves" in t for t in exact.loc[never, "resolution"])
+    settled_late = exact[~never]
+    assert (settled_late["verdict"] == "violation").all() and (settled_late["settling"] > settled_late["bound"]).all()
+    assert set(settled_late["cause"]) <= {"discretisation", "not_established"}
     layer = get_campaign("zhao2010-rftsc", runs=4, chunk_size=4, band=1e-7, overrides={**base.overrides, "controller.params.eps": 0.5})
     df = run_verify(layer, tmp_path / "layer", progress=False).summary
     assert (df["verdict"] == "violation").all() and (df["cause"] == "regularisation").all(), df["explanation"].tolist()
