@@ -141,10 +141,13 @@ def _backend_section(name: str, row: dict, other_dir: Path) -> list[str]:
     objs = [k for k in a[0] if k.startswith("objective ")]
     split = next((i for i, (x, y) in enumerate(zip(a, b)) if any(x[g] != y[g] for g in gains)), None)
     common = list(zip(a, b))[: split if split is not None else min(len(a), len(b))]
-    rows = []  # (relative difference of the first objective, its value on this run's backend)
+    rows = []  # (largest relative difference of the objectives, the first objective on this run's backend)
     for x, y in common:
-        u, v = float(x[objs[0]]), float(y[objs[0]])
-        rows.append((0.0 if u == v else abs(u - v) / max(abs(u), abs(v)), u))
+        rel = 0.0
+        for o in objs:
+            u, v = float(x[o]), float(y[o])
+            rel = max(rel, 0.0 if u == v else abs(u - v) / max(abs(u), abs(v)))
+        rows.append((rel, float(x[objs[0]])))
     agree = [r for r in rows if r[0] <= 1e-6]
     differ = [r for r in rows if r[0] > 1e-6]
     flips = [int(x["trial"]) for x, y in common if x["feasible"] != y["feasible"]]
@@ -157,12 +160,14 @@ def _backend_section(name: str, row: dict, other_dir: Path) -> list[str]:
         text += f"trial {other.get('chosen')} is chosen, not {row.get('chosen')} as on {mine}."
     part = ("every trial has the same suggested gains" if split is None else
             f"trials 0..{split - 1} have the same suggested gains, trial {split} is the first that differs")
-    text += f" Measured: {part}. Over those trials {len(agree)} of {len(rows)} have the same {objs[0][10:]} to " \
+    names = ", ".join(o[10:] for o in objs)
+    text += f" Measured: {part}. Over those trials {len(agree)} of {len(rows)} have the same objectives ({names}) to " \
             f"{max([r[0] for r in agree], default=0.0):.1g} (relative)"
     if differ:
         lo, hi = min(r[1] for r in differ), max([r[1] for r in agree], default=-math.inf)
-        where = (f", and they are exactly the trials where it is large: at least {lo:.4g} against at most {hi:.4g} for the "
-                 "agreeing ones" if lo > hi else f" (values {lo:.4g} and up)")
+        first = objs[0][10:]
+        where = (f", and they are exactly the trials where {first} is large: at least {lo:.4g} against at most {hi:.4g} "
+                 "for the agreeing ones" if lo > hi else f" ({first} {lo:.4g} and up)")
         text += (f"; the other {len(differ)} differ by {min(r[0] for r in differ):.2g} to {max(r[0] for r in differ):.2g}{where}"
                  + (f"; feasibility differs at trials {flips}" if flips else "") + ".")
         text += (" The two backends evaluate the same float64 operations in a different order (XLA's fused kernels, the "
@@ -198,6 +203,9 @@ def write_results(out: Path, studies, compare: Path | None = None) -> int:
              "wall times are pessimistic). Each study's folder holds `report.md`, `pareto.png`, `tuned_scenario.toml`, "
              "`trials.csv`, `study.sqlite3` and the `verify/` campaign; `demo.json` adds the paper's gains evaluated by the "
              "same problem (same initial states, metrics and constraints). Objectives are the worst run of the study's batch.", ""]
+    if compare is not None:
+        lines += [f"The XLA comparison: `PYTHONPATH=src python examples/tune/run_demos.py --out {compare} --backend xla --no-verify`, "
+                  f"then `--results --compare {compare}` (or `--results-only`) on this page's run.", ""]
     for name, row in rows.items():
         lines += _study_section(name, row)
         if compare is not None and (compare / name / "demo.json").is_file():
