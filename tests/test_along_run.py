@@ -59,3 +59,23 @@ def test_a3_failing_along_the_run_reports_when(tmp_path):
         excess = float(re.search(r"over the run ([0-9.e+-]+)\)", text).group(1))
         assert abs(excess - 0.3) <= 1e-3, text
     assert "fails along the run" in o.verdict.reason
+
+
+def test_a_run_check_decides_only_the_hypotheses_that_wait_for_the_run():
+    """Three runs, theorem constant 2 s: an a-priori hypothesis (fails on run 2) and one on the
+    trajectory (pending on runs 0 and 2, held before the run on run 1). After the runs -- the
+    trajectory hypothesis holds on run 0, fails on run 2 -- the bound applies to runs 0 and 1
+    only; run 2 keeps its a-priori failure first."""
+    from timebound.guarantee import Guarantee, Hypothesis
+
+    prior = Hypothesis.check("gain condition", [True, True, False], ["ok", "ok", "k = 0.5 < 1"], 3)
+    along = Hypothesis.check("(A3) covers the model error", [False, True, False], "decided along the run", 3, along_run=True)
+    g = Guarantee.evaluate(2.0, [prior, along], signal="e", theorem="test")
+    assert g.applicable.tolist() == [False, True, False] and g.pending_along_run.tolist() == [True, False, False]
+    run = Hypothesis.check("(A3) covers the model error", [True, False, False], ["holds along", "fails at t = 1", "fails at t = 2"], 3,
+                           along_run=True)
+    after = g.with_run_checks([run])
+    assert after.applicable.tolist() == [True, True, False] and after.bound.tolist() == [2.0, 2.0, np.inf]
+    assert after.hypotheses[1].detail == ("holds along", "decided along the run", "fails at t = 2")
+    assert after.reasons[2] == "not applicable, because k = 0.5 < 1"
+    assert after.assuming(["gain condition"]).applicable.tolist() == [True, True, False]
