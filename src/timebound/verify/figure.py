@@ -16,6 +16,7 @@ _STYLE = {
     "violation": dict(marker="x", s=22, color="tab:red", alpha=0.9, label="violation"),
     "inconclusive": dict(marker="^", s=14, color="0.5", alpha=0.8, label="not settled, bound > horizon"),
     "failed": dict(marker="v", s=14, color="0.3", alpha=0.8, label="failed"),
+    "unresolved": dict(marker="^", s=14, color="tab:purple", alpha=0.8, label="band below what the step resolves"),
 }
 
 
@@ -50,13 +51,13 @@ def settling_vs_norm_figure(panels: list[tuple[str, pd.DataFrame]], path, *, x: 
         st = np.where(st > 0, st, floor)
         for verdict, style in _STYLE.items():
             m = (df["verdict"] == verdict).to_numpy() & np.isfinite(st)
-            if verdict in ("inconclusive", "failed"):
+            if verdict in ("inconclusive", "failed", "unresolved"):
                 m = (df["verdict"] == verdict).to_numpy()
             if not m.any():
                 continue
-            y = st[m] if verdict not in ("inconclusive", "failed") else np.full(m.sum(), top)
+            y = st[m] if verdict not in ("inconclusive", "failed", "unresolved") else np.full(m.sum(), top)
             ax.scatter(xs[m], y, **style)
-        unsettled = (~np.isfinite(st)) & ~df["verdict"].isin(["inconclusive", "failed"]).to_numpy()
+        unsettled = (~np.isfinite(st)) & ~df["verdict"].isin(["inconclusive", "failed", "unresolved"]).to_numpy()
         if unsettled.any():
             ax.scatter(xs[unsettled], np.full(unsettled.sum(), top), marker="^", s=16, color="tab:orange", alpha=0.9,
                        label="not settled by the horizon (drawn at top)")
