@@ -22,7 +22,6 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
-from .. import walltime
 from ..signals import SumDisturbance
 from ..sim import BACKENDS, Status, recorded_signals, simulate_batch
 from ..sim.closed_loop import ClosedLoop
@@ -374,10 +373,9 @@ class Campaign:
 
     def run_chunk(self, chunk: int) -> pd.DataFrame:
         """The table of chunk ``chunk`` (one row per run; see :func:`summary_columns`)."""
-        runs = self.chunk_runs(chunk)
-        samples, x0s, res = self.simulate_runs(runs, pad_to=self.spec.chunk_size)
-        with walltime.timed("bounds"):
-            bounds = self.bounds_for(samples, x0s)
+        from .along_run import simulate_and_bound
+
+        samples, x0s, res, bounds = simulate_and_bound(self, self.chunk_runs(chunk), pad_to=self.spec.chunk_size)
         return self.table(samples, x0s, res, bounds, chunk)
 
     def settling_times(self, res, n: int, config: SimConfig | None = None) -> np.ndarray:
@@ -457,7 +455,7 @@ class Campaign:
         h.update(np.ascontiguousarray(self.nominal_x0).tobytes())
         h.update(repr(sorted(self.config.to_dict().items())).encode())
         h.update(f"{self.spec.bound.kind}:{type(self.block).settling_guarantee.__qualname__}".encode())
-        h.update(b"columns: settling_<band>")  # chunks with the older settling_b<index> columns are not resumed into these
+        h.update(b"columns: settling_<band>; hypotheses decided along the run")  # chunks with the older settling_b<index> columns are not resumed into these
         if self.backend != "auto":  # a chosen backend's chunks are not mixed with another's ("auto": as before)
             h.update(f"backend: {self.backend}".encode())
         return h.hexdigest()

@@ -267,9 +267,10 @@ class CandidateBatch:
         return np.asarray(self.order[chunk * self.chunk_size : (chunk + 1) * self.chunk_size])
 
     def run_chunk(self, chunk: int) -> pd.DataFrame:
-        runs = self.chunk_runs(chunk)
-        samples, x0s, res = self.simulate_runs(runs, pad_to=self.chunk_size)
-        return self.campaign.table(samples, x0s, res, self.bounds_for(samples, x0s), self.generation)
+        from .along_run import simulate_and_bound
+
+        samples, x0s, res, bounds = simulate_and_bound(self, self.chunk_runs(chunk), pad_to=self.chunk_size)
+        return self.campaign.table(samples, x0s, res, bounds, self.generation)
 
 
 def score_table(campaign: Campaign, df: pd.DataFrame) -> np.ndarray:
@@ -560,8 +561,22 @@ def _failing_everywhere(campaign, space, settings, results: pd.DataFrame) -> lis
     ucols = [f"u_{j}" for j in range(space.dim)]
     samples = [space.sample(r, 0, 0) for r in results[ucols].to_numpy(float)]
     g = campaign.bounds_for(samples, np.stack([x.x0 for x in samples]))
-    names = [h for h in hypotheses_failing_everywhere(g) if not any(a in h for a in settings.assume)]
+    # decided per run where pending: their outcome is in the table's reasons
+    along = [h.name for h in g.hypotheses if h.along_run] if g.pending_along_run.any() else []
+    names = [h for h in hypotheses_failing_everywhere(g) if not any(a in h for a in settings.assume) and not any(h.startswith(a) for a in along)]
     return names
+
+
+def _mark_unresolved(campaign, space, settings, results: pd.DataFrame) -> pd.DataFrame:
+    """Verify's band-resolution check (:func:`~timebound.verify.resolution.mark_unresolved`) on
+    the violating candidates."""
+    from .resolution import mark_unresolved
+
+    viol = results[results["verdict"] == "violation"]
+    ucols = [f"u_{j}" for j in range(space.dim)]
+    samples = [space.sample(r[ucols].to_numpy(float), int(r["candidate"]), int(r["seed"])) for _, r in viol.iterrows()]
+    view = CandidateBatch(campaign, samples, settings.assume) if samples else campaign
+    return mark_unresolved(view, results, run_column="candidate")
 
 
 def _falsify_locked(campaign, out: Path, settings, executor, fresh, max_generations, progress, replay_hint):
@@ -575,6 +590,7 @@ def _falsify_locked(campaign, out: Path, settings, executor, fresh, max_generati
     wall = time.perf_counter() - start
     results = pd.concat(tables, ignore_index=True).rename(columns={"run": "candidate"})
     results["best_so_far"] = np.maximum.accumulate(results["score"].to_numpy(float))
+    results = _mark_unresolved(campaign, space, settings, results)
     viol = results.index[results["verdict"] == "violation"]
     ce, first = None, None
     results["cause"] = ""
