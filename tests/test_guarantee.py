@@ -213,3 +213,19 @@ def test_study_context_accepts_the_disturbance_bounds_and_lists_its_keys():
     assert exc.value.field == "context.sup_d" and exc.value.rule.endswith("allowed: " + ", ".join(sorted(ContextSpec.model_fields)))
     with pytest.raises(TuneSpecError, match=r"context.lumped_bound.1 = -1.0: Input should be greater than or equal to 0"):
         parse_tune_spec(base | {"context": {"lumped_bound": [1.0, -1.0]}}, strict=True)
+
+
+def test_concatenate_keeps_each_parts_statement_run_by_run():
+    """Parts that state different constants (each run's own sampled sup|w|) keep them: the
+    reason of run i is the statement of the part it came from, not part 0's."""
+    def part(b, text, n):
+        return Guarantee.evaluate(np.full(n, b), [Hypothesis.check("h", True, "ok", n)], signal="e", theorem="T", statement=text)
+
+    parts = [part(1.0, "sup |w| <= 0.849", 1), part(2.0, "sup |w| <= 0.827", 2), part(3.0, "", 1)]
+    g = Guarantee.concatenate(parts)
+    assert g.reasons == ("sup |w| <= 0.849", "sup |w| <= 0.827", "sup |w| <= 0.827", "T")
+    assert g.select(np.array([2, 0])).reasons == ("sup |w| <= 0.827", "sup |w| <= 0.849")
+    same = Guarantee.concatenate([part(1.0, "one text", 1), part(2.0, "one text", 3)])
+    assert same.statement == "one text" and same.reasons == ("one text",) * 4
+    with pytest.raises(ValueError, match="2 statements for 3 runs"):
+        Guarantee(np.ones(3), np.ones(3, bool), (), "e", "T", statement=("a", "b"))

@@ -350,3 +350,17 @@ def test_violation_causes_on_rftsc_exact_law_and_boundary_layer(tmp_path):
     df = run_verify(layer, tmp_path / "layer", progress=False).summary
     assert (df["verdict"] == "violation").all() and (df["cause"] == "regularisation").all(), df["explanation"].tolist()
     assert "eps=0.5" in df["explanation"].iloc[0] and "nor with dt/16" in df["explanation"].iloc[0]
+
+
+def test_each_varying_run_states_its_own_bound():
+    """zhao2010-rftsc samples a multisine per run: a run's recorded statement is the one its own
+    guarantee gives when computed alone (a second path), not run 0's."""
+    from timebound.verify import get_campaign
+
+    camp = get_campaign("zhao2010-rftsc")
+    samples = [camp.sample(k) for k in range(8)]  # run 5 has its own sup ||w|| (0.827, the others 0.849)
+    x0s = np.stack([s.x0 for s in samples])
+    together = camp.bounds_for(samples, x0s).reasons
+    alone = [camp.bounds_for([s], s.x0[None]).reasons[0] for s in samples]
+    assert list(together) == alone
+    assert len(set(alone)) > 1  # the runs' sampled disturbance bounds differ

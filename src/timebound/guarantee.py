@@ -39,6 +39,14 @@ __all__ = [
 ]
 
 
+def _statements(parts) -> str | tuple[str, ...]:
+    """The statement of the concatenation of ``parts``: the common one, else one per run."""
+    per_run = [p.statement_of(i) for p in parts for i in range(p.size)]
+    if all(not isinstance(p.statement, tuple) for p in parts) and len({p.statement for p in parts}) == 1:
+        return parts[0].statement
+    return tuple(per_run)
+
+
 def _per_run(value, B: int, name: str, dtype) -> np.ndarray:
     a = np.asarray(value, dtype=dtype)
     if a.ndim == 0:
@@ -93,7 +101,8 @@ class Guarantee:
     ``theorem`` — the citation (paper, theorem, equations); ``regularisation`` — the block's
     description of how its implementation departs from the exact discontinuous law (boundary
     layer, delta floor, tanh), ``None`` for the exact law; ``statement`` — the text recorded
-    for a run where the bound applies (default: ``theorem``); ``value`` — ``(B,)`` the theorem's
+    for a run where the bound applies (default: ``theorem``), one for all runs or, after
+    :meth:`concatenate` of parts that state different values, one per run; ``value`` — ``(B,)`` the theorem's
     constant before the hypotheses are applied (what ``bound`` would be if every hypothesis
     held; ``None``: not computed), read by a caller that waives a hypothesis on purpose (e.g.
     ``timebound tune`` with a documented finding) and must say so.
@@ -106,7 +115,7 @@ class Guarantee:
     signal: str
     theorem: str
     regularisation: str | None = None
-    statement: str = ""
+    statement: str | tuple[str, ...] = ""
     value: np.ndarray | None = None
 
     def __post_init__(self):
@@ -116,6 +125,13 @@ class Guarantee:
         for h in self.hypotheses:
             if h.holds.shape != (B,):
                 raise ValueError(f"Guarantee: hypothesis {h.name!r} has {h.holds.shape}, must be ({B},)")
+        if isinstance(self.statement, tuple) and len(self.statement) != B:
+            raise ValueError(f"Guarantee: {len(self.statement)} statements for {B} runs")
+
+    def statement_of(self, i: int) -> str:
+        """The text recorded for run ``i`` where the bound applies (``statement``, else ``theorem``)."""
+        text = self.statement[i] if isinstance(self.statement, tuple) else self.statement
+        return text or self.theorem
 
     @property
     def size(self) -> int:
@@ -161,8 +177,10 @@ class Guarantee:
         for h in self.hypotheses:
             if not any(n in h.name for n in names):
                 ok = ok & h.holds
+        statement = (tuple(self.statement_of(i) for i in range(self.size)) if isinstance(self.statement, tuple)
+                     else self.statement or self.theorem)
         return Guarantee(np.where(ok, self.value, np.inf), ok, self.hypotheses, self.signal, self.theorem, self.regularisation,
-                         self.statement or self.theorem, self.value)
+                         statement, self.value)
 
     @property
     def pending_along_run(self) -> np.ndarray:
@@ -224,7 +242,7 @@ class Guarantee:
         out = []
         for i in range(self.size):
             if self.applicable[i]:
-                out.append(self.statement or self.theorem)
+                out.append(self.statement_of(i))
                 continue
             h = self.failed(i)
             why = h.detail[i] if h is not None else f"the bound {self.bound[i]:g} is not finite"
@@ -236,12 +254,14 @@ class Guarantee:
         idx = np.arange(self.size)[index]
         hyps = tuple(Hypothesis(h.name, h.holds[idx], tuple(h.detail[i] for i in idx), h.along_run) for h in self.hypotheses)
         value = None if self.value is None else self.value[idx]
-        return Guarantee(self.bound[idx], self.applicable[idx], hyps, self.signal, self.theorem, self.regularisation, self.statement, value)
+        statement = tuple(self.statement[i] for i in idx) if isinstance(self.statement, tuple) else self.statement
+        return Guarantee(self.bound[idx], self.applicable[idx], hyps, self.signal, self.theorem, self.regularisation, statement, value)
 
     @classmethod
     def concatenate(cls, parts: list[Guarantee]) -> Guarantee:
         """Runs of several guarantees of the same theorem and signal, in order (hypotheses are
-        matched by name; a hypothesis missing from a part counts as not checked there)."""
+        matched by name; a hypothesis missing from a part counts as not checked there). Parts
+        whose statements differ (each run's own sampled constant, say) keep them run by run."""
         if not parts:
             raise ValueError("Guarantee.concatenate: no parts")
         names: list[str] = []
@@ -264,7 +284,7 @@ class Guarantee:
             first.signal,
             first.theorem,
             first.regularisation,
-            first.statement,
+            _statements(parts),
             None if any(p.value is None for p in parts) else np.concatenate([p.value for p in parts]),
         )
 
