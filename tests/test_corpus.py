@@ -311,6 +311,19 @@ def test_tune_refuses_a_waive_naming_no_hypothesis_before_creating_its_folder(tm
     path = tmp_path / "study.toml"
     path.write_text(text)
     rc = main(["tune", str(path), "--out", str(tmp_path / "out"), "--no-progress"])
-    out = capsys.readouterr().out.replace("\n", " ")
-    assert rc == 2 and "no such hypothesis" in out and "mu4 >= sup|varpi|" in out
+    err = capsys.readouterr().err
+    assert rc == 2 and "no such hypothesis" in err and "mu4 >= sup|varpi|" in err
     assert not (tmp_path / "out").exists()
+
+
+def test_an_input_error_is_one_plain_line_on_stderr(tmp_path, capsys):
+    """An error message is printed as it is: no console markup (``[/...]`` in a message would be
+    a markup error, ``[x]`` would vanish), no wrapping (a long path stays whole), on stderr."""
+    deep = tmp_path / ("d" * 60) / ("e" * 60)
+    deep.mkdir(parents=True)
+    path = deep / "study [bold] [x].toml"
+    path.write_text('name = "s"\nscenario = \n')
+    rc = main(["tune", str(path), "--out", str(tmp_path / "out"), "--no-progress"])
+    cap = capsys.readouterr()
+    assert rc == 2 and cap.out == ""
+    assert str(path) in cap.err.splitlines()[0]

@@ -37,6 +37,13 @@ EXIT_HELP = {"epilog": EXIT_CODES_HELP, "formatter_class": argparse.RawDescripti
 EXECUTORS = ("inprocess", "ray")
 
 
+def input_error(message) -> int:
+    """Print a bad input (``error: <message>``) to standard error as plain text: no markup
+    (a message may hold ``[...]``), no wrapping (a path stays on one line); the exit code 2."""
+    print(f"error: {message}", file=sys.stderr)
+    return EXIT_USAGE
+
+
 def output_error(exc: OSError) -> int:
     """Print an unwritable output location or a failed write; the exit code 3."""
     if isinstance(exc, OutputPathError):

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ._common import EXIT_HELP, add_job_options, add_plugin_option
+from ._common import EXIT_HELP, add_job_options, add_plugin_option, input_error
 
 
 def add_parser(sub) -> None:
@@ -62,8 +62,7 @@ def run(args) -> int:
             print(line)
         return 0
     if not args.campaign:
-        console.print("[red]error:[/red] give a problem or campaign name, a campaign TOML or a scenario (or --list)")
-        return 2
+        return input_error("give a problem or campaign name, a campaign TOML or a scenario (or --list)")
     try:
         camp, assume = resolve_problem(args.campaign, band=args.band)
         settings = FalsifySettings(
@@ -73,8 +72,7 @@ def run(args) -> int:
         space = SearchSpace(camp)
         check_assume(camp, space, settings.assume)
     except (ScenarioError, VerifySpecError, VerifyError, ValueError) as exc:
-        console.print(f"[red]error:[/red] {escape(str(exc))}")
-        return 2
+        return input_error(exc)
     out = Path(args.out) / camp.spec.name / settings.searcher
     check_output_dir(out)
     if args.replay is not None:
@@ -89,8 +87,7 @@ def run(args) -> int:
             o = run_falsify(camp, out, settings, executor=executor, fresh=args.fresh, progress=progress,
                             replay_hint=_replay_command(args, settings))
         except VerifyError as exc:
-            console.print(f"[red]error:[/red] {escape(str(exc))}")
-            return 2
+            return input_error(exc)
     v = o.verdict
     console.print(f"[bold]{camp.spec.name}[/bold] ({settings.searcher}): {o.sims_used} simulations, "
                   f"{v.checked} with an applicable bound, best score {o.best['score']:.6g}")

@@ -6,7 +6,7 @@ import time
 from pathlib import Path
 
 from ..outputs import check_output_dir
-from ._common import EXIT_HELP, add_plugin_option, positive_int
+from ._common import EXIT_HELP, add_plugin_option, input_error, positive_int
 
 
 def add_parser(sub) -> None:
@@ -38,8 +38,7 @@ def run(args) -> int:
     try:
         papers = [get_paper(pid) for pid in ids]
     except KeyError as exc:
-        console.print(f"[red]error:[/red] {exc.args[0]}")
-        return 2
+        return input_error(exc.args[0])
     out = Path(args.out)
     check_output_dir(out)
     regressions = 0

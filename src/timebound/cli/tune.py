@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..outputs import check_output_dir
-from ._common import EXIT_HELP, add_job_options, add_plugin_option
+from ._common import EXIT_HELP, add_job_options, add_plugin_option, input_error
 
 
 def add_parser(sub) -> None:
@@ -42,8 +42,7 @@ def run(args) -> int:
         if changes:
             spec = spec.with_(**changes)
     except TuneSpecError as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        return 2
+        return input_error(exc)
     out = Path(args.out) if args.out else Path("out/tune") / spec.name
     check_output_dir(out)
 
@@ -55,8 +54,7 @@ def run(args) -> int:
         try:
             outcome = run_tune(spec, out, executor=executor, fresh=args.fresh, verify=not args.no_verify, progress=progress)
         except (TuneSpecError, VerifySpecError, TuneError, VerifyError) as exc:
-            console.print(f"[red]error:[/red] {exc}")
-            return 2
+            return input_error(exc)
     console.print(f"[bold]{spec.name}[/bold]: {len(outcome.trials)} trials ({outcome.evaluated} evaluated now), {outcome.wall_s:.1f} s")
     if outcome.chosen is None:
         console.print(f"[red]infeasible:[/red] {infeasible_message(outcome)}")

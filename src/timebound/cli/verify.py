@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..outputs import check_output_dir, check_output_file
-from ._common import EXIT_HELP, add_job_options, add_plugin_option
+from ._common import EXIT_HELP, add_job_options, add_plugin_option, input_error
 
 
 def add_parser(sub) -> None:
@@ -50,14 +50,12 @@ def run(args) -> int:
             print(f"{name} (group: {' '.join(members)})")
         return 0
     if not args.campaigns:
-        console.print("[red]error:[/red] give a campaign name, a campaign TOML or a scenario (or --list)")
-        return 2
+        return input_error("give a campaign name, a campaign TOML or a scenario (or --list)")
     changes = {"runs": args.runs, "seed": args.seed, "chunk_size": args.chunk_size, "band": args.band}
     try:
         campaigns = resolve_campaigns(args.campaigns, **changes)
     except (ScenarioError, VerifySpecError) as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        return 2
+        return input_error(exc)
     out = Path(args.out)
     check_output_dir(out)
     for camp in campaigns:
@@ -66,8 +64,7 @@ def run(args) -> int:
         check_output_file(args.figure)
     if args.replay is not None:
         if len(campaigns) != 1:
-            console.print("[red]error:[/red] --replay needs exactly one campaign")
-            return 2
+            return input_error("--replay needs exactly one campaign")
         camp = campaigns[0]
         return print_replay(console, lambda: replay_run(camp, args.replay, out / camp.spec.name), args.replay, out / camp.spec.name)
     panels, codes = [], []
@@ -76,8 +73,7 @@ def run(args) -> int:
             try:
                 res = run_verify(camp, out / camp.spec.name, executor=executor, progress=not args.no_progress, console=console, fresh=args.fresh)
             except VerifyError as exc:
-                console.print(f"[red]error:[/red] {exc}")
-                return 2
+                return input_error(exc)
             df = res.summary
             for chunk, reason in res.chunks_rejected:
                 console.print(f"  [yellow]recomputed chunk {chunk}[/yellow]: the file on disk failed its check ({reason})")

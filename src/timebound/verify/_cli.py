@@ -4,6 +4,8 @@ output (the parsers are in :mod:`timebound.cli`)."""
 
 from __future__ import annotations
 
+import sys
+
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -39,7 +41,7 @@ def print_replay(console, replay: Callable[[], Replay], index: int, out_dir: Pat
     try:
         rep = replay()
     except errors as exc:
-        console.print(f"[red]error:[/red] --replay {index}: {exc}")
+        print(f"error: --replay {index}: {exc}", file=sys.stderr)  # plain: a message may hold [...]
         return 2
     console.print(rep.describe())
     console.print(f"wrote {out_dir / f'replay_{index}.nc'}")
