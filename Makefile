@@ -20,10 +20,10 @@ reproduce: venv
 	$(BIN)/timebound reproduce --jobs 2 --out out
 
 test: venv
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2
 
 test-slow: venv
-	$(BIN)/python -m pytest -q -m slow
+	$(BIN)/python -m pytest -q -n 2 -m slow
 
 bench: venv
 	-$(BIN)/pip install --quiet -e '.[bench]'

@@ -158,7 +158,7 @@ def test_cli_falsify_rows(tmp_path, capsys):
     assert "verdict: held (exit 0)" in out and "verdict: violated (exit 1)" in out
     assert "replay: timebound falsify corner-1d --searcher portfolio --seed 0 --out" in out.replace("\n", "")
     rc = main(["falsify", "corner-1d", "--assume", "no such hypothesis", *base])
-    err = capsys.readouterr().out
+    err = capsys.readouterr().err
     assert rc == 2 and "matches no hypothesis" in err and "'no disturbance'" in err
 
 
