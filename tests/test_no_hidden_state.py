@@ -22,7 +22,7 @@ KNOWN = {
     "sim/_cache.py": {"_HOLDER"},  # the holder of the process's ProgramCache, made on first use
     "scenarios/registry.py": {"_HOLDER"},  # the holder of the process's BlockCatalogue (user block types, params models), made on first use
     "papers/registry.py": {"_HOLDER"},  # the holder of the process's PaperCatalogue (packaged and user papers, their scenarios), made on first use
-    "verify/campaigns.py": {"_CAMPAIGNS", "_SPECS", "_GROUPS"},  # the packaged campaigns, read on first use
+    "verify/campaigns.py": {"_HOLDER"},  # the holder of the process's CampaignCatalogue (packaged campaigns read on first use, groups)
     "_validate.py": {"_DATACLASS_KINDS"},
     "tune/executors.py": {"_WORKER_PROBLEMS"},  # a worker process's problem, set by its initializer
 }

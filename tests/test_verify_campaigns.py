@@ -364,3 +364,13 @@ def test_each_varying_run_states_its_own_bound():
     alone = [camp.bounds_for([s], s.x0[None]).reasons[0] for s in samples]
     assert list(together) == alone
     assert len(set(alone)) > 1  # the runs' sampled disturbance bounds differ
+
+
+def test_a_campaign_registered_in_a_fresh_catalogue_is_gone_after():
+    from timebound.verify.campaigns import CampaignCatalogue, campaign_names, register_campaign, use_campaign_catalogue
+
+    base = get_campaign("zhao2010-ftsc").spec
+    with use_campaign_catalogue(CampaignCatalogue()):
+        register_campaign(base.with_(name="only-in-this-block"))
+        assert "only-in-this-block" in campaign_names() and "zhao2010-ftsc" in campaign_names()
+    assert "only-in-this-block" not in campaign_names()

@@ -16,13 +16,18 @@
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable
 from pathlib import Path
 
+from .._swappable import Swappable
 from .campaign import Campaign
 from .spec import InitialSpec, VerifySpec, VerifySpecError, load_verify_spec
 
 __all__ = [
+    "CampaignCatalogue",
+    "campaign_catalogue",
+    "use_campaign_catalogue",
     "register_campaign",
     "register_group",
     "campaign_names",
@@ -33,17 +38,41 @@ __all__ = [
     "default_spec_for_scenario",
 ]
 
-_CAMPAIGNS: dict[str, Callable[[VerifySpec | None], Campaign]] = {}
-_SPECS: dict[str, VerifySpec] = {}
-_GROUPS: dict[str, tuple[str, ...]] = {}
+class CampaignCatalogue:
+    """The campaigns ``timebound verify NAME`` knows: ``specs`` by name, the function that
+    builds each (``builders``), and the ``groups`` of names run together. The packaged ones
+    (:mod:`timebound.verify.packaged`) are added on first use."""
+
+    def __init__(self) -> None:
+        self.specs: dict[str, VerifySpec] = {}
+        self.builders: dict[str, Callable[[VerifySpec], Campaign]] = {}
+        self.groups: dict[str, tuple[str, ...]] = {}
+        self.packaged_loaded = False
+
+
+_HOLDER = Swappable(CampaignCatalogue)  # the process's catalogue, made on first use
+
+
+def campaign_catalogue() -> CampaignCatalogue:
+    """The catalogue in use, with the packaged campaigns in it: the one of the innermost
+    :func:`use_campaign_catalogue` block, else the process's."""
+    catalogue = _HOLDER.get()
+    _load_packaged(catalogue)
+    return catalogue
+
+
+def use_campaign_catalogue(catalogue: CampaignCatalogue) -> contextlib.AbstractContextManager[CampaignCatalogue]:
+    """Look campaigns up in and register them into ``catalogue`` inside the ``with`` block."""
+    return _HOLDER.use(catalogue, name="use_campaign_catalogue")
 
 
 def register_campaign(spec: VerifySpec, build: Callable[[VerifySpec], Campaign] | None = None) -> VerifySpec:
     """Register ``spec`` under ``spec.name``; ``build(spec)`` makes the campaign (default
     :meth:`Campaign.from_spec`), so a packaged campaign may build its loop another way (its
     bounds still come from the verified block's ``settling_guarantee``)."""
-    _SPECS[spec.name] = spec
-    _CAMPAIGNS[spec.name] = build or Campaign.from_spec
+    catalogue = campaign_catalogue()
+    catalogue.specs[spec.name] = spec
+    catalogue.builders[spec.name] = build or Campaign.from_spec
     return spec
 
 
@@ -51,39 +80,38 @@ def register_group(name: str, members) -> tuple[str, ...]:
     """A name for several packaged campaigns run together (and drawn in one figure), e.g.
     ``reviewers``: ``timebound verify reviewers`` runs every member."""
     members = tuple(members)
-    if name in _SPECS:
+    catalogue = campaign_catalogue()
+    if name in catalogue.specs:
         raise ValueError(f"group {name!r}: a campaign has that name")
-    _GROUPS[name] = members
+    catalogue.groups[name] = members
     return members
 
 
 def campaign_names() -> list[str]:
-    _load_packaged()
-    return sorted(_SPECS)
+    return sorted(campaign_catalogue().specs)
 
 
 def group_names() -> dict[str, tuple[str, ...]]:
-    _load_packaged()
-    return dict(_GROUPS)
+    return dict(campaign_catalogue().groups)
 
 
 def resolve_campaigns(args, **changes) -> list[Campaign]:
     """:func:`resolve_campaign` for every argument, a group name expanding to its members."""
-    _load_packaged()
+    groups = campaign_catalogue().groups
     out = []
     for arg in args:
-        for name in _GROUPS.get(arg, (arg,)):
+        for name in groups.get(arg, (arg,)):
             out.append(resolve_campaign(name, **changes))
     return out
 
 
 def get_campaign(name: str, **changes) -> Campaign:
     """The packaged campaign ``name``, with spec fields changed by ``changes``."""
-    _load_packaged()
-    if name not in _SPECS:
-        raise VerifySpecError("campaign", name, f"unknown campaign; packaged: {sorted(_SPECS)}")
-    spec = _SPECS[name].with_(**changes) if changes else _SPECS[name]
-    return _CAMPAIGNS[name](spec)
+    catalogue = campaign_catalogue()
+    if name not in catalogue.specs:
+        raise VerifySpecError("campaign", name, f"unknown campaign; packaged: {sorted(catalogue.specs)}")
+    spec = catalogue.specs[name].with_(**changes) if changes else catalogue.specs[name]
+    return catalogue.builders[name](spec)
 
 
 def default_spec_for_scenario(scenario: str, **changes) -> VerifySpec:
@@ -111,8 +139,7 @@ def resolve_campaign(arg: str, **changes) -> Campaign:
     """Turn a ``timebound verify`` argument into a campaign (see the module docstring);
     ``changes`` override spec fields (``runs``, ``seed``, ``chunk_size``, ``band`` ...)."""
     changes = {k: v for k, v in changes.items() if v is not None}
-    _load_packaged()
-    if arg in _SPECS:
+    if arg in campaign_catalogue().specs:
         return get_campaign(arg, **changes)
     p = Path(arg)
     if p.suffix == ".toml" and p.exists():
@@ -125,22 +152,21 @@ def resolve_campaign(arg: str, **changes) -> Campaign:
     return Campaign.from_spec(default_spec_for_scenario(arg, **changes))
 
 
-_loaded = False
-
-
-def _load_packaged() -> None:
-    """Add the packaged campaigns and groups (:mod:`timebound.verify.packaged`) on first use;
-    the flag is set only once every one is in, so a failure raises again on the next use
-    instead of leaving a half-filled registry."""
-    global _loaded
-    if _loaded:
+def _load_packaged(catalogue: CampaignCatalogue) -> None:
+    """Add the packaged campaigns and groups (:mod:`timebound.verify.packaged`) to
+    ``catalogue`` on first use; the flag is set only once every one is in, so a failure raises
+    again on the next use instead of leaving a half-filled catalogue."""
+    if catalogue.packaged_loaded:
         return
     from . import packaged
 
     for spec in packaged.CAMPAIGNS:
-        if spec.name not in _SPECS:
-            register_campaign(spec)
+        if spec.name not in catalogue.specs:
+            catalogue.specs[spec.name] = spec
+            catalogue.builders[spec.name] = Campaign.from_spec
     for name, members in packaged.GROUPS.items():
-        if name not in _GROUPS:
-            register_group(name, members)
-    _loaded = True
+        if name not in catalogue.groups:
+            if name in catalogue.specs:
+                raise ValueError(f"group {name!r}: a campaign has that name")
+            catalogue.groups[name] = tuple(members)
+    catalogue.packaged_loaded = True
