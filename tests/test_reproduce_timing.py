@@ -148,3 +148,21 @@ def test_a_paper_in_a_worker_process_gives_the_sequential_outputs(tmp_path):
     assert [(c.id, c.verdict, c.measured) for c in rep.claims] == [(c.id, c.verdict, c.measured) for c in here.claims]
     pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "par" / "demo" / "metrics.csv"), pd.read_csv(tmp_path / "seq" / "demo" / "metrics.csv"))
     assert [s["backend"] for s in rep.simulations] == [s["backend"] for s in here.simulations]
+
+
+def test_a_paper_whose_verify_folder_is_busy_is_a_clear_error_not_a_traceback(tmp_path, capsys):
+    """Another process writing a paper's verify folder (two `reproduce` into one --out): the
+    command names the folder and exits 2, with no traceback."""
+    from timebound.cli import main
+    from timebound.verify.runner import folder_lock
+
+    def reproduce(out_dir, *, fast=False):
+        with folder_lock(out_dir / "verify"):  # the paper's own verify session
+            raise AssertionError("never reached: the folder is held")
+
+    held = tmp_path / "demo" / "verify"
+    held.mkdir(parents=True)
+    with use_paper_catalogue(PaperCatalogue({"demo": Paper("demo", reproduce)})), folder_lock(held):
+        rc = main(["reproduce", "demo", "--out", str(tmp_path), "--no-progress"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "being written by another process" in err and str(held) in err and "Traceback" not in err

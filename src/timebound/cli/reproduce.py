@@ -27,10 +27,9 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     from rich.console import Console
-    from rich.markup import escape
-    from rich.table import Table
 
     from ..papers import all_papers, get_paper
+    from ..verify.runner import VerifyError
     from ..report import update_index
 
     console = Console()
@@ -43,23 +42,35 @@ def run(args) -> int:
     check_output_dir(out)
     regressions = 0
     start = time.perf_counter()
-    for paper, report in run_papers_with_progress(papers, out, args, console):
-        regressions += len(report.regressions)
-        console.print(f"[bold]{escape(paper.id)}[/bold] ({report.wall_time_s:.1f} s{', fast mode' if args.fast else ''}): "
-                      f"{escape(report.headline)}; report: {escape(str(out / paper.id / 'report.md'))}")
-        shown = report.claims if args.claims else report.regressions
-        if shown:
-            table = Table(title=f"{paper.id}: {'every claim' if args.claims else 'regressions (claims expected to hold that failed)'}")
-            for col in ("claim", "paper", "measured", "verdict"):
-                table.add_column(col)
-            for c in shown:
-                colour = {"pass": "green", "fail": "red"}.get(c.verdict, "yellow")
-                table.add_row(escape(c.id), escape(c.paper_value), escape(c.measured), f"[{colour}]{escape(c.shown_verdict)}[/{colour}]")
-            console.print(table)
+    try:
+        for paper, report in run_papers_with_progress(papers, out, args, console):
+            regressions += _show(console, paper, report, out, args)
+    except VerifyError as exc:  # a paper's verify folder written by another process: nothing of it is lost
+        return input_error(exc)
     wall = time.perf_counter() - start
     index = update_index(out)
     console.print(f"wrote {index} ({wall:.1f} s); regressions: {regressions}")
     return 1 if regressions else 0
+
+
+def _show(console, paper, report, out: Path, args) -> int:
+    """Print a paper's headline and its regressions (every claim with ``--claims``); the number
+    of regressions."""
+    from rich.markup import escape
+    from rich.table import Table
+
+    console.print(f"[bold]{escape(paper.id)}[/bold] ({report.wall_time_s:.1f} s{', fast mode' if args.fast else ''}): "
+                  f"{escape(report.headline)}; report: {escape(str(out / paper.id / 'report.md'))}")
+    shown = report.claims if args.claims else report.regressions
+    if shown:
+        table = Table(title=f"{paper.id}: {'every claim' if args.claims else 'regressions (claims expected to hold that failed)'}")
+        for col in ("claim", "paper", "measured", "verdict"):
+            table.add_column(col)
+        for c in shown:
+            colour = {"pass": "green", "fail": "red"}.get(c.verdict, "yellow")
+            table.add_row(escape(c.id), escape(c.paper_value), escape(c.measured), f"[{colour}]{escape(c.shown_verdict)}[/{colour}]")
+        console.print(table)
+    return len(report.regressions)
 
 
 def run_papers_with_progress(papers, out: Path, args, console):
