@@ -7,11 +7,15 @@ import dataclasses
 import json
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..outputs import atomic_write, write_text_atomic
 from .toml_out import dumps
+
+if TYPE_CHECKING:  # study imports this module: the annotation only
+    from .study import TuneOutcome
 
 __all__ = ["close_the_loop", "write_tuned_scenario", "pareto_figure", "infeasible_message"]
 
