@@ -38,6 +38,7 @@ __all__ = [
     "default_spec_for_scenario",
 ]
 
+
 class CampaignCatalogue:
     """The campaigns ``timebound verify NAME`` knows: ``specs`` by name, the function that
     builds each (``builders``), and the ``groups`` of names run together. The packaged ones
