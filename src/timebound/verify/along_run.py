@@ -83,9 +83,9 @@ def simulate_and_bound(view, runs, pad_to: int | None = None):
     with walltime.timed("bounds"):
         raw: Guarantee = campaign.bounds_for(samples, x0s)
     if campaign.spec.bound.kind != "auto" or not raw.pending_along_run.any():
-        samples, x0s, res = view.simulate_runs(runs, pad_to=pad_to)
+        x0s, res = view.simulate_samples(samples, pad_to=pad_to)
         return samples, x0s, res, raw.assuming(assume)
-    samples, x0s, res = view.simulate_runs(runs, config=along_run_config(view.config), pad_to=pad_to)
+    x0s, res = view.simulate_samples(samples, config=along_run_config(view.config), pad_to=pad_to)
     with walltime.timed("bounds"):
         decided = raw.with_run_checks(_decided(campaign, samples, res, len(samples)))
     return samples, x0s, res, decided.assuming(assume)

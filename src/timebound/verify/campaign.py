@@ -364,12 +364,17 @@ class Campaign:
     def simulate_runs(self, runs, config: SimConfig | None = None, pad_to: int | None = None):
         """Simulate the given runs as one batch; returns (samples, x0s, BatchResult)."""
         samples = [self.sample(int(k)) for k in runs]
+        return (samples, *self.simulate_samples(samples, config, pad_to))
+
+    def simulate_samples(self, samples: list[RunSample], config: SimConfig | None = None, pad_to: int | None = None):
+        """Simulate drawn ``samples`` as one batch (padded to ``pad_to`` runs with the first, so
+        that every chunk has one compiled shape); returns (x0s, BatchResult)."""
         n = len(samples)
         padded = samples + [samples[0]] * max(0, (pad_to or n) - n)
         x0s = np.stack([s.x0 for s in padded])
         res = simulate_batch(self.batch_system(padded), x0s, config or self.config, vary_system=self.vary, name=self.spec.name,
                              progress=False, backend=self.backend)  # the runner draws the bar
-        return samples, x0s[:n], res
+        return x0s[:n], res
 
     def run_chunk(self, chunk: int) -> pd.DataFrame:
         """The table of chunk ``chunk`` (one row per run; see :func:`summary_columns`)."""

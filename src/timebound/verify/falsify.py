@@ -249,15 +249,11 @@ class CandidateBatch:
         return self.campaign.bounds_for(samples, x0s).assuming(self.assume)
 
     def simulate_runs(self, runs, config=None, pad_to=None):
-        from ..sim import simulate_batch
-
-        c = self.campaign
         samples = [self.sample(int(k)) for k in runs]
-        n = len(samples)
-        padded = samples + [samples[0]] * max(0, (pad_to or n) - n)
-        x0s = np.stack([s.x0 for s in padded])
-        res = simulate_batch(c.batch_system(padded), x0s, config or c.config, vary_system=c.vary, name=c.spec.name)
-        return samples, x0s[:n], res
+        return (samples, *self.campaign.simulate_samples(samples, config, pad_to))
+
+    def simulate_samples(self, samples, config=None, pad_to=None):
+        return self.campaign.simulate_samples(samples, config, pad_to)
 
     @property
     def n_chunks(self) -> int:
