@@ -219,16 +219,12 @@ class Campaign:
     @classmethod
     def from_spec(cls, spec: VerifySpec, *, regularisation: str | None = None, backend: str = "auto") -> Campaign:
         from ..scenarios import load_scenario
-        from ..scenarios.schema import set_override, parse_scenario
 
         scen = load_scenario(spec.scenario)
         if spec.case:
             scen = scen.case(spec.case)
         if spec.overrides:
-            data = scen.model_dump()
-            for path, value in spec.overrides.items():
-                set_override(data, path, value, where="overrides")
-            scen = parse_scenario(data, source=f"{spec.scenario} with verify overrides")
+            scen = scen.with_overrides(spec.overrides, where="overrides")
         system, x0, cfg = scen.build()
         campaign = cls(spec, system, x0, cfg, regularisation=regularisation, backend=backend)
         campaign.from_scenario = regularisation is None
