@@ -41,10 +41,9 @@ __all__ = [
 
 def _statements(parts) -> str | tuple[str, ...]:
     """The statement of the concatenation of ``parts``: the common one, else one per run."""
-    per_run = [p.statement_of(i) for p in parts for i in range(p.size)]
     if all(not isinstance(p.statement, tuple) for p in parts) and len({p.statement for p in parts}) == 1:
         return parts[0].statement
-    return tuple(per_run)
+    return tuple(p.statement_of(i) for p in parts for i in range(p.size))
 
 
 def _per_run(value, B: int, name: str, dtype) -> np.ndarray:
