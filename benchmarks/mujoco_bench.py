@@ -67,9 +67,9 @@ def rigid_tick(t1: float, repeats: int, backend: str) -> float:
     return statistics.median(times) / cfg.n_ticks
 
 
-def mujoco_c_step(n_steps: int, repeats: int) -> float:
+def _panda_rk4():
+    """MuJoCo's own Panda as the benchmarks step it: armature 0.1, dt 1e-3, RK4; (model, data)."""
     import mujoco
-    from mujoco import rollout
 
     from timebound.plants.mujoco import packaged_mujoco_model
 
@@ -77,7 +77,14 @@ def mujoco_c_step(n_steps: int, repeats: int) -> float:
     model.dof_armature[:] = 0.1
     model.opt.timestep = 1e-3
     model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
-    data = mujoco.MjData(model)
+    return model, mujoco.MjData(model)
+
+
+def mujoco_c_step(n_steps: int, repeats: int) -> float:
+    import mujoco
+    from mujoco import rollout
+
+    model, data = _panda_rk4()
     x0 = np.array([0.05, -0.735, 0.05, -2.306, 0.05, 1.621, 0.835])
     data.qpos[:] = x0
     state = np.zeros(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS))
@@ -95,13 +102,7 @@ def mujoco_c_step(n_steps: int, repeats: int) -> float:
 def python_loop_tick(n_steps: int, repeats: int) -> float:
     import mujoco
 
-    from timebound.plants.mujoco import packaged_mujoco_model
-
-    model = mujoco.MjModel.from_xml_string(packaged_mujoco_model("panda"))
-    model.dof_armature[:] = 0.1
-    model.opt.timestep = 1e-3
-    model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
-    data = mujoco.MjData(model)
+    model, data = _panda_rk4()
     q_ref = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
     kp, kd = 100.0, 20.0
     times = []
